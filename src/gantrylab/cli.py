@@ -1,0 +1,168 @@
+"""Command-line interface: argument parsing and printing only.
+
+Every command takes ``--params FILE``, ``--set NAME=VALUE`` (repeatable),
+``--out DIR`` and ``--json``.  A user mistake prints one line and exits with
+code 2; a check that ran and failed exits with 1; success is 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__
+from .errors import GantrylabError, OptionError
+from .params import CraneParams, apply_overrides, load_params, preset
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are a single line and exit code 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _finite(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return v
+
+
+def _common(p: argparse.ArgumentParser, out_default: str) -> None:
+    g = p.add_argument_group("parameters and output")
+    g.add_argument("--params", metavar="FILE", help="TOML parameter file (default: the 'paper' preset)")
+    g.add_argument("--preset", default=None, help="named parameter preset (default: paper)")
+    g.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
+                   help="override one parameter, SI units (repeatable), e.g. --set l=0.3")
+    g.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {out_default})")
+    g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+
+
+def _sim_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("integration")
+    g.add_argument("--t-end", type=_positive, default=10.0, help="end time [s] (default 10)")
+    g.add_argument("--dt", type=_positive, default=0.01, help="output sampling period [s] (default 0.01)")
+    g.add_argument("--method", default="DOP853",
+                   choices=("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"),
+                   help="integrator (default DOP853)")
+    g.add_argument("--rtol", type=_positive, default=1e-10, help="relative tolerance (default 1e-10)")
+    g.add_argument("--atol", type=_positive, default=1e-12, help="absolute tolerance (default 1e-12)")
+    g.add_argument("--x0", type=_finite, default=None,
+                   help="initial cart position [m] (default: the paper's 0.0624)")
+    g.add_argument("--theta0", type=_finite, default=0.0, help="initial angle [rad] (default 0)")
+    g.add_argument("--on-level", type=_finite, default=None, metavar="E",
+                   help="take x0 on the potential level E [J] at --theta0 (instead of --x0)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``gantrylab`` command."""
+    parser = _Parser(prog="gantrylab",
+                     description="Dynamics and anti-sway control of a gantry crane "
+                                 "(the paper of Ospina-Henao & Lopez-Suspes, and beyond).")
+    parser.add_argument("--version", action="version", version=f"gantrylab {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("derive", help="print the equations of motion and the numeric coefficients")
+    p.add_argument("--config", default="free", choices=("free", "forced", "full"),
+                   help="free: spring, no friction (Section 3); forced: no spring, friction, "
+                        "force F (Section 5); full: all terms (default free)")
+    p.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
+    _common(p, "out/derive")
+
+    p = sub.add_parser("energy", help="potential-energy surface, contours and the initial condition")
+    p.add_argument("--levels", default="0,0.1,0.2",
+                   help="comma-separated contour levels [J] (default 0,0.1,0.2 as the paper)")
+    p.add_argument("--level", type=_finite, default=0.0, help="level of the initial condition [J] (default 0)")
+    p.add_argument("--theta", type=_finite, default=0.0, help="angle of the initial condition [rad] (default 0)")
+    _common(p, "out/energy")
+
+    p = sub.add_parser("simulate", help="simulate a response")
+    p.add_argument("run", choices=("free",), help="free: the conservative crane of Section 3")
+    _sim_options(p)
+    _common(p, "out/simulate")
+
+    p = sub.add_parser("reproduce", help="run everything built so far (derive, energy, free response)")
+    _common(p, "out")
+    return parser
+
+
+def _params(args) -> CraneParams:
+    if args.params and args.preset:
+        raise OptionError("give either --params FILE or --preset NAME, not both")
+    base = load_params(args.params) if args.params else preset(args.preset or "paper")
+    return apply_overrides(base, args.overrides)
+
+
+def _emit(args, summary: dict, text: str) -> None:
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(text)
+
+
+def _parse_levels(text: str) -> tuple[float, ...]:
+    try:
+        levels = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise OptionError(f"--levels {text!r} is invalid; allowed: comma-separated numbers [J]") from None
+    if not levels or not all(math.isfinite(v) for v in levels):
+        raise OptionError(f"--levels {text!r} is invalid; allowed: comma-separated finite numbers [J]")
+    return levels
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        from . import commands
+
+        params = _params(args)
+        out = Path(args.out)
+        if args.command == "derive":
+            summary, text = commands.run_derive(params, args.config, out, latex=args.latex)
+        elif args.command == "energy":
+            summary, text = commands.run_energy(params, out, _parse_levels(args.levels),
+                                                args.level, args.theta)
+        elif args.command == "simulate":
+            summary, text = commands.run_simulate_free(
+                params, out, t_end=args.t_end, dt=args.dt, method=args.method, rtol=args.rtol,
+                atol=args.atol, x0=args.x0, theta0=args.theta0, on_level=args.on_level)
+        elif args.command == "reproduce":
+            summary, text = commands.run_reproduce(params, out, progress=not args.json)
+        else:  # pragma: no cover - argparse restricts the choices
+            raise OptionError(f"unknown command {args.command!r}")
+    except GantrylabError as exc:
+        print(f"gantrylab: error: {exc}", file=sys.stderr)
+        return 2
+    _emit(args, summary, text)
+    return int(summary.get("exit_code", 0))
+
+
+def entry_point() -> None:  # pragma: no cover - console script
+    """Console-script entry: ``sys.exit(main())``."""
+    sys.exit(main())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry_point()

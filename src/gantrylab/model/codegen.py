@@ -1,0 +1,119 @@
+"""Generate numeric Python functions from sympy expressions.
+
+Each generated function has documented positional array arguments (their
+order is in the docstring and in the ``argument_order`` attribute), works on
+scalars or on arrays of any trailing shape (``q`` of shape ``(n, ...)``), and
+keeps its source in ``__source__`` for inspection.  Common subexpressions are
+eliminated with :func:`sympy.cse`.  Nothing is typed by hand: the expressions
+come from the symbolic model.
+"""
+
+from __future__ import annotations
+
+import keyword
+from typing import Callable, Sequence
+
+import numpy as np
+import sympy as sp
+from sympy.printing.numpy import NumPyPrinter
+
+__all__ = ["generate_function", "ArgSpec"]
+
+ArgSpec = tuple  # (name, symbols, description)
+
+
+def _pack(shape, *entries):
+    """Stack scalar or array entries into an array of ``shape + broadcast shape``."""
+    try:
+        return np.array(entries, dtype=float).reshape(shape)
+    except ValueError:
+        arrays = np.broadcast_arrays(*[np.asarray(e, dtype=float) for e in entries])
+        return np.array(arrays).reshape(tuple(shape) + arrays[0].shape)
+
+
+def _identifier(sym: sp.Symbol) -> str:
+    name = str(sym)
+    if not name.isidentifier() or keyword.iskeyword(name):
+        raise ValueError(f"symbol {name!r} cannot be used as a Python argument name")
+    return name
+
+
+def generate_function(
+    name: str,
+    args: Sequence[ArgSpec],
+    expr: sp.Matrix | sp.Expr,
+    summary: str,
+    returns: str,
+    as_vector: bool = False,
+) -> Callable:
+    """Compile a sympy expression or matrix into a numpy function.
+
+    Parameters
+    ----------
+    name : str
+        Function name.
+    args : sequence of (str, sequence of sympy.Symbol, str)
+        Positional arguments: the argument name, the symbols it unpacks into
+        (in order) and a description (units).
+    expr : sympy.Expr or sympy.Matrix
+        What the function returns.  A matrix gives an array of its shape
+        (followed by the broadcast shape of the inputs; a column vector gives a
+        1-d array when ``as_vector``); an expression a scalar
+        or an array of the inputs' shape.
+    summary : str
+        First line of the docstring.
+    returns : str
+        Description of the return value.
+    as_vector : bool, default False
+        Return a column matrix as a 1-d array.
+
+    Returns
+    -------
+    callable
+        With attributes ``argument_order`` (a dict from argument name to the
+        tuple of symbol names) and ``__source__``.
+    """
+    is_matrix = isinstance(expr, sp.MatrixBase)
+    entries = list(expr) if is_matrix else [expr]
+    replacements, reduced = sp.cse(entries, symbols=sp.numbered_symbols("_c"), optimizations="basic")
+    printer = NumPyPrinter({"fully_qualified_modules": False, "inline": True})
+
+    doc_lines = [summary, "", "Parameters", "----------"]
+    body = []
+    order: dict[str, tuple[str, ...]] = {}
+    for arg_name, symbols, description in args:
+        names = [_identifier(s) for s in symbols]
+        order[arg_name] = tuple(names)
+        doc_lines.append(f"{arg_name} : array_like, shape ({len(names)}, ...)")
+        doc_lines.append(f"    {description}: ({', '.join(names)})")
+        if names:
+            body.append(f"    {', '.join(names)}{',' if len(names) == 1 else ''} = {arg_name}")
+    doc_lines += ["", "Returns", "-------", f"ndarray", f"    {returns}"]
+    for sym, sub in replacements:
+        body.append(f"    {sym} = {printer.doprint(sub)}")
+    printed = [printer.doprint(e) for e in reduced]
+    if is_matrix:
+        shape = tuple(expr.shape)
+        if as_vector:  # a column vector returned as a 1-d array
+            shape = (shape[0],)
+        body.append(f"    return _pack({shape!r}, {', '.join(printed)})")
+    else:
+        body.append(f"    return {printed[0]} + 0.0 * _zeros_like({args[0][0]})")
+    doc = "\n    ".join(doc_lines)
+    source = (
+        f"def {name}({', '.join(a[0] for a in args)}):\n"
+        f'    """{doc}\n    """\n' + "\n".join(body) + "\n"
+    )
+    namespace = {
+        "_pack": _pack,
+        "_zeros_like": lambda a: np.zeros(np.shape(a)[1:]) if np.ndim(a) > 1 else 0.0,
+    }
+    namespace.update({k: getattr(np, k) for k in ("sin", "cos", "tan", "sqrt", "exp", "log",
+                                                    "tanh", "cosh", "sinh", "arctan2", "abs", "pi")})
+    namespace["numpy"] = np
+    code = compile(source, f"<gantrylab generated {name}>", "exec")
+    exec(code, namespace)
+    fn = namespace[name]
+    fn.argument_order = order
+    fn.__source__ = source
+    return fn

@@ -1,0 +1,316 @@
+"""Physical parameters of the gantry crane: a frozen, validated object.
+
+The crane is a cart of mass ``M`` on a rail, optionally held by a spring of
+stiffness ``K``, carrying a pendulum made of a uniform rod (mass ``m2``,
+length ``l``) ending in a solid sphere (mass ``m1``, radius ``r``, centre at
+distance ``l`` from the pivot).  ``b1`` is the viscous friction at the pivot
+and ``b2`` the viscous friction of the cart on the rail.  All values are SI.
+
+There are no silent physical defaults: a parameter set comes from a named
+preset (:func:`preset`, e.g. ``"paper"``), from a TOML file
+(:func:`load_params`) or from the user, field by field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from .errors import ConfigFileError, ParameterError
+
+__all__ = [
+    "CraneParams",
+    "FIELDS",
+    "FieldInfo",
+    "PRESETS",
+    "preset",
+    "load_params",
+    "parse_override",
+    "apply_overrides",
+]
+
+
+@dataclass(frozen=True)
+class FieldInfo:
+    """Description, unit and admissible range of one parameter."""
+
+    name: str
+    description: str
+    unit: str
+    lower: float
+    lower_inclusive: bool
+
+    def range_text(self) -> str:
+        """Human-readable admissible range, e.g. ``'> 0'``."""
+        op = ">=" if self.lower_inclusive else ">"
+        return f"a finite number {op} {self.lower:g}"
+
+
+FIELDS: dict[str, FieldInfo] = {
+    f.name: f
+    for f in (
+        FieldInfo("M", "cart mass", "kg", 0.0, False),
+        FieldInfo("m1", "sphere (payload) mass", "kg", 0.0, False),
+        FieldInfo("m2", "rod mass", "kg", 0.0, True),
+        FieldInfo("l", "pendulum length, pivot to sphere centre", "m", 0.0, False),
+        FieldInfo("r", "sphere radius", "m", 0.0, True),
+        FieldInfo("g", "gravitational acceleration", "m/s^2", 0.0, False),
+        FieldInfo("K", "spring stiffness", "N/m", 0.0, True),
+        FieldInfo("b1", "viscous friction at the pivot", "N*m*s/rad", 0.0, True),
+        FieldInfo("b2", "viscous friction of the cart on the rail", "N*s/m", 0.0, True),
+    )
+}
+
+
+def _check_number(name: str, value: Any) -> float:
+    info = FIELDS[name]
+    where = f"{name} ({info.description} [{info.unit}])"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(
+            f"{where} = {value!r} is not a number; allowed: {info.range_text()}"
+        )
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(f"{where} = {v!r} is not finite; allowed: {info.range_text()}")
+    ok = v >= info.lower if info.lower_inclusive else v > info.lower
+    if not ok:
+        raise ParameterError(f"{where} = {v!r} is out of range; allowed: {info.range_text()}")
+    return v
+
+
+@dataclass(frozen=True)
+class CraneParams:
+    r"""Physical parameters of the crane, SI units, validated on creation.
+
+    Parameters
+    ----------
+    M : float
+        Cart mass [kg], > 0.
+    m1 : float
+        Sphere (payload) mass [kg], > 0.
+    m2 : float
+        Rod mass [kg], >= 0.
+    l : float
+        Pendulum length from the pivot to the sphere centre [m], > 0.
+    r : float
+        Sphere radius [m], 0 <= r < l.
+    g : float
+        Gravitational acceleration [m/s^2], > 0.
+    K : float
+        Spring stiffness [N/m], >= 0 (0: no spring).
+    b1 : float
+        Viscous friction at the pivot [N m s/rad], >= 0.
+    b2 : float
+        Viscous friction of the cart on the rail [N s/m], >= 0.
+
+    Raises
+    ------
+    ParameterError
+        If a value is not a finite number, is out of its range, or r >= l.
+
+    Examples
+    --------
+    >>> p = CraneParams.preset("paper")
+    >>> p.l
+    0.2
+    >>> p.replace(l=0.3).l
+    0.3
+    """
+
+    M: float
+    m1: float
+    m2: float
+    l: float
+    r: float
+    g: float
+    K: float
+    b1: float
+    b2: float
+
+    def __post_init__(self) -> None:
+        for name in FIELDS:
+            object.__setattr__(self, name, _check_number(name, getattr(self, name)))
+        if not self.r < self.l:
+            raise ParameterError(
+                f"r (sphere radius [m]) = {self.r!r} is out of range; allowed: "
+                f"0 <= r < l = {self.l!r} (the sphere must fit on the rod)"
+            )
+
+    # -- construction -------------------------------------------------------
+    @classmethod
+    def preset(cls, name: str) -> "CraneParams":
+        """Return the named preset (see :data:`PRESETS`)."""
+        return preset(name)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "CraneParams":
+        """Build from a mapping holding exactly the nine fields.
+
+        Raises
+        ------
+        ParameterError
+            On an unknown or a missing name, or a bad value.
+        """
+        unknown = sorted(set(values) - set(FIELDS))
+        if unknown:
+            raise ParameterError(
+                f"unknown parameter {unknown[0]!r}; known: {', '.join(FIELDS)}"
+            )
+        missing = [n for n in FIELDS if n not in values]
+        if missing:
+            raise ParameterError(
+                f"missing parameter {missing[0]!r}; give all of {', '.join(FIELDS)} "
+                f"or start from a preset"
+            )
+        return cls(**{n: values[n] for n in FIELDS})
+
+    def replace(self, **changes: Any) -> "CraneParams":
+        """Return a copy with some fields changed (validated again).
+
+        Raises
+        ------
+        ParameterError
+            On an unknown name or a bad value.
+        """
+        for name in changes:
+            if name not in FIELDS:
+                raise ParameterError(
+                    f"unknown parameter {name!r}; known: {', '.join(FIELDS)}"
+                )
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict[str, float]:
+        """The nine fields as a plain ``dict`` (SI units)."""
+        return {n: getattr(self, n) for n in FIELDS}
+
+    # -- derived quantities ---------------------------------------------------
+    @property
+    def pendulum_mass(self) -> float:
+        """Total pendulum mass ``m1 + m2`` [kg]."""
+        return self.m1 + self.m2
+
+    @property
+    def energy_scale(self) -> float:
+        """``(m1 + m2) g l`` [J], the scale used for relative energy errors."""
+        return self.pendulum_mass * self.g * self.l
+
+
+#: Named parameter sets.  ``paper``: Table 1 of Ospina-Henao & Lopez-Suspes,
+#: with the friction coefficients b1 = 0.1, b2 = 0.5 of their Section 5.
+PRESETS: dict[str, dict[str, float]] = {
+    "paper": {
+        "M": 0.548069759,
+        "m1": 0.088338025,
+        "m2": 0.022245336,
+        "l": 0.2,
+        "r": 0.02,
+        "g": 9.81,
+        "K": 100.0,
+        "b1": 0.1,
+        "b2": 0.5,
+    },
+}
+
+
+def preset(name: str) -> CraneParams:
+    """Return the named parameter preset.
+
+    Parameters
+    ----------
+    name : str
+        One of the keys of :data:`PRESETS` (``"paper"``).
+
+    Raises
+    ------
+    ParameterError
+        If there is no such preset.
+    """
+    if name not in PRESETS:
+        raise ParameterError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}")
+    return CraneParams(**PRESETS[name])
+
+
+def load_params(path: str | Path) -> CraneParams:
+    """Load parameters from a TOML file.
+
+    The file holds parameter names as top-level keys.  An optional key
+    ``preset = "paper"`` starts from that preset, and the other keys override
+    it; without it all nine parameters must be given.  A ``[crane]`` table may
+    be used instead of top-level keys.
+
+    Examples
+    --------
+    A file that shortens the rope of the paper's crane::
+
+        preset = "paper"
+        l = 0.3
+
+    Raises
+    ------
+    ConfigFileError
+        If the file cannot be read or is not valid TOML.
+    ParameterError
+        On unknown names or bad values.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigFileError(f"parameter file {str(p)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigFileError(f"parameter file {str(p)!r} cannot be read: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigFileError(f"parameter file {str(p)!r} is not valid TOML: {exc}") from None
+    if "crane" in data:
+        if not isinstance(data["crane"], dict) or len(data) != 1:
+            raise ConfigFileError(
+                f"parameter file {str(p)!r}: use either a [crane] table or top-level keys, not both"
+            )
+        data = dict(data["crane"])
+    base_name = data.pop("preset", None)
+    if base_name is None:
+        return CraneParams.from_mapping(data)
+    if not isinstance(base_name, str):
+        raise ConfigFileError(f"parameter file {str(p)!r}: preset must be a string, got {base_name!r}")
+    return preset(base_name).replace(**data)
+
+
+def parse_override(text: str) -> tuple[str, float]:
+    """Parse one ``name=value`` override, e.g. ``"l=0.3"``.
+
+    Raises
+    ------
+    ParameterError
+        If the text is not ``name=value``, the name is unknown, or the value is
+        not a number.
+    """
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ParameterError(f"override {text!r} is not of the form name=value (e.g. l=0.3)")
+    if name not in FIELDS:
+        raise ParameterError(f"unknown parameter {name!r} in override {text!r}; known: {', '.join(FIELDS)}")
+    try:
+        number = float(value)
+    except ValueError:
+        info = FIELDS[name]
+        raise ParameterError(
+            f"{name} ({info.description} [{info.unit}]) = {value.strip()!r} is not a number; "
+            f"allowed: {info.range_text()}"
+        ) from None
+    return name, number
+
+
+def apply_overrides(params: CraneParams, overrides: Iterable[str]) -> CraneParams:
+    """Apply ``name=value`` overrides in order and validate the result."""
+    changes: dict[str, float] = {}
+    for item in overrides:
+        name, value = parse_override(item)
+        changes[name] = value
+    return params.replace(**changes) if changes else params

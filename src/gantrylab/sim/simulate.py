@@ -1,0 +1,190 @@
+r"""Integrate the crane's equations: one entry point, options by keyword.
+
+The default integrator is scipy's DOP853 at ``rtol=1e-10, atol=1e-12``
+(scipy's own default ``rtol=1e-3`` drifts the energy by percents).  Inputs
+with known discontinuities (a force switched off at 2 s) are integrated in
+segments split at ``breakpoints`` so no step straddles a jump.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..errors import OptionError, SimulationError
+from ..model.numeric import NumericModel
+from .result import SimResult
+
+__all__ = ["simulate", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL"]
+
+#: Integrators accepted by :func:`simulate` (those of ``scipy.integrate.solve_ivp``).
+METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
+DEFAULT_RTOL = 1e-10
+DEFAULT_ATOL = 1e-12
+
+
+def _check_positive(name: str, value, allow_none=False):
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
+            or not math.isfinite(float(value)) or float(value) <= 0:
+        raise OptionError(f"{name} = {value!r} is invalid; allowed: a finite number > 0")
+    return float(value)
+
+
+def simulate(
+    model: NumericModel,
+    t_span: Sequence[float],
+    z0,
+    *,
+    controller: Callable[[float, np.ndarray], float] | None = None,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    dt: float | None = 0.01,
+    t_eval=None,
+    breakpoints: Sequence[float] = (),
+    max_step: float = math.inf,
+) -> SimResult:
+    r"""Simulate the crane from ``z0`` over ``t_span``.
+
+    Parameters
+    ----------
+    model : NumericModel
+        The crane (from :func:`~gantrylab.model.numeric.crane_model`).
+    t_span : (float, float)
+        Start and end time [s], end > start.
+    z0 : array_like, shape (4,)
+        Initial state :math:`(\theta, \dot\theta, x, \dot x)` in SI units.
+    controller : callable, optional
+        ``controller(t, z) -> u``, the input (force [N]) as a function of time
+        and state: an open-loop input ignores ``z``.  Required to be ``None``
+        for a model without inputs.  Exceptions it raises propagate unchanged.
+    method : str, default ``"DOP853"``
+        One of :data:`METHODS`.
+    rtol, atol : float, default 1e-10, 1e-12
+        Integrator tolerances.
+    dt : float or None, default 0.01
+        Output sampling period [s]; ignored when ``t_eval`` is given.
+    t_eval : array_like, optional
+        Explicit output times inside ``t_span``.
+    breakpoints : sequence of float, optional
+        Times where the input is discontinuous; the integration restarts there.
+    max_step : float, optional
+        Largest integrator step [s].
+
+    Returns
+    -------
+    SimResult
+        Signals ``theta, theta_dot, x, x_dot`` (and ``F`` when the model has an
+        input), ``energy``; statistics in ``stats``.
+
+    Raises
+    ------
+    OptionError
+        On a bad option (names it and its allowed range).
+    SimulationError
+        If the integrator fails; no truncated result is returned.
+
+    Examples
+    --------
+    >>> from gantrylab import CraneParams, crane_model, simulate
+    >>> m = crane_model(CraneParams.preset("paper"), "free")
+    >>> res = simulate(m, (0.0, 1.0), m.state(x=0.0624))
+    >>> bool(res.success)
+    True
+    """
+    if not isinstance(model, NumericModel):
+        raise TypeError(f"model must be a NumericModel, got {type(model).__name__}")
+    if method not in METHODS:
+        raise OptionError(f"method = {method!r} is unknown; allowed: {', '.join(METHODS)}")
+    rtol = _check_positive("rtol", rtol)
+    atol = _check_positive("atol", atol)
+    try:
+        t0, t1 = (float(v) for v in t_span)
+    except (TypeError, ValueError):
+        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: two numbers (start, end)") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: finite start < end")
+    z0 = np.asarray(z0, dtype=float)
+    ns = 2 * model.n
+    if z0.shape != (ns,):
+        raise OptionError(f"z0 has shape {z0.shape}; allowed: ({ns},) = {model.state_names}")
+    if not np.all(np.isfinite(z0)):
+        raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: finite values")
+    if controller is not None and model.n_inputs == 0:
+        raise OptionError("controller given, but the model has no input (use config 'forced' or 'full')")
+    if controller is not None and not callable(controller):
+        raise OptionError(f"controller must be callable (t, z) -> u, got {type(controller).__name__}")
+    max_step = _check_positive("max_step", max_step) if max_step != math.inf else math.inf
+
+    if t_eval is None:
+        dt = _check_positive("dt", dt)
+        n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
+        t_eval = t0 + dt * np.arange(n_out + 1)
+        if t1 - t_eval[-1] > 1e-9 * dt:
+            t_eval = np.append(t_eval, t1)
+    else:
+        t_eval = np.asarray(t_eval, dtype=float)
+        if t_eval.ndim != 1 or t_eval.size == 0 or np.any(np.diff(t_eval) <= 0) \
+                or t_eval[0] < t0 or t_eval[-1] > t1:
+            raise OptionError("t_eval must be a non-empty increasing array inside t_span")
+
+    if controller is None:
+        def fun(t, z):
+            return model.rhs(t, z)
+    else:
+        def fun(t, z):
+            return model.rhs(t, z, controller(t, z))
+
+    options: dict = {"max_step": max_step}
+    if method in ("Radau", "BDF", "LSODA") and controller is None:
+        # the generated analytic Jacobian (with a controller: finite differences)
+        options["jac"] = lambda t, z: model.jacobian(z)[0]
+
+    cuts = sorted({float(b) for b in breakpoints if t0 < float(b) < t1})
+    edges = [t0, *cuts, t1]
+    ts, zs = [], []
+    stats = {"nfev": 0, "njev": 0, "nlu": 0, "method": method, "rtol": rtol, "atol": atol,
+             "segments": len(edges) - 1}
+    z = z0
+    message = ""
+    for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
+        last = k == len(edges) - 2
+        keep = t_eval[(t_eval >= a) & ((t_eval <= b) if last else (t_eval < b))]
+        # always evaluate at b too: the state there starts the next segment
+        seg_eval = keep if (keep.size and keep[-1] == b) else np.append(keep, b)
+        sol = solve_ivp(fun, (a, b), z, method=method, rtol=rtol, atol=atol, t_eval=seg_eval,
+                        **options)
+        stats["nfev"] += int(sol.nfev)
+        stats["njev"] += int(sol.njev)
+        stats["nlu"] += int(sol.nlu)
+        message = sol.message
+        if not sol.success:
+            raise SimulationError(f"integration failed at t = {sol.t[-1]:.6g} s ({method}): {sol.message}")
+        if not np.all(np.isfinite(sol.y)):
+            raise SimulationError(f"integration produced non-finite values ({method}) in [{a}, {b}] s")
+        ts.append(sol.t[: keep.size])
+        zs.append(sol.y[:, : keep.size])
+        z = sol.y[:, -1]
+    t = np.concatenate(ts)
+    Z = np.concatenate(zs, axis=1)
+    signals: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    for i, (name, unit) in enumerate(zip(model.state_names, model.state_units)):
+        signals[name] = Z[i].copy()
+        units[name] = unit
+    if model.n_inputs:
+        if controller is None:
+            u = np.zeros_like(t)
+        else:
+            u = np.array([float(np.squeeze(controller(ti, Z[:, j]))) for j, ti in enumerate(t)])
+        signals[model.input_names[0]] = u
+        units[model.input_names[0]] = "N"
+    signals["energy"] = np.asarray(model.energy(Z), dtype=float)
+    units["energy"] = "J"
+    return SimResult(t=t, signals=signals, units=units, state_names=model.state_names,
+                     success=True, message=message, stats=stats)
