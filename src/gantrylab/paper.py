@@ -52,3 +52,32 @@ def printed_match(value: float, printed: str) -> str | None:
     if v.quantize(quantum, rounding=ROUND_DOWN) == p:
         return "truncated"
     return None
+
+
+def energies():
+    """The paper's eqs. (2)-(8), typed as printed, as sympy expressions.
+
+    Returns
+    -------
+    dict
+        ``T1`` ... ``T5``, ``U1``, ``U2`` in the symbols of
+        :mod:`gantrylab.model.crane` (``theta(t)``, ``x(t)``).
+    """
+    import sympy as sp
+
+    from .model.crane import SYMBOLS, theta, x
+    from .model.lagrange import t
+
+    s = SYMBOLS
+    M, m1, m2, l, r, g, K = (s[n] for n in ("M", "m1", "m2", "l", "r", "g", "K"))
+    th, xd = theta.diff(t), x.diff(t)
+    half = sp.Rational(1, 2)
+    return {
+        "T1": half * M * xd**2,
+        "T2": half * m1 * (l**2 * th**2 + 2 * l * th * xd * sp.cos(theta) + xd**2),
+        "T3": half * m2 * (sp.Rational(1, 4) * l**2 * th**2 + l * th * xd * sp.cos(theta) + xd**2),
+        "T4": sp.Rational(1, 24) * m2 * th**2 * l**2,
+        "T5": half * m1 * th**2 * (sp.Rational(2, 5) * r**2),
+        "U1": half * K * x**2,
+        "U2": -g * l * sp.cos(theta) * (m1 + m2 / 2),
+    }

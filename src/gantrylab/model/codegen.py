@@ -23,12 +23,17 @@ ArgSpec = tuple  # (name, symbols, description)
 
 
 def _pack(shape, *entries):
-    """Stack scalar or array entries into an array of ``shape + broadcast shape``."""
+    """Stack scalar or array entries into an array of ``shape + broadcast shape``.
+
+    Real inputs give a float array; complex inputs (complex-step
+    differentiation) a complex one.
+    """
     try:
-        return np.array(entries, dtype=float).reshape(shape)
+        out = np.array(entries).reshape(shape)
     except ValueError:
-        arrays = np.broadcast_arrays(*[np.asarray(e, dtype=float) for e in entries])
-        return np.array(arrays).reshape(tuple(shape) + arrays[0].shape)
+        arrays = np.broadcast_arrays(*[np.asarray(e) for e in entries])
+        out = np.array(arrays).reshape(tuple(shape) + arrays[0].shape)
+    return out if out.dtype.kind in "fc" else out.astype(float)
 
 
 def _identifier(sym: sp.Symbol) -> str:

@@ -170,7 +170,7 @@ class NumericModel:
 
     def split(self, z):
         """Return ``(q, qd)`` from a state array of shape ``(2n, ...)``."""
-        z = np.asarray(z, dtype=float)
+        z = np.asarray(z)
         return z[self._q_idx], z[self._qd_idx]
 
     def _u(self, u):
@@ -178,7 +178,7 @@ class NumericModel:
             return np.zeros(0)
         if u is None:
             return np.zeros(self.n_inputs)
-        return np.atleast_1d(np.asarray(u, dtype=float))
+        return np.atleast_1d(np.asarray(u))
 
     # ------------------------------------------------------------ dynamics
     def mass_matrix(self, q) -> np.ndarray:
@@ -199,7 +199,7 @@ class NumericModel:
         q, qd = self.split(z)
         qdd = np.linalg.solve(self.functions.mass_matrix(q, self.p),
                               self.functions.forcing(q, qd, self._u(u), self.p))
-        out = np.empty(2 * self.n)
+        out = np.empty(2 * self.n, dtype=np.result_type(qdd, qd))
         out[self._q_idx] = qd
         out[self._qd_idx] = qdd
         return out
