@@ -164,7 +164,7 @@ def simulate(
         stats["nlu"] += int(sol.nlu)
         message = sol.message
         if not sol.success:
-            where = f"after t = {sol.t[-1]:.6g} s" if sol.t.size else f"in [{a:g}, {b:g}] s"
+            where = f"after t = {sol.t[-1]:.6g} s" if len(sol.t) else f"in [{a:g}, {b:g}] s"
             raise SimulationError(f"integration failed {where} ({method}): {sol.message}")
         if not np.all(np.isfinite(sol.y)):
             raise SimulationError(f"integration produced non-finite values ({method}) in [{a}, {b}] s")
