@@ -242,6 +242,11 @@ def load_params(path: str | Path) -> CraneParams:
     it; without it all nine parameters must be given.  A ``[crane]`` table may
     be used instead of top-level keys.
 
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+
     Examples
     --------
     A file that shortens the rope of the paper's crane::
@@ -308,7 +313,20 @@ def parse_override(text: str) -> tuple[str, float]:
 
 
 def apply_overrides(params: CraneParams, overrides: Iterable[str]) -> CraneParams:
-    """Apply ``name=value`` overrides in order and validate the result."""
+    """Apply ``name=value`` overrides in order and validate the result.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The starting values.
+    overrides : iterable of str
+        Items such as ``"l=0.3"`` (SI units); later items win.
+
+    Raises
+    ------
+    ParameterError
+        On a malformed item, an unknown name or a bad value.
+    """
     changes: dict[str, float] = {}
     for item in overrides:
         name, value = parse_override(item)

@@ -177,6 +177,23 @@ def level_x(model: NumericModel, level: float, theta: float = 0.0, branch: str =
 
 def initial_condition_on_level(model: NumericModel, level: float, theta: float = 0.0,
                                branch: str = "positive") -> np.ndarray:
-    """A state at rest on a potential level: ``(theta, 0, x, 0)`` with ``U = level``."""
+    """A state at rest on a potential level: ``(theta, 0, x, 0)`` with ``U = level``.
+
+    Parameters
+    ----------
+    model : NumericModel
+        A crane with the spring.
+    level : float
+        Energy level E [J].
+    theta : float, default 0
+        Pendulum angle [rad].
+    branch : {"positive", "negative"}
+        Sign of x.
+
+    Raises
+    ------
+    OptionError
+        See :func:`level_x`.
+    """
     xv = level_x(model, level, theta, branch)
     return model.state(theta=theta, x=xv)

@@ -188,6 +188,11 @@ def crane_coefficients(system: LagrangianSystem) -> dict[str, sp.Expr]:
     paper's eq. (14) should read), ``B`` the first moment of the pendulum
     mass per unit length, ``C`` the total translating mass.
 
+    Parameters
+    ----------
+    system : LagrangianSystem
+        A crane system from :func:`crane_system` (any configuration).
+
     Returns
     -------
     dict

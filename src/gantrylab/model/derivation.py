@@ -38,7 +38,23 @@ class NumericTerm:
 
 @dataclass(frozen=True)
 class Derivation:
-    """Everything :func:`derive` computed, as sympy objects and strings."""
+    """Everything :func:`derive` computed, as sympy objects and strings.
+
+    Parameters
+    ----------
+    system : LagrangianSystem
+        The derived symbolic system.
+    params : CraneParams
+        The parameter values of the numeric equations.
+    energies : dict
+        Named energy terms (``T1`` ... ``U2``).
+    coefficients : dict
+        ``J, A, B, C`` as sympy expressions.
+    coefficient_values : dict
+        The same at ``params``.
+    terms : list of NumericTerm
+        Every coefficient of the numeric equations, compared with the paper.
+    """
 
     system: LagrangianSystem
     params: CraneParams
