@@ -44,8 +44,22 @@ def test_switches_change_the_right_terms():
 
 @pytest.mark.parametrize("spring,friction,force", CONFIGS)
 def test_power_balance(spring, friction, force):
-    """dE/dt along the equations equals the power of the generalised forces, symbolically."""
-    assert crane_system(spring, friction, force).power_balance == 0
+    """dE/dt along the equations equals the power of the generalised forces, symbolically.
+
+    Substitutes the accelerations solved from M q'' = f into dE/dt, and compares with
+    F x' - b1 theta'^2 - b2 x'^2 typed from the physics (input power minus dissipation).
+    """
+    s = crane_system(spring, friction, force)
+    assert s.power_balance == 0
+    qdd = s.mass_matrix.LUsolve(s.forcing)
+    dE = sp.diff(s.energy, s.coordinates[0].args[0]).subs(dict(zip(s.accelerations, qdd)))
+    th_d, x_d = s.speeds
+    expected = 0
+    if force:
+        expected += sp.Symbol("F", real=True) * x_d
+    if friction:
+        expected -= SYMBOLS["b1"] * th_d**2 + SYMBOLS["b2"] * x_d**2
+    assert sp.simplify(dE - expected) == 0
 
 
 def test_mass_matrix_symmetric_and_pd_symbolically():
@@ -119,3 +133,34 @@ def test_equations_form():
     lhs = s.equations[0].lhs
     assert sp.simplify(lhs.subs({th_dd: 0, x_dd: 0}) - SYMBOLS["g"] * SYMBOLS["l"]
                        * (SYMBOLS["m1"] + SYMBOLS["m2"] / 2) * sp.sin(theta)) == 0
+
+
+def test_machinery_extends_to_hoisting():
+    """The same bodies with a varying rope length L(t) as a third coordinate (hoisting).
+
+    Nothing crane-specific is re-typed: the generic machinery derives a 3x3 system that
+    conserves energy and reduces to the fixed-length crane when L(t) = l.
+    """
+    from sympy.physics.vector import dynamicsymbols
+
+    from gantrylab.model.crane import crane_bodies, theta, x
+    from gantrylab.model.lagrange import LagrangianSystem, t
+
+    L = dynamicsymbols("L")
+    s = SYMBOLS
+    cart, rod, sphere = crane_bodies(L)
+    hoist = LagrangianSystem(
+        name="crane[hoist]", coordinates=(theta, x, L),
+        kinetic={"cart": cart.translational_energy(), "rod": rod.translational_energy() + rod.rotational_energy(),
+                 "sphere": sphere.translational_energy() + sphere.rotational_energy()},
+        potential={"gravity": rod.height_energy(s["g"]) + sphere.height_energy(s["g"])},
+        forces={}, parameters=tuple(SYMBOLS.values()))
+    Mm = hoist.mass_matrix
+    assert Mm.shape == (3, 3) and sp.simplify(Mm - Mm.T) == sp.zeros(3, 3)
+    assert hoist.power_balance == 0
+    fixed = crane_system(False, False, False)
+    sub = {L.diff(t, 2): 0, L.diff(t): 0}
+    for i in range(2):
+        row = (Mm[i, :2] * sp.Matrix(fixed.accelerations))[0] - hoist.forcing[i]
+        ref = (fixed.mass_matrix[i, :] * sp.Matrix(fixed.accelerations))[0] - fixed.forcing[i]
+        assert sp.simplify(row.xreplace(sub).subs(L, s["l"]) - ref) == 0

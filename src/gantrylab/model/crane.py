@@ -41,6 +41,7 @@ __all__ = [
     "crane_system",
     "crane_coefficients",
     "point_force",
+    "crane_bodies",
 ]
 
 #: Parameter symbols, in the order of :data:`gantrylab.params.FIELDS`.
@@ -90,7 +91,19 @@ def point_force(position: sp.Matrix, force: sp.Matrix, coordinates) -> sp.Matrix
     return (J.T * force).applyfunc(sp.simplify)
 
 
-def _bodies(rope_length: sp.Expr):
+def crane_bodies(rope_length: sp.Expr):
+    """The cart, rod and sphere as :class:`Body` objects for a given rope length.
+
+    Parameters
+    ----------
+    rope_length : sympy.Expr
+        The pendulum length: the symbol ``l``, or a coordinate ``L(t)`` for hoisting.
+
+    Returns
+    -------
+    (Body, Body, Body)
+        Cart, rod, sphere.
+    """
     s = SYMBOLS
     M, m1, m2, r = s["M"], s["m1"], s["m2"], s["r"]
     L = rope_length
@@ -137,7 +150,7 @@ def crane_system(spring: bool = True, friction: bool = False, force: bool = Fals
     M + m1 + m2
     """
     s = SYMBOLS
-    cart, rod, sphere = _bodies(s["l"])
+    cart, rod, sphere = crane_bodies(s["l"])
     kinetic = {
         "T1": cart.translational_energy(),
         "T2": sphere.translational_energy(),

@@ -205,13 +205,19 @@ class LagrangianSystem:
 
     @cached_property
     def power_balance(self) -> sp.Expr:
-        r"""Along solutions: :math:`\dot E - Q\cdot\dot q` (zero when time-invariant)."""
-        Mm, f = self.mass_matrix, self.forcing
-        qdd = Mm.LUsolve(f)
-        sub = dict(zip(self.accelerations, qdd))
-        dE = sp.diff(self.energy, t).xreplace(sub)
-        power = (self.generalized_forces.T * sp.Matrix(self.speeds))[0, 0]
-        return sp.simplify(dE - power)
+        r"""Energy balance residual: zero when :math:`\dot E = Q\cdot\dot q` along solutions.
+
+        Computes :math:`\dot E - \dot q^T r - Q\cdot\dot q` with :math:`r` the
+        Euler-Lagrange residual (:attr:`euler_lagrange`, zero along solutions),
+        as an identity in :math:`q, \dot q, \ddot q`.  It simplifies to zero for a
+        time-invariant system whose energy :math:`T + U` is consistent with its
+        equations; no symbolic solve is needed.
+        """
+        qd = sp.Matrix(self.speeds)
+        dE = sp.diff(self.energy, t)
+        power = (self.generalized_forces.T * qd)[0, 0]
+        residual = (qd.T * self.euler_lagrange)[0, 0]
+        return sp.simplify(sp.expand(dE - residual - power))
 
     # --------------------------------------------------- plain-symbol forms
     @cached_property
