@@ -91,7 +91,7 @@ def test_coefficients_are_read_off_the_mass_matrix():
     c = crane_coefficients(crane_system())
     s = SYMBOLS
     m1, m2, M, l, r = s["m1"], s["m2"], s["M"], s["l"], s["r"]
-    # the expected closed forms (the correct counterparts of eqs. (14)-(16))
+    # the expected closed forms (the correct counterparts of eqs. (16)-(18))
     assert sp.simplify(c["J"] - (m1 * l**2 + m2 * l**2 / 3 + sp.Rational(2, 5) * m1 * r**2)) == 0
     assert sp.simplify(c["B"] - (m1 + m2 / 2)) == 0
     assert sp.simplify(c["C"] - (M + m1 + m2)) == 0
@@ -101,7 +101,7 @@ def test_coefficients_are_read_off_the_mass_matrix():
 def test_numeric_coefficients_match_paper_to_printed_digits(paper):
     d = derive(paper, "free")
     printed = {(t.equation, t.term): t for t in d.terms if t.paper is not None}
-    # every printed coefficient of eqs. (18)-(19) is found among our terms
+    # every printed coefficient of eqs. (19)-(20) is found among our terms
     expected = {(eq, term) for eq, terms in paper_data.NUMERIC_EQUATIONS.items() for term in terms}
     assert set(printed) == expected
     for key, tm in printed.items():

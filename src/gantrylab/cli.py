@@ -98,7 +98,16 @@ def build_parser() -> argparse.ArgumentParser:
     _sim_options(p)
     _common(p, "out/simulate")
 
-    p = sub.add_parser("reproduce", help="run everything built so far (derive, energy, free response)")
+    p = sub.add_parser("modes", help="natural frequencies, normal modes, figures, nonlinear check")
+    p.add_argument("--no-check", action="store_true", help="skip the nonlinear small-amplitude check")
+    _common(p, "out/modes")
+
+    p = sub.add_parser("audit", help="the paper's printed formulas against the derivation")
+    p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
+    _common(p, "out/audit")
+
+    p = sub.add_parser("reproduce", help="run everything built so far (derive, energy, free response, "
+                                         "modes, audit)")
     _common(p, "out")
     return parser
 
@@ -112,7 +121,7 @@ def _params(args) -> CraneParams:
 
 def _emit(args, summary: dict, text: str) -> None:
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary.get("json", summary), indent=2))
     else:
         print(text)
 
@@ -148,6 +157,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             summary, text = commands.run_simulate_free(
                 params, out, t_end=args.t_end, dt=args.dt, method=args.method, rtol=args.rtol,
                 atol=args.atol, x0=args.x0, theta0=args.theta0, on_level=args.on_level)
+        elif args.command == "modes":
+            summary, text = commands.run_modes(params, out, check=not args.no_check)
+        elif args.command == "audit":
+            summary, text = commands.run_audit(params, out, markdown=args.markdown)
         elif args.command == "reproduce":
             summary, text = commands.run_reproduce(params, out, progress=not args.json)
         else:  # pragma: no cover - argparse restricts the choices

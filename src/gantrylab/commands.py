@@ -20,7 +20,8 @@ from .model.numeric import crane_model
 from .params import CraneParams
 from .sim import simulate
 
-__all__ = ["run_derive", "run_energy", "run_simulate_free", "run_reproduce"]
+__all__ = ["run_derive", "run_energy", "run_simulate_free", "run_modes", "run_audit", "run_reproduce",
+           "modal_check"]
 
 #: The paper's initial condition for the free response (Table 2): x(0) = 0.0624 m.
 PAPER_X0 = float(paper.INITIAL_X)
@@ -140,7 +141,7 @@ def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: f
 
 
 def run_reproduce(params: CraneParams, out: Path, progress: bool = True):
-    """Everything built so far: derivation, energy levels, free response."""
+    """Everything built so far: derivation, energy levels, free response, modes, audit."""
     import sys
 
     stages = [
@@ -148,6 +149,8 @@ def run_reproduce(params: CraneParams, out: Path, progress: bool = True):
         ("derive (forced)", lambda: run_derive(params, "forced", out / "derive_forced")),
         ("energy", lambda: run_energy(params, out / "energy")),
         ("free response", lambda: run_simulate_free(params, out / "free")),
+        ("modes", lambda: run_modes(params, out / "modes")),
+        ("audit", lambda: run_audit(params, out / "audit")),
     ]
     summary: dict = {"stages": {}}
     texts = []
@@ -158,6 +161,7 @@ def run_reproduce(params: CraneParams, out: Path, progress: bool = True):
         t0 = time.perf_counter()
         s, txt = job()
         s["seconds"] = time.perf_counter() - t0
+        s.pop("json", None)
         summary["stages"][name] = s
         texts.append(f"== {name} ({s['seconds']:.1f} s)\n{txt}")
     summary["seconds"] = time.perf_counter() - t_all
@@ -166,3 +170,92 @@ def run_reproduce(params: CraneParams, out: Path, progress: bool = True):
     write_json(out / "summary.json", {k: v for k, v in summary.items()})
     texts.append(f"Done in {summary['seconds']:.1f} s; {len(files) + 1} files under {out}/")
     return summary, "\n\n".join(texts)
+
+
+def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float = 30.0,
+                dt: float = 1e-3) -> dict:
+    """Nonlinear check of the modes: start on each mode at a small amplitude and measure.
+
+    Returns, per mode, the measured frequency, its relative error against the
+    linear one, and the leakage into the other normal coordinate
+    (max |xi_other| / max |xi_k|).
+    """
+    from .analysis.modes import measure_frequencies, mode_initial_state, normal_modes
+
+    modes = normal_modes(params)
+    model = crane_model(params, "free")
+    out = []
+    for k in range(2):
+        z0 = mode_initial_state(model, modes, k, theta_amplitude)
+        res = simulate(model, (0.0, t_end), z0, dt=dt, rtol=1e-12, atol=1e-15)
+        m = measure_frequencies(modes, res)
+        other = 1 - k
+        out.append({
+            "mode": k + 1,
+            "theta_amplitude_rad": theta_amplitude,
+            "omega_linear": float(modes.omega[k]),
+            "omega_measured": m["omega_measured"][k],
+            "relative_error": m["relative_error"][k],
+            "crossings": m["crossings"][k],
+            "leakage": m["xi_max"][other] / m["xi_max"][k],
+        })
+    return {"method": "normal coordinate of a run started on one mode at rest; period = slope of its "
+                      "upward zero crossings (cubic-spline roots) against their index",
+            "t_end_s": t_end, "dt_s": dt, "runs": out}
+
+
+def run_modes(params: CraneParams, out: Path, check: bool = True):
+    """Natural frequencies, modes, figures, and the nonlinear check."""
+    from .analysis.modes import closed_form_omega, normal_modes
+    from .plotting import save_figure
+    from .plotting.modes import modal_decomposition_plot, mode_shapes_plot
+
+    modes = normal_modes(params)
+    model = crane_model(params, "free")
+    closed = closed_form_omega(params)
+    e1, e2 = modes.orthogonality_errors()
+    summary = modes.as_dict()
+    summary["closed_form_omega_rad_s"] = closed.tolist()
+    summary["closed_form_vs_eigh_max_rel"] = float(np.max(np.abs(closed - modes.omega) / modes.omega))
+    summary["AtTA_minus_I_max"] = e1
+    summary["AtUA_minus_diag_max"] = e2
+    files = save_figure(mode_shapes_plot(modes, params), out / "mode_shapes")
+    small = simulate(model, (0.0, 10.0), model.state(x=1e-3), dt=0.002)
+    large = simulate(model, (0.0, 10.0), model.state(x=PAPER_X0), dt=0.002)
+    files += save_figure(modal_decomposition_plot(
+        [("small amplitude: x(0) = 1 mm (linear regime)", small),
+         (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large)], modes),
+        out / "modal_decomposition")
+    if check:
+        summary["nonlinear_check"] = modal_check(params)
+    files.append(write_json(out / "modes.json", summary))
+    summary["files"] = _rel(files)
+    lines = ["Natural frequencies (small oscillations about theta = 0, x = 0), lowest first:"]
+    for k in range(2):
+        lines.append(f"  mode {k + 1}: omega = {modes.omega[k]:.10f} rad/s, f = {modes.frequency_hz[k]:.8f} Hz, "
+                     f"T = {modes.period_s[k]:.8f} s; shape (theta, x) = ({modes.A[0, k]:.6g}, {modes.A[1, k]:.6g})")
+    lines.append(f"  closed forms vs generalised eigenproblem: max rel. difference "
+                 f"{summary['closed_form_vs_eigh_max_rel']:.1e}")
+    lines.append(f"  |A^T T A - I| = {e1:.1e}, |A^T U A - diag(w^2)| = {e2:.1e}")
+    if check:
+        for run in summary["nonlinear_check"]["runs"]:
+            lines.append(f"  nonlinear run on mode {run['mode']} (theta0 = {run['theta_amplitude_rad']:g} rad): "
+                         f"omega = {run['omega_measured']:.10f} rad/s, rel. error {run['relative_error']:.1e}, "
+                         f"leakage into the other mode {run['leakage']:.1e}")
+    lines.append("Wrote: " + ", ".join(summary["files"]))
+    return summary, "\n".join(lines)
+
+
+def run_audit(params: CraneParams, out: Path, markdown: bool = False):
+    """Audit of the paper's printed formulas: audit.txt, audit.md, audit.json."""
+    from .analysis.audit import audit
+
+    report = audit(params)
+    items = report.as_list()
+    files = [write_text(out / "audit.txt", report.text() + "\n"),
+             write_text(out / "audit.md", report.markdown() + "\n"),
+             write_json(out / "audit.json", items)]
+    summary = {"items": items, "counts": report.counts(), "files": _rel(files)}
+    summary["json"] = items  # `gantrylab audit --json` prints the list of items
+    text = report.markdown() if markdown else report.text()
+    return summary, text + "\nWrote: " + ", ".join(summary["files"])

@@ -198,7 +198,7 @@ def crane_coefficients(system: LagrangianSystem) -> dict[str, sp.Expr]:
 
     so these coefficients are extracted from it (not typed): ``J`` the
     pendulum's moment of inertia about the pivot, ``A = J / l**2`` (what the
-    paper's eq. (14) should read), ``B`` the first moment of the pendulum
+    paper's eq. (16) should read), ``B`` the first moment of the pendulum
     mass per unit length, ``C`` the total translating mass.
 
     Parameters

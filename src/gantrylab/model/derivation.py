@@ -77,13 +77,13 @@ class Derivation:
         lines += ["", "Mass matrix M(q):"]
         for i in range(s.n):
             lines.append("  [" + ", ".join(str(s.to_plain(e)) for e in s.mass_matrix.row(i)) + "]")
-        lines += ["", "Coefficients (read off M(q); the paper's eqs. (14)-(16)):"]
+        lines += ["", "Coefficients (read off M(q); the paper's eqs. (16)-(18)):"]
         for k, v in self.coefficients.items():
             lines.append(f"  {k} = {v} = {self.coefficient_values[k]:.10g}")
         lines += ["", f"Numeric equations at the given parameters:"]
         for name, eq in zip(s.coordinate_names(), self.numeric_equations()):
             lines.append(f"  [{name}]  {eq}")
-        lines += ["", "Numeric coefficients against the paper's eqs. (18)-(19):",
+        lines += ["", "Numeric coefficients against the paper's eqs. (19)-(20):",
                   f"  {'equation':8s} {'term':26s} {'ours':>14s} {'paper':>10s}  agreement"]
         for tm in self.terms:
             lines.append(f"  {tm.equation:8s} {tm.term:26s} {tm.value:14.8g} {tm.paper or '-':>10s}  "

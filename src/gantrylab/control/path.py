@@ -1,0 +1,91 @@
+r"""Reference paths for the cart.
+
+The paper's path (its eq. (50)) is
+
+.. math::
+
+    x^*(t) = \frac{d}{2}\tanh\!\Big(\alpha\big(t - \tfrac{T}{2}\big)\Big) + \frac{d}{2},
+
+with ``d`` the distance to travel [m], ``T`` the time scale [s] (the move is
+centred at ``T/2``) and ``alpha`` the steepness [1/s].  The derivatives are
+obtained from this one expression with sympy and generated as code.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from ..errors import OptionError
+from ..model.codegen import generate_function
+
+__all__ = ["TanhPath", "PATH_DEFAULTS"]
+
+#: The defaults of the paper's Section 5 as used throughout gantrylab: d [m], T [s], alpha [1/s].
+PATH_DEFAULTS = {"d": 0.5, "T": 10.0, "alpha": 1.5}
+
+
+@lru_cache(maxsize=None)
+def _path_functions():
+    t, d, T, alpha = sp.symbols("t d T alpha", real=True)
+    x = d / 2 * sp.tanh(alpha * (t - T / 2)) + d / 2
+    derivs = [x] + [sp.diff(x, t, k) for k in (1, 2, 3)]
+    return generate_function(
+        "tanh_path", [("tt", (t,), "time [s]"), ("p", (d, T, alpha), "path parameters")],
+        sp.Matrix(derivs), "x*, x*', x*'', x*''' of the tanh path.", "shape (4, ...)", as_vector=True)
+
+
+@dataclass(frozen=True)
+class TanhPath:
+    """The paper's tanh reference path for the cart, with analytic derivatives.
+
+    Parameters
+    ----------
+    d : float, default 0.5
+        Distance to travel [m], > 0.
+    T : float, default 10
+        Time scale [s] (the path is centred at T/2), > 0.
+    alpha : float, default 1.5
+        Steepness [1/s], > 0.
+
+    Examples
+    --------
+    >>> p = TanhPath()
+    >>> round(float(p.position(5.0)), 12)
+    0.25
+    """
+
+    d: float = PATH_DEFAULTS["d"]
+    T: float = PATH_DEFAULTS["T"]
+    alpha: float = PATH_DEFAULTS["alpha"]
+
+    def __post_init__(self) -> None:
+        for name, unit in (("d", "m"), ("T", "s"), ("alpha", "1/s")):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise OptionError(f"path option {name} [{unit}] = {v!r} is invalid; allowed: a finite number > 0")
+            object.__setattr__(self, name, float(v))
+
+    def derivatives(self, t) -> np.ndarray:
+        """``(x*, x*', x*'', x*''')`` at times ``t``, shape ``(4,) + shape(t)``."""
+        return _path_functions()(np.asarray(t, dtype=float)[None], (self.d, self.T, self.alpha))
+
+    def position(self, t):
+        """x*(t) [m]."""
+        return self.derivatives(t)[0]
+
+    def velocity(self, t):
+        """x*'(t) [m/s]."""
+        return self.derivatives(t)[1]
+
+    def acceleration(self, t):
+        """x*''(t) [m/s^2]."""
+        return self.derivatives(t)[2]
+
+    def describe(self) -> str:
+        """The options, for captions: ``d = 0.5 m, T = 10 s, alpha = 1.5 1/s``."""
+        return f"d = {self.d:g} m, T = {self.T:g} s, alpha = {self.alpha:g} 1/s"
