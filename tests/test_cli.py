@@ -128,7 +128,7 @@ def test_reproduce(capsys, tmp_path):
     code, out, err = run(capsys, "reproduce", "--json", "--out", str(tmp_path))
     data = json.loads(out)
     assert code == 0
-    assert set(data["stages"]) == {"derive", "derive (forced)", "energy", "free response"}
+    assert set(data["stages"]) == {"derive", "derive (forced)", "energy", "free response", "modes", "audit"}
     assert (tmp_path / "summary.json").exists()
     for f in data["files"]:
         assert (tmp_path / f.split(str(tmp_path) + "/")[-1]).exists()
