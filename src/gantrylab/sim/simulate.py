@@ -14,6 +14,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..control.base import Controller
 from ..errors import OptionError, SimulationError
 from ..model.numeric import NumericModel
 from .result import SimResult
@@ -40,7 +41,7 @@ def simulate(
     t_span: Sequence[float],
     z0,
     *,
-    controller: Callable[[float, np.ndarray], float] | None = None,
+    controller: Controller | Callable[[float, np.ndarray], float] | None = None,
     method: str = "DOP853",
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
@@ -48,6 +49,7 @@ def simulate(
     t_eval=None,
     breakpoints: Sequence[float] = (),
     max_step: float = math.inf,
+    substeps: int = 1,
 ) -> SimResult:
     r"""Simulate the crane from ``z0`` over ``t_span``.
 
@@ -59,10 +61,12 @@ def simulate(
         Start and end time [s], end > start.
     z0 : array_like, shape (4,)
         Initial state :math:`(\theta, \dot\theta, x, \dot x)` in SI units.
-    controller : callable, optional
-        ``controller(t, z) -> u``, the input (force [N]) as a function of time
-        and state: an open-loop input ignores ``z``.  Required to be ``None``
-        for a model without inputs.  Exceptions it raises propagate unchanged.
+    controller : Controller or callable, optional
+        A :class:`~gantrylab.control.base.Controller` (with internal states,
+        continuous or sampled at its ``Ts`` with a zero-order hold), or a
+        plain function ``controller(t, z) -> u`` (force [N]) without states.
+        Must be ``None`` for a model without inputs.  Exceptions it raises
+        propagate unchanged.
     method : str, default ``"DOP853"``
         One of :data:`METHODS`.
     rtol, atol : float, default 1e-10, 1e-12
@@ -75,12 +79,21 @@ def simulate(
         Times where the input is discontinuous; the integration restarts there.
     max_step : float, optional
         Largest integrator step [s].
+    substeps : int, default 1
+        RK4 steps per sample period for a sampled controller.
 
     Returns
     -------
     SimResult
         Signals ``theta, theta_dot, x, x_dot`` (and ``F`` when the model has an
-        input), ``energy``; statistics in ``stats``.
+        input), ``energy``, the controller's internal states and its extra
+        signals (references); statistics in ``stats``.
+
+    Notes
+    -----
+    A sampled controller is simulated with a fixed-step RK4 (order 4) of
+    ``substeps`` steps per sample period; ``method``, ``rtol`` and ``atol`` then
+    do not apply.  ``dt`` must be a whole multiple of ``Ts``.
 
     Raises
     ------
@@ -133,12 +146,50 @@ def simulate(
                 or t_eval[0] < t0 or t_eval[-1] > t1:
             raise OptionError("t_eval must be a non-empty increasing array inside t_span")
 
-    if controller is None:
-        def fun(t, z):
-            return model.rhs(t, z)
+    if controller is not None and not isinstance(controller, Controller):
+        controller = _Static(controller)
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise OptionError(f"substeps = {substeps!r} is invalid; allowed: an integer >= 1")
+    if controller is not None and controller.Ts is not None:
+        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, t_eval, int(substeps))
+        message = "fixed-step RK4 with a zero-order-hold sampled controller"
     else:
-        def fun(t, z):
-            return model.rhs(t, z, controller(t, z))
+        t, Z, S, U, stats, message = _run_continuous(model, controller, t0, t1, z0, t_eval, method, rtol,
+                                                    atol, max_step, breakpoints)
+    return _result(model, controller, t, Z, S, U, stats, message)
+
+
+class _Static(Controller):
+    """Wraps a plain function ``(t, z) -> u`` as a controller without states."""
+
+    def __init__(self, fn):
+        self._fn = fn
+
+    def output(self, t, z, s):
+        return self._fn(t, z)
+
+
+def _run_continuous(model, controller, t0, t1, z0, t_eval, method, rtol, atol, max_step, breakpoints):
+    ns = 2 * model.n
+    if controller is None:
+        nc = 0
+
+        def fun(t, y):
+            return model.rhs(t, y)
+        y0 = z0
+    else:
+        nc = controller.n_states
+        s0 = np.asarray(controller.initial_state(t0, z0), dtype=float).reshape(nc)
+
+        def fun(t, y):
+            z, s = y[:ns], y[ns:]
+            u = controller.output(t, z, s)
+            dz = model.rhs(t, z, u)
+            if nc:
+                return np.concatenate([dz, np.asarray(controller.derivative(t, z, s), dtype=float)])
+            return dz
+        y0 = np.concatenate([z0, s0])
+        breakpoints = tuple(breakpoints) + tuple(controller.breakpoints())
 
     options: dict = {"max_step": max_step}
     if method in ("Radau", "BDF", "LSODA") and controller is None:
@@ -147,17 +198,17 @@ def simulate(
 
     cuts = sorted({float(b) for b in breakpoints if t0 < float(b) < t1})
     edges = [t0, *cuts, t1]
-    ts, zs = [], []
+    ts, ys = [], []
     stats = {"nfev": 0, "njev": 0, "nlu": 0, "method": method, "rtol": rtol, "atol": atol,
              "segments": len(edges) - 1}
-    z = z0
+    y = y0
     message = ""
     for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
         last = k == len(edges) - 2
         keep = t_eval[(t_eval >= a) & ((t_eval <= b) if last else (t_eval < b))]
         # always evaluate at b too: the state there starts the next segment
         seg_eval = keep if (keep.size and keep[-1] == b) else np.append(keep, b)
-        sol = solve_ivp(fun, (a, b), z, method=method, rtol=rtol, atol=atol, t_eval=seg_eval,
+        sol = solve_ivp(fun, (a, b), y, method=method, rtol=rtol, atol=atol, t_eval=seg_eval,
                         **options)
         stats["nfev"] += int(sol.nfev)
         stats["njev"] += int(sol.njev)
@@ -169,23 +220,83 @@ def simulate(
         if not np.all(np.isfinite(sol.y)):
             raise SimulationError(f"integration produced non-finite values ({method}) in [{a}, {b}] s")
         ts.append(sol.t[: keep.size])
-        zs.append(sol.y[:, : keep.size])
-        z = sol.y[:, -1]
+        ys.append(sol.y[:, : keep.size])
+        y = sol.y[:, -1]
     t = np.concatenate(ts)
-    Z = np.concatenate(zs, axis=1)
+    Y = np.concatenate(ys, axis=1)
+    Z, S = Y[:ns], Y[ns:]
+    if controller is None:
+        U = None
+    else:
+        U = np.array([float(np.squeeze(controller.output(ti, Z[:, j], S[:, j]))) for j, ti in enumerate(t)])
+    return t, Z, S, U, stats, message
+
+
+def _run_sampled(model, controller, t0, t1, z0, t_eval, substeps):
+    Ts = float(controller.Ts)
+    if not (math.isfinite(Ts) and Ts > 0):
+        raise OptionError(f"Ts = {controller.Ts!r} is invalid; allowed: a finite number > 0 [s]")
+    n_samples = int(round((t1 - t0) / Ts))
+    if abs(n_samples * Ts - (t1 - t0)) > 1e-9 * max(1.0, t1 - t0):
+        raise OptionError(f"t_span length {t1 - t0:g} s is not a whole number of samples Ts = {Ts:g} s")
+    k_eval = np.round((t_eval - t0) / Ts).astype(int)
+    if np.any(np.abs(t0 + k_eval * Ts - t_eval) > 1e-9 * max(1.0, t1)):
+        raise OptionError(f"output times must be whole multiples of Ts = {Ts:g} s (choose dt accordingly)")
+    ns = 2 * model.n
+    nc = controller.n_states
+    h = Ts / substeps
+    z = z0.copy()
+    s = np.asarray(controller.initial_state(t0, z0), dtype=float).reshape(nc)
+    want = np.zeros(n_samples + 1, dtype=bool)
+    want[k_eval] = True
+    out_z, out_s, out_u, out_t = [], [], [], []
+    rhs = model.rhs
+    nfev = 0
+    for k in range(n_samples + 1):
+        tk = t0 + k * Ts
+        u = float(np.squeeze(controller.output(tk, z, s)))
+        if want[k]:
+            out_t.append(tk)
+            out_z.append(z.copy())
+            out_s.append(s.copy())
+            out_u.append(u)
+        if k == n_samples:
+            break
+        s_next = np.asarray(controller.step(tk, z, s), dtype=float).reshape(nc)
+        for j in range(substeps):
+            t = tk + j * h
+            k1 = rhs(t, z, u)
+            k2 = rhs(t + h / 2, z + h / 2 * k1, u)
+            k3 = rhs(t + h / 2, z + h / 2 * k2, u)
+            k4 = rhs(t + h, z + h * k3, u)
+            z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        nfev += 4 * substeps
+        if not np.all(np.isfinite(z)):
+            raise SimulationError(f"sampled simulation produced non-finite values at t = {tk + Ts:.6g} s")
+        s = s_next
+    stats = {"nfev": nfev, "njev": 0, "nlu": 0, "method": "RK4 (fixed step, order 4)", "Ts": Ts,
+             "step": h, "segments": n_samples}
+    return (np.array(out_t), np.array(out_z).T, np.array(out_s).T.reshape(nc, -1), np.array(out_u),
+            stats)
+
+
+def _result(model, controller, t, Z, S, U, stats, message):
     signals: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
     for i, (name, unit) in enumerate(zip(model.state_names, model.state_units)):
         signals[name] = Z[i].copy()
         units[name] = unit
     if model.n_inputs:
-        if controller is None:
-            u = np.zeros_like(t)
-        else:
-            u = np.array([float(np.squeeze(controller(ti, Z[:, j]))) for j, ti in enumerate(t)])
-        signals[model.input_names[0]] = u
+        signals[model.input_names[0]] = np.zeros_like(t) if U is None else U
         units[model.input_names[0]] = "N"
     signals["energy"] = np.asarray(model.energy(Z), dtype=float)
     units["energy"] = "J"
+    if controller is not None:
+        for name, (values, unit) in controller.signals(t, Z, S).items():
+            signals[name] = np.asarray(values, dtype=float)
+            units[name] = unit
+        for i, name in enumerate(controller.state_names):
+            signals[name] = S[i].copy()
+            units[name] = getattr(controller, "state_units", {}).get(name, "")
     return SimResult(t=t, signals=signals, units=units, state_names=model.state_names,
                      success=True, message=message, stats=stats)

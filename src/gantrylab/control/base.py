@@ -1,0 +1,96 @@
+r"""The controller interface shared by every controller and by every simulator.
+
+A controller is a dynamic system of its own: internal states :math:`s`
+(integrators, derivative filters, reference generators), a law for their
+evolution and an output, the force :math:`F` on the cart:
+
+.. math::
+
+    \dot s = g(t, z, s), \qquad F = h(t, z, s).
+
+*Continuous* controllers (``Ts is None``) are simulated with the plant as one
+augmented ODE in :math:`(z, s)`, so the same integrator (scipy's, MuJoCo's
+RK4 stages, the batch kernel) advances both.  *Sampled* controllers
+(``Ts > 0``) are evaluated at :math:`t_k = t_0 + k\,T_s`: the output
+:math:`F_k = h(t_k, z_k, s_k)` is held over :math:`[t_k, t_{k+1})` (zero-order
+hold) and the internal state steps as :math:`s_{k+1} = s_k + T_s\,g(t_k, z_k, s_k)`
+(forward Euler, as a digital controller does), unless a controller overrides
+:meth:`Controller.step`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["Controller", "OpenLoop"]
+
+
+class Controller:
+    """Base class: a controller with ``n_states`` internal states.
+
+    Subclasses set :attr:`state_names` and :attr:`Ts`, and implement
+    :meth:`initial_state`, :meth:`derivative` and :meth:`output`.
+    Controllers are immutable: the internal state is passed in and out.
+    """
+
+    #: Names of the internal states (length ``n_states``).
+    state_names: tuple[str, ...] = ()
+    #: Sampling period [s]; ``None`` for a continuous controller.
+    Ts: float | None = None
+
+    @property
+    def n_states(self) -> int:
+        """Number of internal states."""
+        return len(self.state_names)
+
+    def initial_state(self, t0: float, z0: np.ndarray) -> np.ndarray:
+        """Internal state at the start, given the plant's initial state."""
+        return np.zeros(self.n_states)
+
+    def derivative(self, t: float, z: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """ds/dt of the internal states."""
+        return np.zeros(self.n_states)
+
+    def output(self, t: float, z: np.ndarray, s: np.ndarray) -> float:
+        """The force on the cart [N]."""
+        raise NotImplementedError
+
+    def step(self, t: float, z: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Internal state at the next sample (sampled controllers): forward Euler by default."""
+        return s + self.Ts * self.derivative(t, z, s)
+
+    def signals(self, t: np.ndarray, Z: np.ndarray, S: np.ndarray) -> dict[str, tuple[np.ndarray, str]]:
+        """Extra named signals to record (e.g. references), ``name -> (values, unit)``."""
+        return {}
+
+    def breakpoints(self) -> tuple[float, ...]:
+        """Times where the output is discontinuous in time (e.g. a force switched off)."""
+        return ()
+
+
+class OpenLoop(Controller):
+    """A force that depends on time only: ``F = force(t)``.
+
+    Parameters
+    ----------
+    force : callable
+        ``force(t) -> F`` [N].
+    breaks : sequence of float
+        Times where ``force`` jumps (the integration restarts there).
+
+    Examples
+    --------
+    The paper's open-loop input (Figs. 9, 10): 0.1 N for 2 s, then 0.
+
+    >>> step = OpenLoop(lambda t: 0.1 if t < 2.0 else 0.0, breaks=(2.0,))
+    """
+
+    def __init__(self, force, breaks=()):
+        self._force = force
+        self._breaks = tuple(float(b) for b in breaks)
+
+    def output(self, t, z, s):
+        return float(self._force(t))
+
+    def breakpoints(self):
+        return self._breaks
