@@ -163,3 +163,10 @@ def printed():
         # (50), with d, T, alpha
         "x_star": None,
     }
+
+
+#: Tables 3 and 4: the PID gains the paper tuned (parallel form), theta loop and x loop.
+GAINS = {
+    "theta": {"kp": 3.0, "ki": 0.25, "kd": 0.5},   # Table 3
+    "x": {"kp": 0.01, "ki": 1.7, "kd": 2.0},       # Table 4
+}

@@ -130,7 +130,7 @@ def simulate(
         raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: finite values")
     if controller is not None and model.n_inputs == 0:
         raise OptionError("controller given, but the model has no input (use config 'forced' or 'full')")
-    if controller is not None and not callable(controller):
+    if controller is not None and not isinstance(controller, Controller) and not callable(controller):
         raise OptionError(f"controller must be callable (t, z) -> u, got {type(controller).__name__}")
     max_step = _check_positive("max_step", max_step) if max_step != math.inf else math.inf
 

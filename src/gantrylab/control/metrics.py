@@ -1,0 +1,135 @@
+r"""Metrics of a run that cannot be gamed: tracking, arrival, sway, effort.
+
+All metrics are computed from a :class:`~gantrylab.sim.SimResult` of a
+closed-loop (or any forced) run and the path it was asked to follow.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import trapezoid
+
+from ..errors import OptionError
+
+__all__ = ["run_metrics", "step_metrics", "decay_rate"]
+
+
+def _last_outside(t, y, center, band):
+    outside = np.abs(y - center) > band
+    if not outside.any():
+        return float(t[0])
+    k = int(np.nonzero(outside)[0][-1])
+    return float(t[min(k + 1, t.size - 1)]) if k + 1 < t.size else math.inf
+
+
+def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 0.02) -> dict:
+    r"""Metrics of a path-following run.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (signals ``theta, x, x_dot`` and ``F``).
+    path : TanhPath
+        The path asked for (distance ``d``, time scale ``T``).
+    residual_delay : float, default 3
+        The residual sway is measured over :math:`t \ge T + \text{residual\_delay}` [s].
+    settle_band : float, default 0.02
+        Settling band as a fraction of ``d`` (2 %).
+
+    Returns
+    -------
+    dict
+        ``rms_tracking_error_m``, ``max_tracking_error_m`` (x - x* over the run),
+        ``overshoot_m`` and ``overshoot_percent`` (max x - d, >= 0), ``goes_back_m``
+        (largest retreat of x after its maximum before the end, >= 0),
+        ``settling_time_s`` (last exit from d +- 2 % d; inf if it never settles),
+        ``settling_after_T_s``, ``max_sway_rad``/``_deg``,
+        ``residual_sway_rad``/``_deg`` (max |theta| after T + residual_delay),
+        ``final_position_error_m``, ``max_force_N``, ``control_energy_N2s``
+        (:math:`\int F^2 dt`) and ``mechanical_work_J`` (:math:`\int |F\dot x| dt`).
+    """
+    t = result.t
+    x = result["x"]
+    th = result["theta"]
+    F = result["F"] if "F" in result.names else np.zeros_like(t)
+    xr = path.position(t)
+    d, T = path.d, path.T
+    err = x - xr
+    i_max = int(np.argmax(x))
+    back = float(x[i_max] - x[i_max:].min()) if i_max < t.size - 1 else 0.0
+    settle = _last_outside(t, x, d, settle_band * d)
+    tail = t >= T + residual_delay
+    if not tail.any():
+        raise OptionError(f"the run ends at {t[-1]:g} s, before T + residual_delay = {T + residual_delay:g} s; "
+                          "run longer to measure the residual sway")
+    return {
+        "path": {"d_m": d, "T_s": T, "alpha_1_s": path.alpha},
+        "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
+        "max_tracking_error_m": float(np.max(np.abs(err))),
+        "overshoot_m": float(max(0.0, x.max() - d)),
+        "overshoot_percent": float(max(0.0, x.max() - d) / d * 100),
+        "goes_back_m": back,
+        "settling_time_s": settle,
+        "settling_after_T_s": settle - T,
+        "max_sway_rad": float(np.max(np.abs(th))),
+        "max_sway_deg": float(np.degrees(np.max(np.abs(th)))),
+        "residual_sway_rad": float(np.max(np.abs(th[tail]))),
+        "residual_sway_deg": float(np.degrees(np.max(np.abs(th[tail])))),
+        "residual_window_s": [float(T + residual_delay), float(t[-1])],
+        "final_position_error_m": float(x[-1] - d),
+        "max_force_N": float(np.max(np.abs(F))),
+        "control_energy_N2s": float(trapezoid(F**2, t)),
+        "mechanical_work_J": float(trapezoid(np.abs(F * result["x_dot"]), t)),
+    }
+
+
+def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9)) -> dict:
+    """Step-response metrics with python-control's ``step_info`` definitions.
+
+    Parameters
+    ----------
+    t, y : array_like
+        Time and response to a unit (or any) step from 0; the final value is ``y[-1]``.
+    settling_threshold : float
+        Settling band, fraction of the final value.
+    rise_limits : (float, float)
+        Rise time from the first to the second fraction of the final value.
+
+    Returns
+    -------
+    dict
+        ``RiseTime, SettlingTime, Overshoot (%), Peak, PeakTime, SteadyStateValue``.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    yf = y[-1]
+    lo, hi = rise_limits
+
+    def first_cross(level):
+        k = int(np.nonzero(y >= level * yf)[0][0])
+        if k == 0:
+            return t[0]
+        return t[k - 1] + (level * yf - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1])
+
+    rise = first_cross(hi) - first_cross(lo)
+    outside = np.nonzero(np.abs(y - yf) > settling_threshold * abs(yf))[0]
+    settling = t[outside[-1] + 1] if outside.size and outside[-1] + 1 < t.size else t[0]
+    peak_idx = int(np.argmax(np.abs(y)))
+    return {"RiseTime": float(rise), "SettlingTime": float(settling),
+            "Overshoot": float(max(0.0, (y.max() - yf) / yf * 100)), "Peak": float(abs(y[peak_idx])),
+            "PeakTime": float(t[peak_idx]), "SteadyStateValue": float(yf)}
+
+
+def decay_rate(t, p) -> float:
+    r"""Growth (> 0) or decay (< 0) rate of a modal amplitude: slope of :math:`\log|p(t)|`.
+
+    ``p`` is a complex modal coordinate (projection on a left eigenvector);
+    the rate is the least-squares slope of ``log|p|`` against ``t``.
+    """
+    t = np.asarray(t, dtype=float)
+    a = np.abs(np.asarray(p))
+    if np.any(a == 0):
+        raise OptionError("the modal amplitude vanishes; start the run on the mode")
+    return float(np.polyfit(t, np.log(a), 1)[0])
