@@ -15,7 +15,7 @@ model = crane_model(params, "free")          # spring on, no friction, no force
 z0 = initial_condition_on_level(model, level=0.0, theta=0.0)
 res = simulate(model, (0.0, 10.0), z0, dt=0.01)
 
-print(f"x0 = {z0[2]:.10f} m (the paper rounds this to 0.0624)")
+print(f"x0 = {z0[2]:.10f} m (the paper truncates this to 0.0624)")
 print(f"final state: {res.final_state}")
 print(f"relative energy drift: {res.energy_drift(params.energy_scale):.2e}")
 

@@ -73,7 +73,7 @@ def test_jacobian_against_complex_step(paper, config):
     worst = 0.0
     for _ in range(20):
         z = rng.uniform([-2, -3, -0.1, -1], [2, 3, 0.1, 1])
-        u = rng.uniform(-2, 2, size=model.n_inputs)
+        u = rng.uniform(-2, 2, size=model.n_inputs) if model.n_inputs else None
         A, B = model.jacobian(z, u)
         for k in range(4):
             dz = np.zeros(4, dtype=complex)
@@ -103,7 +103,7 @@ def test_jacobian_against_finite_differences(paper, config):
     worst = 0.0
     for _ in range(20):
         z = rng.uniform([-0.8, -3, -0.07, -0.8], [0.8, 3, 0.07, 0.8])
-        u = rng.uniform(-0.5, 0.5, size=model.n_inputs)
+        u = rng.uniform(-0.5, 0.5, size=model.n_inputs) if model.n_inputs else None
         A, B = model.jacobian(z, u)
         scale = 1.0 + np.max(np.abs(model.rhs(0, z, u)))
         for k in range(4):

@@ -133,7 +133,7 @@ def _parse_levels(text: str) -> tuple[float, ...]:
         raise OptionError(f"--levels {text!r} is invalid; allowed: comma-separated numbers [J]") from None
     if not levels or not all(math.isfinite(v) for v in levels):
         raise OptionError(f"--levels {text!r} is invalid; allowed: comma-separated finite numbers [J]")
-    return levels
+    return tuple(sorted(set(levels)))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

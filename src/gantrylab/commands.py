@@ -259,3 +259,201 @@ def run_audit(params: CraneParams, out: Path, markdown: bool = False):
     summary["json"] = items  # `gantrylab audit --json` prints the list of items
     text = report.markdown() if markdown else report.text()
     return summary, text + "\nWrote: " + ", ".join(summary["files"])
+
+
+# ----------------------------------------------------------------------------- Section 5
+def _path_note(path) -> str:
+    return f"path: {path.describe()}"
+
+
+def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0,
+                  t_end: float = 10.0, dt: float = 0.01):
+    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
+    from .control.base import OpenLoop
+    from .errors import OptionError
+    from .plotting import response_plot, save_figure
+
+    if not duration < t_end:
+        raise OptionError(f"--duration {duration:g} s must be shorter than --t-end {t_end:g} s")
+    model = crane_model(params, "forced")
+    ctl = OpenLoop(lambda t: force if t < duration else 0.0, breaks=(duration,))
+    res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
+    files = [res.to_csv(out / "open_loop.csv")]
+    note = f"F = {force:g} N for {duration:g} s, then 0; b1 = {params.b1:g}, b2 = {params.b2:g}"
+    files += save_figure(response_plot(res, "theta", title=f"Open loop: $\\theta(t)$ (paper Fig. 9)\n{note}"),
+                         out / "open_loop_theta")
+    files += save_figure(response_plot(res, "x", title=f"Open loop: $x(t)$ (paper Fig. 10)\n{note}"),
+                         out / "open_loop_x")
+    summary = {"run": "open-loop", "force_N": force, "duration_s": duration, "t_end_s": t_end,
+               "final_state": res.final_state, "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
+               "x_final_m": float(res["x"][-1]), "solver": res.stats}
+    files.append(write_json(out / "open_loop.json", summary))
+    summary["files"] = _rel(files)
+    fs = res.final_state
+    text = (f"Open loop ({note}), 0-{t_end:g} s:\n"
+            f"  max |theta| = {summary['max_abs_theta_rad']:.6f} rad; final x = {fs['x']:.6f} m, "
+            f"x_dot = {fs['x_dot']:.3e} m/s\nWrote: " + ", ".join(summary["files"]))
+    return summary, text
+
+
+def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01):
+    """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result)."""
+    from .control.law import TwoLoopPID
+
+    model = crane_model(params, "forced")
+    t_end = path.T + 10.0 if t_end is None else t_end
+    res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
+    return model, res
+
+
+CLOSED_LOOP_COLUMNS = ("theta", "theta_dot", "x", "x_dot", "energy", "x_ref", "x_ref_dot", "theta_ref",
+                       "theta_ref_dot", "F")
+
+
+def write_closed_loop_csv(res, path: Path) -> Path:
+    """CSV with the columns of free.csv plus the references and F (units in the header)."""
+    from .io import atomic_path
+
+    cols = list(CLOSED_LOOP_COLUMNS)
+    data = np.column_stack([res.t] + [res[c] for c in cols])
+    header = ",".join(["t [s]"] + [f"{c} [{res.units[c]}]" for c in cols])
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt="%.17g")
+    return path
+
+
+def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | None = None,
+                    dt: float = 0.01, stem: str = "closed_loop"):
+    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
+    from .analysis.stability import stability
+    from .control.metrics import run_metrics
+    from .plotting import save_figure
+    from .plotting.control import tracking_plot
+
+    model, res = closed_loop_run(params, gains, path, t_end, dt)
+    metrics = run_metrics(res, path)
+    st = stability(model, gains)
+    note = f"{_path_note(path)}; gains '{gains.name}'"
+    files = [write_closed_loop_csv(res, out / f"{stem}.csv")]
+    files += save_figure(tracking_plot(res, [("theta", "theta_ref"), ("theta_dot", "theta_ref_dot")],
+                                       r"Closed loop: $\theta$ and $\dot\theta$ (paper Fig. 12)", note),
+                         out / f"{stem}_theta")
+    files += save_figure(tracking_plot(res, [("x", "x_ref"), ("x_dot", "x_ref_dot")],
+                                       r"Closed loop: $x$ and $\dot x$ (paper Fig. 13)", note),
+                         out / f"{stem}_x")
+    summary = {"run": "closed-loop", "gains": gains.as_dict(), "path": metrics["path"], "t_end_s": float(res.t[-1]),
+               "metrics": metrics, "stable": st.stable, "max_real_part": st.max_real_part,
+               "final_state": res.final_state, "solver": res.stats}
+    files.append(write_json(out / f"{stem}.json", summary))
+    summary["files"] = _rel(files)
+    m = metrics
+    text = (f"Closed loop, {gains.describe()}\n  {note}, 0-{res.t[-1]:g} s\n"
+            f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
+            f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
+            f"overshoot {m['overshoot_percent']:.3f} % of d; goes back {m['goes_back_m']:.3e} m\n"
+            f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
+            f"final error {m['final_position_error_m']:+.3e} m\n"
+            f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
+            f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
+            f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"]))
+    return summary, text
+
+
+def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t_end: float | None = None):
+    """Start the nonlinear loop on its slowest mode at a small amplitude and measure its rate.
+
+    Returns ``(predicted_rate, measured_rate)`` [1/s]: the real part of the
+    slowest physical eigenvalue, and the slope of log|w^H y(t)| with w its left
+    eigenvector and y the closed-loop state of the nonlinear run.
+    """
+    import scipy.linalg
+
+    from .analysis.stability import closed_loop_system, stability
+    from .control.law import TwoLoopPID
+    from .control.metrics import decay_rate
+
+    model = crane_model(params, "forced")
+    st = stability(model, gains)
+    sysl = closed_loop_system(model, gains)
+    A = np.asarray(sysl.A)
+    names = list(sysl.state_labels)
+    lam, W, V = scipy.linalg.eig(A, left=True, right=True)
+    k = int(np.argmin(np.abs(lam - st.slowest)))
+    v, w = V[:, k], W[:, k]
+    ctl = TwoLoopPID(model, gains, path=None)
+    # map the linear state order to the controller's: plant states then PID states
+    y0 = np.real(v) / np.max(np.abs(np.real(v))) * amplitude
+    z0 = y0[:4]
+    s0 = ctl.initial_state(0.0, z0)
+    for i, nm in enumerate(names[4:], start=4):
+        s0[list(ctl.state_names).index(nm.replace("pid_", ""))] = y0[i]
+    rate = abs(st.slowest_rate)
+    t_end = t_end if t_end is not None else min(60.0, 4.0 / max(rate, 1e-3))
+    model_res = _simulate_from(model, ctl, z0, s0, t_end)
+    Y = np.vstack([model_res["theta"], model_res["theta_dot"], model_res["x"], model_res["x_dot"]]
+                  + [model_res[nm.replace("pid_", "")] for nm in names[4:]])
+    p = w.conj() @ Y
+    return st.slowest_rate, decay_rate(model_res.t, p)
+
+
+def _simulate_from(model, ctl, z0, s0, t_end):
+    from .control.base import Controller
+
+    class _Start(Controller):
+        """The same controller started from a given internal state."""
+        state_names = ctl.state_names
+        state_units = ctl.state_units
+        Ts = ctl.Ts
+
+        def initial_state(self, t0, z):
+            return s0
+
+        def derivative(self, t, z, s):
+            return ctl.derivative(t, z, s)
+
+        def output(self, t, z, s):
+            return ctl.output(t, z, s)
+
+    return simulate(model, (0.0, t_end), z0, controller=_Start(), dt=0.01, rtol=1e-12, atol=1e-16)
+
+
+def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
+    """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
+    from .analysis.stability import stability
+    from .control.path import TanhPath
+    from .plotting import save_figure
+    from .plotting.control import block_diagram_plot, eigenvalue_plot
+
+    model = crane_model(params, "forced")
+    st = stability(model, gains)
+    predicted, measured = measured_slowest_rate(params, gains)
+    path = TanhPath()
+    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=0.05)
+    summary = st.as_dict()
+    summary["nonlinear_check"] = {
+        "method": "nonlinear loop started on the slowest mode at amplitude 1e-4 (regulation); rate = slope of "
+                  "log|w^H y(t)|, w the left eigenvector",
+        "predicted_rate_1_s": predicted, "measured_rate_1_s": measured,
+        "relative_difference": abs(measured - predicted) / abs(predicted) if predicted else None}
+    summary["long_run"] = {"t_end_s": long_run, "path": path.describe(),
+                           "max_abs_x_minus_d_after_T_m": float(np.max(np.abs(res["x"][res.t >= path.T] - path.d))),
+                           "x_final_m": float(res["x"][-1]), "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
+                           "max_abs_F_N": float(np.max(np.abs(res["F"])))}
+    files = save_figure(block_diagram_plot(gains), out / "block_diagram")
+    files += save_figure(eigenvalue_plot([st]), out / "eigenvalues")
+    from .plotting.control import tracking_plot
+
+    files += save_figure(tracking_plot(res, [("x", "x_ref"), ("theta", "theta_ref")],
+                                       f"Long run ({long_run:g} s) with gains '{gains.name}'", path.describe()),
+                         out / "long_run")
+    files.append(write_json(out / "stability.json", summary))
+    summary["files"] = _rel(files)
+    lr = summary["long_run"]
+    nc = summary["nonlinear_check"]
+    text = (st.text() + f"\nNonlinear check: slowest-mode rate measured {nc['measured_rate_1_s']:+.6f} 1/s vs "
+            f"predicted {nc['predicted_rate_1_s']:+.6f} 1/s (rel. diff. {nc['relative_difference']:.1e})\n"
+            f"Long nonlinear run along the default path ({path.describe()}), 0-{long_run:g} s: "
+            f"max |x - d| after T = {lr['max_abs_x_minus_d_after_T_m']:.4g} m, x(end) = {lr['x_final_m']:.4g} m, "
+            f"max |theta| = {lr['max_abs_theta_rad']:.4g} rad, max |F| = {lr['max_abs_F_N']:.4g} N\n"
+            "Wrote: " + ", ".join(summary["files"]))
+    return summary, text

@@ -14,6 +14,7 @@ __all__ = [
     "ConfigFileError",
     "OptionError",
     "SimulationError",
+    "OutputError",
 ]
 
 
@@ -31,6 +32,10 @@ class ConfigFileError(GantrylabError, ValueError):
 
 class OptionError(GantrylabError, ValueError):
     """A numerical or command option is invalid (names the option and its range)."""
+
+
+class OutputError(GantrylabError, OSError):
+    """An output file or folder cannot be written (names the path and the reason)."""
 
 
 class SimulationError(GantrylabError, RuntimeError):

@@ -7,7 +7,7 @@ compared against our derivation (``gantrylab derive``, and the audit).
 
 from __future__ import annotations
 
-from decimal import ROUND_DOWN, ROUND_HALF_EVEN, Decimal
+from decimal import ROUND_DOWN, ROUND_HALF_EVEN, Decimal, InvalidOperation, localcontext
 
 __all__ = ["NUMERIC_EQUATIONS", "INITIAL_X", "POTENTIAL_UT", "printed_match"]
 
@@ -44,13 +44,18 @@ def printed_match(value: float, printed: str) -> str | None:
         printed number, ``"truncated"`` if only truncation does, ``None`` if
         neither (a real disagreement).
     """
-    p = Decimal(printed)
-    quantum = Decimal(1).scaleb(p.as_tuple().exponent)
-    v = Decimal(repr(float(value)))
-    if v.quantize(quantum, rounding=ROUND_HALF_EVEN) == p:
-        return "rounded"
-    if v.quantize(quantum, rounding=ROUND_DOWN) == p:
-        return "truncated"
+    with localcontext() as ctx:
+        ctx.prec = 400
+        try:
+            p = Decimal(printed)
+            quantum = Decimal(1).scaleb(p.as_tuple().exponent)
+            v = Decimal(repr(float(value)))
+            if v.quantize(quantum, rounding=ROUND_HALF_EVEN) == p:
+                return "rounded"
+            if v.quantize(quantum, rounding=ROUND_DOWN) == p:
+                return "truncated"
+        except InvalidOperation:
+            return None
     return None
 
 

@@ -73,7 +73,10 @@ def _check_number(name: str, value: Any) -> float:
         raise ParameterError(
             f"{where} = {value!r} is not a number; allowed: {info.range_text()}"
         )
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:
+        raise ParameterError(f"{where} = {value!r} is not finite; allowed: {info.range_text()}") from None
     if not math.isfinite(v):
         raise ParameterError(f"{where} = {v!r} is not finite; allowed: {info.range_text()}")
     ok = v >= info.lower if info.lower_inclusive else v > info.lower
@@ -273,7 +276,9 @@ def load_params(path: str | Path) -> CraneParams:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigFileError(f"parameter file {str(p)!r} is not valid TOML: {exc}") from None
     if "crane" in data:
-        if not isinstance(data["crane"], dict) or len(data) != 1:
+        if not isinstance(data["crane"], dict):
+            raise ConfigFileError(f"parameter file {str(p)!r}: crane must be a table [crane] of parameters")
+        if len(data) != 1:
             raise ConfigFileError(
                 f"parameter file {str(p)!r}: use either a [crane] table or top-level keys, not both"
             )
@@ -302,6 +307,8 @@ def parse_override(text: str) -> tuple[str, float]:
     if name not in FIELDS:
         raise ParameterError(f"unknown parameter {name!r} in override {text!r}; known: {', '.join(FIELDS)}")
     try:
+        if "_" in value:
+            raise ValueError(value)
         number = float(value)
     except ValueError:
         info = FIELDS[name]

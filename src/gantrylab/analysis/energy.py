@@ -106,7 +106,12 @@ def potential_surface(
     TH, X = np.meshgrid(th, xs)
     q = np.array([TH, X])
     U = np.asarray(model.functions.potential_energy(q, model.p), dtype=float)
-    return EnergySurface(theta=th, x=xs, U=U, levels=tuple(float(v) for v in levels))
+    levels = tuple(sorted({float(v) for v in levels}))
+    for v in levels:
+        if not (math.isfinite(v) and U.min() < v < U.max()):
+            raise OptionError(f"level {v!r} J is outside the surface; allowed: between "
+                              f"{U.min():.6g} and {U.max():.6g} J on this grid")
+    return EnergySurface(theta=th, x=xs, U=U, levels=levels)
 
 
 @lru_cache(maxsize=None)
@@ -169,7 +174,9 @@ def level_x(model: NumericModel, level: float, theta: float = 0.0, branch: str =
     sub[sp.Symbol("theta", real=True)] = theta
     sub[sp.Symbol("E", real=True)] = level
     vals = [complex(sp.N(r.subs(sub), 20)) for r in roots]
-    real = sorted(v.real for v in vals if abs(v.imag) < 1e-14)
+    # at the boundary level the radicand is zero up to rounding: accept a tiny imaginary part
+    scale = max(1e-300, max(abs(v) for v in vals))
+    real = sorted(v.real for v in vals if abs(v.imag) <= 1e-6 * scale or abs(v.imag) < 1e-9)
     if not real:  # pragma: no cover - excluded by the check above
         raise OptionError(f"no real x on level {level} J at theta = {theta}")
     return real[-1] if branch == "positive" else real[0]

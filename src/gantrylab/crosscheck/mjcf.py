@@ -50,7 +50,7 @@ from ..model.crane import CONFIGS, CraneConfig
 from ..params import CraneParams
 from .parts import PAPER_CART_SIZE, PAPER_ROD_RADIUS
 
-__all__ = ["mjcf_xml", "write_mjcf", "mujoco_model", "resolve_config", "state_to_mujoco",
+__all__ = ["mjcf_xml", "write_mjcf", "mujoco_model", "resolve_config", "check_timestep", "state_to_mujoco",
            "state_from_mujoco", "HINGE_AXIS", "DEFAULT_TIMESTEP"]
 
 #: The hinge axis that makes MuJoCo's hinge angle equal gantrylab's theta.

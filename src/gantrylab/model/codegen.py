@@ -28,9 +28,9 @@ def _pack(shape, *entries):
     Real inputs give a float array; complex inputs (complex-step
     differentiation) a complex one.
     """
-    try:
+    if all(np.ndim(e) == 0 for e in entries):
         out = np.array(entries).reshape(shape)
-    except ValueError:
+    else:
         arrays = np.broadcast_arrays(*[np.asarray(e) for e in entries])
         out = np.array(arrays).reshape(tuple(shape) + arrays[0].shape)
     return out if out.dtype.kind in "fc" else out.astype(float)

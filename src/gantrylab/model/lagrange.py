@@ -205,13 +205,17 @@ class LagrangianSystem:
 
     @cached_property
     def power_balance(self) -> sp.Expr:
-        r"""Energy balance residual: zero when :math:`\dot E = Q\cdot\dot q` along solutions.
+        r"""Consistency of the energy with the equations (conservative part only).
 
         Computes :math:`\dot E - \dot q^T r - Q\cdot\dot q` with :math:`r` the
         Euler-Lagrange residual (:attr:`euler_lagrange`, zero along solutions),
         as an identity in :math:`q, \dot q, \ddot q`.  It simplifies to zero for a
-        time-invariant system whose energy :math:`T + U` is consistent with its
-        equations; no symbolic solve is needed.
+        time-invariant system whose kinetic energy is a quadratic form in the
+        velocities, so that :math:`E = T + U` is the conserved quantity of the
+        conservative equations.  The generalised forces cancel in it by
+        construction: whether they have the right sign and size must be checked
+        against an independently stated power (the tests do, with
+        :math:`F\dot x - b_1\dot\theta^2 - b_2\dot x^2`).
         """
         qd = sp.Matrix(self.speeds)
         dE = sp.diff(self.energy, t)

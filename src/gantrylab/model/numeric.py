@@ -50,10 +50,18 @@ class GeneratedFunctions:
 _CACHE: dict[str, GeneratedFunctions] = {}
 
 
+def _system_key(system: LagrangianSystem) -> str:
+    """A key that identifies a system by its content (not just its name)."""
+    parts = [system.coordinates, tuple(system.kinetic.items()), tuple(system.potential.items()),
+             tuple(system.forces.items()), system.parameters, system.inputs]
+    return sp.srepr(parts)
+
+
 def generate_numeric(system: LagrangianSystem) -> GeneratedFunctions:
-    """Generate (once per system name) the numeric functions of a system."""
-    if system.name in _CACHE:
-        return _CACHE[system.name]
+    """Generate (once per distinct system) the numeric functions of a system."""
+    key = _system_key(system)
+    if key in _CACHE:
+        return _CACHE[key]
     ps = system.plain_symbols
     q, qd = ps["q"], ps["qd"]
     u = tuple(system.inputs)
@@ -91,7 +99,7 @@ def generate_numeric(system: LagrangianSystem) -> GeneratedFunctions:
                                    f"Jacobian of vec(M) (row-major) with respect to q, {nm}.",
                                    "shape (n*n, n, ...)"),
     )
-    _CACHE[system.name] = fns
+    _CACHE[key] = fns
     return fns
 
 
@@ -175,10 +183,15 @@ class NumericModel:
 
     def _u(self, u):
         if self.n_inputs == 0:
+            if u is not None:
+                raise OptionError("an input was given, but this model has none (use config 'forced' or 'full')")
             return np.zeros(0)
         if u is None:
             return np.zeros(self.n_inputs)
-        return np.atleast_1d(np.asarray(u))
+        uu = np.atleast_1d(np.asarray(u))
+        if uu.shape != (self.n_inputs,):
+            raise OptionError(f"input has shape {uu.shape}; allowed: ({self.n_inputs},) = {self.input_names}")
+        return uu
 
     # ------------------------------------------------------------ dynamics
     def mass_matrix(self, q) -> np.ndarray:

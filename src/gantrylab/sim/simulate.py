@@ -25,6 +25,8 @@ __all__ = ["simulate", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL"]
 METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
 DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-12
+#: Largest number of output samples a call may ask for.
+MAX_SAMPLES = 10_000_000
 
 
 def _check_positive(name: str, value, allow_none=False):
@@ -45,7 +47,7 @@ def simulate(
     method: str = "DOP853",
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
-    dt: float | None = 0.01,
+    dt: float = 0.01,
     t_eval=None,
     breakpoints: Sequence[float] = (),
     max_step: float = math.inf,
@@ -71,7 +73,7 @@ def simulate(
         One of :data:`METHODS`.
     rtol, atol : float, default 1e-10, 1e-12
         Integrator tolerances.
-    dt : float or None, default 0.01
+    dt : float, default 0.01
         Output sampling period [s]; ignored when ``t_eval`` is given.
     t_eval : array_like, optional
         Explicit output times inside ``t_span``.
@@ -136,13 +138,17 @@ def simulate(
 
     if t_eval is None:
         dt = _check_positive("dt", dt)
+        if (t1 - t0) / dt > MAX_SAMPLES:
+            raise OptionError(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most "
+                              f"{MAX_SAMPLES:.0e} (raise dt or shorten t_span)")
         n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
         t_eval = t0 + dt * np.arange(n_out + 1)
         if t1 - t_eval[-1] > 1e-9 * dt:
             t_eval = np.append(t_eval, t1)
     else:
         t_eval = np.asarray(t_eval, dtype=float)
-        if t_eval.ndim != 1 or t_eval.size == 0 or np.any(np.diff(t_eval) <= 0) \
+        if t_eval.ndim != 1 or t_eval.size == 0 or not np.all(np.isfinite(t_eval)) \
+                or t_eval.size > MAX_SAMPLES or np.any(np.diff(t_eval) <= 0) \
                 or t_eval[0] < t0 or t_eval[-1] > t1:
             raise OptionError("t_eval must be a non-empty increasing array inside t_span")
 
