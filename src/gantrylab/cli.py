@@ -57,7 +57,8 @@ def _common(p: argparse.ArgumentParser, out_default: str) -> None:
 
 def _sim_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("integration")
-    g.add_argument("--t-end", type=_positive, default=10.0, help="end time [s] (default 10)")
+    g.add_argument("--t-end", type=_positive, default=None,
+                   help="end time [s] (default 10; closed loop: T + 10)")
     g.add_argument("--dt", type=_positive, default=0.01, help="output sampling period [s] (default 0.01)")
     g.add_argument("--method", default="DOP853",
                    choices=("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"),
@@ -69,6 +70,29 @@ def _sim_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--theta0", type=_finite, default=0.0, help="initial angle [rad] (default 0)")
     g.add_argument("--on-level", type=_finite, default=None, metavar="E",
                    help="take x0 on the potential level E [J] at --theta0 (instead of --x0)")
+
+
+def _control_options(p: argparse.ArgumentParser, path: bool = True) -> None:
+    g = p.add_argument_group("closed loop")
+    g.add_argument("--gains", default="paper", metavar="paper|tuned|FILE",
+                   help="gain preset or TOML file (default paper: Tables 3 and 4)")
+    g.add_argument("--Ts", type=_positive, default=None, help="sampling period [s] (default: continuous)")
+    g.add_argument("--limit", type=_positive, default=None, help="force limit |F| [N] (default: the gains')")
+    if path:
+        g.add_argument("--distance", type=_positive, default=0.5, help="path distance d [m] (default 0.5)")
+        g.add_argument("--duration", type=_positive, default=10.0, help="path time scale T [s] (default 10)")
+        g.add_argument("--alpha", type=_positive, default=1.5, help="path steepness alpha [1/s] (default 1.5)")
+
+
+def _gains(args):
+    from .control.law import resolve_gains
+
+    g = resolve_gains(args.gains)
+    if args.Ts is not None:
+        g = g.replace(Ts=args.Ts)
+    if args.limit is not None:
+        g = g.replace(limit=args.limit)
+    return g
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -93,10 +117,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--theta", type=_finite, default=0.0, help="angle of the initial condition [rad] (default 0)")
     _common(p, "out/energy")
 
-    p = sub.add_parser("simulate", help="simulate a response")
-    p.add_argument("run", choices=("free",), help="free: the conservative crane of Section 3")
+    p = sub.add_parser("simulate", help="simulate a response: free, open-loop or closed-loop")
+    p.add_argument("run", choices=("free", "open-loop", "closed-loop"),
+                   help="free: the conservative crane of Section 3; open-loop: F = 0.1 N for 2 s (Figs. 9, 10); "
+                        "closed-loop: the paper's two PID loops along the tanh path (Figs. 12, 13)")
     _sim_options(p)
+    g = p.add_argument_group("open loop")
+    g.add_argument("--force", type=_finite, default=0.1, help="open-loop force [N] (default 0.1)")
+    g.add_argument("--force-duration", type=_positive, default=2.0, help="how long it is held [s] (default 2)")
+    _control_options(p)
     _common(p, "out/simulate")
+
+    p = sub.add_parser("stability", help="closed-loop eigenvalues, structure, margins, long-run evidence")
+    _control_options(p, path=False)
+    p.add_argument("--long-run", type=_positive, default=120.0, help="length of the evidence run [s] (default 120)")
+    _common(p, "out/stability")
+
+    p = sub.add_parser("tune", help="optimise the two-PID gains against the paper's objective")
+    p.add_argument("--maxiter", type=int, default=150, help="Nelder-Mead iterations (default 150)")
+    p.add_argument("--force-limit", type=_positive, default=2.0, help="|F| limit [N] (default 2)")
+    p.add_argument("--install", action="store_true",
+                   help="also make the result the package's 'tuned' preset")
+    _common(p, "out/tune")
 
     p = sub.add_parser("modes", help="natural frequencies, normal modes, figures, nonlinear check")
     p.add_argument("--no-check", action="store_true", help="skip the nonlinear small-amplitude check")
@@ -153,10 +195,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         elif args.command == "energy":
             summary, text = commands.run_energy(params, out, _parse_levels(args.levels),
                                                 args.level, args.theta)
-        elif args.command == "simulate":
+        elif args.command == "simulate" and args.run == "free":
             summary, text = commands.run_simulate_free(
-                params, out, t_end=args.t_end, dt=args.dt, method=args.method, rtol=args.rtol,
+                params, out, t_end=args.t_end or 10.0, dt=args.dt, method=args.method, rtol=args.rtol,
                 atol=args.atol, x0=args.x0, theta0=args.theta0, on_level=args.on_level)
+        elif args.command == "simulate" and args.run == "open-loop":
+            summary, text = commands.run_open_loop(params, out, force=args.force, duration=args.force_duration,
+                                                   t_end=args.t_end or 10.0, dt=args.dt)
+        elif args.command == "simulate":
+            from .control.path import TanhPath
+
+            path = TanhPath(d=args.distance, T=args.duration, alpha=args.alpha)
+            summary, text = commands.run_closed_loop(params, out, _gains(args), path, t_end=args.t_end,
+                                                     dt=args.dt)
+        elif args.command == "stability":
+            summary, text = commands.run_stability(params, out, _gains(args), long_run=args.long_run)
+        elif args.command == "tune":
+            summary, text = commands.run_tune(params, out, maxiter=args.maxiter, force_limit=args.force_limit,
+                                              install=args.install, progress=not args.json)
         elif args.command == "modes":
             summary, text = commands.run_modes(params, out, check=not args.no_check)
         elif args.command == "audit":

@@ -457,3 +457,44 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
             f"max |theta| = {lr['max_abs_theta_rad']:.4g} rad, max |F| = {lr['max_abs_F_N']:.4g} N\n"
             "Wrote: " + ", ".join(summary["files"]))
     return summary, text
+
+
+def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: float = 2.0,
+             install: bool = False, progress: bool = True):
+    """Tune the two-PID gains; write ``tuned_gains.toml`` (and install it as the preset)."""
+    import sys
+
+    from .control.law import _TUNED_FILE
+    from .control.tuning import TuningSpec, tune
+    from .errors import OptionError
+
+    if maxiter < 1:
+        raise OptionError(f"--maxiter {maxiter} is invalid; allowed: an integer >= 1")
+    model = crane_model(params, "forced")
+    spec = TuningSpec(force_limit=force_limit)
+
+    def report(n, c):
+        if progress and n % 10 == 0:
+            print(f"  evaluation {n}: cost {c:.6g}", file=sys.stderr, flush=True)
+
+    res = tune(model, spec, maxiter=maxiter, progress=report)
+    files = [write_text(out / "tuned_gains.toml", res.toml())]
+    if install:
+        files.append(write_text(_TUNED_FILE, res.toml()))
+    ev = res.evaluation
+    summary = {"gains": res.gains.as_dict(), "cost": res.cost, "feasible": ev["feasible"],
+               "violations": ev["violations"], "max_real_part": ev["max_real_part"],
+               "runs": [{"d_m": d, **{k: m[k] for k in ("rms_tracking_error_m", "overshoot_percent",
+                                                        "residual_sway_deg", "max_force_N", "goes_back_m")}}
+                        for d, m in zip(spec.distances, ev["runs"])],
+               "evaluations": res.n_evaluations, "seconds": res.seconds, "files": _rel(files)}
+    lines = [f"Tuned in {res.seconds:.0f} s ({res.n_evaluations} evaluations): {res.gains.describe()}",
+             f"  cost {res.cost:.6g}; max Re of the physical eigenvalues {ev['max_real_part']:+.4f} 1/s; "
+             f"constraints {'all met' if ev['feasible'] else 'VIOLATED: ' + ', '.join(ev['violations'])}"]
+    for r in summary["runs"]:
+        lines.append(f"  d = {r['d_m']:g} m: RMS error {r['rms_tracking_error_m']:.3e} m, overshoot "
+                     f"{r['overshoot_percent']:.3f} %, residual sway {r['residual_sway_deg']:.2e} deg, "
+                     f"max |F| {r['max_force_N']:.3f} N")
+    lines.append("Wrote: " + ", ".join(summary["files"]))
+    summary["exit_code"] = 0 if ev["feasible"] else 1
+    return summary, "\n".join(lines)

@@ -85,7 +85,8 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     }
 
 
-def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9)) -> dict:
+def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9),
+                 y_final: float | None = None) -> dict:
     """Step-response metrics with python-control's ``step_info`` definitions.
 
     Parameters
@@ -96,6 +97,8 @@ def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9))
         Settling band, fraction of the final value.
     rise_limits : (float, float)
         Rise time from the first to the second fraction of the final value.
+    y_final : float, optional
+        Steady-state value (python-control uses the DC gain); default ``y[-1]``.
 
     Returns
     -------
@@ -104,7 +107,7 @@ def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9))
     """
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
-    yf = y[-1]
+    yf = y[-1] if y_final is None else float(y_final)
     lo, hi = rise_limits
 
     def first_cross(level):
