@@ -202,6 +202,19 @@ def test_controller_exceptions_propagate_and_callback_is_restored(paper):
     assert mujoco.get_mjcb_control() is None
 
 
+def test_foreign_mujoco_callbacks_neither_leak_in_nor_get_lost(paper):
+    def push(m, d):  # a user's own callback, e.g. from another simulation in the same process
+        d.ctrl[:] = 1.0
+
+    mujoco.set_mjcb_control(push)
+    try:
+        r = crosscheck(paper, "open-loop", timestep=1e-3, t_end=0.5, half_step=False)
+        assert mujoco.get_mjcb_control() is push
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert r.comparison.max_abs_x_diff < 1e-9
+
+
 # ----------------------------------------------------------------------------- job
 def test_run_crosscheck_writes_files_and_summary(paper, tmp_path):
     summary, text = run_crosscheck(paper, tmp_path, run="all", t_end=2.5, controller=PDI())

@@ -148,6 +148,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", action="store_true", help="print the table as Markdown")
     _common(p, "out/audit")
 
+    p = sub.add_parser("crosscheck", help="the crane in MuJoCo against gantrylab: free, open-loop, closed-loop")
+    p.add_argument("run", nargs="?", default="all", choices=("free", "open-loop", "closed-loop", "all"),
+                   help="which run (default all)")
+    p.add_argument("--tolerance", type=_finite, default=1e-6,
+                   help="required max|dtheta| [rad] and max|dx| [m] at the MuJoCo step (default 1e-6)")
+    p.add_argument("--timestep", type=_finite, default=1e-3,
+                   help="MuJoCo RK4 step h [s]; also run at h/2 (default 1e-3; must divide 2 s and t-end)")
+    p.add_argument("--t-end", type=_finite, default=10.0, help="duration of each run [s] (default 10)")
+    _control_options(p)
+    _common(p, "out/crosscheck")
+
     p = sub.add_parser("reproduce", help="run everything built so far (derive, energy, free response, "
                                          "modes, audit)")
     _common(p, "out")
@@ -217,6 +228,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             summary, text = commands.run_modes(params, out, check=not args.no_check)
         elif args.command == "audit":
             summary, text = commands.run_audit(params, out, markdown=args.markdown)
+        elif args.command == "crosscheck":
+            from .control.law import TwoLoopPID
+            from .control.path import TanhPath
+            from .crosscheck import run_crosscheck
+            from .model.numeric import crane_model
+
+            controller = TwoLoopPID(crane_model(params, "forced"), _gains(args),
+                                    TanhPath(d=args.distance, T=args.duration, alpha=args.alpha))
+            summary, text = run_crosscheck(params, out, run=args.run, tolerance=args.tolerance,
+                                           timestep=args.timestep, controller=controller, t_end=args.t_end)
         elif args.command == "reproduce":
             summary, text = commands.run_reproduce(params, out, progress=not args.json)
         else:  # pragma: no cover - argparse restricts the choices

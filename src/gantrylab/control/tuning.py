@@ -8,6 +8,10 @@ constraints, checked on the nonlinear crane for several move distances:
 - no overshoot beyond ``max_overshoot`` of d (0.5 %);
 - residual sway below ``max_residual_deg`` (0.1 deg) from ``residual_delay`` (3 s) after T;
 - |F| within ``force_limit`` (2 N);
+- a bounded bandwidth: every closed-loop eigenvalue within ``max_speed`` (60 1/s, twice the
+  plant's own fastest pole, the pendulum damped by b1) of the
+  origin, so that the gains stay those of a real lab crane (sensor noise, a 1 ms sampler)
+  and do not chase the last micrometre of tracking error;
 
 and minimise the tracking error (RMS of x - x* relative to d, summed over the
 distances) plus a small effort term.  Constraints enter as penalties with a
@@ -52,6 +56,8 @@ class TuningSpec:
         [s] after T.
     min_decay : float
         Every physical eigenvalue must have real part <= this [1/s] (negative).
+    max_speed : float
+        Every physical eigenvalue must have modulus <= this [1/s] (bandwidth).
     distances : tuple of float
         Move distances d [m] evaluated.
     T, alpha : float
@@ -69,6 +75,7 @@ class TuningSpec:
     max_residual_deg: float = 0.1
     residual_delay: float = 3.0
     min_decay: float = -0.2
+    max_speed: float = 60.0
     distances: tuple[float, ...] = (0.2, 0.5, 1.0)
     T: float = 10.0
     alpha: float = 1.5
@@ -101,6 +108,7 @@ class TuningResult:
                  "[theta]", f"kp = {g.theta.kp!r}", f"ki = {g.theta.ki!r}", f"kd = {g.theta.kd!r}", "",
                  "[loop]", f"limit = {g.limit!r}", "",
                  "[info]", f"cost = {self.cost!r}", f"max_real_part = {ev['max_real_part']!r}",
+                 f"max_speed = {ev.get('max_speed')!r}",
                  f"evaluations = {self.n_evaluations}", f"start = {self.start!r}", "",
                  "[info.constraints]"]
         for k, v in asdict(self.spec).items():
@@ -142,7 +150,7 @@ def lqi_start(model: NumericModel, q=(10.0, 0.1, 1000.0, 10.0, 1000.0), r: float
     return [float(K[2]), float(-K[4]), float(K[3]), float(K[0]), 0.0, float(K[1])]
 
 
-def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: float = 1e-8,
+def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: float = 1e-7,
              atol: float = 1e-10) -> dict:
     """Simulate every distance of ``spec`` and evaluate cost and constraints."""
     from ..analysis.stability import stability
@@ -156,6 +164,9 @@ def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: f
     pen = 0.0
     s = spec.safety
     pen += max(0.0, st.max_real_part - s * spec.min_decay) / abs(spec.min_decay)
+    speed = float(np.max(np.abs(st.physical)))
+    out["max_speed"] = speed
+    pen += max(0.0, speed - s * spec.max_speed) / spec.max_speed
     for d in spec.distances:
         path = TanhPath(d=d, T=spec.T, alpha=spec.alpha)
         try:
@@ -178,6 +189,8 @@ def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: f
                 out["violations"].append(msg)
     if st.max_real_part > spec.min_decay:
         out["violations"].append("decay rate")
+    if speed > spec.max_speed:
+        out["violations"].append("bandwidth")
     out["feasible"] = not out["violations"]
     out["cost"] = cost + 10.0 * pen
     out["tracking_cost"] = cost

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..control.base import Controller
-from ..errors import OptionError
+from ..errors import OptionError, ParameterError
 from ..io import atomic_path, write_json
 from ..params import CraneParams
 from .mjcf import DEFAULT_TIMESTEP, check_timestep, write_mjcf
@@ -165,7 +165,7 @@ def run_crosscheck(
     passed = all(s["passed"] for s in results.values())
     try:
         parts = parts_from_params(params).table()
-    except Exception:  # r = 0: no sphere to describe; the cross-check itself does not need it
+    except ParameterError:  # r = 0: no sphere to describe; the cross-check itself does not need it
         parts = None
     summary: dict[str, Any] = {
         "runs": results,

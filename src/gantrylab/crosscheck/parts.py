@@ -95,7 +95,7 @@ class Block:
 
     Examples
     --------
-    >>> Block((0.1, 0.05, 0.04), "aluminium").mass
+    >>> round(Block((0.1, 0.05, 0.04), "aluminium").mass, 12)
     0.54
     """
 

@@ -54,7 +54,7 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -319,20 +319,28 @@ def _steps_per(interval: float, h: float, what: str) -> int:
     return k
 
 
+#: MuJoCo's process-global callbacks that could change the dynamics of a run.
+_CALLBACKS = ("control", "passive", "act_dyn", "act_gain", "act_bias")
+
+
 @contextlib.contextmanager
 def _control_callback(fn: Callable | None) -> Iterator[None]:
-    """Set MuJoCo's global ``mjcb_control`` for the block, restore the previous one after."""
+    """Install ``fn`` as MuJoCo's ``mjcb_control`` (and no other dynamics callback) for the block.
+
+    MuJoCo's callbacks are process-global; the ones found are restored afterwards,
+    also when the block raises, so a user's own callbacks neither leak into the
+    cross-check nor are lost.
+    """
     import mujoco
 
-    if fn is None:
-        yield
-        return
-    previous = mujoco.get_mjcb_control()
-    mujoco.set_mjcb_control(fn)
+    saved = {name: getattr(mujoco, f"get_mjcb_{name}")() for name in _CALLBACKS}
     try:
+        for name in _CALLBACKS:
+            getattr(mujoco, f"set_mjcb_{name}")(fn if name == "control" else None)
         yield
     finally:
-        mujoco.set_mjcb_control(previous)
+        for name, previous in saved.items():
+            getattr(mujoco, f"set_mjcb_{name}")(previous)
 
 
 def mujoco_response(params: CraneParams, setup: RunSetup, timestep: float) -> Trajectory:
@@ -367,7 +375,8 @@ def mujoco_response(params: CraneParams, setup: RunSetup, timestep: float) -> Tr
     ctrl = setup.controller
     continuous = ctrl is not None and ctrl.Ts is None
     nc = ctrl.n_states if ctrl is not None else 0
-    model = mujoco_model(params, setup.config, timestep=h, n_controller_states=nc if continuous else 0)
+    with _control_callback(None):  # the compiler runs the pipeline too: keep foreign callbacks out
+        model = mujoco_model(params, setup.config, timestep=h, n_controller_states=nc if continuous else 0)
     data = mujoco.MjData(model)
     data.qpos[:], data.qvel[:] = state_to_mujoco(setup.z0)
     Z = np.empty((4, n + 1))
@@ -655,7 +664,7 @@ class CrosscheckRun:
     def summary(self) -> dict[str, Any]:
         """Per-run figures, JSON-ready."""
         c = self.comparison.as_dict()
-        out: dict[str, Any] = {"run": self.name, "config": self.setup.config.name,
+        out: dict[str, Any] = {"run": self.name, "model_terms": self.setup.config.name,
                                "t_end": self.setup.t_end, **c,
                                "relative_energy_diff": c["max_abs_energy_diff"] / self.energy_scale,
                                "convergence_ratio": _num(self.convergence_ratio),
