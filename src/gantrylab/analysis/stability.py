@@ -184,9 +184,12 @@ class StabilityReport:
         lines.append(f"{verdict}: max real part of the physical modes = {self.max_real_part:+.6f} 1/s; the slowest "
                      f"mode {kind} at {abs(self.slowest_rate):.6f} 1/s, frequency {self.slowest_frequency:.6f} rad/s")
         m = self.margins
-        lines.append(f"Loop margins at the plant input: gain margin {m['gain_margin']:.4g} "
-                     f"({m['gain_margin_db']:.3g} dB) at {m['phase_crossover_rad_s']:.4g} rad/s, phase margin "
-                     f"{m['phase_margin_deg']:.4g} deg at {m['gain_crossover_rad_s']:.4g} rad/s")
+        f = lambda v, spec: "inf (no crossing)" if v is None else format(v, spec)  # noqa: E731
+        lines.append(f"Loop margins at the plant input: gain margin {f(m['gain_margin'], '.4g')} "
+                     f"({f(m['gain_margin_db'], '.3g')} dB) at {f(m['phase_crossover_rad_s'], '.4g')} rad/s, "
+                     f"phase margin {f(m['phase_margin_deg'], '.4g')} deg at {f(m['gain_crossover_rad_s'], '.4g')} "
+                     f"rad/s; stability margin (min |1 + L|) {f(m['stability_margin'], '.3g')}"
+                     + ("" if self.stable else " (for an unstable loop these are crossings, not robustness)"))
         lines += [f"Note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -210,11 +213,17 @@ def _margins(model, gains) -> dict:
     L = ct.minreal(L, verbose=False)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        gm, pm, wcg, wcp = ct.stability_margins(L)[:4]
+        gm, pm, _, wpc, wgc, _ = ct.stability_margins(L)
+    # the stability margin min |1 + L(jw)|, on a dense log grid (python-control may not report it)
+    w = np.logspace(-3, 4, 20001)
+    resp = np.abs(1 + np.asarray(L(1j * w)).ravel())
+    k = int(np.argmin(resp))
+    sm, wms = float(resp[k]), float(w[k])
     conv = lambda v: None if v is None or not np.isfinite(v) else float(v)  # noqa: E731
     return {"gain_margin": conv(gm) if gm is not None else None,
             "gain_margin_db": conv(20 * np.log10(gm)) if gm and np.isfinite(gm) and gm > 0 else None,
-            "phase_margin_deg": conv(pm), "phase_crossover_rad_s": conv(wcg), "gain_crossover_rad_s": conv(wcp),
+            "phase_margin_deg": conv(pm), "phase_crossover_rad_s": conv(wpc), "gain_crossover_rad_s": conv(wgc),
+            "stability_margin": conv(sm), "stability_margin_rad_s": conv(wms),
             "convention": "L(s) = K(s) P(s), u = -K y, loop broken at the force F"}
 
 

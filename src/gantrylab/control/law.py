@@ -244,7 +244,7 @@ class TwoLoopPID(Controller):
     def reference(self, t: float, s: np.ndarray) -> tuple[float, float, float, float, float]:
         """``(x*, x*', x*'', theta*, theta*')`` at time t."""
         if self.path is None:
-            return 0.0, 0.0, 0.0, float(s[0]), float(s[1])
+            return 0.0, 0.0, 0.0, s[0], s[1]
         x, v, a, _ = self.path.derivatives(t)
         return float(x), float(v), float(a), float(s[0]), float(s[1])
 
