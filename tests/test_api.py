@@ -47,3 +47,28 @@ def test_import_does_not_import_matplotlib():
     code = "import sys, gantrylab; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def _public_methods():
+    from gantrylab.control.base import Controller
+    from gantrylab.control.law import TwoLoopGains
+    from gantrylab.control.path import TanhPath
+    from gantrylab.control.pid import PID
+
+    for cls in (gantrylab.NumericModel, gantrylab.SimResult, gantrylab.CraneParams, PID, TwoLoopGains, TanhPath,
+                Controller):
+        for name, fn in inspect.getmembers(cls, inspect.isfunction):
+            if not name.startswith("_") and fn.__qualname__.startswith(cls.__name__):
+                yield f"{cls.__name__}.{name}", fn
+
+
+@pytest.mark.parametrize("name,fn", list(_public_methods()), ids=lambda v: v if isinstance(v, str) else "")
+def test_methods_documented(name, fn):
+    """Every parameter of every public method is named in its docstring (numpydoc style)."""
+    doc = inspect.getdoc(fn) or ""
+    assert doc, f"{name} has no docstring"
+    for p in inspect.signature(fn).parameters.values():
+        if p.name in ("self", "cls") or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
+            continue
+        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name}" in doc, \
+            f"{name}: parameter {p.name!r} is not documented"

@@ -44,23 +44,71 @@ class Controller:
         return len(self.state_names)
 
     def initial_state(self, t0: float, z0: np.ndarray) -> np.ndarray:
-        """Internal state at the start, given the plant's initial state."""
+        """Internal state at the start, given the plant's initial state.
+
+        Parameters
+        ----------
+        t0 : float
+            Start time [s].
+        z0 : ndarray
+            Plant state at the start.
+        """
         return np.zeros(self.n_states)
 
     def derivative(self, t: float, z: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """ds/dt of the internal states."""
+        """ds/dt of the internal states.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : ndarray
+            Plant state ``(theta, theta_dot, x, x_dot)``.
+        s : ndarray
+            Internal states.
+        """
         return np.zeros(self.n_states)
 
     def output(self, t: float, z: np.ndarray, s: np.ndarray) -> float:
-        """The force on the cart [N]."""
+        """The force on the cart [N].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : ndarray
+            Plant state ``(theta, theta_dot, x, x_dot)``.
+        s : ndarray
+            Internal states.
+        """
         raise NotImplementedError
 
     def step(self, t: float, z: np.ndarray, s: np.ndarray) -> np.ndarray:
-        """Internal state at the next sample (sampled controllers): forward Euler by default."""
+        """Internal state at the next sample (sampled controllers): forward Euler by default.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : ndarray
+            Plant state ``(theta, theta_dot, x, x_dot)``.
+        s : ndarray
+            Internal states.
+        """
         return s + self.Ts * self.derivative(t, z, s)
 
     def signals(self, t: np.ndarray, Z: np.ndarray, S: np.ndarray) -> dict[str, tuple[np.ndarray, str]]:
-        """Extra named signals to record (e.g. references), ``name -> (values, unit)``."""
+        """Extra named signals to record (e.g. references), ``name -> (values, unit)``.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,)
+            Sample times [s].
+        Z : ndarray, shape (4, N)
+            Plant states.
+        S : ndarray, shape (n_states, N)
+            Internal states.
+        """
         return {}
 
     def breakpoints(self) -> tuple[float, ...]:

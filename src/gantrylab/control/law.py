@@ -242,7 +242,15 @@ class TwoLoopPID(Controller):
 
     # ---------------------------------------------------------------- references
     def reference(self, t: float, s: np.ndarray) -> tuple[float, float, float, float, float]:
-        """``(x*, x*', x*'', theta*, theta*')`` at time t."""
+        """``(x*, x*', x*'', theta*, theta*')`` at time t.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        s : ndarray
+            Internal states (theta* and theta*' are the first two).
+        """
         if self.path is None:
             return 0.0, 0.0, 0.0, s[0], s[1]
         x, v, a, _ = self.path.derivatives(t)
@@ -266,7 +274,17 @@ class TwoLoopPID(Controller):
         return xr, vr, ar, thr, thdr, xr - z[2], vr - z[3], thr - z[0], thdr - z[1]
 
     def forces(self, t, z, s) -> tuple[float, float, float, float]:
-        """``(F, F_raw, F_x, F_theta)``: the limited force, its raw sum and the two loop outputs."""
+        """``(F, F_raw, F_x, F_theta)``: the limited force, its raw sum and the two loop outputs.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : ndarray
+            Plant state.
+        s : ndarray
+            Internal states.
+        """
         _, sx, sth = self._split(s)
         *_, ex, exd, eth, ethd = self._errors(t, z, s)
         fx = self.gains.x.unsaturated(ex, exd, sx)

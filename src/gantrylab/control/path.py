@@ -71,19 +71,43 @@ class TanhPath:
             object.__setattr__(self, name, float(v))
 
     def derivatives(self, t) -> np.ndarray:
-        """``(x*, x*', x*'', x*''')`` at times ``t``, shape ``(4,) + shape(t)``."""
+        """``(x*, x*', x*'', x*''')`` at times ``t``, shape ``(4,) + shape(t)``.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        """
         return _path_functions()(np.asarray(t, dtype=float)[None], (self.d, self.T, self.alpha))
 
     def position(self, t):
-        """x*(t) [m]."""
+        """x*(t) [m].
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        """
         return self.derivatives(t)[0]
 
     def velocity(self, t):
-        """x*'(t) [m/s]."""
+        """x*'(t) [m/s].
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        """
         return self.derivatives(t)[1]
 
     def acceleration(self, t):
-        """x*''(t) [m/s^2]."""
+        """x*''(t) [m/s^2].
+
+        Parameters
+        ----------
+        t : float or array_like
+            Times [s].
+        """
         return self.derivatives(t)[2]
 
     def describe(self) -> str:

@@ -136,7 +136,13 @@ class PID:
         return ("int",) if self.Tf is None else ("int", "filt")
 
     def initial_state(self, e0: float) -> np.ndarray:
-        """Zero integral; the filter starts at the initial error (no derivative kick)."""
+        """Zero integral; the filter starts at the initial error (no derivative kick).
+
+        Parameters
+        ----------
+        e0 : float
+            The error at the start.
+        """
         return np.array([0.0]) if self.Tf is None else np.array([0.0, float(e0)])
 
     def _d_term(self, e, e_dot, s):
@@ -145,17 +151,39 @@ class PID:
         return self.kd * (e - s[1]) / self.Tf
 
     def unsaturated(self, e: float, e_dot: float, s: np.ndarray) -> float:
-        """``kp e + ki int e + kd de_f/dt`` before the limits."""
+        """``kp e + ki int e + kd de_f/dt`` before the limits.
+
+        Parameters
+        ----------
+        e, e_dot : float
+            Error and its derivative (``e_dot`` is unused with a filter).
+        s : ndarray
+            States ``(integral[, filter])``.
+        """
         return self.kp * e + self.ki * s[0] + self._d_term(e, e_dot, s)
 
     def saturate(self, u: float) -> float:
-        """Apply the output limits."""
+        """Apply the output limits.
+
+        Parameters
+        ----------
+        u : float
+            Raw output.
+        """
         if self.limits is None:
             return u
         return min(max(u, self.limits[0]), self.limits[1])
 
     def output(self, e: float, e_dot: float, s: np.ndarray) -> float:
-        """The (limited) output."""
+        """The (limited) output.
+
+        Parameters
+        ----------
+        e, e_dot : float
+            Error and its derivative (``e_dot`` is unused with a filter).
+        s : ndarray
+            States ``(integral[, filter])``.
+        """
         return self.saturate(self.unsaturated(e, e_dot, s))
 
     def integral_rate(self, e: float, u_raw: float, u_sat: float) -> float:
@@ -163,6 +191,13 @@ class PID:
 
         ``u_raw`` and ``u_sat`` may be those of a larger sum this PID feeds
         (the paper's two loops share one saturated force).
+
+        Parameters
+        ----------
+        e : float
+            Error.
+        u_raw, u_sat : float
+            The loop's output before and after its limits.
         """
         if u_raw == u_sat or self.anti_windup == "none" or self.ki == 0.0:
             return e
@@ -197,7 +232,19 @@ class PID:
         return np.array([di, (e - s[1]) / self.Tf])
 
     def step(self, e: float, e_dot: float, s: np.ndarray, Ts: float, u_raw=None, u_sat=None) -> np.ndarray:
-        """States at the next sample: forward-Euler integral, exactly discretised filter."""
+        """States at the next sample: forward-Euler integral, exactly discretised filter.
+
+        Parameters
+        ----------
+        e, e_dot : float
+            Error and its derivative at the sample.
+        s : ndarray
+            States.
+        Ts : float
+            Sampling period [s].
+        u_raw, u_sat : float, optional
+            Raw and limited output of the loop (default: this PID's own).
+        """
         d = self.derivative(e, e_dot, s, u_raw, u_sat)
         out = s + Ts * d
         if self.Tf is not None:

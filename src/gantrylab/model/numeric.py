@@ -177,7 +177,13 @@ class NumericModel:
         return z
 
     def split(self, z):
-        """Return ``(q, qd)`` from a state array of shape ``(2n, ...)``."""
+        """Return ``(q, qd)`` from a state array of shape ``(2n, ...)``.
+
+        Parameters
+        ----------
+        z : array_like, shape (2n, ...)
+            States ``(theta, theta_dot, x, x_dot)``; trailing axes for many states.
+        """
         z = np.asarray(z)
         return z[self._q_idx], z[self._qd_idx]
 
@@ -195,20 +201,52 @@ class NumericModel:
 
     # ------------------------------------------------------------ dynamics
     def mass_matrix(self, q) -> np.ndarray:
-        """M(q), shape (n, n)."""
+        """M(q), shape (n, n).
+
+        Parameters
+        ----------
+        q : array_like, shape (n, ...)
+            Coordinates ``(theta, x)``.
+        """
         return self.functions.mass_matrix(q, self.p)
 
     def forcing(self, q, qd, u=None) -> np.ndarray:
-        """f(q, qd, u), shape (n,)."""
+        """f(q, qd, u), shape (n,).
+
+        Parameters
+        ----------
+        q, qd : array_like, shape (n, ...)
+            Coordinates and velocities.
+        u : array_like, optional
+            Inputs (the force [N]); ``None`` for zero or for a model without inputs.
+        """
         return self.functions.forcing(q, qd, self._u(u), self.p)
 
     def accelerations(self, z, u=None) -> np.ndarray:
-        """Solve M(q) q'' = f for q'' at one state."""
+        """Solve M(q) q'' = f for q'' at one state.
+
+        Parameters
+        ----------
+        z : array_like, shape (2n,)
+            State ``(theta, theta_dot, x, x_dot)``.
+        u : float or array_like, optional
+            Input (the force [N]); must be ``None`` for a model without inputs.
+        """
         q, qd = self.split(z)
         return np.linalg.solve(self.mass_matrix(q), self.forcing(q, qd, u))
 
     def rhs(self, t: float, z, u=None) -> np.ndarray:
-        """State derivative dz/dt at one state, for an input value ``u``."""
+        """State derivative dz/dt at one state, for an input value ``u``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s] (the crane is time-invariant; kept for ODE solvers).
+        z : array_like, shape (2n,)
+            State ``(theta, theta_dot, x, x_dot)``.
+        u : float or array_like, optional
+            Input (the force [N]); must be ``None`` for a model without inputs.
+        """
         q, qd = self.split(z)
         qdd = np.linalg.solve(self.functions.mass_matrix(q, self.p),
                               self.functions.forcing(q, qd, self._u(u), self.p))
@@ -222,6 +260,13 @@ class NumericModel:
 
         From :math:`M\ddot q = f`:
         :math:`\partial\ddot q/\partial q_k = M^{-1}(\partial f/\partial q_k - \partial M/\partial q_k\,\ddot q)`.
+
+        Parameters
+        ----------
+        z : array_like, shape (2n,)
+            State ``(theta, theta_dot, x, x_dot)``.
+        u : float or array_like, optional
+            Input (the force [N]); ``None`` for a model without inputs.
         """
         n = self.n
         q, qd = self.split(z)
@@ -245,17 +290,35 @@ class NumericModel:
 
     # ------------------------------------------------------------ energies
     def kinetic_energy(self, z) -> np.ndarray:
-        """T [J] at states of shape (2n, ...)."""
+        """T [J] at states of shape (2n, ...).
+
+        Parameters
+        ----------
+        z : array_like, shape (2n, ...)
+            States ``(theta, theta_dot, x, x_dot)``; trailing axes for many states.
+        """
         q, qd = self.split(z)
         return self.functions.kinetic_energy(q, qd, self.p)
 
     def potential_energy(self, z) -> np.ndarray:
-        """U [J] at states of shape (2n, ...)."""
+        """U [J] at states of shape (2n, ...).
+
+        Parameters
+        ----------
+        z : array_like, shape (2n, ...)
+            States ``(theta, theta_dot, x, x_dot)``; trailing axes for many states.
+        """
         q, _ = self.split(z)
         return self.functions.potential_energy(q, self.p)
 
     def energy(self, z) -> np.ndarray:
-        """Total mechanical energy T + U [J] at states of shape (2n, ...)."""
+        """Total mechanical energy T + U [J] at states of shape (2n, ...).
+
+        Parameters
+        ----------
+        z : array_like, shape (2n, ...)
+            States ``(theta, theta_dot, x, x_dot)``; trailing axes for many states.
+        """
         return self.kinetic_energy(z) + self.potential_energy(z)
 
 

@@ -77,7 +77,13 @@ class SimResult:
         return ["t [s]"] + [f"{n} [{self.units[n]}]" for n in self.signals]
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write all signals to a CSV file (atomically), units in the header."""
+        """Write all signals to a CSV file (atomically), units in the header.
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write (its folder is created).
+        """
         data = np.column_stack([self.t] + [self.signals[n] for n in self.signals])
         with atomic_path(path) as tmp:
             np.savetxt(tmp, data, delimiter=",", header=",".join(self.header()),
