@@ -122,13 +122,3 @@ def test_console_script_no_traceback(tmp_path):
                            "--out", str(tmp_path)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
-
-
-def test_reproduce(capsys, tmp_path):
-    code, out, err = run(capsys, "reproduce", "--json", "--out", str(tmp_path))
-    data = json.loads(out)
-    assert code == 0
-    assert set(data["stages"]) == {"derive", "derive (forced)", "energy", "free response", "modes", "audit"}
-    assert (tmp_path / "summary.json").exists()
-    for f in data["files"]:
-        assert (tmp_path / f.split(str(tmp_path) + "/")[-1]).exists()

@@ -159,9 +159,19 @@ def build_parser() -> argparse.ArgumentParser:
     _control_options(p)
     _common(p, "out/crosscheck")
 
-    p = sub.add_parser("reproduce", help="run everything built so far (derive, energy, free response, "
-                                         "modes, audit)")
+    p = sub.add_parser("reproduce", help="the whole paper: every stage, report.html + report.md, summary.json")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--workers", type=int, default=2, choices=(1, 2, 3, 4),
+                   help="processes for the independent stages (default 2)")
     _common(p, "out")
+
+    p = sub.add_parser("animate", help="animate a run CSV (t [s], theta [rad], x [m], optional x_ref [m]): "
+                                       "GIF, and MP4 where ffmpeg exists")
+    p.add_argument("csv", help="a run a command wrote, e.g. out/free/free.csv")
+    p.add_argument("--fps", type=_positive, default=10.0, help="frames per second (default 10)")
+    p.add_argument("--speed", type=_positive, default=1.0, help="simulated seconds per second (default 1)")
+    p.add_argument("--t-max", type=_positive, default=None, help="animate only up to this time [s]")
+    _common(p, "")
     return parser
 
 
@@ -239,7 +249,16 @@ def main(argv: Sequence[str] | None = None) -> int:
             summary, text = run_crosscheck(params, out, run=args.run, tolerance=args.tolerance,
                                            timestep=args.timestep, controller=controller, t_end=args.t_end)
         elif args.command == "reproduce":
-            summary, text = commands.run_reproduce(params, out, progress=not args.json)
+            from .report.pipeline import run_reproduce
+
+            summary, text = run_reproduce(params, out, quiet=args.quiet or args.json, workers=args.workers)
+        elif args.command == "animate":
+            from .plotting.animation import animate_csv
+
+            files = animate_csv(args.csv, params, out=args.out or None, fps=args.fps, speed=args.speed,
+                                t_max=args.t_max)
+            summary = {"files": [str(f) for f in files]}
+            text = "Wrote: " + ", ".join(summary["files"])
         else:  # pragma: no cover - argparse restricts the choices
             raise OptionError(f"unknown command {args.command!r}")
     except GantrylabError as exc:

@@ -20,7 +20,7 @@ from .model.numeric import crane_model
 from .params import CraneParams
 from .sim import simulate
 
-__all__ = ["run_derive", "run_energy", "run_simulate_free", "run_modes", "run_audit", "run_reproduce",
+__all__ = ["run_derive", "run_energy", "run_simulate_free", "run_modes", "run_audit",
            "modal_check"]
 
 #: The paper's initial condition for the free response (Table 2): x(0) = 0.0624 m.
@@ -138,38 +138,6 @@ def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: f
             f"{elapsed:.2f} s)\n"
             "Wrote: " + ", ".join(summary["files"]))
     return summary, text
-
-
-def run_reproduce(params: CraneParams, out: Path, progress: bool = True):
-    """Everything built so far: derivation, energy levels, free response, modes, audit."""
-    import sys
-
-    stages = [
-        ("derive", lambda: run_derive(params, "free", out / "derive")),
-        ("derive (forced)", lambda: run_derive(params, "forced", out / "derive_forced")),
-        ("energy", lambda: run_energy(params, out / "energy")),
-        ("free response", lambda: run_simulate_free(params, out / "free")),
-        ("modes", lambda: run_modes(params, out / "modes")),
-        ("audit", lambda: run_audit(params, out / "audit")),
-    ]
-    summary: dict = {"stages": {}}
-    texts = []
-    t_all = time.perf_counter()
-    for i, (name, job) in enumerate(stages, 1):
-        if progress:
-            print(f"[{i}/{len(stages)}] {name} ...", file=sys.stderr, flush=True)
-        t0 = time.perf_counter()
-        s, txt = job()
-        s["seconds"] = time.perf_counter() - t0
-        s.pop("json", None)
-        summary["stages"][name] = s
-        texts.append(f"== {name} ({s['seconds']:.1f} s)\n{txt}")
-    summary["seconds"] = time.perf_counter() - t_all
-    files = [f for s in summary["stages"].values() for f in s.get("files", [])]
-    summary["files"] = files
-    write_json(out / "summary.json", {k: v for k, v in summary.items()})
-    texts.append(f"Done in {summary['seconds']:.1f} s; {len(files) + 1} files under {out}/")
-    return summary, "\n\n".join(texts)
 
 
 def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float = 30.0,

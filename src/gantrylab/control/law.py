@@ -253,8 +253,8 @@ class TwoLoopPID(Controller):
         """
         if self.path is None:
             return 0.0, 0.0, 0.0, s[0], s[1]
-        x, v, a, _ = self.path.derivatives(t)
-        return float(x), float(v), float(a), float(s[0]), float(s[1])
+        x, v, a, _ = self.path.at(t)
+        return x, v, a, s[0], s[1]
 
     def _theta_ref_acc(self, xr, vr, ar, th, thd) -> float:
         q = np.array([th, xr])
@@ -320,8 +320,8 @@ class TwoLoopPID(Controller):
         F, raw, _, _ = self.forces(t, z, s)
         if self.path is not None:
             def g(tt, y):
-                x_, v_, a_, _ = self.path.derivatives(tt)
-                return np.array([y[1], self._theta_ref_acc(float(x_), float(v_), float(a_), y[0], y[1])])
+                x_, v_, a_, _ = self.path.at(tt)
+                return np.array([y[1], self._theta_ref_acc(x_, v_, a_, y[0], y[1])])
             y = sr.copy()
             k1 = g(t, y)
             k2 = g(t + Ts / 2, y + Ts / 2 * k1)

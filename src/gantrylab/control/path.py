@@ -30,13 +30,14 @@ PATH_DEFAULTS = {"d": 0.5, "T": 10.0, "alpha": 1.5}
 
 
 @lru_cache(maxsize=None)
-def _path_functions():
+def _path_functions(scalar: bool = False):
     t, d, T, alpha = sp.symbols("t d T alpha", real=True)
     x = d / 2 * sp.tanh(alpha * (t - T / 2)) + d / 2
     derivs = [x] + [sp.diff(x, t, k) for k in (1, 2, 3)]
     return generate_function(
         "tanh_path", [("tt", (t,), "time [s]"), ("p", (d, T, alpha), "path parameters")],
-        sp.Matrix(derivs), "x*, x*', x*'', x*''' of the tanh path.", "shape (4, ...)", as_vector=True)
+        sp.Matrix(derivs), "x*, x*', x*'', x*''' of the tanh path.", "shape (4, ...)", as_vector=True,
+        scalar=scalar)
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,16 @@ class TanhPath:
             Times [s].
         """
         return _path_functions()(np.asarray(t, dtype=float)[None], (self.d, self.T, self.alpha))
+
+    def at(self, t: float) -> tuple[float, float, float, float]:
+        """The four derivatives (position to jerk) at one time, as floats (fast scalar path).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        """
+        return _path_functions(True)((float(t),), (self.d, self.T, self.alpha))
 
     def position(self, t):
         """x*(t) [m].

@@ -50,6 +50,7 @@ def generate_function(
     summary: str,
     returns: str,
     as_vector: bool = False,
+    scalar: bool = False,
 ) -> Callable:
     """Compile a sympy expression or matrix into a numpy function.
 
@@ -71,6 +72,9 @@ def generate_function(
         Description of the return value.
     as_vector : bool, default False
         Return a column matrix as a 1-d array.
+    scalar : bool, default False
+        Generate a scalar-only variant with the ``math`` module that returns a
+        tuple of floats (several times faster per call for one point).
 
     Returns
     -------
@@ -81,7 +85,12 @@ def generate_function(
     is_matrix = isinstance(expr, sp.MatrixBase)
     entries = list(expr) if is_matrix else [expr]
     replacements, reduced = sp.cse(entries, symbols=sp.numbered_symbols("_c"), optimizations="basic")
-    printer = NumPyPrinter({"fully_qualified_modules": False, "inline": True})
+    if scalar:
+        from sympy.printing.pycode import PythonCodePrinter
+
+        printer = PythonCodePrinter({"fully_qualified_modules": False, "inline": True})
+    else:
+        printer = NumPyPrinter({"fully_qualified_modules": False, "inline": True})
 
     doc_lines = [summary, "", "Parameters", "----------"]
     body = []
@@ -97,7 +106,9 @@ def generate_function(
     for sym, sub in replacements:
         body.append(f"    {sym} = {printer.doprint(sub)}")
     printed = [printer.doprint(e) for e in reduced]
-    if is_matrix:
+    if scalar:
+        body.append(f"    return ({', '.join(printed)},)")
+    elif is_matrix:
         shape = tuple(expr.shape)
         if as_vector:  # a column vector returned as a 1-d array
             shape = (shape[0],)
@@ -116,6 +127,12 @@ def generate_function(
     namespace.update({k: getattr(np, k) for k in ("sin", "cos", "tan", "sqrt", "exp", "log",
                                                     "tanh", "cosh", "sinh", "arctan2", "abs", "pi")})
     namespace["numpy"] = np
+    if scalar:
+        import math
+
+        namespace.update({k: getattr(math, k) for k in ("sin", "cos", "tan", "sqrt", "exp", "log", "tanh",
+                                                         "cosh", "sinh", "pi")})
+        namespace["atan2"] = math.atan2
     code = compile(source, f"<gantrylab generated {name}>", "exec")
     exec(code, namespace)
     fn = namespace[name]

@@ -1,0 +1,182 @@
+"""gantrylab reproduce: the pipeline, the report's numbers, atomic output, the browser, animations."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gantrylab.analysis.modes import normal_modes
+from gantrylab.params import apply_overrides, preset
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--enable-logging=stderr", "--v=0"]
+
+
+@pytest.fixture(scope="module")
+def short_rope(tmp_path_factory):
+    """One full reproduce run with --set l=0.3, shared by the tests of this module."""
+    from gantrylab.report.pipeline import run_reproduce
+
+    params = apply_overrides(preset("paper"), ["l=0.3"])
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    lines: list[str] = []
+    summary, text = run_reproduce(params, out, progress=lines.append)
+    return params, out, summary, text, lines
+
+
+def test_reproduce_completes_with_every_stage(short_rope):
+    _, out, summary, text, lines = short_rope
+    assert summary["exit_code"] == 0, summary["failed"]
+    assert all(s["ok"] for s in summary["stages"].values())
+    assert (out / "report.html").exists() and (out / "report.md").exists()
+    assert json.loads((out / "summary.json").read_text())["exit_code"] == 0
+    assert any(line.startswith("[18/18]") for line in lines)          # staged progress lines
+    assert "Wrote" in text and "report.html" in text
+    for f in summary["files"]:                                          # the listing is what is on disk
+        assert (out / f).exists(), f
+    pngs = [f for f in summary["files"] if f.endswith(".png") and "_frame_" not in f]
+    assert pngs and all(f[:-4] + ".svg" in summary["files"] for f in pngs)   # every figure PNG and SVG
+    assert (out / "animation" / "free.gif").exists() and (out / "animation" / "closed_loop.gif").exists()
+
+
+def test_numbers_follow_the_parameters(short_rope):
+    """--set l=0.3: the report's frequencies are those of l = 0.3, not the paper's l = 0.2."""
+    params, out, summary, _, _ = short_rope
+    w_short = normal_modes(params).omega
+    w_paper = normal_modes(preset("paper")).omega
+    got = np.array(summary["findings"]["modes"]["omega_rad_s"])
+    np.testing.assert_allclose(got, w_short, rtol=1e-12)
+    rel = np.abs(got - w_paper) / w_paper
+    assert rel[0] > 0.15 and rel[1] > 0.005      # pendulum mode -17 %, spring mode -1.3 %
+    page = (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    for w in w_short:
+        assert f"{w:.5f}" in page and f"{w:.5f}" in md
+    for w in w_paper:
+        assert f"{w:.5f}" not in page
+    # Table 1 shows the change; the derived x(0) on the level 0 follows sqrt(2 g l B / K)
+    assert "CHANGED" in page
+    p = params
+    x0 = np.sqrt(2 * p.g * p.l * (p.m1 + p.m2 / 2) / p.K)
+    assert summary["findings"]["initial_condition"]["x0_m"] == pytest.approx(x0, rel=1e-12)
+    assert f"{x0:.6f}" in page
+
+
+def test_summary_states_the_paper_gains_plainly(short_rope):
+    _, out, summary, _, _ = short_rope
+    pg = summary["findings"]["paper_gains"]
+    st = summary["stages"]["stability (paper gains)"]
+    assert pg["max_real_part_1_s"] == st["max_real_part"]
+    page = (out / "report.html").read_text()
+    if not pg["stable"]:
+        assert "UNSTABLE" in page and f"{pg['max_real_part_1_s']:+.3f} 1/s" in page
+    assert summary["findings"]["tuned_gains"]["stable"]
+
+
+def test_html_is_self_contained(short_rope):
+    _, out, _, _, _ = short_rope
+    page = (out / "report.html").read_text()
+    assert "<script" not in page
+    assert not re.search(r'(src|href)="(https?:)?//', page)
+    assert "Content-Security-Policy" in page
+    assert page.count('src="data:image/png;base64,') >= 25
+    assert 'src="data:image/svg+xml;base64,' in page and 'src="data:image/gif;base64,' in page
+
+
+def _chromium(tmp_path: Path, page: Path, *extra: str) -> tuple[str, list[str]]:
+    """Load a page; return chromium's stderr and the URLs the page (not the browser) requested."""
+    profile = tmp_path / f"profile-{page.stem}"
+    netlog = tmp_path / f"net-{page.stem}.json"
+    proc = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", f"--log-net-log={netlog}", *extra,
+                           page.resolve().as_uri()], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    log = json.loads(netlog.read_text())
+    start = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
+    urls = [e["params"]["url"] for e in log["events"] if e["type"] == start and "url" in e.get("params", {})
+            and e.get("params", {}).get("initiator") != "not an origin"]   # browser-internal requests have none
+    return proc.stderr, urls
+
+
+def _console(stderr: str) -> list[str]:
+    return [line for line in stderr.splitlines() if ":CONSOLE" in line]
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed: apt-get install -y chromium "
+                                             "(Debian/Ubuntu), then rerun to check the report in a browser")
+def test_report_in_headless_chromium(short_rope, tmp_path):
+    _, out, _, _, _ = short_rope
+    # the checks catch a bad page: a console error and a network request
+    bad = tmp_path / "bad.html"
+    bad.write_text('<!DOCTYPE html><html><body><script>console.error("boom")</script>'
+                   '<img src="http://example.invalid/x.png"></body></html>')
+    err, urls = _chromium(tmp_path, bad, "--dump-dom")
+    assert any("boom" in line for line in _console(err))
+    assert "http://example.invalid/x.png" in urls
+    # the report: no console message, no request other than the file itself
+    shot = tmp_path / "top.png"
+    err, urls = _chromium(tmp_path, out / "report.html", f"--screenshot={shot}", "--window-size=1280,1600")
+    assert _console(err) == []
+    assert [u for u in urls if not u.startswith(("file:", "data:"))] == []
+    assert shot.exists() and shot.stat().st_size > 10_000
+
+
+def test_failed_stage_leaves_the_previous_report(tmp_path):
+    from gantrylab.report.pipeline import MARKER, run_reproduce
+    from gantrylab.report.stages import STAGES, Stage
+
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / MARKER).write_text("x")
+    (out / "report.html").write_text("previous")
+
+    def broken(ctx, deps):
+        raise ValueError("the model exploded")
+
+    stages = (next(s for s in STAGES if s.name == "open loop"), Stage("broken", "broken", broken),
+              Stage("after broken", "x", broken, after=("broken",)))
+    summary, text = run_reproduce(preset("paper"), out, quiet=True, stages=stages, workers=1)
+    assert summary["exit_code"] == 1
+    assert summary["failed"]["broken"] == "ValueError: the model exploded"
+    assert "skipped" in summary["failed"]["after broken"]
+    assert "broken: ValueError: the model exploded" in text
+    assert (out / "report.html").read_text() == "previous"
+    assert (tmp_path / "out.failed" / "open_loop" / "open_loop.csv").exists()
+    assert not list(tmp_path.glob(".out.partial-*"))
+
+
+def test_refuses_to_replace_a_foreign_folder(tmp_path):
+    from gantrylab.errors import OutputError
+    from gantrylab.report.pipeline import run_reproduce
+
+    (tmp_path / "mine.txt").write_text("keep")
+    with pytest.raises(OutputError, match="not written by gantrylab reproduce"):
+        run_reproduce(preset("paper"), tmp_path, quiet=True)
+    assert (tmp_path / "mine.txt").read_text() == "keep"
+
+
+def test_animate_csv(tmp_path):
+    from PIL import Image
+
+    from gantrylab.errors import OptionError
+    from gantrylab.plotting.animation import animate_csv
+
+    t = np.linspace(0.0, 2.0, 201)
+    csv = tmp_path / "run.csv"
+    np.savetxt(csv, np.column_stack([t, 0.1 * np.sin(7 * t), 0.05 * t, 0.06 * t]), delimiter=",",
+               header="t [s],theta [rad],x [m],x_ref [m]", comments="")
+    files = animate_csv(csv, preset("paper"), fps=10, mp4=False)
+    assert files == [tmp_path / "run.gif"]
+    with Image.open(files[0]) as im:
+        assert im.n_frames == 21
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t [s],x [m]\n0,0\n1,1\n")
+    with pytest.raises(OptionError, match="lacks the column 'theta \\[rad\\]'"):
+        animate_csv(bad, preset("paper"))
