@@ -70,3 +70,19 @@ def test_lqr_tracks_the_path(forced_model):
     m = run_metrics(res, path)
     assert abs(m["final_position_error_m"]) < 1e-3 and m["overshoot_percent"] < 0.5
     assert m["max_force_N"] <= 2.0
+
+
+def test_time_optimal_move_verified_on_the_nonlinear_crane(forced_model):
+    from gantrylab.control.optimal import time_optimal_move
+
+    moves = {d: time_optimal_move(forced_model, d) for d in (0.2, 0.5)}
+    for d, mv in moves.items():
+        v = mv.verification
+        assert mv.solver["status"] == "Solve_Succeeded"
+        assert abs(v["position_error_at_T_m"]) < 1e-3 and v["max_position_error_after_T_m"] < 1e-3
+        assert v["residual_sway_deg"] < 0.05
+        assert v["max_force_N"] <= 2.0 + 1e-6
+    assert moves[0.2].T < moves[0.5].T
+    # a bang-bang limit: no move at |F| <= 2 N can beat the frictionless double integrator's bound
+    C = float(forced_model.functions.mass_matrix(np.zeros(2), forced_model.p)[1, 1])
+    assert moves[0.5].T >= 2 * np.sqrt(0.5 * C / 2.0) - 1e-9

@@ -23,16 +23,32 @@ import sympy as sp
 from ..errors import OptionError
 from ..model.codegen import generate_function
 
-__all__ = ["TanhPath", "PATH_DEFAULTS"]
+__all__ = ["TanhPath", "PATH_DEFAULTS", "path_expression"]
 
 #: The defaults of the paper's Section 5 as used throughout gantrylab: d [m], T [s], alpha [1/s].
 PATH_DEFAULTS = {"d": 0.5, "T": 10.0, "alpha": 1.5}
 
 
+def path_expression(names=("t", "d", "T", "alpha")):
+    """The tanh path as one sympy expression, the single source of its formula.
+
+    Parameters
+    ----------
+    names : tuple of 4 str
+        Names of the symbols for time, distance, time scale and steepness.
+
+    Returns
+    -------
+    (tuple of sympy.Symbol, sympy.Expr)
+        ``(t, d, T, alpha)`` and :math:`x^*(t)`.
+    """
+    t, d, T, alpha = sp.symbols(" ".join(names), real=True)
+    return (t, d, T, alpha), d / 2 * sp.tanh(alpha * (t - T / 2)) + d / 2
+
+
 @lru_cache(maxsize=None)
 def _path_functions(scalar: bool = False):
-    t, d, T, alpha = sp.symbols("t d T alpha", real=True)
-    x = d / 2 * sp.tanh(alpha * (t - T / 2)) + d / 2
+    (t, d, T, alpha), x = path_expression()
     derivs = [x] + [sp.diff(x, t, k) for k in (1, 2, 3)]
     return generate_function(
         "tanh_path", [("tt", (t,), "time [s]"), ("p", (d, T, alpha), "path parameters")],

@@ -1,0 +1,483 @@
+r"""``simulate_batch``: many closed-loop runs of the paper's two-PID law in one call.
+
+Each run is the crane (configuration ``forced`` or ``full``) with
+:class:`~gantrylab.control.law.TwoLoopPID` following a
+:class:`~gantrylab.control.path.TanhPath`, exactly the augmented ODE that
+:func:`gantrylab.simulate` integrates (states ``theta, theta_dot, x, x_dot``,
+then ``theta_ref, theta_ref_dot, x_int, theta_int``), integrated by the compiled
+kernels of :mod:`gantrylab.fast.codegen`: DOP853 with dense output for a
+continuous law, fixed-step RK4 with a zero-order hold for a sampled one
+(``gains.Ts``).  Runs are processed in blocks of SIMD lanes, the blocks spread
+over the cores; every run has its own step-size control, so its result does
+not depend on the other runs of the batch, on the block it falls in, or on the
+number of threads (bit-identical).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from ..control.law import TwoLoopGains, gains_preset
+from ..control.path import TanhPath
+from ..errors import OptionError, ParameterError, SimulationError
+from ..params import FIELDS, CraneParams
+from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
+from .cache import CONFIGS, load_kernels
+from .codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
+
+__all__ = ["simulate_batch", "BatchResult", "BATCH_FIELDS", "warm_up"]
+
+_GAIN_FIELDS = {
+    "x.kp": ("cart-loop proportional gain", "N/m"),
+    "x.ki": ("cart-loop integral gain", "N/(m s)"),
+    "x.kd": ("cart-loop derivative gain", "N s/m"),
+    "theta.kp": ("sway-loop proportional gain", "N/rad"),
+    "theta.ki": ("sway-loop integral gain", "N/(rad s)"),
+    "theta.kd": ("sway-loop derivative gain", "N s/rad"),
+    "limit": ("force limit (inf: none)", "N"),
+}
+_PATH_FIELDS = {"path.d": ("distance to travel", "m"), "path.T": ("path time scale", "s"),
+                "path.alpha": ("path steepness", "1/s")}
+_Z0_FIELDS = {f"z0.{n}": (f"initial {n}", u) for n, u in
+              zip(STATE_NAMES[:4], ("rad", "rad/s", "m", "m/s"))}
+
+#: Names accepted in ``vary``: every CraneParams field, the gains, the path options and the initial state.
+BATCH_FIELDS: dict[str, tuple[str, str]] = {
+    **{k: (v.description, v.unit) for k, v in FIELDS.items()}, **_GAIN_FIELDS, **_PATH_FIELDS, **_Z0_FIELDS}
+
+_METRIC_UNITS = {"rms_tracking_error_m": "m", "max_tracking_error_m": "m", "overshoot_m": "m",
+                 "overshoot_percent": "%", "goes_back_m": "m", "settling_time_s": "s", "settling_after_T_s": "s",
+                 "max_sway_rad": "rad", "max_sway_deg": "deg", "residual_sway_rad": "rad",
+                 "residual_sway_deg": "deg", "final_position_error_m": "m", "max_force_N": "N",
+                 "control_energy_N2s": "N^2 s", "mechanical_work_J": "J"}
+_SIGNAL_UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "theta_ref": "rad",
+                 "theta_ref_dot": "rad/s", "x_int": "m*s", "theta_int": "rad*s", "F": "N", "x_ref": "m"}
+_STATUS = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
+           4: "too many steps (max_steps)"}
+_AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
+#: Largest trajectory array simulate_batch allocates [bytes].
+MAX_TRAJECTORY_BYTES = 2 * 1024**3
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Per-run metrics (and optionally trajectories) of :func:`simulate_batch`.
+
+    Attributes
+    ----------
+    n : int
+        Number of runs.
+    metrics : dict of str to ndarray
+        Each metric of :func:`gantrylab.control.metrics.run_metrics` (the numeric
+        ones) as an array of shape ``(n,)``; NaN for a failed run.
+        ``residual_sway_*`` is NaN when the run ends before ``T + residual_delay``.
+    inputs : dict of str to ndarray
+        Every per-run value of :data:`BATCH_FIELDS` used, shape ``(n,)``.
+    status : ndarray of int, shape (n,)
+        1 success, 2 step size too small, 3 diverged, 4 too many steps.
+    t : ndarray or None
+        Times of the stored trajectory samples [s] (every ``decimate``-th output time).
+    trajectories : ndarray or None
+        Shape ``(n, len(signal_names), len(t))``, when asked for.
+    signal_names : tuple of str
+        Names of the trajectory signals (states, ``F``, ``x_ref``).
+    units : dict of str to str
+        Units of the metrics and the signals.
+    stats : dict
+        ``method``, tolerances, per-run ``n_accepted``, ``n_rejected``, ``nfev_block`` (evaluations
+        of the lane block the run was in),
+        ``wall_time_s``, ``threads``, ``lanes``.
+    """
+
+    n: int
+    metrics: dict[str, np.ndarray]
+    inputs: dict[str, np.ndarray]
+    status: np.ndarray
+    t: np.ndarray | None
+    trajectories: np.ndarray | None
+    signal_names: tuple[str, ...] = SIGNAL_NAMES
+    units: dict[str, str] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def success(self) -> np.ndarray:
+        """Boolean array: which runs reached the end."""
+        return self.status == 1
+
+    def signal(self, name: str) -> np.ndarray:
+        """One trajectory signal of every run, shape ``(n, len(t))``.
+
+        Raises
+        ------
+        OptionError
+            If trajectories were not stored or the name is unknown.
+        """
+        if self.trajectories is None:
+            raise OptionError("no trajectories stored; call simulate_batch(..., trajectories=True)")
+        if name not in self.signal_names:
+            raise OptionError(f"signal = {name!r} is unknown; allowed: {', '.join(self.signal_names)}")
+        return self.trajectories[:, self.signal_names.index(name), :]
+
+    def to_dataframe(self):
+        """Inputs, metrics and status as a ``pandas.DataFrame``, one row per run (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError:  # pragma: no cover - optional dependency
+            raise ImportError("to_dataframe() needs pandas: pip install pandas") from None
+        cols = {**{k: v for k, v in self.inputs.items()}, **self.metrics, "status": self.status}
+        return pd.DataFrame(cols)
+
+
+def _as_runs(name: str, value, n: int | None):
+    arr = np.asarray(value, dtype=float) if not isinstance(value, bool) else None
+    if arr is None or arr.ndim > 1:
+        raise OptionError(f"vary[{name!r}] must be a number or a 1-d array of numbers")
+    if arr.ndim == 1 and n is not None and arr.size != n:
+        raise OptionError(f"vary[{name!r}] has {arr.size} values; allowed: {n} (one per run) or a scalar")
+    return arr
+
+
+def _check_range(name, arr, ok, allowed, error=OptionError):
+    bad = ~ok
+    if np.any(bad):
+        i = int(np.flatnonzero(bad.reshape(-1))[0]) if arr.ndim else 0
+        v = float(arr.reshape(-1)[i]) if arr.ndim else float(arr)
+        where = f" (run {i})" if arr.ndim else ""
+        desc, unit = BATCH_FIELDS[name]
+        raise error(f"{name} ({desc} [{unit}]) = {v!r}{where} is out of range; allowed: {allowed}")
+
+
+def _positive_number(name, value, integer=False, allow_inf=False):
+    ok_type = isinstance(value, (int, np.integer)) if integer else isinstance(value, (int, float, np.floating,
+                                                                                     np.integer))
+    if isinstance(value, bool) or not ok_type or not (value > 0) or (not allow_inf and not math.isfinite(value)):
+        kind = "an integer >= 1" if integer else "a finite number > 0"
+        raise OptionError(f"{name} = {value!r} is invalid; allowed: {kind}")
+    return value
+
+
+def warm_up(config: str = "forced") -> float:
+    """Load (or generate and compile) the kernels of a configuration; returns the seconds it took.
+
+    Parameters
+    ----------
+    config : {"forced", "full"}
+        The crane configuration.
+    """
+    t0 = time.perf_counter()
+    p = CraneParams(M=1.0, m1=0.1, m2=0.02, l=0.2, r=0.02, g=9.81, K=1.0, b1=0.1, b2=0.5)
+    gains = gains_preset("paper")
+    for n in (1, LANES):
+        simulate_batch(p, gains, TanhPath(d=0.1, T=0.5, alpha=20.0), (0.0, 0.05), n=n, config=config)
+    return time.perf_counter() - t0
+
+
+def simulate_batch(
+    params: CraneParams,
+    gains: TwoLoopGains | str,
+    path: TanhPath,
+    t_span=(0.0, 10.0),
+    *,
+    vary: Mapping[str, Any] | None = None,
+    n: int | None = None,
+    z0=None,
+    config: str = "forced",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    dt: float = 0.01,
+    substeps: int = 1,
+    trajectories: bool = False,
+    decimate: int = 1,
+    residual_delay: float = 3.0,
+    settle_band: float = 0.02,
+    max_steps: int = 1_000_000,
+    threads: int | None = None,
+    progress: bool | Callable[[int, int], None] = False,
+    chunk_size: int = 16384,
+    on_failure: str = "raise",
+) -> BatchResult:
+    r"""Simulate many closed-loop runs of the two-PID law with the compiled kernel.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The crane; fields named in ``vary`` are replaced run by run.
+    gains : TwoLoopGains or str
+        Gains (or a preset name, ``"paper"`` or ``"tuned"``); derivative on the
+        error with measured velocities (``Tf = None``), an optional force limit
+        with the PIDs' anti-windup, continuous or sampled (``Ts``).
+    path : TanhPath
+        The cart's reference path (options varied with ``path.d``, ``path.T``,
+        ``path.alpha``).
+    t_span : (float, float), default (0, 10)
+        Start and end time [s].
+    vary : mapping of str to array_like, optional
+        Per-run values: keys from :data:`BATCH_FIELDS` (the CraneParams fields,
+        ``x.kp ... theta.kd``, ``limit``, ``path.d``, ``path.T``, ``path.alpha``,
+        ``z0.theta ... z0.x_dot``), values scalars or 1-d arrays of one length.
+    n : int, optional
+        Number of runs when ``vary`` holds no array.
+    z0 : array_like, shape (4,), optional
+        Initial plant state for every run (default: at rest at the origin, as
+        the closed-loop command does).
+    config : {"forced", "full"}, default "forced"
+        Without or with the spring ``K``.
+    rtol, atol : float, default 1e-10, 1e-12
+        DOP853 tolerances (as :func:`gantrylab.simulate`); unused when sampled.
+    dt : float, default 0.01
+        Output period [s] of the grid the metrics are computed on.
+    substeps : int, default 1
+        RK4 steps per sample period of a sampled law.
+    trajectories : bool, default False
+        Also return the trajectories (every ``decimate``-th output time).
+    decimate : int, default 1
+        Keep every ``decimate``-th output sample in the trajectories.
+    residual_delay, settle_band : float, default 3, 0.02
+        As in :func:`gantrylab.control.metrics.run_metrics`.
+    max_steps : int, default 1e6
+        Largest number of step attempts of one run.
+    threads : int, optional
+        Threads (default: numba's, all cores).
+    progress : bool or callable, default False
+        ``True`` prints one line per chunk to stderr; a callable gets
+        ``(runs_done, runs_total)`` after each chunk.
+    chunk_size : int, default 16384
+        Runs per kernel call (progress granularity).
+    on_failure : {"raise", "nan"}, default "raise"
+        Raise :class:`SimulationError` on the first failed run, or return NaN
+        metrics and its ``status``.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    OptionError
+        On a bad option or value (names it and its allowed range).
+    ParameterError
+        On a crane parameter out of its range.
+    SimulationError
+        If a run fails and ``on_failure="raise"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from gantrylab import CraneParams
+    >>> from gantrylab.control.path import TanhPath
+    >>> res = simulate_batch(CraneParams.preset("paper"), "tuned", TanhPath(), (0.0, 20.0),
+    ...                      vary={"l": np.linspace(0.15, 0.3, 32)})  # doctest: +SKIP
+    >>> res.metrics["residual_sway_deg"].max()  # doctest: +SKIP
+    """
+    t_wall = time.perf_counter()
+    if not isinstance(params, CraneParams):
+        raise OptionError(f"params must be a CraneParams, got {type(params).__name__}")
+    if isinstance(gains, str):
+        gains = gains_preset(gains)
+    if not isinstance(gains, TwoLoopGains):
+        raise OptionError(f"gains must be a TwoLoopGains or a preset name, got {type(gains).__name__}")
+    for loop in ("x", "theta"):
+        pid = getattr(gains, loop)
+        if pid.Tf is not None:
+            raise OptionError(f"gains.{loop}.Tf = {pid.Tf!r} is not supported by the fast kernel; allowed: None "
+                              "(derivative from measured velocities)")
+    if not isinstance(path, TanhPath):
+        raise OptionError(f"path must be a TanhPath, got {type(path).__name__}")
+    if config not in CONFIGS:
+        raise OptionError(f"config = {config!r} is unknown; allowed: {', '.join(CONFIGS)}")
+    if on_failure not in ("raise", "nan"):
+        raise OptionError(f"on_failure = {on_failure!r} is unknown; allowed: raise, nan")
+    rtol = float(_positive_number("rtol", rtol))
+    atol = float(_positive_number("atol", atol))
+    dt = float(_positive_number("dt", dt))
+    substeps = int(_positive_number("substeps", substeps, integer=True))
+    decimate = int(_positive_number("decimate", decimate, integer=True))
+    max_steps = int(_positive_number("max_steps", max_steps, integer=True))
+    chunk_size = int(_positive_number("chunk_size", chunk_size, integer=True))
+    residual_delay = float(_positive_number("residual_delay", residual_delay)) if residual_delay != 0 else 0.0
+    settle_band = float(_positive_number("settle_band", settle_band))
+    if threads is not None:
+        threads = int(_positive_number("threads", threads, integer=True))
+    if not isinstance(trajectories, bool):
+        raise OptionError(f"trajectories = {trajectories!r} is invalid; allowed: True or False")
+    if not (isinstance(progress, bool) or callable(progress)):
+        raise OptionError(f"progress = {progress!r} is invalid; allowed: True, False or a callable(done, total)")
+    try:
+        t0, t1 = (float(v) for v in t_span)
+    except (TypeError, ValueError):
+        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: two numbers (start, end)") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: finite start < end")
+    if (t1 - t0) / dt > MAX_SAMPLES:
+        raise OptionError(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most {MAX_SAMPLES:.0e}")
+
+    # ---- per-run values
+    vary = dict(vary or {})
+    unknown = sorted(set(vary) - set(BATCH_FIELDS))
+    if unknown:
+        raise OptionError(f"vary key {unknown[0]!r} is unknown; allowed: {', '.join(BATCH_FIELDS)}")
+    lengths = {np.asarray(v).size for v in vary.values() if np.ndim(v) == 1}
+    if len(lengths) > 1:
+        raise OptionError(f"vary arrays have different lengths {sorted(lengths)}; allowed: one length")
+    n_vary = lengths.pop() if lengths else None
+    if n is not None:
+        n = int(_positive_number("n", n, integer=True))
+        if n_vary is not None and n != n_vary:
+            raise OptionError(f"n = {n} disagrees with the length {n_vary} of the vary arrays")
+    n_runs = n_vary if n_vary is not None else (n if n is not None else 1)
+    if n_runs < 1:
+        raise OptionError("vary arrays are empty; allowed: at least one run")
+    z0 = np.zeros(4) if z0 is None else np.asarray(z0, dtype=float)
+    if z0.shape != (4,) or not np.all(np.isfinite(z0)):
+        raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: 4 finite values (theta, theta_dot, x, x_dot)")
+    base = {**params.as_dict(),
+            "x.kp": gains.x.kp, "x.ki": gains.x.ki, "x.kd": gains.x.kd,
+            "theta.kp": gains.theta.kp, "theta.ki": gains.theta.ki, "theta.kd": gains.theta.kd,
+            "limit": math.inf if gains.limit is None else gains.limit,
+            "path.d": path.d, "path.T": path.T, "path.alpha": path.alpha,
+            **{f"z0.{s}": z0[i] for i, s in enumerate(STATE_NAMES[:4])}}
+    values: dict[str, np.ndarray] = {}
+    for name, b in base.items():
+        arr = _as_runs(name, vary[name], n_runs) if name in vary else np.asarray(float(b))
+        values[name] = np.broadcast_to(arr, (n_runs,)).astype(float)
+    for name, info in FIELDS.items():
+        v = values[name]
+        ok = np.isfinite(v) & ((v >= info.lower) if info.lower_inclusive else (v > info.lower))
+        _check_range(name, v, ok, info.range_text(), ParameterError)
+    _check_range("r", values["r"], values["r"] < values["l"], "0 <= r < l (the sphere must fit on the rod)",
+                 ParameterError)
+    for name in _GAIN_FIELDS:
+        v = values[name]
+        if name == "limit":
+            _check_range(name, v, (v > 0) & ~np.isnan(v), "a number > 0 (inf: no limit)")
+        else:
+            _check_range(name, v, np.isfinite(v), "a finite number")
+    for name in _PATH_FIELDS:
+        _check_range(name, values[name], np.isfinite(values[name]) & (values[name] > 0), "a finite number > 0")
+    for name in _Z0_FIELDS:
+        _check_range(name, values[name], np.isfinite(values[name]), "a finite number")
+
+    # ---- output grid (as gantrylab.simulate)
+    n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
+    TG = t0 + dt * np.arange(n_out + 1)
+    if t1 - TG[-1] > 1e-9 * dt:
+        TG = np.append(TG, t1)
+    ngrid = TG.size
+    n_keep = (ngrid - 1) // decimate + 1
+    if trajectories:
+        need = n_runs * len(SIGNAL_NAMES) * n_keep * 8
+        if need > MAX_TRAJECTORY_BYTES:
+            raise OptionError(f"trajectories of {n_runs} runs need {need / 2**30:.1f} GiB; allowed: at most "
+                              f"{MAX_TRAJECTORY_BYTES / 2**30:.0f} GiB (raise decimate or split the batch)")
+
+    sampled = gains.Ts is not None
+    if sampled:
+        Ts = float(gains.Ts)
+        nsamp = int(round((t1 - t0) / Ts))
+        if nsamp < 1 or abs(nsamp * Ts - (t1 - t0)) > 1e-9 * max(1.0, t1 - t0):
+            raise OptionError(f"t_span length {t1 - t0:g} s is not a whole number of samples Ts = {Ts:g} s")
+        k_eval = np.round((TG - t0) / Ts).astype(np.int64)
+        if np.any(np.abs(t0 + k_eval * Ts - TG) > 1e-9 * max(1.0, t1)):
+            raise OptionError(f"dt = {dt:g} s: output times must be whole multiples of Ts = {Ts:g} s")
+        KG = np.full(nsamp + 1, -1, dtype=np.int64)
+        KG[k_eval] = np.arange(ngrid)
+
+    # ---- pack per-run arrays into blocks of lanes
+    width = LANES if n_runs > 1 else 1
+    nb = -(-n_runs // width)
+    pad = nb * width - n_runs
+
+    def blocks(cols):  # (n, k) -> (nb, k, width), padded with the last run
+        a = np.column_stack(cols)
+        if pad:
+            a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
+        return np.ascontiguousarray(a.reshape(nb, width, -1).transpose(0, 2, 1))
+
+    def aw_code(pid):
+        return _AW[pid.anti_windup]
+
+    def tracking_time(pid, kp, ki, kd):
+        if pid.Tt is not None:
+            return np.full(n_runs, float(pid.Tt))
+        with np.errstate(all="ignore"):
+            tt = np.where((kp != 0) & (kd != 0), np.sqrt((kp / ki) * (kd / kp)), 1.0)
+        return np.where(tt > 0, tt, 1.0)
+
+    P = blocks([values[f] for f in FIELDS])
+    gcols = {**{k: values[k] for k in ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit")},
+             "x.aw": np.full(n_runs, aw_code(gains.x)), "theta.aw": np.full(n_runs, aw_code(gains.theta)),
+             "x.Tt": tracking_time(gains.x, values["x.kp"], values["x.ki"], values["x.kd"]),
+             "theta.Tt": tracking_time(gains.theta, values["theta.kp"], values["theta.ki"], values["theta.kd"]),
+             "path.d": values["path.d"], "path.T": values["path.T"], "path.alpha": values["path.alpha"]}
+    G = blocks([gcols[k] for k in GAIN_NAMES])
+    zeros = np.zeros(n_runs)
+    Y0 = blocks([values[f"z0.{s}"] for s in STATE_NAMES[:4]] + [zeros] * 4)
+    Mout = np.zeros((nb, len(METRIC_NAMES), width))
+    ST = np.zeros((nb, 4, width), dtype=np.int64)
+    TR = np.zeros((nb, width, len(SIGNAL_NAMES), n_keep if trajectories else 1))
+
+    kern = load_kernels(config)
+    run = getattr(kern, f"run_rk4_w{width}" if sampled else f"run_dop853_w{width}")
+    import numba
+
+    old_threads = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        per_chunk = max(1, chunk_size // width)
+        for c0 in range(0, nb, per_chunk):
+            c1 = min(nb, c0 + per_chunk)
+            sl = slice(c0, c1)
+            if sampled:
+                run(TG, Ts, nsamp, KG, substeps, P[sl], G[sl], Y0[sl], residual_delay, settle_band,
+                    trajectories, decimate, Mout[sl], TR[sl], ST[sl])
+            else:
+                run(TG, rtol, atol, max_steps, P[sl], G[sl], Y0[sl], residual_delay, settle_band,
+                    trajectories, decimate, Mout[sl], TR[sl], ST[sl])
+            done = min(n_runs, c1 * width)
+            if progress is True:
+                el = time.perf_counter() - t_wall
+                print(f"simulate_batch: {done}/{n_runs} runs ({100 * done / n_runs:.0f} %), {el:.1f} s",
+                      file=sys.stderr, flush=True)
+            elif callable(progress):
+                progress(done, n_runs)
+        used_threads = numba.get_num_threads()
+    finally:
+        if threads is not None:
+            numba.set_num_threads(old_threads)
+
+    def unblock(a):  # (nb, k, width) -> (n, k)
+        return a.transpose(0, 2, 1).reshape(nb * width, -1)[:n_runs]
+
+    M = unblock(Mout)
+    S = unblock(ST)
+    status = S[:, 0].copy()
+    failed = np.flatnonzero(status != 1)
+    if failed.size and on_failure == "raise":
+        i = int(failed[0])
+        shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
+        raise SimulationError(f"run {i} of {n_runs} failed: {_STATUS.get(int(status[i]), 'unknown')} "
+                              f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)")
+    traj = None
+    t_out = None
+    if trajectories:
+        traj = TR.reshape(nb * width, len(SIGNAL_NAMES), n_keep)[:n_runs]
+        t_out = TG[::decimate].copy()
+    metrics = {name: M[:, k].copy() for k, name in enumerate(METRIC_NAMES)}
+    stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (dense output)",
+             "rtol": None if sampled else rtol, "atol": None if sampled else atol,
+             "n_accepted": S[:, 1].copy(), "n_rejected": S[:, 2].copy(), "nfev_block": S[:, 3].copy(),
+             "wall_time_s": time.perf_counter() - t_wall, "threads": used_threads, "lanes": width,
+             "config": config}
+    if sampled:
+        stats.update({"Ts": Ts, "substeps": substeps})
+    units = {**_METRIC_UNITS, **_SIGNAL_UNITS}
+    inputs = {k: values[k] for k in BATCH_FIELDS}
+    return BatchResult(n=n_runs, metrics=metrics, inputs=inputs, status=status, t=t_out, trajectories=traj,
+                       units=units, stats=stats)

@@ -1,0 +1,900 @@
+r"""Generate the source of the compiled closed-loop kernels from the symbolic model.
+
+Nothing here types an equation of the crane: the mass matrix :math:`M(q)` and
+the forcing :math:`f(q, \dot q, F)` come from
+:func:`gantrylab.model.crane_system`, the sway reference
+:math:`\ddot\theta^* = (f_\theta(\theta^*, \dot\theta^*) - M_{\theta x}(\theta^*)\,\ddot x^*) / M_{\theta\theta}(\theta^*)`
+is built from the same two objects (as :class:`~gantrylab.control.law.TwoLoopPID`
+does numerically), and the path derivatives are differentiated by sympy.  The
+expressions are reduced with :func:`sympy.cse` and printed as straight-line
+Python that numba compiles; the linear system :math:`M\ddot q = f` is solved
+numerically in the generated code (Gaussian elimination of the symmetric
+positive-definite :math:`M`, unrolled), never inverted symbolically.
+
+The generated right-hand side works on *lanes*: arrays whose last axis holds
+``W`` independent runs, with a loop over the lanes whose body has no branches
+and no calls, so that LLVM vectorises it (SIMD over the batch).  For that the
+transcendental functions are printed inline as polynomials (``sin``/``cos``
+with Cody-Waite reduction and the fdlibm kernels, ``tanh`` through ``exp``
+with an exact power of two), accurate to about one unit in the last place and
+bit-identical in every lane, so a run's result does not depend on its
+neighbours in the batch.
+
+The integrators (:data:`PER_WIDTH`) are DOP853 with its 7th-order dense output,
+following scipy's implementation (same tableau, imported from scipy, same
+step-size control and initial step), each lane with its own step size, and a
+fixed-step RK4 with a zero-order-hold sampled controller, following
+:func:`gantrylab.sim.simulate`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import math as _m
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
+
+__all__ = ["kernel_source", "source_key", "path_expressions", "STATE_NAMES", "PARAM_NAMES",
+           "GAIN_NAMES", "METRIC_NAMES", "SIGNAL_NAMES", "LANES"]
+
+#: Runs processed together by one integrator step (SIMD lanes) in batches.
+LANES = 16
+#: Lane widths a kernel is generated for: ``LANES`` for batches, 1 for a single run.
+WIDTHS = (LANES, 1)
+#: Integrated states of the closed loop (plant, then the controller's internal states).
+STATE_NAMES = ("theta", "theta_dot", "x", "x_dot", "theta_ref", "theta_ref_dot", "x_int", "theta_int")
+#: Per-run controller and path values, in the order of the kernel's ``G`` array.
+GAIN_NAMES = ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit",
+              "x.aw", "theta.aw", "x.Tt", "theta.Tt", "path.d", "path.T", "path.alpha")
+#: Signals of a trajectory (states, then the force and the cart reference).
+SIGNAL_NAMES = STATE_NAMES + ("F", "x_ref")
+#: Per-run metrics computed by the kernel, in the order of its output array.
+METRIC_NAMES = ("rms_tracking_error_m", "max_tracking_error_m", "overshoot_m", "overshoot_percent",
+                "goes_back_m", "settling_time_s", "settling_after_T_s", "max_sway_rad", "max_sway_deg",
+                "residual_sway_rad", "residual_sway_deg", "final_position_error_m", "max_force_N",
+                "control_energy_N2s", "mechanical_work_J")
+#: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
+from ..params import FIELDS  # noqa: E402
+
+PARAM_NAMES = tuple(FIELDS)
+
+# fdlibm kernels (s_sin.c / k_sin.c / k_cos.c) and Cody-Waite constants.
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+_PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
+_LN2 = (6.93147180369123816490e-01, 1.90821492927058770002e-10)
+
+
+class _Printer(PythonCodePrinter):
+    """Plain arithmetic only: integer powers as products, rationals as float literals."""
+
+    def _print_Pow(self, expr):
+        base, e = expr.as_base_exp()
+        if e.is_Integer and 0 < abs(int(e)) <= 4:
+            b = self.parenthesize(base, 100)
+            prod = "*".join([b] * abs(int(e)))
+            return f"({prod})" if e > 0 else f"(1.0/({prod}))"
+        if e == sp.Rational(1, 2):
+            return f"math.sqrt({self._print(base)})"
+        raise ValueError(f"unsupported power in kernel expression: {expr}")
+
+    def _print_Rational(self, expr):
+        return repr(float(expr))
+
+    def _print_Integer(self, expr):
+        return repr(float(expr))
+
+    def _print_Function(self, expr):  # pragma: no cover - guarded by _check_plain
+        raise ValueError(f"unsupported function in kernel expression: {expr}")
+
+
+_PRINTER = _Printer({"fully_qualified_modules": False, "standard": "python3"})
+
+
+def _pr(expr) -> str:
+    return _PRINTER.doprint(expr)
+
+
+def _check_plain(exprs, allowed) -> None:
+    for e in exprs:
+        funcs = e.atoms(sp.Function)
+        if funcs:
+            raise ValueError(f"kernel expression still holds functions {sorted(map(str, funcs))}")
+        extra = e.free_symbols - set(allowed)
+        if extra:
+            raise ValueError(f"kernel expression has unexpected symbols {sorted(map(str, extra))}")
+
+
+def _emit_cse(targets, exprs, prefix, allowed, indent):
+    """Assign ``targets[i] = exprs[i]`` after common-subexpression elimination."""
+    exprs = [sp.sympify(e) for e in exprs]
+    _check_plain(exprs, allowed)
+    reps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix), optimizations="basic")
+    lines = [f"{indent}{s} = {_pr(v)}" for s, v in reps]
+    lines += [f"{indent}{t} = {_pr(v)}" for t, v in zip(targets, reduced)]
+    return lines
+
+
+def _emit_sincos(arg, s, c, p, indent):
+    """Inline sin and cos of ``arg`` (Cody-Waite reduction to [-pi/4, pi/4], fdlibm kernels)."""
+    S, C = _S, _C
+    i = indent
+    return [
+        f"{i}{p}q = np.floor({arg} * 0.6366197723675814 + 0.5)",
+        f"{i}{p}r = (({arg} - {p}q * {_PIO2[0]!r}) - {p}q * {_PIO2[1]!r}) - {p}q * {_PIO2[2]!r}",
+        f"{i}{p}z = {p}r * {p}r",
+        f"{i}{p}s = {p}r + {p}r * {p}z * ({S[0]!r} + {p}z * ({S[1]!r} + {p}z * ({S[2]!r} + {p}z * "
+        f"({S[3]!r} + {p}z * ({S[4]!r} + {p}z * {S[5]!r})))))",
+        f"{i}{p}c = (1.0 - 0.5 * {p}z) + {p}z * {p}z * ({C[0]!r} + {p}z * ({C[1]!r} + {p}z * ({C[2]!r} + "
+        f"{p}z * ({C[3]!r} + {p}z * ({C[4]!r} + {p}z * {C[5]!r})))))",
+        f"{i}{p}k = {p}q - 4.0 * np.floor({p}q * 0.25)",
+        f"{i}{p}o = {p}k - 2.0 * np.floor({p}k * 0.5)",
+        f"{i}{p}a = {p}c if {p}o == 1.0 else {p}s",
+        f"{i}{p}b = {p}s if {p}o == 1.0 else {p}c",
+        f"{i}{s} = -{p}a if {p}k >= 2.0 else {p}a",
+        f"{i}{c} = -{p}b if ({p}k == 1.0 or {p}k == 2.0) else {p}b",
+    ]
+
+
+def _emit_tanh(arg, out, p, indent):
+    """Inline tanh(arg) = sign(arg) (1 - 2 / (exp(2|arg|) + 1)), exp by reduction and an exact 2**n."""
+    i = indent
+    terms = [1.0 / _m.factorial(k) for k in range(14)]
+    horner = repr(terms[13])
+    for k in range(12, -1, -1):
+        horner = f"{terms[k]!r} + {p}r * ({horner})"
+    lines = [
+        f"{i}{p}v = min(2.0 * abs({arg}), 80.0)",
+        f"{i}{p}n = np.floor({p}v * 1.4426950408889634 + 0.5)",
+        f"{i}{p}r = ({p}v - {p}n * {_LN2[0]!r}) - {p}n * {_LN2[1]!r}",
+        f"{i}{p}e = {horner}",
+    ]
+    for bit in range(7):  # 2**n for 0 <= n < 128, exactly
+        lines.append(f"{i}{p}h = np.floor({p}n * 0.5)")
+        lines.append(f"{i}{p}e = {p}e * {float(2 ** (2 ** bit))!r} if {p}n - 2.0 * {p}h == 1.0 else {p}e")
+        lines.append(f"{i}{p}n = {p}h")
+    lines += [
+        f"{i}{p}t = 1.0 - 2.0 / ({p}e + 1.0)",
+        f"{i}{out} = {p}t if {arg} >= 0.0 else -{p}t",
+    ]
+    return lines
+
+
+@lru_cache(maxsize=None)
+def path_expressions():
+    r"""The tanh path :math:`x^*(t) = \tfrac d2\tanh(\alpha(t - T/2)) + \tfrac d2` and its derivatives.
+
+    Returns
+    -------
+    (tuple of sympy.Symbol, sympy.Expr, tuple of sympy.Expr)
+        ``(t, d, T, alpha)``, the argument :math:`u = \alpha(t - T/2)` of the
+        tanh, and :math:`(x^*, \dot x^*, \ddot x^*)` written with the symbol
+        ``_tanh_u`` standing for :math:`\tanh u` (the kernel evaluates it once).
+    """
+    from ..control.path import path_expression
+
+    (t, d, T, alpha), x = path_expression(("tt", "pd", "pT", "palpha"))
+    u = alpha * (t - T / 2)
+    derivs = [x, sp.diff(x, t), sp.diff(x, t, 2)]
+    th = sp.Symbol("_tanh_u", real=True)
+
+    def tanh_u(a):
+        arg = a.args[0]
+        if sp.expand(arg - u) == 0:
+            return th
+        if sp.expand(arg + u) == 0:
+            return -th
+        raise ValueError(f"unexpected tanh argument {arg}")
+
+    out = tuple(sp.expand(e.replace(lambda a: isinstance(a, sp.tanh), tanh_u)) for e in derivs)
+    return (t, d, T, alpha), u, out
+
+
+def _solve_spd(n, m, f, out, indent):
+    """Unrolled Gaussian elimination for ``M a = f`` (M symmetric positive definite, no pivoting)."""
+    i = indent
+    lines = []
+    a = [[m(r, c) for c in range(n)] for r in range(n)]
+    b = [f(r) for r in range(n)]
+    for k in range(n):
+        lines.append(f"{i}_inv{k} = 1.0 / {a[k][k]}")
+        for r in range(k + 1, n):
+            lines.append(f"{i}_l{r}{k} = {a[r][k]} * _inv{k}")
+            for c in range(k + 1, n):
+                lines.append(f"{i}_a{r}{c}_{k} = {a[r][c]} - _l{r}{k} * {a[k][c]}")
+                a[r][c] = f"_a{r}{c}_{k}"
+            lines.append(f"{i}_b{r}_{k} = {b[r]} - _l{r}{k} * {b[k]}")
+            b[r] = f"_b{r}_{k}"
+    for k in range(n - 1, -1, -1):
+        acc = b[k]
+        for c in range(k + 1, n):
+            acc = f"({acc} - {a[k][c]} * {out[c]})"
+        lines.append(f"{i}{out[k]} = {acc} * _inv{k}")
+    return lines
+
+
+@lru_cache(maxsize=None)
+def _model_parts(spring: bool):
+    from ..model.crane import F as F_sym
+    from ..model.crane import crane_system
+
+    system = crane_system(spring=spring, friction=True, force=True)
+    ps = system.plain_symbols
+    q, qd = ps["q"], ps["qd"]
+    if tuple(str(s) for s in q) != ("theta", "x"):
+        raise RuntimeError(f"unexpected coordinates {q}")
+    Mm = system.to_plain(system.mass_matrix)
+    f = system.to_plain(system.forcing)
+    return system, q, qd, F_sym, Mm, f
+
+
+def _body(spring: bool, indent: str) -> dict[str, list[str]]:
+    """Code fragments (lists of lines) that compute the closed loop for one lane ``j``."""
+    system, (th, x), (thd, xd), F_sym, Mm, f = _model_parts(spring)
+    n = system.n
+    params = list(system.parameters)
+    pnames = {s: sp.Symbol(f"p_{s}", real=True) for s in params}
+    i = indent
+
+    s0, c0, s1, c1 = sp.symbols("s_th c_th s_thr c_thr", real=True)
+    V = {k: sp.Symbol(k, real=True) for k in STATE_NAMES}
+    Fv = sp.Symbol("F", real=True)
+
+    def trig(expr, angle, s, c):
+        return expr.subs({sp.sin(angle): s, sp.cos(angle): c})
+
+    # plant: M(theta) and f(theta, x, theta', x', F), sin/cos of theta as symbols
+    sub_plant = {th: V["theta"], x: V["x"], thd: V["theta_dot"], xd: V["x_dot"], F_sym: Fv, **pnames}
+    Mp = [trig(Mm[r, c], th, s0, c0).xreplace(sub_plant) for r in range(n) for c in range(r, n)]
+    fp = [trig(f[r], th, s0, c0).xreplace(sub_plant) for r in range(n)]
+    allowed_plant = set(pnames.values()) | {V[k] for k in ("theta", "x", "theta_dot", "x_dot")} | {s0, c0, Fv}
+    mnames = [f"_m{r}{c}" for r in range(n) for c in range(r, n)]
+    fnames = [f"_f{r}" for r in range(n)]
+    plant = _emit_sincos("theta", "s_th", "c_th", "_sc0", i)
+    plant += _emit_cse(mnames + fnames, Mp + fp, "_p", allowed_plant, i)
+
+    def mij(r, c):
+        r, c = min(r, c), max(r, c)
+        return f"_m{r}{c}"
+
+    plant += _solve_spd(n, mij, lambda r: f"_f{r}", ["theta_ddot", "x_ddot"], i)
+
+    # sway reference: the theta row with x'' prescribed, at (theta*, x*, theta*', x*'), F = 0
+    xr, vr, ar = sp.symbols("x_ref v_ref a_ref", real=True)
+    sub_ref = {th: V["theta_ref"], x: xr, thd: V["theta_ref_dot"], xd: vr, F_sym: 0, **pnames}
+    acc = (f[0] - Mm[0, 1] * ar) / Mm[0, 0]
+    acc = trig(acc, th, s1, c1).xreplace(sub_ref)
+    allowed_ref = set(pnames.values()) | {V["theta_ref"], V["theta_ref_dot"], xr, vr, ar, s1, c1}
+    ref = _emit_sincos("theta_ref", "s_thr", "c_thr", "_sc1", i)
+    ref += _emit_cse(["theta_ref_ddot"], [acc], "_r", allowed_ref, i)
+
+    # path
+    (tt, pd, pT, palpha), u, (e_x, e_v, e_a) = path_expressions()
+    th_u = sp.Symbol("_tanh_u", real=True)
+    path = [f"{i}_u = {_pr(u)}"] + _emit_tanh("_u", "_tanh_u", "_tn", i)
+    path += _emit_cse(["x_ref", "v_ref", "a_ref"], [e_x, e_v, e_a], "_q", {tt, pd, pT, palpha, th_u}, i)
+
+    # the law, in the order of operations of PID.unsaturated / integral_rate / TwoLoopPID.forces
+    law = [
+        f"{i}_ex = x_ref - x",
+        f"{i}_exd = v_ref - x_dot",
+        f"{i}_eth = theta_ref - theta",
+        f"{i}_ethd = theta_ref_dot - theta_dot",
+        f"{i}_fx = (kpx * _ex + kix * x_int) + kdx * _exd",
+        f"{i}_fth = (kpt * _eth + kit * theta_int) + kdt * _ethd",
+        f"{i}_raw = _fx + _fth",
+        f"{i}F = min(max(_raw, -lim), lim)",
+        f"{i}_sat = _raw != F",
+        f"{i}_bx = _ex + (F - _raw) / (kix * ttx)",
+        f"{i}_bt = _eth + (F - _raw) / (kit * ttt)",
+        f"{i}_cx = 0.0 if (kix * _ex) * (_raw - F) > 0.0 else _ex",
+        f"{i}_ct = 0.0 if (kit * _eth) * (_raw - F) > 0.0 else _eth",
+        f"{i}_ax = (_cx if awx == 1.0 else (_bx if awx == 2.0 else _ex)) if (_sat and kix != 0.0) else _ex",
+        f"{i}_at = (_ct if awt == 1.0 else (_bt if awt == 2.0 else _eth)) if (_sat and kit != 0.0) else _eth",
+    ]
+    load_p = [f"{i}p_{s} = P[{k}, j]" for k, s in enumerate(params)]
+    gl = ("kpx", "kix", "kdx", "kpt", "kit", "kdt", "lim", "awx", "awt", "ttx", "ttt", "pd", "pT", "palpha")
+    load_g = [f"{i}{nm} = G[{k}, j]" for k, nm in enumerate(gl)]
+    load_y = [f"{i}{nm} = Y[{k}, j]" for k, nm in enumerate(STATE_NAMES)]
+    return {"plant": plant, "ref": ref, "path": path, "law": law, "load_p": load_p, "load_g": load_g,
+            "load_y": load_y}
+
+
+def _function(name, args, body, doc, width):
+    """A lane function: 2-d lane arrays are indexed flat with the constant width (so LLVM vectorises)."""
+    flat = [a.strip() for a in args.split(",") if a.strip() in ("Y", "P", "G", "D", "O")]
+    lines = ["@njit(cache=True, error_model='numpy', nogil=True)", f"def {name}_w{width}({args}):",
+             f'    """{doc}"""']
+    lines += [f"    {a}f = {a}.reshape({a}.size)" for a in flat]
+    lines.append(f"    for j in range({width}):")
+    body = [re.sub(r"\b([YPGDO])\[(\d+), j\]", lambda m: f"{m.group(1)}f[{int(m.group(2)) * width} + j]", ln)
+            for ln in body]
+    return "\n".join(lines + body) + "\n"
+
+
+def _lin(terms):
+    """Print sum(coef * name) over the nonzero coefficients, in index order (as numpy's dot)."""
+    parts = [f"{c!r} * {nm}" for c, nm in terms if c != 0.0]
+    return " + ".join(parts) if parts else "0.0"
+
+
+def _rk_functions(width: int) -> str:
+    """Stage combinations, error norm and dense output of DOP853, unrolled with the tableau's literals."""
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    W, NSt, NST = width, len(STATE_NAMES), c.N_STAGES
+    kf = lambda k, i: f"Kf[{(k * NSt + i) * W} + j]"  # noqa: E731
+    deco = "@njit(cache=True, error_model='numpy', nogil=True)"
+    out = []
+
+    def stage_fn(name, s, row):
+        lines = [deco, f"def {name}_w{W}(t, h, Y, K, YT, TT):", "    Yf = Y.reshape(Y.size)",
+                 "    Kf = K.reshape(K.size)", "    YTf = YT.reshape(YT.size)", f"    for j in range({W}):",
+                 f"        TT[j] = t[j] + {float(c.C[s])!r} * h[j]"]
+        for i in range(NSt):
+            comb = _lin([(float(row[k]), kf(k, i)) for k in range(s)])
+            lines.append(f"        YTf[{i * W} + j] = Yf[{i * W} + j] + ({comb}) * h[j]")
+        return "\n".join(lines) + "\n"
+
+    for s in range(1, c.N_STAGES_EXTENDED):
+        if s == NST:
+            continue
+        out.append(stage_fn(f"_stage{s}", s, c.A[s]))
+    # y_new = y + h * K[:-1].T @ B
+    lines = [deco, f"def _ynew_w{W}(t, h, Y, K, YN, TT):", "    Yf = Y.reshape(Y.size)", "    Kf = K.reshape(K.size)",
+             "    YNf = YN.reshape(YN.size)", f"    for j in range({W}):", "        TT[j] = t[j] + h[j]"]
+    for i in range(NSt):
+        comb = _lin([(float(c.B[k]), kf(k, i)) for k in range(NST)])
+        lines.append(f"        YNf[{i * W} + j] = Yf[{i * W} + j] + h[j] * ({comb})")
+    out.append("\n".join(lines) + "\n")
+    # error norm (DOP853._estimate_error_norm) and finiteness
+    lines = [deco, f"def _errnorm_w{W}(h, Y, YN, K, rtol, atol, ERR):", "    Yf = Y.reshape(Y.size)",
+             "    YNf = YN.reshape(YN.size)", "    Kf = K.reshape(K.size)", f"    for j in range({W}):",
+             "        e5 = 0.0", "        e3 = 0.0", "        fin = 0.0"]
+    for i in range(NSt):
+        c5 = _lin([(float(c.E5[k]), kf(k, i)) for k in range(NST + 1)])
+        c3 = _lin([(float(c.E3[k]), kf(k, i)) for k in range(NST + 1)])
+        lines += [f"        sc = atol + max(abs(Yf[{i * W} + j]), abs(YNf[{i * W} + j])) * rtol",
+                  f"        a5 = ({c5}) / sc", f"        a3 = ({c3}) / sc",
+                  "        e5 += a5 * a5", "        e3 += a3 * a3", f"        fin += YNf[{i * W} + j] * 0.0"]
+    lines += ["        en = abs(h[j]) * e5 / math.sqrt((e5 + 0.01 * e3) * NS)",
+              "        en = 0.0 if (e5 == 0.0 and e3 == 0.0) else en",
+              "        ERR[j] = en if fin == 0.0 else np.nan"]
+    out.append("\n".join(lines) + "\n")
+    # dense-output coefficients F (DOP853._dense_output_impl)
+    lines = [deco, f"def _dense_w{W}(h, Y, YN, K, FD):", "    Yf = Y.reshape(Y.size)", "    YNf = YN.reshape(YN.size)",
+             "    Kf = K.reshape(K.size)", "    FDf = FD.reshape(FD.size)", f"    for j in range({W}):"]
+    for i in range(NSt):
+        lines += [f"        dy = YNf[{i * W} + j] - Yf[{i * W} + j]",
+                  f"        FDf[{(0 * NSt + i) * W} + j] = dy",
+                  f"        FDf[{(1 * NSt + i) * W} + j] = h[j] * {kf(0, i)} - dy",
+                  f"        FDf[{(2 * NSt + i) * W} + j] = 2.0 * dy - h[j] * ({kf(NST, i)} + {kf(0, i)})"]
+        for r in range(4):
+            comb = _lin([(float(c.D[r, k]), kf(k, i)) for k in range(c.N_STAGES_EXTENDED)])
+            lines.append(f"        FDf[{((3 + r) * NSt + i) * W} + j] = h[j] * ({comb})")
+    out.append("\n".join(lines) + "\n")
+    # evaluation of the dense output at x (Dop853DenseOutput._call_impl)
+    lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI):", "    Yf = Y.reshape(Y.size)", "    FDf = FD.reshape(FD.size)",
+             "    YIf = YI.reshape(YI.size)", f"    for j in range({W}):", "        x = xs[j]", "        x1 = 1.0 - x"]
+    for i in range(NSt):
+        lines.append("        yy = 0.0")
+        for q, r in enumerate(range(6, -1, -1)):
+            lines.append(f"        yy = (yy + FDf[{(r * NSt + i) * W} + j]) * {'x' if q % 2 == 0 else 'x1'}")
+        lines.append(f"        YIf[{i * W} + j] = yy + Yf[{i * W} + j]")
+    out.append("\n".join(lines) + "\n")
+    return "\n\n".join(out)
+
+
+def _per_width(width: int) -> str:
+    """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
+    text = PER_WIDTH
+    for nm in ("rhs", "outputs", "plant", "refgen", "_emit", "_block_dop853", "run_dop853", "_block_rk4",
+               "run_rk4", "_ynew", "_errnorm", "_dense", "_interp") + tuple(f"_stage{k}" for k in range(1, 16)):
+        text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
+    return text
+
+
+def kernel_source(config: str) -> str:
+    """The Python/numba source of the kernels of one configuration (``"forced"`` or ``"full"``).
+
+    Parameters
+    ----------
+    config : {"forced", "full"}
+        ``forced``: no spring (the paper's Section 5); ``full``: with the spring K.
+
+    Returns
+    -------
+    str
+        A module defining ``run_dop853`` and ``run_rk4`` (see :data:`PER_WIDTH`), suffixed ``_w<width>``.
+    """
+    if config not in ("forced", "full"):
+        raise ValueError(f"config {config!r}; allowed: forced, full")
+    b = _body(spring=(config == "full"), indent="        ")
+    i = "        "
+    rhs_body = (["        tt = T[j]"] + b["load_y"] + b["load_p"] + b["load_g"] + b["path"] + b["law"]
+                + b["plant"] + b["ref"] + [
+                    f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
+                    f"{i}D[3, j] = x_ddot", f"{i}D[4, j] = theta_ref_dot", f"{i}D[5, j] = theta_ref_ddot",
+                    f"{i}D[6, j] = _ax", f"{i}D[7, j] = _at"])
+    out_body = (["        tt = T[j]"] + b["load_y"] + b["load_g"] + b["path"] + b["law"]
+                + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref", f"{i}O[2, j] = _raw", f"{i}O[3, j] = _ax",
+                   f"{i}O[4, j] = _at"])
+    plant_body = ([f"{i}theta = Y[0, j]", f"{i}theta_dot = Y[1, j]", f"{i}x = Y[2, j]",
+                   f"{i}x_dot = Y[3, j]", f"{i}F = U[j]"] + b["load_p"] + b["plant"]
+                  + [f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
+                     f"{i}D[3, j] = x_ddot"])
+    ref_body = (["        tt = T[j]", f"{i}theta_ref = Y[0, j]", f"{i}theta_ref_dot = Y[1, j]"]
+                + b["load_p"] + b["load_g"] + b["path"] + b["ref"]
+                + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
+    parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), tableau=_tableau()),
+             COMMON]
+    for w in WIDTHS:
+        parts += [
+            _function("rhs", "T, Y, P, G, D", rhs_body,
+                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), parameters P, gains G.", w),
+            _function("outputs", "T, Y, G, O", out_body,
+                      "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
+            _function("plant", "Y, U, P, D", plant_body,
+                      "Plant derivative D (4, W) at Y (4, W) for a held force U.", w),
+            _function("refgen", "T, Y, P, G, D", ref_body,
+                      "Derivative of the sway reference (theta*, theta*').", w),
+            _rk_functions(w),
+            _per_width(w),
+        ]
+    return "\n\n".join(parts)
+
+
+def _tableau() -> str:
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    def arr(a):
+        return "np.array(" + repr(np.asarray(a, dtype=float).tolist()) + ")"
+    return "\n".join([
+        f"A = {arr(c.A)}", f"C = {arr(c.C)}", f"B = {arr(c.B)}", f"E3 = {arr(c.E3)}", f"E5 = {arr(c.E5)}",
+        f"DD = {arr(c.D)}", f"N_STAGES = {c.N_STAGES}", f"N_EXT = {c.N_STAGES_EXTENDED}",
+    ])
+
+
+def source_key(source: str) -> str:
+    """A short content hash of a generated source (names the cached module)."""
+    return hashlib.sha256(source.encode()).hexdigest()[:16]
+
+
+HEADER = '''"""Generated by gantrylab.fast.codegen for the crane configuration {config!r}: do not edit.
+
+Equations from gantrylab.model.crane_system; DOP853 tableau from scipy.
+"""
+import math
+import numpy as np
+from numba import njit, prange
+
+NS = {NS}
+NM = {NM}
+{tableau}
+'''
+
+# The integrators.  Written once, generic in the model: they call rhs/outputs/plant/refgen.
+COMMON = r'''
+@njit(cache=True, error_model='numpy', nogil=True)
+def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
+    """Fold the grid point k (per lane, where mask) into the running metrics."""
+    nw = mask.shape[0]
+    for j in range(nw):
+        if mask[j]:
+            x = YI[2, j]
+            th = abs(YI[0, j])
+            F = O[0, j]
+            e = x - O[1, j]
+            d = G[11, j]
+            acc[0, j] += e * e
+            acc[1, j] = max(acc[1, j], abs(e))
+            if x > acc[2, j] or iacc[1, j] < 0:
+                acc[2, j] = x
+                acc[3, j] = x
+                iacc[1, j] = k[j]
+            else:
+                acc[3, j] = min(acc[3, j], x)
+            if abs(x - d) > band * d:
+                iacc[0, j] = k[j]
+            acc[4, j] = max(acc[4, j], th)
+            if tq[j] >= G[12, j] + delay:
+                acc[5, j] = max(acc[5, j], th)
+                iacc[2, j] = 1
+            acc[6, j] = x
+            acc[7, j] = max(acc[7, j], abs(F))
+            f2 = F * F
+            pw = abs(F * YI[3, j])
+            if k[j] > 0:
+                h = tq[j] - acc[10, j]
+                acc[8, j] += h * (f2 + acc[11, j]) / 2.0
+                acc[9, j] += h * (pw + acc[12, j]) / 2.0
+            acc[10, j] = tq[j]
+            acc[11, j] = f2
+            acc[12, j] = pw
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _finish(acc, iacc, G, TG, ngrid, status, Mout):
+    nw = status.shape[0]
+    for j in range(nw):
+        if status[j] != 1:
+            for m in range(NM):
+                Mout[m, j] = np.nan
+            continue
+        d = G[11, j]
+        T = G[12, j]
+        Mout[0, j] = math.sqrt(acc[0, j] / ngrid)
+        Mout[1, j] = acc[1, j]
+        ov = max(0.0, acc[2, j] - d)
+        Mout[2, j] = ov
+        Mout[3, j] = ov / d * 100.0
+        Mout[4, j] = acc[2, j] - acc[3, j]
+        k = iacc[0, j]
+        st = TG[0] if k < 0 else (TG[k + 1] if k + 1 < ngrid else np.inf)
+        Mout[5, j] = st
+        Mout[6, j] = st - T
+        Mout[7, j] = acc[4, j]
+        Mout[8, j] = acc[4, j] * (180.0 / math.pi)
+        r = acc[5, j] if iacc[2, j] == 1 else np.nan
+        Mout[9, j] = r
+        Mout[10, j] = r * (180.0 / math.pi)
+        Mout[11, j] = acc[6, j] - d
+        Mout[12, j] = acc[7, j]
+        Mout[13, j] = acc[8, j]
+        Mout[14, j] = acc[9, j]
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _store(k, YI, O, dec, TR, mask):
+    nw = mask.shape[0]
+    for j in range(nw):
+        if mask[j] and k[j] % dec == 0:
+            c = k[j] // dec
+            for i in range(NS):
+                TR[j, i, c] = YI[i, j]
+            TR[j, NS, c] = O[0, j]
+            TR[j, NS + 1, c] = O[1, j]
+
+
+'''
+
+# The integrators for one lane width (names get the suffix _w<width>).
+PER_WIDTH = r'''
+@njit(cache=True, error_model='numpy', nogil=True)
+def _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O):
+    outputs(tq, YI, G, O)
+    _accumulate(kidx, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc)
+    if want:
+        _store(kidx, YI, O, dec, TR, mask)
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+    ngrid = TG.shape[0]
+    nw = Y0.shape[1]
+    t0 = TG[0]
+    t1 = TG[ngrid - 1]
+    y = Y0.copy()
+    K = np.zeros((N_EXT, NS, nw))
+    yt = np.empty((NS, nw))
+    ynew = np.empty((NS, nw))
+    YI = np.empty((NS, nw))
+    Fd = np.empty((7, NS, nw))
+    O = np.empty((5, nw))
+    tt = np.empty(nw)
+    tq = np.empty(nw)
+    xs = np.zeros(nw)
+    t = np.full(nw, t0)
+    h = np.zeros(nw)
+    habs = np.zeros(nw)
+    err = np.zeros(nw)
+    status = np.zeros(nw, dtype=np.int64)
+    rejected = np.zeros(nw, dtype=np.bool_)
+    accept = np.zeros(nw, dtype=np.bool_)
+    mask = np.zeros(nw, dtype=np.bool_)
+    gi = np.zeros(nw, dtype=np.int64)
+    cnt = np.zeros(nw, dtype=np.int64)
+    kidx = np.zeros(nw, dtype=np.int64)
+    nacc = np.zeros(nw, dtype=np.int64)
+    nrej = np.zeros(nw, dtype=np.int64)
+    acc = np.zeros((13, nw))
+    iacc = np.full((3, nw), -1, dtype=np.int64)
+    iacc[2, :] = 0
+    sc = np.empty(NS)
+    v = np.empty(NS)
+    # f0 and the initial step (scipy's select_initial_step, error estimator order 7)
+    rhs(t, y, P, G, K[0])
+    for j in range(nw):
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(NS):
+            s = atol + abs(y[i, j]) * rtol
+            d0 += (y[i, j] / s) ** 2
+            d1 += (K[0, i, j] / s) ** 2
+        d0 = math.sqrt(d0 / NS)
+        d1 = math.sqrt(d1 / NS)
+        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        h0 = min(h0, t1 - t0)
+        h[j] = h0
+        tt[j] = t0 + h0
+        for i in range(NS):
+            yt[i, j] = y[i, j] + h0 * K[0, i, j]
+    rhs(tt, yt, P, G, K[1])
+    for j in range(nw):
+        d1 = 0.0
+        d2 = 0.0
+        for i in range(NS):
+            s = atol + abs(y[i, j]) * rtol
+            d1 += (K[0, i, j] / s) ** 2
+            d2 += ((K[1, i, j] - K[0, i, j]) / s) ** 2
+        d1 = math.sqrt(d1 / NS)
+        d2 = math.sqrt(d2 / NS) / h[j]
+        if d1 <= 1e-15 and d2 <= 1e-15:
+            h1 = max(1e-6, h[j] * 1e-3)
+        else:
+            h1 = math.sqrt(math.sqrt(math.sqrt(0.01 / max(d1, d2))))
+        habs[j] = min(100.0 * h[j], h1, t1 - t0)
+        status[j] = 0
+    # grid point 0 is the initial state
+    for j in range(nw):
+        kidx[j] = 0
+        tq[j] = t0
+        mask[j] = True
+        gi[j] = 1
+        for i in range(NS):
+            YI[i, j] = y[i, j]
+    _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
+    nfev = 2
+    while True:
+        active = 0
+        for j in range(nw):
+            if status[j] == 0:
+                active += 1
+        if active == 0:
+            break
+        for j in range(nw):
+            ms = 10.0 * 2.220446049250313e-16 * max(abs(t[j]), 1e-300)
+            if status[j] == 0 and habs[j] < ms:
+                status[j] = 2
+            hh = max(habs[j], ms)
+            tn = t[j] + hh
+            if tn > t1:
+                tn = t1
+            h[j] = tn - t[j]
+        # the 12 stages (K[0] is f at y), then f at the new state
+        _stage1(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[1])
+        _stage2(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[2])
+        _stage3(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[3])
+        _stage4(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[4])
+        _stage5(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[5])
+        _stage6(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[6])
+        _stage7(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[7])
+        _stage8(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[8])
+        _stage9(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[9])
+        _stage10(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[10])
+        _stage11(t, h, y, K, yt, tt)
+        rhs(tt, yt, P, G, K[11])
+        _ynew(t, h, y, K, ynew, tt)
+        rhs(tt, ynew, P, G, K[N_STAGES])
+        nfev += N_STAGES
+        _errnorm(h, y, ynew, K, rtol, atol, err)
+        for j in range(nw):
+            en = err[j]
+            ok = en < 1.0 and status[j] == 0
+            accept[j] = ok
+            if status[j] == 0:
+                if ok:
+                    fac = 10.0 if en == 0.0 else min(10.0, 0.9 / math.sqrt(math.sqrt(math.sqrt(en))))
+                    if rejected[j]:
+                        fac = min(1.0, fac)
+                    habs[j] = h[j] * fac
+                    rejected[j] = False
+                    nacc[j] += 1
+                else:
+                    fac = 0.9 / math.sqrt(math.sqrt(math.sqrt(en)))
+                    if not (fac > 0.2):
+                        fac = 0.2
+                    habs[j] = h[j] * fac
+                    rejected[j] = True
+                    nrej[j] += 1
+                if nacc[j] + nrej[j] > max_steps:
+                    status[j] = 4
+            # grid points in (t, t + h]
+            c = 0
+            if ok:
+                tn = t[j] + h[j]
+                while gi[j] + c < ngrid and TG[gi[j] + c] <= tn:
+                    c += 1
+            cnt[j] = c
+        cmax = 0
+        for j in range(nw):
+            cmax = max(cmax, cnt[j])
+        if cmax > 0:
+            # dense output (scipy DOP853._dense_output_impl): three more stages
+            _stage13(t, h, y, K, yt, tt)
+            rhs(tt, yt, P, G, K[13])
+            _stage14(t, h, y, K, yt, tt)
+            rhs(tt, yt, P, G, K[14])
+            _stage15(t, h, y, K, yt, tt)
+            rhs(tt, yt, P, G, K[15])
+            nfev += N_EXT - N_STAGES - 1
+            _dense(h, y, ynew, K, Fd)
+            for rep in range(cmax):
+                for j in range(nw):
+                    m = rep < cnt[j]
+                    mask[j] = m
+                    kk = min(gi[j] + rep, ngrid - 1)
+                    kidx[j] = kk
+                    tq[j] = TG[kk]
+                    xs[j] = (TG[kk] - t[j]) / h[j] if m else 0.0
+                _interp(xs, y, Fd, YI)
+                _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
+        # advance the accepted lanes
+        for j in range(nw):
+            if accept[j]:
+                gi[j] += cnt[j]
+                t[j] = t[j] + h[j]
+                for i in range(NS):
+                    y[i, j] = ynew[i, j]
+                    K[0, i, j] = K[N_STAGES, i, j]
+                if t[j] >= t1:
+                    status[j] = 1 if gi[j] >= ngrid else 3
+            elif status[j] == 0:
+                fin = True
+                for i in range(NS):
+                    if not np.isfinite(ynew[i, j]):
+                        fin = False
+                if not fin and habs[j] < 1e-12 * (t1 - t0):
+                    status[j] = 3
+    _finish(acc, iacc, G, TG, ngrid, status, Mout)
+    for j in range(nw):
+        ST[0, j] = status[j]
+        ST[1, j] = nacc[j]
+        ST[2, j] = nrej[j]
+        ST[3, j] = nfev
+
+
+@njit(cache=True, parallel=True, error_model='numpy')
+def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+    """DOP853 over blocks of W runs; arrays are blocked: P (nb, NP, W), Y0 (nb, NS, W), ..."""
+    nb = P.shape[0]
+    for b in prange(nb):
+        _block_dop853(TG, rtol, atol, max_steps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
+                      TR[b], ST[b])
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+    """Sampled two-loop law with a zero-order hold; RK4 for the plant (as gantrylab.simulate)."""
+    ngrid = TG.shape[0]
+    nw = Y0.shape[1]
+    t0 = TG[0]
+    y = Y0.copy()
+    z = np.empty((4, nw))
+    zt = np.empty((4, nw))
+    k1 = np.empty((4, nw))
+    k2 = np.empty((4, nw))
+    k3 = np.empty((4, nw))
+    k4 = np.empty((4, nw))
+    r = np.empty((2, nw))
+    rt = np.empty((2, nw))
+    q1 = np.empty((2, nw))
+    q2 = np.empty((2, nw))
+    q3 = np.empty((2, nw))
+    q4 = np.empty((2, nw))
+    O = np.empty((5, nw))
+    U = np.empty(nw)
+    tv = np.empty(nw)
+    tq = np.empty(nw)
+    kidx = np.zeros(nw, dtype=np.int64)
+    mask = np.ones(nw, dtype=np.bool_)
+    status = np.zeros(nw, dtype=np.int64)
+    acc = np.zeros((13, nw))
+    iacc = np.full((3, nw), -1, dtype=np.int64)
+    iacc[2, :] = 0
+    hs = Ts / substeps
+    for k in range(nsamp + 1):
+        tk = t0 + k * Ts
+        for j in range(nw):
+            tv[j] = tk
+        outputs(tv, y, G, O)
+        g = KG[k]
+        if g >= 0:
+            for j in range(nw):
+                kidx[j] = g
+                tq[j] = TG[g]
+                mask[j] = status[j] == 0
+            _accumulate(kidx, tq, y, O, G, TG, ngrid, delay, band, mask, acc, iacc)
+            if want:
+                _store(kidx, y, O, dec, TR, mask)
+        if k == nsamp:
+            break
+        for j in range(nw):
+            U[j] = O[0, j]
+        # the reference generator: RK4 over Ts (TwoLoopPID.step)
+        for j in range(nw):
+            r[0, j] = y[4, j]
+            r[1, j] = y[5, j]
+        refgen(tv, r, P, G, q1)
+        for j in range(nw):
+            tv[j] = tk + Ts / 2
+            for i in range(2):
+                rt[i, j] = r[i, j] + Ts / 2 * q1[i, j]
+        refgen(tv, rt, P, G, q2)
+        for j in range(nw):
+            for i in range(2):
+                rt[i, j] = r[i, j] + Ts / 2 * q2[i, j]
+        refgen(tv, rt, P, G, q3)
+        for j in range(nw):
+            tv[j] = tk + Ts
+            for i in range(2):
+                rt[i, j] = r[i, j] + Ts * q3[i, j]
+        refgen(tv, rt, P, G, q4)
+        for i in range(4):
+            for j in range(nw):
+                z[i, j] = y[i, j]
+        for sub in range(substeps):
+            plant(z, U, P, k1)
+            for i in range(4):
+                for j in range(nw):
+                    zt[i, j] = z[i, j] + hs / 2 * k1[i, j]
+            plant(zt, U, P, k2)
+            for i in range(4):
+                for j in range(nw):
+                    zt[i, j] = z[i, j] + hs / 2 * k2[i, j]
+            plant(zt, U, P, k3)
+            for i in range(4):
+                for j in range(nw):
+                    zt[i, j] = z[i, j] + hs * k3[i, j]
+            plant(zt, U, P, k4)
+            for i in range(4):
+                for j in range(nw):
+                    z[i, j] = z[i, j] + hs / 6 * (k1[i, j] + 2 * k2[i, j] + 2 * k3[i, j] + k4[i, j])
+        for j in range(nw):
+            for i in range(4):
+                y[i, j] = z[i, j]
+            for i in range(2):
+                y[4 + i, j] = r[i, j] + Ts / 6 * (q1[i, j] + 2 * q2[i, j] + 2 * q3[i, j] + q4[i, j])
+            y[6, j] = y[6, j] + Ts * O[3, j]
+            y[7, j] = y[7, j] + Ts * O[4, j]
+            fin = True
+            for i in range(NS):
+                if not np.isfinite(y[i, j]):
+                    fin = False
+            if not fin and status[j] == 0:
+                status[j] = 3
+    for j in range(nw):
+        if status[j] == 0:
+            status[j] = 1
+    _finish(acc, iacc, G, TG, ngrid, status, Mout)
+    for j in range(nw):
+        ST[0, j] = status[j]
+        ST[1, j] = nsamp * substeps
+        ST[2, j] = 0
+        ST[3, j] = 4 * nsamp * substeps
+
+
+@njit(cache=True, parallel=True, error_model='numpy')
+def run_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+    """Fixed-step RK4 with a sampled controller over blocks of W runs."""
+    nb = P.shape[0]
+    for b in prange(nb):
+        _block_rk4(TG, Ts, nsamp, KG, substeps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
+                   TR[b], ST[b])
+'''

@@ -1,0 +1,175 @@
+"""The compiled batch core (gantrylab.fast) against the scipy path (gantrylab.simulate).
+
+The kernels compile on first use and are cached on disk (``~/.cache/gantrylab/fast`` or
+``$GANTRYLAB_CACHE_DIR/fast``); a cold first run of this file spends most of its time there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+from gantrylab import CraneParams, crane_model, simulate  # noqa: E402
+from gantrylab.control.law import TwoLoopPID, gains_preset  # noqa: E402
+from gantrylab.control.metrics import run_metrics  # noqa: E402
+from gantrylab.control.path import TanhPath  # noqa: E402
+from gantrylab.errors import OptionError, ParameterError, SimulationError  # noqa: E402
+from gantrylab.fast import STATE_NAMES, load_kernels, simulate_batch  # noqa: E402
+
+PAPER = CraneParams.preset("paper")
+PATH = TanhPath()
+
+
+def _random_params(rng, k):
+    base = PAPER.as_dict()
+    out = []
+    for _ in range(k):
+        d = dict(base)
+        for name in ("M", "m1", "m2", "l", "b1", "b2"):
+            d[name] = base[name] * rng.uniform(0.7, 1.4)
+        out.append(CraneParams(**d))
+    return out
+
+
+def _reference(params, gains, path, t_end=10.0, config="forced", **kw):
+    m = crane_model(params, config)
+    return simulate(m, (0.0, t_end), m.state(), controller=TwoLoopPID(m, gains, path), **kw)
+
+
+def _states(res):
+    return np.column_stack([res[n] for n in STATE_NAMES])
+
+
+@pytest.mark.parametrize("gname, k", [("paper", 4), ("tuned", 2)])
+def test_every_run_matches_simulate(gname, k):
+    """Random parameter sets, 10 s paper closed loop: every state within 1e-8 on the 10 ms grid."""
+    rng = np.random.default_rng(7 if gname == "paper" else 8)
+    sets = _random_params(rng, k)
+    gains = gains_preset(gname)
+    vary = {name: np.array([getattr(p, name) for p in sets]) for name in ("M", "m1", "m2", "l", "b1", "b2")}
+    res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), vary=vary, trajectories=True)
+    assert res.success.all()
+    for i, p in enumerate(sets):
+        ref = _reference(p, gains, PATH)
+        err = np.abs(res.trajectories[i, :8].T - _states(ref)).max(axis=0)
+        assert err.max() < 1e-8, (i, err)
+        assert np.abs(res.signal("F")[i] - ref["F"]).max() < 1e-8
+
+
+def test_single_run_kernel_matches_and_metrics():
+    """The one-lane kernel and the per-run metrics agree with run_metrics on a 20 s run."""
+    for gname in ("paper", "tuned"):
+        gains = gains_preset(gname)
+        res = simulate_batch(PAPER, gains, PATH, (0.0, 20.0), n=1, trajectories=True)
+        assert res.stats["lanes"] == 1
+        ref = _reference(PAPER, gains, PATH, t_end=20.0)
+        assert np.abs(res.trajectories[0, :8].T - _states(ref)).max() < 1e-7
+        rm = run_metrics(ref, PATH)
+        for k, v in res.metrics.items():
+            want = rm[k]
+            if np.isinf(want):
+                assert np.isinf(v[0])
+            else:
+                assert v[0] == pytest.approx(want, rel=1e-6, abs=1e-9), k
+
+
+def test_results_do_not_depend_on_the_batch():
+    """A run gives bit-identical results alone, anywhere in a batch, with any number of threads."""
+    ls = np.linspace(0.15, 0.3, 37)
+    a = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls}, threads=1)
+    b = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[::-1]}, threads=2)
+    c = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[5:6]})
+    for k in a.metrics:
+        np.testing.assert_array_equal(a.metrics[k], b.metrics[k][::-1])
+        assert a.metrics[k][5] == c.metrics[k][0] or (np.isnan(a.metrics[k][5]) and np.isnan(c.metrics[k][0]))
+
+
+def test_force_limit_and_spring_and_gains_vary():
+    """Saturation with clamping anti-windup, the spring configuration and per-run gains."""
+    gains = gains_preset("tuned").replace(limit=0.3)
+    kds = (24.9, 20.0)
+    res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), vary={"x.kd": kds}, trajectories=True, config="full")
+    for i, kd in enumerate(kds):
+        g = gains.replace(x=gains.x.replace(kd=kd))
+        ref = _reference(PAPER, g, PATH, config="full")
+        assert np.abs(res.trajectories[i, :8].T - _states(ref)).max() < 1e-8
+        assert res.metrics["max_force_N"][i] == pytest.approx(0.3)
+
+
+def test_sampled_law_matches_simulate():
+    """A sampled law (Ts = 10 ms, zero-order hold) runs the fixed-step RK4 kernel."""
+    gains = gains_preset("tuned").replace(Ts=0.01)
+    res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), vary={"m1": [0.08, 0.1]}, trajectories=True,
+                         substeps=2)
+    assert res.stats["method"].startswith("RK4")
+    for i, m1 in enumerate((0.08, 0.1)):
+        ref = _reference(PAPER.replace(m1=m1), gains, PATH, substeps=2)
+        assert np.abs(res.trajectories[i, :8].T - _states(ref)).max() < 1e-10
+
+
+def test_initial_state_and_path_vary():
+    res = simulate_batch(PAPER, "tuned", PATH, (0.0, 10.0), vary={"z0.theta": [0.0, 0.05], "path.d": [0.2, 0.4]},
+                         trajectories=True, decimate=10)
+    assert res.t.shape == (101,)
+    assert res.trajectories.shape == (2, 10, 101)
+    assert res.signal("theta")[1, 0] == 0.05
+    ref = _reference(PAPER, gains_preset("tuned"), TanhPath(d=0.4))
+    # run 1 starts swinging: compare only the run that starts like the reference state
+    res0 = simulate_batch(PAPER, "tuned", TanhPath(d=0.4), (0.0, 10.0), n=1, trajectories=True)
+    assert np.abs(res0.trajectories[0, :8].T - _states(ref)).max() < 1e-8
+
+
+def test_generated_rhs_agrees_with_the_model():
+    """The generated closed-loop right-hand side equals model.rhs + controller.derivative (1e-12)."""
+    k = load_kernels("forced")
+    rng = np.random.default_rng(3)
+    gains = gains_preset("paper")
+    m = crane_model(PAPER, "forced")
+    ctl = TwoLoopPID(m, gains, PATH)
+    W = 16
+    T = rng.uniform(0, 10, W)
+    Y = rng.normal(0, 0.3, (8, W))
+    P = np.tile(m.p[:, None], (1, W))
+    G = np.tile(np.array([gains.x.kp, gains.x.ki, gains.x.kd, gains.theta.kp, gains.theta.ki, gains.theta.kd,
+                          np.inf, 1, 1, 1, 1, PATH.d, PATH.T, PATH.alpha])[:, None], (1, W))
+    D = np.empty((8, W))
+    k.rhs_w16(T, Y, P, G, D)
+    for j in range(W):
+        z, s = Y[:4, j], Y[4:, j]
+        want = np.concatenate([m.rhs(T[j], z, ctl.output(T[j], z, s)), ctl.derivative(T[j], z, s)])
+        np.testing.assert_allclose(D[:, j], want, rtol=1e-12, atol=1e-12)
+
+
+def test_failures_raise_or_give_nan():
+    with pytest.raises(SimulationError, match="run 0 of 2 failed: too many steps"):
+        simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20)
+    res = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20, on_failure="nan")
+    assert (res.status == 4).all() and np.isnan(res.metrics["max_force_N"]).all()
+
+
+@pytest.mark.parametrize("kwargs, exc, message", [
+    ({"vary": {"q": [1.0]}}, OptionError, "vary key 'q' is unknown; allowed: M, m1"),
+    ({"vary": {"l": [0.2, 0.3], "m1": [0.1, 0.1, 0.1]}}, OptionError, "different lengths"),
+    ({"vary": {"l": [0.2, -0.3]}}, ParameterError, r"l \(pendulum length.*\) = -0.3 \(run 1\) is out of range"),
+    ({"vary": {"r": [0.5]}}, ParameterError, "r < l"),
+    ({"vary": {"path.T": [0.0]}}, OptionError, r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number > 0"),
+    ({"rtol": -1.0}, OptionError, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
+    ({"config": "free"}, OptionError, "config = 'free' is unknown; allowed: forced, full"),
+    ({"decimate": 0}, OptionError, "decimate = 0 is invalid; allowed: an integer >= 1"),
+    ({"on_failure": "skip"}, OptionError, "on_failure = 'skip' is unknown"),
+    ({"z0": [0.0, 0.0]}, OptionError, "z0 = .* is invalid; allowed: 4 finite values"),
+])
+def test_bad_inputs(kwargs, exc, message):
+    with pytest.raises(exc, match=message):
+        simulate_batch(PAPER, "paper", PATH, (0.0, 1.0), **kwargs)
+
+
+def test_unsupported_filter_and_no_signal():
+    gains = gains_preset("paper")
+    with pytest.raises(OptionError, match="gains.x.Tf = 0.01 is not supported"):
+        simulate_batch(PAPER, gains.replace(x=gains.x.replace(Tf=0.01)), PATH, (0.0, 1.0))
+    res = simulate_batch(PAPER, gains, PATH, (0.0, 1.0))
+    with pytest.raises(OptionError, match="no trajectories stored"):
+        res.signal("x")
