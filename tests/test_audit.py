@@ -83,8 +83,14 @@ def test_eq14_eq16_A_is_a_typo_the_numbers_did_not_use(vals):
 def test_eq15_sign_typo_the_numbers_did_not_use():
     ours = sp.expand(crane_system().equations[1].lhs)
     ours = crane_system().to_plain(ours)
+    # the minus before the bracket flips both coupling terms
     assert sp.expand(P["eq15"]).coeff(thdd) == -sp.expand(ours).coeff(thdd)
-    assert float(paper_data.NUMERIC_EQUATIONS["x"]["theta_ddot*cos(theta)"]) > 0  # eq. (20): + sign
+    coupling = sp.sin(th) * thd**2
+    assert sp.simplify(sp.expand(P["eq15"]).coeff(thd, 2) + sp.expand(ours).coeff(thd, 2)) == 0
+    assert sp.expand(ours).coeff(thd, 2) != 0 and coupling.has(th)
+    # eq. (20) prints the correct signs of both
+    assert float(paper_data.NUMERIC_EQUATIONS["x"]["theta_ddot*cos(theta)"]) > 0
+    assert float(paper_data.NUMERIC_EQUATIONS["x"]["theta_dot**2*sin(theta)"]) < 0
 
 
 def test_eq24_eq26_T_matrix_wrong_and_its_frequencies(vals, paper):

@@ -215,12 +215,58 @@ def test_sampled_1ms_matches_continuous(paper):
 
 
 def test_force_limit_saturates_with_antiwindup(paper):
-    g = gains_preset("tuned").replace(limit=0.2)
     path = TanhPath()
-    _, res = closed_loop_run(paper, g, path)
-    assert np.max(np.abs(res["F"])) <= 0.2 + 1e-12
-    m = run_metrics(res, path)
-    assert m["overshoot_percent"] < 20.0
+    over = {}
+    for aw in ("none", "clamp", "back-calculation"):
+        t = gains_preset("tuned")
+        g = t.replace(limit=0.2, x=t.x.replace(anti_windup=aw), theta=t.theta.replace(anti_windup=aw))
+        _, res = closed_loop_run(paper, g, path)
+        assert np.max(np.abs(res["F"])) <= 0.2 + 1e-12
+        over[aw] = run_metrics(res, path)["overshoot_percent"]
+    assert over["clamp"] < over["none"] and over["back-calculation"] < over["none"]
+
+
+def test_negative_step_metrics():
+    import control as ct
+
+    G = ct.tf([-4.0], [1.0, 1.2, 4.0])
+    t = np.linspace(0, 15, 15001)
+    y = ct.step_response(G, T=t).outputs
+    info = ct.step_info(G, T=t)
+    ours = step_metrics(t, y, y_final=float(ct.dcgain(G)))
+    assert ours["Overshoot"] == pytest.approx(info["Overshoot"], abs=1e-3)
+    assert abs(ours["RiseTime"] - info["RiseTime"]) <= 2e-3
+
+
+def test_goes_back_catches_a_retreat_during_the_move():
+    from gantrylab.sim.result import SimResult
+
+    t = np.linspace(0, 20, 2001)
+    path = TanhPath()
+    x = path.position(t) - 0.08 * np.exp(-((t - 8.0) / 0.3) ** 2)  # backs up 8 cm after arriving, then returns
+    sig = {"theta": 0 * t, "theta_dot": 0 * t, "x": x, "x_dot": np.gradient(x, t), "F": 0 * t}
+    res = SimResult(t=t, signals=sig, units={k: "" for k in sig}, state_names=("theta", "theta_dot", "x", "x_dot"),
+                    success=True, message="")
+    assert run_metrics(res, path)["goes_back_m"] > 0.05
+
+
+def test_sampled_stability_verdict(forced_model):
+    """Judged on the discrete loop: the tuned gains lose stability between Ts = 0.02 and 0.03 s."""
+    assert stability(forced_model, gains_preset("tuned").replace(Ts=0.01)).stable
+    st = stability(forced_model, gains_preset("tuned").replace(Ts=0.03))
+    assert not st.stable and np.exp(st.max_real_part * 0.03) == pytest.approx(1.0743, abs=1e-3)
+
+
+def test_marginal_line_of_equilibria(forced_model):
+    st = stability(forced_model, TwoLoopGains(x=PID(5.0, 0.0, 2.0), theta=PID(-1.0, 0.3, -0.5), name="g"))
+    assert not st.stable and any("marginal" in n for n in st.notes)
+    assert not any("diverges from" in n for n in st.notes)
+
+
+def test_back_calculation_with_opposite_gain_signs():
+    pid = PID(-4.9, 0.0047, -2.59, limits=(-0.2, 0.2), anti_windup="back-calculation")
+    s = pid.initial_state(0.0)
+    assert np.isfinite(pid.derivative(1.0, 0.0, s)).all()
 
 
 # ------------------------------------------------------------------ gains files and the CLI
@@ -233,7 +279,9 @@ def test_gains_file(tmp_path):
                       ("[x]\nkp = 1\nkq = 2\n[theta]\nkp = 1\n", "unknown key 'kq'"),
                       ("[x]\nkp = 'a'\n[theta]\nkp = 1\n", "is not a number"),
                       ("[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nTs = -1\n", "Ts = -1 is invalid"),
-                      ("x = = 1", "is not valid TOML")]:
+                      ("x = = 1", "is not valid TOML"),
+                      ("info = 5\n[x]\nkp = 1\n[theta]\nkp = 1\n", "info must be a table"),
+                      ("[x]\nkp = 1\nform = 'weird'\n[theta]\nkp = 1\n", "form = 'weird' is unknown")]:
         f.write_text(text)
         with pytest.raises(ConfigFileError, match=msg.replace("[", r"\[").replace("]", r"\]")):
             load_gains(f)

@@ -132,9 +132,13 @@ def test_nonlinear_mixed_run_spectrum(paper, free_model):
     # and the FFT of theta peaks at both frequencies (coarser: the bin width)
     f = np.fft.rfftfreq(res.t.size, d=1e-3)
     spec = np.abs(np.fft.rfft(res["theta"] * np.hanning(res.t.size)))
-    peaks = f[np.argsort(spec)[-2:]]
+    from scipy.signal import find_peaks
+
+    idx, _ = find_peaks(spec)
+    peaks = f[idx[np.argsort(spec[idx])[-2:]]]
     df = f[1]
-    assert any(abs(pk - m.frequency_hz[0]) < df for pk in peaks)
+    for fk in m.frequency_hz:  # both modes show as the two largest local maxima
+        assert any(abs(pk - fk) < df for pk in peaks)
 
 
 def test_mode_errors(paper, free_model):

@@ -154,6 +154,9 @@ def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float
     model = crane_model(params, "free")
     out = []
     for k in range(2):
+        if modes.omega[k] == 0.0:
+            out.append({"mode": k + 1, "skipped": "zero frequency (no spring: a free translation)"})
+            continue
         z0 = mode_initial_state(model, modes, k, theta_amplitude)
         res = simulate(model, (0.0, t_end), z0, dt=dt, rtol=1e-12, atol=1e-15)
         m = measure_frequencies(modes, res)
@@ -184,7 +187,8 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     e1, e2 = modes.orthogonality_errors()
     summary = modes.as_dict()
     summary["closed_form_omega_rad_s"] = closed.tolist()
-    summary["closed_form_vs_eigh_max_rel"] = float(np.max(np.abs(closed - modes.omega) / modes.omega))
+    summary["closed_form_vs_eigh_max_rel"] = float(np.max(np.abs(closed - modes.omega)
+                                                          / np.maximum(modes.omega, 1e-300)))
     summary["AtTA_minus_I_max"] = e1
     summary["AtUA_minus_diag_max"] = e2
     files = save_figure(mode_shapes_plot(modes, params), out / "mode_shapes")
@@ -207,6 +211,9 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     lines.append(f"  |A^T T A - I| = {e1:.1e}, |A^T U A - diag(w^2)| = {e2:.1e}")
     if check:
         for run in summary["nonlinear_check"]["runs"]:
+            if "skipped" in run:
+                lines.append(f"  nonlinear run on mode {run['mode']}: skipped, {run['skipped']}")
+                continue
             lines.append(f"  nonlinear run on mode {run['mode']} (theta0 = {run['theta_amplitude_rad']:g} rad): "
                          f"omega = {run['omega_measured']:.10f} rad/s, rel. error {run['relative_error']:.1e}, "
                          f"leakage into the other mode {run['leakage']:.1e}")
@@ -215,17 +222,26 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
 
 
 def run_audit(params: CraneParams, out: Path, markdown: bool = False):
-    """Audit of the paper's printed formulas: audit.txt, audit.md, audit.json."""
-    from .analysis.audit import audit
+    """Audit of the paper's printed formulas: audit.txt, audit.md, audit.json.
 
-    report = audit(params)
+    The audit compares the paper's printed numbers with our derivation at the paper's own
+    parameters (Table 1), whatever ``params`` say: printed numbers belong to Table 1.
+    """
+    from .analysis.audit import audit
+    from .params import preset
+
+    paper_params = preset("paper")
+    note = "" if params == paper_params else (
+        "Note: the audit is evaluated at Table 1 (the paper preset), not at the parameters given: "
+        "the paper's printed numbers belong to Table 1.\n")
+    report = audit(paper_params)
     items = report.as_list()
     files = [write_text(out / "audit.txt", report.text() + "\n"),
              write_text(out / "audit.md", report.markdown() + "\n"),
              write_json(out / "audit.json", items)]
-    summary = {"items": items, "counts": report.counts(), "files": _rel(files)}
+    summary = {"items": items, "counts": report.counts(), "files": _rel(files), "parameters": "paper (Table 1)"}
     summary["json"] = items  # `gantrylab audit --json` prints the list of items
-    text = report.markdown() if markdown else report.text()
+    text = note + (report.markdown() if markdown else report.text())
     return summary, text + "\nWrote: " + ", ".join(summary["files"])
 
 
@@ -242,7 +258,7 @@ def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: 
     from .plotting import response_plot, save_figure
 
     if not duration < t_end:
-        raise OptionError(f"--duration {duration:g} s must be shorter than --t-end {t_end:g} s")
+        raise OptionError(f"--force-duration {duration:g} s must be shorter than --t-end {t_end:g} s")
     model = crane_model(params, "forced")
     ctl = OpenLoop(lambda t: force if t < duration else 0.0, breaks=(duration,))
     res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
@@ -298,6 +314,11 @@ def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | 
     from .plotting import save_figure
     from .plotting.control import tracking_plot
 
+    from .errors import OptionError
+
+    if dt > 0.05:
+        raise OptionError(f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
+                          "samples; allowed: dt <= 0.05 s")
     model, res = closed_loop_run(params, gains, path, t_end, dt)
     metrics = run_metrics(res, path)
     st = stability(model, gains)
@@ -392,15 +413,26 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
     from .plotting import save_figure
     from .plotting.control import block_diagram_plot, eigenvalue_plot
 
+    import math
+
+    from .errors import OptionError
+
     model = crane_model(params, "forced")
     st = stability(model, gains)
-    predicted, measured = measured_slowest_rate(params, gains)
     path = TanhPath()
-    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=0.05)
+    if not long_run > path.T + 3.0:
+        raise OptionError(f"--long-run {long_run:g} s is too short; allowed: > T + 3 = {path.T + 3.0:g} s")
+    # the nonlinear rate check is made on the continuous loop (its eigenvalues are exact there)
+    predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None))
+    dt = 0.05
+    if gains.Ts is not None:  # output and end times on the sampling grid
+        dt = gains.Ts * max(1, round(0.05 / gains.Ts))
+        long_run = dt * math.ceil(long_run / dt)
+    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=dt)
     summary = st.as_dict()
     summary["nonlinear_check"] = {
         "method": "nonlinear loop started on the slowest mode at amplitude 1e-4 (regulation); rate = slope of "
-                  "log|w^H y(t)|, w the left eigenvector",
+                  "log|w^H y(t)|, w the left eigenvector" + (" (continuous loop)" if gains.Ts else ""),
         "predicted_rate_1_s": predicted, "measured_rate_1_s": measured,
         "relative_difference": abs(measured - predicted) / abs(predicted) if predicted else None}
     summary["long_run"] = {"t_end_s": long_run, "path": path.describe(),

@@ -289,8 +289,9 @@ def audit(params: CraneParams | None = None) -> AuditReport:
         "coefficient of theta'': -B l cos(theta)", f"+B l cos(theta) = {sp.factor(c15)}",
         _val(c15p, {**values, th: 0}), _val(c15, {**values, th: 0}),
         "agrees" if same(P["eq15"], eq_x_free) else "typo without numeric effect",
-        "the sign of the theta'' term is flipped (it should be +B l cos theta theta''); the paper's numeric "
-        "eq. (20) prints +0.01989 theta'' cos theta, the correct sign")
+        "the minus sign before the bracket flips both coupling terms (it should read +B l cos theta theta'' "
+        "- B l sin theta theta'^2); the paper's numeric eq. (20) prints +0.01989 theta'' cos theta and "
+        "-0.01989 theta'^2 sin theta, the correct signs")
     add("eq16_A", "eq. (16) A", "2", P["A"], f"A = J/l^2 = {A}", _val(P["A"], values), _val(A, values),
         "agrees" if same(P["A"], A) else "typo without numeric effect",
         f"as printed, A l^2 = {_val(P['A'] * l**2, values):.7f} instead of J = {_val(J, values):.7f} "
@@ -350,7 +351,8 @@ def audit(params: CraneParams | None = None) -> AuditReport:
     add("eq24", "eq. (24) small-oscillation kinetic energy", "4", P["T_small"], T_small,
         _val(P["T_small"], {**values, **ref}), _val(T_small, {**values, **ref}),
         "agrees" if same(P["T_small"], T_small) else "wrong",
-        "7/12 m2 l^2 counts the rod's rotation twice and omits the sphere's 2/5 m1 r^2; the x'^2 term omits m1; "
+        "7/12 m2 l^2 = (1/3 + 1/4) m2 l^2: the rod's inertia about the pivot (which already holds its "
+        "translation) plus its translation again; the sphere's 2/5 m1 r^2 is missing; the x'^2 term omits m1; "
         "see the frequencies under eq. (26)")
     add("eq25", "eq. (25) small-oscillation potential energy", "4", P["U_small"], U_small,
         _val(P["U_small"], {**values, **ref}), _val(U_small, {**values, **ref}),

@@ -235,20 +235,89 @@ def stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
     model : NumericModel
         The forced crane.
     gains : TwoLoopGains
-        The loop gains (limits and sampling are ignored: continuous, unsaturated).
+        The loop gains (limits are ignored: unsaturated).  With a sampling
+        period ``Ts`` the verdict is on the sampled loop: the plant discretised
+        with a zero-order hold, the PID integrators stepped by forward Euler and
+        the filters exactly, as :func:`gantrylab.simulate` runs them; an
+        eigenvalue :math:`z` is reported as the equivalent rate
+        :math:`\ln z / T_s`.
 
     Returns
     -------
     StabilityReport
+
+    Raises
+    ------
+    OptionError
+        If the closed loop cannot be analysed (e.g. gains so large the matrices overflow).
     """
+    try:
+        return _stability(model, gains)
+    except (np.linalg.LinAlgError, ValueError, OverflowError, FloatingPointError) as exc:
+        raise OptionError(f"the closed loop of gains {gains.name!r} cannot be analysed: {exc}") from None
+
+
+def _rates(z: np.ndarray, Ts: float | None) -> np.ndarray:
+    """Continuous eigenvalues as they are; discrete ones as ln(z)/Ts (z = 0 maps to -inf)."""
+    z = np.asarray(z, dtype=complex)
+    if Ts is None:
+        return z
+    with np.errstate(divide="ignore"):
+        return np.log(z) / Ts
+
+
+def _sampled_matrix(model: NumericModel, gains: TwoLoopGains, sys) -> np.ndarray:
+    """One-sample map y_{k+1} = Phi y_k of the sampled loop, in the continuous loop's state order.
+
+    The plant holds F_k over a sample (zero-order hold, exact for the linear plant); the PID
+    states step as PID.step does (forward-Euler integral, exactly discretised filter).
+    """
+    import scipy.linalg
+
+    Ts = float(gains.Ts)
+    names = list(sys.state_labels)
+    n = len(names)
+    P = linearize(model)
+    Ap, Bp = np.asarray(P.A), np.asarray(P.B)
+    M = np.zeros((5, 5))
+    M[:4, :4], M[:4, 4:] = Ap, Bp
+    E = scipy.linalg.expm(M * Ts)
+    Ad, Bd = E[:4, :4], E[:4, 4:]
+    # F = Kf y: the force as a linear function of the closed-loop state (references zero)
+    Kf = np.asarray(sys.C)[4]  # the fifth output of closed_loop_system is F
+    Acl = np.asarray(sys.A)
+    Phi = np.zeros((n, n))
+    Phi[:4, :4] = Ad
+    Phi[:4, :] += Bd @ Kf[None, :]
+    for i in range(4, n):
+        row = Acl[i]
+        if names[i].endswith("_filt"):
+            # f' = (e - f)/Tf  ->  f_{k+1} = f_k + (1 - exp(-Ts/Tf)) (e_k - f_k)
+            pid = gains.x if names[i].startswith("pid_x") else gains.theta
+            a = 1.0 - np.exp(-Ts / pid.Tf)
+            Phi[i] = a * pid.Tf * row
+            Phi[i, i] += 1.0
+        else:
+            Phi[i] = Ts * row
+            Phi[i, i] += 1.0
+    return Phi
+
+
+def _stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
     sys = closed_loop_system(model, gains)
     A = np.asarray(sys.A, dtype=float)
+    if not np.all(np.isfinite(A)):
+        raise ValueError("its matrices have non-finite entries")
     names = list(sys.state_labels)
-    eig_all = np.linalg.eigvals(A)
+    notes = []
+    if gains.Ts is not None:
+        A = _sampled_matrix(model, gains, sys)
+        notes.append(f"sampled at Ts = {gains.Ts:g} s with a zero-order hold: judged on the discrete closed loop "
+                     "(|z| < 1); eigenvalues are reported as ln(z)/Ts")
+    eig_all = _rates(np.linalg.eigvals(A), gains.Ts)
     ix = names.index("pid_x_int")
     ith = names.index("pid_theta_int")
     kix, kith = gains.x.ki, gains.theta.ki
-    notes = []
     n = A.shape[0]
     # exact change of coordinates of the integrator pair; the dropped coordinate feeds nothing back
     T = np.eye(n)
@@ -259,8 +328,8 @@ def stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
         drop = [ith]
         notes.append("two integrators and one input: v = ki_theta*I_x - ki_x*I_theta integrates the errors but "
                      "never reaches F, so one closed-loop eigenvalue is exactly 0 for any gains; the equilibria "
-                     "form a line (x = x*, theta = 0, and only ki_x*I_x + ki_theta*I_theta = 0 is fixed), and v "
-                     "can drift while the crane is at rest. Stability is judged on the other modes.")
+                     "form a line (x = x*, theta = 0, and only ki_x*I_x + ki_theta*I_theta = 0 is fixed); v drifts "
+                     "during transients and keeps whatever value it reached. Stability is judged on the other modes.")
     else:
         for idx, ki, nm in ((ix, kix, "x"), (ith, kith, "theta")):
             if ki == 0.0:
@@ -272,15 +341,21 @@ def stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
     for i in drop:
         if np.abs(At[keep, i]).max() > 1e-12 * max(1.0, np.abs(At).max()):  # pragma: no cover
             raise RuntimeError("an integrator combination unexpectedly feeds back")
-    physical = np.linalg.eigvals(At[np.ix_(keep, keep)])
-    structural = np.array([At[i, i] for i in drop], dtype=complex)
+    physical = _rates(np.linalg.eigvals(At[np.ix_(keep, keep)]), gains.Ts)
+    structural = _rates(np.array([At[i, i] for i in drop], dtype=complex), gains.Ts)
     order = np.argsort(-physical.real, kind="stable")
     physical = physical[order]
     slowest = complex(physical[0])
-    stable = bool(np.all(physical.real < 0))
-    if not stable:
-        n_unst = int(np.sum(physical.real >= 0))
-        notes.append(f"{n_unst} physical eigenvalue(s) in the closed right half-plane: the loop diverges from "
+    scale = max(1.0, float(np.max(np.abs(physical))))
+    marginal = np.abs(physical) < 1e-9 * scale
+    stable = bool(np.all(physical.real < 0) and not marginal.any())
+    if marginal.any():
+        notes.append(f"{int(marginal.sum())} further eigenvalue(s) at 0 (to rounding): a line of equilibria, e.g. "
+                     "without the x integrator the cart can come to rest away from x*. The loop neither diverges "
+                     "nor returns to a unique rest: marginal, not asymptotically stable")
+    if np.any((physical.real > 0) & ~marginal):
+        n_unst = int(np.sum((physical.real > 0) & ~marginal))
+        notes.append(f"{n_unst} physical eigenvalue(s) in the right half-plane: the loop diverges from "
                      f"any small perturbation, growing like exp({slowest.real:.4f} t)")
     return StabilityReport(eigenvalues=eig_all, structural=structural, physical=physical, stable=stable,
                            max_real_part=float(physical.real.max()), slowest=slowest,

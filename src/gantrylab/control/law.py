@@ -109,6 +109,8 @@ def _pid_from_table(table: Any, where: str) -> PID:
         if k not in ("form", "anti_windup") and (isinstance(v, bool) or not isinstance(v, (int, float))):
             raise ConfigFileError(f"{where}.{k} = {v!r} is not a number")
     form = table.get("form", "ideal" if "K" in table else "parallel")
+    if form not in ("ideal", "parallel"):
+        raise ConfigFileError(f"{where}: form = {form!r} is unknown; allowed: parallel, ideal")
     extra = {k: table[k] for k in ("Tf", "anti_windup", "Tt") if k in table}
     try:
         if form == "ideal":
@@ -130,6 +132,8 @@ def gains_from_mapping(data: dict, name: str) -> TwoLoopGains:
     for loop in ("x", "theta"):
         if loop not in data:
             raise ConfigFileError(f"gains {name!r}: missing table [{loop}]")
+    if not isinstance(data.get("info", {}), dict):
+        raise ConfigFileError(f"gains {name!r}: info must be a table")
     loop = data.get("loop", {})
     if not isinstance(loop, dict) or set(loop) - _LOOP_KEYS:
         raise ConfigFileError(f"gains {name!r}: [loop] takes only {', '.join(sorted(_LOOP_KEYS))}")

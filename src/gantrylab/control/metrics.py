@@ -38,12 +38,17 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     settle_band : float, default 0.02
         Settling band as a fraction of ``d`` (2 %).
 
+    Notes
+    -----
+    Every metric is computed on the samples of ``result``: sample finely (the
+    CLI requires ``dt <= 0.05`` s; the default is 0.01 s).
+
     Returns
     -------
     dict
         ``rms_tracking_error_m``, ``max_tracking_error_m`` (x - x* over the run),
         ``overshoot_m`` and ``overshoot_percent`` (max x - d, >= 0), ``goes_back_m``
-        (largest retreat of x after its maximum before the end, >= 0),
+        (largest retreat of x below its running maximum, >= 0),
         ``settling_time_s`` (last exit from d +- 2 % d; inf if it never settles),
         ``settling_after_T_s``, ``max_sway_rad``/``_deg``,
         ``residual_sway_rad``/``_deg`` (max |theta| after T + residual_delay),
@@ -57,8 +62,7 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     xr = path.position(t)
     d, T = path.d, path.T
     err = x - xr
-    i_max = int(np.argmax(x))
-    back = float(x[i_max] - x[i_max:].min()) if i_max < t.size - 1 else 0.0
+    back = float(np.max(np.maximum.accumulate(x) - x))  # largest retreat below the running maximum
     settle = _last_outside(t, x, d, settle_band * d)
     tail = t >= T + residual_delay
     if not tail.any():
@@ -108,20 +112,23 @@ def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9),
     t = np.asarray(t, dtype=float)
     y = np.asarray(y, dtype=float)
     yf = y[-1] if y_final is None else float(y_final)
+    if yf == 0:
+        raise OptionError("step_metrics needs a nonzero final value")
     lo, hi = rise_limits
+    yn = y / yf  # normalised, so that negative steps are measured like positive ones
 
     def first_cross(level):
-        k = int(np.nonzero(y >= level * yf)[0][0])
+        k = int(np.nonzero(yn >= level)[0][0])
         if k == 0:
             return t[0]
-        return t[k - 1] + (level * yf - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1])
+        return t[k - 1] + (level - yn[k - 1]) * (t[k] - t[k - 1]) / (yn[k] - yn[k - 1])
 
     rise = first_cross(hi) - first_cross(lo)
-    outside = np.nonzero(np.abs(y - yf) > settling_threshold * abs(yf))[0]
+    outside = np.nonzero(np.abs(yn - 1) > settling_threshold)[0]
     settling = t[outside[-1] + 1] if outside.size and outside[-1] + 1 < t.size else t[0]
     peak_idx = int(np.argmax(np.abs(y)))
     return {"RiseTime": float(rise), "SettlingTime": float(settling),
-            "Overshoot": float(max(0.0, (y.max() - yf) / yf * 100)), "Peak": float(abs(y[peak_idx])),
+            "Overshoot": float(max(0.0, (yn.max() - 1) * 100)), "Peak": float(abs(y[peak_idx])),
             "PeakTime": float(t[peak_idx]), "SteadyStateValue": float(yf)}
 
 

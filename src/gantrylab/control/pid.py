@@ -206,8 +206,8 @@ class PID:
             return 0.0 if (self.ki * e) * (u_raw - u_sat) > 0 else e
         Tt = self.Tt
         if Tt is None:
-            Tt = math.sqrt((self.kp / self.ki) * (self.kd / self.kp)) if self.kp and self.kd else 1.0
-            Tt = Tt if Tt > 0 else 1.0
+            ratio = self.kd / self.ki  # Ti * Td in the ideal form
+            Tt = math.sqrt(abs(ratio)) if ratio else 1.0
         return e + (u_sat - u_raw) / (self.ki * Tt)
 
     def derivative(self, e: float, e_dot: float, s: np.ndarray, u_raw: float | None = None,

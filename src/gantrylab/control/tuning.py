@@ -182,7 +182,11 @@ def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: f
         pen += max(0.0, m["goes_back_m"] / d - s * spec.max_overshoot) / spec.max_overshoot
         pen += max(0.0, m["residual_sway_deg"] - s * spec.max_residual_deg) / spec.max_residual_deg
         pen += max(0.0, m["max_force_N"] - s * spec.force_limit) / spec.force_limit
+        pen += max(0.0, abs(m["final_position_error_m"]) / d - 0.01) / 0.01
         for ok, msg in ((m["overshoot_m"] <= spec.max_overshoot * d, f"overshoot at d={d}"),
+                        (m["goes_back_m"] <= spec.max_overshoot * d, f"goes back at d={d}"),
+                        (abs(m["final_position_error_m"]) <= 0.01 * d and math.isfinite(m["settling_time_s"]),
+                         f"does not arrive at d={d}"),
                         (m["residual_sway_deg"] <= spec.max_residual_deg, f"residual sway at d={d}"),
                         (m["max_force_N"] <= spec.force_limit, f"force at d={d}")):
             if not ok:

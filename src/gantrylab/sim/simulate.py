@@ -242,6 +242,8 @@ def _run_sampled(model, controller, t0, t1, z0, t_eval, substeps):
     Ts = float(controller.Ts)
     if not (math.isfinite(Ts) and Ts > 0):
         raise OptionError(f"Ts = {controller.Ts!r} is invalid; allowed: a finite number > 0 [s]")
+    if (t1 - t0) / Ts > MAX_SAMPLES:
+        raise OptionError(f"t_span / Ts = {(t1 - t0) / Ts:.3g} samples; allowed: at most {MAX_SAMPLES:.0e}")
     n_samples = int(round((t1 - t0) / Ts))
     if abs(n_samples * Ts - (t1 - t0)) > 1e-9 * max(1.0, t1 - t0):
         raise OptionError(f"t_span length {t1 - t0:g} s is not a whole number of samples Ts = {Ts:g} s")
