@@ -60,8 +60,11 @@ def test_numbers_follow_the_parameters(short_rope):
     md = (out / "report.md").read_text()
     for w in w_short:
         assert f"{w:.5f}" in page and f"{w:.5f}" in md
+    # outside the audit (which is always at Table 1, by design) the paper's values are gone
+    head, _, rest = page.partition('<h2 id="audit">')
+    _, _, tail = rest.partition("<h2")
     for w in w_paper:
-        assert f"{w:.5f}" not in page
+        assert f"{w:.5f}" not in head + tail
     # Table 1 shows the change; the derived x(0) on the level 0 follows sqrt(2 g l B / K)
     assert "CHANGED" in page
     p = params

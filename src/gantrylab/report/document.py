@@ -584,8 +584,9 @@ def build_report(summary: dict, root: Path) -> list[Path]:
     au = _s(R, "audit")
     if au:
         doc.para(f"{len(au['items'])} items: " + ", ".join(f"{v} {k}" for k, v in au["counts"].items())
-                 + ". Each printed formula is typed as printed (gantrylab/paper.py) and compared symbolically and at "
-                   "this run's parameters with the derivation.")
+                 + ". Each printed formula is typed as printed (gantrylab/paper.py) and compared with the derivation "
+                   "symbolically and at Table 1 (the paper's own parameters, whatever this run's parameters are: "
+                   "the printed numbers belong to Table 1).")
         cls = {"agrees": "agrees", "wrong": "wrong"}
         doc.table(["item", "section", "paper", "derived", "paper value", "derived value", "rel. diff.", "verdict",
                    "consequence"],
