@@ -228,7 +228,7 @@ def _margins(model, gains) -> dict:
 
 
 def stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
-    """Eigenvalues, structural features, stability and margins of the linearised closed loop.
+    r"""Eigenvalues, structural features, stability and margins of the linearised closed loop.
 
     Parameters
     ----------
