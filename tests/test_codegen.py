@@ -138,3 +138,16 @@ def test_model_is_immutable(free_model):
 def test_source_kept(free_model):
     src = free_model.functions.mass_matrix.__source__
     assert src.startswith("def mass_matrix(q, p):")
+
+
+@pytest.mark.parametrize("config", ["free", "forced"])
+def test_scalar_fast_path_equals_the_array_path(paper, config):
+    """rhs at one real state uses scalar code and Cramer's rule; it equals the numpy/linalg path."""
+    model = crane_model(paper, config)
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        z = rng.uniform([-3, -5, -0.2, -2], [3, 5, 0.2, 2])
+        u = rng.uniform(-3, 3, model.n_inputs) if model.n_inputs else None
+        fast = model.rhs(0.0, z, u)
+        slow = model.rhs(0.0, z.astype(complex), u).real  # complex input takes the array path
+        np.testing.assert_allclose(fast, slow, rtol=1e-13, atol=1e-13)

@@ -41,6 +41,8 @@ class GeneratedFunctions:
     dforcing_dqd: Callable       #: df/dqd (q, qd, u, p) -> (n, n)
     dforcing_du: Callable        #: df/du (q, qd, u, p) -> (n, m)
     dmass_dq: Callable           #: d vec(M) / dq (q, p) -> (n*n, n)
+    mass_matrix_scalar: Callable | None = None  #: M(q, p) at one point, a row-major tuple (math module)
+    forcing_scalar: Callable | None = None      #: f(q, qd, u, p) at one point, a tuple (math module)
 
     def all(self) -> dict[str, Callable]:
         """The functions by name."""
@@ -98,6 +100,12 @@ def generate_numeric(system: LagrangianSystem) -> GeneratedFunctions:
         dmass_dq=generate_function("dmass_dq", [a_q, a_p], Mm.reshape(system.n**2, 1).jacobian(qv),
                                    f"Jacobian of vec(M) (row-major) with respect to q, {nm}.",
                                    "shape (n*n, n, ...)"),
+        mass_matrix_scalar=generate_function("mass_matrix_scalar", [a_q, a_p], Mm,
+                                             f"Mass matrix M(q) of {nm} at one point (row-major tuple).",
+                                             "tuple of n*n floats", scalar=True),
+        forcing_scalar=generate_function("forcing_scalar", [a_q, a_qd, a_u, a_p], f,
+                                         f"Forcing f(q, qd, u) of {nm} at one point.", "tuple of n floats",
+                                         scalar=True),
     )
     _CACHE[key] = fns
     return fns
@@ -123,7 +131,7 @@ class NumericModel:
     """
 
     __slots__ = ("system", "params", "p", "functions", "config", "n", "state_names",
-                 "state_units", "input_names", "_q_idx", "_qd_idx")
+                 "state_units", "input_names", "_q_idx", "_qd_idx", "_pf")
 
     def __init__(self, system: LagrangianSystem, params: CraneParams) -> None:
         set_ = object.__setattr__
@@ -132,6 +140,7 @@ class NumericModel:
         p = np.array([getattr(params, str(s)) for s in system.parameters], dtype=float)
         p.setflags(write=False)
         set_(self, "p", p)
+        set_(self, "_pf", tuple(float(v) for v in p))
         set_(self, "functions", generate_numeric(system))
         set_(self, "config", system.extra.get("config"))
         n = system.n
@@ -247,9 +256,21 @@ class NumericModel:
         u : float or array_like, optional
             Input (the force [N]); must be ``None`` for a model without inputs.
         """
+        z = np.asarray(z)
+        ua = self._u(u)
+        if self.n == 2 and z.dtype == np.float64 and z.shape == (4,) and not np.iscomplexobj(ua):
+            # one real state of a 2-dof system: scalar generated code and Cramer's rule (numeric)
+            fn = self.functions
+            q = (z[0], z[2])
+            qd = (z[1], z[3])
+            uu = tuple(float(v) for v in ua)
+            a, b, c, d = fn.mass_matrix_scalar(q, self._pf)
+            f0, f1 = fn.forcing_scalar(q, qd, uu, self._pf)
+            det = a * d - b * c
+            return np.array([z[1], (d * f0 - b * f1) / det, z[3], (a * f1 - c * f0) / det])
         q, qd = self.split(z)
         qdd = np.linalg.solve(self.functions.mass_matrix(q, self.p),
-                              self.functions.forcing(q, qd, self._u(u), self.p))
+                              self.functions.forcing(q, qd, ua, self.p))
         out = np.empty(2 * self.n, dtype=np.result_type(qdd, qd))
         out[self._q_idx] = qd
         out[self._qd_idx] = qdd
