@@ -348,3 +348,13 @@ def test_cli_tune_runs(capsys, tmp_path):
     assert code in (0, 1) and "feasible" in data
     assert (tmp_path / "tuned_gains.toml").exists()
     load_gains(tmp_path / "tuned_gains.toml")
+
+
+def test_cli_stability_marginal_gains(capsys, tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text("[x]\nkp = 5\nki = 0\nkd = 2\n[theta]\nkp = -1\nki = 0.3\nkd = -0.5\n")
+    code, out, _ = _cli(capsys, "stability", "--gains", str(f), "--long-run", "20", "--json", "--out", str(tmp_path))
+    data = json.loads(out)
+    assert code == 0 and data["stable"] is False
+    assert data["nonlinear_check"]["measured_rate_1_s"] is None
+    assert any("marginal" in n for n in data["notes"])

@@ -423,7 +423,11 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
     if not long_run > path.T + 3.0:
         raise OptionError(f"--long-run {long_run:g} s is too short; allowed: > T + 3 = {path.T + 3.0:g} s")
     # the nonlinear rate check is made on the continuous loop (its eigenvalues are exact there)
-    predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None))
+    marginal = abs(st.slowest) < 1e-9 * max(1.0, float(np.max(np.abs(st.physical))))
+    if marginal:  # a line of equilibria: there is no rate to measure
+        predicted, measured = 0.0, None
+    else:
+        predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None))
     dt = 0.05
     if gains.Ts is not None:  # output and end times on the sampling grid
         dt = gains.Ts * max(1, round(0.05 / gains.Ts))
@@ -434,7 +438,8 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
         "method": "nonlinear loop started on the slowest mode at amplitude 1e-4 (regulation); rate = slope of "
                   "log|w^H y(t)|, w the left eigenvector" + (" (continuous loop)" if gains.Ts else ""),
         "predicted_rate_1_s": predicted, "measured_rate_1_s": measured,
-        "relative_difference": abs(measured - predicted) / abs(predicted) if predicted else None}
+        "relative_difference": (abs(measured - predicted) / abs(predicted)
+                                if (predicted and measured is not None) else None)}
     summary["long_run"] = {"t_end_s": long_run, "path": path.describe(),
                            "max_abs_x_minus_d_after_T_m": float(np.max(np.abs(res["x"][res.t >= path.T] - path.d))),
                            "x_final_m": float(res["x"][-1]), "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
@@ -450,8 +455,11 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
     summary["files"] = _rel(files)
     lr = summary["long_run"]
     nc = summary["nonlinear_check"]
-    text = (st.text() + f"\nNonlinear check: slowest-mode rate measured {nc['measured_rate_1_s']:+.6f} 1/s vs "
-            f"predicted {nc['predicted_rate_1_s']:+.6f} 1/s (rel. diff. {nc['relative_difference']:.1e})\n"
+    check = ("Nonlinear check: skipped, the slowest mode is marginal (eigenvalue 0: no rate to measure)"
+             if nc["measured_rate_1_s"] is None else
+             f"Nonlinear check: slowest-mode rate measured {nc['measured_rate_1_s']:+.6f} 1/s vs predicted "
+             f"{nc['predicted_rate_1_s']:+.6f} 1/s (rel. diff. {nc['relative_difference']:.1e})")
+    text = (st.text() + f"\n{check}\n"
             f"Long nonlinear run along the default path ({path.describe()}), 0-{long_run:g} s: "
             f"max |x - d| after T = {lr['max_abs_x_minus_d_after_T_m']:.4g} m, x(end) = {lr['x_final_m']:.4g} m, "
             f"max |theta| = {lr['max_abs_theta_rad']:.4g} rad, max |F| = {lr['max_abs_F_N']:.4g} N\n"
