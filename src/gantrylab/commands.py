@@ -253,14 +253,14 @@ def _path_note(path) -> str:
 def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0,
                   t_end: float = 10.0, dt: float = 0.01):
     """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
-    from .control.base import OpenLoop
+    from .control.base import PiecewiseConstantForce
     from .errors import OptionError
     from .plotting import response_plot, save_figure
 
     if not duration < t_end:
         raise OptionError(f"--force-duration {duration:g} s must be shorter than --t-end {t_end:g} s")
     model = crane_model(params, "forced")
-    ctl = OpenLoop(lambda t: force if t < duration else 0.0, breaks=(duration,))
+    ctl = PiecewiseConstantForce((duration,), (force, 0.0))
     res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
     files = [res.to_csv(out / "open_loop.csv")]
     note = f"F = {force:g} N for {duration:g} s, then 0; b1 = {params.b1:g}, b2 = {params.b2:g}"

@@ -20,9 +20,14 @@ hold) and the internal state steps as :math:`s_{k+1} = s_k + T_s\,g(t_k, z_k, s_
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["Controller", "OpenLoop"]
+from ..errors import OptionError
+
+__all__ = ["Controller", "OpenLoop", "PiecewiseConstantForce"]
 
 
 class Controller:
@@ -142,3 +147,67 @@ class OpenLoop(Controller):
 
     def breakpoints(self):
         return self._breaks
+
+
+@dataclass(frozen=True)
+class PiecewiseConstantForce(Controller):
+    """A force on the cart that is constant between switching times.
+
+    Parameters
+    ----------
+    switch_times : sequence of float
+        Increasing times [s] > 0 where the force changes.
+    values : sequence of float
+        Forces [N]: ``values[0]`` before ``switch_times[0]``, ``values[i]`` on
+        ``[switch_times[i-1], switch_times[i])``, the last one after the last switch.
+
+    Examples
+    --------
+    The paper's open-loop input: 0.1 N for 2 s, then 0.
+
+    >>> f = PiecewiseConstantForce((2.0,), (0.1, 0.0))
+    >>> f(1.999), f(2.0)
+    (0.1, 0.0)
+    """
+
+    switch_times: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        ts = tuple(float(v) for v in self.switch_times)
+        vs = tuple(float(v) for v in self.values)
+        if len(vs) != len(ts) + 1:
+            raise OptionError(f"force values: {len(vs)} given; allowed: one more than the "
+                              f"{len(ts)} switch times")
+        if any(not math.isfinite(v) for v in ts + vs) or any(b <= a for a, b in zip(ts, ts[1:])) \
+                or (ts and ts[0] <= 0):
+            raise OptionError("force switch times must be finite, increasing and > 0, values finite")
+        object.__setattr__(self, "switch_times", ts)
+        object.__setattr__(self, "values", vs)
+
+    def __call__(self, t: float) -> float:
+        """The force [N] at time ``t`` [s] (right-continuous)."""
+        return self.values[int(np.searchsorted(self.switch_times, t, side="right"))]
+
+    def pieces(self, t0: float, t1: float) -> list[tuple[float, float, float]]:
+        """``(start, end, value)`` of the constant pieces inside ``[t0, t1]``."""
+        edges = [t0, *[s for s in self.switch_times if t0 < s < t1], t1]
+        return [(a, b, self((a + b) / 2)) for a, b in zip(edges[:-1], edges[1:])]
+
+    def output(self, t, z, s):
+        """The force at time ``t`` (the state is ignored: an open-loop input).
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        z : ndarray
+            Plant state (unused).
+        s : ndarray
+            Internal states (none).
+        """
+        return self(t)
+
+    def breakpoints(self):
+        """The switching times (the integration restarts there)."""
+        return self.switch_times

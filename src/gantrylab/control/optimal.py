@@ -24,32 +24,9 @@ import sympy as sp
 
 from ..errors import OptionError, SimulationError
 from ..model.numeric import NumericModel
-from .base import Controller
+from .base import PiecewiseConstantForce
 
-__all__ = ["TimeOptimalMove", "time_optimal_move", "PiecewiseForce"]
-
-
-class PiecewiseForce(Controller):
-    """A force held constant over equal intervals: ``F = u[k]`` on ``[k h, (k+1) h)``, 0 after.
-
-    Parameters
-    ----------
-    values : array_like
-        The force on each interval [N].
-    h : float
-        Interval length [s].
-    """
-
-    def __init__(self, values, h: float) -> None:
-        self.values = np.asarray(values, dtype=float)
-        self.h = float(h)
-
-    def output(self, t, z, s):
-        k = int(math.floor(t / self.h + 1e-9))
-        return float(self.values[k]) if 0 <= k < self.values.size else 0.0
-
-    def breakpoints(self):
-        return tuple(self.h * np.arange(1, self.values.size + 1))
+__all__ = ["TimeOptimalMove", "time_optimal_move"]
 
 
 @dataclass(frozen=True)
@@ -83,9 +60,14 @@ class TimeOptimalMove:
     verification: dict
     solver: dict
 
-    def controller(self) -> PiecewiseForce:
-        """The force profile as a controller (for :func:`gantrylab.simulate`)."""
-        return PiecewiseForce(self.force, self.h)
+    def controller(self) -> PiecewiseConstantForce:
+        """The force profile as a controller (for :func:`gantrylab.simulate`): 0 after T."""
+        return _profile(self.force, self.h)
+
+
+def _profile(values: np.ndarray, h: float) -> PiecewiseConstantForce:
+    """``values[k]`` on ``[k h, (k+1) h)``, then 0."""
+    return PiecewiseConstantForce(tuple(h * np.arange(1, len(values) + 1)), (*values, 0.0))
 
 
 def _casadi_rhs(model: NumericModel):
@@ -204,7 +186,7 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
 
         hv = Tv / N
         tail = 5.0
-        res = simulate(model, (0.0, Tv + tail), model.state(), controller=PiecewiseForce(Uv, hv),
+        res = simulate(model, (0.0, Tv + tail), model.state(), controller=_profile(Uv, hv),
                        t_eval=np.concatenate([np.linspace(0, Tv, 4 * N + 1), np.linspace(Tv, Tv + tail, 501)[1:]]))
         at = np.searchsorted(res.t, Tv)
         after = res.t >= Tv

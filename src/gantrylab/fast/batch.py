@@ -27,7 +27,7 @@ from ..control.law import TwoLoopGains, gains_preset
 from ..control.path import TanhPath
 from ..errors import OptionError, ParameterError, SimulationError
 from ..params import FIELDS, CraneParams
-from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
+from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
 from .cache import CONFIGS, load_kernels
 from .codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
@@ -308,12 +308,7 @@ def simulate_batch(
         raise OptionError(f"trajectories = {trajectories!r} is invalid; allowed: True or False")
     if not (isinstance(progress, bool) or callable(progress)):
         raise OptionError(f"progress = {progress!r} is invalid; allowed: True, False or a callable(done, total)")
-    try:
-        t0, t1 = (float(v) for v in t_span)
-    except (TypeError, ValueError):
-        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: two numbers (start, end)") from None
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: finite start < end")
+    t0, t1 = check_t_span(t_span)
     if (t1 - t0) / dt > MAX_SAMPLES:
         raise OptionError(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most {MAX_SAMPLES:.0e}")
 

@@ -29,6 +29,28 @@ DEFAULT_ATOL = 1e-12
 MAX_SAMPLES = 10_000_000
 
 
+def check_t_span(t_span) -> tuple[float, float]:
+    """Validate a time span ``(start, end)`` and return it as floats.
+
+    Parameters
+    ----------
+    t_span : sequence of two numbers
+        Start and end time [s].
+
+    Raises
+    ------
+    OptionError
+        Unless two finite numbers with start < end.
+    """
+    try:
+        t0, t1 = (float(v) for v in t_span)
+    except (TypeError, ValueError):
+        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: two numbers (start, end)") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: finite start < end")
+    return t0, t1
+
+
 def _check_positive(name: str, value, allow_none=False):
     if value is None and allow_none:
         return None
@@ -118,12 +140,7 @@ def simulate(
         raise OptionError(f"method = {method!r} is unknown; allowed: {', '.join(METHODS)}")
     rtol = _check_positive("rtol", rtol)
     atol = _check_positive("atol", atol)
-    try:
-        t0, t1 = (float(v) for v in t_span)
-    except (TypeError, ValueError):
-        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: two numbers (start, end)") from None
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: finite start < end")
+    t0, t1 = check_t_span(t_span)
     z0 = np.asarray(z0, dtype=float)
     ns = 2 * model.n
     if z0.shape != (ns,):
