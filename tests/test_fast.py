@@ -134,8 +134,11 @@ def test_generated_rhs_agrees_with_the_model():
     P = np.tile(m.p[:, None], (1, W))
     G = np.tile(np.array([gains.x.kp, gains.x.ki, gains.x.kd, gains.theta.kp, gains.theta.ki, gains.theta.kd,
                           np.inf, 1, 1, 1, 1, PATH.d, PATH.T, PATH.alpha])[:, None], (1, W))
-    D = np.empty((8, W))
-    k.rhs_w16(T, Y, P, G, D)
+    C = np.empty(k.NC * W)
+    k.prep_w16(P.ravel(), G.ravel(), C)  # flat lane arrays: row i of lane j at i * W + j
+    D = np.empty(8 * W)
+    k.rhs_w16(T, Y.ravel(), C, D)
+    D = D.reshape(8, W)
     for j in range(W):
         z, s = Y[:4, j], Y[4:, j]
         want = np.concatenate([m.rhs(T[j], z, ctl.output(T[j], z, s)), ctl.derivative(T[j], z, s)])

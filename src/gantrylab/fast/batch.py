@@ -339,24 +339,27 @@ def simulate_batch(
             **{f"z0.{s}": z0[i] for i, s in enumerate(STATE_NAMES[:4])}}
     values: dict[str, np.ndarray] = {}
     for name, b in base.items():
-        arr = _as_runs(name, vary[name], n_runs) if name in vary else np.asarray(float(b))
-        values[name] = np.broadcast_to(arr, (n_runs,)).astype(float)
+        if name in vary:
+            values[name] = np.broadcast_to(_as_runs(name, vary[name], n_runs), (n_runs,)).astype(float)
+        else:
+            values[name] = np.full(n_runs, float(b))
+    # the base values come from validated objects (CraneParams, the gains, TanhPath, z0): check the varied ones
     for name, info in FIELDS.items():
-        v = values[name]
-        ok = np.isfinite(v) & ((v >= info.lower) if info.lower_inclusive else (v > info.lower))
-        _check_range(name, v, ok, info.range_text(), ParameterError)
-    _check_range("r", values["r"], values["r"] < values["l"], "0 <= r < l (the sphere must fit on the rod)",
-                 ParameterError)
-    for name in _GAIN_FIELDS:
+        if name in vary:
+            v = values[name]
+            ok = np.isfinite(v) & ((v >= info.lower) if info.lower_inclusive else (v > info.lower))
+            _check_range(name, v, ok, info.range_text(), ParameterError)
+    if "r" in vary or "l" in vary:
+        _check_range("r", values["r"], values["r"] < values["l"], "0 <= r < l (the sphere must fit on the rod)",
+                     ParameterError)
+    for name in vary:
         v = values[name]
         if name == "limit":
             _check_range(name, v, (v > 0) & ~np.isnan(v), "a number > 0 (inf: no limit)")
-        else:
+        elif name in _GAIN_FIELDS or name in _Z0_FIELDS:
             _check_range(name, v, np.isfinite(v), "a finite number")
-    for name in _PATH_FIELDS:
-        _check_range(name, values[name], np.isfinite(values[name]) & (values[name] > 0), "a finite number > 0")
-    for name in _Z0_FIELDS:
-        _check_range(name, values[name], np.isfinite(values[name]), "a finite number")
+        elif name in _PATH_FIELDS:
+            _check_range(name, v, np.isfinite(v) & (v > 0), "a finite number > 0")
 
     # ---- output grid (as gantrylab.simulate)
     n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
@@ -388,11 +391,11 @@ def simulate_batch(
     nb = -(-n_runs // width)
     pad = nb * width - n_runs
 
-    def blocks(cols):  # (n, k) -> (nb, k, width), padded with the last run
+    def blocks(cols):  # (n, k) -> (nb, k * width): row k of lane j of a block at k * width + j
         a = np.column_stack(cols)
         if pad:
             a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
-        return np.ascontiguousarray(a.reshape(nb, width, -1).transpose(0, 2, 1))
+        return np.ascontiguousarray(a.reshape(nb, width, -1).transpose(0, 2, 1)).reshape(nb, -1)
 
     def aw_code(pid):
         return _AW[pid.anti_windup]
@@ -413,12 +416,13 @@ def simulate_batch(
     G = blocks([gcols[k] for k in GAIN_NAMES])
     zeros = np.zeros(n_runs)
     Y0 = blocks([values[f"z0.{s}"] for s in STATE_NAMES[:4]] + [zeros] * 4)
-    Mout = np.zeros((nb, len(METRIC_NAMES), width))
-    ST = np.zeros((nb, 4, width), dtype=np.int64)
+    Mout = np.zeros((nb, len(METRIC_NAMES) * width))
+    ST = np.zeros((nb, 4 * width), dtype=np.int64)
     TR = np.zeros((nb, width, len(SIGNAL_NAMES), n_keep if trajectories else 1))
 
     kern = load_kernels(config)
-    run = getattr(kern, f"run_rk4_w{width}" if sampled else f"run_dop853_w{width}")
+    serial = nb == 1 or threads == 1
+    run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
     import numba
 
     old_threads = numba.get_num_threads()
@@ -442,13 +446,13 @@ def simulate_batch(
                       file=sys.stderr, flush=True)
             elif callable(progress):
                 progress(done, n_runs)
-        used_threads = numba.get_num_threads()
+        used_threads = 1 if serial else numba.get_num_threads()
     finally:
         if threads is not None:
             numba.set_num_threads(old_threads)
 
-    def unblock(a):  # (nb, k, width) -> (n, k)
-        return a.transpose(0, 2, 1).reshape(nb * width, -1)[:n_runs]
+    def unblock(a):  # (nb, k * width) -> (n, k)
+        return a.reshape(nb, -1, width).transpose(0, 2, 1).reshape(nb * width, -1)[:n_runs]
 
     M = unblock(Mout)
     S = unblock(ST)

@@ -11,13 +11,17 @@ Python that numba compiles; the linear system :math:`M\ddot q = f` is solved
 numerically in the generated code (Gaussian elimination of the symmetric
 positive-definite :math:`M`, unrolled), never inverted symbolically.
 
-The generated right-hand side works on *lanes*: arrays whose last axis holds
-``W`` independent runs, with a loop over the lanes whose body has no branches
-and no calls, so that LLVM vectorises it (SIMD over the batch).  For that the
+The generated right-hand side works on *lanes*: flat arrays in which row ``k``
+of run ``j`` is element ``k * W + j`` (``W`` runs side by side, literal offsets,
+no reshape), with a loop over the lanes whose body has no branches and no
+calls, so that LLVM vectorises it (SIMD over the batch).  Terms that depend on
+the parameters, gains and path options only (the inertias, the reciprocal of
+the first pivot, the path's factors) are found symbolically (:func:`_hoist`)
+and computed once per run by the kernel's ``prep``.  For vectorisation the
 transcendental functions are printed inline as polynomials (``sin``/``cos``
-with Cody-Waite reduction and the fdlibm kernels, ``tanh`` through ``exp``
-with an exact power of two), accurate to about one unit in the last place and
-bit-identical in every lane, so a run's result does not depend on its
+with Cody-Waite reduction and the fdlibm kernels, about one unit in the last
+place; ``tanh`` through ``exp`` by a degree-16 polynomial and six squarings, a
+few 1e-15), the same in every lane, so a run's result does not depend on its
 neighbours in the batch.
 
 The integrators (:data:`PER_WIDTH`) are DOP853 with its 7th-order dense output,
@@ -68,7 +72,6 @@ _S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579
 _C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
       -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
 _PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
-_LN2 = (6.93147180369123816490e-01, 1.90821492927058770002e-10)
 
 
 class _Printer(PythonCodePrinter):
@@ -143,22 +146,31 @@ def _emit_sincos(arg, s, c, p, indent):
 
 
 def _emit_tanh(arg, out, p, indent):
-    """Inline tanh(arg) = sign(arg) (1 - 2 / (exp(2|arg|) + 1)), exp by reduction and an exact 2**n."""
+    r"""Inline tanh(arg) = sign(arg) (1 - 2 / (exp(2|arg|) + 1)), branch-free.
+
+    :math:`e^v` for :math:`0 \le v \le 40` (tanh is 1 to double precision beyond) is
+    :math:`(e^{v/64})^{64}`: the Taylor polynomial of degree 16 on :math:`[0, 0.625]` (truncation
+    below 1e-17), split in two halves evaluated side by side (Estrin), then six squarings.  The
+    squarings multiply the relative error by 64: tanh is accurate to a few 1e-15, the same in every
+    lane (no libm call, so the loop over lanes vectorises).
+    """
     i = indent
-    terms = [1.0 / _m.factorial(k) for k in range(14)]
-    horner = repr(terms[13])
-    for k in range(12, -1, -1):
-        horner = f"{terms[k]!r} + {p}r * ({horner})"
+    c = [1.0 / _m.factorial(k) for k in range(17)]
+
+    def horner(coefs):
+        h = repr(coefs[-1])
+        for k in range(len(coefs) - 2, -1, -1):
+            h = f"{coefs[k]!r} + {p}w * ({h})"
+        return h
     lines = [
-        f"{i}{p}v = min(2.0 * abs({arg}), 80.0)",
-        f"{i}{p}n = np.floor({p}v * 1.4426950408889634 + 0.5)",
-        f"{i}{p}r = ({p}v - {p}n * {_LN2[0]!r}) - {p}n * {_LN2[1]!r}",
-        f"{i}{p}e = {horner}",
+        f"{i}{p}w = min(2.0 * abs({arg}), 40.0) * 0.015625",
+        f"{i}{p}a = {horner(c[:8])}",
+        f"{i}{p}b = {horner(c[8:])}",
+        f"{i}{p}w2 = {p}w * {p}w",
+        f"{i}{p}w4 = {p}w2 * {p}w2",
+        f"{i}{p}e = {p}a + ({p}w4 * {p}w4) * {p}b",
     ]
-    for bit in range(7):  # 2**n for 0 <= n < 128, exactly
-        lines.append(f"{i}{p}h = np.floor({p}n * 0.5)")
-        lines.append(f"{i}{p}e = {p}e * {float(2 ** (2 ** bit))!r} if {p}n - 2.0 * {p}h == 1.0 else {p}e")
-        lines.append(f"{i}{p}n = {p}h")
+    lines += [f"{i}{p}e = {p}e * {p}e"] * 6
     lines += [
         f"{i}{p}t = 1.0 - 2.0 / ({p}e + 1.0)",
         f"{i}{out} = {p}t if {arg} >= 0.0 else -{p}t",
@@ -196,14 +208,18 @@ def path_expressions():
     return (t, d, T, alpha), u, out
 
 
-def _solve_spd(n, m, f, out, indent):
-    """Unrolled Gaussian elimination for ``M a = f`` (M symmetric positive definite, no pivoting)."""
+def _solve_spd(n, m, f, out, indent, inv=None):
+    """Unrolled Gaussian elimination for ``M a = f`` (M symmetric positive definite, no pivoting).
+
+    ``inv`` maps a pivot index to the name of its precomputed reciprocal (a parameter-only pivot).
+    """
     i = indent
+    inv = inv or {}
     lines = []
     a = [[m(r, c) for c in range(n)] for r in range(n)]
     b = [f(r) for r in range(n)]
     for k in range(n):
-        lines.append(f"{i}_inv{k} = 1.0 / {a[k][k]}")
+        lines.append(f"{i}_inv{k} = {inv[k]}" if k in inv else f"{i}_inv{k} = 1.0 / {a[k][k]}")
         for r in range(k + 1, n):
             lines.append(f"{i}_l{r}{k} = {a[r][k]} * _inv{k}")
             for c in range(k + 1, n):
@@ -234,6 +250,53 @@ def _model_parts(spring: bool):
     return system, q, qd, F_sym, Mm, f
 
 
+def _hoist(exprs, consts, table):
+    """Replace the parts of ``exprs`` that depend on ``consts`` only by symbols ``_c<k>`` (in ``table``).
+
+    Parameter-only terms (inertias, their reciprocals, path factors) are then computed once per run
+    by the kernel's ``prep`` instead of at every evaluation.  In a sum or product the constant
+    operands are grouped, so ``a * b * sin(theta)`` becomes ``_c0 * sin(theta)``.
+    """
+    def const(e):
+        return not e.is_Number and e.free_symbols and e.free_symbols <= consts
+
+    def name(e):
+        if e.is_Symbol:
+            return e
+        if e not in table:
+            table[e] = sp.Symbol(f"_c{len(table)}", real=True)
+        return table[e]
+
+    def split(term):  # a product as (constant factor, the rest)
+        fac = sp.Mul.make_args(term)
+        return (sp.Mul(*[a for a in fac if a.is_Number or const(a)]),
+                sp.Mul(*[a for a in fac if not (a.is_Number or const(a))]))
+
+    def rec(e):
+        if e.is_Atom:
+            return e
+        if const(e):
+            return name(e)
+        if isinstance(e, sp.Add):  # collect the terms that share their non-constant factor
+            groups: dict = {}
+            for term in e.args:
+                k, rest = split(term)
+                groups[rest] = groups.get(rest, 0) + k
+            if len(groups) < len(e.args):
+                return rec(sp.Add(*[k * rest for rest, k in groups.items()]))
+        if isinstance(e, (sp.Add, sp.Mul)):
+            fixed = [a for a in e.args if const(a)]
+            rest = [rec(a) for a in e.args if not const(a)]
+            if len(fixed) > 1:
+                fixed = [name(e.func(*fixed))]
+            else:
+                fixed = [name(a) for a in fixed]
+            return e.func(*(fixed + rest), evaluate=False)
+        return e.func(*[rec(a) for a in e.args])
+
+    return [rec(sp.sympify(e)) for e in exprs]
+
+
 def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     """Code fragments (lists of lines) that compute the closed loop for one lane ``j``."""
     system, (th, x), (thd, xd), F_sym, Mm, f = _model_parts(spring)
@@ -256,29 +319,44 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     allowed_plant = set(pnames.values()) | {V[k] for k in ("theta", "x", "theta_dot", "x_dot")} | {s0, c0, Fv}
     mnames = [f"_m{r}{c}" for r in range(n) for c in range(r, n)]
     fnames = [f"_f{r}" for r in range(n)]
+    gsyms = {sp.Symbol(nm, real=True) for nm in ("pd", "pT", "palpha")}
+    consts = set(pnames.values()) | gsyms
+    table: dict = {}
+    Mp_f = _hoist([sp.expand(e) for e in Mp + fp], consts, table)
+    # only the first pivot of the elimination is a diagonal entry of M itself
+    const_diag = [0] if sp.sympify(Mm[0, 0]).free_symbols <= set(params) else []
+    inv_syms = {}
+    for k in const_diag:  # reciprocal of a parameter-only pivot: once per run
+        inv_syms[k] = _hoist([1 / Mp[mnames.index(f"_m{k}{k}")]], consts, table)[0]
+    allowed_plant |= set(table.values())
     plant = _emit_sincos("theta", "s_th", "c_th", "_sc0", i)
-    plant += _emit_cse(mnames + fnames, Mp + fp, "_p", allowed_plant, i)
+    plant += _emit_cse(mnames + fnames, Mp_f, "_p", allowed_plant, i)
 
     def mij(r, c):
         r, c = min(r, c), max(r, c)
         return f"_m{r}{c}"
 
-    plant += _solve_spd(n, mij, lambda r: f"_f{r}", ["theta_ddot", "x_ddot"], i)
+    plant += _solve_spd(n, mij, lambda r: f"_f{r}", ["theta_ddot", "x_ddot"], i,
+                        inv={k: str(v) for k, v in inv_syms.items()})
 
     # sway reference: the theta row with x'' prescribed, at (theta*, x*, theta*', x*'), F = 0
     xr, vr, ar = sp.symbols("x_ref v_ref a_ref", real=True)
     sub_ref = {th: V["theta_ref"], x: xr, thd: V["theta_ref_dot"], xd: vr, F_sym: 0, **pnames}
     acc = (f[0] - Mm[0, 1] * ar) / Mm[0, 0]
     acc = trig(acc, th, s1, c1).xreplace(sub_ref)
+    acc = _hoist([sp.expand(acc)], consts, table)[0]
     allowed_ref = set(pnames.values()) | {V["theta_ref"], V["theta_ref_dot"], xr, vr, ar, s1, c1}
+    allowed_ref |= set(table.values())
     ref = _emit_sincos("theta_ref", "s_thr", "c_thr", "_sc1", i)
     ref += _emit_cse(["theta_ref_ddot"], [acc], "_r", allowed_ref, i)
 
     # path
     (tt, pd, pT, palpha), u, (e_x, e_v, e_a) = path_expressions()
     th_u = sp.Symbol("_tanh_u", real=True)
+    u, e_x, e_v, e_a = _hoist([u, e_x, e_v, e_a], consts, table)
     path = [f"{i}_u = {_pr(u)}"] + _emit_tanh("_u", "_tanh_u", "_tn", i)
-    path += _emit_cse(["x_ref", "v_ref", "a_ref"], [e_x, e_v, e_a], "_q", {tt, pd, pT, palpha, th_u}, i)
+    path += _emit_cse(["x_ref", "v_ref", "a_ref"], [e_x, e_v, e_a], "_q",
+                      {tt, pd, pT, palpha, th_u} | set(table.values()), i)
 
     # the law, in the order of operations of PID.unsaturated / integral_rate / TwoLoopPID.forces
     law = [
@@ -291,29 +369,38 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
         f"{i}_raw = _fx + _fth",
         f"{i}F = min(max(_raw, -lim), lim)",
         f"{i}_sat = _raw != F",
-        f"{i}_bx = _ex + (F - _raw) / (kix * ttx)",
-        f"{i}_bt = _eth + (F - _raw) / (kit * ttt)",
+        f"{i}_bx = _ex + (F - _raw) * _rkx",
+        f"{i}_bt = _eth + (F - _raw) * _rkt",
         f"{i}_cx = 0.0 if (kix * _ex) * (_raw - F) > 0.0 else _ex",
         f"{i}_ct = 0.0 if (kit * _eth) * (_raw - F) > 0.0 else _eth",
         f"{i}_ax = (_cx if awx == 1.0 else (_bx if awx == 2.0 else _ex)) if (_sat and kix != 0.0) else _ex",
         f"{i}_at = (_ct if awt == 1.0 else (_bt if awt == 2.0 else _eth)) if (_sat and kit != 0.0) else _eth",
     ]
-    load_p = [f"{i}p_{s} = P[{k}, j]" for k, s in enumerate(params)]
+    # the per-run constant block C: parameters, gains, the law's reciprocals, then the hoisted terms
     gl = ("kpx", "kix", "kdx", "kpt", "kit", "kdt", "lim", "awx", "awt", "ttx", "ttt", "pd", "pT", "palpha")
-    load_g = [f"{i}{nm} = G[{k}, j]" for k, nm in enumerate(gl)]
+    cnames = [f"p_{s}" for s in params] + list(gl) + ["_rkx", "_rkt"] + [str(c) for c in table.values()]
+    prep = [f"{i}p_{s} = P[{k}, j]" for k, s in enumerate(params)]
+    prep += [f"{i}{nm} = G[{k}, j]" for k, nm in enumerate(gl)]
+    prep += [f"{i}_rkx = 1.0 / (kix * ttx)", f"{i}_rkt = 1.0 / (kit * ttt)"]
+    hs = list(table.values())
+    prep += _emit_cse([str(c) for c in hs], list(table.keys()), "_h", consts, i)
+    prep += [f"{i}C[{k}, j] = {nm}" for k, nm in enumerate(cnames)]
+    load_c = [f"{i}{nm} = C[{k}, j]" for k, nm in enumerate(cnames)]
     load_y = [f"{i}{nm} = Y[{k}, j]" for k, nm in enumerate(STATE_NAMES)]
-    return {"plant": plant, "ref": ref, "path": path, "law": law, "load_p": load_p, "load_g": load_g,
-            "load_y": load_y}
+    return {"plant": plant, "ref": ref, "path": path, "law": law, "load_c": load_c, "prep": prep,
+            "n_const": len(cnames), "load_y": load_y}
 
 
 def _function(name, args, body, doc, width):
-    """A lane function: 2-d lane arrays are indexed flat with the constant width (so LLVM vectorises)."""
-    flat = [a.strip() for a in args.split(",") if a.strip() in ("Y", "P", "G", "D", "O")]
+    """A lane function on flat arrays: row ``k`` of lane ``j`` is element ``k * width + j``.
+
+    The arrays are 1-d and contiguous (no reshape, which costs a call into numba's runtime), the
+    offsets are literals and the width is a constant, so LLVM unrolls and vectorises the lane loop.
+    """
     lines = ["@njit(cache=True, error_model='numpy', nogil=True)", f"def {name}_w{width}({args}):",
              f'    """{doc}"""']
-    lines += [f"    {a}f = {a}.reshape({a}.size)" for a in flat]
     lines.append(f"    for j in range({width}):")
-    body = [re.sub(r"\b([YPGDO])\[(\d+), j\]", lambda m: f"{m.group(1)}f[{int(m.group(2)) * width} + j]", ln)
+    body = [re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
             for ln in body]
     return "\n".join(lines + body) + "\n"
 
@@ -329,17 +416,16 @@ def _rk_functions(width: int) -> str:
     from scipy.integrate._ivp import dop853_coefficients as c
 
     W, NSt, NST = width, len(STATE_NAMES), c.N_STAGES
-    kf = lambda k, i: f"Kf[{(k * NSt + i) * W} + j]"  # noqa: E731
+    kf = lambda k, i: f"K[{(k * NSt + i) * W} + j]"  # noqa: E731
     deco = "@njit(cache=True, error_model='numpy', nogil=True)"
     out = []
 
     def stage_fn(name, s, row):
-        lines = [deco, f"def {name}_w{W}(t, h, Y, K, YT, TT):", "    Yf = Y.reshape(Y.size)",
-                 "    Kf = K.reshape(K.size)", "    YTf = YT.reshape(YT.size)", f"    for j in range({W}):",
+        lines = [deco, f"def {name}_w{W}(t, h, Y, K, YT, TT):", f"    for j in range({W}):",
                  f"        TT[j] = t[j] + {float(c.C[s])!r} * h[j]"]
         for i in range(NSt):
             comb = _lin([(float(row[k]), kf(k, i)) for k in range(s)])
-            lines.append(f"        YTf[{i * W} + j] = Yf[{i * W} + j] + ({comb}) * h[j]")
+            lines.append(f"        YT[{i * W} + j] = Y[{i * W} + j] + ({comb}) * h[j]")
         return "\n".join(lines) + "\n"
 
     for s in range(1, c.N_STAGES_EXTENDED):
@@ -347,55 +433,52 @@ def _rk_functions(width: int) -> str:
             continue
         out.append(stage_fn(f"_stage{s}", s, c.A[s]))
     # y_new = y + h * K[:-1].T @ B
-    lines = [deco, f"def _ynew_w{W}(t, h, Y, K, YN, TT):", "    Yf = Y.reshape(Y.size)", "    Kf = K.reshape(K.size)",
-             "    YNf = YN.reshape(YN.size)", f"    for j in range({W}):", "        TT[j] = t[j] + h[j]"]
+    lines = [deco, f"def _ynew_w{W}(t, h, Y, K, YN, TT):", f"    for j in range({W}):", "        TT[j] = t[j] + h[j]"]
     for i in range(NSt):
         comb = _lin([(float(c.B[k]), kf(k, i)) for k in range(NST)])
-        lines.append(f"        YNf[{i * W} + j] = Yf[{i * W} + j] + h[j] * ({comb})")
+        lines.append(f"        YN[{i * W} + j] = Y[{i * W} + j] + h[j] * ({comb})")
     out.append("\n".join(lines) + "\n")
     # error norm (DOP853._estimate_error_norm) and finiteness
-    lines = [deco, f"def _errnorm_w{W}(h, Y, YN, K, rtol, atol, ERR):", "    Yf = Y.reshape(Y.size)",
-             "    YNf = YN.reshape(YN.size)", "    Kf = K.reshape(K.size)", f"    for j in range({W}):",
+    lines = [deco, f"def _errnorm_w{W}(h, Y, YN, K, rtol, atol, ERR):", f"    for j in range({W}):",
              "        e5 = 0.0", "        e3 = 0.0", "        fin = 0.0"]
     for i in range(NSt):
         c5 = _lin([(float(c.E5[k]), kf(k, i)) for k in range(NST + 1)])
         c3 = _lin([(float(c.E3[k]), kf(k, i)) for k in range(NST + 1)])
-        lines += [f"        sc = atol + max(abs(Yf[{i * W} + j]), abs(YNf[{i * W} + j])) * rtol",
-                  f"        a5 = ({c5}) / sc", f"        a3 = ({c3}) / sc",
-                  "        e5 += a5 * a5", "        e3 += a3 * a3", f"        fin += YNf[{i * W} + j] * 0.0"]
+        lines += [f"        sc = 1.0 / (atol + max(abs(Y[{i * W} + j]), abs(YN[{i * W} + j])) * rtol)",
+                  f"        a5 = ({c5}) * sc", f"        a3 = ({c3}) * sc",
+                  "        e5 += a5 * a5", "        e3 += a3 * a3", f"        fin += YN[{i * W} + j] * 0.0"]
     lines += ["        en = abs(h[j]) * e5 / math.sqrt((e5 + 0.01 * e3) * NS)",
               "        en = 0.0 if (e5 == 0.0 and e3 == 0.0) else en",
               "        ERR[j] = en if fin == 0.0 else np.nan"]
     out.append("\n".join(lines) + "\n")
     # dense-output coefficients F (DOP853._dense_output_impl)
-    lines = [deco, f"def _dense_w{W}(h, Y, YN, K, FD):", "    Yf = Y.reshape(Y.size)", "    YNf = YN.reshape(YN.size)",
-             "    Kf = K.reshape(K.size)", "    FDf = FD.reshape(FD.size)", f"    for j in range({W}):"]
+    lines = [deco, f"def _dense_w{W}(h, Y, YN, K, FD):", f"    for j in range({W}):"]
     for i in range(NSt):
-        lines += [f"        dy = YNf[{i * W} + j] - Yf[{i * W} + j]",
-                  f"        FDf[{(0 * NSt + i) * W} + j] = dy",
-                  f"        FDf[{(1 * NSt + i) * W} + j] = h[j] * {kf(0, i)} - dy",
-                  f"        FDf[{(2 * NSt + i) * W} + j] = 2.0 * dy - h[j] * ({kf(NST, i)} + {kf(0, i)})"]
+        lines += [f"        dy = YN[{i * W} + j] - Y[{i * W} + j]",
+                  f"        FD[{(0 * NSt + i) * W} + j] = dy",
+                  f"        FD[{(1 * NSt + i) * W} + j] = h[j] * {kf(0, i)} - dy",
+                  f"        FD[{(2 * NSt + i) * W} + j] = 2.0 * dy - h[j] * ({kf(NST, i)} + {kf(0, i)})"]
         for r in range(4):
             comb = _lin([(float(c.D[r, k]), kf(k, i)) for k in range(c.N_STAGES_EXTENDED)])
-            lines.append(f"        FDf[{((3 + r) * NSt + i) * W} + j] = h[j] * ({comb})")
+            lines.append(f"        FD[{((3 + r) * NSt + i) * W} + j] = h[j] * ({comb})")
     out.append("\n".join(lines) + "\n")
     # evaluation of the dense output at x (Dop853DenseOutput._call_impl)
-    lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI):", "    Yf = Y.reshape(Y.size)", "    FDf = FD.reshape(FD.size)",
-             "    YIf = YI.reshape(YI.size)", f"    for j in range({W}):", "        x = xs[j]", "        x1 = 1.0 - x"]
+    lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI):", f"    for j in range({W}):", "        x = xs[j]",
+             "        x1 = 1.0 - x"]
     for i in range(NSt):
         lines.append("        yy = 0.0")
         for q, r in enumerate(range(6, -1, -1)):
-            lines.append(f"        yy = (yy + FDf[{(r * NSt + i) * W} + j]) * {'x' if q % 2 == 0 else 'x1'}")
-        lines.append(f"        YIf[{i * W} + j] = yy + Yf[{i * W} + j]")
+            lines.append(f"        yy = (yy + FD[{(r * NSt + i) * W} + j]) * {'x' if q % 2 == 0 else 'x1'}")
+        lines.append(f"        YI[{i * W} + j] = yy + Y[{i * W} + j]")
     out.append("\n".join(lines) + "\n")
     return "\n\n".join(out)
 
 
 def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
-    text = PER_WIDTH
-    for nm in ("rhs", "outputs", "plant", "refgen", "_emit", "_block_dop853", "run_dop853", "_block_rk4",
-               "run_rk4", "_ynew", "_errnorm", "_dense", "_interp") + tuple(f"_stage{k}" for k in range(1, 16)):
+    text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
+    for nm in ("prep", "rhs", "outputs", "plant", "refgen", "_emit", "_accumulate", "_finish", "_store", "_block_dop853",
+               "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial", "_ynew", "_errnorm", "_dense", "_interp") + tuple(f"_stage{k}" for k in range(1, 16)):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     return text
 
@@ -417,32 +500,34 @@ def kernel_source(config: str) -> str:
         raise ValueError(f"config {config!r}; allowed: forced, full")
     b = _body(spring=(config == "full"), indent="        ")
     i = "        "
-    rhs_body = (["        tt = T[j]"] + b["load_y"] + b["load_p"] + b["load_g"] + b["path"] + b["law"]
+    rhs_body = (["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"] + b["law"]
                 + b["plant"] + b["ref"] + [
                     f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
                     f"{i}D[3, j] = x_ddot", f"{i}D[4, j] = theta_ref_dot", f"{i}D[5, j] = theta_ref_ddot",
                     f"{i}D[6, j] = _ax", f"{i}D[7, j] = _at"])
-    out_body = (["        tt = T[j]"] + b["load_y"] + b["load_g"] + b["path"] + b["law"]
+    out_body = (["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"] + b["law"]
                 + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref", f"{i}O[2, j] = _raw", f"{i}O[3, j] = _ax",
                    f"{i}O[4, j] = _at"])
     plant_body = ([f"{i}theta = Y[0, j]", f"{i}theta_dot = Y[1, j]", f"{i}x = Y[2, j]",
-                   f"{i}x_dot = Y[3, j]", f"{i}F = U[j]"] + b["load_p"] + b["plant"]
+                   f"{i}x_dot = Y[3, j]", f"{i}F = U[j]"] + b["load_c"] + b["plant"]
                   + [f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
                      f"{i}D[3, j] = x_ddot"])
     ref_body = (["        tt = T[j]", f"{i}theta_ref = Y[0, j]", f"{i}theta_ref_dot = Y[1, j]"]
-                + b["load_p"] + b["load_g"] + b["path"] + b["ref"]
+                + b["load_c"] + b["path"] + b["ref"]
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
-    parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), tableau=_tableau()),
-             COMMON]
+    parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
+                           tableau=_tableau()), COMMON]
     for w in WIDTHS:
         parts += [
-            _function("rhs", "T, Y, P, G, D", rhs_body,
-                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), parameters P, gains G.", w),
-            _function("outputs", "T, Y, G, O", out_body,
+            _function("prep", "P, G, C", b["prep"],
+                      "Per-run constants C (NC, W) from the parameters P and the gains and path options G.", w),
+            _function("rhs", "T, Y, C, D", rhs_body,
+                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
+            _function("outputs", "T, Y, C, O", out_body,
                       "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
-            _function("plant", "Y, U, P, D", plant_body,
+            _function("plant", "Y, U, C, D", plant_body,
                       "Plant derivative D (4, W) at Y (4, W) for a held force U.", w),
-            _function("refgen", "T, Y, P, G, D", ref_body,
+            _function("refgen", "T, Y, C, D", ref_body,
                       "Derivative of the sway reference (theta*, theta*').", w),
             _rk_functions(w),
             _per_width(w),
@@ -476,99 +561,97 @@ from numba import njit, prange
 
 NS = {NS}
 NM = {NM}
+NC = {NC}
 {tableau}
 '''
 
-# The integrators.  Written once, generic in the model: they call rhs/outputs/plant/refgen.
-COMMON = r'''
+# The integrators for one lane width: written once, generic in the model (they call
+# rhs/outputs/plant/refgen).  Names get the suffix _w<width> and ``WW`` is replaced by the width:
+# every array is flat (row k of lane j at k * WW + j), so no reshape and constant offsets.
+COMMON = ""
+
+PER_WIDTH = r'''
 @njit(cache=True, error_model='numpy', nogil=True)
 def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
     """Fold the grid point k (per lane, where mask) into the running metrics."""
-    nw = mask.shape[0]
-    for j in range(nw):
+    for j in range(WW):
         if mask[j]:
-            x = YI[2, j]
-            th = abs(YI[0, j])
-            F = O[0, j]
-            e = x - O[1, j]
-            d = G[11, j]
-            acc[0, j] += e * e
-            acc[1, j] = max(acc[1, j], abs(e))
-            if x > acc[2, j] or iacc[1, j] < 0:
-                acc[2, j] = x
-                acc[3, j] = x
-                iacc[1, j] = k[j]
+            x = YI[2 * WW + j]
+            th = abs(YI[j])
+            F = O[j]
+            e = x - O[WW + j]
+            d = G[11 * WW + j]
+            acc[j] += e * e
+            acc[WW + j] = max(acc[WW + j], abs(e))
+            if x > acc[2 * WW + j] or iacc[WW + j] < 0:
+                acc[2 * WW + j] = x
+                acc[3 * WW + j] = x
+                iacc[WW + j] = k[j]
             else:
-                acc[3, j] = min(acc[3, j], x)
+                acc[3 * WW + j] = min(acc[3 * WW + j], x)
             if abs(x - d) > band * d:
-                iacc[0, j] = k[j]
-            acc[4, j] = max(acc[4, j], th)
-            if tq[j] >= G[12, j] + delay:
-                acc[5, j] = max(acc[5, j], th)
-                iacc[2, j] = 1
-            acc[6, j] = x
-            acc[7, j] = max(acc[7, j], abs(F))
+                iacc[j] = k[j]
+            acc[4 * WW + j] = max(acc[4 * WW + j], th)
+            if tq[j] >= G[12 * WW + j] + delay:
+                acc[5 * WW + j] = max(acc[5 * WW + j], th)
+                iacc[2 * WW + j] = 1
+            acc[6 * WW + j] = x
+            acc[7 * WW + j] = max(acc[7 * WW + j], abs(F))
             f2 = F * F
-            pw = abs(F * YI[3, j])
+            pw = abs(F * YI[3 * WW + j])
             if k[j] > 0:
-                h = tq[j] - acc[10, j]
-                acc[8, j] += h * (f2 + acc[11, j]) / 2.0
-                acc[9, j] += h * (pw + acc[12, j]) / 2.0
-            acc[10, j] = tq[j]
-            acc[11, j] = f2
-            acc[12, j] = pw
+                h = tq[j] - acc[10 * WW + j]
+                acc[8 * WW + j] += h * (f2 + acc[11 * WW + j]) / 2.0
+                acc[9 * WW + j] += h * (pw + acc[12 * WW + j]) / 2.0
+            acc[10 * WW + j] = tq[j]
+            acc[11 * WW + j] = f2
+            acc[12 * WW + j] = pw
 
 
 @njit(cache=True, error_model='numpy', nogil=True)
 def _finish(acc, iacc, G, TG, ngrid, status, Mout):
-    nw = status.shape[0]
-    for j in range(nw):
+    for j in range(WW):
         if status[j] != 1:
             for m in range(NM):
-                Mout[m, j] = np.nan
+                Mout[m * WW + j] = np.nan
             continue
-        d = G[11, j]
-        T = G[12, j]
-        Mout[0, j] = math.sqrt(acc[0, j] / ngrid)
-        Mout[1, j] = acc[1, j]
-        ov = max(0.0, acc[2, j] - d)
-        Mout[2, j] = ov
-        Mout[3, j] = ov / d * 100.0
-        Mout[4, j] = acc[2, j] - acc[3, j]
-        k = iacc[0, j]
+        d = G[11 * WW + j]
+        T = G[12 * WW + j]
+        Mout[j] = math.sqrt(acc[j] / ngrid)
+        Mout[WW + j] = acc[WW + j]
+        ov = max(0.0, acc[2 * WW + j] - d)
+        Mout[2 * WW + j] = ov
+        Mout[3 * WW + j] = ov / d * 100.0
+        Mout[4 * WW + j] = acc[2 * WW + j] - acc[3 * WW + j]
+        k = iacc[j]
         st = TG[0] if k < 0 else (TG[k + 1] if k + 1 < ngrid else np.inf)
-        Mout[5, j] = st
-        Mout[6, j] = st - T
-        Mout[7, j] = acc[4, j]
-        Mout[8, j] = acc[4, j] * (180.0 / math.pi)
-        r = acc[5, j] if iacc[2, j] == 1 else np.nan
-        Mout[9, j] = r
-        Mout[10, j] = r * (180.0 / math.pi)
-        Mout[11, j] = acc[6, j] - d
-        Mout[12, j] = acc[7, j]
-        Mout[13, j] = acc[8, j]
-        Mout[14, j] = acc[9, j]
+        Mout[5 * WW + j] = st
+        Mout[6 * WW + j] = st - T
+        Mout[7 * WW + j] = acc[4 * WW + j]
+        Mout[8 * WW + j] = acc[4 * WW + j] * (180.0 / math.pi)
+        r = acc[5 * WW + j] if iacc[2 * WW + j] == 1 else np.nan
+        Mout[9 * WW + j] = r
+        Mout[10 * WW + j] = r * (180.0 / math.pi)
+        Mout[11 * WW + j] = acc[6 * WW + j] - d
+        Mout[12 * WW + j] = acc[7 * WW + j]
+        Mout[13 * WW + j] = acc[8 * WW + j]
+        Mout[14 * WW + j] = acc[9 * WW + j]
 
 
 @njit(cache=True, error_model='numpy', nogil=True)
 def _store(k, YI, O, dec, TR, mask):
-    nw = mask.shape[0]
-    for j in range(nw):
+    for j in range(WW):
         if mask[j] and k[j] % dec == 0:
             c = k[j] // dec
             for i in range(NS):
-                TR[j, i, c] = YI[i, j]
-            TR[j, NS, c] = O[0, j]
-            TR[j, NS + 1, c] = O[1, j]
+                TR[j, i, c] = YI[i * WW + j]
+            TR[j, NS, c] = O[j]
+            TR[j, NS + 1, c] = O[WW + j]
 
 
-'''
-
-# The integrators for one lane width (names get the suffix _w<width>).
-PER_WIDTH = r'''
 @njit(cache=True, error_model='numpy', nogil=True)
-def _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O):
-    outputs(tq, YI, G, O)
+def _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O):
+    outputs(tq, YI, C, O)
     _accumulate(kidx, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc)
     if want:
         _store(kidx, YI, O, dec, TR, mask)
@@ -577,46 +660,48 @@ def _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec
 @njit(cache=True, error_model='numpy', nogil=True)
 def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     ngrid = TG.shape[0]
-    nw = Y0.shape[1]
     t0 = TG[0]
     t1 = TG[ngrid - 1]
+    NSW = NS * WW
+    C = np.empty(NC * WW)
+    prep(P, G, C)
     y = Y0.copy()
-    K = np.zeros((N_EXT, NS, nw))
-    yt = np.empty((NS, nw))
-    ynew = np.empty((NS, nw))
-    YI = np.empty((NS, nw))
-    Fd = np.empty((7, NS, nw))
-    O = np.empty((5, nw))
-    tt = np.empty(nw)
-    tq = np.empty(nw)
-    xs = np.zeros(nw)
-    t = np.full(nw, t0)
-    h = np.zeros(nw)
-    habs = np.zeros(nw)
-    err = np.zeros(nw)
-    status = np.zeros(nw, dtype=np.int64)
-    rejected = np.zeros(nw, dtype=np.bool_)
-    accept = np.zeros(nw, dtype=np.bool_)
-    mask = np.zeros(nw, dtype=np.bool_)
-    gi = np.zeros(nw, dtype=np.int64)
-    cnt = np.zeros(nw, dtype=np.int64)
-    kidx = np.zeros(nw, dtype=np.int64)
-    nacc = np.zeros(nw, dtype=np.int64)
-    nrej = np.zeros(nw, dtype=np.int64)
-    acc = np.zeros((13, nw))
-    iacc = np.full((3, nw), -1, dtype=np.int64)
-    iacc[2, :] = 0
-    sc = np.empty(NS)
-    v = np.empty(NS)
+    K = np.zeros(N_EXT * NSW)
+    yt = np.empty(NSW)
+    ynew = np.empty(NSW)
+    YI = np.empty(NSW)
+    Fd = np.empty(7 * NSW)
+    O = np.empty(5 * WW)
+    tt = np.empty(WW)
+    tq = np.empty(WW)
+    xs = np.zeros(WW)
+    t = np.full(WW, t0)
+    h = np.zeros(WW)
+    habs = np.zeros(WW)
+    err = np.zeros(WW)
+    status = np.zeros(WW, dtype=np.int64)
+    rejected = np.zeros(WW, dtype=np.bool_)
+    accept = np.zeros(WW, dtype=np.bool_)
+    mask = np.zeros(WW, dtype=np.bool_)
+    gi = np.zeros(WW, dtype=np.int64)
+    cnt = np.zeros(WW, dtype=np.int64)
+    kidx = np.zeros(WW, dtype=np.int64)
+    nacc = np.zeros(WW, dtype=np.int64)
+    nrej = np.zeros(WW, dtype=np.int64)
+    acc = np.zeros(13 * WW)
+    iacc = np.full(3 * WW, -1, dtype=np.int64)
+    iacc[2 * WW:] = 0
+    K0 = K[0:NSW]
+    KN = K[N_STAGES * NSW:(N_STAGES + 1) * NSW]
     # f0 and the initial step (scipy's select_initial_step, error estimator order 7)
-    rhs(t, y, P, G, K[0])
-    for j in range(nw):
+    rhs(t, y, C, K0)
+    for j in range(WW):
         d0 = 0.0
         d1 = 0.0
         for i in range(NS):
-            s = atol + abs(y[i, j]) * rtol
-            d0 += (y[i, j] / s) ** 2
-            d1 += (K[0, i, j] / s) ** 2
+            s = atol + abs(y[i * WW + j]) * rtol
+            d0 += (y[i * WW + j] / s) ** 2
+            d1 += (K0[i * WW + j] / s) ** 2
         d0 = math.sqrt(d0 / NS)
         d1 = math.sqrt(d1 / NS)
         h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
@@ -624,15 +709,16 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
         h[j] = h0
         tt[j] = t0 + h0
         for i in range(NS):
-            yt[i, j] = y[i, j] + h0 * K[0, i, j]
-    rhs(tt, yt, P, G, K[1])
-    for j in range(nw):
+            yt[i * WW + j] = y[i * WW + j] + h0 * K0[i * WW + j]
+    K1 = K[NSW:2 * NSW]
+    rhs(tt, yt, C, K1)
+    for j in range(WW):
         d1 = 0.0
         d2 = 0.0
         for i in range(NS):
-            s = atol + abs(y[i, j]) * rtol
-            d1 += (K[0, i, j] / s) ** 2
-            d2 += ((K[1, i, j] - K[0, i, j]) / s) ** 2
+            s = atol + abs(y[i * WW + j]) * rtol
+            d1 += (K0[i * WW + j] / s) ** 2
+            d2 += ((K1[i * WW + j] - K0[i * WW + j]) / s) ** 2
         d1 = math.sqrt(d1 / NS)
         d2 = math.sqrt(d2 / NS) / h[j]
         if d1 <= 1e-15 and d2 <= 1e-15:
@@ -642,23 +728,23 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
         habs[j] = min(100.0 * h[j], h1, t1 - t0)
         status[j] = 0
     # grid point 0 is the initial state
-    for j in range(nw):
+    for j in range(WW):
         kidx[j] = 0
         tq[j] = t0
         mask[j] = True
         gi[j] = 1
-        for i in range(NS):
-            YI[i, j] = y[i, j]
-    _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
+    for i in range(NSW):
+        YI[i] = y[i]
+    _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
     nfev = 2
     while True:
         active = 0
-        for j in range(nw):
+        for j in range(WW):
             if status[j] == 0:
                 active += 1
         if active == 0:
             break
-        for j in range(nw):
+        for j in range(WW):
             ms = 10.0 * 2.220446049250313e-16 * max(abs(t[j]), 1e-300)
             if status[j] == 0 and habs[j] < ms:
                 status[j] = 2
@@ -669,32 +755,32 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
             h[j] = tn - t[j]
         # the 12 stages (K[0] is f at y), then f at the new state
         _stage1(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[1])
+        rhs(tt, yt, C, K[NSW:2 * NSW])
         _stage2(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[2])
+        rhs(tt, yt, C, K[2 * NSW:3 * NSW])
         _stage3(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[3])
+        rhs(tt, yt, C, K[3 * NSW:4 * NSW])
         _stage4(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[4])
+        rhs(tt, yt, C, K[4 * NSW:5 * NSW])
         _stage5(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[5])
+        rhs(tt, yt, C, K[5 * NSW:6 * NSW])
         _stage6(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[6])
+        rhs(tt, yt, C, K[6 * NSW:7 * NSW])
         _stage7(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[7])
+        rhs(tt, yt, C, K[7 * NSW:8 * NSW])
         _stage8(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[8])
+        rhs(tt, yt, C, K[8 * NSW:9 * NSW])
         _stage9(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[9])
+        rhs(tt, yt, C, K[9 * NSW:10 * NSW])
         _stage10(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[10])
+        rhs(tt, yt, C, K[10 * NSW:11 * NSW])
         _stage11(t, h, y, K, yt, tt)
-        rhs(tt, yt, P, G, K[11])
+        rhs(tt, yt, C, K[11 * NSW:12 * NSW])
         _ynew(t, h, y, K, ynew, tt)
-        rhs(tt, ynew, P, G, K[N_STAGES])
+        rhs(tt, ynew, C, KN)
         nfev += N_STAGES
         _errnorm(h, y, ynew, K, rtol, atol, err)
-        for j in range(nw):
+        for j in range(WW):
             en = err[j]
             ok = en < 1.0 and status[j] == 0
             accept[j] = ok
@@ -723,20 +809,20 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
                     c += 1
             cnt[j] = c
         cmax = 0
-        for j in range(nw):
+        for j in range(WW):
             cmax = max(cmax, cnt[j])
         if cmax > 0:
             # dense output (scipy DOP853._dense_output_impl): three more stages
             _stage13(t, h, y, K, yt, tt)
-            rhs(tt, yt, P, G, K[13])
+            rhs(tt, yt, C, K[13 * NSW:14 * NSW])
             _stage14(t, h, y, K, yt, tt)
-            rhs(tt, yt, P, G, K[14])
+            rhs(tt, yt, C, K[14 * NSW:15 * NSW])
             _stage15(t, h, y, K, yt, tt)
-            rhs(tt, yt, P, G, K[15])
+            rhs(tt, yt, C, K[15 * NSW:16 * NSW])
             nfev += N_EXT - N_STAGES - 1
             _dense(h, y, ynew, K, Fd)
             for rep in range(cmax):
-                for j in range(nw):
+                for j in range(WW):
                     m = rep < cnt[j]
                     mask[j] = m
                     kk = min(gi[j] + rep, ngrid - 1)
@@ -744,37 +830,45 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
                     tq[j] = TG[kk]
                     xs[j] = (TG[kk] - t[j]) / h[j] if m else 0.0
                 _interp(xs, y, Fd, YI)
-                _emit(kidx, tq, YI, P, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
+                _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
         # advance the accepted lanes
-        for j in range(nw):
+        for j in range(WW):
             if accept[j]:
                 gi[j] += cnt[j]
                 t[j] = t[j] + h[j]
                 for i in range(NS):
-                    y[i, j] = ynew[i, j]
-                    K[0, i, j] = K[N_STAGES, i, j]
+                    y[i * WW + j] = ynew[i * WW + j]
+                    K0[i * WW + j] = KN[i * WW + j]
                 if t[j] >= t1:
                     status[j] = 1 if gi[j] >= ngrid else 3
             elif status[j] == 0:
                 fin = True
                 for i in range(NS):
-                    if not np.isfinite(ynew[i, j]):
+                    if not np.isfinite(ynew[i * WW + j]):
                         fin = False
                 if not fin and habs[j] < 1e-12 * (t1 - t0):
                     status[j] = 3
     _finish(acc, iacc, G, TG, ngrid, status, Mout)
-    for j in range(nw):
-        ST[0, j] = status[j]
-        ST[1, j] = nacc[j]
-        ST[2, j] = nrej[j]
-        ST[3, j] = nfev
+    for j in range(WW):
+        ST[j] = status[j]
+        ST[WW + j] = nacc[j]
+        ST[2 * WW + j] = nrej[j]
+        ST[3 * WW + j] = nfev
 
 
 @njit(cache=True, parallel=True, error_model='numpy')
 def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
-    """DOP853 over blocks of W runs; arrays are blocked: P (nb, NP, W), Y0 (nb, NS, W), ..."""
+    """DOP853 over blocks of WW runs; arrays are blocked, flat per block: P (nb, NP * WW), ..."""
     nb = P.shape[0]
     for b in prange(nb):
+        _block_dop853(TG, rtol, atol, max_steps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
+                      TR[b], ST[b])
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+    """As run_dop853, in the calling thread (one block, or one thread: no thread-pool start)."""
+    for b in range(P.shape[0]):
         _block_dop853(TG, rtol, atol, max_steps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
                       TR[b], ST[b])
 
@@ -783,40 +877,41 @@ def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout
 def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     """Sampled two-loop law with a zero-order hold; RK4 for the plant (as gantrylab.simulate)."""
     ngrid = TG.shape[0]
-    nw = Y0.shape[1]
     t0 = TG[0]
     y = Y0.copy()
-    z = np.empty((4, nw))
-    zt = np.empty((4, nw))
-    k1 = np.empty((4, nw))
-    k2 = np.empty((4, nw))
-    k3 = np.empty((4, nw))
-    k4 = np.empty((4, nw))
-    r = np.empty((2, nw))
-    rt = np.empty((2, nw))
-    q1 = np.empty((2, nw))
-    q2 = np.empty((2, nw))
-    q3 = np.empty((2, nw))
-    q4 = np.empty((2, nw))
-    O = np.empty((5, nw))
-    U = np.empty(nw)
-    tv = np.empty(nw)
-    tq = np.empty(nw)
-    kidx = np.zeros(nw, dtype=np.int64)
-    mask = np.ones(nw, dtype=np.bool_)
-    status = np.zeros(nw, dtype=np.int64)
-    acc = np.zeros((13, nw))
-    iacc = np.full((3, nw), -1, dtype=np.int64)
-    iacc[2, :] = 0
+    z = np.empty(4 * WW)
+    zt = np.empty(4 * WW)
+    k1 = np.empty(4 * WW)
+    k2 = np.empty(4 * WW)
+    k3 = np.empty(4 * WW)
+    k4 = np.empty(4 * WW)
+    r = np.empty(2 * WW)
+    rt = np.empty(2 * WW)
+    q1 = np.empty(2 * WW)
+    q2 = np.empty(2 * WW)
+    q3 = np.empty(2 * WW)
+    q4 = np.empty(2 * WW)
+    O = np.empty(5 * WW)
+    U = np.empty(WW)
+    tv = np.empty(WW)
+    tq = np.empty(WW)
+    kidx = np.zeros(WW, dtype=np.int64)
+    mask = np.ones(WW, dtype=np.bool_)
+    status = np.zeros(WW, dtype=np.int64)
+    acc = np.zeros(13 * WW)
+    iacc = np.full(3 * WW, -1, dtype=np.int64)
+    iacc[2 * WW:] = 0
     hs = Ts / substeps
+    C = np.empty(NC * WW)
+    prep(P, G, C)
     for k in range(nsamp + 1):
         tk = t0 + k * Ts
-        for j in range(nw):
+        for j in range(WW):
             tv[j] = tk
-        outputs(tv, y, G, O)
+        outputs(tv, y, C, O)
         g = KG[k]
         if g >= 0:
-            for j in range(nw):
+            for j in range(WW):
                 kidx[j] = g
                 tq[j] = TG[g]
                 mask[j] = status[j] == 0
@@ -825,76 +920,77 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mo
                 _store(kidx, y, O, dec, TR, mask)
         if k == nsamp:
             break
-        for j in range(nw):
-            U[j] = O[0, j]
+        for j in range(WW):
+            U[j] = O[j]
         # the reference generator: RK4 over Ts (TwoLoopPID.step)
-        for j in range(nw):
-            r[0, j] = y[4, j]
-            r[1, j] = y[5, j]
-        refgen(tv, r, P, G, q1)
-        for j in range(nw):
+        for i in range(2 * WW):
+            r[i] = y[4 * WW + i]
+        refgen(tv, r, C, q1)
+        for j in range(WW):
             tv[j] = tk + Ts / 2
-            for i in range(2):
-                rt[i, j] = r[i, j] + Ts / 2 * q1[i, j]
-        refgen(tv, rt, P, G, q2)
-        for j in range(nw):
-            for i in range(2):
-                rt[i, j] = r[i, j] + Ts / 2 * q2[i, j]
-        refgen(tv, rt, P, G, q3)
-        for j in range(nw):
+        for i in range(2 * WW):
+            rt[i] = r[i] + Ts / 2 * q1[i]
+        refgen(tv, rt, C, q2)
+        for i in range(2 * WW):
+            rt[i] = r[i] + Ts / 2 * q2[i]
+        refgen(tv, rt, C, q3)
+        for j in range(WW):
             tv[j] = tk + Ts
-            for i in range(2):
-                rt[i, j] = r[i, j] + Ts * q3[i, j]
-        refgen(tv, rt, P, G, q4)
-        for i in range(4):
-            for j in range(nw):
-                z[i, j] = y[i, j]
+        for i in range(2 * WW):
+            rt[i] = r[i] + Ts * q3[i]
+        refgen(tv, rt, C, q4)
+        for i in range(4 * WW):
+            z[i] = y[i]
         for sub in range(substeps):
-            plant(z, U, P, k1)
-            for i in range(4):
-                for j in range(nw):
-                    zt[i, j] = z[i, j] + hs / 2 * k1[i, j]
-            plant(zt, U, P, k2)
-            for i in range(4):
-                for j in range(nw):
-                    zt[i, j] = z[i, j] + hs / 2 * k2[i, j]
-            plant(zt, U, P, k3)
-            for i in range(4):
-                for j in range(nw):
-                    zt[i, j] = z[i, j] + hs * k3[i, j]
-            plant(zt, U, P, k4)
-            for i in range(4):
-                for j in range(nw):
-                    z[i, j] = z[i, j] + hs / 6 * (k1[i, j] + 2 * k2[i, j] + 2 * k3[i, j] + k4[i, j])
-        for j in range(nw):
-            for i in range(4):
-                y[i, j] = z[i, j]
-            for i in range(2):
-                y[4 + i, j] = r[i, j] + Ts / 6 * (q1[i, j] + 2 * q2[i, j] + 2 * q3[i, j] + q4[i, j])
-            y[6, j] = y[6, j] + Ts * O[3, j]
-            y[7, j] = y[7, j] + Ts * O[4, j]
+            plant(z, U, C, k1)
+            for i in range(4 * WW):
+                zt[i] = z[i] + hs / 2 * k1[i]
+            plant(zt, U, C, k2)
+            for i in range(4 * WW):
+                zt[i] = z[i] + hs / 2 * k2[i]
+            plant(zt, U, C, k3)
+            for i in range(4 * WW):
+                zt[i] = z[i] + hs * k3[i]
+            plant(zt, U, C, k4)
+            for i in range(4 * WW):
+                z[i] = z[i] + hs / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
+        for i in range(4 * WW):
+            y[i] = z[i]
+        for i in range(2 * WW):
+            y[4 * WW + i] = r[i] + Ts / 6 * (q1[i] + 2 * q2[i] + 2 * q3[i] + q4[i])
+        for j in range(WW):
+            y[6 * WW + j] = y[6 * WW + j] + Ts * O[3 * WW + j]
+            y[7 * WW + j] = y[7 * WW + j] + Ts * O[4 * WW + j]
             fin = True
             for i in range(NS):
-                if not np.isfinite(y[i, j]):
+                if not np.isfinite(y[i * WW + j]):
                     fin = False
             if not fin and status[j] == 0:
                 status[j] = 3
-    for j in range(nw):
+    for j in range(WW):
         if status[j] == 0:
             status[j] = 1
     _finish(acc, iacc, G, TG, ngrid, status, Mout)
-    for j in range(nw):
-        ST[0, j] = status[j]
-        ST[1, j] = nsamp * substeps
-        ST[2, j] = 0
-        ST[3, j] = 4 * nsamp * substeps
+    for j in range(WW):
+        ST[j] = status[j]
+        ST[WW + j] = nsamp * substeps
+        ST[2 * WW + j] = 0
+        ST[3 * WW + j] = 4 * nsamp * substeps
 
 
 @njit(cache=True, parallel=True, error_model='numpy')
 def run_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
-    """Fixed-step RK4 with a sampled controller over blocks of W runs."""
+    """Fixed-step RK4 with a sampled controller over blocks of WW runs."""
     nb = P.shape[0]
     for b in prange(nb):
+        _block_rk4(TG, Ts, nsamp, KG, substeps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
+                   TR[b], ST[b])
+
+
+@njit(cache=True, error_model='numpy', nogil=True)
+def run_rk4_serial(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+    """As run_rk4, in the calling thread."""
+    for b in range(P.shape[0]):
         _block_rk4(TG, Ts, nsamp, KG, substeps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
                    TR[b], ST[b])
 '''
