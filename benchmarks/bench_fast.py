@@ -6,12 +6,17 @@ state over the 10 ms output grid against DOP853 at rtol 1e-12 (gantrylab.simulat
 
 Rows: solve_ivp (DOP853) with a lean Python right-hand side (sympy.lambdify of the derived M and f,
 a 2x2 solve, the law in plain floats), gantrylab.simulate (the project's scipy path),
-python-control's nlsys + input_output_response with the same right-hand side, and the kernel
-(single run, and a batch of random parameter sets on both cores).  Cold start: a fresh process
-with an empty kernel cache (derive, generate, compile); warm start: a fresh process with the
-cache filled.  Times are the best of several repeats; the machine may be shared, so they are noisy.
+python-control's nlsys + input_output_response with the same right-hand side, MuJoCo stepping the
+same crane (the MJCF of gantrylab.crosscheck) with the same controller in its control callback
+(RK4, fixed step), and the kernel: a single run (``simulate_batch(n=1)``, end to end, Python
+overhead included) and a batch of random parameter sets on both cores, metrics included.  The
+single runs use rtol 1e-8 (error <= 1e-8), the batch rtol 3e-8 (error <= 1e-7); the batch error is
+the largest over a sample of its runs, each against its own rtol 1e-12 reference.  Cold start: a
+fresh process with an empty kernel cache (derive, generate, compile); warm start: a fresh process
+with the cache filled.  Times are the best of several repeats; on a shared machine they are noisy.
 
-Environment: ``BENCH_FAST_N`` (batch size, default 20000), ``BENCH_FAST_COLD=0`` skips the cold start.
+Environment: ``BENCH_FAST_N`` (batch size, default 20000), ``BENCH_FAST_COLD=0`` skips the cold
+start, ``BENCH_FAST_GAINS`` (``paper`` or ``tuned``).
 """
 
 from __future__ import annotations
@@ -133,6 +138,17 @@ def main():
         rows.append(("python-control nlsys + input_output_response", t_ct, err_of(r_ct.states.T, Zref), 1))
     except Exception as exc:  # pragma: no cover - optional
         print(f"(python-control row skipped: {type(exc).__name__}: {exc})")
+    try:
+        from gantrylab.crosscheck.runs import mujoco_response, run_setup
+
+        setup = run_setup("closed-loop", T_END, controller=ctl)
+        for h in (1e-3, 2.5e-4):
+            t_mj, tr = best_of(lambda: mujoco_response(params, setup, h), 1)
+            step = int(round(0.01 / h))
+            rows.append((f"MuJoCo RK4 h = {h * 1e3:g} ms, law in mjcb_control", t_mj,
+                         err_of(tr.z[:, ::step].T, Zref), 1))
+    except Exception as exc:  # pragma: no cover - optional
+        print(f"(MuJoCo rows skipped: {type(exc).__name__}: {exc})")
     simulate_batch(params, gains, path, (0.0, T_END), n=1, rtol=rtol, atol=atol)  # compile / load
     t_k1, rk = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), n=1, rtol=rtol, atol=atol,
                                               trajectories=True), 20)
@@ -142,7 +158,7 @@ def main():
     n = int(os.environ.get("BENCH_FAST_N", "20000"))
     rng = np.random.default_rng(0)
     vary = {k: params.as_dict()[k] * rng.uniform(0.8, 1.25, n) for k in ("M", "m1", "l", "b1", "b2")}
-    brtol, batol = 1e-7, 1e-9
+    brtol, batol = 3e-8, 3e-10
     simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[:64] for k, v in vary.items()}, rtol=brtol,
                    atol=batol)
     t_b, rb = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), vary=vary, rtol=brtol,
@@ -160,10 +176,11 @@ def main():
     rows.append((f"kernel, batch of {n} ({rb.stats['threads']} threads, rtol {brtol:g})", t_b, max(errs), n))
 
     print(f"closed loop 0-{T_END:g} s, gains '{gname}'; single runs at rtol {rtol:g}, atol {atol:g}")
-    print(f"{'run':52s} {'time [s]':>10s} {'runs/s':>10s} {'vs Python rhs':>14s} {'max error':>10s}")
+    print(f"| {'run':56s} | {'time [s]':>10s} | {'runs/s':>10s} | {'vs Python rhs':>13s} | {'max error':>9s} |")
+    print(f"|{'-' * 58}|{'-' * 12}:|{'-' * 12}:|{'-' * 15}:|{'-' * 11}:|")
     for name, t, e, k in rows:
         per_run = t / k
-        print(f"{name:52s} {t:10.4g} {k / t:10.4g} {t_py / per_run:13.1f}x {e:10.1e}")
+        print(f"| {name:56s} | {t:10.4g} | {k / t:10.4g} | {t_py / per_run:12.1f}x | {e:9.1e} |")
     if os.environ.get("BENCH_FAST_COLD", "1") != "0":
         cold, warm = start_times()
         print(f"start of a fresh process (import + first runs, 1 and 16 lanes): cold {cold:.1f} s "

@@ -176,3 +176,26 @@ def test_unsupported_filter_and_no_signal():
     res = simulate_batch(PAPER, gains, PATH, (0.0, 1.0))
     with pytest.raises(OptionError, match="no trajectories stored"):
         res.signal("x")
+
+
+def test_simulate_one_is_the_simulate_result():
+    """simulate_one gives the SimResult of gantrylab.simulate: same signals, same values to 1e-8."""
+    from gantrylab.fast import simulate_one
+
+    gains = gains_preset("tuned")
+    got = simulate_one(PAPER, gains, PATH, (0.0, 10.0))
+    ref = _reference(PAPER, gains, PATH)
+    assert set(ref.signals) == set(got.signals)
+    for name in ref.signals:
+        assert np.abs(got[name] - ref[name]).max() < 1e-8, name
+    assert got.stats["engine"].startswith("gantrylab.fast")
+
+
+def test_cli_closed_loop_engine_fast(tmp_path):
+    from gantrylab.cli import main
+
+    assert main(["simulate", "closed-loop", "--engine", "fast", "--t-end", "14", "--out", str(tmp_path / "f")]) == 0
+    assert main(["simulate", "closed-loop", "--t-end", "14", "--out", str(tmp_path / "s")]) == 0
+    a = np.loadtxt(tmp_path / "f" / "closed_loop.csv", delimiter=",", skiprows=1)
+    b = np.loadtxt(tmp_path / "s" / "closed_loop.csv", delimiter=",", skiprows=1)
+    assert a.shape == b.shape and np.abs(a - b).max() < 1e-8

@@ -125,6 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("open loop")
     g.add_argument("--force", type=_finite, default=0.1, help="open-loop force [N] (default 0.1)")
     g.add_argument("--force-duration", type=_positive, default=2.0, help="how long it is held [s] (default 2)")
+    g = p.add_argument_group("closed loop")
+    g.add_argument("--engine", choices=("scipy", "fast"), default="scipy",
+                   help="scipy: gantrylab.simulate; fast: the compiled kernel (gantrylab.fast; first use compiles "
+                        "for about a minute, later runs load the cache) (default scipy)")
     _control_options(p)
     _common(p, "out/simulate")
 
@@ -228,7 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             path = TanhPath(d=args.distance, T=args.duration, alpha=args.alpha)
             summary, text = commands.run_closed_loop(params, out, _gains(args), path, t_end=args.t_end,
-                                                     dt=args.dt)
+                                                     dt=args.dt, engine=args.engine)
         elif args.command == "stability":
             summary, text = commands.run_stability(params, out, _gains(args), long_run=args.long_run)
         elif args.command == "tune":

@@ -280,12 +280,27 @@ def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: 
     return summary, text
 
 
-def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01):
-    """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result)."""
-    from .control.law import TwoLoopPID
+ENGINES = ("scipy", "fast")
 
+
+def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01,
+                    engine: str = "scipy"):
+    """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
+
+    ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
+    (:func:`gantrylab.fast.simulate_one`), the same run to about the tolerance.
+    """
+    from .control.law import TwoLoopPID
+    from .errors import OptionError
+
+    if engine not in ENGINES:
+        raise OptionError(f"engine = {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     model = crane_model(params, "forced")
     t_end = path.T + 10.0 if t_end is None else t_end
+    if engine == "fast":
+        from .fast import simulate_one
+
+        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt)
     res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
     return model, res
 
@@ -307,7 +322,7 @@ def write_closed_loop_csv(res, path: Path) -> Path:
 
 
 def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | None = None,
-                    dt: float = 0.01, stem: str = "closed_loop"):
+                    dt: float = 0.01, stem: str = "closed_loop", engine: str = "scipy"):
     """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
     from .analysis.stability import stability
     from .control.metrics import run_metrics
@@ -319,7 +334,7 @@ def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | 
     if dt > 0.05:
         raise OptionError(f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
                           "samples; allowed: dt <= 0.05 s")
-    model, res = closed_loop_run(params, gains, path, t_end, dt)
+    model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine)
     metrics = run_metrics(res, path)
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"

@@ -31,7 +31,7 @@ from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
 from .cache import CONFIGS, load_kernels
 from .codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
-__all__ = ["simulate_batch", "BatchResult", "BATCH_FIELDS", "warm_up"]
+__all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "warm_up"]
 
 _GAIN_FIELDS = {
     "x.kp": ("cart-loop proportional gain", "N/m"),
@@ -480,3 +480,39 @@ def simulate_batch(
     inputs = {k: values[k] for k in BATCH_FIELDS}
     return BatchResult(n=n_runs, metrics=metrics, inputs=inputs, status=status, t=t_out, trajectories=traj,
                        units=units, stats=stats)
+
+
+def simulate_one(params: CraneParams, gains: TwoLoopGains | str, path: TanhPath, t_span=(0.0, 10.0), *,
+                 config: str = "forced", dt: float = 0.01, rtol: float = DEFAULT_RTOL,
+                 atol: float = DEFAULT_ATOL, substeps: int = 1):
+    """One closed-loop run with the compiled kernel, as the :class:`~gantrylab.SimResult` of :func:`gantrylab.simulate`.
+
+    The same run as ``simulate(model, t_span, model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)``
+    (agreement to about the tolerance), with the same signals: the states, ``F``, ``energy``, the
+    references and the controller's states.
+
+    Parameters
+    ----------
+    params, gains, path, t_span, config, dt, rtol, atol, substeps
+        As in :func:`simulate_batch`.
+
+    Returns
+    -------
+    SimResult
+        ``stats`` holds the kernel's method, tolerances, step counts and wall time.
+    """
+    from ..control.law import TwoLoopPID
+    from ..model.numeric import crane_model
+    from ..sim.simulate import _result
+
+    if isinstance(gains, str):
+        gains = gains_preset(gains)
+    res = simulate_batch(params, gains, path, t_span, n=1, config=config, dt=dt, rtol=rtol, atol=atol,
+                         substeps=substeps, trajectories=True)
+    model = crane_model(params, config)
+    ctl = TwoLoopPID(model, gains, path)
+    tr = res.trajectories[0]
+    stats = {k: (v[0].item() if isinstance(v, np.ndarray) else v) for k, v in res.stats.items()}
+    stats["engine"] = "gantrylab.fast (compiled kernel)"
+    return _result(model, ctl, res.t, tr[:4], tr[4:8], tr[SIGNAL_NAMES.index("F")], stats,
+                   "compiled kernel reached the end")
