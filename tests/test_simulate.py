@@ -124,3 +124,18 @@ def test_bad_span_and_state(free_model):
         simulate(free_model, (0.0, 1.0), free_model.state(), unknown_option=1)
     with pytest.raises(OptionError, match="unknown state 'y'"):
         free_model.state(y=1.0)
+
+
+def test_sampled_controller_without_internal_states(forced_model):
+    """A sampled controller with no internal state (a plain sampled P law) runs; S has shape (0, N)."""
+    from gantrylab.control.base import Controller
+
+    class SampledP(Controller):
+        Ts = 0.01
+
+        def output(self, t, z, s):
+            return -2.0 * z[2]
+
+    z0 = forced_model.state(x=0.1)
+    res = simulate(forced_model, (0.0, 1.0), z0, controller=SampledP(), dt=0.01)
+    assert res.t.size == 101 and abs(res["x"][-1]) < 0.1

@@ -301,7 +301,7 @@ def _run_sampled(model, controller, t0, t1, z0, t_eval, substeps):
         s = s_next
     stats = {"nfev": nfev, "njev": 0, "nlu": 0, "method": "RK4 (fixed step, order 4)", "Ts": Ts,
              "step": h, "segments": n_samples}
-    return (np.array(out_t), np.array(out_z).T, np.array(out_s).T.reshape(nc, -1), np.array(out_u),
+    return (np.array(out_t), np.array(out_z).T, np.array(out_s, dtype=float).reshape(len(out_s), nc).T, np.array(out_u),
             stats)
 
 
