@@ -391,14 +391,14 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
             "n_const": len(cnames), "load_y": load_y}
 
 
-def _function(name, args, body, doc, width):
+def _function(name, args, body, doc, width, inline=True):
     """A lane function on flat arrays: row ``k`` of lane ``j`` is element ``k * width + j``.
 
     The arrays are 1-d and contiguous (no reshape, which costs a call into numba's runtime), the
     offsets are literals and the width is a constant, so LLVM unrolls and vectorises the lane loop.
     """
-    lines = ["@njit(cache=True, error_model='numpy', nogil=True)", f"def {name}_w{width}({args}):",
-             f'    """{doc}"""']
+    deco = "@njit(cache=True, error_model='numpy', nogil=True" + (", inline='always')" if inline else ")")
+    lines = [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
     lines.append(f"    for j in range({width}):")
     body = [re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
             for ln in body]
@@ -412,32 +412,14 @@ def _lin(terms):
 
 
 def _rk_functions(width: int) -> str:
-    """Stage combinations, error norm and dense output of DOP853, unrolled with the tableau's literals."""
+    """Error norm and dense output of DOP853, unrolled with the tableau's literals (inlined where called)."""
     from scipy.integrate._ivp import dop853_coefficients as c
 
     W, NSt, NST = width, len(STATE_NAMES), c.N_STAGES
     kf = lambda k, i: f"K[{(k * NSt + i) * W} + j]"  # noqa: E731
-    deco = "@njit(cache=True, error_model='numpy', nogil=True)"
+    deco = "@njit(cache=True, error_model='numpy', nogil=True, inline='always')"
     out = []
 
-    def stage_fn(name, s, row):
-        lines = [deco, f"def {name}_w{W}(t, h, Y, K, YT, TT):", f"    for j in range({W}):",
-                 f"        TT[j] = t[j] + {float(c.C[s])!r} * h[j]"]
-        for i in range(NSt):
-            comb = _lin([(float(row[k]), kf(k, i)) for k in range(s)])
-            lines.append(f"        YT[{i * W} + j] = Y[{i * W} + j] + ({comb}) * h[j]")
-        return "\n".join(lines) + "\n"
-
-    for s in range(1, c.N_STAGES_EXTENDED):
-        if s == NST:
-            continue
-        out.append(stage_fn(f"_stage{s}", s, c.A[s]))
-    # y_new = y + h * K[:-1].T @ B
-    lines = [deco, f"def _ynew_w{W}(t, h, Y, K, YN, TT):", f"    for j in range({W}):", "        TT[j] = t[j] + h[j]"]
-    for i in range(NSt):
-        comb = _lin([(float(c.B[k]), kf(k, i)) for k in range(NST)])
-        lines.append(f"        YN[{i * W} + j] = Y[{i * W} + j] + h[j] * ({comb})")
-    out.append("\n".join(lines) + "\n")
     # error norm (DOP853._estimate_error_norm) and finiteness
     lines = [deco, f"def _errnorm_w{W}(h, Y, YN, K, rtol, atol, ERR):", f"    for j in range({W}):",
              "        e5 = 0.0", "        e3 = 0.0", "        fin = 0.0"]
@@ -478,7 +460,8 @@ def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
     for nm in ("prep", "rhs", "outputs", "plant", "refgen", "_emit", "_accumulate", "_finish", "_store", "_block_dop853",
-               "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial", "_ynew", "_errnorm", "_dense", "_interp") + tuple(f"_stage{k}" for k in range(1, 16)):
+               "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial", "_errnorm", "_dense",
+               "_interp", "_stages"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     return text
 
@@ -520,7 +503,8 @@ def kernel_source(config: str) -> str:
     for w in WIDTHS:
         parts += [
             _function("prep", "P, G, C", b["prep"],
-                      "Per-run constants C (NC, W) from the parameters P and the gains and path options G.", w),
+                      "Per-run constants C (NC, W) from the parameters P and the gains and path options G.", w,
+                      inline=False),
             _function("rhs", "T, Y, C, D", rhs_body,
                       "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
             _function("outputs", "T, Y, C, O", out_body,
@@ -541,7 +525,7 @@ def _tableau() -> str:
     def arr(a):
         return "np.array(" + repr(np.asarray(a, dtype=float).tolist()) + ")"
     return "\n".join([
-        f"A = {arr(c.A)}", f"C = {arr(c.C)}", f"B = {arr(c.B)}", f"E3 = {arr(c.E3)}", f"E5 = {arr(c.E5)}",
+        f"A = {arr(c.A)}", f"C_ = {arr(c.C)}", f"B = {arr(c.B)}", f"E3 = {arr(c.E3)}", f"E5 = {arr(c.E5)}",
         f"DD = {arr(c.D)}", f"N_STAGES = {c.N_STAGES}", f"N_EXT = {c.N_STAGES_EXTENDED}",
     ])
 
@@ -571,7 +555,27 @@ NC = {NC}
 COMMON = ""
 
 PER_WIDTH = r'''
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+def _stages(st, t, h, y, K, out, tt):
+    """Stage st of DOP853 (row st of A; B for the new state): out = y + h * sum_k a_k K_k, tt = t + c h."""
+    NSW = NS * WW
+    last = st == N_STAGES
+    cs = 1.0 if last else C_[st]
+    for j in range(WW):
+        tt[j] = t[j] + cs * h[j]
+    for q in range(NSW):
+        out[q] = 0.0
+    for k in range(st):
+        a = B[k] if last else A[st, k]
+        if a != 0.0:
+            for q in range(NSW):
+                out[q] += a * K[k * NSW + q]
+    for i in range(NS):
+        for j in range(WW):
+            out[i * WW + j] = y[i * WW + j] + out[i * WW + j] * h[j]
+
+
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
 def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
     """Fold the grid point k (per lane, where mask) into the running metrics."""
     for j in range(WW):
@@ -608,7 +612,7 @@ def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
             acc[12 * WW + j] = pw
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
 def _finish(acc, iacc, G, TG, ngrid, status, Mout):
     for j in range(WW):
         if status[j] != 1:
@@ -638,7 +642,7 @@ def _finish(acc, iacc, G, TG, ngrid, status, Mout):
         Mout[14 * WW + j] = acc[9 * WW + j]
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
 def _store(k, YI, O, dec, TR, mask):
     for j in range(WW):
         if mask[j] and k[j] % dec == 0:
@@ -649,7 +653,7 @@ def _store(k, YI, O, dec, TR, mask):
             TR[j, NS + 1, c] = O[WW + j]
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True, inline='always')
 def _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O):
     outputs(tq, YI, C, O)
     _accumulate(kidx, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc)
@@ -753,31 +757,10 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
             if tn > t1:
                 tn = t1
             h[j] = tn - t[j]
-        # the 12 stages (K[0] is f at y), then f at the new state
-        _stage1(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[NSW:2 * NSW])
-        _stage2(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[2 * NSW:3 * NSW])
-        _stage3(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[3 * NSW:4 * NSW])
-        _stage4(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[4 * NSW:5 * NSW])
-        _stage5(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[5 * NSW:6 * NSW])
-        _stage6(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[6 * NSW:7 * NSW])
-        _stage7(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[7 * NSW:8 * NSW])
-        _stage8(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[8 * NSW:9 * NSW])
-        _stage9(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[9 * NSW:10 * NSW])
-        _stage10(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[10 * NSW:11 * NSW])
-        _stage11(t, h, y, K, yt, tt)
-        rhs(tt, yt, C, K[11 * NSW:12 * NSW])
-        _ynew(t, h, y, K, ynew, tt)
-        rhs(tt, ynew, C, KN)
+        # the 12 stages (K[0] is f at y), then f at the new state (first same as last)
+        for st in range(1, N_STAGES + 1):
+            _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
+            rhs(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW])
         nfev += N_STAGES
         _errnorm(h, y, ynew, K, rtol, atol, err)
         for j in range(WW):
@@ -813,12 +796,9 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
             cmax = max(cmax, cnt[j])
         if cmax > 0:
             # dense output (scipy DOP853._dense_output_impl): three more stages
-            _stage13(t, h, y, K, yt, tt)
-            rhs(tt, yt, C, K[13 * NSW:14 * NSW])
-            _stage14(t, h, y, K, yt, tt)
-            rhs(tt, yt, C, K[14 * NSW:15 * NSW])
-            _stage15(t, h, y, K, yt, tt)
-            rhs(tt, yt, C, K[15 * NSW:16 * NSW])
+            for st in range(N_STAGES + 1, N_EXT):
+                _stages(st, t, h, y, K, yt, tt)
+                rhs(tt, yt, C, K[st * NSW:(st + 1) * NSW])
             nfev += N_EXT - N_STAGES - 1
             _dense(h, y, ynew, K, Fd)
             for rep in range(cmax):
