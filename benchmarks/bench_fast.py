@@ -9,9 +9,10 @@ a 2x2 solve, the law in plain floats), gantrylab.simulate (the project's scipy p
 python-control's nlsys + input_output_response with the same right-hand side, MuJoCo stepping the
 same crane (the MJCF of gantrylab.crosscheck) with the same controller in its control callback
 (RK4, fixed step), and the kernel: a single run (``simulate_batch(n=1)``, end to end, Python
-overhead included) and a batch of random parameter sets on both cores, metrics included.  The
-single runs use rtol 1e-8 (error <= 1e-8), the batch rtol 3e-8 (error <= 1e-7); the batch error is
-the largest over a sample of its runs, each against its own rtol 1e-12 reference.  Cold start: a
+overhead included) and a batch of random parameter sets on both cores, metrics included.  Every
+single run uses rtol 3e-7, atol 3e-11 (error <= 1e-8; on this loop the absolute tolerance decides
+the step count more than the relative one), the batch rtol 1e-6, atol 2e-10 (error <= 1e-7); the
+batch error is the largest over a sample of its runs, each against its own rtol 1e-12 reference.  Cold start: a
 fresh process with an empty kernel cache (derive, generate, compile); warm start: a fresh process
 with the cache filled.  Times are the best of several repeats; on a shared machine they are noisy.
 
@@ -118,7 +119,7 @@ def main():
     rows = []
 
     # ---- single run at error <= 1e-8: the same tolerances for every DOP853
-    rtol, atol = 1e-8, 1e-10
+    rtol, atol = 3e-7, 3e-11  # the loosest pair found with error <= 1e-8 on this loop (printed below)
     rhs = lean_rhs(params, gains, path)
     y0 = np.zeros(8)
     t_py, sol = best_of(lambda: solve_ivp(rhs, (0.0, T_END), y0, method="DOP853", rtol=rtol, atol=atol,
@@ -158,7 +159,7 @@ def main():
     n = int(os.environ.get("BENCH_FAST_N", "20000"))
     rng = np.random.default_rng(0)
     vary = {k: params.as_dict()[k] * rng.uniform(0.8, 1.25, n) for k in ("M", "m1", "l", "b1", "b2")}
-    brtol, batol = 3e-8, 3e-10
+    brtol, batol = 1e-6, 2e-10  # error <= 1e-7 with margin (the sample's error is printed)
     simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[:64] for k, v in vary.items()}, rtol=brtol,
                    atol=batol)
     t_b, rb = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), vary=vary, rtol=brtol,
@@ -173,9 +174,10 @@ def main():
         m = crane_model(p, "forced")
         r = simulate(m, (0.0, T_END), m.state(), controller=TwoLoopPID(m, gains, path), rtol=1e-12, atol=1e-14)
         errs.append(err_of(sub.trajectories[j].T, np.column_stack([r[s] for s in STATE_NAMES])))
-    rows.append((f"kernel, batch of {n} ({rb.stats['threads']} threads, rtol {brtol:g})", t_b, max(errs), n))
+    rows.append((f"kernel, batch of {n} ({rb.stats['threads']} threads)", t_b, max(errs), n))
 
-    print(f"closed loop 0-{T_END:g} s, gains '{gname}'; single runs at rtol {rtol:g}, atol {atol:g}")
+    print(f"closed loop 0-{T_END:g} s, gains '{gname}'; single runs at rtol {rtol:g}, atol {atol:g}; "
+          f"batch at rtol {brtol:g}, atol {batol:g}")
     print(f"| {'run':56s} | {'time [s]':>10s} | {'runs/s':>10s} | {'vs Python rhs':>13s} | {'max error':>9s} |")
     print(f"|{'-' * 58}|{'-' * 12}:|{'-' * 12}:|{'-' * 15}:|{'-' * 11}:|")
     for name, t, e, k in rows:
