@@ -169,6 +169,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes for the independent stages (default 2)")
     _common(p, "out")
 
+    from .sweep import cli as sweep_cli
+
+    p = sub.add_parser("sweep", help="Monte-Carlo and grid sweeps of the closed loop from a TOML file "
+                                     "(Dask chunks, Parquet, --resume, summary and figures)")
+    sweep_cli.add_arguments(p)
+
     p = sub.add_parser("animate", help="animate a run CSV (t [s], theta [rad], x [m], optional x_ref [m]): "
                                        "GIF, and MP4 where ffmpeg exists")
     p.add_argument("csv", help="a run a command wrote, e.g. out/free/free.csv")
@@ -213,6 +219,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         from . import commands
 
+        if args.command == "sweep":  # the TOML file holds the crane: no --params or --set
+            from .sweep.cli import run_command as run_sweep_command
+
+            try:
+                summary, text = run_sweep_command(args)
+            except KeyboardInterrupt:
+                print(f"gantrylab sweep: interrupted; the finished chunks are kept in {args.out!r}: continue with "
+                      "--resume", file=sys.stderr)
+                return 130
+            _emit(args, summary, text)
+            return 0
         params = _params(args)
         out = Path(args.out)
         if args.command == "derive":

@@ -1,0 +1,8 @@
+"""``python -m gantrylab.sweep CONFIG.toml --out DIR [--resume] [--scheduler ADDRESS|local|sync]``."""
+
+import sys
+
+from .cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,585 @@
+"""Running a sweep: chunks through Dask (or in process), Parquet files, manifest, resume, summary.
+
+One chunk is one task: :func:`compute_chunk` runs
+:func:`gantrylab.fast.simulate_batch` (one thread) on the chunk's rows of the
+design and returns the chunk encoded as Parquet bytes.  The process that
+called :func:`run_sweep` is the only writer of the sweep folder: it writes each
+chunk as it arrives, then the manifest, so workers need no shared file
+system.  Rows depend only on the spec and the run index, not on the chunk size,
+the scheduler or the number of workers (``simulate_batch`` integrates every run
+with its own step-size control, bit-identically).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import hashlib
+import logging
+import math
+import os
+import platform
+import sys
+import time
+import uuid
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigFileError, GantrylabError, OptionError, OutputError, SimulationError
+from . import store
+from .spec import Design, SweepSpec, draw_design, load_spec
+
+__all__ = ["run_sweep", "SweepResult", "compute_chunk", "SCHEDULER_SYNC", "SCHEDULER_LOCAL"]
+
+#: ``--scheduler`` values that run every chunk in this process, one after the other (no Dask).
+SCHEDULER_SYNC = ("sync", "none", "synchronous")
+#: ``--scheduler`` value of a new ``distributed.LocalCluster`` (also the default).
+SCHEDULER_LOCAL = "local"
+#: Seconds to wait for an existing Dask scheduler to answer.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What every chunk of a sweep shares (sent with each task)."""
+
+    params: Any
+    gains: Any
+    path: Any
+    z0: tuple
+    t_end: float
+    dt: float
+    config: str
+    rtol: float
+    atol: float
+    residual_delay: float
+    settle_band: float
+    spec_hash: str
+    design_sha256: str
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """One chunk: its index, its run range and its rows of the design."""
+
+    index: int
+    start: int
+    stop: int
+    vary: dict
+    grid_point: np.ndarray
+    sample: np.ndarray
+
+
+_ENGINE: dict[str, dict] = {}
+
+
+def engine(config: str) -> dict:
+    """What the rows depend on besides the spec: gantrylab's version and the kernel's key."""
+    if config not in _ENGINE:
+        from .. import __version__
+        from ..fast.cache import kernel_key
+
+        _ENGINE[config] = {"gantrylab": __version__, "kernel": f"{config}_{kernel_key(config)}"}
+    return _ENGINE[config]
+
+
+def compute_chunk(job: _Job, chunk: _Chunk, threads: int = 1) -> dict:
+    """Simulate the runs of one chunk; return them encoded as a Parquet file.
+
+    Runs in a Dask worker (or in process).  Failed runs are kept (NaN metrics
+    and their ``status``), never raised.
+
+    Parameters
+    ----------
+    job : _Job
+        The shared settings.
+    chunk : _Chunk
+        The rows to run.
+    threads : int, default 1
+        Threads of the kernel (1 in a worker: one worker per core).
+
+    Returns
+    -------
+    dict
+        ``index``, ``data`` (Parquet bytes), ``failures``, ``wall_time_s``, ``engine``.
+    """
+    from ..fast import METRIC_NAMES, simulate_batch
+
+    t0 = time.perf_counter()
+    n = chunk.stop - chunk.start
+    res = simulate_batch(job.params, job.gains, job.path, (0.0, job.t_end), vary=chunk.vary, n=n, z0=job.z0,
+                         config=job.config, rtol=job.rtol, atol=job.atol, dt=job.dt,
+                         residual_delay=job.residual_delay, settle_band=job.settle_band, threads=threads,
+                         on_failure="nan", progress=False)
+    cols = {"run_index": np.arange(chunk.start, chunk.stop, dtype=np.int64),
+            "grid_point": np.asarray(chunk.grid_point, dtype=np.int64),
+            "sample": np.asarray(chunk.sample, dtype=np.int64),
+            **{k: np.asarray(v, dtype=float) for k, v in res.inputs.items()},
+            **{k: res.metrics[k] for k in METRIC_NAMES},
+            "status": np.asarray(res.status, dtype=np.int64),
+            "n_accepted": np.asarray(res.stats["n_accepted"], dtype=np.int64),
+            "n_rejected": np.asarray(res.stats["n_rejected"], dtype=np.int64)}
+    failures = int(np.count_nonzero(res.status != 1))
+    eng = engine(job.config)
+    meta = {"format": store.MANIFEST_FORMAT, "spec_hash": job.spec_hash, "design_sha256": job.design_sha256,
+            "chunk": chunk.index, "start": chunk.start, "rows": n, "failures": failures, "engine": eng,
+            "units": res.units}
+    data = store.chunk_table_bytes(cols, meta)
+    return {"index": chunk.index, "data": data, "failures": failures, "engine": eng,
+            "wall_time_s": time.perf_counter() - t0}
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What :func:`run_sweep` did and produced.
+
+    Attributes
+    ----------
+    out : Path
+        The sweep folder.
+    spec : SweepSpec
+        The sweep.
+    data : pandas.DataFrame
+        Every run, in run order: ``run_index``, ``grid_point``, ``sample``, every
+        input of :data:`gantrylab.fast.BATCH_FIELDS`, every metric, ``status``,
+        ``n_accepted``, ``n_rejected``.
+    summary : dict
+        From :func:`gantrylab.sweep.summarize`.
+    files : list of Path
+        Manifest, summaries and figures written.
+    chunks_total, chunks_computed, chunks_reused : int
+        Chunk counts (reused: finished by an earlier, interrupted run).
+    runs_computed : int
+        Runs simulated by this call.
+    compute_time_s : float
+        Wall time of the computation, from the start of the execution (a local
+        cluster's start included) to the last chunk written [s].
+    wall_time_s : float
+        Wall time of the whole call [s].
+    scheduler : str
+        ``sync``, ``local (N workers)`` or the scheduler's address.
+    notes : list of str
+        What resume found (adopted or missing chunks, stale temporary files).
+    """
+
+    out: Path
+    spec: SweepSpec
+    data: Any
+    summary: dict
+    files: list
+    chunks_total: int
+    chunks_computed: int
+    chunks_reused: int
+    runs_computed: int
+    compute_time_s: float
+    wall_time_s: float
+    scheduler: str
+    notes: list = field(default_factory=list)
+
+    @property
+    def runs_per_s(self) -> float | None:
+        """Runs simulated per second of :attr:`compute_time_s` (None when nothing was computed)."""
+        if not self.runs_computed or self.compute_time_s <= 0:
+            return None
+        return self.runs_computed / self.compute_time_s
+
+    def text(self) -> str:
+        """A few lines for the terminal."""
+        from .summary import summary_text
+
+        s = self.spec
+        rate = f", {self.runs_per_s:.0f} runs/s" if self.runs_per_s else ""
+        lines = [f"Sweep{' ' + repr(s.title) if s.title else ''}: {s.n_runs} runs in {self.chunks_total} chunks of "
+                 f"<= {s.chunk_size} ({self.chunks_computed} computed, {self.chunks_reused} reused) in "
+                 f"{self.wall_time_s:.1f} s [{self.scheduler}{rate}]",
+                 f"  closed loop: {s.config}, gains {s.gains_source!r}, t_end = {s.t_end:g} s, "
+                 f"{s.n_grid} grid point(s) x {s.runs or 1} draw(s)"]
+        lines += [f"  varied {d}" for d in s.describe()]
+        lines += [f"  note: {n}" for n in self.notes]
+        lines.append(summary_text(self.summary))
+        lines.append("Wrote: " + ", ".join(str(f) for f in self.files))
+        return "\n".join(lines)
+
+
+def _versions() -> dict:
+    out = {"python": platform.python_version()}
+    for pkg in ("gantrylab", "numpy", "scipy", "numba", "pandas", "pyarrow", "dask", "distributed"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:  # pragma: no cover
+            out[pkg] = None
+    return out
+
+
+def _units() -> dict:
+    from ..fast.batch import _METRIC_UNITS, BATCH_FIELDS
+
+    return {"run_index": "", "grid_point": "", "sample": "", **{k: u for k, (_, u) in BATCH_FIELDS.items()},
+            **_METRIC_UNITS, "status": "", "n_accepted": "", "n_rejected": ""}
+
+
+def _new_manifest(spec: SweepSpec, design: Design) -> dict:
+    chunks = []
+    for k in range(spec.n_chunks):
+        a, b = spec.chunk_bounds(k)
+        chunks.append({"index": k, "file": f"{store.CHUNK_DIR}/chunk-{k:05d}.parquet", "start": a, "rows": b - a,
+                       "status": "pending"})
+    return {"format": store.MANIFEST_FORMAT, "title": spec.title, "config_file": spec.source,
+            "spec_hash": spec.spec_hash, "spec": spec.normalized(), "chunk_size": spec.chunk_size,
+            "n_runs": spec.n_runs, "n_chunks": spec.n_chunks, "n_grid": spec.n_grid,
+            "draws_per_grid_point": spec.runs or 1, "design_sha256": design.sha256(),
+            "varied": dict(zip(spec.vary, spec.describe())), "columns": _units(), "engine": None,
+            "versions": _versions(), "created": _now(), "updated": _now(), "complete": False, "chunks": chunks}
+
+
+def _spec_diff(old: dict, new: dict) -> list[str]:
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            for s in sorted(set(a) | set(b)):
+                if a.get(s) != b.get(s):
+                    out.append(f"{k}.{s}")
+        else:
+            out.append(f"{k} ({a!r} -> {b!r})" if not isinstance(a, dict) and not isinstance(b, dict) else k)
+    return out
+
+
+def _prepare(out: Path, spec: SweepSpec, design: Design, resume: bool):
+    """Check the folder and return ``(manifest, pending chunk indices, reused count, notes)`` (under the lock)."""
+    entries = store.folder_entries(out)
+    notes: list[str] = []
+    if not entries:
+        store.remove_stale_temporaries(out)  # a run killed before its first manifest
+        manifest = _new_manifest(spec, design)
+        store.write_json_atomic(out / store.MANIFEST, manifest)
+        return manifest, list(range(spec.n_chunks)), 0, notes
+    if store.MANIFEST not in entries:
+        raise OutputError(f"--out {str(out)!r} is not empty and holds no sweep ({store.MANIFEST} is missing); "
+                          "use a new or an empty folder")
+    if not resume:
+        raise OutputError(f"--out {str(out)!r} already holds a sweep; continue it with --resume, or choose a new "
+                          "--out (nothing was overwritten)")
+    manifest = store.read_manifest(out)
+    if manifest.get("spec_hash") != spec.spec_hash:
+        changed = _spec_diff(manifest.get("spec", {}), spec.normalized())
+        raise ConfigFileError(f"the configuration differs from the sweep in {str(out)!r} (changed: "
+                              f"{', '.join(changed) or 'spec format'}); --resume needs the same configuration "
+                              "(only sway_bound_deg and title may change): restore it, or use a new --out")
+    if manifest.get("chunk_size") != spec.chunk_size:
+        raise ConfigFileError(f"chunk_size = {spec.chunk_size} differs from the sweep in {str(out)!r} "
+                              f"(chunk_size = {manifest.get('chunk_size')}); --resume needs the same chunk_size")
+    if manifest.get("design_sha256") != design.sha256():
+        raise OutputError(f"the design drawn from seed {spec.seed} differs from the one of the sweep in "
+                          f"{str(out)!r} (numpy/scipy versions {manifest.get('versions', {}).get('numpy')}/"
+                          f"{manifest.get('versions', {}).get('scipy')} then); finish it with those versions, or "
+                          "use a new --out")
+    chunks = manifest.get("chunks")
+    if not isinstance(chunks, list) or len(chunks) != spec.n_chunks:
+        raise OutputError(f"{str(out / store.MANIFEST)!r} lists {len(chunks or [])} chunks, expected "
+                          f"{spec.n_chunks}; use a new --out")
+    stale = store.remove_stale_temporaries(out)
+    if stale:
+        notes.append(f"removed {len(stale)} unfinished temporary file(s) of an interrupted run")
+    pending, reused, adopted = [], 0, []
+    for k in range(spec.n_chunks):
+        rec = chunks[k]
+        a, b = spec.chunk_bounds(k)
+        p = store.chunk_path(out, k)
+        done = rec.get("status") == "done"
+        if p.exists():
+            new = store.check_chunk(p, k=k, start=a, stop=b, spec_hash=spec.spec_hash,
+                                    design_rows=design.rows(a, b), record=rec if done else None)
+            eng = new.get("engine")
+            if manifest.get("engine") is None:
+                manifest["engine"] = eng
+            elif eng != manifest["engine"]:
+                raise OutputError(f"chunk file {str(p)!r} was computed by {eng}, the sweep by {manifest['engine']}; "
+                                  "results would mix two versions: use a new --out")
+            if not done:
+                adopted.append(k)
+                rec.update(new)
+                rec["finished"] = _now()
+            reused += 1
+        else:
+            if done:
+                notes.append(f"chunk {k} was finished but {rec.get('file')} is missing: computing it again")
+                for key in ("sha256", "bytes", "failures", "engine", "wall_time_s", "finished"):
+                    rec.pop(key, None)
+                rec["status"] = "pending"
+            pending.append(k)
+    if adopted:
+        notes.append(f"adopted {len(adopted)} complete chunk file(s) written just before the interruption "
+                     f"(chunk {', '.join(map(str, adopted[:5]))}{' ...' if len(adopted) > 5 else ''})")
+    manifest["complete"] = False
+    manifest["updated"] = _now()
+    store.write_json_atomic(out / store.MANIFEST, manifest)
+    return manifest, pending, reused, notes
+
+
+class _Progress:
+    """Chunks done / total and runs per second on stderr, at most about one line a second."""
+
+    def __init__(self, enabled: bool, spec: SweepSpec, pending: list[int], reused: int) -> None:
+        self.enabled = enabled
+        self.total = spec.n_chunks
+        self.done = reused
+        self.runs_total = spec.n_runs
+        self.runs_done = spec.n_runs - sum(b - a for a, b in map(spec.chunk_bounds, pending))
+        self.runs_new = 0
+        self.t0 = time.perf_counter()
+        self.last = -math.inf
+
+    def start(self, what: str) -> None:
+        if self.enabled:
+            print(f"sweep: {self.total - self.done} of {self.total} chunks to compute ({what})", file=sys.stderr,
+                  flush=True)
+        self.t0 = time.perf_counter()
+
+    def chunk(self, rows: int) -> None:
+        self.done += 1
+        self.runs_done += rows
+        self.runs_new += rows
+        now = time.perf_counter()
+        if not self.enabled or (now - self.last < 1.0 and self.done < self.total):
+            return
+        self.last = now
+        el = now - self.t0
+        rate = self.runs_new / el if el > 0 else math.inf
+        left = self.runs_total - self.runs_done
+        eta = f", ETA {left / rate:.0f} s" if rate > 0 and left else ""
+        print(f"sweep: {self.done}/{self.total} chunks, {self.runs_done}/{self.runs_total} runs, "
+              f"{rate:.0f} runs/s{eta}", file=sys.stderr, flush=True)
+
+
+def _scheduler_kind(scheduler: str | None) -> str:
+    if scheduler is None or scheduler == SCHEDULER_LOCAL:
+        return "local"
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise OptionError(f"--scheduler {scheduler!r} is invalid; allowed: local, sync, or the address of a running "
+                          "Dask scheduler (e.g. tcp://host:8786)")
+    if scheduler.lower() in SCHEDULER_SYNC:
+        return "sync"
+    return "address"
+
+
+def _cpu_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - macOS, Windows
+        return os.cpu_count() or 1
+
+
+def _warm_kernels(config: str, progress: bool) -> None:
+    """Compile the kernels once here before local workers start, so they do not all compile at once."""
+    from ..fast.cache import cache_dir, kernel_key
+
+    if (cache_dir() / f"kernels_{config}_{kernel_key(config)}.py").exists():
+        return
+    from ..fast import warm_up
+
+    if progress:
+        print("sweep: compiling the simulation kernels once (about a minute; cached afterwards)", file=sys.stderr,
+              flush=True)
+    warm_up(config)
+
+
+def _check_execution(scheduler, workers) -> str:
+    kind = _scheduler_kind(scheduler)
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise OptionError(f"--workers {workers!r} is invalid; allowed: an integer >= 1")
+    if kind == "address" and workers is not None:
+        raise OptionError("--workers applies to the local cluster (and to the threads of --scheduler sync); an "
+                          "existing cluster has its own workers: drop --workers")
+    return kind
+
+
+def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, progress: _Progress, job):
+    """Compute the pending chunks and write each as it arrives; returns ``(scheduler text, compute time)``."""
+    kind = _check_execution(scheduler, workers)
+    tasks = []
+    for k in pending:
+        a, b = spec.chunk_bounds(k)
+        tasks.append(_Chunk(k, a, b, design.rows(a, b), design.grid_point[a:b], design.sample[a:b]))
+
+    def write(result: dict) -> None:
+        k = result["index"]
+        p = store.chunk_path(out, k)
+        if p.exists():  # pending chunks have no file, and we hold the lock
+            raise OutputError(f"chunk file {str(p)!r} appeared while the sweep ran; refusing to overwrite it")
+        eng = result["engine"]
+        if manifest.get("engine") is None:
+            manifest["engine"] = eng
+        elif eng != manifest["engine"]:
+            raise OutputError(f"chunk {k} was computed by {eng}, the sweep by {manifest['engine']} (another "
+                              "gantrylab version or kernel); results would mix two versions: use a new --out")
+        data = result["data"]
+        store.atomic_write_bytes(p, data)
+        a, b = spec.chunk_bounds(k)
+        manifest["chunks"][k].update({"status": "done", "sha256": hashlib.sha256(data).hexdigest(),
+                                      "bytes": len(data), "failures": result["failures"], "engine": eng,
+                                      "wall_time_s": round(result["wall_time_s"], 4), "finished": _now()})
+        manifest["updated"] = _now()
+        store.write_json_atomic(out / store.MANIFEST, manifest)
+        progress.chunk(b - a)
+
+    if kind == "sync":
+        threads = workers or 1
+        desc = f"sync, {threads} thread(s)"
+        progress.start(f"in this process, {threads} thread(s)")
+        for t in tasks:
+            write(compute_chunk(job, t, threads=threads))
+        return desc, time.perf_counter() - progress.t0
+
+    from distributed import Client, LocalCluster, as_completed
+
+    with contextlib.ExitStack() as stack:
+        if kind == "local":
+            n = min(workers or _cpu_count(), len(tasks))
+            _warm_kernels(spec.config, progress.enabled)
+            desc = f"local cluster, {n} worker(s)"
+            progress.start(desc)
+            cluster = stack.enter_context(LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                       dashboard_address=None, scheduler_port=0,
+                                                       silence_logs=logging.ERROR))
+            client = stack.enter_context(Client(cluster, set_as_default=False))
+        else:
+            desc = f"scheduler {scheduler}"
+            try:
+                client = stack.enter_context(Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s",
+                                                    set_as_default=False))
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise OptionError(f"--scheduler {scheduler!r}: cannot connect ({type(exc).__name__}: {exc}); "
+                                  "allowed: the address of a running Dask scheduler (e.g. tcp://host:8786), local "
+                                  "or sync") from None
+            progress.start(desc)
+        token = uuid.uuid4().hex[:8]
+        futures = [client.submit(compute_chunk, job, t, key=f"gantrylab-sweep-{token}-{t.index:05d}", retries=1)
+                   for t in tasks]
+        try:
+            for fut in as_completed(futures, loop=client.loop):
+                try:
+                    result = fut.result()
+                except GantrylabError:
+                    raise
+                except Exception as exc:  # a worker died, the cluster went away, gantrylab missing there ...
+                    raise SimulationError(f"a chunk failed on the Dask cluster ({type(exc).__name__}: {exc}); the "
+                                          "finished chunks are kept: continue with --resume") from None
+                write(result)
+                fut.release()
+        finally:
+            for f in futures:
+                f.cancel()
+        return desc, time.perf_counter() - progress.t0
+
+
+def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str | None = None,
+              workers: int | None = None, resume: bool = False, progress: bool = True,
+              figures: bool = True) -> SweepResult:
+    """Run a sweep in chunks, write them to ``out``, and summarise every run.
+
+    Parameters
+    ----------
+    spec : SweepSpec, str or Path
+        The sweep, or its TOML file (:func:`gantrylab.sweep.load_spec`).
+    out : str or Path
+        The sweep folder (layout: :mod:`gantrylab.sweep.store`).  It must be
+        new or empty, unless ``resume``.
+    scheduler : str, optional
+        ``None`` or ``"local"``: a new ``distributed.LocalCluster`` (processes,
+        one thread each); ``"sync"``: every chunk in this process, in order, no
+        Dask; otherwise the address of a running Dask scheduler
+        (``tcp://host:8786``), whose workers must have gantrylab installed.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores available,
+        at most one per chunk), or threads of the kernel with ``"sync"``
+        (default 1).  Not allowed with an address.
+    resume : bool, default False
+        Continue the sweep in ``out``: finished chunks are validated and kept
+        (never recomputed or rewritten), only the missing ones are computed.
+        The spec must be the one of the sweep (``sway_bound_deg`` and ``title``
+        may change: the summary is made again).
+    progress : bool, default True
+        Progress lines on stderr (chunks done, runs per second).
+    figures : bool, default True
+        Write the histogram and scatter figures (PNG and SVG).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ConfigFileError
+        On a bad spec file, or a spec that differs from the one of ``out`` on
+        resume.
+    OptionError
+        On a bad scheduler or workers option, or an unreachable scheduler.
+    OutputError
+        If ``out`` holds something else, or a sweep without ``resume``, is locked
+        by another process, or holds a damaged chunk (named).
+    SimulationError
+        If the cluster fails (finished chunks are kept).
+
+    Notes
+    -----
+    The local cluster starts its workers with ``spawn`` (Dask's default): a
+    script that calls :func:`run_sweep` must guard its top level with
+    ``if __name__ == "__main__":``, as for :mod:`multiprocessing`.
+
+    Examples
+    --------
+    >>> from gantrylab.sweep import load_spec, run_sweep
+    >>> res = run_sweep(load_spec("examples/sweep_example.toml"), "out/sweep")  # doctest: +SKIP
+    >>> res.summary["within_sway_bound"]["fraction"]  # doctest: +SKIP
+    """
+    t_wall = time.perf_counter()
+    if not isinstance(spec, SweepSpec):
+        spec = load_spec(spec)
+    _check_execution(scheduler, workers)  # reject bad options before touching the folder
+    out = Path(out)
+    design = draw_design(spec)
+    job = _Job(spec.params, spec.gains, spec.path, spec.z0, spec.t_end, spec.dt, spec.config, spec.rtol, spec.atol,
+               spec.residual_delay, spec.settle_band, spec.spec_hash, design.sha256())
+    with store.sweep_lock(out):
+        manifest, pending, reused, notes = _prepare(out, spec, design, resume)
+        prog = _Progress(progress, spec, pending, reused)
+        desc, t_compute = "nothing to compute", 0.0
+        runs_computed = sum(b - a for a, b in map(spec.chunk_bounds, pending))
+        if pending:
+            desc, t_compute = _run_chunks(spec, design, out, manifest, pending, scheduler=scheduler,
+                                          workers=workers, progress=prog, job=job)
+        df = store.read_rows(out, spec.n_chunks)
+        summary, files = _write_summary(out, df, spec, figures)
+        manifest["complete"] = True
+        manifest["summary_files"] = [p.name for p in files]
+        manifest["updated"] = _now()
+        store.write_json_atomic(out / store.MANIFEST, manifest)
+    return SweepResult(out=out, spec=spec, data=df, summary=summary, files=[out / store.MANIFEST, *files],
+                       chunks_total=spec.n_chunks, chunks_computed=len(pending), chunks_reused=reused,
+                       runs_computed=runs_computed, compute_time_s=t_compute,
+                       wall_time_s=time.perf_counter() - t_wall, scheduler=desc, notes=notes)
+
+
+def _write_summary(out: Path, df, spec: SweepSpec, figures: bool) -> tuple[dict, list[Path]]:
+    from .summary import KEY_METRICS, summarize, summary_csv, summary_markdown
+
+    summary = summarize(df, spec)
+    files = [store.write_json_atomic(out / "summary.json", summary, fsync=False),
+             store.atomic_write_bytes(out / "summary.md", summary_markdown(summary).encode(), fsync=False),
+             store.atomic_write_bytes(out / "summary.csv", summary_csv(summary).encode(), fsync=False)]
+    if figures:
+        from .plots import save_sweep_figures
+
+        files += save_sweep_figures(df, summary, spec, out, _units(), KEY_METRICS)
+    return summary, files

@@ -1,0 +1,337 @@
+"""The sweep folder: Parquet chunks, the manifest, the lock, and their validation on resume.
+
+Layout of a sweep folder ``OUT``::
+
+    OUT/manifest.json            spec, hashes, sizes, per-chunk status and checksums, versions
+    OUT/chunks/chunk-00000.parquet   rows of chunk 0 (runs 0 .. chunk_size - 1), ...
+    OUT/summary.json, summary.md, summary.csv, figures (written when every chunk is done)
+    OUT/.lock                    held (flock) while a process writes the folder
+
+Every file is written to a temporary file in the same folder (``.NAME.XXXX.tmp``),
+flushed and ``fsync``-ed, then renamed onto its name (``os.replace``), so a
+file under its final name is always complete.  A chunk is written first, then
+the manifest that lists it; a process killed between the two leaves a complete
+chunk that the manifest does not list yet, which ``--resume`` validates and
+adopts.  Finished chunks are never rewritten or deleted.
+
+``pd.read_parquet(OUT / "chunks")`` reads every row of a sweep.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from ..errors import ConfigFileError, OutputError
+
+__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "atomic_write_bytes", "write_json_atomic",
+           "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
+
+CHUNK_DIR = "chunks"
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "gantrylab-sweep/1"
+_META_KEY = b"gantrylab.sweep"
+_TMP = re.compile(r"^\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp$")
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: Permissions of the files written (mkstemp's are 0600): rw for all, less the umask.
+_MODE = 0o666 & ~_umask()
+
+
+def chunk_path(out: Path, k: int) -> Path:
+    """Path of chunk ``k``: ``OUT/chunks/chunk-KKKKK.parquet``."""
+    return Path(out) / CHUNK_DIR / f"chunk-{k:05d}.parquet"
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: Path, data: bytes, *, fsync: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically: a temporary file beside it, fsync, rename.
+
+    Parameters
+    ----------
+    path : Path
+        The target; its folder is created if needed.
+    data : bytes
+        The content.
+    fsync : bool, default True
+        Flush the file and the folder to disk (durable across a power loss,
+        not only across a killed process).
+
+    Raises
+    ------
+    OutputError
+        If the folder or the file cannot be written (names the path).
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            with contextlib.suppress(OSError, AttributeError):
+                os.fchmod(fh.fileno(), _MODE)
+            fh.write(data)
+            if fsync:
+                fh.flush()
+                os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+        raise
+    if fsync:
+        _fsync_dir(path.parent)
+    return path
+
+
+def _json_default(o):
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def json_text(data: Any) -> str:
+    """Strict JSON (no NaN/Infinity: callers map non-finite numbers to null), indented."""
+    return json.dumps(data, indent=2, default=_json_default, allow_nan=False) + "\n"
+
+
+def write_json_atomic(path: Path, data: Any, *, fsync: bool = True) -> Path:
+    """Write strict JSON atomically (see :func:`atomic_write_bytes`)."""
+    return atomic_write_bytes(path, json_text(data).encode("utf-8"), fsync=fsync)
+
+
+@contextlib.contextmanager
+def sweep_lock(out: Path) -> Iterator[None]:
+    """Hold an exclusive lock on a sweep folder (``OUT/.lock``, ``flock``), or fail at once.
+
+    The lock dies with its process (a killed sweep leaves no stale lock).
+
+    Raises
+    ------
+    OutputError
+        If another process holds it, or the folder cannot be created.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {str(out)!r} is a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        fh = open(out / ".lock", "a+b")
+    except OSError as exc:
+        raise OutputError(f"cannot write the sweep folder {str(out)!r}: {exc.strerror or exc}") from None
+    try:
+        try:
+            import fcntl
+        except ImportError:  # pragma: no cover - Windows: no cross-process lock
+            fcntl = None
+        if fcntl is not None:
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise OutputError(f"another process is writing the sweep folder {str(out)!r}; wait for it to "
+                                  "finish, or use a new --out") from None
+        yield
+    finally:
+        fh.close()
+
+
+def remove_stale_temporaries(out: Path) -> list[Path]:
+    """Delete the temporary files a killed writer left (``.NAME.XXXX.tmp``); call under the lock."""
+    removed = []
+    for folder in (Path(out), Path(out) / CHUNK_DIR):
+        if not folder.is_dir():
+            continue
+        for p in folder.iterdir():
+            m = _TMP.match(p.name)
+            if m and p.is_file():
+                with contextlib.suppress(FileNotFoundError):
+                    p.unlink()
+                    removed.append(p)
+    return removed
+
+
+# --------------------------------------------------------------------------- chunks
+def chunk_table_bytes(columns: dict[str, np.ndarray], meta: dict) -> bytes:
+    """Encode one chunk as Parquet bytes (zstd, page checksums, ``meta`` in the schema metadata).
+
+    The bytes depend only on the columns and ``meta`` (no time stamps), so the
+    same chunk computed twice gives the same file.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.table({k: pa.array(v) for k, v in columns.items()})
+    table = table.replace_schema_metadata({_META_KEY: json.dumps(meta, sort_keys=True).encode()})
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd", write_page_checksum=True)
+    return sink.getvalue().to_pybytes()
+
+
+def read_chunk(path: Path):
+    """Read one chunk (verifying the page checksums); returns ``(pyarrow.Table, meta dict)``.
+
+    Raises
+    ------
+    OutputError
+        If the file cannot be read or is not a sweep chunk.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path, page_checksum_verification=True)
+    except (OSError, pa.ArrowException) as exc:
+        raise OutputError(f"chunk file {str(path)!r} cannot be read ({exc}); delete it and run again with --resume "
+                          "to recompute it") from None
+    raw = (table.schema.metadata or {}).get(_META_KEY)
+    try:
+        meta = json.loads(raw) if raw is not None else None
+    except ValueError:
+        meta = None
+    if not isinstance(meta, dict):
+        raise OutputError(f"chunk file {str(path)!r} is not a gantrylab sweep chunk (no metadata); move it away")
+    return table, meta
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_chunk(path: Path, *, k: int, start: int, stop: int, spec_hash: str, design_rows: dict[str, np.ndarray],
+                record: dict | None) -> dict:
+    """Validate a finished chunk file; return its manifest record.
+
+    Checks: the checksum and size of the manifest's record (when there is
+    one), that the file reads with valid page checksums, its metadata (spec
+    hash, chunk index, row range), its row count, its run indices, and that its
+    input columns equal the design's rows bit for bit.
+
+    Raises
+    ------
+    OutputError
+        Naming the file and what is wrong; a finished chunk is never deleted or
+        recomputed silently.
+    """
+    name = str(path)
+    fix = "delete it and run again with --resume to recompute it"
+    size = path.stat().st_size
+    digest = sha256_file(path)
+    if record is not None and (record.get("sha256") != digest or record.get("bytes") != size):
+        raise OutputError(f"chunk file {name!r} does not match its checksum in {MANIFEST} (changed or corrupted "
+                          f"since it was written); {fix}")
+    table, meta = read_chunk(path)
+    if meta.get("spec_hash") != spec_hash:
+        raise ConfigFileError(f"chunk file {name!r} belongs to another sweep configuration (spec hash "
+                              f"{str(meta.get('spec_hash'))[:12]}, this one {spec_hash[:12]}); use a new --out")
+    n = stop - start
+    if meta.get("chunk") != k or meta.get("start") != start or meta.get("rows") != n or table.num_rows != n:
+        raise OutputError(f"chunk file {name!r} holds runs {meta.get('start')} + {table.num_rows} (chunk "
+                          f"{meta.get('chunk')}), expected chunk {k}: runs {start} + {n}; {fix}")
+    idx = table.column("run_index").to_numpy()
+    if not np.array_equal(idx, np.arange(start, stop)):
+        raise OutputError(f"chunk file {name!r} has wrong run indices; {fix}")
+    for col, expect in design_rows.items():
+        got = table.column(col).to_numpy() if col in table.column_names else None
+        if got is None or got.tobytes() != np.ascontiguousarray(expect, dtype=float).tobytes():
+            raise OutputError(f"chunk file {name!r}: column {col!r} differs from the design drawn from the seed "
+                              f"(another numpy/scipy version?); {fix}")
+    return {"status": "done", "sha256": digest, "bytes": size, **{k2: meta[k2] for k2 in ("failures", "engine")
+                                                                      if k2 in meta}}
+
+
+def read_rows(out: Path, n_chunks: int):
+    """Every row of a finished sweep as a ``pandas.DataFrame``, in run order.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep folder.
+    n_chunks : int
+        Its number of chunks (``manifest["n_chunks"]``).
+
+    Raises
+    ------
+    OutputError
+        If a chunk is missing or unreadable.
+    """
+    import pyarrow as pa
+
+    tables = [read_chunk(chunk_path(out, k))[0] for k in range(n_chunks)]
+    table = pa.concat_tables(tables).replace_schema_metadata(None)
+    return table.to_pandas()
+
+
+def read_manifest(out: Path) -> dict:
+    """The manifest of a sweep folder.
+
+    Parameters
+    ----------
+    out : Path
+        The sweep folder.
+
+    Raises
+    ------
+    OutputError
+        If it cannot be read or is not a gantrylab sweep manifest.
+    """
+    path = Path(out) / MANIFEST
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise OutputError(f"{str(path)!r} cannot be read ({exc}); the folder does not hold a usable sweep, use a "
+                          "new --out") from None
+    if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
+        raise OutputError(f"{str(path)!r} is not a gantrylab sweep manifest (format {MANIFEST_FORMAT}); use a new "
+                          "--out")
+    return data
+
+
+def folder_entries(out: Path) -> list[str]:
+    """Names in a folder other than the lock file and our temporary files (empty when it does not exist)."""
+    out = Path(out)
+    if not out.exists():
+        return []
+    if not out.is_dir():
+        raise OutputError(f"--out {str(out)!r} is a file, not a folder")
+    return sorted(p.name for p in out.iterdir() if p.name != ".lock" and not _TMP.match(p.name))

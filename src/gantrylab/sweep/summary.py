@@ -1,0 +1,240 @@
+r"""Summary statistics of a sweep: per-metric moments and quantiles, the fraction within the sway bound.
+
+Definitions (also written into ``summary.json``):
+
+* A run *succeeded* when its ``status`` is 1; the statistics of a metric are
+  over the successful runs with a non-NaN value (``n``).
+* ``mean``, ``std`` (sample, ``ddof = 1``), ``min`` and ``max`` are over the
+  finite values; ``n_infinite`` counts the others (a run that never settles has
+  ``settling_time_s = inf``).
+* Quantiles ``q05``, ``q50``, ``q95`` are over all ``n`` values, infinite ones
+  included, by the inverted empirical CDF (``numpy.quantile(...,
+  method="inverted_cdf")``: the smallest value with at least that fraction of
+  runs at or below it), so ``q95 = null`` means more than 5 % never settled.
+  In JSON a non-finite number is ``null``.
+* ``within_sway_bound``: runs that succeeded with ``residual_sway_deg <=
+  sway_bound_deg``, as a count and a fraction of *all* runs (failed runs count
+  as outside), with a 95 % Wilson interval (:meth:`scipy.stats.binomtest`;
+  exact for independent draws, conservative for a Latin hypercube).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+
+import numpy as np
+
+__all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_METRICS", "QUANTILES",
+           "STATUS_TEXT"]
+
+#: The metrics of the text summary and of the histograms.
+KEY_METRICS = ("residual_sway_deg", "max_sway_deg", "overshoot_percent", "settling_time_s", "max_force_N")
+#: Quantiles reported for each metric.
+QUANTILES = {"q05": 0.05, "q50": 0.50, "q95": 0.95}
+#: Meaning of the ``status`` column.
+STATUS_TEXT = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
+               4: "too many steps (max_steps)"}
+
+DEFINITIONS = {
+    "n": "successful runs (status 1) with a non-NaN value",
+    "n_infinite": "of those, values that are not finite (e.g. never settled: settling_time_s = inf)",
+    "mean, std, min, max": "over the finite values; std is the sample standard deviation (ddof = 1)",
+    "q05, q50, q95": "over all n values, infinite included: inverted empirical CDF "
+                     "(numpy.quantile method='inverted_cdf'); null when not finite",
+    "within_sway_bound": "successful runs with residual_sway_deg <= sway_bound_deg, over all runs "
+                         "(failed runs count as outside); ci95: Wilson interval",
+}
+
+
+def _f(x) -> float | None:
+    """A float for JSON: None when not finite."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def metric_stats(values: np.ndarray, ok: np.ndarray) -> dict:
+    """Statistics of one metric column (see the module docstring).
+
+    Parameters
+    ----------
+    values : ndarray
+        The metric of every run.
+    ok : ndarray of bool
+        Which runs succeeded.
+    """
+    v = np.asarray(values, dtype=float)[np.asarray(ok, dtype=bool)]
+    v = v[~np.isnan(v)]
+    fin = v[np.isfinite(v)]
+    out = {"n": int(v.size), "n_infinite": int(v.size - fin.size)}
+    out["mean"] = _f(fin.mean()) if fin.size else None
+    out["std"] = _f(fin.std(ddof=1)) if fin.size > 1 else None
+    out["min"] = _f(fin.min()) if fin.size else None
+    for name, q in QUANTILES.items():
+        out[name] = _f(np.quantile(v, q, method="inverted_cdf")) if v.size else None
+    out["max"] = _f(fin.max()) if fin.size else None
+    return out
+
+
+def _within(df, bound_deg: float) -> dict:
+    from scipy.stats import binomtest
+
+    n = len(df)
+    ok = df["status"].to_numpy() == 1
+    res = df["residual_sway_deg"].to_numpy()
+    with np.errstate(invalid="ignore"):
+        inside = ok & (res <= bound_deg)
+    k = int(inside.sum())
+    ci = binomtest(k, n).proportion_ci(0.95, method="wilson") if n else None
+    return {"count": k, "runs": n, "fraction": k / n if n else None,
+            "ci95": [float(ci.low), float(ci.high)] if ci is not None else None}
+
+
+def summarize(df, spec) -> dict:
+    """Summary statistics of every run of a sweep.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        The rows (as written in the chunks: inputs, metrics, ``status``).
+    spec : SweepSpec
+        The sweep (for the sway bound, the varied fields and the units).
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``runs``, ``failed``, ``failures_by_status``,
+        ``sway_bound_deg``, ``within_sway_bound``, ``metrics`` (per metric:
+        ``unit``, ``n``, ``n_infinite``, ``mean``, ``std``, ``min``, ``q05``,
+        ``q50``, ``q95``, ``max``), ``varied`` (per field: distribution, unit,
+        drawn min and max), ``by_grid_point`` (with grid fields) and
+        ``definitions``.
+    """
+    from ..fast.batch import _METRIC_UNITS, BATCH_FIELDS
+    from ..fast.codegen import METRIC_NAMES
+
+    if len(df) != spec.n_runs or not np.array_equal(df["run_index"].to_numpy(), np.arange(spec.n_runs)):
+        raise ValueError(f"summarize needs the {spec.n_runs} rows of the sweep in run order")
+    status = df["status"].to_numpy()
+    ok = status == 1
+    failures = {f"{int(s)} {STATUS_TEXT.get(int(s), 'unknown')}": int(c)
+                for s, c in zip(*np.unique(status[~ok], return_counts=True))}
+    metrics = {}
+    for m in METRIC_NAMES:
+        metrics[m] = {"unit": _METRIC_UNITS.get(m, ""), **metric_stats(df[m].to_numpy(), ok)}
+    varied = {}
+    for k, d in spec.vary.items():
+        col = df[k].to_numpy()
+        varied[k] = {"distribution": d.describe(), "kind": d.kind, "unit": BATCH_FIELDS[k][1],
+                     "sampling": None if d.kind == "grid" else spec.sampling,
+                     "min": _f(col.min()), "max": _f(col.max())}
+    out = {
+        "title": spec.title,
+        "runs": int(len(df)),
+        "succeeded": int(ok.sum()),
+        "failed": int((~ok).sum()),
+        "failures_by_status": failures,
+        "sway_bound_deg": spec.sway_bound_deg,
+        "within_sway_bound": _within(df, spec.sway_bound_deg),
+        "metrics": metrics,
+        "varied": varied,
+    }
+    if spec.grid_fields:
+        rows = []
+        per = spec.runs or 1  # rows are in run order: grid point g holds runs g*per .. (g+1)*per - 1
+        for g in range(spec.n_grid):
+            sub = df.iloc[g * per:(g + 1) * per]
+            w = _within(sub, spec.sway_bound_deg)
+            sok = sub["status"].to_numpy() == 1
+            rs = metric_stats(sub["residual_sway_deg"].to_numpy(), sok)
+            rows.append({"grid_point": g, **{k: float(sub[k].iloc[0]) for k in spec.grid_fields},
+                         "runs": int(len(sub)), "failed": int((~sok).sum()),
+                         "within_fraction": w["fraction"], "within_ci95": w["ci95"],
+                         "residual_sway_deg_q50": rs["q50"], "residual_sway_deg_q95": rs["q95"],
+                         "max_sway_deg_q95": metric_stats(sub["max_sway_deg"].to_numpy(), sok)["q95"]})
+        out["by_grid_point"] = rows
+    out["definitions"] = DEFINITIONS
+    return out
+
+
+def _num(x, digits: int = 4) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not math.isfinite(x):
+        return "inf"
+    return f"{x:.{digits}g}"
+
+
+def _q(x) -> str:  # a quantile: null means infinite when n > 0
+    return "inf" if x is None else f"{x:.4g}"
+
+
+_COLS = ("metric", "unit", "n", "n_inf", "mean", "std", "min", "q05", "q50", "q95", "max")
+
+
+def _rows(summary: dict, names=None):
+    for m, s in summary["metrics"].items():
+        if names is not None and m not in names:
+            continue
+        q = (lambda x: _q(x)) if s["n"] else (lambda x: "-")
+        yield (m, s["unit"], str(s["n"]), str(s["n_infinite"]), _num(s["mean"]), _num(s["std"]), _num(s["min"]),
+               q(s["q05"]), q(s["q50"]), q(s["q95"]), _num(s["max"]))
+
+
+def _within_line(summary: dict) -> str:
+    w = summary["within_sway_bound"]
+    lo, hi = w["ci95"]
+    return (f"residual sway within {summary['sway_bound_deg']:g} deg: {w['count']}/{w['runs']} runs = "
+            f"{100 * w['fraction']:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %); "
+            f"{summary['failed']} failed run(s)")
+
+
+def summary_markdown(summary: dict) -> str:
+    """The summary as Markdown: the sway-bound line, the metric table, the grid table."""
+    lines = [f"# Sweep summary{': ' + summary['title'] if summary.get('title') else ''}", "",
+             f"{summary['runs']} runs; " + _within_line(summary) + ".", "", "## Varied fields", "",
+             "| field | unit | distribution | sampling | min | max |", "|---|---|---|---|---|---|"]
+    for k, v in summary["varied"].items():
+        lines.append(f"| `{k}` | {v['unit']} | {v['distribution']} | {v['sampling'] or '-'} | {_num(v['min'])} | "
+                     f"{_num(v['max'])} |")
+    lines += ["", "## Metrics", "", "| " + " | ".join(_COLS) + " |", "|" + "---|" * len(_COLS)]
+    for r in _rows(summary):
+        lines.append("| `" + r[0] + "` | " + " | ".join(r[1:]) + " |")
+    if summary.get("by_grid_point"):
+        grid = summary["by_grid_point"]
+        keys = [k for k in grid[0] if k not in ("grid_point", "runs", "failed", "within_fraction", "within_ci95",
+                                                 "residual_sway_deg_q50", "residual_sway_deg_q95",
+                                                 "max_sway_deg_q95")]
+        head = ["grid point", *keys, "runs", "failed", "within bound", "95 % CI", "residual sway q50 [deg]",
+                "residual sway q95 [deg]", "max sway q95 [deg]"]
+        lines += ["", "## By grid point", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for g in grid:
+            lo, hi = g["within_ci95"]
+            lines.append("| " + " | ".join([str(g["grid_point"]), *(f"{g[k]:.6g}" for k in keys), str(g["runs"]),
+                                            str(g["failed"]), f"{100 * g['within_fraction']:.1f} %",
+                                            f"{100 * lo:.1f}-{100 * hi:.1f} %", _q(g["residual_sway_deg_q50"]),
+                                            _q(g["residual_sway_deg_q95"]), _q(g["max_sway_deg_q95"])]) + " |")
+    lines += ["", "## Definitions", ""] + [f"- **{k}**: {v}" for k, v in summary["definitions"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def summary_csv(summary: dict) -> str:
+    """The metric table as CSV (full precision; empty cell: not finite or no value)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["metric", "unit", "n", "n_infinite", "mean", "std", "min", "q05", "q50", "q95", "max"])
+    for m, s in summary["metrics"].items():
+        w.writerow([m, s["unit"], s["n"], s["n_infinite"],
+                    *("" if s[k] is None else repr(s[k]) for k in ("mean", "std", "min", "q05", "q50", "q95", "max"))])
+    return buf.getvalue()
+
+
+def summary_text(summary: dict, names=KEY_METRICS) -> str:
+    """A few lines for the terminal: the sway-bound line and a table of the key metrics."""
+    rows = [_COLS] + list(_rows(summary, names))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(_COLS))]
+    lines = ["  " + _within_line(summary)]
+    for r in rows:
+        lines.append("  " + "  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+    return "\n".join(lines)
