@@ -611,3 +611,22 @@ def test_public_api_is_documented(name, fn, doc):
     """As tests/test_api.py does for the top-level API: a docstring naming every parameter."""
     assert doc, f"{name} has no docstring"
     _documented(name, fn, doc)
+
+
+def test_gantrylab_sweep_command(tmp_path, capsys):
+    """`gantrylab sweep` (the main CLI) runs a sweep, refuses to overwrite it, and resumes it."""
+    from gantrylab.cli import main
+
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(toml_text(BASE))
+    out = tmp_path / "out"
+    assert main(["sweep", str(cfg), "--out", str(out), "--scheduler", "sync", "--quiet", "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert (out / "manifest.json").exists()
+    assert main(["sweep", str(cfg), "--out", str(out), "--scheduler", "sync", "--quiet"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["sweep", str(cfg), "--out", str(out), "--scheduler", "sync", "--quiet", "--resume", "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["chunks"] == {"total": first["chunks"]["total"], "computed": 0, "reused": first["chunks"]["total"]}
+    for key in ("runs", "succeeded", "metrics", "within_sway_bound", "spec_hash"):
+        assert again[key] == first[key], key
