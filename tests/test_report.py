@@ -38,7 +38,7 @@ def test_reproduce_completes_with_every_stage(short_rope):
     assert all(s["ok"] for s in summary["stages"].values())
     assert (out / "report.html").exists() and (out / "report.md").exists()
     assert json.loads((out / "summary.json").read_text())["exit_code"] == 0
-    assert any(line.startswith("[18/18]") for line in lines)          # staged progress lines
+    assert any(line.startswith("[19/19]") for line in lines)          # staged progress lines
     assert "Wrote" in text and "report.html" in text
     for f in summary["files"]:                                          # the listing is what is on disk
         assert (out / f).exists(), f
@@ -82,6 +82,29 @@ def test_summary_states_the_paper_gains_plainly(short_rope):
     if not pg["stable"]:
         assert "UNSTABLE" in page and f"{pg['max_real_part_1_s']:+.3f} 1/s" in page
     assert summary["findings"]["tuned_gains"]["stable"]
+
+
+def test_beyond_the_paper_section_is_computed_in_the_run(short_rope):
+    """Section 8: the comparison's table, figures and conclusions come from the stage's own summary."""
+    _, out, summary, _, _ = short_rope
+    bp = summary["stages"]["beyond the paper"]
+    page = (out / "report.html").read_text()
+    md = (out / "report.md").read_text()
+    assert 'id="beyond"' in page and "## 8. Beyond the paper" in md
+    for line in bp["conclusions"]["lines"]:
+        assert line in md
+    rows = [r for r in bp["rows"] if r["status"] == "ok" and r["plant"] == "nominal"]
+    assert rows and {r["crane"] for r in rows} == {"paper", "light"}
+    for key, opt in bp["optima"].items():
+        if key.endswith("/nominal"):
+            assert f"T* = {opt['nominal_s']:.3f} s" in md
+    for r in rows:
+        if r["move_time_s"] is not None:
+            assert f"{r['move_time_s']:.3f}" in md
+    for f in bp["files"]:
+        assert (out / f).exists(), f
+    assert "Controllers compared, light crane, 0.5 m" in page and "Robustness, paper crane, 0.5 m" in page
+    assert summary["findings"]["beyond_the_paper"]["fastest_nominal"]
 
 
 def test_html_is_self_contained(short_rope):

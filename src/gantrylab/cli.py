@@ -169,6 +169,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes for the independent stages (default 2)")
     _common(p, "out")
 
+    from .compare import cli as compare_cli
+
+    p = sub.add_parser("compare", help=compare_cli.HELP)
+    _common(p, "out/compare")
+    compare_cli.add_arguments(p)
+
     from .sweep import cli as sweep_cli
 
     p = sub.add_parser("sweep", help="Monte-Carlo and grid sweeps of the closed loop from a TOML file "
@@ -269,6 +275,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                                     TanhPath(d=args.distance, T=args.duration, alpha=args.alpha))
             summary, text = run_crosscheck(params, out, run=args.run, tolerance=args.tolerance,
                                            timestep=args.timestep, controller=controller, t_end=args.t_end)
+        elif args.command == "compare":
+            from .compare.cli import run_command as run_compare_command
+
+            summary, text = run_compare_command(args, params)
         elif args.command == "reproduce":
             from .report.pipeline import run_reproduce
 

@@ -206,6 +206,20 @@ def findings(results: dict, params, gains: dict) -> dict:
         changed = ", ".join(f"{k} = {v:g}" for k, v in params.as_dict().items() if PRESETS["paper"].get(k) != v)
         lines.insert(0, f"This run changes the paper's Table 1 ({changed}): the paper's printed numbers are for its "
                         "own parameters, so disagreements with them below are expected.")
+    bp = _ok(results, "beyond the paper")
+    if bp:
+        c = bp["conclusions"]
+        f["beyond_the_paper"] = {k: v for k, v in c.items() if k != "lines"}
+        good = [x for x in c.get("fast_and_robust", []) if x["holds"]]
+        opt = "; ".join(f"{x['crane']} crane {x['distance_m']:g} m T* = {x['optimum_s']:.3f} s"
+                        for x in c.get("fastest_nominal", []))
+        lines.append("Beyond the paper (Section 8): the time-optimal move under |F| ≤ "
+                     f"{bp['options']['force_limit_N']:g} N sets the limit ({opt}); "
+                     + ("within 1.3 T* with residual sway < 0.1°, and < 0.5° with the rope ±20 %: "
+                        + ", ".join(f"{x['controller']} on the {x['crane']} crane ({x['ratio']:.2f} T*)" for x in good)
+                        if good else "no controller is within 1.3 T* with residual sway < 0.1° and < 0.5° with the "
+                                     "rope ±20 %")
+                     + ".")
     a = _ok(results, "audit")
     if a:
         f["audit"] = a["counts"]
@@ -328,6 +342,83 @@ def _s(results, name) -> dict:
     return results.get(name) if results.get(name, {}).get("ok") else {}
 
 
+def _ms(v, fmt=".3f", none="not arrived") -> str:
+    return none if v is None else format(v, fmt)
+
+
+def _beyond(doc: _Doc, bp: dict) -> None:
+    """Section 8: the comparison of controllers (issue 8), from the stage's summary."""
+    doc.heading(2, "8. Beyond the paper: anti-sway controllers against the time-optimal limit", "beyond")
+    if not bp:
+        doc.para("The comparison stage failed in this run.", "fail")
+        return
+    o = bp["options"]
+    sub = bp.get("subset", {})
+    plants = ", ".join(f"{p} ×{f:g}" for p, f in o["perturbations"])
+    doc.para(f"Every controller designed on the nominal crane for a rest-to-rest move of "
+             f"{', '.join(f'{d:g}' for d in o['distances_m'])} m with |F| ≤ {o['force_limit_N']:g} N, then run unchanged "
+             f"on the nominal plant and on the perturbed plants ({plants}), on the paper's crane and on a lightly "
+             f"damped variant with a frictionless pivot (b1 = {o['light_b1']:g}): with the paper's b1 the sway is "
+             "overdamped and dies out by itself, which hides what anti-sway control is for. Move time: x within "
+             f"±{o['x_band_m'] * 1e3:g} mm of d and |θ| < {o['theta_band_deg']:g}° from then to the end of the "
+             f"{o['t_end_s']:g} s run (sampled every {o['dt_s'] * 1e3:g} ms); residual sway: max |θ| after the "
+             "controller's planned end of the move; T*: the time-optimal move of the nominal crane (CasADi/IPOPT). "
+             f"This report runs a subset ({len(bp['rows'])} runs, computed in {bp['seconds']:.0f} s): "
+             + ("the 0.5 m move with the rope-length perturbations" if sub else "as configured")
+             + "; gantrylab compare runs the full set (0.2, 0.5 and 1.0 m, rope ±20 %, sphere mass ±50 %, and each "
+               "perturbed plant's own time-optimal move).")
+    doc.bullets(bp["conclusions"]["lines"], "summary")
+    rows = bp["rows"]
+    variants = list(dict.fromkeys(r["plant"] for r in rows if r["plant"] != "nominal"))
+    from ..compare.scenarios import CRANES
+
+    for crane in o["cranes"]:
+        for d in o["distances_m"]:
+            nom = [r for r in rows if r["crane"] == crane and r["distance_m"] == d and r["plant"] == "nominal"]
+            if not nom:
+                continue
+            t_opt = bp["optima"][f"{crane}/d={d:g}/nominal"]["nominal_s"]
+            table = []
+            for r in nom:
+                if r["status"] != "ok":
+                    table.append([r["label"], r["status"], "-", "-", "-", "-", "-", r["note"]])
+                    continue
+                table.append([r["label"], _ms(r["move_time_s"]), _ms(r["ratio_nominal"], ".2f", "-"),
+                              float(f"{r['residual_sway_deg']:.3g}"), float(f"{r['max_sway_deg']:.3g}"),
+                              round(r["peak_force_N"], 3), float(f"{r['control_energy_N2s']:.3g}"), r["note"]])
+            doc.table(["controller", "move time [s]", "/ T*", "residual sway [°]", "max sway [°]", "peak |F| [N]",
+                       "∫F² dt [N² s]", "note"], table,
+                      caption=f"{d:g} m move, {CRANES[crane]}, nominal plant (T* = {t_opt:.3f} s)")
+            rob = []
+            for label in dict.fromkeys(r["label"] for r in nom if r["status"] == "ok"):
+                cells = [label]
+                for v in variants:
+                    r = next((x for x in rows if x["crane"] == crane and x["distance_m"] == d and x["plant"] == v
+                              and x["label"] == label), None)
+                    ok = r is not None and r["status"] == "ok"
+                    cells += [float(f"{r['residual_sway_deg']:.3g}") if ok else "-",
+                              _ms(r["ratio_nominal"], ".2f", "not arrived") if ok else "-"]
+                rob.append(cells)
+            if variants:
+                doc.table(["controller"] + [h for v in variants for h in (f"{v}: residual sway [°]", f"{v}: / T*")],
+                          rob, caption=f"{d:g} m move, {CRANES[crane]}: the same controllers on the perturbed plants "
+                                       "(T* of the nominal crane)")
+            stems = [f[:-4] for f in bp.get("files", []) if f.endswith(".png") and f"_{crane}_d{d:g}" in f]
+            over = [st for st in stems if "overlay" in st]
+            robs = [st for st in stems if "robustness" in st]
+            if over:
+                doc.figure(f"Controllers compared, {crane} crane, {d:g} m", over,
+                           f"x(t), θ(t) and F(t) of every controller on the nominal plant ({CRANES[crane]}); the legend gives "
+                           f"each move time (T* = {t_opt:.3f} s).")
+            if robs:
+                doc.figure(f"Robustness, {crane} crane, {d:g} m", robs,
+                           "Residual sway (log scale) and move time relative to T* when the plant differs from the "
+                           "design crane.")
+    na = {k: v for k, v in bp.get("availability", {}).items() if v != "available"}
+    if na:
+        doc.para("Not available in this run: " + "; ".join(f"{k} ({v})" for k, v in na.items()) + ".")
+
+
 def build_report(summary: dict, root: Path) -> list[Path]:
     """Write ``report.html`` and ``report.md`` into ``root`` from the run's summary.
 
@@ -366,7 +457,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
             "<li><a href=\"#modes\">Oscillations (Section 4)</a></li>"
             "<li><a href=\"#pid\">PID control (Section 5; Tables 3-4; Figs. 9-13)</a></li>"
             "<li><a href=\"#audit\">Audit of the printed formulas</a></li>"
-            "<li><a href=\"#animation\">Animations</a></li><li><a href=\"#files\">Files</a></li></ol></nav>")
+            "<li><a href=\"#animation\">Animations</a></li><li><a href=\"#beyond\">Beyond the paper: controllers "
+            "compared</a></li><li><a href=\"#files\">Files</a></li></ol></nav>")
 
     # 1 the crane
     doc.heading(2, "1. The crane", "crane")
@@ -607,8 +699,11 @@ def build_report(summary: dict, root: Path) -> list[Path]:
     doc.para("Any run a command wrote can be animated: gantrylab animate RUN.csv (columns t [s], theta [rad], x [m], "
              "optional x_ref [m]).")
 
-    # 8 files and timing
-    doc.heading(2, "8. Files and timing", "files")
+    # 8 beyond the paper
+    _beyond(doc, _s(R, "beyond the paper"))
+
+    # 9 files and timing
+    doc.heading(2, "9. Files and timing", "files")
     rows = [[name, "ok" if s["ok"] else "FAILED: " + s["error"], round(s["seconds"], 2), len(s.get("files", []))]
             for name, s in R.items()]
     doc.table(["stage", "result", "seconds", "files"], rows,

@@ -293,6 +293,21 @@ def animation_closed_loop(ctx: StageContext, deps: dict) -> dict:
     return {"files": [str(f) for f in files], "speed": 1.0, "fps": 10.0}
 
 
+#: What the report's comparison runs: a subset of ``gantrylab compare`` (which runs 0.2, 0.5, 1.0 m,
+#: the rope and the sphere-mass perturbations, and each perturbed plant's own optimum).
+COMPARE_SUBSET = {"distances": (0.5,), "perturbations": (("l", 0.8), ("l", 1.2)), "own_optimum": False}
+
+
+def beyond_the_paper(ctx: StageContext, deps: dict) -> dict:
+    """Beyond the paper (issue 8): every controller on the 0.5 m move, both cranes, nominal and rope +-20 %."""
+    from ..compare.run import run_compare
+
+    summary = _clean(run_compare(ctx.params, ctx.root / "compare", **COMPARE_SUBSET)[0])
+    summary["subset"] = {k: (list(map(list, v)) if k == "perturbations" else (list(v) if isinstance(v, tuple) else v))
+                         for k, v in COMPARE_SUBSET.items()}
+    return summary
+
+
 #: The pipeline, in the paper's order.  ``cost`` is a rough time [s] used to start long stages first.
 STAGES: tuple[Stage, ...] = (
     Stage("derivation", "derivation", derivation, cost=3.3),
@@ -314,6 +329,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("animation (free)", "animation", animation_free, after=("free response",), cost=2.5),
     Stage("animation (closed loop)", "animation", animation_closed_loop, after=("closed loop (tuned gains)",),
           cost=3.0),
+    Stage("beyond the paper", "compare", beyond_the_paper, cost=40.0),
 )
 
 

@@ -1,0 +1,113 @@
+"""The ``gantrylab compare`` command's options and job, for ``gantrylab.cli`` to wire.
+
+In ``cli.build_parser``::
+
+    from .compare import cli as compare_cli
+    p = sub.add_parser("compare", help=compare_cli.HELP)
+    _common(p, "out/compare")          # first: --params, --preset, --set, --out, --json
+    compare_cli.add_arguments(p)       # then the comparison's options (it skips --out/--json if present)
+
+and in ``cli.main``::
+
+    elif args.command == "compare":
+        from .compare.cli import run_command
+        summary, text = run_command(args, params)
+
+``run_command`` takes ``args.out`` (from ``_common``; ``out/compare`` if absent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from ..errors import OptionError
+from ..params import CraneParams
+from .controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
+from .run import CRANE_CHOICES, run_compare
+from .scenarios import DISTANCES, FORCE_LIMIT, check_distances, check_force_limit
+
+__all__ = ["HELP", "add_arguments", "run_command", "parse_distances"]
+
+HELP = "compare anti-sway controllers on the standard moves, nominal and perturbed, against the time-optimal limit"
+
+
+def parse_distances(text: str) -> tuple[float, ...]:
+    """``"0.2,0.5,1"`` -> ``(0.2, 0.5, 1.0)``.
+
+    Raises
+    ------
+    OptionError
+        Unless comma-separated finite numbers > 0 [m].
+    """
+    try:
+        values = tuple(float(v) for v in str(text).split(",") if v.strip())
+    except ValueError:
+        raise OptionError(f"--distances {text!r} is invalid; allowed: comma-separated numbers > 0 [m]") from None
+    if not values or not all(math.isfinite(v) and v > 0 for v in values):
+        raise OptionError(f"--distances {text!r} is invalid; allowed: comma-separated finite numbers > 0 [m]")
+    return check_distances(values)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``gantrylab compare`` to a (sub)parser.
+
+    ``--distances`` (m, comma-separated), ``--controllers`` (comma-separated registry names or
+    ``all``), ``--force-limit`` (N), ``--crane paper|light|both``, ``--light-b1``, ``--t-end``,
+    ``--dt``, ``--no-own-optimum``, ``--no-figures``; and ``--out``, ``--json`` if the parser does
+    not have them yet (the CLI adds them with its common options).
+    """
+    g = parser.add_argument_group("comparison")
+    g.add_argument("--distances", default=",".join(f"{d:g}" for d in DISTANCES),
+                   help="comma-separated move distances [m] (default 0.2,0.5,1)")
+    g.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
+                   help="comma-separated controllers, or 'all'; known: " + ", ".join(REGISTRY)
+                        + " (default: all but the open-loop shapers)")
+    g.add_argument("--force-limit", default=FORCE_LIMIT, type=float, help="|F| limit [N] (default 2)")
+    g.add_argument("--crane", default="both", choices=tuple(CRANE_CHOICES),
+                   help="paper: Table 1 with b1 = 0.1 (overdamped sway); light: frictionless pivot (sway rings); "
+                        "both (default)")
+    g.add_argument("--light-b1", default=0.0, type=float,
+                   help="pivot friction of the light crane [N m s/rad] (default 0)")
+    g.add_argument("--t-end", default=10.0, type=float, help="length of each run [s] (default 10)")
+    g.add_argument("--dt", default=1e-3, type=float, help="sampling of the metrics [s] (default 0.001)")
+    g.add_argument("--no-own-optimum", action="store_true",
+                   help="do not solve the time-optimal move of each perturbed plant (ratios to the nominal one only)")
+    g.add_argument("--no-figures", action="store_true", help="write the tables only")
+    have = {a for action in parser._actions for a in action.option_strings}
+    if "--out" not in have:
+        parser.add_argument("--out", default="out/compare", help="output folder (default out/compare)")
+    if "--json" not in have:
+        parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+
+
+def run_command(args: argparse.Namespace, params: CraneParams) -> tuple[dict, str]:
+    """Run ``gantrylab compare`` from parsed arguments.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        From a parser set up with :func:`add_arguments`.
+    params : CraneParams
+        The crane (``--params``/``--set`` already applied).
+
+    Returns
+    -------
+    (summary, text)
+        As :func:`~gantrylab.compare.run.run_compare`; ``summary["json"]`` is what ``--json`` prints.
+
+    Raises
+    ------
+    OptionError
+        On a bad option (names it and its allowed range).
+    """
+    distances = parse_distances(args.distances)
+    controllers = resolve_controllers(args.controllers)
+    force_limit = check_force_limit(args.force_limit)
+    if not (math.isfinite(args.light_b1) and args.light_b1 >= 0):
+        raise OptionError(f"--light-b1 {args.light_b1!r} is invalid; allowed: a finite number >= 0 [N m s/rad]")
+    out = Path(getattr(args, "out", None) or "out/compare")
+    return run_compare(params, out, distances=distances, controllers=controllers, force_limit=force_limit,
+                       cranes=args.crane, light_b1=args.light_b1, dt=args.dt, t_end=args.t_end,
+                       own_optimum=not args.no_own_optimum, figures=not args.no_figures)

@@ -1,0 +1,286 @@
+r"""The registry of compared controllers: each designed on the nominal crane for a distance and a force limit.
+
+Every builder takes the nominal forced crane, the distance ``d`` [m] and the
+force limit ``force_limit`` [N] and returns a :class:`Design`: a
+:class:`~gantrylab.control.base.Controller` and its planned end of the move.
+The comparison runs every controller through
+:class:`~gantrylab.compare.designs.Saturated`, so each sees the same limit
+(:attr:`Design.saturates_itself` says whether it limits itself anyway).
+
+=================  ==========================================================================
+name               design
+=================  ==========================================================================
+``pid``            the paper's two-PID structure with the ``tuned`` gains on the tanh path;
+                   the path as steep as 90 % of the limit allows on the nominal model
+``lqr``            LQR state feedback (:class:`~gantrylab.control.lqr.LQRTracker`) on the same path
+``unshaped+lqr``   rigid-body bang-bang force at 90 % of the limit as feed-forward, LQR around
+                   the nominal motion (:class:`~gantrylab.compare.designs.FeedforwardLQR`)
+``zv+lqr`` ...     the same bang-bang force convolved with a ZV, ZVD, EI or 2EI shaper designed
+                   on the sway mode of the linearised nominal crane (frequency and damping from
+                   its eigenvalues), LQR around the nominal motion
+``to+lqr``         the time-optimal profile at 90 % of the limit as feed-forward, LQR around it
+``time-optimal``   the time-optimal rest-to-rest force profile at the full limit, open loop
+``flatness``       flatness feed-forward with feedback (:mod:`gantrylab.control.flatness`)
+``mpc``            model-predictive control (:mod:`gantrylab.control.mpc`)
+``unshaped`` ...   (not in the default set) the bang-bang or shaped force alone, open loop
+=================  ==========================================================================
+
+The 10 % kept by the feed-forward designs is room for their feedback.  The LQR
+weights are one set for every LQR-based design (:data:`LQR_Q`, :data:`LQR_R`).
+``flatness`` and ``mpc`` are imported when used; if their modules (or their
+``make_controller`` factories) do not exist, they are reported as not available.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..control.base import Controller
+from ..errors import GantrylabError, OptionError
+from ..model.numeric import NumericModel
+from .designs import (FeedforwardLQR, rigid_bang_bang, rigid_body, shaped_force, sway_mode,
+                      tanh_path_for_limit)
+
+__all__ = ["Design", "ControllerSpec", "NotApplicable", "NotAvailable", "REGISTRY", "DEFAULT_CONTROLLERS",
+           "LQR_Q", "LQR_R", "HEADROOM", "DesignCache", "resolve_controllers", "availability"]
+
+#: LQR state weight diag(theta, theta_dot, x, x_dot) and input weight of every LQR-based design.
+LQR_Q = (1e4, 1.0, 1e5, 100.0)
+LQR_R = 1.0
+#: Fraction of the force limit a feed-forward (or the tanh path) may use; the rest is for feedback.
+HEADROOM = 0.9
+
+
+class NotApplicable(GantrylabError):
+    """The design does not exist for this crane (e.g. a shaper for an overdamped sway)."""
+
+
+class NotAvailable(GantrylabError):
+    """The controller's module is not installed or not written yet."""
+
+
+@dataclass
+class Design:
+    """A controller designed for one move.
+
+    Attributes
+    ----------
+    controller : Controller
+        The controller (its output is clipped at the limit by the comparison).
+    planned_end : float or None
+        When its design says the move is over [s] (None: unknown; the comparison then
+        takes its move time on the nominal plant).
+    saturates_itself : bool
+        Whether the controller keeps |F| within the limit by itself.
+    path : TanhPath or None
+        The reference path, if it follows one (for the control issue's tracking metrics).
+    info : dict
+        Design data for the record (JSON-ready).
+    """
+
+    controller: Controller
+    planned_end: float | None
+    saturates_itself: bool
+    path: object = None
+    info: dict = field(default_factory=dict)
+
+
+class DesignCache:
+    """Memoises the expensive designs of one comparison run (time-optimal moves, LQR gains, paths)."""
+
+    def __init__(self) -> None:
+        self._store: dict = {}
+        self.hits = 0
+        self.misses = 0
+
+    def get(self, key, make: Callable):
+        """The value stored under ``key``, made by ``make()`` the first time."""
+        if key in self._store:
+            self.hits += 1
+            return self._store[key]
+        self.misses += 1
+        self._store[key] = value = make()
+        return value
+
+    # the shared designs ---------------------------------------------------------------------------
+    def time_optimal(self, model: NumericModel, d: float, force: float):
+        """:func:`~gantrylab.control.optimal.time_optimal_move` of ``model`` (cached)."""
+        from ..control.optimal import time_optimal_move
+
+        return self.get(("to", model.params, float(d), float(force)),
+                        lambda: time_optimal_move(model, float(d), force_limit=float(force)))
+
+    def lqr(self, model: NumericModel):
+        """:func:`~gantrylab.control.lqr.lqr_gain` with :data:`LQR_Q`, :data:`LQR_R` (cached)."""
+        from ..control.lqr import lqr_gain
+
+        return self.get(("lqr", model.params), lambda: lqr_gain(model, Q=list(LQR_Q), R=LQR_R))
+
+    def path(self, model: NumericModel, d: float, force_limit: float):
+        """The tanh path needing at most ``HEADROOM * force_limit`` on the nominal model (cached)."""
+        return self.get(("path", model.params, float(d), float(force_limit)),
+                        lambda: tanh_path_for_limit(model, float(d), HEADROOM * force_limit))
+
+
+def _path_end(path, band=2e-3) -> float:
+    """When the tanh path enters ``d ± band`` for good: d/2 (1 - tanh(alpha (t - T/2))) = band."""
+    return float(path.T / 2 + np.arctanh(1 - 2 * band / path.d) / path.alpha)
+
+
+def _pid(model, d, force_limit, cache):
+    from ..control.law import TwoLoopPID, gains_preset
+
+    from ..analysis.stability import stability
+
+    gains = gains_preset("tuned").replace(limit=force_limit)
+    rep = cache.get(("pid-stability", model.params), lambda: stability(model, gains))
+    if not rep.stable:
+        raise NotApplicable(f"the 'tuned' gains (tuned on the paper's crane) do not stabilise this crane: "
+                            f"linearised loop max Re = {rep.max_real_part:+.3f} 1/s at "
+                            f"{rep.slowest_frequency:.2f} rad/s (re-tune them for it with gantrylab tune)")
+    path = cache.path(model, d, force_limit)
+    return Design(TwoLoopPID(model, gains, path), _path_end(path), True, path,
+                  {"path": path.describe(), "gains": "tuned", "path_peak_force_N": HEADROOM * force_limit})
+
+
+def _lqr(model, d, force_limit, cache):
+    from ..control.lqr import LQRTracker
+
+    path = cache.path(model, d, force_limit)
+    des = cache.lqr(model)
+    return Design(LQRTracker(model, des, path, limit=force_limit), _path_end(path), True, path,
+                  {"path": path.describe(), "K": des.K[0].tolist(), "Q_diag": list(LQR_Q), "R": LQR_R})
+
+
+def _shaped(kind: str | None, feedback: bool):
+    def build(model, d, force_limit, cache):
+        from ..control.shaping import design_shaper
+
+        shaper = None
+        info: dict = {"base": f"rigid-body bang-bang at {HEADROOM:g} x {force_limit:g} N"}
+        if kind is not None:
+            mode = sway_mode(model)
+            if mode is None:
+                from ..analysis.stability import linearize
+
+                ev = np.linalg.eigvals(np.asarray(linearize(model).A))
+                raise NotApplicable("no oscillatory sway mode to shape: the forced crane's poles are real ("
+                                    + ", ".join(f"{e.real:.3g}" for e in sorted(ev, key=lambda e: e.real))
+                                    + " 1/s), the sway is overdamped")
+            shaper = design_shaper(kind, *mode)
+            info.update({"shaper": kind, "omega_rad_s": mode[0], "zeta": mode[1],
+                         "impulse_times_s": shaper.times.tolist(), "amplitudes": shaper.amplitudes.tolist()})
+        force = shaped_force(rigid_bang_bang(rigid_body(model), d, HEADROOM * force_limit), shaper)
+        K = cache.lqr(model).K[0] if feedback else None
+        if feedback:
+            info["K"] = K.tolist()
+        return Design(FeedforwardLQR(model, force, K, d), float(force.switch_times[-1]), not feedback, None, info)
+    return build
+
+
+def _to_lqr(model, d, force_limit, cache):
+    mv = cache.time_optimal(model, d, HEADROOM * force_limit)
+    K = cache.lqr(model).K[0]
+    return Design(FeedforwardLQR(model, mv.controller(), K, d), mv.T, False, None,
+                  {"feed_forward": f"time-optimal at {HEADROOM:g} x {force_limit:g} N", "T_ff_s": mv.T,
+                   "K": K.tolist()})
+
+
+def _time_optimal(model, d, force_limit, cache):
+    mv = cache.time_optimal(model, d, force_limit)
+    return Design(mv.controller(), mv.T, False, None,
+                  {"T_s": mv.T, "solver": mv.solver, "verification": mv.verification,
+                   "max_profile_force_N": float(np.max(np.abs(mv.force)))})
+
+
+def _external(module: str):
+    def build(model, d, force_limit, cache):
+        try:
+            mod = importlib.import_module(f"gantrylab.control.{module}")
+        except ImportError as exc:
+            raise NotAvailable(f"not available: gantrylab.control.{module} cannot be imported ({exc})") from None
+        make = getattr(mod, "make_controller", None)
+        if make is None:
+            raise NotAvailable(f"not available: gantrylab.control.{module} has no make_controller")
+        ctl = make(model, d, force_limit=force_limit)
+        planned = getattr(ctl, "move_time", None)
+        limit = getattr(ctl, "limit", None) or getattr(ctl, "force_limit", None)
+        info = {"module": f"gantrylab.control.{module}"}
+        if planned is not None:
+            info["move_time_s"] = float(planned)
+        return Design(ctl, None if planned is None else float(planned),
+                      limit is not None and float(limit) <= force_limit, None, info)
+    return build
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One entry of the registry: name, label for tables and figures, builder and whether it is default."""
+
+    name: str
+    label: str
+    build: Callable
+    default: bool = True
+    family: str = ""
+
+
+REGISTRY: dict[str, ControllerSpec] = {s.name: s for s in (
+    ControllerSpec("pid", "two-PID (tuned), tanh path", _pid, family="path"),
+    ControllerSpec("lqr", "LQR, tanh path", _lqr, family="path"),
+    ControllerSpec("unshaped+lqr", "bang-bang + LQR", _shaped(None, True), family="shaped"),
+    ControllerSpec("zv+lqr", "ZV + LQR", _shaped("ZV", True), family="shaped"),
+    ControllerSpec("zvd+lqr", "ZVD + LQR", _shaped("ZVD", True), family="shaped"),
+    ControllerSpec("ei+lqr", "EI + LQR", _shaped("EI", True), family="shaped"),
+    ControllerSpec("2ei+lqr", "2EI + LQR", _shaped("2EI", True), family="shaped"),
+    ControllerSpec("to+lqr", "time-optimal (90 %) + LQR", _to_lqr, family="feed-forward"),
+    ControllerSpec("flatness", "flatness + feedback", _external("flatness"), family="external"),
+    ControllerSpec("mpc", "MPC", _external("mpc"), family="external"),
+    ControllerSpec("time-optimal", "time-optimal (open loop)", _time_optimal, family="optimal"),
+    ControllerSpec("unshaped", "bang-bang (open loop)", _shaped(None, False), default=False, family="open loop"),
+    ControllerSpec("zv", "ZV (open loop)", _shaped("ZV", False), default=False, family="open loop"),
+    ControllerSpec("zvd", "ZVD (open loop)", _shaped("ZVD", False), default=False, family="open loop"),
+    ControllerSpec("ei", "EI (open loop)", _shaped("EI", False), default=False, family="open loop"),
+    ControllerSpec("2ei", "2EI (open loop)", _shaped("2EI", False), default=False, family="open loop"),
+)}
+
+#: The controllers compared by default (in table order).
+DEFAULT_CONTROLLERS = tuple(n for n, s in REGISTRY.items() if s.default)
+
+
+def resolve_controllers(names=None) -> tuple[str, ...]:
+    """Validate controller names (default :data:`DEFAULT_CONTROLLERS`); ``"all"`` means every entry.
+
+    Raises
+    ------
+    OptionError
+        On an unknown name (lists the allowed ones) or an empty list.
+    """
+    if names is None:
+        return DEFAULT_CONTROLLERS
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    names = list(names)
+    if names == ["all"]:
+        return tuple(REGISTRY)
+    if not names:
+        raise OptionError(f"controllers is empty; allowed: {', '.join(REGISTRY)} (or all)")
+    for n in names:
+        if n not in REGISTRY:
+            raise OptionError(f"controller = {n!r} is unknown; allowed: {', '.join(REGISTRY)} (or all)")
+    return tuple(dict.fromkeys(names))
+
+
+def availability() -> dict[str, str]:
+    """For each external controller, ``"available"`` or why it is not (the module is imported to check)."""
+    out = {}
+    for name, module in (("flatness", "flatness"), ("mpc", "mpc")):
+        try:
+            mod = importlib.import_module(f"gantrylab.control.{module}")
+            out[name] = "available" if hasattr(mod, "make_controller") else "not available: no make_controller"
+        except ImportError as exc:
+            out[name] = f"not available: {exc}"
+    return out

@@ -1,0 +1,349 @@
+"""Outputs of the comparison: the table (Markdown, CSV, JSON) and the figures.
+
+Nothing here computes a result: it formats and draws a
+:class:`~gantrylab.compare.run.Comparison`.  Figures are
+:class:`matplotlib.figure.Figure` objects (no pyplot), written as PNG and SVG
+with :func:`gantrylab.plotting.save_figure`; text files are written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..io import write_json, write_text
+from .controllers import REGISTRY
+from .scenarios import CRANES
+
+__all__ = ["CSV_COLUMNS", "write_outputs", "overlay_plot", "robustness_plot", "nominal_table",
+           "robustness_table", "markdown_table"]
+
+#: CSV columns: (row key, header with unit).
+CSV_COLUMNS = [
+    ("crane", "crane"), ("distance_m", "distance [m]"), ("plant", "plant"), ("parameter", "parameter"),
+    ("factor", "factor"), ("controller", "controller"), ("label", "label"), ("status", "status"),
+    ("move_time_s", "move time [s]"), ("arrived", "arrived"), ("optimum_nominal_s", "T* nominal [s]"),
+    ("optimum_own_s", "T* own plant [s]"), ("ratio_nominal", "move time / T* nominal"),
+    ("ratio_own", "move time / T* own plant"), ("residual_sway_deg", "residual sway [deg]"),
+    ("residual_from_s", "residual measured from [s]"), ("max_sway_deg", "max sway [deg]"),
+    ("peak_force_N", "peak |F| [N]"), ("raw_peak_force_N", "raw peak |F| before clipping [N]"),
+    ("time_at_limit_s", "time at the force limit [s]"), ("control_energy_N2s", "control energy int F^2 dt [N^2 s]"),
+    ("mechanical_work_J", "mechanical work int |F v| dt [J]"), ("overshoot_m", "overshoot [m]"),
+    ("goes_back_m", "goes back [m]"), ("final_position_error_m", "final position error [m]"),
+    ("rms_tracking_error_m", "RMS tracking error [m]"), ("max_tracking_error_m", "max tracking error [m]"),
+    ("reference_residual_sway_deg", "sway reference after the planned end [deg]"),
+    ("note", "note"), ("seconds", "run wall time [s]"),
+]
+
+_STYLE = {  # colour, line style per controller (stable across figures)
+    "pid": ("#8c564b", "-"), "lqr": ("#e377c2", "-"), "unshaped+lqr": ("#7f7f7f", "-"),
+    "zv+lqr": ("#1f77b4", "-"), "zvd+lqr": ("#2ca02c", "-"), "ei+lqr": ("#ff7f0e", "-"),
+    "2ei+lqr": ("#9467bd", "-"), "to+lqr": ("#17becf", "--"), "time-optimal": ("#000000", "-"),
+    "flatness": ("#bcbd22", "-."), "mpc": ("#d62728", "-."),
+    "unshaped": ("#7f7f7f", ":"), "zv": ("#1f77b4", ":"), "zvd": ("#2ca02c", ":"), "ei": ("#ff7f0e", ":"),
+    "2ei": ("#9467bd", ":"),
+}
+
+
+def _style(name):
+    return _STYLE.get(name, ("#333333", "-"))
+
+
+def _f(v, fmt=".3f", none="-"):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return none
+    return format(v, fmt)
+
+
+def _move(v):
+    return "not arrived" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3f}"
+
+
+# ------------------------------------------------------------------------------------------ tables
+def nominal_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]:
+    """Headers and rows of the nominal-plant table of one crane and distance."""
+    headers = ["controller", "move time [s]", "/ T*", "residual sway [°]", "max sway [°]", "peak |F| [N]",
+               "∫F² dt [N²s]", "note"]
+    rows = []
+    for name in comp.options["controllers"]:
+        r = comp.get(crane, d, "nominal", name)
+        if r is None:
+            continue
+        if r.status != "ok":
+            rows.append([REGISTRY[name].label, r.status, "-", "-", "-", "-", "-", r.note])
+            continue
+        m = r.metrics
+        rows.append([REGISTRY[name].label, _move(m["move_time_s"]), _f(m["ratio_nominal"], ".2f"),
+                     _f(m["residual_sway_deg"], ".3g"), _f(m["max_sway_deg"], ".3g"), _f(m["peak_force_N"], ".3f"),
+                     _f(m["control_energy_N2s"], ".3g"), r.note])
+    return headers, rows
+
+
+def _variants(comp):
+    return [f"{p} x{f:g}" for p, f in comp.options["perturbations"]]
+
+
+def robustness_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]:
+    """Headers and rows: residual sway and move time / own T* on each perturbed plant."""
+    vs = _variants(comp)
+    headers = ["controller"] + [f"{v}: residual [°]" for v in vs] + [f"{v}: / T*own" for v in vs]
+    rows = []
+    for name in comp.options["controllers"]:
+        runs = [comp.get(crane, d, v, name) for v in vs]
+        if not any(r is not None and r.status == "ok" for r in runs):
+            continue
+        res = [_f(r.metrics["residual_sway_deg"], ".3g") if r and r.status == "ok" else "-" for r in runs]
+        rat = []
+        for r in runs:
+            if not (r and r.status == "ok"):
+                rat.append("-")
+            else:
+                v = r.metrics["ratio_own"] if r.metrics["ratio_own"] is not None else r.metrics["ratio_nominal"]
+                rat.append("not arrived" if not math.isfinite(v) else f"{v:.2f}")
+        rows.append([REGISTRY[name].label] + res + rat)
+    return headers, rows
+
+
+def markdown_table(headers, rows) -> str:
+    """A Markdown table."""
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    lines += ["| " + " | ".join(str(c).replace("|", "\\|") for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _csv_text(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([h for _, h in CSV_COLUMNS])
+    for r in rows:
+        out = []
+        for k, _ in CSV_COLUMNS:
+            v = r.get(k)
+            out.append("" if v is None else ("true" if v is True else "false" if v is False else
+                                             repr(v) if isinstance(v, float) else v))
+        w.writerow(out)
+    return buf.getvalue()
+
+
+# ------------------------------------------------------------------------------------------ figures
+def overlay_plot(comp, crane: str, d: float):
+    """x(t), θ(t) and F(t) of every controller on the nominal plant of one crane and distance.
+
+    Parameters
+    ----------
+    comp : Comparison
+        With the traces of the nominal runs.
+    crane : str
+    d : float
+        Distance [m].
+    """
+    from matplotlib.figure import Figure
+
+    runs = [comp.get(crane, d, "nominal", n) for n in comp.options["controllers"]]
+    runs = [r for r in runs if r is not None and r.status == "ok" and r.trace is not None]
+    t_opt = comp.optima[f"{crane}/d={d:g}/nominal"]["nominal_s"]
+    finite = [r.metrics["move_time_s"] for r in runs if math.isfinite(r.metrics["move_time_s"])]
+    t_max = min(comp.options["t_end_s"], max([3.0 * t_opt] + [1.15 * v for v in finite]))
+    fig = Figure(figsize=(10.5, 8.2), layout="constrained")
+    axes = fig.subplots(3, 1, sharex=True)
+    for r in runs:
+        c, ls = _style(r.controller)
+        tr = r.trace
+        sel = tr["t"] <= t_max
+        lw = 2.0 if r.controller == "time-optimal" else 1.3
+        mt = r.metrics["move_time_s"]
+        lab = f"{REGISTRY[r.controller].label}: " + (f"{mt:.3f} s" if math.isfinite(mt) else "not arrived")
+        axes[0].plot(tr["t"][sel], tr["x"][sel], color=c, ls=ls, lw=lw, label=lab)
+        axes[1].plot(tr["t"][sel], np.degrees(tr["theta"][sel]), color=c, ls=ls, lw=lw)
+        axes[2].plot(tr["t"][sel], tr["F"][sel], color=c, ls=ls, lw=lw)
+    axes[0].axhspan(d - 2e-3, d + 2e-3, color="0.85", zorder=0)
+    axes[0].axhline(d, color="0.3", lw=0.7, ls=":")
+    axes[0].set_ylabel("cart position x [m]")
+    axes[1].axhline(0.0, color="k", lw=0.5)
+    axes[1].set_ylabel(r"sway $\theta$ [°]")
+    fl = comp.options["force_limit_N"]
+    for y in (fl, -fl):
+        axes[2].axhline(y, color="#b00020", lw=0.8, ls="--")
+    axes[2].set_ylabel(f"force F [N]\n(dashed: ±{fl:g} N limit)")
+    axes[2].set_xlabel("t [s]")
+    axes[2].set_xlim(0.0, t_max)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.legend(loc="outside lower center", ncols=3, fontsize=8, title="controller: move time", title_fontsize=8)
+    fig.suptitle(f"{d:g} m move, {CRANES[crane]}, nominal plant; time-optimal T* = {t_opt:.3f} s\n"
+                 "grey band: x = d ± 2 mm (move time: inside it with |θ| < 0.1° to the end of the run)", fontsize=10)
+    return fig
+
+
+def robustness_plot(comp, crane: str, d: float):
+    """Residual sway and move time / T* against the l and m1 factors, one line per controller.
+
+    Parameters
+    ----------
+    comp : Comparison
+    crane : str
+    d : float
+        Distance [m].
+    """
+    from matplotlib.figure import Figure
+
+    params = list(dict.fromkeys(p for p, _ in comp.options["perturbations"]))
+    fig = Figure(figsize=(1.5 + 4.8 * len(params), 8.0), layout="constrained")
+    axes = fig.subplots(2, len(params), squeeze=False, sharey="row")
+    missing = set()
+    names = [n for n in comp.options["controllers"]
+             if (r := comp.get(crane, d, "nominal", n)) is not None and r.status == "ok"]
+    for j, par in enumerate(params):
+        facs = sorted({1.0} | {f for p, f in comp.options["perturbations"] if p == par})
+        for name in names:
+            c, ls = _style(name)
+            res, rat = [], []
+            for f in facs:
+                r = comp.get(crane, d, "nominal" if f == 1.0 else f"{par} x{f:g}", name)
+                ok = r is not None and r.status == "ok"
+                res.append(max(r.metrics["residual_sway_deg"], 1e-6) if ok else np.nan)
+                v = (r.metrics["ratio_own"] if r.metrics["ratio_own"] is not None else r.metrics["ratio_nominal"]) \
+                    if ok else np.nan
+                if ok and not math.isfinite(v):
+                    missing.add(REGISTRY[name].label)
+                    v = np.nan
+                rat.append(v)
+            lab = REGISTRY[name].label if j == 0 else None
+            axes[0, j].plot(facs, res, color=c, ls=ls, marker="o", ms=4, lw=1.3, label=lab)
+            axes[1, j].plot(facs, rat, color=c, ls=ls, marker="o", ms=4, lw=1.3)
+        unit = {"l": "rope length l", "m1": "sphere mass m1"}.get(par, par)
+        axes[0, j].set_title(f"{unit} × factor (designed on factor 1)", fontsize=10)
+        axes[1, j].set_xlabel(f"{unit}: actual / design value")
+        for ax in axes[:, j]:
+            ax.set_xticks(facs)
+            ax.grid(True, alpha=0.3, which="both")
+            ax.axvline(1.0, color="0.6", lw=0.8)
+    axes[0, 0].set_yscale("log")
+    axes[0, 0].set_ylabel("residual sway [°] (log)")
+    for ax in axes[0]:
+        ax.axhline(0.1, color="#b00020", lw=0.8, ls="--")
+        ax.axhline(0.5, color="#b00020", lw=0.8, ls=":")
+    axes[0, -1].text(0.99, 0.02, "dashed 0.1°, dotted 0.5°", transform=axes[0, -1].transAxes, ha="right",
+                     va="bottom", fontsize=8, color="#b00020")
+    own = comp.options.get("own_optimum", True)
+    axes[1, 0].set_ylabel("move time / T* of " + ("that plant" if own else "the nominal plant"))
+    for ax in axes[1]:
+        ax.axhline(1.3, color="#b00020", lw=0.8, ls="--")
+    axes[1, -1].text(0.99, 0.98, "dashed: 1.3", transform=axes[1, -1].transAxes, ha="right", va="top", fontsize=8,
+                     color="#b00020")
+    fig.legend(loc="outside lower center", ncols=3 if len(params) == 1 else 4, fontsize=8, title="controller",
+               title_fontsize=8)
+    import textwrap
+
+    note = (f"not arrived within {comp.options['t_end_s']:g} s (no point): " + ", ".join(sorted(missing))) \
+        if missing else ""
+    title = (f"Robustness, {d:g} m move, {CRANES[crane]}\n"
+             "top: residual sway after the planned end of the move (log; 1e-6° floor); bottom: move time / T*")
+    if note:
+        title += "\n" + "\n".join(textwrap.wrap(note, 60 + 50 * (len(params) - 1)))
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+# ------------------------------------------------------------------------------------------ writing
+def _conclusion_text(comp) -> list[str]:
+    return list(comp.conclusions.get("lines", []))
+
+
+def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
+    """Write ``compare.md``, ``compare.csv``, ``compare.json`` and (optionally) the figures into ``out``.
+
+    Returns
+    -------
+    (summary, text)
+        The JSON-ready summary (also written as ``compare.json``) and the terminal text.
+    """
+    from ..plotting import save_figure
+
+    out = Path(out)
+    rows = comp.rows()
+    files: list[Path] = []
+    figs: dict[str, list[str]] = {"overlay": [], "robustness": []}
+    if figures:
+        for crane in comp.options["cranes"]:
+            for d in comp.options["distances_m"]:
+                if any(r.trace is not None and r.scenario.crane == crane and r.scenario.distance == d
+                       for r in comp.runs):
+                    stem = out / f"overlay_{crane}_d{d:g}"
+                    files += save_figure(overlay_plot(comp, crane, d), stem)
+                    figs["overlay"].append(f"{stem}")
+                stem = out / f"robustness_{crane}_d{d:g}"
+                files += save_figure(robustness_plot(comp, crane, d), stem)
+                figs["robustness"].append(f"{stem}")
+    md = [f"# Controller comparison (gantrylab compare)\n",
+          f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
+          f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
+          "the nominal and the perturbed plants ("
+          + ", ".join(_variants(comp)) + "). Move time: inside x = d ± 2 mm with |θ| < 0.1° to the end of the "
+          f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). Residual sway: max |θ| "
+          "after the controller's planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the same "
+          "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
+          f"optimum. Computed in {comp.seconds:.0f} s.\n",
+          "## Conclusions (computed in this run)\n"] + [f"- {line}" for line in _conclusion_text(comp)]
+    na = {k: v for k, v in comp.availability.items() if v != "available"}
+    if na:
+        md.append("\nNot available: " + "; ".join(f"{k}: {v}" for k, v in na.items()) + ".")
+    text = []
+    for crane in comp.options["cranes"]:
+        md.append(f"\n## The {CRANES[crane]}\n")
+        for d in comp.options["distances_m"]:
+            t_opt = comp.optima[f"{crane}/d={d:g}/nominal"]["nominal_s"]
+            h, r = nominal_table(comp, crane, d)
+            md.append(f"### {d:g} m, nominal plant (T* = {t_opt:.3f} s)\n\n{markdown_table(h, r)}\n")
+            text.append(f"\n{crane} crane, {d:g} m, nominal plant (T* = {t_opt:.3f} s):\n" + _plain(h, r))
+            h, r = robustness_table(comp, crane, d)
+            if r:
+                md.append(f"### {d:g} m, perturbed plants\n\n{markdown_table(h, r)}\n")
+    rel = lambda p: str(Path(p).name)  # noqa: E731
+    for kind, stems in figs.items():
+        for s in stems:
+            md.append(f"![{kind} {rel(s)}]({rel(s)}.png)\n")
+    summary = _json_ready({"options": comp.options, "rows": rows, "conclusions": comp.conclusions,
+                           "optima": comp.optima, "designs": comp.designs, "availability": comp.availability,
+                           "seconds": comp.seconds, "cache": comp.cache,
+                           "figures": {k: [rel(s) for s in v] for k, v in figs.items()}})
+    files.append(write_text(out / "compare.md", "\n".join(md) + "\n"))
+    files.append(write_text(out / "compare.csv", _csv_text(rows)))
+    files.append(write_json(out / "compare.json", summary))
+    summary["files"] = [str(f) for f in files]
+    summary["json"] = {k: summary[k] for k in ("options", "rows", "conclusions", "optima", "availability", "seconds")}
+    lines = ["Controller comparison: " + f"{len(rows)} runs in {comp.seconds:.1f} s"] + text
+    lines += ["", "Conclusions:"] + [f"  - {x}" for x in _conclusion_text(comp)]
+    lines += ["", "Wrote: " + ", ".join(summary["files"])]
+    return summary, "\n".join(lines)
+
+
+def _json_ready(obj):
+    """Non-finite floats (a move that never arrived: inf) as None, tuples and arrays as lists: strict JSON."""
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_ready(obj.tolist())
+    if isinstance(obj, (np.floating, float)) and not isinstance(obj, bool):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _plain(headers, rows) -> str:
+    cols = list(zip(*([headers] + [[str(c) for c in r] for r in rows])))
+    widths = [min(max(len(c) for c in col), 48) for col in cols]
+    out = []
+    for r in [headers] + rows:
+        out.append("  " + "  ".join(str(c)[:48].ljust(w) for c, w in zip(r, widths)))
+    return "\n".join(out)

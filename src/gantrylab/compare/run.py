@@ -1,0 +1,505 @@
+r"""``gantrylab compare``: every controller on every scenario, the table, the figures, the conclusions.
+
+:func:`compare` computes (no files, no figures); :func:`run_compare` writes
+``compare.md``, ``compare.csv``, ``compare.json`` and the figures
+(:mod:`gantrylab.compare.report`).
+
+Each controller is designed once per crane and distance on the nominal crane
+(:mod:`gantrylab.compare.controllers`) and run, unchanged and clipped at the
+force limit, on the nominal and on every perturbed plant, from rest at x = 0,
+for ``t_end`` seconds, sampled every ``dt``.
+
+Time-optimal reference.  :math:`T^*_{nom}` is the time-optimal move of the
+nominal crane (the design model); :math:`T^*_{own}` is the time-optimal move of
+the plant actually run (the perturbed one's own optimum: the true physical
+limit of that plant).  Both are computed by
+:func:`~gantrylab.control.optimal.time_optimal_move` and cached within the run;
+``ratio_own`` = move time / :math:`T^*_{own}`, ``ratio_nominal`` = move time /
+:math:`T^*_{nom}`.  With ``own_optimum=False`` only :math:`T^*_{nom}` is
+computed (cheaper).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import GantrylabError, OptionError
+from ..model.numeric import crane_model
+from ..params import CraneParams
+from ..sim import simulate
+from .controllers import (REGISTRY, DesignCache, NotApplicable, NotAvailable, availability,
+                          resolve_controllers)
+from .designs import Saturated
+from .metrics import THETA_BAND, X_BAND, arrival_time, move_metrics
+from .scenarios import (DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS, Scenario, check_force_limit,
+                        standard_scenarios)
+
+__all__ = ["Run", "Comparison", "compare", "run_compare", "conclusions", "CRANE_CHOICES"]
+
+#: Controller evaluations allowed per run (about 20 times what a 10 s run normally needs).
+MAX_EVALUATIONS = 500_000
+#: The values of the ``crane`` option.
+CRANE_CHOICES = {"paper": ("paper",), "light": ("light",), "both": ("paper", "light")}
+
+
+@dataclass
+class Run:
+    """One controller on one scenario.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    controller : str
+        Registry name.
+    status : str
+        ``"ok"``, ``"n/a"`` (the design does not exist for this crane), ``"not available"``
+        (the controller's module is missing) or ``"failed"``.
+    note : str
+        Why, when not ok; what was clipped, when ok.
+    metrics : dict
+        See :func:`~gantrylab.compare.metrics.move_metrics`, plus the ratios and, for path
+        followers, the control issue's tracking metrics.
+    trace : dict or None
+        ``t, x, theta, F`` arrays (kept for the figures' scenarios only).
+    """
+
+    scenario: Scenario
+    controller: str
+    status: str
+    note: str = ""
+    metrics: dict = field(default_factory=dict)
+    trace: dict | None = None
+    seconds: float = 0.0
+
+    def row(self) -> dict:
+        """A flat, JSON-ready row of the table (inf and NaN as None)."""
+        s = self.scenario
+        m = self.metrics
+        out = {"crane": s.crane, "distance_m": s.distance, "plant": s.variant, "parameter": s.parameter,
+               "factor": s.factor, "controller": self.controller, "label": REGISTRY[self.controller].label,
+               "status": self.status, "note": self.note, "seconds": self.seconds}
+        for k in ROW_METRICS:
+            v = m.get(k)
+            if isinstance(v, bool):
+                out[k] = v
+            elif isinstance(v, (int, float)):
+                out[k] = float(v) if math.isfinite(v) else None
+            else:
+                out[k] = v
+        return out
+
+
+#: Metric columns of a row (in the CSV's order) and their units.
+ROW_METRICS = {
+    "move_time_s": "s", "arrived": "", "optimum_nominal_s": "s", "optimum_own_s": "s",
+    "ratio_nominal": "", "ratio_own": "", "residual_sway_deg": "deg", "residual_from_s": "s",
+    "max_sway_deg": "deg", "peak_force_N": "N", "raw_peak_force_N": "N", "time_at_limit_s": "s",
+    "control_energy_N2s": "N^2 s", "mechanical_work_J": "J", "overshoot_m": "m", "goes_back_m": "m",
+    "final_position_error_m": "m", "rms_tracking_error_m": "m", "max_tracking_error_m": "m",
+    "reference_residual_sway_deg": "deg",
+}
+
+
+@dataclass
+class Comparison:
+    """The computed comparison: runs, designs, the optima, conclusions, timing."""
+
+    runs: list[Run]
+    options: dict
+    optima: dict
+    designs: dict
+    availability: dict
+    conclusions: dict
+    seconds: float
+    cache: dict
+
+    def rows(self) -> list[dict]:
+        """Every run as a flat row."""
+        return [r.row() for r in self.runs]
+
+    def get(self, crane: str, d: float, variant: str, controller: str) -> Run | None:
+        """The run of a controller on a scenario, or None."""
+        for r in self.runs:
+            s = r.scenario
+            if s.crane == crane and s.distance == d and s.variant == variant and r.controller == controller:
+                return r
+        return None
+
+
+def _check_positive(name, v, unit):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise OptionError(f"{name} = {v!r} is invalid; allowed: a finite number > 0 [{unit}]")
+    return float(v)
+
+
+def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force_limit: float = FORCE_LIMIT,
+            cranes=("paper", "light"), light_b1: float = LIGHT_B1, perturbations=PERTURBATIONS,
+            dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
+            traces: Callable[[Scenario], bool] | None = None,
+            progress: Callable[[str], None] | None = None) -> Comparison:
+    """Run the comparison (computation only).
+
+    Parameters
+    ----------
+    params : CraneParams
+        The paper's crane (or another); the ``light`` crane is it with b1 = ``light_b1``.
+    distances : sequence of float
+        Move distances [m], > 0.
+    controllers : sequence of str or str, optional
+        Registry names (default :data:`~gantrylab.compare.controllers.DEFAULT_CONTROLLERS`).
+    force_limit : float
+        |F| limit [N], > 0.
+    cranes : sequence of str
+        ``"paper"`` and/or ``"light"``.
+    light_b1 : float
+        Pivot friction of the light crane [N m s/rad].
+    perturbations : sequence of (str, float)
+        Plant perturbations (default l x0.8, x1.2, m1 x0.5, x1.5).
+    dt : float
+        Sampling period of the metrics [s] (default 1 ms).
+    t_end : float
+        Length of each run [s] (default 10).
+    own_optimum : bool
+        Also solve the time-optimal move of each perturbed plant.
+    traces : callable, optional
+        ``traces(scenario) -> bool``: keep the signals of that scenario's runs (default: the
+        nominal ones).
+    progress : callable, optional
+        Receives one line per design and scenario.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    OptionError
+        On an unknown controller, a distance or force limit <= 0, a bad dt or t_end.
+    """
+    t_all = time.perf_counter()
+    names = resolve_controllers(controllers)
+    fl = check_force_limit(force_limit)
+    dt = _check_positive("dt", dt, "s")
+    t_end = _check_positive("t_end", t_end, "s")
+    if dt > 0.01:
+        raise OptionError(f"dt = {dt!r} is invalid; allowed: 0 < dt <= 0.01 s (the metrics need a fine grid)")
+    scenarios = standard_scenarios(params, distances, cranes=cranes, force_limit=fl, perturbations=perturbations,
+                                   light_b1=light_b1)
+    say = progress or (lambda line: None)
+    keep = traces or (lambda s: s.is_nominal)
+    cache = DesignCache()
+    models: dict = {}
+
+    def model(p):
+        if p not in models:
+            models[p] = crane_model(p, "forced")
+        return models[p]
+
+    runs: list[Run] = []
+    designs: dict = {}
+    optima: dict = {}
+    nominal_move: dict = {}
+    for sc in scenarios:
+        nom = model(sc.nominal)
+        plant = model(sc.plant)
+        t_opt_nom = cache.time_optimal(nom, sc.distance, fl).T
+        t_opt_own = cache.time_optimal(plant, sc.distance, fl).T if (own_optimum or sc.is_nominal) else None
+        optima[sc.key] = {"nominal_s": t_opt_nom, "own_s": t_opt_own}
+        say(f"compare: {sc.key}: T*_nominal = {t_opt_nom:.3f} s"
+            + (f", T*_own = {t_opt_own:.3f} s" if t_opt_own is not None else ""))
+        for name in names:
+            dkey = (sc.crane, sc.distance, name)
+            if dkey not in designs:
+                t0 = time.perf_counter()
+                try:
+                    designs[dkey] = REGISTRY[name].build(nom, sc.distance, fl, cache)
+                except NotApplicable as exc:
+                    designs[dkey] = ("n/a", str(exc))
+                except NotAvailable as exc:
+                    designs[dkey] = ("not available", str(exc))
+                except GantrylabError as exc:
+                    designs[dkey] = ("failed", f"design failed: {exc}")
+                if not isinstance(designs[dkey], tuple):
+                    designs[dkey].info["design_seconds"] = time.perf_counter() - t0
+            design = designs[dkey]
+            if isinstance(design, tuple):
+                runs.append(Run(sc, name, design[0], design[1]))
+                continue
+            runs.append(_one_run(sc, name, design, plant, fl, dt, t_end, t_opt_nom, t_opt_own,
+                                 nominal_move.get(dkey), keep(sc)))
+            if sc.is_nominal:
+                nominal_move[dkey] = runs[-1].metrics.get("move_time_s")
+    comp = Comparison(runs=runs, options={
+        "distances_m": list(dict.fromkeys(s.distance for s in scenarios)), "controllers": list(names),
+        "force_limit_N": fl, "cranes": list(dict.fromkeys(s.crane for s in scenarios)), "light_b1": light_b1,
+        "perturbations": [list(p) for p in perturbations], "dt_s": dt, "t_end_s": t_end,
+        "own_optimum": own_optimum, "x_band_m": X_BAND, "theta_band_deg": math.degrees(THETA_BAND)},
+        optima=optima, designs={f"{k[0]}/d={k[1]:g}/{k[2]}": (v.info if not isinstance(v, tuple) else
+                                                                {"status": v[0], "note": v[1]})
+                                for k, v in designs.items()},
+        availability=availability(), conclusions={}, seconds=0.0,
+        cache={"hits": cache.hits, "misses": cache.misses})
+    comp.conclusions = conclusions(comp)
+    comp.seconds = time.perf_counter() - t_all
+    return comp
+
+
+def _one_run(sc: Scenario, name: str, design, plant, fl: float, dt: float, t_end: float, t_opt_nom: float,
+             t_opt_own: float | None, nominal_move_time, keep: bool) -> Run:
+    from ..control.metrics import run_metrics
+
+    t0 = time.perf_counter()
+    ctl = Saturated(design.controller, fl, max_evaluations=MAX_EVALUATIONS)
+    planned = design.planned_end
+    if planned is not None and planned >= t_end / 2:
+        raise OptionError(f"t_end = {t_end:g} s is too short for {name} (planned end {planned:.3g} s); "
+                          f"allowed: t_end >= {2 * planned:.3g} s")
+    sim_dt, extra = dt, {}
+    if ctl.Ts is not None:  # a sampled controller: outputs at its samples, RK4 steps of about dt in between
+        sim_dt = float(ctl.Ts) * max(1, round(dt / float(ctl.Ts)))
+        extra = {"substeps": max(1, int(round(float(ctl.Ts) / dt)))}
+    try:
+        res = simulate(plant, (0.0, t_end), np.zeros(4), controller=ctl, dt=sim_dt, **extra)
+        ctl.max_evaluations = None  # the raw-output check below evaluates it again
+    except GantrylabError as exc:
+        return Run(sc, name, "failed", f"simulation failed: {exc}", seconds=time.perf_counter() - t0)
+    if planned is None:
+        # no planned end declared: when the controller arrives on the design (nominal) plant; T* if it does not
+        own = arrival_time(res.t, res["x"], res["theta"], sc.distance) if sc.is_nominal else nominal_move_time
+        planned = own if (own is not None and math.isfinite(own)) else t_opt_nom
+    m = move_metrics(res.t, res["x"], res["theta"], res["F"], res["x_dot"], sc.distance, planned,
+                     force_limit=fl)
+    m["optimum_nominal_s"] = t_opt_nom
+    m["optimum_own_s"] = t_opt_own
+    m["ratio_nominal"] = m["move_time_s"] / t_opt_nom
+    m["ratio_own"] = m["move_time_s"] / t_opt_own if t_opt_own else None
+    note = f"sampled every {ctl.Ts * 1e3:g} ms: metrics on its samples" if ctl.Ts is not None else ""
+    if m["peak_force_N"] >= fl * (1 - 1e-9):
+        S = np.array([res[n] for n in ctl.state_names]) if ctl.state_names else np.zeros((0, res.t.size))
+        Z = np.array([res[n] for n in res.state_names])
+        raw = max(abs(ctl.raw_output(res.t[j], Z[:, j], S[:, j])) for j in range(res.t.size))
+        m["raw_peak_force_N"] = raw
+        if raw > fl * (1 + 1e-12):
+            note += "; " if note else ""
+            note += (f"clipped at ±{fl:g} N by the comparison (raw peak {raw:.10g} N)" if not design.saturates_itself
+                    else f"limited at ±{fl:g} N by the controller")
+    else:
+        m["raw_peak_force_N"] = m["peak_force_N"]
+    if design.path is not None:
+        rm = run_metrics(res, design.path)
+        m["rms_tracking_error_m"] = rm["rms_tracking_error_m"]
+        m["max_tracking_error_m"] = rm["max_tracking_error_m"]
+        if "theta_ref" in res.names:  # the sway reference the loop follows (the paper's: pendulum driven by x*'')
+            ref = np.degrees(np.max(np.abs(res["theta_ref"][res.t >= planned])))
+            m["reference_residual_sway_deg"] = float(ref)
+            if ref >= 0.1:
+                note += ("; " if note else "") + (f"its sway reference itself still swings {ref:.3g}° after the "
+                                                  "planned end (the pendulum driven by the path, with this crane's "
+                                                  "damping)")
+    trace = None
+    if keep:
+        trace = {"t": res.t, "x": res["x"], "theta": res["theta"], "F": res["F"]}
+    return Run(sc, name, "ok", note, m, trace, seconds=time.perf_counter() - t0)
+
+
+# ----------------------------------------------------------------------------------------- conclusions
+def _val(r: Run | None, key: str):
+    if r is None or r.status != "ok":
+        return None
+    v = r.metrics.get(key)
+    return v
+
+
+def conclusions(comp: Comparison) -> dict:
+    """The ordering claims, computed from the runs: each with its numbers and a verdict.
+
+    Returns
+    -------
+    dict
+        ``fastest_nominal`` (per crane and distance: the fastest controller, whether it is the
+        time-optimal move), ``zvd_vs_zv_rope`` (per distance and rope factor on the light crane:
+        both residuals, holds), ``shaped_vs_unshaped`` (light crane, nominal plants: each shaper's
+        residual as a fraction of the unshaped one), ``fast_and_robust`` (per crane and distance:
+        the controllers within 1.3 x T* with residual < 0.1° on the nominal plant and < 0.5° on
+        both rope scenarios), ``lines`` (sentences for the report).
+    """
+    opts = comp.options
+    lines: list[str] = []
+    out: dict = {"lines": lines}
+    ok = [r for r in comp.runs if r.status == "ok"]
+    # 1. fastest on the nominal scenarios
+    fast = []
+    for crane in opts["cranes"]:
+        for d in opts["distances_m"]:
+            cand = [r for r in ok if r.scenario.crane == crane and r.scenario.distance == d and r.scenario.is_nominal]
+            if not cand:
+                continue
+            best = min(cand, key=lambda r: r.metrics["move_time_s"])
+            to = next((r for r in cand if r.controller == "time-optimal"), None)
+            second = sorted((r for r in cand if r.controller != "time-optimal"),
+                            key=lambda r: r.metrics["move_time_s"])
+            item = {"crane": crane, "distance_m": d, "fastest": best.controller,
+                    "move_time_s": best.metrics["move_time_s"],
+                    "time_optimal_move_time_s": None if to is None else to.metrics["move_time_s"],
+                    "optimum_s": best.metrics["optimum_nominal_s"],
+                    "runner_up": second[0].controller if second else None,
+                    "runner_up_move_time_s": second[0].metrics["move_time_s"] if second else None,
+                    "holds": to is not None and all(to.metrics["move_time_s"] <= r.metrics["move_time_s"]
+                                                    for r in cand)}
+            fast.append(item)
+    out["fastest_nominal"] = fast
+    if fast:
+        held = [f for f in fast if f["holds"]]
+        lines.append(f"The time-optimal move is the fastest on {len(held)} of {len(fast)} nominal scenarios ("
+                     + "; ".join(f"{f['crane']} {f['distance_m']:g} m: {f['time_optimal_move_time_s']:.3f} s, next "
+                                 f"{f['runner_up']} {f['runner_up_move_time_s']:.3f} s"
+                                 for f in fast if f["runner_up"] and f["time_optimal_move_time_s"] is not None)
+                     + ").")
+    # 2. ZVD vs ZV under rope-length error (light crane)
+    zz = []
+    for d in opts["distances_m"]:
+        for fac in sorted({f for p, f in opts["perturbations"] if p == "l"}):
+            variant = f"l x{fac:g}"
+            zv, zvd = (_val(comp.get("light", d, variant, c), "residual_sway_deg") for c in ("zv+lqr", "zvd+lqr"))
+            if zv is not None and zvd is not None:
+                zz.append({"distance_m": d, "plant": variant, "zv_residual_deg": zv, "zvd_residual_deg": zvd,
+                           "holds": zvd < zv})
+    out["zvd_vs_zv_rope"] = zz
+    if zz:
+        lines.append(f"ZVD is more robust than ZV to rope-length error on the lightly damped crane in {sum(z['holds'] for z in zz)} "
+                     f"of {len(zz)} cases (residual sway ZVD vs ZV: "
+                     + "; ".join(f"{z['distance_m']:g} m {z['plant']}: {z['zvd_residual_deg']:.3g}° vs "
+                                 f"{z['zv_residual_deg']:.3g}°" for z in zz) + ").")
+    # 3. shaped vs unshaped (light crane, nominal)
+    su = []
+    for d in opts["distances_m"]:
+        un = _val(comp.get("light", d, "nominal", "unshaped+lqr"), "residual_sway_deg")
+        if not un:
+            continue
+        for c in ("zv+lqr", "zvd+lqr", "ei+lqr", "2ei+lqr"):
+            v = _val(comp.get("light", d, "nominal", c), "residual_sway_deg")
+            if v is not None:
+                su.append({"distance_m": d, "controller": c, "residual_deg": v, "unshaped_residual_deg": un,
+                           "fraction": v / un, "below_1_percent": v / un < 0.01})
+    out["shaped_vs_unshaped"] = su
+    if su:
+        per_d = []
+        for d in dict.fromkeys(x["distance_m"] for x in su):
+            items = [x for x in su if x["distance_m"] == d]
+            per_d.append(f"{d:g} m (unshaped {items[0]['unshaped_residual_deg']:.3g}°): "
+                         + ", ".join(f"{x['controller']} {x['fraction'] * 100:.2g} %" for x in items))
+        below = [f"{x['controller']} at {x['distance_m']:g} m" for x in su if not x["below_1_percent"]]
+        lines.append("On the lightly damped crane (nominal plant) the shaped moves leave, of the unshaped move's "
+                     "residual sway: " + "; ".join(per_d) + ". "
+                     + ("All are below 1 %." if not below else "Not below 1 %: " + ", ".join(below) + ".")
+                     + " EI is designed to tolerate 5 % at the design frequency.")
+    # 4. fast and robust
+    fr = []
+    rope = [f"l x{f:g}" for p, f in opts["perturbations"] if p == "l"]
+    for crane in opts["cranes"]:
+        for d in opts["distances_m"]:
+            for name in opts["controllers"]:
+                r = comp.get(crane, d, "nominal", name)
+                if r is None or r.status != "ok":
+                    continue
+                ratio = r.metrics["ratio_nominal"]
+                res0 = r.metrics["residual_sway_deg"]
+                worst = [_val(comp.get(crane, d, v, name), "residual_sway_deg") for v in rope]
+                worst_v = max((w for w in worst if w is not None), default=None)
+                fr.append({"crane": crane, "distance_m": d, "controller": name, "ratio": ratio,
+                           "residual_nominal_deg": res0, "worst_rope_residual_deg": worst_v,
+                           "fast": ratio <= 1.3, "clean": res0 < 0.1,
+                           "robust": worst_v is not None and None not in worst and worst_v < 0.5,
+                           "holds": ratio <= 1.3 and res0 < 0.1 and worst_v is not None and None not in worst
+                           and worst_v < 0.5})
+    out["fast_and_robust"] = fr
+    for crane in opts["cranes"]:
+        for d in opts["distances_m"]:
+            items = [f for f in fr if f["crane"] == crane and f["distance_m"] == d]
+            if not items:
+                continue
+            good = [f["controller"] for f in items if f["holds"]]
+            near = sorted((f for f in items if f["fast"] and f["clean"]), key=lambda f: f["worst_rope_residual_deg"]
+                          if f["worst_rope_residual_deg"] is not None else math.inf)
+            s = (f"{crane} crane, {d:g} m: " + (f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
+                                                 f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
+                                                 if good else "no controller is within 1.3 x T* with residual sway < "
+                                                 "0.1° and below 0.5° with the rope ±20 %"))
+            if near and not good:
+                n = near[0]
+                s += (f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with {n['residual_nominal_deg']:.2g}° "
+                      f"nominal but {n['worst_rope_residual_deg']:.2g}° with the rope off")
+            lines.append(s + ".")
+    # 5. the paper's crane hides sway
+    hid = []
+    for d in opts["distances_m"]:
+        a = _val(comp.get("paper", d, "nominal", "unshaped+lqr"), "residual_sway_deg")
+        b = _val(comp.get("light", d, "nominal", "unshaped+lqr"), "residual_sway_deg")
+        if a is not None and b is not None:
+            hid.append({"distance_m": d, "paper_deg": a, "light_deg": b})
+    out["paper_hides_sway"] = hid
+    if hid:
+        lines.append("The paper's pivot friction hides the sway: the unshaped bang-bang move leaves "
+                     + "; ".join(f"{h['paper_deg']:.3g}° on the paper's crane vs {h['light_deg']:.3g}° with b1 = "
+                                 f"{opts['light_b1']:g} ({h['distance_m']:g} m)" for h in hid)
+                     + "; on the paper's crane the sway is overdamped, there is no mode to shape, and the orderings "
+                       "of shapers are meaningful only on the lightly damped crane.")
+    na = sorted({f"{r.controller}: {r.note}" for r in comp.runs if r.status == "not available"})
+    if na:
+        lines.append("Not compared: " + "; ".join(na) + ".")
+    return out
+
+
+# ----------------------------------------------------------------------------------------- the job
+def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=None,
+                force_limit: float = FORCE_LIMIT, cranes=("paper", "light"), light_b1: float = LIGHT_B1,
+                perturbations=PERTURBATIONS, dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
+                figures: bool = True, progress: Callable[[str], None] | None = None) -> tuple[dict, str]:
+    """Run the comparison and write ``compare.md``, ``compare.csv``, ``compare.json`` and the figures.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The paper's crane (or another).
+    out : str or Path
+        Output folder.
+    distances, controllers, force_limit, cranes, light_b1, perturbations, dt, t_end, own_optimum
+        As :func:`compare`; ``cranes`` may also be ``"paper"``, ``"light"`` or ``"both"``.
+    figures : bool
+        Draw the overlaid x, θ, F figures (nominal plants) and the robustness charts.
+    progress : callable, optional
+        Receives progress lines.
+
+    Returns
+    -------
+    summary : dict
+        ``rows`` (the table), ``conclusions``, ``options``, ``optima``, ``designs``, ``availability``,
+        ``seconds`` (computation), ``files``; ``json`` (what ``--json`` prints).
+    text : str
+        The table of the nominal plants, the conclusions and the files.
+
+    Examples
+    --------
+    >>> from gantrylab import CraneParams
+    >>> summary, text = run_compare(CraneParams.preset("paper"), "out/compare",
+    ...                             distances=(0.5,), controllers=["time-optimal", "zvd+lqr"])  # doctest: +SKIP
+    """
+    from .report import write_outputs
+
+    if isinstance(cranes, str):
+        if cranes not in CRANE_CHOICES:
+            raise OptionError(f"crane = {cranes!r} is unknown; allowed: {', '.join(CRANE_CHOICES)}")
+        cranes = CRANE_CHOICES[cranes]
+    comp = compare(params, distances=distances, controllers=controllers, force_limit=force_limit, cranes=cranes,
+                   light_b1=light_b1, perturbations=perturbations, dt=dt, t_end=t_end, own_optimum=own_optimum,
+                   progress=progress)
+    t0 = time.perf_counter()
+    summary, text = write_outputs(comp, Path(out), figures=figures)
+    summary["output_seconds"] = time.perf_counter() - t0
+    return summary, text
