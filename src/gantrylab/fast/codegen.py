@@ -22,7 +22,10 @@ transcendental functions are printed inline as polynomials (``sin``/``cos``
 with Cody-Waite reduction and the fdlibm kernels, about one unit in the last
 place; ``tanh`` through ``exp`` by a degree-16 polynomial and six squarings, a
 few 1e-15), the same in every lane, so a run's result does not depend on its
-neighbours in the batch.
+neighbours in the batch.  The kernels are compiled with floating-point
+contraction (``fastmath={'contract'}``: a*b + c as one fused multiply-add, one
+rounding instead of two) and nothing else of fast-math: no reassociation, no
+approximate reciprocals, NaN and infinity kept.
 
 The integrators (:data:`PER_WIDTH`) are DOP853 with its 7th-order dense output,
 following scipy's implementation (same tableau, imported from scipy, same
@@ -397,7 +400,7 @@ def _function(name, args, body, doc, width, inline=True):
     The arrays are 1-d and contiguous (no reshape, which costs a call into numba's runtime), the
     offsets are literals and the width is a constant, so LLVM unrolls and vectorises the lane loop.
     """
-    deco = "@njit(cache=True, error_model='numpy', nogil=True" + (", inline='always')" if inline else ")")
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True" + (", inline='always')" if inline else ")")
     lines = [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
     lines.append(f"    for j in range({width}):")
     body = [re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
@@ -417,7 +420,7 @@ def _rk_functions(width: int) -> str:
 
     W, NSt, NST = width, len(STATE_NAMES), c.N_STAGES
     kf = lambda k, i: f"K[{(k * NSt + i) * W} + j]"  # noqa: E731
-    deco = "@njit(cache=True, error_model='numpy', nogil=True, inline='always')"
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
     out = []
 
     # error norm (DOP853._estimate_error_norm) and finiteness
@@ -555,7 +558,7 @@ NC = {NC}
 COMMON = ""
 
 PER_WIDTH = r'''
-@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
 def _stages(st, t, h, y, K, out, tt):
     """Stage st of DOP853 (row st of A; B for the new state): out = y + h * sum_k a_k K_k, tt = t + c h."""
     NSW = NS * WW
@@ -575,7 +578,7 @@ def _stages(st, t, h, y, K, out, tt):
             out[i * WW + j] = y[i * WW + j] + out[i * WW + j] * h[j]
 
 
-@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
 def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
     """Fold the grid point k (per lane, where mask) into the running metrics."""
     for j in range(WW):
@@ -612,7 +615,7 @@ def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
             acc[12 * WW + j] = pw
 
 
-@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
 def _finish(acc, iacc, G, TG, ngrid, status, Mout):
     for j in range(WW):
         if status[j] != 1:
@@ -642,7 +645,7 @@ def _finish(acc, iacc, G, TG, ngrid, status, Mout):
         Mout[14 * WW + j] = acc[9 * WW + j]
 
 
-@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
 def _store(k, YI, O, dec, TR, mask):
     for j in range(WW):
         if mask[j] and k[j] % dec == 0:
@@ -653,7 +656,7 @@ def _store(k, YI, O, dec, TR, mask):
             TR[j, NS + 1, c] = O[WW + j]
 
 
-@njit(cache=True, error_model='numpy', nogil=True, inline='always')
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
 def _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O):
     outputs(tq, YI, C, O)
     _accumulate(kidx, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc)
@@ -661,7 +664,7 @@ def _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec
         _store(kidx, YI, O, dec, TR, mask)
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
 def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     ngrid = TG.shape[0]
     t0 = TG[0]
@@ -836,7 +839,7 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
         ST[3 * WW + j] = nfev
 
 
-@njit(cache=True, parallel=True, error_model='numpy')
+@njit(cache=True, parallel=True, error_model='numpy', fastmath={'contract'})
 def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     """DOP853 over blocks of WW runs; arrays are blocked, flat per block: P (nb, NP * WW), ..."""
     nb = P.shape[0]
@@ -845,7 +848,7 @@ def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout
                       TR[b], ST[b])
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
 def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     """As run_dop853, in the calling thread (one block, or one thread: no thread-pool start)."""
     for b in range(P.shape[0]):
@@ -853,7 +856,7 @@ def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, de
                       TR[b], ST[b])
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
 def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     """Sampled two-loop law with a zero-order hold; RK4 for the plant (as gantrylab.simulate)."""
     ngrid = TG.shape[0]
@@ -958,7 +961,7 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mo
         ST[3 * WW + j] = 4 * nsamp * substeps
 
 
-@njit(cache=True, parallel=True, error_model='numpy')
+@njit(cache=True, parallel=True, error_model='numpy', fastmath={'contract'})
 def run_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     """Fixed-step RK4 with a sampled controller over blocks of WW runs."""
     nb = P.shape[0]
@@ -967,7 +970,7 @@ def run_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout,
                    TR[b], ST[b])
 
 
-@njit(cache=True, error_model='numpy', nogil=True)
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
 def run_rk4_serial(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
     """As run_rk4, in the calling thread."""
     for b in range(P.shape[0]):
