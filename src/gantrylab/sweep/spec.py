@@ -173,7 +173,28 @@ def _check_field_values(key: str, name: str, values, what: str) -> None:
 
 # --------------------------------------------------------------------------- distributions
 @dataclass(frozen=True)
-class Uniform:
+class _Bounded:
+    """A distribution on ``[low, high]``: what Uniform and LogUniform share."""
+
+    low: float
+    high: float
+    kind = ""
+
+    def support(self) -> tuple[float, float]:
+        """Smallest and largest value the distribution can give."""
+        return self.low, self.high
+
+    def as_dict(self) -> dict:
+        """JSON-ready, fully resolved (part of the spec hash)."""
+        return {"dist": self.kind, "low": self.low, "high": self.high}
+
+    def describe(self) -> str:
+        """Short text, e.g. ``uniform(0.15, 0.25)``."""
+        return f"{self.kind}({self.low:.6g}, {self.high:.6g})"
+
+
+@dataclass(frozen=True)
+class Uniform(_Bounded):
     """Uniform distribution.
 
     Parameters
@@ -182,8 +203,6 @@ class Uniform:
         Bounds [field unit], ``low < high``.
     """
 
-    low: float
-    high: float
     kind = "uniform"
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
@@ -198,21 +217,9 @@ class Uniform:
 
         return stats.uniform(loc=self.low, scale=self.high - self.low).ppf(u)
 
-    def support(self) -> tuple[float, float]:
-        """Smallest and largest value the distribution can give."""
-        return self.low, self.high
-
-    def as_dict(self) -> dict:
-        """JSON-ready, fully resolved (part of the spec hash)."""
-        return {"dist": self.kind, "low": self.low, "high": self.high}
-
-    def describe(self) -> str:
-        """Short text, e.g. ``uniform(0.15, 0.25)``."""
-        return f"uniform({self.low:.6g}, {self.high:.6g})"
-
 
 @dataclass(frozen=True)
-class LogUniform:
+class LogUniform(_Bounded):
     """Log-uniform (reciprocal) distribution: ``log x`` uniform.
 
     Parameters
@@ -221,8 +228,6 @@ class LogUniform:
         Bounds [field unit], ``0 < low < high``.
     """
 
-    low: float
-    high: float
     kind = "loguniform"
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
@@ -236,18 +241,6 @@ class LogUniform:
         from scipy import stats
 
         return stats.loguniform(self.low, self.high).ppf(u)
-
-    def support(self) -> tuple[float, float]:
-        """Smallest and largest value the distribution can give."""
-        return self.low, self.high
-
-    def as_dict(self) -> dict:
-        """JSON-ready, fully resolved (part of the spec hash)."""
-        return {"dist": self.kind, "low": self.low, "high": self.high}
-
-    def describe(self) -> str:
-        """Short text."""
-        return f"loguniform({self.low:.6g}, {self.high:.6g})"
 
 
 @dataclass(frozen=True)
