@@ -95,15 +95,16 @@ def start_times():
     code = ("import time; t0 = time.perf_counter(); "
             "from gantrylab import CraneParams; from gantrylab.control.path import TanhPath; "
             "from gantrylab.fast import simulate_batch; "
+            "t1 = time.perf_counter(); "
             "simulate_batch(CraneParams.preset('paper'), 'paper', TanhPath(), (0.0, 10.0), n=1); "
             "simulate_batch(CraneParams.preset('paper'), 'paper', TanhPath(), (0.0, 10.0), n=16); "
-            "print(time.perf_counter() - t0)")
+            "print(time.perf_counter() - t0, time.perf_counter() - t1)")
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, GANTRYLAB_CACHE_DIR=tmp)
         out = []
         for _ in range(2):
             r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-            out.append(float(r.stdout.strip().splitlines()[-1]))
+            out.append(tuple(float(v) for v in r.stdout.strip().splitlines()[-1].split()))
     return out
 
 
@@ -184,9 +185,10 @@ def main():
         per_run = t / k
         print(f"| {name:56s} | {t:10.4g} | {k / t:10.4g} | {t_py / per_run:12.1f}x | {e:9.1e} |")
     if os.environ.get("BENCH_FAST_COLD", "1") != "0":
-        cold, warm = start_times()
+        (cold, cold_k), (warm, warm_k) = start_times()
         print(f"start of a fresh process (import + first runs, 1 and 16 lanes): cold {cold:.1f} s "
-              f"(empty cache: derive, generate, compile), warm {warm:.2f} s (cached kernels)")
+              f"(empty cache: derive, generate, compile; {cold_k:.1f} s after the import), warm {warm:.2f} s "
+              f"(cached kernels; the kernels add {warm_k:.2f} s to the import)")
 
 
 if __name__ == "__main__":
