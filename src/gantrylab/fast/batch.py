@@ -392,6 +392,8 @@ def simulate_batch(
     pad = nb * width - n_runs
 
     def blocks(cols):  # (n, k) -> (nb, k * width): row k of lane j of a block at k * width + j
+        if width == 1:  # one run: row k at k
+            return np.array([float(c[0]) for c in cols]).reshape(1, -1)
         a = np.column_stack(cols)
         if pad:
             a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
