@@ -121,3 +121,22 @@ def test_all_generated_functions_equal_symbolic_at_random_parameters(config):
             got = np.asarray(fn(*[args[a] for a in fn.argument_order]), dtype=float).reshape(exact.shape)
             np.testing.assert_allclose(got, exact, rtol=1e-12, atol=1e-14 * (1 + np.abs(exact).max()),
                                        err_msg=name)
+
+
+def test_atomic_output_has_the_usual_mode(tmp_path):
+    """Outputs get the mode open() would give (mkstemp's 0600 is not kept)."""
+    import os
+    import stat
+
+    from gantrylab.io import FILE_MODE, write_text
+
+    p = write_text(tmp_path / "a.txt", "x")
+    assert stat.S_IMODE(os.stat(p).st_mode) == FILE_MODE == 0o666 & ~_umask()
+
+
+def _umask():
+    import os
+
+    m = os.umask(0)
+    os.umask(m)
+    return m

@@ -13,13 +13,20 @@ from .errors import OutputError
 
 __all__ = ["atomic_path", "write_text", "write_json"]
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+#: Mode of a finished output file: what ``open(path, "w")`` gives (mkstemp makes its file 0600).
+FILE_MODE = 0o666 & ~_UMASK
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it onto ``path`` on success.
 
-    If the block raises, the temporary file is removed and ``path`` is left as
-    it was (a previous version stays intact).
+    On success the file gets the usual mode (:data:`FILE_MODE`), is flushed to
+    disk (fsync) and renamed onto ``path``.  If the block raises, the temporary
+    file is removed and ``path`` is left as it was (a previous version stays
+    intact).
     """
     target = Path(path)
     try:
@@ -33,6 +40,12 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
     try:
         yield tmp_path
         try:
+            os.chmod(tmp_path, FILE_MODE)
+            fd = os.open(tmp_path, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
             os.replace(tmp_path, target)
         except OSError as exc:
             raise OutputError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
