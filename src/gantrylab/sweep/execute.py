@@ -579,7 +579,7 @@ def _write_summary(out: Path, df, spec: SweepSpec, figures: bool) -> tuple[dict,
              store.atomic_write_bytes(out / "summary.md", summary_markdown(summary).encode(), fsync=False),
              store.atomic_write_bytes(out / "summary.csv", summary_csv(summary).encode(), fsync=False)]
     if figures:
-        from .plots import save_sweep_figures
+        from ..plotting.sweep import save_sweep_figures
 
         files += save_sweep_figures(df, summary, spec, out, _units(), KEY_METRICS)
     return summary, files

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .store import atomic_write_bytes
+from ..sweep.store import atomic_write_bytes
 
 __all__ = ["histogram_figure", "scatter_figure", "save_sweep_figures", "MAX_SCATTER_POINTS"]
 
