@@ -301,3 +301,14 @@ def test_a_feedback_design_is_silent_on_the_nominal_plant():
     assert np.max(np.abs(res["F"][before] - F_ff[before])) < 1e-6
     assert np.max(np.abs(res["x"] - res["x_ref"])[before]) < 1e-8
     assert np.all(res["x_ref"][~before] == 0.5)
+
+
+def test_no_fastest_claim_without_the_time_optimal_move(tmp_path):
+    """Without the time-optimal controller in the run, the 'fastest' conclusion is not made up."""
+    from gantrylab import CraneParams
+    from gantrylab.compare import run_compare
+
+    summary, text = run_compare(CraneParams.preset("paper"), tmp_path, distances=(0.2,), controllers=["flatness"],
+                                cranes=("paper",), perturbations=(), own_optimum=False, figures=False)
+    assert "is the fastest" not in text
+    assert "The rope-length scenarios were not run" in text

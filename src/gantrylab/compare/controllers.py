@@ -21,7 +21,8 @@ name               design
 ``to+lqr``         the time-optimal profile at 90 % of the limit as feed-forward, LQR around it
 ``time-optimal``   the time-optimal rest-to-rest force profile at the full limit, open loop
 ``flatness``       flatness feed-forward with feedback (:mod:`gantrylab.control.flatness`)
-``mpc``            model-predictive control (:mod:`gantrylab.control.mpc`)
+``mpc``            model-predictive control (:mod:`gantrylab.control.mpc`), straight to rest at d
+``mpc+flat``       the same MPC tracking the shortest flat rest-to-rest trajectory
 ``unshaped`` ...   (not in the default set) the bang-bang or shaped force alone, open loop
 =================  ==========================================================================
 
@@ -197,7 +198,7 @@ def _time_optimal(model, d, force_limit, cache):
                    "max_profile_force_N": float(np.max(np.abs(mv.force)))})
 
 
-def _external(module: str):
+def _external(module: str, **options):
     def build(model, d, force_limit, cache):
         try:
             mod = importlib.import_module(f"gantrylab.control.{module}")
@@ -206,10 +207,10 @@ def _external(module: str):
         make = getattr(mod, "make_controller", None)
         if make is None:
             raise NotAvailable(f"not available: gantrylab.control.{module} has no make_controller")
-        ctl = make(model, d, force_limit=force_limit)
+        ctl = make(model, d, force_limit=force_limit, **options)
         planned = getattr(ctl, "move_time", None)
         limit = getattr(ctl, "limit", None) or getattr(ctl, "force_limit", None)
-        info = {"module": f"gantrylab.control.{module}"}
+        info = {"module": f"gantrylab.control.{module}", **{k: str(v) for k, v in options.items()}}
         if planned is not None:
             info["move_time_s"] = float(planned)
         return Design(ctl, None if planned is None else float(planned),
@@ -239,6 +240,8 @@ REGISTRY: dict[str, ControllerSpec] = {s.name: s for s in (
     ControllerSpec("to+lqr", "time-optimal (90 %) + LQR", _to_lqr, family="feed-forward"),
     ControllerSpec("flatness", "flatness + feedback", _external("flatness"), family="external"),
     ControllerSpec("mpc", "MPC", _external("mpc"), family="external"),
+    ControllerSpec("mpc+flat", "MPC tracking the flat trajectory", _external("mpc", reference="flatness"),
+                   family="external"),
     ControllerSpec("time-optimal", "time-optimal (open loop)", _time_optimal, family="optimal"),
     ControllerSpec("unshaped", "bang-bang (open loop)", _shaped(None, False), default=False, family="open loop"),
     ControllerSpec("zv", "ZV (open loop)", _shaped("ZV", False), default=False, family="open loop"),

@@ -340,8 +340,10 @@ def conclusions(comp: Comparison) -> dict:
             cand = [r for r in ok if r.scenario.crane == crane and r.scenario.distance == d and r.scenario.is_nominal]
             if not cand:
                 continue
-            best = min(cand, key=lambda r: r.metrics["move_time_s"])
             to = next((r for r in cand if r.controller == "time-optimal"), None)
+            if to is None:  # the claim is about the time-optimal move: not run, nothing to say
+                continue
+            best = min(cand, key=lambda r: r.metrics["move_time_s"])
             second = sorted((r for r in cand if r.controller != "time-optimal"),
                             key=lambda r: r.metrics["move_time_s"])
             item = {"crane": crane, "distance_m": d, "fastest": best.controller,
@@ -419,23 +421,26 @@ def conclusions(comp: Comparison) -> dict:
                            "holds": ratio <= 1.3 and res0 < 0.1 and worst_v is not None and None not in worst
                            and worst_v < 0.5})
     out["fast_and_robust"] = fr
-    for crane in opts["cranes"]:
-        for d in opts["distances_m"]:
-            items = [f for f in fr if f["crane"] == crane and f["distance_m"] == d]
-            if not items:
-                continue
-            good = [f["controller"] for f in items if f["holds"]]
-            near = sorted((f for f in items if f["fast"] and f["clean"]), key=lambda f: f["worst_rope_residual_deg"]
-                          if f["worst_rope_residual_deg"] is not None else math.inf)
-            s = (f"{crane} crane, {d:g} m: " + (f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
-                                                 f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
-                                                 if good else "no controller is within 1.3 x T* with residual sway < "
-                                                 "0.1° and below 0.5° with the rope ±20 %"))
-            if near and not good:
-                n = near[0]
-                s += (f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with {n['residual_nominal_deg']:.2g}° "
-                      f"nominal but {n['worst_rope_residual_deg']:.2g}° with the rope off")
-            lines.append(s + ".")
+    if not rope:
+        lines.append("The rope-length scenarios were not run: no claim on speed with robustness.")
+    else:
+        for crane in opts["cranes"]:
+            for d in opts["distances_m"]:
+                items = [f for f in fr if f["crane"] == crane and f["distance_m"] == d]
+                if not items:
+                    continue
+                good = [f["controller"] for f in items if f["holds"]]
+                near = sorted((f for f in items if f["fast"] and f["clean"]), key=lambda f: f["worst_rope_residual_deg"]
+                              if f["worst_rope_residual_deg"] is not None else math.inf)
+                s = (f"{crane} crane, {d:g} m: " + (f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
+                                                     f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
+                                                     if good else "no controller is within 1.3 x T* with residual sway < "
+                                                     "0.1° and below 0.5° with the rope ±20 %"))
+                if near and not good:
+                    n = near[0]
+                    s += (f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with {n['residual_nominal_deg']:.2g}° "
+                          f"nominal but {n['worst_rope_residual_deg']:.2g}° with the rope off")
+                lines.append(s + ".")
     # 5. the paper's crane hides sway
     hid = []
     for d in opts["distances_m"]:

@@ -19,7 +19,7 @@ _STYLE = {  # colour, line style per controller (stable across figures)
     "pid": ("#8c564b", "-"), "lqr": ("#e377c2", "-"), "unshaped+lqr": ("#7f7f7f", "-"),
     "zv+lqr": ("#1f77b4", "-"), "zvd+lqr": ("#2ca02c", "-"), "ei+lqr": ("#ff7f0e", "-"),
     "2ei+lqr": ("#9467bd", "-"), "to+lqr": ("#17becf", "--"), "time-optimal": ("#000000", "-"),
-    "flatness": ("#bcbd22", "-."), "mpc": ("#d62728", "-."),
+    "flatness": ("#bcbd22", "-."), "mpc": ("#d62728", "-."), "mpc+flat": ("#d62728", ":"),
     "unshaped": ("#7f7f7f", ":"), "zv": ("#1f77b4", ":"), "zvd": ("#2ca02c", ":"), "ei": ("#ff7f0e", ":"),
     "2ei": ("#9467bd", ":"),
 }
