@@ -199,3 +199,15 @@ def test_cli_closed_loop_engine_fast(tmp_path):
     a = np.loadtxt(tmp_path / "f" / "closed_loop.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "s" / "closed_loop.csv", delimiter=",", skiprows=1)
     assert a.shape == b.shape and np.abs(a - b).max() < 1e-8
+
+
+def test_progress_is_reported_per_chunk(capsys):
+    """A callable gets (done, total) after every chunk; True prints one line per chunk to stderr."""
+    calls = []
+    simulate_batch(PAPER, "tuned", PATH, (0.0, 2.0), vary={"l": np.linspace(0.15, 0.3, 40)}, chunk_size=16,
+                   progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(16, 40), (32, 40), (40, 40)]
+    simulate_batch(PAPER, "tuned", PATH, (0.0, 2.0), vary={"l": np.linspace(0.15, 0.3, 40)}, chunk_size=16,
+                   progress=True)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and err[-1].startswith("simulate_batch: 40/40 runs (100 %)")
