@@ -211,3 +211,16 @@ def test_progress_is_reported_per_chunk(capsys):
                    progress=True)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and err[-1].startswith("simulate_batch: 40/40 runs (100 %)")
+
+
+def test_back_calculation_tracking_time_as_the_pid():
+    """Saturated back-calculation anti-windup with a negative kd/ki (the sway loop) and kp = 0: as simulate."""
+    from gantrylab.control.pid import PID
+
+    g = gains_preset("tuned")
+    gains = g.replace(limit=0.3, x=g.x.replace(anti_windup="back-calculation"),
+                      theta=PID(kp=0.0, ki=0.05, kd=-2.5, anti_windup="back-calculation"))
+    res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), n=1, trajectories=True)
+    ref = _reference(PAPER, gains, PATH)
+    assert res.metrics["max_force_N"][0] == pytest.approx(0.3)
+    assert np.abs(res.trajectories[0, :8].T - _states(ref)).max() < 1e-8

@@ -405,9 +405,10 @@ def simulate_batch(
     def tracking_time(pid, kp, ki, kd):
         if pid.Tt is not None:
             return np.full(n_runs, float(pid.Tt))
-        with np.errstate(all="ignore"):
-            tt = np.where((kp != 0) & (kd != 0), np.sqrt((kp / ki) * (kd / kp)), 1.0)
-        return np.where(tt > 0, tt, 1.0)
+        with np.errstate(all="ignore"):  # as PID.integral_rate: sqrt(|kd / ki|) (Ti Td), 1 when that is 0
+            ratio = kd / ki
+            tt = np.where(ratio != 0, np.sqrt(np.abs(ratio)), 1.0)
+        return np.where(np.isfinite(tt) & (tt > 0), tt, 1.0)  # ki = 0: no integrator, any Tt
 
     P = blocks([values[f] for f in FIELDS])
     gcols = {**{k: values[k] for k in ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit")},
