@@ -18,11 +18,11 @@ import hashlib
 import importlib.util
 import os
 import sys
-import tempfile
 from pathlib import Path
 from types import ModuleType
 
 from ..errors import OptionError, OutputError
+from ..io import atomic_path
 
 __all__ = ["cache_dir", "kernel_key", "load_kernels", "CONFIGS"]
 
@@ -60,14 +60,10 @@ def kernel_key(config: str) -> str:
 
 def _write_atomic(path: Path, text: str) -> None:
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".py")
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise OutputError(f"kernel cache {str(path.parent)!r} cannot be written: {exc.strerror or exc}; "
-                          "set GANTRYLAB_CACHE_DIR to a writable folder") from None
+        with atomic_path(path) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    except OutputError as exc:
+        raise OutputError(f"kernel cache: {exc}; set GANTRYLAB_CACHE_DIR to a writable folder") from None
 
 
 def load_kernels(config: str = "forced") -> ModuleType:

@@ -31,6 +31,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from ..errors import ConfigFileError, OutputError
+from ..io import FILE_MODE
 
 __all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "atomic_write_bytes", "write_json_atomic",
            "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
@@ -40,16 +41,6 @@ MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "gantrylab-sweep/1"
 _META_KEY = b"gantrylab.sweep"
 _TMP = re.compile(r"^\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp$")
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-#: Permissions of the files written (mkstemp's are 0600): rw for all, less the umask.
-_MODE = 0o666 & ~_umask()
 
 
 def chunk_path(out: Path, k: int) -> Path:
@@ -97,7 +88,7 @@ def atomic_write_bytes(path: Path, data: bytes, *, fsync: bool = True) -> Path:
     try:
         with os.fdopen(fd, "wb") as fh:
             with contextlib.suppress(OSError, AttributeError):
-                os.fchmod(fh.fileno(), _MODE)
+                os.fchmod(fh.fileno(), FILE_MODE)
             fh.write(data)
             if fsync:
                 fh.flush()
