@@ -280,15 +280,14 @@ def _one_run(sc: Scenario, name: str, design, plant, fl: float, dt: float, t_end
     m["ratio_nominal"] = m["move_time_s"] / t_opt_nom
     m["ratio_own"] = m["move_time_s"] / t_opt_own if t_opt_own else None
     note = f"sampled every {ctl.Ts * 1e3:g} ms: metrics on its samples" if ctl.Ts is not None else ""
-    if m["peak_force_N"] >= fl * (1 - 1e-9):
+    if m["peak_force_N"] >= fl * (1 - 1e-9) and not design.saturates_itself:  # only the wrapper can clip
         S = np.array([res[n] for n in ctl.state_names]) if ctl.state_names else np.zeros((0, res.t.size))
         Z = np.array([res[n] for n in res.state_names])
         raw = max(abs(ctl.raw_output(res.t[j], Z[:, j], S[:, j])) for j in range(res.t.size))
         m["raw_peak_force_N"] = raw
         if raw > fl * (1 + 1e-12):
             note += "; " if note else ""
-            note += (f"clipped at ±{fl:g} N by the comparison (raw peak {raw:.10g} N)" if not design.saturates_itself
-                    else f"limited at ±{fl:g} N by the controller")
+            note += f"clipped at ±{fl:g} N by the comparison (raw peak {raw:.10g} N)"
     else:
         m["raw_peak_force_N"] = m["peak_force_N"]
     if design.path is not None:
@@ -348,12 +347,11 @@ def conclusions(comp: Comparison) -> dict:
                             key=lambda r: r.metrics["move_time_s"])
             item = {"crane": crane, "distance_m": d, "fastest": best.controller,
                     "move_time_s": best.metrics["move_time_s"],
-                    "time_optimal_move_time_s": None if to is None else to.metrics["move_time_s"],
+                    "time_optimal_move_time_s": to.metrics["move_time_s"],
                     "optimum_s": best.metrics["optimum_nominal_s"],
                     "runner_up": second[0].controller if second else None,
                     "runner_up_move_time_s": second[0].metrics["move_time_s"] if second else None,
-                    "holds": to is not None and all(to.metrics["move_time_s"] <= r.metrics["move_time_s"]
-                                                    for r in cand)}
+                    "holds": all(to.metrics["move_time_s"] <= r.metrics["move_time_s"] for r in cand)}
             fast.append(item)
     out["fastest_nominal"] = fast
     if fast:
@@ -361,7 +359,7 @@ def conclusions(comp: Comparison) -> dict:
         lines.append(f"The time-optimal move is the fastest on {len(held)} of {len(fast)} nominal scenarios ("
                      + "; ".join(f"{f['crane']} {f['distance_m']:g} m: {f['time_optimal_move_time_s']:.3f} s, next "
                                  f"{f['runner_up']} {f['runner_up_move_time_s']:.3f} s"
-                                 for f in fast if f["runner_up"] and f["time_optimal_move_time_s"] is not None)
+                                 for f in fast if f["runner_up"])
                      + ").")
     # 2. ZVD vs ZV under rope-length error (light crane)
     zz = []

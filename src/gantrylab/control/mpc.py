@@ -250,7 +250,7 @@ class MPCController(Controller):
                 Gam[n * (k - 1):n * k, j] = AkB[k - 1 - j][:, 0]
         Qbar = np.kron(np.eye(N), self.Q)
         Qbar[-n:, -n:] = self.P
-        self._Phi, self._Gam, self._Qbar = Phi, Gam, Qbar
+        self._Phi = Phi
         self._GQ = Gam.T @ Qbar  # gradient: GQ (Phi z0 - Zr) - R Ur
         H = Gam.T @ Qbar @ Gam + self.R * np.eye(N)
         soft = self.sway_limit is not None
@@ -272,7 +272,6 @@ class MPCController(Controller):
     def _make_solver(self):
         import casadi as ca
 
-        self._ca = ca
         with _quiet_stdout():  # qpOASES prints its licence banner at every construction
             self._qp = ca.conic("mpc", self.solver, {"h": ca.Sparsity.dense(self._nw, self._nw),
                                                      "a": ca.Sparsity.dense(*self._A.shape)},
@@ -347,7 +346,6 @@ class MPCController(Controller):
         SimulationError
             If the QP solver fails.
         """
-        ca = self._ca
         z = np.asarray(z, dtype=float).reshape(4)
         Zr, Ur = self._horizon_reference(t)
         g = np.zeros(self._nw)
