@@ -131,11 +131,12 @@ def test_generated_rhs_agrees_with_the_model():
     W = 16
     T = rng.uniform(0, 10, W)
     Y = rng.normal(0, 0.3, (8, W))
-    P = np.tile(m.p[:, None], (1, W))
-    G = np.tile(np.array([gains.x.kp, gains.x.ki, gains.x.kd, gains.theta.kp, gains.theta.ki, gains.theta.kd,
-                          np.inf, 1, 1, 1, 1, PATH.d, PATH.T, PATH.alpha])[:, None], (1, W))
+    P = m.p[None, :].copy()
+    G = np.array([[gains.x.kp, gains.x.ki, gains.x.kd, gains.theta.kp, gains.theta.ki, gains.theta.kd,
+                   np.inf, 1, 1, 1, 1, PATH.d, PATH.T, PATH.alpha]])
     C = np.empty(k.NC * W)
-    k.prep_w16(P.ravel(), G.ravel(), C)  # flat lane arrays: row i of lane j at i * W + j
+    for j in range(W):  # flat lane arrays: row i of lane j at i * W + j
+        k.prep1_w16(P, G, 0, C, j)
     D = np.empty(8 * W)
     k.rhs_w16(T, Y.ravel(), C, D)
     D = D.reshape(8, W)

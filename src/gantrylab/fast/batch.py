@@ -61,6 +61,9 @@ _SIGNAL_UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s",
 _STATUS = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
            4: "too many steps (max_steps)"}
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
+#: Lanes whose grid points the DOP853 kernel evaluates together (a 4-wide vector: fewer idle lanes
+#: than all 16 when the lanes' steps hold different numbers of grid points).
+EMIT_GROUP = 8
 #: Largest trajectory array simulate_batch allocates [bytes].
 MAX_TRAJECTORY_BYTES = 2 * 1024**3
 
@@ -90,8 +93,8 @@ class BatchResult:
     units : dict of str to str
         Units of the metrics and the signals.
     stats : dict
-        ``method``, tolerances, per-run ``n_accepted``, ``n_rejected``, ``nfev_block`` (evaluations
-        of the lane block the run was in),
+        ``method``, tolerances, per-run ``n_accepted``, ``n_rejected``, ``nfev`` (right-hand-side
+        evaluations of the run),
         ``wall_time_s``, ``threads``, ``lanes``.
     """
 
@@ -386,18 +389,11 @@ def simulate_batch(
         KG = np.full(nsamp + 1, -1, dtype=np.int64)
         KG[k_eval] = np.arange(ngrid)
 
-    # ---- pack per-run arrays into blocks of lanes
+    # ---- per-run arrays, a row per run; the kernel fills its lanes from them (and refills them)
     width = LANES if n_runs > 1 else 1
-    nb = -(-n_runs // width)
-    pad = nb * width - n_runs
 
-    def blocks(cols):  # (n, k) -> (nb, k * width): row k of lane j of a block at k * width + j
-        if width == 1:  # one run: row k at k
-            return np.array([float(c[0]) for c in cols]).reshape(1, -1)
-        a = np.column_stack(cols)
-        if pad:
-            a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
-        return np.ascontiguousarray(a.reshape(nb, width, -1).transpose(0, 2, 1)).reshape(nb, -1)
+    def rows(cols):
+        return np.ascontiguousarray(np.column_stack(cols), dtype=float)
 
     def aw_code(pid):
         return _AW[pid.anti_windup]
@@ -410,55 +406,56 @@ def simulate_batch(
             tt = np.where(ratio != 0, np.sqrt(np.abs(ratio)), 1.0)
         return np.where(np.isfinite(tt) & (tt > 0), tt, 1.0)  # ki = 0: no integrator, any Tt
 
-    P = blocks([values[f] for f in FIELDS])
+    P = rows([values[f] for f in FIELDS])
     gcols = {**{k: values[k] for k in ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit")},
              "x.aw": np.full(n_runs, aw_code(gains.x)), "theta.aw": np.full(n_runs, aw_code(gains.theta)),
              "x.Tt": tracking_time(gains.x, values["x.kp"], values["x.ki"], values["x.kd"]),
              "theta.Tt": tracking_time(gains.theta, values["theta.kp"], values["theta.ki"], values["theta.kd"]),
              "path.d": values["path.d"], "path.T": values["path.T"], "path.alpha": values["path.alpha"]}
-    G = blocks([gcols[k] for k in GAIN_NAMES])
-    zeros = np.zeros(n_runs)
-    Y0 = blocks([values[f"z0.{s}"] for s in STATE_NAMES[:4]] + [zeros] * 4)
-    Mout = np.zeros((nb, len(METRIC_NAMES) * width))
-    ST = np.zeros((nb, 4 * width), dtype=np.int64)
-    TR = np.zeros((nb, width, len(SIGNAL_NAMES), n_keep if trajectories else 1))
+    G = rows([gcols[k] for k in GAIN_NAMES])
+    Y0 = rows([values[f"z0.{s}"] for s in STATE_NAMES[:4]])
+    Mout = np.zeros((n_runs, len(METRIC_NAMES)))
+    ST = np.zeros((n_runs, 4), dtype=np.int64)
+    TR = np.zeros((n_runs, len(SIGNAL_NAMES), n_keep) if trajectories else (1, len(SIGNAL_NAMES), 1))
 
     kern = load_kernels(config)
-    serial = nb == 1 or threads == 1
-    run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
     import numba
 
     old_threads = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        per_chunk = max(1, chunk_size // width)
-        for c0 in range(0, nb, per_chunk):
-            c1 = min(nb, c0 + per_chunk)
-            sl = slice(c0, c1)
+        n_threads = numba.get_num_threads()
+        for c0 in range(0, n_runs, chunk_size):
+            c1 = min(n_runs, c0 + chunk_size)
+            # one queue of runs per thread (a queue keeps its WW lanes busy until it runs dry)
+            n_q = max(1, min(n_threads, (c1 - c0) // width))
+            serial = n_q == 1
+            run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
+            bounds = np.linspace(0, c1 - c0, n_q + 1).round().astype(np.int64)
             if sampled:
-                run(TG, Ts, nsamp, KG, substeps, P[sl], G[sl], Y0[sl], residual_delay, settle_band,
-                    trajectories, decimate, Mout[sl], TR[sl], ST[sl])
+                bounds = np.unique(np.minimum(np.ceil(bounds / width) * width, c1 - c0).astype(np.int64))
+            sl = slice(c0, c1)
+            tr = TR[sl] if trajectories else TR
+            if sampled:
+                run(TG, Ts, nsamp, KG, substeps, P[sl], G[sl], Y0[sl], bounds, residual_delay, settle_band,
+                    trajectories, decimate, Mout[sl], tr, ST[sl])
             else:
-                run(TG, rtol, atol, max_steps, P[sl], G[sl], Y0[sl], residual_delay, settle_band,
-                    trajectories, decimate, Mout[sl], TR[sl], ST[sl])
-            done = min(n_runs, c1 * width)
+                run(TG, rtol, atol, max_steps, P[sl], G[sl], Y0[sl], bounds, residual_delay, settle_band,
+                    trajectories, decimate, min(EMIT_GROUP, width), Mout[sl], tr, ST[sl])
             if progress is True:
                 el = time.perf_counter() - t_wall
-                print(f"simulate_batch: {done}/{n_runs} runs ({100 * done / n_runs:.0f} %), {el:.1f} s",
+                print(f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s",
                       file=sys.stderr, flush=True)
             elif callable(progress):
-                progress(done, n_runs)
-        used_threads = 1 if serial else numba.get_num_threads()
+                progress(c1, n_runs)
+        used_threads = n_threads if n_runs > width else 1
     finally:
         if threads is not None:
             numba.set_num_threads(old_threads)
 
-    def unblock(a):  # (nb, k * width) -> (n, k)
-        return a.reshape(nb, -1, width).transpose(0, 2, 1).reshape(nb * width, -1)[:n_runs]
-
-    M = unblock(Mout)
-    S = unblock(ST)
+    M = Mout
+    S = ST
     status = S[:, 0].copy()
     failed = np.flatnonzero(status != 1)
     if failed.size and on_failure == "raise":
@@ -469,12 +466,12 @@ def simulate_batch(
     traj = None
     t_out = None
     if trajectories:
-        traj = TR.reshape(nb * width, len(SIGNAL_NAMES), n_keep)[:n_runs]
+        traj = TR
         t_out = TG[::decimate].copy()
     metrics = {name: M[:, k].copy() for k, name in enumerate(METRIC_NAMES)}
     stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (dense output)",
              "rtol": None if sampled else rtol, "atol": None if sampled else atol,
-             "n_accepted": S[:, 1].copy(), "n_rejected": S[:, 2].copy(), "nfev_block": S[:, 3].copy(),
+             "n_accepted": S[:, 1].copy(), "n_rejected": S[:, 2].copy(), "nfev": S[:, 3].copy(),
              "wall_time_s": time.perf_counter() - t_wall, "threads": used_threads, "lanes": width,
              "config": config}
     if sampled:

@@ -382,8 +382,8 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     # the per-run constant block C: parameters, gains, the law's reciprocals, then the hoisted terms
     gl = ("kpx", "kix", "kdx", "kpt", "kit", "kdt", "lim", "awx", "awt", "ttx", "ttt", "pd", "pT", "palpha")
     cnames = [f"p_{s}" for s in params] + list(gl) + ["_rkx", "_rkt"] + [str(c) for c in table.values()]
-    prep = [f"{i}p_{s} = P[{k}, j]" for k, s in enumerate(params)]
-    prep += [f"{i}{nm} = G[{k}, j]" for k, nm in enumerate(gl)]
+    prep = [f"{i}p_{s} = P[r, {k}]" for k, s in enumerate(params)]
+    prep += [f"{i}{nm} = G[r, {k}]" for k, nm in enumerate(gl)]
     prep += [f"{i}_rkx = 1.0 / (kix * ttx)", f"{i}_rkt = 1.0 / (kit * ttt)"]
     hs = list(table.values())
     prep += _emit_cse([str(c) for c in hs], list(table.keys()), "_h", consts, i)
@@ -391,18 +391,27 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     load_c = [f"{i}{nm} = C[{k}, j]" for k, nm in enumerate(cnames)]
     load_y = [f"{i}{nm} = Y[{k}, j]" for k, nm in enumerate(STATE_NAMES)]
     return {"plant": plant, "ref": ref, "path": path, "law": law, "load_c": load_c, "prep": prep,
-            "n_const": len(cnames), "load_y": load_y}
+            "n_const": len(cnames), "load_y": load_y, "ci_pd": cnames.index("pd"), "ci_pT": cnames.index("pT")}
 
 
-def _function(name, args, body, doc, width, inline=True):
+def _lane_function(name, args, body, doc, width):
+    """A function of one lane ``j`` (no lane loop; ``C[k, j]`` at ``k * width + j``), not inlined."""
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
+    body = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width} + j]", ln[4:]) for ln in body]
+    return "\n".join([deco, f"def {name}_w{width}({args}):", f'    """{doc}"""'] + body) + "\n"
+
+
+def _function(name, args, body, doc, width, inline=True, lanes=None):
     """A lane function on flat arrays: row ``k`` of lane ``j`` is element ``k * width + j``.
 
     The arrays are 1-d and contiguous (no reshape, which costs a call into numba's runtime), the
     offsets are literals and the width is a constant, so LLVM unrolls and vectorises the lane loop.
+    ``lanes`` replaces the loop's range (a run-time group of lanes: with a small constant trip count
+    LLVM unrolls the loop fully and does not vectorise it).
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True" + (", inline='always')" if inline else ")")
     lines = [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
-    lines.append(f"    for j in range({width}):")
+    lines.append(f"    for j in {lanes or f'range({width})'}:")
     body = [re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
             for ln in body]
     return "\n".join(lines + body) + "\n"
@@ -447,8 +456,8 @@ def _rk_functions(width: int) -> str:
             comb = _lin([(float(c.D[r, k]), kf(k, i)) for k in range(c.N_STAGES_EXTENDED)])
             lines.append(f"        FD[{((3 + r) * NSt + i) * W} + j] = h[j] * ({comb})")
     out.append("\n".join(lines) + "\n")
-    # evaluation of the dense output at x (Dop853DenseOutput._call_impl)
-    lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI):", f"    for j in range({W}):", "        x = xs[j]",
+    # evaluation of the dense output at x (Dop853DenseOutput._call_impl), lanes j0 .. j0 + nl - 1
+    lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI, j0, nl):", "    for j in range(j0, j0 + nl):", "        x = xs[j]",
              "        x1 = 1.0 - x"]
     for i in range(NSt):
         lines.append("        yy = 0.0")
@@ -462,9 +471,9 @@ def _rk_functions(width: int) -> str:
 def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
-    for nm in ("prep", "rhs", "outputs", "plant", "refgen", "_emit", "_accumulate", "_finish", "_store", "_block_dop853",
-               "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial", "_errnorm", "_dense",
-               "_interp", "_stages"):
+    for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
+               "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
+               "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     return text
 
@@ -502,14 +511,18 @@ def kernel_source(config: str) -> str:
                 + b["load_c"] + b["path"] + b["ref"]
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
     parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
-                           tableau=_tableau()), COMMON]
+                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], tableau=_tableau()), COMMON]
     for w in WIDTHS:
         parts += [
-            _function("prep", "P, G, C", b["prep"],
-                      "Per-run constants C (NC, W) from the parameters P and the gains and path options G.", w,
-                      inline=False),
+            _lane_function("prep1", "P, G, r, C, j", b["prep"],
+                           "Constants C of lane j from row r of the parameters P and of the gains and path options G.",
+                           w),
             _function("rhs", "T, Y, C, D", rhs_body,
                       "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
+            _function("outputs_g", "T, Y, C, O, j0, nl", ["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"]
+                      + b["law"] + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
+                      "Force F and x_ref (O rows 0 and 1) at (T, Y), lanes j0 .. j0 + nl - 1.", w,
+                      lanes="range(j0, j0 + nl)"),
             _function("outputs", "T, Y, C, O", out_body,
                       "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
             _function("plant", "Y, U, C, D", plant_body,
@@ -549,6 +562,8 @@ from numba import njit, prange
 NS = {NS}
 NM = {NM}
 NC = {NC}
+CI_PD = {CI_PD}
+CI_PT = {CI_PT}
 {tableau}
 '''
 
@@ -579,101 +594,132 @@ def _stages(st, t, h, y, K, out, tt):
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
-def _accumulate(k, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc):
-    """Fold the grid point k (per lane, where mask) into the running metrics."""
-    for j in range(WW):
-        if mask[j]:
-            x = YI[2 * WW + j]
-            th = abs(YI[j])
-            F = O[j]
-            e = x - O[WW + j]
-            d = G[11 * WW + j]
-            acc[j] += e * e
-            acc[WW + j] = max(acc[WW + j], abs(e))
-            if x > acc[2 * WW + j] or iacc[WW + j] < 0:
-                acc[2 * WW + j] = x
-                acc[3 * WW + j] = x
-                iacc[WW + j] = k[j]
-            else:
-                acc[3 * WW + j] = min(acc[3 * WW + j], x)
-            if abs(x - d) > band * d:
-                iacc[j] = k[j]
-            acc[4 * WW + j] = max(acc[4 * WW + j], th)
-            if tq[j] >= G[12 * WW + j] + delay:
-                acc[5 * WW + j] = max(acc[5 * WW + j], th)
-                iacc[2 * WW + j] = 1
-            acc[6 * WW + j] = x
-            acc[7 * WW + j] = max(acc[7 * WW + j], abs(F))
-            f2 = F * F
-            pw = abs(F * YI[3 * WW + j])
-            if k[j] > 0:
-                h = tq[j] - acc[10 * WW + j]
-                acc[8 * WW + j] += h * (f2 + acc[11 * WW + j]) / 2.0
-                acc[9 * WW + j] += h * (pw + acc[12 * WW + j]) / 2.0
-            acc[10 * WW + j] = tq[j]
-            acc[11 * WW + j] = f2
-            acc[12 * WW + j] = pw
-
-
-@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
-def _finish(acc, iacc, G, TG, ngrid, status, Mout):
-    for j in range(WW):
-        if status[j] != 1:
-            for m in range(NM):
-                Mout[m * WW + j] = np.nan
-            continue
-        d = G[11 * WW + j]
-        T = G[12 * WW + j]
-        Mout[j] = math.sqrt(acc[j] / ngrid)
-        Mout[WW + j] = acc[WW + j]
-        ov = max(0.0, acc[2 * WW + j] - d)
-        Mout[2 * WW + j] = ov
-        Mout[3 * WW + j] = ov / d * 100.0
-        Mout[4 * WW + j] = acc[2 * WW + j] - acc[3 * WW + j]
-        k = iacc[j]
-        st = TG[0] if k < 0 else (TG[k + 1] if k + 1 < ngrid else np.inf)
-        Mout[5 * WW + j] = st
-        Mout[6 * WW + j] = st - T
-        Mout[7 * WW + j] = acc[4 * WW + j]
-        Mout[8 * WW + j] = acc[4 * WW + j] * (180.0 / math.pi)
-        r = acc[5 * WW + j] if iacc[2 * WW + j] == 1 else np.nan
-        Mout[9 * WW + j] = r
-        Mout[10 * WW + j] = r * (180.0 / math.pi)
-        Mout[11 * WW + j] = acc[6 * WW + j] - d
-        Mout[12 * WW + j] = acc[7 * WW + j]
-        Mout[13 * WW + j] = acc[8 * WW + j]
-        Mout[14 * WW + j] = acc[9 * WW + j]
-
-
-@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
-def _store(k, YI, O, dec, TR, mask):
-    for j in range(WW):
-        if mask[j] and k[j] % dec == 0:
-            c = k[j] // dec
-            for i in range(NS):
-                TR[j, i, c] = YI[i * WW + j]
-            TR[j, NS, c] = O[j]
-            TR[j, NS + 1, c] = O[WW + j]
-
-
-@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
-def _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O):
-    outputs(tq, YI, C, O)
-    _accumulate(kidx, tq, YI, O, G, TG, ngrid, delay, band, mask, acc, iacc)
-    if want:
-        _store(kidx, YI, O, dec, TR, mask)
+def _accumulate(k, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl):
+    """Fold the grid point k (lanes j0 .. j0 + nl - 1, where mask) into the running metrics (selects)."""
+    for j in range(j0, j0 + nl):
+        m = mask[j]
+        x = YI[2 * WW + j]
+        th = abs(YI[j])
+        F = O[j]
+        e = x - O[WW + j]
+        d = C[CI_PD * WW + j]
+        late = m and tq[j] >= C[CI_PT * WW + j] + delay
+        top = x > acc[2 * WW + j]
+        s0 = acc[j] + e * e
+        s1 = max(acc[WW + j], abs(e))
+        s3 = x if top else min(acc[3 * WW + j], x)
+        s2 = max(acc[2 * WW + j], x)
+        s4 = max(acc[4 * WW + j], th)
+        s5 = max(acc[5 * WW + j], th)
+        s7 = max(acc[7 * WW + j], abs(F))
+        f2 = F * F
+        pw = abs(F * YI[3 * WW + j])
+        hq = tq[j] - acc[10 * WW + j]
+        s8 = acc[8 * WW + j] + hq * (f2 + acc[11 * WW + j]) / 2.0
+        s9 = acc[9 * WW + j] + hq * (pw + acc[12 * WW + j]) / 2.0
+        acc[j] = s0 if m else acc[j]
+        acc[WW + j] = s1 if m else acc[WW + j]
+        acc[2 * WW + j] = s2 if m else acc[2 * WW + j]
+        acc[3 * WW + j] = s3 if m else acc[3 * WW + j]
+        acc[4 * WW + j] = s4 if m else acc[4 * WW + j]
+        acc[5 * WW + j] = s5 if late else acc[5 * WW + j]
+        acc[6 * WW + j] = x if m else acc[6 * WW + j]
+        acc[7 * WW + j] = s7 if m else acc[7 * WW + j]
+        acc[8 * WW + j] = s8 if m else acc[8 * WW + j]
+        acc[9 * WW + j] = s9 if m else acc[9 * WW + j]
+        acc[10 * WW + j] = tq[j] if m else acc[10 * WW + j]
+        acc[11 * WW + j] = f2 if m else acc[11 * WW + j]
+        acc[12 * WW + j] = pw if m else acc[12 * WW + j]
+        iacc[j] = k[j] if (m and abs(x - d) > band * d) else iacc[j]
+        iacc[WW + j] = 1 if late else iacc[WW + j]
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+def _lane_start(P, G, Y0, r, j, C, y, t0, acc, iacc):
+    """Load run r into lane j: its constants, its initial state, fresh metric accumulators."""
+    prep1(P, G, r, C, j)
+    for i in range(4):
+        y[i * WW + j] = Y0[r, i]
+    for i in range(4, NS):
+        y[i * WW + j] = 0.0
+    for m in range(13):
+        acc[m * WW + j] = 0.0
+    acc[2 * WW + j] = -np.inf
+    acc[10 * WW + j] = t0
+    iacc[j] = -1
+    iacc[WW + j] = 0
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+def _lane_finish(acc, iacc, C, TG, ngrid, status, Mout, r, j):
+    """The metrics of the run in lane j (NaN unless it succeeded) into row r of Mout."""
+    if status != 1:
+        for m in range(NM):
+            Mout[r, m] = np.nan
+        return
+    d = C[CI_PD * WW + j]
+    T = C[CI_PT * WW + j]
+    Mout[r, 0] = math.sqrt(acc[j] / ngrid)
+    Mout[r, 1] = acc[WW + j]
+    ov = max(0.0, acc[2 * WW + j] - d)
+    Mout[r, 2] = ov
+    Mout[r, 3] = ov / d * 100.0
+    Mout[r, 4] = acc[2 * WW + j] - acc[3 * WW + j]
+    k = iacc[j]
+    st = TG[0] if k < 0 else (TG[k + 1] if k + 1 < ngrid else np.inf)
+    Mout[r, 5] = st
+    Mout[r, 6] = st - T
+    Mout[r, 7] = acc[4 * WW + j]
+    Mout[r, 8] = acc[4 * WW + j] * (180.0 / math.pi)
+    rs = acc[5 * WW + j] if iacc[WW + j] == 1 else np.nan
+    Mout[r, 9] = rs
+    Mout[r, 10] = rs * (180.0 / math.pi)
+    Mout[r, 11] = acc[6 * WW + j] - d
+    Mout[r, 12] = acc[7 * WW + j]
+    Mout[r, 13] = acc[8 * WW + j]
+    Mout[r, 14] = acc[9 * WW + j]
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
+def _store(k, YI, O, dec, TR, mask, run, j0, nl):
+    for j in range(j0, j0 + nl):
+        if mask[j] and k[j] % dec == 0:
+            c = k[j] // dec
+            r = run[j]
+            for i in range(NS):
+                TR[r, i, c] = YI[i * WW + j]
+            TR[r, NS, c] = O[j]
+            TR[r, NS + 1, c] = O[WW + j]
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
+def _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl):
+    """A grid point per lane (lanes j0 .. j0 + nl - 1, where mask): force, metrics, trajectory."""
+    outputs_g(tq, YI, C, O, j0, nl)
+    _accumulate(kidx, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl)
+    if want:
+        _store(kidx, YI, O, dec, TR, mask, run, j0, nl)
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want, dec, group, Mout, TR, ST):
+    """DOP853 over the runs r0 .. r1-1 in WW lanes; a lane whose run ends takes the next run (refill).
+
+    The grid points of a step go out in groups of ``group`` lanes (a run-time value, so that LLVM
+    vectorises the group): a group takes as many rounds as its lane with the most points in the step.
+
+    Every lane has its own step-size control, so the result of a run depends neither on its lane, nor on
+    when it started, nor on its neighbours.  P, G, Y0: a row per run; results go to the rows of Mout, ST, TR.
+    """
     ngrid = TG.shape[0]
     t0 = TG[0]
     t1 = TG[ngrid - 1]
     NSW = NS * WW
     C = np.empty(NC * WW)
-    prep(P, G, C)
-    y = Y0.copy()
+    y = np.zeros(NSW)
     K = np.zeros(N_EXT * NSW)
+    KS0 = np.empty(NSW)
+    KS1 = np.empty(NSW)
     yt = np.empty(NSW)
     ynew = np.empty(NSW)
     YI = np.empty(NSW)
@@ -682,69 +728,97 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
     tt = np.empty(WW)
     tq = np.empty(WW)
     xs = np.zeros(WW)
-    t = np.full(WW, t0)
+    t = np.full(WW, t1)
     h = np.zeros(WW)
-    habs = np.zeros(WW)
+    rh = np.zeros(WW)
+    habs = np.ones(WW)
     err = np.zeros(WW)
-    status = np.zeros(WW, dtype=np.int64)
+    status = np.full(WW, 5, dtype=np.int64)  # 0 running, 1-4 ended (success or why not), 5 idle
     rejected = np.zeros(WW, dtype=np.bool_)
     accept = np.zeros(WW, dtype=np.bool_)
     mask = np.zeros(WW, dtype=np.bool_)
+    fresh = np.zeros(WW, dtype=np.bool_)
     gi = np.zeros(WW, dtype=np.int64)
     cnt = np.zeros(WW, dtype=np.int64)
     kidx = np.zeros(WW, dtype=np.int64)
     nacc = np.zeros(WW, dtype=np.int64)
     nrej = np.zeros(WW, dtype=np.int64)
+    nfev = np.zeros(WW, dtype=np.int64)
+    run = np.zeros(WW, dtype=np.int64)
     acc = np.zeros(13 * WW)
-    iacc = np.full(3 * WW, -1, dtype=np.int64)
-    iacc[2 * WW:] = 0
+    iacc = np.zeros(2 * WW, dtype=np.int64)
     K0 = K[0:NSW]
     KN = K[N_STAGES * NSW:(N_STAGES + 1) * NSW]
-    # f0 and the initial step (scipy's select_initial_step, error estimator order 7)
-    rhs(t, y, C, K0)
-    for j in range(WW):
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(NS):
-            s = atol + abs(y[i * WW + j]) * rtol
-            d0 += (y[i * WW + j] / s) ** 2
-            d1 += (K0[i * WW + j] / s) ** 2
-        d0 = math.sqrt(d0 / NS)
-        d1 = math.sqrt(d1 / NS)
-        h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-        h0 = min(h0, t1 - t0)
-        h[j] = h0
-        tt[j] = t0 + h0
-        for i in range(NS):
-            yt[i * WW + j] = y[i * WW + j] + h0 * K0[i * WW + j]
-    K1 = K[NSW:2 * NSW]
-    rhs(tt, yt, C, K1)
-    for j in range(WW):
-        d1 = 0.0
-        d2 = 0.0
-        for i in range(NS):
-            s = atol + abs(y[i * WW + j]) * rtol
-            d1 += (K0[i * WW + j] / s) ** 2
-            d2 += ((K1[i * WW + j] - K0[i * WW + j]) / s) ** 2
-        d1 = math.sqrt(d1 / NS)
-        d2 = math.sqrt(d2 / NS) / h[j]
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h[j] * 1e-3)
-        else:
-            h1 = math.sqrt(math.sqrt(math.sqrt(0.01 / max(d1, d2))))
-        habs[j] = min(100.0 * h[j], h1, t1 - t0)
-        status[j] = 0
-    # grid point 0 is the initial state
-    for j in range(WW):
-        kidx[j] = 0
-        tq[j] = t0
-        mask[j] = True
-        gi[j] = 1
-    for i in range(NSW):
-        YI[i] = y[i]
-    _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
-    nfev = 2
+    nxt = r0
+    nstart = 0
+    for j in range(WW):  # lanes beyond the runs idle with the constants of run r0 (finite arithmetic)
+        r = nxt if nxt < r1 else r0
+        _lane_start(P, G, Y0, r, j, C, y, t0, acc, iacc)
+        run[j] = r
+        if nxt < r1:
+            nxt += 1
+            fresh[j] = True
+            status[j] = 0
+            nstart += 1
     while True:
+        if nstart > 0:
+            # f0 and the initial step of the new runs (scipy's select_initial_step, error estimator order 7)
+            for j in range(WW):
+                if fresh[j]:
+                    t[j] = t0
+            rhs(t, y, C, KS0)
+            for j in range(WW):
+                tt[j] = t[j]
+                for i in range(NS):
+                    yt[i * WW + j] = y[i * WW + j]
+                if fresh[j]:
+                    d0 = 0.0
+                    d1 = 0.0
+                    for i in range(NS):
+                        sc = atol + abs(y[i * WW + j]) * rtol
+                        d0 += (y[i * WW + j] / sc) ** 2
+                        d1 += (KS0[i * WW + j] / sc) ** 2
+                    d0 = math.sqrt(d0 / NS)
+                    d1 = math.sqrt(d1 / NS)
+                    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+                    h0 = min(h0, t1 - t0)
+                    h[j] = h0
+                    tt[j] = t0 + h0
+                    for i in range(NS):
+                        yt[i * WW + j] = y[i * WW + j] + h0 * KS0[i * WW + j]
+            rhs(tt, yt, C, KS1)
+            for j in range(WW):
+                mask[j] = fresh[j]
+                kidx[j] = 0
+                tq[j] = t0
+                for i in range(NS):
+                    YI[i * WW + j] = y[i * WW + j]
+                if fresh[j]:
+                    d1 = 0.0
+                    d2 = 0.0
+                    for i in range(NS):
+                        sc = atol + abs(y[i * WW + j]) * rtol
+                        d1 += (KS0[i * WW + j] / sc) ** 2
+                        d2 += ((KS1[i * WW + j] - KS0[i * WW + j]) / sc) ** 2
+                    d1 = math.sqrt(d1 / NS)
+                    d2 = math.sqrt(d2 / NS) / h[j]
+                    if d1 <= 1e-15 and d2 <= 1e-15:
+                        h1 = max(1e-6, h[j] * 1e-3)
+                    else:
+                        h1 = math.sqrt(math.sqrt(math.sqrt(0.01 / max(d1, d2))))
+                    habs[j] = min(100.0 * h[j], h1, t1 - t0)
+                    for i in range(NS):
+                        K0[i * WW + j] = KS0[i * WW + j]
+                    gi[j] = 1
+                    nacc[j] = 0
+                    nrej[j] = 0
+                    nfev[j] = 2
+                    rejected[j] = False
+            # grid point 0 of the new runs is their initial state
+            _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, WW)
+            for j in range(WW):
+                fresh[j] = False
+            nstart = 0
         active = 0
         for j in range(WW):
             if status[j] == 0:
@@ -764,13 +838,13 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
         for st in range(1, N_STAGES + 1):
             _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
             rhs(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW])
-        nfev += N_STAGES
         _errnorm(h, y, ynew, K, rtol, atol, err)
         for j in range(WW):
             en = err[j]
             ok = en < 1.0 and status[j] == 0
             accept[j] = ok
             if status[j] == 0:
+                nfev[j] += N_STAGES
                 if ok:
                     fac = 10.0 if en == 0.0 else min(10.0, 0.9 / math.sqrt(math.sqrt(math.sqrt(en))))
                     if rejected[j]:
@@ -802,26 +876,37 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
             for st in range(N_STAGES + 1, N_EXT):
                 _stages(st, t, h, y, K, yt, tt)
                 rhs(tt, yt, C, K[st * NSW:(st + 1) * NSW])
-            nfev += N_EXT - N_STAGES - 1
             _dense(h, y, ynew, K, Fd)
-            for rep in range(cmax):
-                for j in range(WW):
-                    m = rep < cnt[j]
-                    mask[j] = m
-                    kk = min(gi[j] + rep, ngrid - 1)
-                    kidx[j] = kk
-                    tq[j] = TG[kk]
-                    xs[j] = (TG[kk] - t[j]) / h[j] if m else 0.0
-                _interp(xs, y, Fd, YI)
-                _emit(kidx, tq, YI, C, G, TG, ngrid, delay, band, mask, acc, iacc, want, dec, TR, O)
+            for j in range(WW):
+                rh[j] = 1.0 / h[j] if cnt[j] > 0 else 0.0
+                nfev[j] += N_EXT - N_STAGES - 1 if cnt[j] > 0 else 0
+            for gq in range(WW):
+                if gq * group >= WW:
+                    break
+                j0 = (gq * group) & (WW - 1) if WW > 1 else 0  # provably >= 0: no index wrap-around check
+                nl = min(group, WW - j0)
+                cg = 0
+                for j in range(j0, j0 + nl):
+                    cg = max(cg, cnt[j])
+                for rep in range(cg):
+                    for j in range(j0, j0 + nl):
+                        m = rep < cnt[j]
+                        mask[j] = m
+                        kk = min(gi[j] + rep, ngrid - 1)
+                        kidx[j] = kk
+                        tq[j] = TG[kk]
+                        xs[j] = (TG[kk] - t[j]) * rh[j] if m else 0.0
+                    _interp(xs, y, Fd, YI, j0, nl)
+                    _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl)
         # advance the accepted lanes
+        for i in range(NS):
+            for j in range(WW):
+                y[i * WW + j] = ynew[i * WW + j] if accept[j] else y[i * WW + j]
+                K0[i * WW + j] = KN[i * WW + j] if accept[j] else K0[i * WW + j]
         for j in range(WW):
             if accept[j]:
                 gi[j] += cnt[j]
                 t[j] = t[j] + h[j]
-                for i in range(NS):
-                    y[i * WW + j] = ynew[i * WW + j]
-                    K0[i * WW + j] = KN[i * WW + j]
                 if t[j] >= t1:
                     status[j] = 1 if gi[j] >= ngrid else 3
             elif status[j] == 0:
@@ -831,37 +916,56 @@ def _block_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, M
                         fin = False
                 if not fin and habs[j] < 1e-12 * (t1 - t0):
                     status[j] = 3
-    _finish(acc, iacc, G, TG, ngrid, status, Mout)
-    for j in range(WW):
-        ST[j] = status[j]
-        ST[WW + j] = nacc[j]
-        ST[2 * WW + j] = nrej[j]
-        ST[3 * WW + j] = nfev
+        # ended runs: results out, the next run in
+        for j in range(WW):
+            s = status[j]
+            if s >= 1 and s <= 4:
+                r = run[j]
+                _lane_finish(acc, iacc, C, TG, ngrid, s, Mout, r, j)
+                ST[r, 0] = s
+                ST[r, 1] = nacc[j]
+                ST[r, 2] = nrej[j]
+                ST[r, 3] = nfev[j]
+                if nxt < r1:
+                    _lane_start(P, G, Y0, nxt, j, C, y, t0, acc, iacc)
+                    run[j] = nxt
+                    nxt += 1
+                    status[j] = 0
+                    fresh[j] = True
+                    nstart += 1
+                else:  # idle: finite values, no step (t at the end)
+                    status[j] = 5
+                    t[j] = t1
+                    for i in range(NS):
+                        y[i * WW + j] = 0.0
+                        K0[i * WW + j] = 0.0
 
 
 @njit(cache=True, parallel=True, error_model='numpy', fastmath={'contract'})
-def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
-    """DOP853 over blocks of WW runs; arrays are blocked, flat per block: P (nb, NP * WW), ..."""
-    nb = P.shape[0]
-    for b in prange(nb):
-        _block_dop853(TG, rtol, atol, max_steps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
-                      TR[b], ST[b])
+def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds, delay, band, want, dec, group, Mout, TR, ST):
+    """DOP853 over queues of runs, one per prange iteration: queue q is runs bounds[q] .. bounds[q+1]-1."""
+    for q in prange(bounds.shape[0] - 1):
+        _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds[q], bounds[q + 1], delay, band, want, dec,
+                      group, Mout, TR, ST)
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
-    """As run_dop853, in the calling thread (one block, or one thread: no thread-pool start)."""
-    for b in range(P.shape[0]):
-        _block_dop853(TG, rtol, atol, max_steps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
-                      TR[b], ST[b])
+def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, bounds, delay, band, want, dec, group, Mout, TR, ST):
+    """As run_dop853, in the calling thread (no thread-pool start)."""
+    for q in range(bounds.shape[0] - 1):
+        _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds[q], bounds[q + 1], delay, band, want, dec,
+                      group, Mout, TR, ST)
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
-    """Sampled two-loop law with a zero-order hold; RK4 for the plant (as gantrylab.simulate)."""
+def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, r0, r1, delay, band, want, dec, Mout, TR, ST):
+    """Sampled two-loop law with a zero-order hold; RK4 for the plant (as gantrylab.simulate).
+
+    The runs r0 .. r1-1 (at most WW) side by side: every run takes the same steps, no refill needed.
+    """
     ngrid = TG.shape[0]
     t0 = TG[0]
-    y = Y0.copy()
+    y = np.zeros(NS * WW)
     z = np.empty(4 * WW)
     zt = np.empty(4 * WW)
     k1 = np.empty(4 * WW)
@@ -881,12 +985,14 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mo
     kidx = np.zeros(WW, dtype=np.int64)
     mask = np.ones(WW, dtype=np.bool_)
     status = np.zeros(WW, dtype=np.int64)
+    run = np.zeros(WW, dtype=np.int64)
     acc = np.zeros(13 * WW)
-    iacc = np.full(3 * WW, -1, dtype=np.int64)
-    iacc[2 * WW:] = 0
+    iacc = np.zeros(2 * WW, dtype=np.int64)
     hs = Ts / substeps
     C = np.empty(NC * WW)
-    prep(P, G, C)
+    for j in range(WW):  # lanes beyond the runs repeat the last one (not stored)
+        run[j] = min(r0 + j, r1 - 1)
+        _lane_start(P, G, Y0, run[j], j, C, y, t0, acc, iacc)
     for k in range(nsamp + 1):
         tk = t0 + k * Ts
         for j in range(WW):
@@ -897,10 +1003,10 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mo
             for j in range(WW):
                 kidx[j] = g
                 tq[j] = TG[g]
-                mask[j] = status[j] == 0
-            _accumulate(kidx, tq, y, O, G, TG, ngrid, delay, band, mask, acc, iacc)
+                mask[j] = status[j] == 0 and r0 + j < r1
+            _accumulate(kidx, tq, y, O, C, delay, band, mask, acc, iacc, 0, WW)
             if want:
-                _store(kidx, y, O, dec, TR, mask)
+                _store(kidx, y, O, dec, TR, mask, run, 0, WW)
         if k == nsamp:
             break
         for j in range(WW):
@@ -951,29 +1057,29 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mo
             if not fin and status[j] == 0:
                 status[j] = 3
     for j in range(WW):
-        if status[j] == 0:
-            status[j] = 1
-    _finish(acc, iacc, G, TG, ngrid, status, Mout)
-    for j in range(WW):
-        ST[j] = status[j]
-        ST[WW + j] = nsamp * substeps
-        ST[2 * WW + j] = 0
-        ST[3 * WW + j] = 4 * nsamp * substeps
+        if r0 + j < r1:
+            s = 1 if status[j] == 0 else status[j]
+            _lane_finish(acc, iacc, C, TG, ngrid, s, Mout, run[j], j)
+            ST[run[j], 0] = s
+            ST[run[j], 1] = nsamp * substeps
+            ST[run[j], 2] = 0
+            ST[run[j], 3] = 4 * nsamp * substeps
 
 
 @njit(cache=True, parallel=True, error_model='numpy', fastmath={'contract'})
-def run_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
-    """Fixed-step RK4 with a sampled controller over blocks of WW runs."""
-    nb = P.shape[0]
-    for b in prange(nb):
-        _block_rk4(TG, Ts, nsamp, KG, substeps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
-                   TR[b], ST[b])
+def run_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, bounds, delay, band, want, dec, Mout, TR, ST):
+    """Fixed-step RK4 with a sampled controller over blocks of WW runs (bounds as run_dop853)."""
+    for q in prange(bounds.shape[0] - 1):
+        for r0 in range(bounds[q], bounds[q + 1], WW):
+            _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, r0, min(r0 + WW, bounds[q + 1]), delay, band, want,
+                       dec, Mout, TR, ST)
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def run_rk4_serial(TG, Ts, nsamp, KG, substeps, P, G, Y0, delay, band, want, dec, Mout, TR, ST):
+def run_rk4_serial(TG, Ts, nsamp, KG, substeps, P, G, Y0, bounds, delay, band, want, dec, Mout, TR, ST):
     """As run_rk4, in the calling thread."""
-    for b in range(P.shape[0]):
-        _block_rk4(TG, Ts, nsamp, KG, substeps, P[b], G[b], Y0[b], delay, band, want, dec, Mout[b],
-                   TR[b], ST[b])
+    for q in range(bounds.shape[0] - 1):
+        for r0 in range(bounds[q], bounds[q + 1], WW):
+            _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, r0, min(r0 + WW, bounds[q + 1]), delay, band, want,
+                       dec, Mout, TR, ST)
 '''
