@@ -19,7 +19,9 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from collections.abc import Mapping
+from functools import lru_cache
+from typing import Any, Callable
 
 import numpy as np
 
@@ -58,6 +60,7 @@ _METRIC_UNITS = {"rms_tracking_error_m": "m", "max_tracking_error_m": "m", "over
                  "control_energy_N2s": "N^2 s", "mechanical_work_J": "J"}
 _SIGNAL_UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "theta_ref": "rad",
                  "theta_ref_dot": "rad/s", "x_int": "m*s", "theta_int": "rad*s", "F": "N", "x_ref": "m"}
+_UNITS = {**_METRIC_UNITS, **_SIGNAL_UNITS}
 _STATUS = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
            4: "too many steps (max_steps)"}
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
@@ -80,7 +83,7 @@ class BatchResult:
         Each metric of :func:`gantrylab.control.metrics.run_metrics` (the numeric
         ones) as an array of shape ``(n,)``; NaN for a failed run.
         ``residual_sway_*`` is NaN when the run ends before ``T + residual_delay``.
-    inputs : dict of str to ndarray
+    inputs : mapping of str to ndarray
         Every per-run value of :data:`BATCH_FIELDS` used, shape ``(n,)``.
     status : ndarray of int, shape (n,)
         1 success, 2 step size too small, 3 diverged, 4 too many steps.
@@ -100,7 +103,7 @@ class BatchResult:
 
     n: int
     metrics: dict[str, np.ndarray]
-    inputs: dict[str, np.ndarray]
+    inputs: Mapping[str, np.ndarray]
     status: np.ndarray
     t: np.ndarray | None
     trajectories: np.ndarray | None
@@ -135,6 +138,34 @@ class BatchResult:
             raise ImportError("to_dataframe() needs pandas: pip install pandas") from None
         cols = {**{k: v for k, v in self.inputs.items()}, **self.metrics, "status": self.status}
         return pd.DataFrame(cols)
+
+
+@lru_cache(maxsize=16)
+def _grid(t0: float, t1: float, dt: float) -> np.ndarray:
+    """The output times of gantrylab.simulate for (t0, t1, dt), read-only (cached: a single run is short)."""
+    n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
+    TG = t0 + dt * np.arange(n_out + 1)
+    if t1 - TG[-1] > 1e-9 * dt:
+        TG = np.append(TG, t1)
+    TG.flags.writeable = False
+    return TG
+
+
+class _Inputs(Mapping):
+    """Every field's per-run values (:data:`BATCH_FIELDS` order), made into arrays when read."""
+
+    def __init__(self, values: dict, n: int):
+        self._values, self._n = values, n
+
+    def __getitem__(self, name):
+        v = self._values[name]
+        return v if isinstance(v, np.ndarray) else np.full(self._n, v)
+
+    def __iter__(self):
+        return iter(self._values)
+
+    def __len__(self):
+        return len(self._values)
 
 
 def _as_runs(name: str, value, n: int | None):
@@ -340,12 +371,10 @@ def simulate_batch(
             "limit": math.inf if gains.limit is None else gains.limit,
             "path.d": path.d, "path.T": path.T, "path.alpha": path.alpha,
             **{f"z0.{s}": z0[i] for i, s in enumerate(STATE_NAMES[:4])}}
-    values: dict[str, np.ndarray] = {}
-    for name, b in base.items():
-        if name in vary:
-            values[name] = np.broadcast_to(_as_runs(name, vary[name], n_runs), (n_runs,)).astype(float)
-        else:
-            values[name] = np.full(n_runs, float(b))
+    # a field's value: one float for all runs, or an array of one per run (the varied ones)
+    values: dict[str, Any] = {name: float(b) for name, b in base.items()}
+    for name in vary:
+        values[name] = np.broadcast_to(_as_runs(name, vary[name], n_runs), (n_runs,)).astype(float)
     # the base values come from validated objects (CraneParams, the gains, TanhPath, z0): check the varied ones
     for name, info in FIELDS.items():
         if name in vary:
@@ -353,8 +382,8 @@ def simulate_batch(
             ok = np.isfinite(v) & ((v >= info.lower) if info.lower_inclusive else (v > info.lower))
             _check_range(name, v, ok, info.range_text(), ParameterError)
     if "r" in vary or "l" in vary:
-        _check_range("r", values["r"], values["r"] < values["l"], "0 <= r < l (the sphere must fit on the rod)",
-                     ParameterError)
+        r_runs = np.broadcast_to(values["r"], (n_runs,))
+        _check_range("r", r_runs, r_runs < values["l"], "0 <= r < l (the sphere must fit on the rod)", ParameterError)
     for name in vary:
         v = values[name]
         if name == "limit":
@@ -365,10 +394,7 @@ def simulate_batch(
             _check_range(name, v, np.isfinite(v) & (v > 0), "a finite number > 0")
 
     # ---- output grid (as gantrylab.simulate)
-    n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
-    TG = t0 + dt * np.arange(n_out + 1)
-    if t1 - TG[-1] > 1e-9 * dt:
-        TG = np.append(TG, t1)
+    TG = _grid(t0, t1, dt)
     ngrid = TG.size
     n_keep = (ngrid - 1) // decimate + 1
     if trajectories:
@@ -392,15 +418,26 @@ def simulate_batch(
     # ---- per-run arrays, a row per run; the kernel fills its lanes from them (and refills them)
     width = LANES if n_runs > 1 else 1
 
-    def rows(cols):
-        return np.ascontiguousarray(np.column_stack(cols), dtype=float)
+    def rows(cols):  # the floats broadcast in one assignment, then the per-run columns
+        out = np.empty((n_runs, len(cols)))
+        out[:] = [0.0 if isinstance(c, np.ndarray) else c for c in cols]
+        for k, c in enumerate(cols):
+            if isinstance(c, np.ndarray):
+                out[:, k] = c
+        return out
 
     def aw_code(pid):
         return _AW[pid.anti_windup]
 
-    def tracking_time(pid, kp, ki, kd):
+    def tracking_time(loop):
+        pid = getattr(gains, loop)
         if pid.Tt is not None:
-            return np.full(n_runs, float(pid.Tt))
+            return float(pid.Tt)
+        if f"{loop}.ki" not in vary and f"{loop}.kd" not in vary:
+            ratio = pid.kd / pid.ki if pid.ki != 0 else math.inf
+            tt = math.sqrt(abs(ratio)) if ratio != 0 else 1.0
+            return tt if math.isfinite(tt) and tt > 0 else 1.0
+        ki, kd = values[f"{loop}.ki"], values[f"{loop}.kd"]
         with np.errstate(all="ignore"):  # as PID.integral_rate: sqrt(|kd / ki|) (Ti Td), 1 when that is 0
             ratio = kd / ki
             tt = np.where(ratio != 0, np.sqrt(np.abs(ratio)), 1.0)
@@ -408,9 +445,8 @@ def simulate_batch(
 
     P = rows([values[f] for f in FIELDS])
     gcols = {**{k: values[k] for k in ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit")},
-             "x.aw": np.full(n_runs, aw_code(gains.x)), "theta.aw": np.full(n_runs, aw_code(gains.theta)),
-             "x.Tt": tracking_time(gains.x, values["x.kp"], values["x.ki"], values["x.kd"]),
-             "theta.Tt": tracking_time(gains.theta, values["theta.kp"], values["theta.ki"], values["theta.kd"]),
+             "x.aw": aw_code(gains.x), "theta.aw": aw_code(gains.theta),
+             "x.Tt": tracking_time("x"), "theta.Tt": tracking_time("theta"),
              "path.d": values["path.d"], "path.T": values["path.T"], "path.alpha": values["path.alpha"]}
     G = rows([gcols[k] for k in GAIN_NAMES])
     Y0 = rows([values[f"z0.{s}"] for s in STATE_NAMES[:4]])
@@ -432,7 +468,7 @@ def simulate_batch(
             n_q = max(1, min(n_threads, (c1 - c0) // width))
             serial = n_q == 1
             run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
-            bounds = np.linspace(0, c1 - c0, n_q + 1).round().astype(np.int64)
+            bounds = np.array([(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
             if sampled:
                 bounds = np.unique(np.minimum(np.ceil(bounds / width) * width, c1 - c0).astype(np.int64))
             sl = slice(c0, c1)
@@ -454,11 +490,11 @@ def simulate_batch(
         if threads is not None:
             numba.set_num_threads(old_threads)
 
-    M = Mout
-    S = ST
-    status = S[:, 0].copy()
-    failed = np.flatnonzero(status != 1)
-    if failed.size and on_failure == "raise":
+    M = np.ascontiguousarray(Mout.T)  # a row per metric
+    S = np.ascontiguousarray(ST.T)
+    status = S[0]
+    if on_failure == "raise" and (status != 1).any():
+        failed = np.flatnonzero(status != 1)
         i = int(failed[0])
         shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
         raise SimulationError(f"run {i} of {n_runs} failed: {_STATUS.get(int(status[i]), 'unknown')} "
@@ -468,18 +504,17 @@ def simulate_batch(
     if trajectories:
         traj = TR
         t_out = TG[::decimate].copy()
-    metrics = {name: M[:, k].copy() for k, name in enumerate(METRIC_NAMES)}
+    metrics = dict(zip(METRIC_NAMES, M))
     stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (dense output)",
              "rtol": None if sampled else rtol, "atol": None if sampled else atol,
-             "n_accepted": S[:, 1].copy(), "n_rejected": S[:, 2].copy(), "nfev": S[:, 3].copy(),
+             "n_accepted": S[1], "n_rejected": S[2], "nfev": S[3],
              "wall_time_s": time.perf_counter() - t_wall, "threads": used_threads, "lanes": width,
              "config": config}
     if sampled:
         stats.update({"Ts": Ts, "substeps": substeps})
-    units = {**_METRIC_UNITS, **_SIGNAL_UNITS}
-    inputs = {k: values[k] for k in BATCH_FIELDS}
+    inputs = _Inputs({k: values[k] for k in BATCH_FIELDS}, n_runs)
     return BatchResult(n=n_runs, metrics=metrics, inputs=inputs, status=status, t=t_out, trajectories=traj,
-                       units=units, stats=stats)
+                       units=dict(_UNITS), stats=stats)
 
 
 def simulate_one(params: CraneParams, gains: TwoLoopGains | str, path: TanhPath, t_span=(0.0, 10.0), *,

@@ -473,7 +473,8 @@ def _per_width(width: int) -> str:
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
-               "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit"):
+               "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
+               "pathv", "_rhs_stage", "outputs_gp", "_grid_path"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     return text
 
@@ -500,6 +501,10 @@ def kernel_source(config: str) -> str:
                     f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
                     f"{i}D[3, j] = x_ddot", f"{i}D[4, j] = theta_ref_dot", f"{i}D[5, j] = theta_ref_ddot",
                     f"{i}D[6, j] = _ax", f"{i}D[7, j] = _at"])
+    px = [f"{i}x_ref = PX[st]", f"{i}v_ref = PX[{NPX} + st]", f"{i}a_ref = PX[{2 * NPX} + st]"]
+    rhsp_body = [ln for ln in rhs_body if ln != "        tt = T[j]"]
+    k0 = rhsp_body.index(b["path"][0])
+    rhsp_body[k0:k0 + len(b["path"])] = px
     out_body = (["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"] + b["law"]
                 + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref", f"{i}O[2, j] = _raw", f"{i}O[3, j] = _ax",
                    f"{i}O[4, j] = _at"])
@@ -511,7 +516,7 @@ def kernel_source(config: str) -> str:
                 + b["load_c"] + b["path"] + b["ref"]
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
     parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
-                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], tableau=_tableau()), COMMON]
+                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX, tableau=_tableau()), COMMON]
     for w in WIDTHS:
         parts += [
             _lane_function("prep1", "P, G, r, C, j", b["prep"],
@@ -519,10 +524,17 @@ def kernel_source(config: str) -> str:
                            w),
             _function("rhs", "T, Y, C, D", rhs_body,
                       "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
+            _function("rhsp", "T, Y, C, D, PX, st", rhsp_body,
+                      "As rhs, with the path at stage st taken from PX (see pathv).", w),
+            _path_function(b, w),
             _function("outputs_g", "T, Y, C, O, j0, nl", ["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"]
                       + b["law"] + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
                       "Force F and x_ref (O rows 0 and 1) at (T, Y), lanes j0 .. j0 + nl - 1.", w,
                       lanes="range(j0, j0 + nl)"),
+            _function("outputs_gp", "K, Y, C, O, XG", [ln for ln in b["load_y"] + b["load_c"]]
+                      + [f"{i}x_ref = XG[K[j]]", f"{i}v_ref = XG[XG.shape[0] // 2 + K[j]]"] + b["law"]
+                      + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
+                      "As outputs_g for one lane, with the path at the grid points K from XG (see _grid_path).", w),
             _function("outputs", "T, Y, C, O", out_body,
                       "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
             _function("plant", "Y, U, C, D", plant_body,
@@ -533,6 +545,26 @@ def kernel_source(config: str) -> str:
             _per_width(w),
         ]
     return "\n\n".join(parts)
+
+
+#: Stage slots of pathv: the path at the N_EXT stage times of one step.
+NPX = 16
+
+
+def _path_function(b, width: int) -> str:
+    """``pathv``: the path (x*, x*', x*'') of lane 0 at the NPX times TS, side by side, into PX (3 x NPX).
+
+    In a single run (one lane) the path is the longest chain of dependent operations of the
+    right-hand side (the tanh); its values at a step's stage times depend on t and h only, so the
+    kernel computes them before the stages, vectorised over the stages, and ``rhsp`` reads them.
+    """
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
+    head = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width}]", ln[4:]) for ln in b["load_c"]]
+    i = "        "
+    body = ([f"{i}tt = TS[s]"] + b["path"]
+            + [f"{i}PX[s] = x_ref", f"{i}PX[{NPX} + s] = v_ref", f"{i}PX[{2 * NPX} + s] = a_ref"])
+    return "\n".join([deco, f"def pathv_w{width}(TS, C, PX):", f'    """{_path_function.__doc__.splitlines()[0]}"""']
+                     + head + [f"    for s in range({NPX}):"] + body) + "\n"
 
 
 def _tableau() -> str:
@@ -562,6 +594,7 @@ from numba import njit, prange
 NS = {NS}
 NM = {NM}
 NC = {NC}
+NPX = {NPX}
 CI_PD = {CI_PD}
 CI_PT = {CI_PT}
 {tableau}
@@ -634,6 +667,28 @@ def _accumulate(k, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl):
         iacc[WW + j] = 1 if late else iacc[WW + j]
 
 
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
+def _rhs_stage(T, Y, C, D, PX, st):
+    """The right-hand side at a stage: with the precomputed path in one lane, computing it in a batch."""
+    if WW == 1:
+        rhsp(T, Y, C, D, PX, st)
+    else:
+        rhs(T, Y, C, D)
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+def _grid_path(TG, C, TS, PX, XG):
+    """The path (x*, x*') of lane 0 at every grid time into XG (2 x ngrid), NPX times at a time."""
+    ngrid = TG.shape[0]
+    for k0 in range(0, ngrid, NPX):
+        for s in range(NPX):
+            TS[s] = TG[min(k0 + s, ngrid - 1)]
+        pathv(TS, C, PX)
+        for s in range(min(NPX, ngrid - k0)):
+            XG[k0 + s] = PX[s]
+            XG[ngrid + k0 + s] = PX[NPX + s]
+
+
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
 def _lane_start(P, G, Y0, r, j, C, y, t0, acc, iacc):
     """Load run r into lane j: its constants, its initial state, fresh metric accumulators."""
@@ -693,9 +748,15 @@ def _store(k, YI, O, dec, TR, mask, run, j0, nl):
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
-def _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl):
-    """A grid point per lane (lanes j0 .. j0 + nl - 1, where mask): force, metrics, trajectory."""
-    outputs_g(tq, YI, C, O, j0, nl)
+def _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl, XG):
+    """A grid point per lane (lanes j0 .. j0 + nl - 1, where mask): force, metrics, trajectory.
+
+    One lane takes the path at the grid points from XG (computed once per run by _grid_path).
+    """
+    if WW == 1:
+        outputs_gp(kidx, YI, C, O, XG)
+    else:
+        outputs_g(tq, YI, C, O, j0, nl)
     _accumulate(kidx, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl)
     if want:
         _store(kidx, YI, O, dec, TR, mask, run, j0, nl)
@@ -718,6 +779,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     C = np.empty(NC * WW)
     y = np.zeros(NSW)
     K = np.zeros(N_EXT * NSW)
+    TS = np.zeros(NPX)
+    PX = np.zeros(3 * NPX)
+    XG = np.zeros(2 * ngrid if WW == 1 else 1)
     KS0 = np.empty(NSW)
     KS1 = np.empty(NSW)
     yt = np.empty(NSW)
@@ -754,6 +818,8 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     for j in range(WW):  # lanes beyond the runs idle with the constants of run r0 (finite arithmetic)
         r = nxt if nxt < r1 else r0
         _lane_start(P, G, Y0, r, j, C, y, t0, acc, iacc)
+        if WW == 1:
+            _grid_path(TG, C, TS, PX, XG)
         run[j] = r
         if nxt < r1:
             nxt += 1
@@ -815,7 +881,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     nfev[j] = 2
                     rejected[j] = False
             # grid point 0 of the new runs is their initial state
-            _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, WW)
+            _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, WW, XG)
             for j in range(WW):
                 fresh[j] = False
             nstart = 0
@@ -834,10 +900,14 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             if tn > t1:
                 tn = t1
             h[j] = tn - t[j]
+        if WW == 1:  # one lane: the path at every stage time of the step first (off the critical path)
+            for st in range(N_EXT):
+                TS[st] = t[0] + (1.0 if st == N_STAGES else C_[st]) * h[0]
+            pathv(TS, C, PX)
         # the 12 stages (K[0] is f at y), then f at the new state (first same as last)
         for st in range(1, N_STAGES + 1):
             _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
-            rhs(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW])
+            _rhs_stage(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW], PX, st)
         _errnorm(h, y, ynew, K, rtol, atol, err)
         for j in range(WW):
             en = err[j]
@@ -875,7 +945,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             # dense output (scipy DOP853._dense_output_impl): three more stages
             for st in range(N_STAGES + 1, N_EXT):
                 _stages(st, t, h, y, K, yt, tt)
-                rhs(tt, yt, C, K[st * NSW:(st + 1) * NSW])
+                _rhs_stage(tt, yt, C, K[st * NSW:(st + 1) * NSW], PX, st)
             _dense(h, y, ynew, K, Fd)
             for j in range(WW):
                 rh[j] = 1.0 / h[j] if cnt[j] > 0 else 0.0
@@ -897,7 +967,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                         tq[j] = TG[kk]
                         xs[j] = (TG[kk] - t[j]) * rh[j] if m else 0.0
                     _interp(xs, y, Fd, YI, j0, nl)
-                    _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl)
+                    _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl, XG)
         # advance the accepted lanes
         for i in range(NS):
             for j in range(WW):
@@ -928,6 +998,8 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                 ST[r, 3] = nfev[j]
                 if nxt < r1:
                     _lane_start(P, G, Y0, nxt, j, C, y, t0, acc, iacc)
+                    if WW == 1:
+                        _grid_path(TG, C, TS, PX, XG)
                     run[j] = nxt
                     nxt += 1
                     status[j] = 0
