@@ -14,7 +14,8 @@ single run uses rtol 3e-7, atol 3e-11 (error <= 1e-8; on this loop the absolute 
 the step count more than the relative one), the batch rtol 1e-6, atol 2e-10 (error <= 1e-7); the
 batch error is the largest over a sample of its runs, each against its own rtol 1e-12 reference.  Cold start: a
 fresh process with an empty kernel cache (derive, generate, compile); warm start: a fresh process
-with the cache filled.  Times are the best of several repeats; on a shared machine they are noisy.
+with the cache filled.  Times are the best of several repeats; on a shared machine they are noisy
+(the single-run baseline and kernel alternate in rounds, so a slow spell hits both).
 
 Environment: ``BENCH_FAST_N`` (batch size, default 20000), ``BENCH_FAST_COLD=0`` skips the cold
 start, ``BENCH_FAST_GAINS`` (``paper`` or ``tuned``).
@@ -123,8 +124,22 @@ def main():
     rtol, atol = 3e-7, 3e-11  # the loosest pair found with error <= 1e-8 on this loop (printed below)
     rhs = lean_rhs(params, gains, path)
     y0 = np.zeros(8)
-    t_py, sol = best_of(lambda: solve_ivp(rhs, (0.0, T_END), y0, method="DOP853", rtol=rtol, atol=atol,
-                                          t_eval=GRID), 3)
+
+    def baseline():
+        return solve_ivp(rhs, (0.0, T_END), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=GRID)
+
+    def kernel_one():
+        return simulate_batch(params, gains, path, (0.0, T_END), n=1, rtol=rtol, atol=atol, trajectories=True)
+
+    # the single-run ratio: baseline and kernel alternate in rounds (a shared machine has slow spells
+    # of a few seconds; the best of each over all rounds is compared)
+    kernel_one()  # compile / load
+    t_py = t_k1 = np.inf
+    for _ in range(5):
+        t, sol = best_of(baseline, 1)
+        t_py = min(t_py, t)
+        t, rk = best_of(kernel_one, 20)
+        t_k1 = min(t_k1, t)
     rows.append(("solve_ivp DOP853, Python rhs", t_py, err_of(sol.y.T, Zref), 1))
     t_sim, res = best_of(lambda: simulate(model, (0.0, T_END), model.state(), controller=ctl, rtol=rtol,
                                           atol=atol), 2)
@@ -151,9 +166,6 @@ def main():
                          err_of(tr.z[:, ::step].T, Zref), 1))
     except Exception as exc:  # pragma: no cover - optional
         print(f"(MuJoCo rows skipped: {type(exc).__name__}: {exc})")
-    simulate_batch(params, gains, path, (0.0, T_END), n=1, rtol=rtol, atol=atol)  # compile / load
-    t_k1, rk = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), n=1, rtol=rtol, atol=atol,
-                                              trajectories=True), 20)
     rows.append(("kernel, single run (1 lane)", t_k1, err_of(rk.trajectories[0].T, Zref), 1))
 
     # ---- batch throughput at error <= 1e-7, random parameter sets, both cores

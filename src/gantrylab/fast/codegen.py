@@ -29,9 +29,13 @@ approximate reciprocals, NaN and infinity kept.
 
 The integrators (:data:`PER_WIDTH`) are DOP853 with its 7th-order dense output,
 following scipy's implementation (same tableau, imported from scipy, same
-step-size control and initial step), each lane with its own step size, and a
-fixed-step RK4 with a zero-order-hold sampled controller, following
-:func:`gantrylab.sim.simulate`.
+step-size control and initial step), each lane with its own step size and a
+lane taking the next run of its queue when its run ends, and a fixed-step RK4
+with a zero-order-hold sampled controller, following :func:`gantrylab.sim.simulate`.
+In a single run (one lane) the path does not depend on the state, so the kernel
+evaluates it before each step at the step's 16 stage times side by side
+(``pathv``) and once on the whole output grid: the tanh is then off the chain of
+dependent operations that sets the time of a one-lane right-hand side.
 """
 
 from __future__ import annotations
