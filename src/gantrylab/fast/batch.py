@@ -464,11 +464,13 @@ def simulate_batch(
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
         n_threads = numba.get_num_threads()
+        used_threads = 1
         for c0 in range(0, n_runs, chunk_size):
             c1 = min(n_runs, c0 + chunk_size)
             # one queue of runs per thread (a queue keeps its WW lanes busy until it runs dry)
             n_q = max(1, min(n_threads, (c1 - c0) // width))
             serial = n_q == 1
+            used_threads = max(used_threads, n_q)
             run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
             bounds = np.array([(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
             if sampled:
@@ -487,7 +489,6 @@ def simulate_batch(
                       file=sys.stderr, flush=True)
             elif callable(progress):
                 progress(c1, n_runs)
-        used_threads = n_threads if n_runs > width else 1
     finally:
         if threads is not None:
             numba.set_num_threads(old_threads)
