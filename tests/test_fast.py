@@ -225,3 +225,21 @@ def test_back_calculation_tracking_time_as_the_pid():
     ref = _reference(PAPER, gains, PATH)
     assert res.metrics["max_force_N"][0] == pytest.approx(0.3)
     assert np.abs(res.trajectories[0, :8].T - _states(ref)).max() < 1e-8
+
+
+def test_a_failed_run_does_not_touch_the_runs_after_it_in_its_lane():
+    """Lanes refill from a queue: runs that diverge (kp < 0 with a huge gain) and the runs that take their
+    lanes next give the healthy runs' results bit for bit, as a batch without the failures does."""
+    rng = np.random.default_rng(11)
+    n = 40
+    ls = rng.uniform(0.15, 0.3, n)
+    kp = np.full(n, gains_preset("paper").x.kp)
+    bad = np.array([1, 2, 17, 18, 33])
+    kp[bad] = -1e7
+    res = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "x.kp": kp}, on_failure="nan")
+    assert set(np.flatnonzero(res.status != 1)) == set(bad.tolist())
+    good = np.setdiff1d(np.arange(n), bad)
+    ref = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[good], "x.kp": kp[good]})
+    for k in res.metrics:
+        np.testing.assert_array_equal(res.metrics[k][good], ref.metrics[k])
+    assert (res.stats["nfev"] >= 2 + 12 * (res.stats["n_accepted"] + res.stats["n_rejected"])).all()
