@@ -364,16 +364,21 @@ def simulate_batch(
     n_runs = n_vary if n_vary is not None else (n if n is not None else 1)
     if n_runs < 1:
         raise OptionError("vary arrays are empty; allowed: at least one run")
-    z0 = np.zeros(4) if z0 is None else np.asarray(z0, dtype=float)
-    if z0.shape != (4,) or not np.all(np.isfinite(z0)):
-        raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: 4 finite values (theta, theta_dot, x, x_dot)")
+    if z0 is None:
+        z0 = (0.0, 0.0, 0.0, 0.0)
+    else:
+        z0 = np.asarray(z0, dtype=float)
+        if z0.shape != (4,) or not np.all(np.isfinite(z0)):
+            raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: 4 finite values (theta, theta_dot, x, "
+                              "x_dot)")
     base = {**params.as_dict(),
             "x.kp": gains.x.kp, "x.ki": gains.x.ki, "x.kd": gains.x.kd,
             "theta.kp": gains.theta.kp, "theta.ki": gains.theta.ki, "theta.kd": gains.theta.kd,
             "limit": math.inf if gains.limit is None else gains.limit,
             "path.d": path.d, "path.T": path.T, "path.alpha": path.alpha,
             **{f"z0.{s}": z0[i] for i, s in enumerate(STATE_NAMES[:4])}}
-    # a field's value: one float for all runs, or an array of one per run (the varied ones)
+    # a field's value: one float for all runs, or an array of one per run (the varied ones), in the
+    # order of BATCH_FIELDS
     values: dict[str, Any] = {name: float(b) for name, b in base.items()}
     for name in vary:
         values[name] = np.broadcast_to(_as_runs(name, vary[name], n_runs), (n_runs,)).astype(float)
@@ -421,6 +426,8 @@ def simulate_batch(
     width = LANES if n_runs > 1 else 1
 
     def rows(cols):  # the floats broadcast in one assignment, then the per-run columns
+        if not any(isinstance(c, np.ndarray) for c in cols):
+            return np.array([cols] * n_runs, dtype=float) if n_runs > 1 else np.array([cols], dtype=float)
         out = np.empty((n_runs, len(cols)))
         out[:] = [0.0 if isinstance(c, np.ndarray) else c for c in cols]
         for k, c in enumerate(cols):
@@ -459,11 +466,12 @@ def simulate_batch(
     kern = load_kernels(config)
     import numba
 
-    old_threads = numba.get_num_threads()
-    if threads is not None:
+    one_lane = width == 1  # one lane runs in this thread: numba's thread count does not matter
+    old_threads = 1 if one_lane else numba.get_num_threads()
+    if threads is not None and not one_lane:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
     try:
-        n_threads = numba.get_num_threads()
+        n_threads = 1 if one_lane else numba.get_num_threads()
         used_threads = 1
         for c0 in range(0, n_runs, chunk_size):
             c1 = min(n_runs, c0 + chunk_size)
@@ -490,7 +498,7 @@ def simulate_batch(
             elif callable(progress):
                 progress(c1, n_runs)
     finally:
-        if threads is not None:
+        if threads is not None and not one_lane:
             numba.set_num_threads(old_threads)
 
     M = np.ascontiguousarray(Mout.T)  # a row per metric
@@ -515,7 +523,7 @@ def simulate_batch(
              "config": config}
     if sampled:
         stats.update({"Ts": Ts, "substeps": substeps})
-    inputs = _Inputs({k: values[k] for k in BATCH_FIELDS}, n_runs)
+    inputs = _Inputs(values, n_runs)
     return BatchResult(n=n_runs, metrics=metrics, inputs=inputs, status=status, t=t_out, trajectories=traj,
                        units=dict(_UNITS), stats=stats)
 

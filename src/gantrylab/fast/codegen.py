@@ -152,6 +152,29 @@ def _emit_sincos(arg, s, c, p, indent):
     ]
 
 
+def _small_angle_first(lines):
+    """One lane: each inline sin/cos (see _emit_sincos) gets a branch for |arg| < 0.785, without the reduction.
+
+    There q = 0 and r = arg exactly, so both branches give the same bits; the branch takes the
+    reduction (a rounding and three dependent multiply-adds) off the chain of a one-lane
+    right-hand side, where crane angles are small.  Lanes keep the branch-free form (vectorised).
+    """
+    out, k = [], 0
+    while k < len(lines):
+        m = re.match(r"^(\s*)(\w+)q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$", lines[k])
+        if not m:
+            out.append(lines[k])
+            k += 1
+            continue
+        i, p, arg = m.groups()
+        block = lines[k:k + 11]
+        s_out, c_out = block[9].split(" = ")[0].strip(), block[10].split(" = ")[0].strip()
+        out += [f"{i}if abs({arg}) < 0.785:", f"{i}    {p}r = {arg}"] + ["    " + ln for ln in block[2:5]]
+        out += [f"{i}    {s_out} = {p}s", f"{i}    {c_out} = {p}c", f"{i}else:"] + ["    " + ln for ln in block]
+        k += 11
+    return out
+
+
 def _emit_tanh(arg, out, p, indent):
     r"""Inline tanh(arg) = sign(arg) (1 - 2 / (exp(2|arg|) + 1)), branch-free.
 
@@ -414,6 +437,8 @@ def _function(name, args, body, doc, width, inline=True, lanes=None):
     LLVM unrolls the loop fully and does not vectorise it).
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True" + (", inline='always')" if inline else ")")
+    if width == 1:
+        body = _small_angle_first(body)
     lines = [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
     lines.append(f"    for j in {lanes or f'range({width})'}:")
     body = [re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
