@@ -23,6 +23,7 @@ start, ``BENCH_FAST_GAINS`` (``paper`` or ``tuned``).
 
 from __future__ import annotations
 
+import gc
 import os
 import subprocess
 import sys
@@ -132,8 +133,12 @@ def main():
         return simulate_batch(params, gains, path, (0.0, T_END), n=1, rtol=rtol, atol=atol, trajectories=True)
 
     # the single-run ratio: baseline and kernel alternate in rounds (a shared machine has slow spells
-    # of a few seconds; the best of each over all rounds is compared)
+    # of a few seconds; the best of each over all rounds is compared).  The objects made so far (the
+    # symbolic model: about 1e5 sympy objects) are frozen out of the garbage collector, whose passes
+    # over them (a full one takes about 45 ms) otherwise fall in whichever timed run they start
     kernel_one()  # compile / load
+    gc.collect()
+    gc.freeze()
     t_py = t_k1 = np.inf
     for _ in range(5):
         t, sol = best_of(baseline, 1)
