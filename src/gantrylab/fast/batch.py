@@ -190,6 +190,8 @@ def _check_range(name, arr, ok, allowed, error=OptionError):
 
 
 def _positive_number(name, value, integer=False, allow_inf=False):
+    if type(value) is (int if integer else float) and 0 < value < math.inf:  # the common case, quickly
+        return value
     ok_type = isinstance(value, (int, np.integer)) if integer else isinstance(value, (int, float, np.floating,
                                                                                      np.integer))
     if isinstance(value, bool) or not ok_type or not (value > 0) or (not allow_inf and not math.isfinite(value)):
@@ -483,14 +485,17 @@ def simulate_batch(
             bounds = np.array([(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
             if sampled:
                 bounds = np.unique(np.minimum(np.ceil(bounds / width) * width, c1 - c0).astype(np.int64))
-            sl = slice(c0, c1)
-            tr = TR[sl] if trajectories else TR
-            if sampled:
-                run(TG, Ts, nsamp, KG, substeps, P[sl], G[sl], Y0[sl], bounds, residual_delay, settle_band,
-                    trajectories, decimate, Mout[sl], tr, ST[sl])
+            if c0 == 0 and c1 == n_runs:  # one chunk: the arrays themselves
+                p_, g_, y_, m_, s_, tr = P, G, Y0, Mout, ST, TR
             else:
-                run(TG, rtol, atol, max_steps, P[sl], G[sl], Y0[sl], bounds, residual_delay, settle_band,
-                    trajectories, decimate, min(EMIT_GROUP, width), Mout[sl], tr, ST[sl])
+                sl = slice(c0, c1)
+                p_, g_, y_, m_, s_, tr = P[sl], G[sl], Y0[sl], Mout[sl], ST[sl], TR[sl] if trajectories else TR
+            if sampled:
+                run(TG, Ts, nsamp, KG, substeps, p_, g_, y_, bounds, residual_delay, settle_band, trajectories,
+                    decimate, m_, tr, s_)
+            else:
+                run(TG, rtol, atol, max_steps, p_, g_, y_, bounds, residual_delay, settle_band, trajectories,
+                    decimate, min(EMIT_GROUP, width), m_, tr, s_)
             if progress is True:
                 el = time.perf_counter() - t_wall
                 print(f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s",
