@@ -429,7 +429,7 @@ def simulate_batch(
 
     def rows(cols):  # the floats broadcast in one assignment, then the per-run columns
         if not any(isinstance(c, np.ndarray) for c in cols):
-            return np.array([cols] * n_runs, dtype=float) if n_runs > 1 else np.array([cols], dtype=float)
+            return np.array([cols] * n_runs, dtype=float)
         out = np.empty((n_runs, len(cols)))
         out[:] = [0.0 if isinstance(c, np.ndarray) else c for c in cols]
         for k, c in enumerate(cols):

@@ -551,7 +551,7 @@ def kernel_source(config: str) -> str:
                 + b["load_c"] + b["path"] + b["ref"]
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
     parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
-                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX, tableau=_tableau()), COMMON]
+                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX, tableau=_tableau())]
     for w in WIDTHS:
         parts += [
             _lane_function("prep1", "P, G, r, C, j", b["prep"],
@@ -608,8 +608,8 @@ def _tableau() -> str:
     def arr(a):
         return "np.array(" + repr(np.asarray(a, dtype=float).tolist()) + ")"
     return "\n".join([
-        f"A = {arr(c.A)}", f"C_ = {arr(c.C)}", f"B = {arr(c.B)}", f"E3 = {arr(c.E3)}", f"E5 = {arr(c.E5)}",
-        f"DD = {arr(c.D)}", f"N_STAGES = {c.N_STAGES}", f"N_EXT = {c.N_STAGES_EXTENDED}",
+        f"A = {arr(c.A)}", f"C_ = {arr(c.C)}", f"B = {arr(c.B)}",  # E3, E5, D: literals in _errnorm, _dense
+        f"N_STAGES = {c.N_STAGES}", f"N_EXT = {c.N_STAGES_EXTENDED}",
     ])
 
 
@@ -638,7 +638,6 @@ CI_PT = {CI_PT}
 # The integrators for one lane width: written once, generic in the model (they call
 # rhs/outputs/plant/refgen).  Names get the suffix _w<width> and ``WW`` is replaced by the width:
 # every array is flat (row k of lane j at k * WW + j), so no reshape and constant offsets.
-COMMON = ""
 
 PER_WIDTH = r'''
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')

@@ -32,6 +32,16 @@ _LABEL = {
 _IN, _OUT, _BOUND = "#1f77b4", "#d62728", "#d62728"
 
 
+def _panels(n: int, height: float, ncol: int = 3):
+    """A figure with ``n`` panels in rows of ``ncol`` (the unused cells hidden) and its axes, flat."""
+    nrow = math.ceil(n / ncol)
+    fig = Figure(figsize=(4.3 * ncol, height * nrow), layout="constrained")
+    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes
+
+
 def _metric_label(m: str, units: dict) -> str:
     return _LABEL.get(m, (m, f"{m} [{units.get(m, '')}]"))[1]
 
@@ -67,12 +77,7 @@ def histogram_figure(df, summary: dict, metrics, units: dict, title: str = "") -
     """
     bound = summary["sway_bound_deg"]
     panels = list(metrics) + ["ecdf"]
-    ncol = 3
-    nrow = math.ceil(len(panels) / ncol)
-    fig = Figure(figsize=(4.3 * ncol, 3.3 * nrow), layout="constrained")
-    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
-    for ax in axes[len(panels):]:
-        ax.set_visible(False)
+    fig, axes = _panels(len(panels), 3.3)
     for ax, m in zip(axes, panels):
         if m == "ecdf":
             v = np.sort(_valid(df, "residual_sway_deg"))
@@ -207,12 +212,7 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
         codes, glabels = np.zeros(n, int), [None]
     else:
         codes, glabels = groups
-    ncol = 3
-    nrow = math.ceil(len(metrics) / ncol)
-    fig = Figure(figsize=(4.3 * ncol, 3.2 * nrow), layout="constrained")
-    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
-    for ax in axes[len(metrics):]:
-        ax.set_visible(False)
+    fig, axes = _panels(len(metrics), 3.2)
     log_x = kind == "loguniform" or (kind == "grid" and x_all.min() > 0 and x_all.max() / x_all.min() > 50)
     xlim = _limits(x_all, log_x)
     legend = {}
