@@ -69,6 +69,9 @@ _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
 #: Lanes whose grid points the DOP853 kernel evaluates together (a 4-wide vector: fewer idle lanes
 #: than all 16 when the lanes' steps hold different numbers of grid points).
 EMIT_GROUP = 8
+_ONE_QUEUE = np.array([0, 1], dtype=np.int64)  # the queue bounds of a single run (the kernels only read it)
+# simulate_batch builds the kernel's G rows from BATCH_FIELDS in this order
+assert GAIN_NAMES == (*_GAIN_FIELDS, "x.aw", "theta.aw", "x.Tt", "theta.Tt", *_PATH_FIELDS)
 #: Largest trajectory array simulate_batch allocates [bytes].
 MAX_TRAJECTORY_BYTES = 2 * 1024**3
 
@@ -373,15 +376,12 @@ def simulate_batch(
         if z0.shape != (4,) or not np.all(np.isfinite(z0)):
             raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: 4 finite values (theta, theta_dot, x, "
                               "x_dot)")
-    base = {**params.as_dict(),
-            "x.kp": gains.x.kp, "x.ki": gains.x.ki, "x.kd": gains.x.kd,
-            "theta.kp": gains.theta.kp, "theta.ki": gains.theta.ki, "theta.kd": gains.theta.kd,
-            "limit": math.inf if gains.limit is None else gains.limit,
-            "path.d": path.d, "path.T": path.T, "path.alpha": path.alpha,
-            **{f"z0.{s}": z0[i] for i, s in enumerate(STATE_NAMES[:4])}}
+    gx, gt = gains.x, gains.theta
+    base = (*(getattr(params, f) for f in FIELDS), gx.kp, gx.ki, gx.kd, gt.kp, gt.ki, gt.kd,
+            math.inf if gains.limit is None else gains.limit, path.d, path.T, path.alpha, *z0)
     # a field's value: one float for all runs, or an array of one per run (the varied ones), in the
     # order of BATCH_FIELDS
-    values: dict[str, Any] = {name: float(b) for name, b in base.items()}
+    values: dict[str, Any] = dict(zip(BATCH_FIELDS, map(float, base)))
     for name in vary:
         values[name] = np.broadcast_to(_as_runs(name, vary[name], n_runs), (n_runs,)).astype(float)
     # the base values come from validated objects (CraneParams, the gains, TanhPath, z0): check the varied ones
@@ -428,7 +428,7 @@ def simulate_batch(
     width = LANES if n_runs > 1 else 1
 
     def rows(cols):  # the floats broadcast in one assignment, then the per-run columns
-        if not any(isinstance(c, np.ndarray) for c in cols):
+        if not vary:
             return np.array([cols] * n_runs, dtype=float)
         out = np.empty((n_runs, len(cols)))
         out[:] = [0.0 if isinstance(c, np.ndarray) else c for c in cols]
@@ -436,9 +436,6 @@ def simulate_batch(
             if isinstance(c, np.ndarray):
                 out[:, k] = c
         return out
-
-    def aw_code(pid):
-        return _AW[pid.anti_windup]
 
     def tracking_time(loop):
         pid = getattr(gains, loop)
@@ -454,13 +451,12 @@ def simulate_batch(
             tt = np.where(ratio != 0, np.sqrt(np.abs(ratio)), 1.0)
         return np.where(np.isfinite(tt) & (tt > 0), tt, 1.0)  # ki = 0: no integrator, any Tt
 
-    P = rows([values[f] for f in FIELDS])
-    gcols = {**{k: values[k] for k in ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit")},
-             "x.aw": aw_code(gains.x), "theta.aw": aw_code(gains.theta),
-             "x.Tt": tracking_time("x"), "theta.Tt": tracking_time("theta"),
-             "path.d": values["path.d"], "path.T": values["path.T"], "path.alpha": values["path.alpha"]}
-    G = rows([gcols[k] for k in GAIN_NAMES])
-    Y0 = rows([values[f"z0.{s}"] for s in STATE_NAMES[:4]])
+    cols = list(values.values())  # in the order of BATCH_FIELDS: the crane, the gains, the path, z0
+    nf, ng = len(FIELDS), len(_GAIN_FIELDS)
+    P = rows(cols[:nf])
+    G = rows(cols[nf:nf + ng] + [_AW[gx.anti_windup], _AW[gt.anti_windup], tracking_time("x"),
+                                 tracking_time("theta")] + cols[nf + ng:nf + ng + len(_PATH_FIELDS)])
+    Y0 = rows(cols[nf + ng + len(_PATH_FIELDS):])
     Mout = np.zeros((n_runs, len(METRIC_NAMES)))
     ST = np.zeros((n_runs, 4), dtype=np.int64)
     TR = np.zeros((n_runs, len(SIGNAL_NAMES), n_keep) if trajectories else (1, len(SIGNAL_NAMES), 1))
@@ -482,7 +478,8 @@ def simulate_batch(
             serial = width == 1  # the kernels have a serial entry for one lane, a parallel one for lanes
             used_threads = max(used_threads, n_q)
             run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
-            bounds = np.array([(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
+            bounds = _ONE_QUEUE if (n_q == 1 and c1 - c0 == 1) else np.array(
+                [(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
             if sampled:
                 bounds = np.unique(np.minimum(np.ceil(bounds / width) * width, c1 - c0).astype(np.int64))
             if c0 == 0 and c1 == n_runs:  # one chunk: the arrays themselves
