@@ -95,7 +95,8 @@ class BatchResult:
     t : ndarray or None
         Times of the stored trajectory samples [s] (every ``decimate``-th output time).
     trajectories : ndarray or None
-        Shape ``(n, len(signal_names), len(t))``, when asked for.
+        Shape ``(n, len(signal_names), len(t))``, when asked for: a view of the kernel's point-major
+        array (the signals of one time side by side in memory).
     signal_names : tuple of str
         Names of the trajectory signals (states, ``F``, ``x_ref``).
     units : dict of str to str
@@ -459,7 +460,9 @@ def simulate_batch(
     Y0 = rows(cols[nf + ng + len(_PATH_FIELDS):])
     Mout = np.zeros((n_runs, len(METRIC_NAMES)))
     ST = np.zeros((n_runs, 4), dtype=np.int64)
-    TR = np.zeros((n_runs, len(SIGNAL_NAMES), n_keep) if trajectories else (1, len(SIGNAL_NAMES), 1))
+    # point-major for the kernel (the signals of one output time side by side: one or two cache lines
+    # per point); the result is its (n, signal, time) view
+    TR = np.zeros((n_runs, n_keep, len(SIGNAL_NAMES)) if trajectories else (1, 1, len(SIGNAL_NAMES)))
 
     kern = load_kernels(config)
     import numba
@@ -515,7 +518,7 @@ def simulate_batch(
     traj = None
     t_out = None
     if trajectories:
-        traj = TR
+        traj = TR.transpose(0, 2, 1)
         t_out = TG[::decimate].copy()
     metrics = dict(zip(METRIC_NAMES, M))
     stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (dense output)",

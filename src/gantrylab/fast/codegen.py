@@ -776,9 +776,9 @@ def _store(k, YI, O, dec, TR, mask, run, j0, nl):
             c = k[j] // dec
             r = run[j]
             for i in range(NS):
-                TR[r, i, c] = YI[i * WW + j]
-            TR[r, NS, c] = O[j]
-            TR[r, NS + 1, c] = O[WW + j]
+                TR[r, c, i] = YI[i * WW + j]
+            TR[r, c, NS] = O[j]
+            TR[r, c, NS + 1] = O[WW + j]
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
