@@ -497,6 +497,45 @@ def _rk_functions(width: int) -> str:
     return "\n\n".join(out)
 
 
+def _one_lane_stages(width: int) -> str:
+    """``_lane_stages`` and ``_lane_dense_stages``: one lane's stages of a step, unrolled.
+
+    Each stage is its sums written out with the tableau's literals (the same terms, skipped zeros
+    and order as the template's ``_stages``: from 0.0, one fused multiply-add per term, then
+    y + s h, so the bits are those of the lane kernels), followed by the right-hand side.  For one
+    lane the template's loop over a stage's coefficients compiles to about 20 instructions per term
+    (a store per term); a cycle-sampling profile (perf, cpu-clock) put it between one right-hand
+    side and the next one's 2x2 solve.  Lanes (width > 1) keep the loop: these are empty there.
+    """
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
+    NSt, NST = len(STATE_NAMES), c.N_STAGES
+    heads = ["def _lane_stages_w{w}(t, h, y, K, yt, ynew, tt, C, PX):",
+             "def _lane_dense_stages_w{w}(t, h, y, K, yt, tt, C, PX):"]
+    if width > 1:
+        return "\n\n".join(f"{deco}\n{hd.format(w=width)}\n    pass\n" for hd in heads)
+    out = []
+    for hd, stages in ((heads[0], range(1, NST + 1)), (heads[1], range(NST + 1, c.N_STAGES_EXTENDED))):
+        lines = [deco, hd.format(w=1), "    hh = h[0]", "    t0 = t[0]"]
+        for st in stages:
+            last = st == NST
+            row = c.B if last else c.A[st]
+            cs = 1.0 if last else float(c.C[st])
+            tgt = "ynew" if last else "yt"
+            lines.append(f"    tt[0] = t0 + {cs!r} * hh")
+            for i in range(NSt):
+                expr = "0.0"
+                for k in range(st):
+                    a = float(row[k])
+                    if a != 0.0:
+                        expr = f"({expr} + {a!r} * K[{k * NSt + i}])"
+                lines.append(f"    {tgt}[{i}] = y[{i}] + {expr} * hh")
+            lines.append(f"    rhsp_w1(tt, {tgt}, C, K, {st * NSt}, PX, {st})")
+        out.append("\n".join(lines) + "\n")
+    return "\n\n".join(out)
+
+
 def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
@@ -509,7 +548,7 @@ def _per_width(width: int) -> str:
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
-               "pathv", "_rhs_stage", "outputs_gp", "_grid_path"):
+               "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_lane_stages", "_lane_dense_stages"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     return text
 
@@ -559,8 +598,10 @@ def kernel_source(config: str) -> str:
                            w),
             _function("rhs", "T, Y, C, D", rhs_body,
                       "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
-            _function("rhsp", "T, Y, C, D, PX, st", rhsp_body,
-                      "As rhs, with the path at stage st taken from PX (see pathv).", w),
+            re.sub(r"\bD\[(\d+) \+ j\]", r"D[do + \1 + j]", _function(
+                "rhsp", "T, Y, C, D, do, PX, st", rhsp_body,
+                "As rhs, with the path at stage st taken from PX (see pathv), into D from element do on.", w)),
+            _one_lane_stages(w),
             _path_function(b, w),
             _function("outputs_g", "T, Y, C, O, j0, nl", ["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"]
                       + b["law"] + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
@@ -705,7 +746,7 @@ def _accumulate(k, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl):
 def _rhs_stage(T, Y, C, D, PX, st):
     """The right-hand side at a stage: with the precomputed path in one lane, computing it in a batch."""
     if WW == 1:
-        rhsp(T, Y, C, D, PX, st)
+        rhsp(T, Y, C, D, 0, PX, st)
     else:
         rhs(T, Y, C, D)
 
@@ -939,7 +980,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                 TS[st] = t[0] + (1.0 if st == N_STAGES else C_[st]) * h[0]
             pathv(TS, C, PX)
         # the 12 stages (K[0] is f at y), then f at the new state (first same as last)
-        for st in range(1, N_STAGES + 1):
+        if WW == 1:  # one lane: the stages unrolled (see _one_lane_stages)
+            _lane_stages(t, h, y, K, yt, ynew, tt, C, PX)
+        for st in range(1, N_STAGES + 1 if WW > 1 else 1):
             _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
             _rhs_stage(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW], PX, st)
         _errnorm(h, y, ynew, K, rtol, atol, err)
@@ -977,7 +1020,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             cmax = max(cmax, cnt[j])
         if cmax > 0:
             # dense output (scipy DOP853._dense_output_impl): three more stages
-            for st in range(N_STAGES + 1, N_EXT):
+            if WW == 1:
+                _lane_dense_stages(t, h, y, K, yt, tt, C, PX)
+            for st in range(N_STAGES + 1, N_EXT if WW > 1 else N_STAGES + 1):
                 _stages(st, t, h, y, K, yt, tt)
                 _rhs_stage(tt, yt, C, K[st * NSW:(st + 1) * NSW], PX, st)
             _dense(h, y, ynew, K, Fd)
