@@ -35,7 +35,9 @@ with a zero-order-hold sampled controller, following :func:`gantrylab.sim.simula
 In a single run (one lane) the path does not depend on the state, so the kernel
 evaluates it before each step at the step's 16 stage times side by side
 (``pathv``) and once on the whole output grid: the tanh is then off the chain of
-dependent operations that sets the time of a one-lane right-hand side.
+dependent operations that sets the time of a one-lane right-hand side.  One lane's stage sums
+keep the 8 states' sums in named variables (``_stages_w1``): the lanes' loop, which stores every
+term into the output array, compiles for one lane to scalar code with a store per term.
 """
 
 from __future__ import annotations
@@ -485,6 +487,17 @@ def _rk_functions(width: int) -> str:
             comb = _lin([(float(c.D[r, k]), kf(k, i)) for k in range(c.N_STAGES_EXTENDED)])
             lines.append(f"        FD[{((3 + r) * NSt + i) * W} + j] = h[j] * ({comb})")
     out.append("\n".join(lines) + "\n")
+    if W == 1:  # the template's _stages for one lane: the same terms in the same order, sums in registers
+        ls = [deco, "def _stages_w1(st, t, h, y, K, out, tt):",
+              '    """Stage st of DOP853, one lane: out = y + h * sum_k a_k K_k (the sums in s0 .. s7), tt = t + c h."""',
+              "    last = st == N_STAGES",
+              "    hh = h[0]", "    tt[0] = t[0] + (1.0 if last else C_[st]) * hh"]
+        ls += [f"    s{i} = 0.0" for i in range(NSt)]
+        ls += ["    for k in range(st):", "        a = B[k] if last else A[st, k]", "        if a != 0.0:",
+               f"            b = k * {NSt}"]
+        ls += [f"            s{i} += a * K[b + {i}]" for i in range(NSt)]
+        ls += [f"    out[{i}] = y[{i}] + s{i} * hh" for i in range(NSt)]
+        out.append("\n".join(ls) + "\n")
     # evaluation of the dense output at x (Dop853DenseOutput._call_impl), lanes j0 .. j0 + nl - 1
     lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI, j0, nl):", "    for j in range(j0, j0 + nl):", "        x = xs[j]",
              "        x1 = 1.0 - x"]
@@ -497,50 +510,11 @@ def _rk_functions(width: int) -> str:
     return "\n\n".join(out)
 
 
-def _one_lane_stages(width: int) -> str:
-    """``_lane_stages`` and ``_lane_dense_stages``: one lane's stages of a step, unrolled.
-
-    Each stage is its sums written out with the tableau's literals (the same terms, skipped zeros
-    and order as the template's ``_stages``: from 0.0, one fused multiply-add per term, then
-    y + s h, so the bits are those of the lane kernels), followed by the right-hand side.  For one
-    lane the template's loop over a stage's coefficients compiles to about 20 instructions per term
-    (a store per term); a cycle-sampling profile (perf, cpu-clock) put it between one right-hand
-    side and the next one's 2x2 solve.  Lanes (width > 1) keep the loop: these are empty there.
-    """
-    from scipy.integrate._ivp import dop853_coefficients as c
-
-    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
-    NSt, NST = len(STATE_NAMES), c.N_STAGES
-    heads = ["def _lane_stages_w{w}(t, h, y, K, yt, ynew, tt, C, PX):",
-             "def _lane_dense_stages_w{w}(t, h, y, K, yt, tt, C, PX):"]
-    if width > 1:
-        return "\n\n".join(f"{deco}\n{hd.format(w=width)}\n    pass\n" for hd in heads)
-    out = []
-    for hd, stages in ((heads[0], range(1, NST + 1)), (heads[1], range(NST + 1, c.N_STAGES_EXTENDED))):
-        lines = [deco, hd.format(w=1), "    hh = h[0]", "    t0 = t[0]"]
-        for st in stages:
-            last = st == NST
-            row = c.B if last else c.A[st]
-            cs = 1.0 if last else float(c.C[st])
-            tgt = "ynew" if last else "yt"
-            lines.append(f"    tt[0] = t0 + {cs!r} * hh")
-            for i in range(NSt):
-                expr = "0.0"
-                for k in range(st):
-                    a = float(row[k])
-                    if a != 0.0:
-                        expr = f"({expr} + {a!r} * K[{k * NSt + i}])"
-                lines.append(f"    {tgt}[{i}] = y[{i}] + {expr} * hh")
-            lines.append(f"    rhsp_w1(tt, {tgt}, C, K, {st * NSt}, PX, {st})")
-        out.append("\n".join(lines) + "\n")
-    return "\n\n".join(out)
-
-
 def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
     # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each
-    unused = ("run_dop853", "run_rk4") if width == 1 else ("run_dop853_serial", "run_rk4_serial")
+    unused = ("run_dop853", "run_rk4", "_stages") if width == 1 else ("run_dop853_serial", "run_rk4_serial")
     for nm in unused:
         text, k = re.subn(rf"@njit\([^\n]*\)\ndef {nm}\(.*?(?=\n\n\n@njit|\Z)", "", text, flags=re.S)
         if k != 1:
@@ -548,7 +522,7 @@ def _per_width(width: int) -> str:
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
-               "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_lane_stages", "_lane_dense_stages"):
+               "pathv", "_rhs_stage", "outputs_gp", "_grid_path"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     return text
 
@@ -598,10 +572,8 @@ def kernel_source(config: str) -> str:
                            w),
             _function("rhs", "T, Y, C, D", rhs_body,
                       "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
-            re.sub(r"\bD\[(\d+) \+ j\]", r"D[do + \1 + j]", _function(
-                "rhsp", "T, Y, C, D, do, PX, st", rhsp_body,
-                "As rhs, with the path at stage st taken from PX (see pathv), into D from element do on.", w)),
-            _one_lane_stages(w),
+            _function("rhsp", "T, Y, C, D, PX, st", rhsp_body,
+                      "As rhs, with the path at stage st taken from PX (see pathv).", w),
             _path_function(b, w),
             _function("outputs_g", "T, Y, C, O, j0, nl", ["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"]
                       + b["law"] + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
@@ -746,7 +718,7 @@ def _accumulate(k, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl):
 def _rhs_stage(T, Y, C, D, PX, st):
     """The right-hand side at a stage: with the precomputed path in one lane, computing it in a batch."""
     if WW == 1:
-        rhsp(T, Y, C, D, 0, PX, st)
+        rhsp(T, Y, C, D, PX, st)
     else:
         rhs(T, Y, C, D)
 
@@ -980,9 +952,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                 TS[st] = t[0] + (1.0 if st == N_STAGES else C_[st]) * h[0]
             pathv(TS, C, PX)
         # the 12 stages (K[0] is f at y), then f at the new state (first same as last)
-        if WW == 1:  # one lane: the stages unrolled (see _one_lane_stages)
-            _lane_stages(t, h, y, K, yt, ynew, tt, C, PX)
-        for st in range(1, N_STAGES + 1 if WW > 1 else 1):
+        for st in range(1, N_STAGES + 1):
             _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
             _rhs_stage(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW], PX, st)
         _errnorm(h, y, ynew, K, rtol, atol, err)
@@ -1020,9 +990,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             cmax = max(cmax, cnt[j])
         if cmax > 0:
             # dense output (scipy DOP853._dense_output_impl): three more stages
-            if WW == 1:
-                _lane_dense_stages(t, h, y, K, yt, tt, C, PX)
-            for st in range(N_STAGES + 1, N_EXT if WW > 1 else N_STAGES + 1):
+            for st in range(N_STAGES + 1, N_EXT):
                 _stages(st, t, h, y, K, yt, tt)
                 _rhs_stage(tt, yt, C, K[st * NSW:(st + 1) * NSW], PX, st)
             _dense(h, y, ynew, K, Fd)
