@@ -997,7 +997,16 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             for j in range(WW):
                 rh[j] = 1.0 / h[j] if cnt[j] > 0 else 0.0
                 nfev[j] += N_EXT - N_STAGES - 1 if cnt[j] > 0 else 0
-            for gq in range(WW):
+            if WW == 1:  # one lane: its points one by one (constant lane range: no loops over lanes)
+                for rep in range(cnt[0]):
+                    kk = gi[0] + rep
+                    mask[0] = True
+                    kidx[0] = kk
+                    tq[0] = TG[kk]
+                    xs[0] = (TG[kk] - t[0]) * rh[0]
+                    _interp(xs, y, Fd, YI, 0, 1)
+                    _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, 1, XG)
+            for gq in range(WW if WW > 1 else 0):
                 if gq * group >= WW:
                     break
                 j0 = (gq * group) & (WW - 1) if WW > 1 else 0  # provably >= 0: no index wrap-around check
