@@ -108,7 +108,8 @@ def main() -> int:
             print(f"profile_kernel: perf record failed (exit {r.returncode}); is perf_event_paranoid <= 2?",
                   file=sys.stderr)
             return 2
-        info = json.load(open(info_json))
+        with open(info_json) as fh:
+            info = json.load(fh)
         ranges = []  # (start, end, function, base)
         for name, (fn, sym, addr) in info.items():
             syms = text_symbols(fn)

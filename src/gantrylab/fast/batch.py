@@ -478,9 +478,9 @@ def simulate_batch(
             c1 = min(n_runs, c0 + chunk_size)
             # one queue of runs per thread (a queue keeps its WW lanes busy until it runs dry)
             n_q = max(1, min(n_threads, (c1 - c0) // width))
-            serial = width == 1  # the kernels have a serial entry for one lane, a parallel one for lanes
             used_threads = max(used_threads, n_q)
-            run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if serial else ''}_w{width}")
+            # the kernels have a serial entry for one lane, a parallel one for lanes
+            run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if one_lane else ''}_w{width}")
             bounds = _ONE_QUEUE if (n_q == 1 and c1 - c0 == 1) else np.array(
                 [(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
             if sampled:

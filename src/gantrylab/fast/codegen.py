@@ -513,12 +513,13 @@ def _rk_functions(width: int) -> str:
 def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
-    # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each
+    # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each;
+    # one lane has its own _stages (see _rk_functions)
     unused = ("run_dop853", "run_rk4", "_stages") if width == 1 else ("run_dop853_serial", "run_rk4_serial")
     for nm in unused:
         text, k = re.subn(rf"@njit\([^\n]*\)\ndef {nm}\(.*?(?=\n\n\n@njit|\Z)", "", text, flags=re.S)
         if k != 1:
-            raise RuntimeError(f"kernel template: entry point {nm} not found")
+            raise RuntimeError(f"kernel template: function {nm} not found")
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
