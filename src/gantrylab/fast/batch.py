@@ -68,7 +68,6 @@ _STATUS = {1: "success", 2: "step size became too small", 3: "diverged (non-fini
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
 #: Lanes whose grid points the DOP853 kernel evaluates together (a 4-wide vector: fewer idle lanes
 #: than all 16 when the lanes' steps hold different numbers of grid points).
-EMIT_GROUP = 8
 _ONE_QUEUE = np.array([0, 1], dtype=np.int64)  # the queue bounds of a single run (the kernels only read it)
 # simulate_batch builds the kernel's G rows from BATCH_FIELDS in this order
 assert GAIN_NAMES == (*_GAIN_FIELDS, "x.aw", "theta.aw", "x.Tt", "theta.Tt", *_PATH_FIELDS)
@@ -495,7 +494,7 @@ def simulate_batch(
                     decimate, m_, tr, s_)
             else:
                 run(TG, rtol, atol, max_steps, p_, g_, y_, bounds, residual_delay, settle_band, trajectories,
-                    decimate, min(EMIT_GROUP, width), m_, tr, s_)
+                    decimate, m_, tr, s_)
             if progress is True:
                 el = time.perf_counter() - t_wall
                 print(f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s",

@@ -498,6 +498,9 @@ def _rk_functions(width: int) -> str:
         ls += [f"            s{i} += a * K[b + {i}]" for i in range(NSt)]
         ls += [f"    out[{i}] = y[{i}] + s{i} * hh" for i in range(NSt)]
         out.append("\n".join(ls) + "\n")
+    if W > 1:
+        out += _batch_stages(W) + [_interp_points(W)]
+        return "\n\n".join(out)
     # evaluation of the dense output at x (Dop853DenseOutput._call_impl), lanes j0 .. j0 + nl - 1
     lines = [deco, f"def _interp_w{W}(xs, Y, FD, YI, j0, nl):", "    for j in range(j0, j0 + nl):", "        x = xs[j]",
              "        x1 = 1.0 - x"]
@@ -510,12 +513,78 @@ def _rk_functions(width: int) -> str:
     return "\n\n".join(out)
 
 
+def _batch_stages(W: int) -> list[str]:
+    """Stages 1 .. 15 of DOP853 for W lanes, ``_st<s>_w<W>``, each its row of the tableau as literals.
+
+    out = y + h * (0.0 + a_0 K_0 + a_1 K_1 + ...) over the nonzero a_k: with contraction the same
+    fused multiply-adds in the same order as the template's ``_stages`` (and one lane's ``_stages_w1``),
+    so the same bits, but each state's sum stays in a register instead of a store per term.
+    """
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    NSt, NSW = len(STATE_NAMES), len(STATE_NAMES) * W
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
+    out = []
+    for st in range(1, c.N_STAGES_EXTENDED):
+        last = st == c.N_STAGES
+        cs = 1.0 if last else float(c.C[st])
+        row = c.B if last else c.A[st]
+        terms = " + ".join(f"{float(row[k])!r} * K[{k * NSW} + q]" for k in range(st) if float(row[k]) != 0.0)
+        out.append("\n".join([
+            deco, f"def _st{st}_w{W}(t, h, y, K, out, tt):",
+            f'    """Stage {st} of DOP853 ({"B, the new state" if last else f"row {st} of A"}) for {W} lanes."""',
+            f"    for j in range({W}):", f"        tt[j] = t[j] + {cs!r} * h[j]",
+            "    for i in range(NS):", f"        for j in range({W}):", f"            q = i * {W} + j",
+            f"            out[q] = y[q] + (0.0 + {terms}) * h[j]"]) + "\n")
+    return out
+
+
+def _stage_calls(W: int, first: int, stop: int, indent: str) -> list[str]:
+    """The unrolled stages first .. stop-1 of a batch step: stage sums, then the right-hand side."""
+    from scipy.integrate._ivp import dop853_coefficients as c
+
+    NSW = len(STATE_NAMES) * W
+    lines = []
+    for st in range(first, stop):
+        dst = "ynew" if st == c.N_STAGES else "yt"
+        lines += [f"{indent}_st{st}_w{W}(t, h, y, K, {dst}, tt)",
+                  f"{indent}rhs_w{W}(tt, {dst}, C, K[{st * NSW}:{(st + 1) * NSW}])"]
+    return lines
+
+
+def _interp_points(W: int) -> str:
+    """``_interp_pts``: lane j's dense output at the c points XP into its buffer from offset o.
+
+    The coefficients are the lane's (loaded once), the loop runs over the points; the arithmetic is
+    that of ``_interp`` (the same Horner scheme in x and 1 - x), so the same bits as in one lane.
+    """
+    NSt = len(STATE_NAMES)
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
+    lines = [deco, f"def _interp_pts_w{W}(j, c, o, XP, Y, FD, YG):", f'    """{_interp_points.__doc__.splitlines()[0]}"""',
+             "    _yb = j * NS * GCAP + o"]
+    for i in range(NSt):
+        lines += [f"    f{r} = FD[{(r * NSt + i) * W} + j]" for r in range(7)]
+        lines += [f"    y0 = Y[{i * W} + j]", "    for p in range(c):", "        x = XP[p]", "        x1 = 1.0 - x",
+                  "        yy = 0.0"]
+        for q, r in enumerate(range(6, -1, -1)):
+            lines.append(f"        yy = (yy + f{r}) * {'x' if q % 2 == 0 else 'x1'}")
+        lines.append(f"        YG[_yb + {i} * GCAP + p] = yy + y0")
+    return "\n".join(lines) + "\n"
+
+
 def _per_width(width: int) -> str:
     """The integrators for blocks of ``width`` lanes (names suffixed ``_w<width>``)."""
     text = re.sub(r"\bWW\b", str(width), PER_WIDTH)
+    # blocks for one lane (#<one ... #>) or for lanes side by side (#<many ... #>)
+    keep, drop = ("one", "many") if width == 1 else ("many", "one")
+    text, k = re.subn(rf"\n *#<{drop}\n.*?\n *#>(?=\n)", "", text, flags=re.S)
+    text, k2 = re.subn(rf"\n *#<{keep}\n(.*?)\n *#>(?=\n)", lambda m: "\n" + m.group(1), text, flags=re.S)
+    if k == 0 or k2 == 0 or "#<" in text or "#>" in text:
+        raise RuntimeError("kernel template: unbalanced #<one/#<many blocks")
     # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each;
-    # one lane has its own _stages (see _rk_functions)
-    unused = ("run_dop853", "run_rk4", "_stages") if width == 1 else ("run_dop853_serial", "run_rk4_serial")
+    # one lane has its own _stages (see _rk_functions), a batch its unrolled stages
+    unused = (("run_dop853", "run_rk4", "_stages", "_grid_metrics", "_grid_spill") if width == 1 else
+              ("run_dop853_serial", "run_rk4_serial", "_stages", "_rhs_stage", "_emit"))
     for nm in unused:
         text, k = re.subn(rf"@njit\([^\n]*\)\ndef {nm}\(.*?(?=\n\n\n@njit|\Z)", "", text, flags=re.S)
         if k != 1:
@@ -523,8 +592,17 @@ def _per_width(width: int) -> str:
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
-               "pathv", "_rhs_stage", "outputs_gp", "_grid_path"):
+               "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "_interp_pts",
+               "_grid_spill"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
+    from scipy.integrate._ivp import dop853_coefficients as c
+    consts = {"1": 1, "N_STAGES": c.N_STAGES, "N_STAGES+1": c.N_STAGES + 1, "N_EXT": c.N_STAGES_EXTENDED}
+
+    def stages(m):
+        return "\n".join(_stage_calls(width, consts[m.group(2)], consts[m.group(3)], m.group(1)))
+    text, k = re.subn(r"^( *)#@STAGES (\S+) (\S+)$", stages, text, flags=re.M)
+    if k != (2 if width > 1 else 0):
+        raise RuntimeError("kernel template: #@STAGES markers")
     return text
 
 
@@ -565,25 +643,31 @@ def kernel_source(config: str) -> str:
                 + b["load_c"] + b["path"] + b["ref"]
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
     parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
-                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX, tableau=_tableau())]
+                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX, GCAP=GCAP, tableau=_tableau())]
     for w in WIDTHS:
         parts += [
             _lane_function("prep1", "P, G, r, C, j", b["prep"],
                            "Constants C of lane j from row r of the parameters P and of the gains and path options G.",
                            w),
+            # a batch calls its right-hand side at 15 places (the stages unrolled): not inlined
             _function("rhs", "T, Y, C, D", rhs_body,
-                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w),
-            _function("rhsp", "T, Y, C, D, PX, st", rhsp_body,
-                      "As rhs, with the path at stage st taken from PX (see pathv).", w),
+                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w,
+                      inline=w == 1),
             _path_function(b, w),
-            _function("outputs_g", "T, Y, C, O, j0, nl", ["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"]
-                      + b["law"] + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
-                      "Force F and x_ref (O rows 0 and 1) at (T, Y), lanes j0 .. j0 + nl - 1.", w,
-                      lanes="range(j0, j0 + nl)"),
-            _function("outputs_gp", "K, Y, C, O, XG", [ln for ln in b["load_y"] + b["load_c"]]
-                      + [f"{i}x_ref = XG[K[j]]", f"{i}v_ref = XG[XG.shape[0] // 2 + K[j]]"] + b["law"]
-                      + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
-                      "As outputs_g for one lane, with the path at the grid points K from XG (see _grid_path).", w),
+        ]
+        if w == 1:
+            parts += [
+                _function("rhsp", "T, Y, C, D, PX, st", rhsp_body,
+                          "As rhs, with the path at stage st taken from PX (see pathv).", w),
+                _function("outputs_gp", "K, Y, C, O, XG", [ln for ln in b["load_y"] + b["load_c"]]
+                          + [f"{i}x_ref = XG[K[j]]", f"{i}v_ref = XG[XG.shape[0] // 2 + K[j]]"] + b["law"]
+                          + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
+                          "Force F and x_ref (O rows 0 and 1) of one lane, with the path at the grid points K "
+                          "from XG (see _grid_path).", w),
+            ]
+        else:
+            parts.append(_outputs_k_function(b, w))
+        parts += [
             _function("outputs", "T, Y, C, O", out_body,
                       "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
             _function("plant", "Y, U, C, D", plant_body,
@@ -598,6 +682,8 @@ def kernel_source(config: str) -> str:
 
 #: Stage slots of pathv: the path at the N_EXT stage times of one step.
 NPX = 16
+#: Grid points a lane of a batch buffers before their force and metrics are computed.
+GCAP = 256
 
 
 def _path_function(b, width: int) -> str:
@@ -614,6 +700,22 @@ def _path_function(b, width: int) -> str:
             + [f"{i}PX[s] = x_ref", f"{i}PX[{NPX} + s] = v_ref", f"{i}PX[{2 * NPX} + s] = a_ref"])
     return "\n".join([deco, f"def pathv_w{width}(TS, C, PX):", f'    """{_path_function.__doc__.splitlines()[0]}"""']
                      + head + [f"    for s in range({NPX}):"] + body) + "\n"
+
+
+def _outputs_k_function(b, width: int) -> str:
+    """``outputs_k``: force F and x* of lane j at its buffered grid points k0 .. k0 + n - 1 (a batch).
+
+    The loop runs over the points with the lane's constants hoisted, so LLVM vectorises it over the
+    points; the arithmetic is that of ``rhs`` (the path and the law), so F has the same bits.
+    """
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
+    head = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width} + j]", ln[4:]) for ln in b["load_c"]]
+    i = "        "
+    ys = [f"{i}{nm} = YG[_yb + {k} * GCAP + p]" for k, nm in enumerate(STATE_NAMES)]
+    body = [f"{i}tt = TG[k0 + p]"] + ys + b["path"] + b["law"] + [f"{i}OF[p] = F", f"{i}OX[p] = x_ref"]
+    return "\n".join([deco, f"def outputs_k_w{width}(j, k0, n, TG, YG, C, OF, OX):",
+                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""', "    _yb = j * NS * GCAP"]
+                     + head + ["    for p in range(n):"] + body) + "\n"
 
 
 def _tableau() -> str:
@@ -646,6 +748,7 @@ NC = {NC}
 NPX = {NPX}
 CI_PD = {CI_PD}
 CI_PT = {CI_PT}
+GCAP = {GCAP}
 {tableau}
 '''
 
@@ -811,11 +914,109 @@ def _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want, dec, group, Mout, TR, ST):
+def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX):
+    """Lane j's grid points k0 .. k1-1 (its buffer YG from offset 0) into its metrics and trajectory row r.
+
+    The force and x* come from outputs_k (vectorised over the points); the metrics fold the points
+    in order with the arithmetic of _accumulate, so that they are the same bits as in one lane.
+    """
+    n = k1 - k0
+    outputs_k(j, k0, n, TG, YG, C, OF, OX)
+    b = j * NS * GCAP
+    d = C[CI_PD * WW + j]
+    tl = C[CI_PT * WW + j] + delay
+    bd = band * d
+    a0 = acc[j]
+    a1 = acc[WW + j]
+    a2 = acc[2 * WW + j]
+    a3 = acc[3 * WW + j]
+    a4 = acc[4 * WW + j]
+    a5 = acc[5 * WW + j]
+    a6 = acc[6 * WW + j]
+    a7 = acc[7 * WW + j]
+    a8 = acc[8 * WW + j]
+    a9 = acc[9 * WW + j]
+    a10 = acc[10 * WW + j]
+    a11 = acc[11 * WW + j]
+    a12 = acc[12 * WW + j]
+    i0 = iacc[j]
+    i1 = iacc[WW + j]
+    for p in range(n):
+        x = YG[b + 2 * GCAP + p]
+        th = abs(YG[b + p])
+        F = OF[p]
+        e = x - OX[p]
+        tq = TG[k0 + p]
+        late = tq >= tl
+        top = x > a2
+        a0 = a0 + e * e
+        a1 = max(a1, abs(e))
+        a3 = x if top else min(a3, x)
+        a2 = max(a2, x)
+        a4 = max(a4, th)
+        a5 = max(a5, th) if late else a5
+        a6 = x
+        a7 = max(a7, abs(F))
+        f2 = F * F
+        pw = abs(F * YG[b + 3 * GCAP + p])
+        hq = tq - a10
+        a8 = a8 + hq * (f2 + a11) / 2.0
+        a9 = a9 + hq * (pw + a12) / 2.0
+        a10 = tq
+        a11 = f2
+        a12 = pw
+        i0 = k0 + p if abs(x - d) > bd else i0
+        i1 = 1 if late else i1
+    acc[j] = a0
+    acc[WW + j] = a1
+    acc[2 * WW + j] = a2
+    acc[3 * WW + j] = a3
+    acc[4 * WW + j] = a4
+    acc[5 * WW + j] = a5
+    acc[6 * WW + j] = a6
+    acc[7 * WW + j] = a7
+    acc[8 * WW + j] = a8
+    acc[9 * WW + j] = a9
+    acc[10 * WW + j] = a10
+    acc[11 * WW + j] = a11
+    acc[12 * WW + j] = a12
+    iacc[j] = i0
+    iacc[WW + j] = i1
+    if want:
+        for k in range(k0 + (dec - k0 % dec) % dec, k1, dec):
+            p = k - k0
+            c = k // dec
+            for i in range(NS):
+                TR[r, c, i] = YG[b + i * GCAP + p]
+            TR[r, c, NS] = OF[p]
+            TR[r, c, NS + 1] = OX[p]
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+def _grid_spill(j, g, c, kb, t, rh, TG, XP, y, Fd, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX):
+    """Lane j's buffer cannot take the c points of its step from g: empty it, then take whole buffers
+    of the step's points while more than GCAP remain.  Returns the first point left for the buffer."""
+    _grid_metrics(j, kb[j], g, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX)
+    end = g + c
+    while end - g > GCAP:
+        for p in range(GCAP):
+            XP[p] = (TG[g + p] - t[j]) * rh[j]
+        _interp_pts(j, GCAP, 0, XP, y, Fd, YG)
+        _grid_metrics(j, g, g + GCAP, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX)
+        g += GCAP
+    kb[j] = g
+    return g
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want, dec, Mout, TR, ST):
     """DOP853 over the runs r0 .. r1-1 in WW lanes; a lane whose run ends takes the next run (refill).
 
-    The grid points of a step go out in groups of ``group`` lanes (a run-time value, so that LLVM
-    vectorises the group): a group takes as many rounds as its lane with the most points in the step.
+    One lane emits its grid points one by one as its steps pass them.  Lanes side by side
+    interpolate the states at a step's grid points into their own buffer (GCAP points per lane,
+    vectorised over the points), and the force, the metrics and the trajectory of those points
+    are computed when the buffer is full or the run ends (``_grid_metrics``, vectorised over the
+    points): no lane waits for a neighbour that has more points in the same step.
 
     Every lane has its own step-size control, so the result of a run depends neither on its lane, nor on
     when it started, nor on its neighbours.  P, G, Y0: a row per run; results go to the rows of Mout, ST, TR.
@@ -830,6 +1031,13 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     TS = np.zeros(NPX)
     PX = np.zeros(3 * NPX)
     XG = np.zeros(2 * ngrid if WW == 1 else 1)
+    #<many
+    YG = np.empty(WW * NS * GCAP)
+    OF = np.empty(GCAP)
+    OX = np.empty(GCAP)
+    XP = np.empty(GCAP)
+    kb = np.zeros(WW, dtype=np.int64)
+    #>
     KS0 = np.empty(NSW)
     KS1 = np.empty(NSW)
     yt = np.empty(NSW)
@@ -929,7 +1137,16 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     nfev[j] = 2
                     rejected[j] = False
             # grid point 0 of the new runs is their initial state
+            #<one
             _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, WW, XG)
+            #>
+            #<many
+            for j in range(WW):
+                if fresh[j]:
+                    kb[j] = 0
+                    for i in range(NS):
+                        YG[(j * NS + i) * GCAP] = y[i * WW + j]
+            #>
             for j in range(WW):
                 fresh[j] = False
             nstart = 0
@@ -953,9 +1170,14 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                 TS[st] = t[0] + (1.0 if st == N_STAGES else C_[st]) * h[0]
             pathv(TS, C, PX)
         # the 12 stages (K[0] is f at y), then f at the new state (first same as last)
+        #<one
         for st in range(1, N_STAGES + 1):
             _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
             _rhs_stage(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW], PX, st)
+        #>
+        #<many
+        #@STAGES 1 N_STAGES+1
+        #>
         _errnorm(h, y, ynew, K, rtol, atol, err)
         for j in range(WW):
             en = err[j]
@@ -991,40 +1213,41 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             cmax = max(cmax, cnt[j])
         if cmax > 0:
             # dense output (scipy DOP853._dense_output_impl): three more stages
+            #<one
             for st in range(N_STAGES + 1, N_EXT):
                 _stages(st, t, h, y, K, yt, tt)
                 _rhs_stage(tt, yt, C, K[st * NSW:(st + 1) * NSW], PX, st)
+            #>
+            #<many
+            #@STAGES N_STAGES+1 N_EXT
+            #>
             _dense(h, y, ynew, K, Fd)
             for j in range(WW):
                 rh[j] = 1.0 / h[j] if cnt[j] > 0 else 0.0
                 nfev[j] += N_EXT - N_STAGES - 1 if cnt[j] > 0 else 0
-            if WW == 1:  # one lane: its points one by one (constant lane range: no loops over lanes)
-                for rep in range(cnt[0]):
-                    kk = gi[0] + rep
-                    mask[0] = True
-                    kidx[0] = kk
-                    tq[0] = TG[kk]
-                    xs[0] = (TG[kk] - t[0]) * rh[0]
-                    _interp(xs, y, Fd, YI, 0, 1)
-                    _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, 1, XG)
-            for gq in range(WW if WW > 1 else 0):
-                if gq * group >= WW:
-                    break
-                j0 = (gq * group) & (WW - 1) if WW > 1 else 0  # provably >= 0: no index wrap-around check
-                nl = min(group, WW - j0)
-                cg = 0
-                for j in range(j0, j0 + nl):
-                    cg = max(cg, cnt[j])
-                for rep in range(cg):
-                    for j in range(j0, j0 + nl):
-                        m = rep < cnt[j]
-                        mask[j] = m
-                        kk = min(gi[j] + rep, ngrid - 1)
-                        kidx[j] = kk
-                        tq[j] = TG[kk]
-                        xs[j] = (TG[kk] - t[j]) * rh[j] if m else 0.0
-                    _interp(xs, y, Fd, YI, j0, nl)
-                    _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl, XG)
+            #<one
+            for rep in range(cnt[0]):  # one lane: its points one by one
+                kk = gi[0] + rep
+                mask[0] = True
+                kidx[0] = kk
+                tq[0] = TG[kk]
+                xs[0] = (TG[kk] - t[0]) * rh[0]
+                _interp(xs, y, Fd, YI, 0, 1)
+                _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, 1, XG)
+            #>
+            #<many
+            for j in range(WW):  # each lane's points into its buffer
+                c = cnt[j]
+                if c > 0:
+                    g = gi[j]
+                    if g + c - kb[j] > GCAP:  # full: the buffered points' metrics first
+                        g = _grid_spill(j, g, c, kb, t, rh, TG, XP, y, Fd, YG, C, delay, band, acc, iacc, want, dec,
+                                        TR, run[j], OF, OX)
+                        c = gi[j] + cnt[j] - g
+                    for p in range(c):
+                        XP[p] = (TG[g + p] - t[j]) * rh[j]
+                    _interp_pts(j, c, g - kb[j], XP, y, Fd, YG)
+            #>
         # advance the accepted lanes
         for i in range(NS):
             for j in range(WW):
@@ -1048,6 +1271,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             s = status[j]
             if s >= 1 and s <= 4:
                 r = run[j]
+                #<many
+                _grid_metrics(j, kb[j], gi[j], TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX)
+                #>
                 _lane_finish(acc, iacc, C, TG, ngrid, s, Mout, r, j)
                 ST[r, 0] = s
                 ST[r, 1] = nacc[j]
@@ -1071,19 +1297,19 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
 
 
 @njit(cache=True, parallel=True, error_model='numpy', fastmath={'contract'})
-def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds, delay, band, want, dec, group, Mout, TR, ST):
+def run_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds, delay, band, want, dec, Mout, TR, ST):
     """DOP853 over queues of runs, one per prange iteration: queue q is runs bounds[q] .. bounds[q+1]-1."""
     for q in prange(bounds.shape[0] - 1):
         _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds[q], bounds[q + 1], delay, band, want, dec,
-                      group, Mout, TR, ST)
+                      Mout, TR, ST)
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, bounds, delay, band, want, dec, group, Mout, TR, ST):
+def run_dop853_serial(TG, rtol, atol, max_steps, P, G, Y0, bounds, delay, band, want, dec, Mout, TR, ST):
     """As run_dop853, in the calling thread (no thread-pool start)."""
     for q in range(bounds.shape[0] - 1):
         _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, bounds[q], bounds[q + 1], delay, band, want, dec,
-                      group, Mout, TR, ST)
+                      Mout, TR, ST)
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
