@@ -553,22 +553,25 @@ def _stage_calls(W: int, first: int, stop: int, indent: str) -> list[str]:
 
 
 def _interp_points(W: int) -> str:
-    """``_interp_pts``: lane j's dense output at the c points XP into its buffer from offset o.
+    """``_interp_pts``: lane j's dense output at the c points XP into its buffer from point o.
 
-    The coefficients are the lane's (loaded once), the loop runs over the points; the arithmetic is
-    that of ``_interp`` (the same Horner scheme in x and 1 - x), so the same bits as in one lane.
+    The lane's coefficients are loaded once; per point the 8 states are 8 like chains, which LLVM's
+    SLP vectoriser packs into vectors (the function is compiled with it on: see ``_with_slp``).  The
+    arithmetic is that of ``_interp`` (the same Horner scheme in x and 1 - x): the same bits as one lane.
     """
     NSt = len(STATE_NAMES)
-    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
     lines = [deco, f"def _interp_pts_w{W}(j, c, o, XP, Y, FD, YG):", f'    """{_interp_points.__doc__.splitlines()[0]}"""',
-             "    _yb = j * NS * GCAP + o"]
-    for i in range(NSt):
-        lines += [f"    f{r} = FD[{(r * NSt + i) * W} + j]" for r in range(7)]
-        lines += [f"    y0 = Y[{i * W} + j]", "    for p in range(c):", "        x = XP[p]", "        x1 = 1.0 - x",
-                  "        yy = 0.0"]
-        for q, r in enumerate(range(6, -1, -1)):
-            lines.append(f"        yy = (yy + f{r}) * {'x' if q % 2 == 0 else 'x1'}")
-        lines.append(f"        YG[_yb + {i} * GCAP + p] = yy + y0")
+             f"    yb = (j * GCAP + o) * {NSt}"]
+    lines += [f"    c{r}_{i} = FD[{(r * NSt + i) * W} + j]" for r in range(7) for i in range(NSt)]
+    lines += [f"    c7_{i} = Y[{i * W} + j]" for i in range(NSt)]
+    lines += ["    for p in range(c):", "        x = XP[p]", "        x1 = 1.0 - x"]
+    lines += [f"        y{i} = 0.0" for i in range(NSt)]
+    for q, r in enumerate(range(6, -1, -1)):
+        lines += [f"        y{i} = (y{i} + c{r}_{i}) * {'x' if q % 2 == 0 else 'x1'}" for i in range(NSt)]
+    lines += [f"        YG[yb + p * {NSt} + {i}] = y{i} + c7_{i}" for i in range(NSt)]
+    lines.append(f'_with_slp(_interp_pts_w{W}, "int64, int64, int64, float64[::1], float64[::1], float64[::1], '
+                 'float64[::1]")')
     return "\n".join(lines) + "\n"
 
 
@@ -711,10 +714,10 @@ def _outputs_k_function(b, width: int) -> str:
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
     head = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width} + j]", ln[4:]) for ln in b["load_c"]]
     i = "        "
-    ys = [f"{i}{nm} = YG[_yb + {k} * GCAP + p]" for k, nm in enumerate(STATE_NAMES)]
+    ys = [f"{i}{nm} = YG[(_yb + p) * NS + {k}]" for k, nm in enumerate(STATE_NAMES)]
     body = [f"{i}tt = TG[k0 + p]"] + ys + b["path"] + b["law"] + [f"{i}OF[p] = F", f"{i}OX[p] = x_ref"]
     return "\n".join([deco, f"def outputs_k_w{width}(j, k0, n, TG, YG, C, OF, OX):",
-                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""', "    _yb = j * NS * GCAP"]
+                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""', "    _yb = j * GCAP"]
                      + head + ["    for p in range(n):"] + body) + "\n"
 
 
@@ -741,6 +744,20 @@ Equations from gantrylab.model.crane_system; DOP853 tableau from scipy.
 import math
 import numpy as np
 from numba import njit, prange
+
+
+
+def _with_slp(disp, sig):
+    """Compile disp for sig with LLVM's SLP vectoriser, which numba leaves off by default."""
+    from numba.core import config, types
+    old = config.SLP_VECTORIZE
+    config.SLP_VECTORIZE = 1
+    try:
+        disp.compile(tuple(types.Array(types.float64, 1, "C") if a == "float64[::1]" else getattr(types, a)
+                           for a in sig.split(", ")))
+    finally:
+        config.SLP_VECTORIZE = old
+
 
 NS = {NS}
 NM = {NM}
@@ -922,7 +939,7 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
     """
     n = k1 - k0
     outputs_k(j, k0, n, TG, YG, C, OF, OX)
-    b = j * NS * GCAP
+    b = j * GCAP
     d = C[CI_PD * WW + j]
     tl = C[CI_PT * WW + j] + delay
     bd = band * d
@@ -942,8 +959,8 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
     i0 = iacc[j]
     i1 = iacc[WW + j]
     for p in range(n):
-        x = YG[b + 2 * GCAP + p]
-        th = abs(YG[b + p])
+        x = YG[(b + p) * NS + 2]
+        th = abs(YG[(b + p) * NS])
         F = OF[p]
         e = x - OX[p]
         tq = TG[k0 + p]
@@ -958,7 +975,7 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
         a6 = x
         a7 = max(a7, abs(F))
         f2 = F * F
-        pw = abs(F * YG[b + 3 * GCAP + p])
+        pw = abs(F * YG[(b + p) * NS + 3])
         hq = tq - a10
         a8 = a8 + hq * (f2 + a11) / 2.0
         a9 = a9 + hq * (pw + a12) / 2.0
@@ -987,7 +1004,7 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
             p = k - k0
             c = k // dec
             for i in range(NS):
-                TR[r, c, i] = YG[b + i * GCAP + p]
+                TR[r, c, i] = YG[(b + p) * NS + i]
             TR[r, c, NS] = OF[p]
             TR[r, c, NS + 1] = OX[p]
 
@@ -1145,7 +1162,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                 if fresh[j]:
                     kb[j] = 0
                     for i in range(NS):
-                        YG[(j * NS + i) * GCAP] = y[i * WW + j]
+                        YG[j * GCAP * NS + i] = y[i * WW + j]
             #>
             for j in range(WW):
                 fresh[j] = False
