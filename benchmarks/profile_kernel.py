@@ -14,7 +14,7 @@ A sample lands on the instruction after the one that stalls (skid), so a long-la
 (a division, a load) shows as a hot instruction just after it.  Samples outside every dumped
 object (numba's runtime: reference counting, allocation) are counted as ``outside``.
 
-Usage: ``python benchmarks/profile_kernel.py [--lanes 1|16] [--seconds S] [--annotate FILE]``.
+Usage: ``python benchmarks/profile_kernel.py [--lanes 1|16] [--seconds S] [--annotate FILE] [--function NAME]``.
 Needs ``perf`` and ``objdump`` (Debian: linux-perf, binutils).  Not part of ``make bench``.
 """
 
@@ -89,6 +89,7 @@ def main() -> int:
     ap.add_argument("--lanes", type=int, choices=(1, 16), default=1, help="1: one run; 16: a batch on one thread")
     ap.add_argument("--seconds", type=float, default=10.0, help="how long the workload runs under perf")
     ap.add_argument("--annotate", help="write the hottest function's disassembly with samples to this file")
+    ap.add_argument("--function", help="the function whose windows are listed and annotated (default: the hottest)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -136,8 +137,11 @@ def main() -> int:
         print(f"{total} samples in JIT code ({a.lanes} lane(s), {a.seconds:g} s)")
         for name, c in per_fun.most_common(8):
             print(f"  {100 * c / total:5.1f} %  {name}")
-        top = per_fun.most_common(1)[0][0]
+        top = a.function or per_fun.most_common(1)[0][0]
         if top not in info:
+            if a.function:
+                print(f"profile_kernel: no function {top!r}; functions: {', '.join(sorted(info))}", file=sys.stderr)
+                return 2
             return 0
         dis = subprocess.run(["objdump", "-d", "--no-show-raw-insn", info[top][0]], capture_output=True,
                              text=True).stdout

@@ -76,14 +76,34 @@ def test_single_run_kernel_matches_and_metrics():
 
 
 def test_results_do_not_depend_on_the_batch():
-    """A run gives bit-identical results alone, anywhere in a batch, with any number of threads."""
+    """A run gives bit-identical results alone, anywhere in a batch, with any number of threads.
+
+    Alone it runs the one-lane kernel, in a batch the 16-lane one: their metrics and trajectories
+    (states, force, x*) must be the same bits.
+    """
     ls = np.linspace(0.15, 0.3, 37)
-    a = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls}, threads=1)
-    b = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[::-1]}, threads=2)
-    c = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[5:6]})
+    a = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls}, threads=1, trajectories=True)
+    b = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[::-1]}, threads=2, trajectories=True)
+    c = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls[5:6]}, trajectories=True)
     for k in a.metrics:
         np.testing.assert_array_equal(a.metrics[k], b.metrics[k][::-1])
         assert a.metrics[k][5] == c.metrics[k][0] or (np.isnan(a.metrics[k][5]) and np.isnan(c.metrics[k][0]))
+    np.testing.assert_array_equal(a.trajectories, b.trajectories[::-1])
+    np.testing.assert_array_equal(a.trajectories[5], c.trajectories[0])
+
+
+def test_fine_grid_in_a_batch_is_bit_identical_to_one_lane():
+    """A step with more grid points than a lane's buffer holds (dt 0.2 ms): the batch spills whole
+    buffers, and still gives the one-lane bits."""
+    ms = [0.45, 0.5, 0.6]
+    a = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"M": ms}, dt=2e-4, trajectories=True, decimate=3)
+    assert a.trajectories.shape == (3, 10, 16667)
+    for i in range(3):
+        c = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"M": ms[i:i + 1]}, dt=2e-4, trajectories=True,
+                           decimate=3)
+        np.testing.assert_array_equal(a.trajectories[i], c.trajectories[0])
+        for k in a.metrics:
+            assert a.metrics[k][i] == c.metrics[k][0] or (np.isnan(a.metrics[k][i]) and np.isnan(c.metrics[k][0]))
 
 
 def test_force_limit_and_spring_and_gains_vary():

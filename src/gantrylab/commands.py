@@ -288,7 +288,10 @@ def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
-    (:func:`gantrylab.fast.simulate_one`), the same run to about the tolerance.
+    (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults
+    (it costs milliseconds), so that the two agree to the scipy engine's own accuracy rather than
+    to the sum of two tolerance-level errors (on the paper's unstable loop over 14 s those are a few
+    1e-9 in theta' each, and a last-bit change moves the kernel's between 5e-9 and 1.1e-8).
     """
     from .control.law import TwoLoopPID
     from .errors import OptionError
@@ -300,7 +303,7 @@ def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None
     if engine == "fast":
         from .fast import simulate_one
 
-        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt)
+        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13)
     res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
     return model, res
 

@@ -396,8 +396,11 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
         f"{i}_exd = v_ref - x_dot",
         f"{i}_eth = theta_ref - theta",
         f"{i}_ethd = theta_ref_dot - theta_dot",
-        f"{i}_fx = (kpx * _ex + kix * x_int) + kdx * _exd",
-        f"{i}_fth = (kpt * _eth + kit * theta_int) + kdt * _ethd",
+        # a sum of two products may contract either way (LLVM picks one per context, so a scalar
+        # and a vectorised loop may differ by an ulp): "+ 0.0" makes the integral term the addend,
+        # fma(kp, e, fma(ki, z, 0)), in every context
+        f"{i}_fx = (kpx * _ex + (kix * x_int + 0.0)) + kdx * _exd",
+        f"{i}_fth = (kpt * _eth + (kit * theta_int + 0.0)) + kdt * _ethd",
         f"{i}_raw = _fx + _fth",
         f"{i}F = min(max(_raw, -lim), lim)",
         f"{i}_sat = _raw != F",
@@ -714,10 +717,13 @@ def _outputs_k_function(b, width: int) -> str:
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
     head = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width} + j]", ln[4:]) for ln in b["load_c"]]
     i = "        "
-    ys = [f"{i}{nm} = YG[(_yb + p) * NS + {k}]" for k, nm in enumerate(STATE_NAMES)]
-    body = [f"{i}tt = TG[k0 + p]"] + ys + b["path"] + b["law"] + [f"{i}OF[p] = F", f"{i}OX[p] = x_ref"]
+    # slices, so that every index is the loop's p (provably >= 0: no wrap-around selects, which keep
+    # LLVM from vectorising the loop)
+    ys = [f"{i}{nm} = _yg[p * NS + {k}]" for k, nm in enumerate(STATE_NAMES)]
+    body = [f"{i}tt = _tg[p]"] + ys + b["path"] + b["law"] + [f"{i}_of[p] = F", f"{i}_ox[p] = x_ref"]
     return "\n".join([deco, f"def outputs_k_w{width}(j, k0, n, TG, YG, C, OF, OX):",
-                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""', "    _yb = j * GCAP"]
+                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""', "    _tg = TG[k0:k0 + n]",
+                      "    _yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]", "    _of = OF[:n]", "    _ox = OX[:n]"]
                      + head + ["    for p in range(n):"] + body) + "\n"
 
 
@@ -939,7 +945,10 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
     """
     n = k1 - k0
     outputs_k(j, k0, n, TG, YG, C, OF, OX)
-    b = j * GCAP
+    yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]  # slices: indices >= 0 by construction (no wrap-around)
+    tg = TG[k0:k1]
+    of = OF[:n]
+    ox = OX[:n]
     d = C[CI_PD * WW + j]
     tl = C[CI_PT * WW + j] + delay
     bd = band * d
@@ -959,11 +968,11 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
     i0 = iacc[j]
     i1 = iacc[WW + j]
     for p in range(n):
-        x = YG[(b + p) * NS + 2]
-        th = abs(YG[(b + p) * NS])
-        F = OF[p]
-        e = x - OX[p]
-        tq = TG[k0 + p]
+        x = yg[p * NS + 2]
+        th = abs(yg[p * NS])
+        F = of[p]
+        e = x - ox[p]
+        tq = tg[p]
         late = tq >= tl
         top = x > a2
         a0 = a0 + e * e
@@ -975,7 +984,7 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
         a6 = x
         a7 = max(a7, abs(F))
         f2 = F * F
-        pw = abs(F * YG[(b + p) * NS + 3])
+        pw = abs(F * yg[p * NS + 3])
         hq = tq - a10
         a8 = a8 + hq * (f2 + a11) / 2.0
         a9 = a9 + hq * (pw + a12) / 2.0
@@ -1004,9 +1013,9 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
             p = k - k0
             c = k // dec
             for i in range(NS):
-                TR[r, c, i] = YG[(b + p) * NS + i]
-            TR[r, c, NS] = OF[p]
-            TR[r, c, NS + 1] = OX[p]
+                TR[r, c, i] = yg[p * NS + i]
+            TR[r, c, NS] = of[p]
+            TR[r, c, NS + 1] = ox[p]
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
