@@ -177,6 +177,44 @@ def _small_angle_first(lines):
     return out
 
 
+def _small_angle_only(lines):
+    """Each inline sin/cos (see _emit_sincos) without the reduction: valid where |arg| < 0.785 (q = 0)."""
+    out, k = [], 0
+    while k < len(lines):
+        m = re.match(r"^(\s*)(\w+)q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$", lines[k])
+        if not m:
+            out.append(lines[k])
+            k += 1
+            continue
+        i, p, arg = m.groups()
+        block = lines[k:k + 11]
+        s_out, c_out = block[9].split(" = ")[0].strip(), block[10].split(" = ")[0].strip()
+        out += [f"{i}{p}r = {arg}"] + block[2:5] + [f"{i}{s_out} = {p}s", f"{i}{c_out} = {p}c"]
+        k += 11
+    return out
+
+
+def _rhs_two_ways(body, width):
+    """The batch's right-hand side: when both angles of every lane are under 0.785 rad (a crane's
+    usual state) a loop whose sines and cosines skip the reduction, else the full one.
+
+    The two give the same bits (see _small_angle_first); the short one has about 25 fewer
+    instructions per lane-vector, in a loop that is throughput-bound.
+    """
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
+    full = _function("rhs", "T, Y, C, D", body, "", width, inline=False).split("\n")
+    short = _function("rhs", "T, Y, C, D", _small_angle_only(body), "", width, inline=False).split("\n")
+    head = [deco, f"def rhs_w{width}(T, Y, C, D):",
+            '    """Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C."""',
+            "    big = 0.0",
+            f"    for j in range({width}):",
+            f"        big = max(big, abs(Y[j]), abs(Y[{4 * width} + j]))",
+            "    if big < 0.785:"]
+    loop_full = ["    " + ln for ln in full[3:]]
+    loop_short = ["    " + ln for ln in short[3:]]
+    return "\n".join(head + loop_short + ["    else:"] + loop_full) + "\n"
+
+
 def _emit_tanh(arg, out, p, indent):
     r"""Inline tanh(arg) = sign(arg) (1 - 2 / (exp(2|arg|) + 1)), branch-free.
 
@@ -657,8 +695,8 @@ def kernel_source(config: str) -> str:
                            w),
             # a batch calls its right-hand side at 15 places (the stages unrolled): not inlined
             _function("rhs", "T, Y, C, D", rhs_body,
-                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w,
-                      inline=w == 1),
+                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w)
+            if w == 1 else _rhs_two_ways(rhs_body, w),
             _path_function(b, w),
         ]
         if w == 1:
