@@ -38,6 +38,13 @@ evaluates it before each step at the step's 16 stage times side by side
 dependent operations that sets the time of a one-lane right-hand side.  One lane's stage sums
 keep the 8 states' sums in named variables (``_stages_w1``): the lanes' loop, which stores every
 term into the output array, compiles for one lane to scalar code with a store per term.
+
+Lanes side by side (a batch) run the stages unrolled, each stage sum with its row of the tableau as
+literals (``_batch_stages``), and a right-hand side that is not inlined and has a second loop for
+angles under 0.785 rad (``_rhs_two_ways``).  Their grid points go through per-lane buffers: the
+states at a step's points (``_interp_pts``, compiled with LLVM's SLP vectoriser), then the force,
+x* and the metrics of a full buffer in loops over its points (``outputs_k``, ``_grid_metrics``).
+Every variant keeps the arithmetic of one lane, so a run gives the same bits alone or in a batch.
 """
 
 from __future__ import annotations
