@@ -169,8 +169,18 @@ def test_generated_rhs_agrees_with_the_model():
 def test_failures_raise_or_give_nan():
     with pytest.raises(SimulationError, match="run 0 of 2 failed: too many steps"):
         simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20)
-    res = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20, on_failure="nan")
+    res = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20, on_failure="nan",
+                         trajectories=True)
     assert (res.status == 4).all() and np.isnan(res.metrics["max_force_N"]).all()
+    # the trajectories hold the points the runs reached, NaN after
+    reached = np.isfinite(res.trajectories[:, 0, :])
+    assert reached[:, 0].all() and not reached[:, -1].any()
+    for row in reached:
+        k = row.argmin()
+        assert 0 < k < row.size and row[:k].all() and not row[k:].any()
+    one = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2]}, max_steps=20, on_failure="nan",
+                         trajectories=True)
+    np.testing.assert_array_equal(one.trajectories[0], res.trajectories[0])
 
 
 @pytest.mark.parametrize("kwargs, exc, message", [

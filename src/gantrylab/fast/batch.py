@@ -95,7 +95,8 @@ class BatchResult:
         Times of the stored trajectory samples [s] (every ``decimate``-th output time).
     trajectories : ndarray or None
         Shape ``(n, len(signal_names), len(t))``, when asked for: a view of the kernel's point-major
-        array (the signals of one time side by side in memory).
+        array (the signals of one time side by side in memory).  A run that failed holds NaN after
+        the last output time it reached.
     signal_names : tuple of str
         Names of the trajectory signals (states, ``F``, ``x_ref``).
     units : dict of str to str
@@ -461,7 +462,9 @@ def simulate_batch(
     ST = np.zeros((n_runs, 4), dtype=np.int64)
     # point-major for the kernel (the signals of one output time side by side: one or two cache lines
     # per point); the result is its (n, signal, time) view
-    TR = np.zeros((n_runs, n_keep, len(SIGNAL_NAMES)) if trajectories else (1, 1, len(SIGNAL_NAMES)))
+    # NaN where a run never got to (a failed run stops early)
+    TR = (np.full((n_runs, n_keep, len(SIGNAL_NAMES)), np.nan) if trajectories
+          else np.zeros((1, 1, len(SIGNAL_NAMES))))
 
     kern = load_kernels(config)
     import numba
