@@ -183,6 +183,19 @@ def test_failures_raise_or_give_nan():
     np.testing.assert_array_equal(one.trajectories[0], res.trajectories[0])
 
 
+def test_sampled_law_that_diverges_gives_nan_after_it_stops():
+    """RK4 with a sampled law that blows up (Ts = 50 ms, kd = 2000): status 3, its points up to then, NaN after."""
+    g = gains_preset("paper").replace(Ts=0.05)
+    g = g.replace(x=g.x.replace(kd=2000.0))
+    res = simulate_batch(PAPER, g, PATH, (0.0, 10.0), vary={"l": [0.2, 0.25]}, dt=0.05, trajectories=True,
+                         on_failure="nan")
+    assert (res.status == 3).all() and np.isnan(res.metrics["max_force_N"]).all()
+    reached = np.isfinite(res.trajectories[:, 0, :])
+    for row in reached:
+        k = row.argmin()
+        assert 0 < k < row.size and row[:k].all() and not row[k:].any()
+
+
 @pytest.mark.parametrize("kwargs, exc, message", [
     ({"vary": {"q": [1.0]}}, OptionError, "vary key 'q' is unknown; allowed: M, m1"),
     ({"vary": {"l": [0.2, 0.3], "m1": [0.1, 0.1, 0.1]}}, OptionError, "different lengths"),

@@ -462,9 +462,8 @@ def simulate_batch(
     ST = np.zeros((n_runs, 4), dtype=np.int64)
     # point-major for the kernel (the signals of one output time side by side: one or two cache lines
     # per point); the result is its (n, signal, time) view
-    # NaN where a run never got to (a failed run stops early)
-    TR = (np.full((n_runs, n_keep, len(SIGNAL_NAMES)), np.nan) if trajectories
-          else np.zeros((1, 1, len(SIGNAL_NAMES))))
+    # every stored time is written: by the run, or NaN by the kernel after a failed run stopped
+    TR = np.empty((n_runs, n_keep, len(SIGNAL_NAMES)) if trajectories else (1, 1, len(SIGNAL_NAMES)))
 
     kern = load_kernels(config)
     import numba

@@ -644,7 +644,7 @@ def _per_width(width: int) -> str:
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
                "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "_interp_pts",
-               "_grid_spill"):
+               "_grid_spill", "_nan_after"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     from scipy.integrate._ivp import dop853_coefficients as c
     consts = {"1": 1, "N_STAGES": c.N_STAGES, "N_STAGES+1": c.N_STAGES + 1, "N_EXT": c.N_STAGES_EXTENDED}
@@ -964,6 +964,14 @@ def _store(k, YI, O, dec, TR, mask, run, j0, nl):
                 TR[r, c, i] = YI[i * WW + j]
             TR[r, c, NS] = O[j]
             TR[r, c, NS + 1] = O[WW + j]
+
+
+@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+def _nan_after(TR, r, k, dec):
+    """Row r of the trajectories from output time k on (the stored ones: every dec-th) to NaN."""
+    for c in range((k + dec - 1) // dec, TR.shape[1]):
+        for i in range(TR.shape[2]):
+            TR[r, c, i] = np.nan
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
@@ -1350,6 +1358,8 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                 ST[r, 1] = nacc[j]
                 ST[r, 2] = nrej[j]
                 ST[r, 3] = nfev[j]
+                if want and s != 1:  # a failed run: NaN at the output times it never reached
+                    _nan_after(TR, r, gi[j], dec)
                 if nxt < r1:
                     _lane_start(P, G, Y0, nxt, j, C, y, t0, acc, iacc)
                     if WW == 1:
@@ -1412,6 +1422,7 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, r0, r1, delay, band, want,
     mask = np.ones(WW, dtype=np.bool_)
     status = np.zeros(WW, dtype=np.int64)
     run = np.zeros(WW, dtype=np.int64)
+    ks = np.zeros(WW, dtype=np.int64)  # output times stored per lane
     acc = np.zeros(13 * WW)
     iacc = np.zeros(2 * WW, dtype=np.int64)
     hs = Ts / substeps
@@ -1430,6 +1441,7 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, r0, r1, delay, band, want,
                 kidx[j] = g
                 tq[j] = TG[g]
                 mask[j] = status[j] == 0 and r0 + j < r1
+                ks[j] = g + 1 if mask[j] else ks[j]
             _accumulate(kidx, tq, y, O, C, delay, band, mask, acc, iacc, 0, WW)
             if want:
                 _store(kidx, y, O, dec, TR, mask, run, 0, WW)
@@ -1490,6 +1502,8 @@ def _block_rk4(TG, Ts, nsamp, KG, substeps, P, G, Y0, r0, r1, delay, band, want,
             ST[run[j], 1] = nsamp * substeps
             ST[run[j], 2] = 0
             ST[run[j], 3] = 4 * nsamp * substeps
+            if want and s != 1:
+                _nan_after(TR, run[j], ks[j], dec)
 
 
 @njit(cache=True, parallel=True, error_model='numpy', fastmath={'contract'})
