@@ -66,8 +66,6 @@ _UNITS = {**_METRIC_UNITS, **_SIGNAL_UNITS}
 _STATUS = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
            4: "too many steps (max_steps)"}
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
-#: Lanes whose grid points the DOP853 kernel evaluates together (a 4-wide vector: fewer idle lanes
-#: than all 16 when the lanes' steps hold different numbers of grid points).
 _ONE_QUEUE = np.array([0, 1], dtype=np.int64)  # the queue bounds of a single run (the kernels only read it)
 # simulate_batch builds the kernel's G rows from BATCH_FIELDS in this order
 assert GAIN_NAMES == (*_GAIN_FIELDS, "x.aw", "theta.aw", "x.Tt", "theta.Tt", *_PATH_FIELDS)
