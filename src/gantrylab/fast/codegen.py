@@ -209,13 +209,18 @@ def _rhs_two_ways(body, width):
     instructions per lane-vector, in a loop that is throughput-bound.
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
+    # the guard covers the argument of every sine/cosine that the short loop simplifies
+    args = re.findall(r"^\s*\w+q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$", "\n".join(body), re.M)
+    if not args or any(a not in STATE_NAMES for a in args):
+        raise RuntimeError(f"kernel generator: sine/cosine arguments {args} must be states")
+    rows = [STATE_NAMES.index(a) * width for a in args]
     full = _function("rhs", "T, Y, C, D", body, "", width, inline=False).split("\n")
     short = _function("rhs", "T, Y, C, D", _small_angle_only(body), "", width, inline=False).split("\n")
     head = [deco, f"def rhs_w{width}(T, Y, C, D):",
             '    """Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C."""',
             "    big = 0.0",
             f"    for j in range({width}):",
-            f"        big = max(big, abs(Y[j]), abs(Y[{4 * width} + j]))",
+            "        big = max(big, " + ", ".join(f"abs(Y[{r} + j])" if r else "abs(Y[j])" for r in rows) + ")",
             "    if big < 0.785:"]
     loop_full = ["    " + ln for ln in full[3:]]
     loop_short = ["    " + ln for ln in short[3:]]
