@@ -161,6 +161,31 @@ def _emit_sincos(arg, s, c, p, indent):
     ]
 
 
+#: The first line of an inline sin/cos block of _emit_sincos: indent, prefix, argument.
+_SINCOS_HEAD = re.compile(r"^(\s*)(\w+)q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$")
+_SINCOS_LINES = 11
+
+
+def _rewrite_sincos(lines, rewrite):
+    """Each inline sin/cos block of ``lines`` (see _emit_sincos) replaced by ``rewrite(i, p, arg, block)``."""
+    out, k = [], 0
+    while k < len(lines):
+        m = _SINCOS_HEAD.match(lines[k])
+        if not m:
+            out.append(lines[k])
+            k += 1
+            continue
+        out += rewrite(*m.groups(), lines[k:k + _SINCOS_LINES])
+        k += _SINCOS_LINES
+    return out
+
+
+def _small_form(i, p, arg, block):
+    """The block without the reduction (q = 0, r = arg exactly): valid where |arg| < 0.785."""
+    s_out, c_out = block[9].split(" = ")[0].strip(), block[10].split(" = ")[0].strip()
+    return [f"{i}{p}r = {arg}"] + block[2:5] + [f"{i}{s_out} = {p}s", f"{i}{c_out} = {p}c"]
+
+
 def _small_angle_first(lines):
     """One lane: each inline sin/cos (see _emit_sincos) gets a branch for |arg| < 0.785, without the reduction.
 
@@ -168,37 +193,15 @@ def _small_angle_first(lines):
     reduction (a rounding and three dependent multiply-adds) off the chain of a one-lane
     right-hand side, where crane angles are small.  Lanes keep the branch-free form (vectorised).
     """
-    out, k = [], 0
-    while k < len(lines):
-        m = re.match(r"^(\s*)(\w+)q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$", lines[k])
-        if not m:
-            out.append(lines[k])
-            k += 1
-            continue
-        i, p, arg = m.groups()
-        block = lines[k:k + 11]
-        s_out, c_out = block[9].split(" = ")[0].strip(), block[10].split(" = ")[0].strip()
-        out += [f"{i}if abs({arg}) < 0.785:", f"{i}    {p}r = {arg}"] + ["    " + ln for ln in block[2:5]]
-        out += [f"{i}    {s_out} = {p}s", f"{i}    {c_out} = {p}c", f"{i}else:"] + ["    " + ln for ln in block]
-        k += 11
-    return out
+    def branch(i, p, arg, block):
+        return ([f"{i}if abs({arg}) < 0.785:"] + ["    " + ln for ln in _small_form(i, p, arg, block)]
+                + [f"{i}else:"] + ["    " + ln for ln in block])
+    return _rewrite_sincos(lines, branch)
 
 
 def _small_angle_only(lines):
     """Each inline sin/cos (see _emit_sincos) without the reduction: valid where |arg| < 0.785 (q = 0)."""
-    out, k = [], 0
-    while k < len(lines):
-        m = re.match(r"^(\s*)(\w+)q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$", lines[k])
-        if not m:
-            out.append(lines[k])
-            k += 1
-            continue
-        i, p, arg = m.groups()
-        block = lines[k:k + 11]
-        s_out, c_out = block[9].split(" = ")[0].strip(), block[10].split(" = ")[0].strip()
-        out += [f"{i}{p}r = {arg}"] + block[2:5] + [f"{i}{s_out} = {p}s", f"{i}{c_out} = {p}c"]
-        k += 11
-    return out
+    return _rewrite_sincos(lines, _small_form)
 
 
 def _rhs_two_ways(body, width):
@@ -210,7 +213,7 @@ def _rhs_two_ways(body, width):
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
     # the guard covers the argument of every sine/cosine that the short loop simplifies
-    args = re.findall(r"^\s*\w+q = np\.floor\((\w+) \* 0\.6366197723675814 \+ 0\.5\)$", "\n".join(body), re.M)
+    args = [m.group(3) for m in map(_SINCOS_HEAD.match, body) if m]
     if not args or any(a not in STATE_NAMES for a in args):
         raise RuntimeError(f"kernel generator: sine/cosine arguments {args} must be states")
     rows = [STATE_NAMES.index(a) * width for a in args]
@@ -623,8 +626,8 @@ def _interp_points(W: int) -> str:
     for q, r in enumerate(range(6, -1, -1)):
         lines += [f"        y{i} = (y{i} + c{r}_{i}) * {'x' if q % 2 == 0 else 'x1'}" for i in range(NSt)]
     lines += [f"        YG[yb + p * {NSt} + {i}] = y{i} + c7_{i}" for i in range(NSt)]
-    lines.append(f'_with_slp(_interp_pts_w{W}, "int64, int64, int64, float64[::1], float64[::1], float64[::1], '
-                 'float64[::1]")')
+    lines.append(f'_with_slp(_interp_pts_w{W}, "void(int64, int64, int64, float64[::1], float64[::1], float64[::1], '
+                 'float64[::1])")')
     return "\n".join(lines) + "\n"
 
 
@@ -802,15 +805,13 @@ import numpy as np
 from numba import njit, prange
 
 
-
 def _with_slp(disp, sig):
-    """Compile disp for sig with LLVM's SLP vectoriser, which numba leaves off by default."""
-    from numba.core import config, types
+    """Compile disp for the numba signature sig with LLVM's SLP vectoriser, which numba leaves off by default."""
+    from numba.core import config
     old = config.SLP_VECTORIZE
     config.SLP_VECTORIZE = 1
     try:
-        disp.compile(tuple(types.Array(types.float64, 1, "C") if a == "float64[::1]" else getattr(types, a)
-                           for a in sig.split(", ")))
+        disp.compile(sig)
     finally:
         config.SLP_VECTORIZE = old
 
