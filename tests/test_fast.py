@@ -106,6 +106,37 @@ def test_fine_grid_in_a_batch_is_bit_identical_to_one_lane():
             assert a.metrics[k][i] == c.metrics[k][0] or (np.isnan(a.metrics[k][i]) and np.isnan(c.metrics[k][0]))
 
 
+def test_a_batch_on_many_paths_gives_the_one_lane_bits():
+    """Runs on one path take x* at the grid points from a table computed once per queue; runs on
+    different paths compute it at their own points.  Both give the bits of the run alone."""
+    rng = np.random.default_rng(5)
+    n = 18
+    vary = {"l": rng.uniform(0.15, 0.3, n), "path.d": rng.uniform(0.2, 0.5, n), "path.alpha": rng.uniform(1.5, 3.0, n)}
+    many = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary=vary, threads=1, trajectories=True)
+    for i in (0, 7, 17):
+        one = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={k: v[i:i + 1] for k, v in vary.items()},
+                             trajectories=True)
+        np.testing.assert_array_equal(many.trajectories[i], one.trajectories[0])
+        for k in many.metrics:
+            assert many.metrics[k][i] == one.metrics[k][0] or (np.isnan(many.metrics[k][i])
+                                                                and np.isnan(one.metrics[k][0]))
+
+
+def test_a_limit_never_reached_gives_the_bits_of_no_limit():
+    """Without a force limit in any lane the batch's right-hand side skips the saturation selects;
+    one lane with a limit it never reaches sends the batch through them: the same bits."""
+    ls = np.linspace(0.15, 0.3, 17)
+    free = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls}, threads=1, trajectories=True)
+    lims = np.full(17, np.inf)
+    lims[0] = 1e3
+    mixed = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": lims}, threads=1,
+                           trajectories=True)
+    assert free.metrics["max_force_N"].max() < 10.0
+    np.testing.assert_array_equal(free.trajectories, mixed.trajectories)
+    for k in free.metrics:
+        np.testing.assert_array_equal(free.metrics[k], mixed.metrics[k])
+
+
 def test_force_limit_and_spring_and_gains_vary():
     """Saturation with clamping anti-windup, the spring configuration and per-run gains."""
     gains = gains_preset("tuned").replace(limit=0.3)

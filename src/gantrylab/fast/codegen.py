@@ -70,6 +70,8 @@ STATE_NAMES = ("theta", "theta_dot", "x", "x_dot", "theta_ref", "theta_ref_dot",
 #: Per-run controller and path values, in the order of the kernel's ``G`` array.
 GAIN_NAMES = ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit",
               "x.aw", "theta.aw", "x.Tt", "theta.Tt", "path.d", "path.T", "path.alpha")
+#: The entries of GAIN_NAMES that set the path (and nothing else).
+PATH_NAMES = ("path.d", "path.T", "path.alpha")
 #: Signals of a trajectory (states, then the force and the cart reference).
 SIGNAL_NAMES = STATE_NAMES + ("F", "x_ref")
 #: Per-run metrics computed by the kernel, in the order of its output array.
@@ -204,12 +206,15 @@ def _small_angle_only(lines):
     return _rewrite_sincos(lines, _small_form)
 
 
-def _rhs_two_ways(body, width):
+def _rhs_two_ways(body, width, b):
     """The batch's right-hand side: when both angles of every lane are under 0.785 rad (a crane's
-    usual state) a loop whose sines and cosines skip the reduction, else the full one.
+    usual state) a loop whose sines and cosines skip the reduction, else the full one.  The short
+    loop comes twice: without the saturation and anti-windup selects when no lane has a force
+    limit (``b["law_free"]``), and with them.
 
-    The two give the same bits (see _small_angle_first); the short one has about 25 fewer
-    instructions per lane-vector, in a loop that is throughput-bound.
+    They give the same bits (see _small_angle_first; without a limit F is the unsaturated sum, for
+    a finite sum); the short ones have about 25 (and 40) fewer instructions per lane-vector, in a
+    loop that is throughput-bound.
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
     # the guard covers the argument of every sine/cosine that the short loop simplifies
@@ -217,17 +222,23 @@ def _rhs_two_ways(body, width):
     if not args or any(a not in STATE_NAMES for a in args):
         raise RuntimeError(f"kernel generator: sine/cosine arguments {args} must be states")
     rows = [STATE_NAMES.index(a) * width for a in args]
-    full = _function("rhs", "T, Y, C, D", body, "", width, inline=False).split("\n")
-    short = _function("rhs", "T, Y, C, D", _small_angle_only(body), "", width, inline=False).split("\n")
+    law, k = b["law"], body.index(b["law"][0])
+    if body[k:k + len(law)] != law:
+        raise RuntimeError("kernel generator: the law is not one block of the right-hand side")
+    free = body[:k] + b["law_free"] + body[k + len(law):]
+
+    def loop(lines):
+        return ["    " + ln for ln in _function("rhs", "T, Y, C, D", lines, "", width, inline=False).split("\n")[3:]]
     head = [deco, f"def rhs_w{width}(T, Y, C, D):",
             '    """Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C."""',
             "    big = 0.0",
+            "    lo = math.inf",
             f"    for j in range({width}):",
             "        big = max(big, " + ", ".join(f"abs(Y[{r} + j])" if r else "abs(Y[j])" for r in rows) + ")",
-            "    if big < 0.785:"]
-    loop_full = ["    " + ln for ln in full[3:]]
-    loop_short = ["    " + ln for ln in short[3:]]
-    return "\n".join(head + loop_short + ["    else:"] + loop_full) + "\n"
+            f"        lo = min(lo, C[{b['ci_lim'] * width} + j])",
+            "    if big < 0.785 and lo == math.inf:"]
+    return "\n".join(head + loop(_small_angle_only(free)) + ["    elif big < 0.785:"]
+                     + loop(_small_angle_only(body)) + ["    else:"] + loop(body)) + "\n"
 
 
 def _emit_tanh(arg, out, p, indent):
@@ -475,8 +486,13 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     prep += [f"{i}C[{k}, j] = {nm}" for k, nm in enumerate(cnames)]
     load_c = [f"{i}{nm} = C[{k}, j]" for k, nm in enumerate(cnames)]
     load_y = [f"{i}{nm} = Y[{k}, j]" for k, nm in enumerate(STATE_NAMES)]
-    return {"plant": plant, "ref": ref, "path": path, "law": law, "load_c": load_c, "prep": prep,
-            "n_const": len(cnames), "load_y": load_y, "ci_pd": cnames.index("pd"), "ci_pT": cnames.index("pT")}
+    # without a force limit (lim = inf): F is _raw and the integrators take the errors, the same bits
+    # for a finite _raw (the batch's right-hand side uses it when no lane has a limit)
+    k_sat = law.index(f"{i}F = min(max(_raw, -lim), lim)")
+    law_free = law[:k_sat] + [f"{i}F = _raw", f"{i}_ax = _ex", f"{i}_at = _eth"]
+    return {"plant": plant, "ref": ref, "path": path, "law": law, "law_free": law_free, "load_c": load_c,
+            "prep": prep, "n_const": len(cnames), "load_y": load_y, "ci_pd": cnames.index("pd"),
+            "ci_pT": cnames.index("pT"), "ci_lim": cnames.index("lim")}
 
 
 def _lane_function(name, args, body, doc, width):
@@ -651,7 +667,7 @@ def _per_width(width: int) -> str:
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
-               "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "_interp_pts",
+               "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "outputs_kg", "_interp_pts",
                "_grid_spill", "_nan_after"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     from scipy.integrate._ivp import dop853_coefficients as c
@@ -702,7 +718,8 @@ def kernel_source(config: str) -> str:
                 + b["load_c"] + b["path"] + b["ref"]
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
     parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
-                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX, GCAP=GCAP, tableau=_tableau())]
+                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX,
+                           G_PATH=", ".join(str(GAIN_NAMES.index(n)) for n in PATH_NAMES) + ",", GCAP=GCAP, tableau=_tableau())]
     for w in WIDTHS:
         parts += [
             _lane_function("prep1", "P, G, r, C, j", b["prep"],
@@ -711,7 +728,7 @@ def kernel_source(config: str) -> str:
             # a batch calls its right-hand side at 15 places (the stages unrolled): not inlined
             _function("rhs", "T, Y, C, D", rhs_body,
                       "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w)
-            if w == 1 else _rhs_two_ways(rhs_body, w),
+            if w == 1 else _rhs_two_ways(rhs_body, w, b),
             _path_function(b, w),
         ]
         if w == 1:
@@ -725,7 +742,7 @@ def kernel_source(config: str) -> str:
                           "from XG (see _grid_path).", w),
             ]
         else:
-            parts.append(_outputs_k_function(b, w))
+            parts += [_outputs_k_function(b, w), _outputs_k_function(b, w, table=True)]
         parts += [
             _function("outputs", "T, Y, C, O", out_body,
                       "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
@@ -761,11 +778,13 @@ def _path_function(b, width: int) -> str:
                      + head + [f"    for s in range({NPX}):"] + body) + "\n"
 
 
-def _outputs_k_function(b, width: int) -> str:
+def _outputs_k_function(b, width: int, table: bool = False) -> str:
     """``outputs_k``: force F and x* of lane j at its buffered grid points k0 .. k0 + n - 1 (a batch).
 
     The loop runs over the points with the lane's constants hoisted, so LLVM vectorises it over the
     points; the arithmetic is that of ``rhs`` (the path and the law), so F has the same bits.
+    ``table=True`` gives ``outputs_kg``, which takes x* and x*' at the grid points from XG (a queue
+    whose runs share one path computes it once, with ``_grid_path``, as one lane does).
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
     head = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width} + j]", ln[4:]) for ln in b["load_c"]]
@@ -773,10 +792,18 @@ def _outputs_k_function(b, width: int) -> str:
     # slices, so that every index is the loop's p (provably >= 0: no wrap-around selects, which keep
     # LLVM from vectorising the loop)
     ys = [f"{i}{nm} = _yg[p * NS + {k}]" for k, nm in enumerate(STATE_NAMES)]
-    body = [f"{i}tt = _tg[p]"] + ys + b["path"] + b["law"] + [f"{i}_of[p] = F", f"{i}_ox[p] = x_ref"]
-    return "\n".join([deco, f"def outputs_k_w{width}(j, k0, n, TG, YG, C, OF, OX):",
-                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""', "    _tg = TG[k0:k0 + n]",
-                      "    _yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]", "    _of = OF[:n]", "    _ox = OX[:n]"]
+    if table:
+        name, args = "outputs_kg", "j, k0, n, TG, YG, C, OF, OX, XG"
+        path = [f"{i}x_ref = _xr[p]", f"{i}v_ref = _vr[p]"]
+        views = ["    _ng = XG.shape[0] // 2", "    _xr = XG[k0:k0 + n]", "    _vr = XG[_ng + k0:_ng + k0 + n]"]
+    else:
+        name, args = "outputs_k", "j, k0, n, TG, YG, C, OF, OX"
+        path = [f"{i}tt = _tg[p]"] + b["path"]
+        views = ["    _tg = TG[k0:k0 + n]"]
+    body = ys + path + b["law"] + [f"{i}_of[p] = F", f"{i}_ox[p] = x_ref"]
+    return "\n".join([deco, f"def {name}_w{width}({args}):",
+                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""'] + views
+                     + ["    _yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]", "    _of = OF[:n]", "    _ox = OX[:n]"]
                      + head + ["    for p in range(n):"] + body) + "\n"
 
 
@@ -822,6 +849,7 @@ NC = {NC}
 NPX = {NPX}
 CI_PD = {CI_PD}
 CI_PT = {CI_PT}
+G_PATH = ({G_PATH})
 GCAP = {GCAP}
 {tableau}
 '''
@@ -996,14 +1024,17 @@ def _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX):
+def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG):
     """Lane j's grid points k0 .. k1-1 (its buffer YG from offset 0) into its metrics and trajectory row r.
 
     The force and x* come from outputs_k (vectorised over the points); the metrics fold the points
     in order with the arithmetic of _accumulate, so that they are the same bits as in one lane.
     """
     n = k1 - k0
-    outputs_k(j, k0, n, TG, YG, C, OF, OX)
+    if XG.shape[0] > 1:  # the queue's runs share one path: x* from the table
+        outputs_kg(j, k0, n, TG, YG, C, OF, OX, XG)
+    else:
+        outputs_k(j, k0, n, TG, YG, C, OF, OX)
     yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]  # slices: indices >= 0 by construction (no wrap-around)
     tg = TG[k0:k1]
     of = OF[:n]
@@ -1078,16 +1109,16 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def _grid_spill(j, g, c, kb, t, rh, TG, XP, y, Fd, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX):
+def _grid_spill(j, g, c, kb, t, rh, TG, XP, y, Fd, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG):
     """Lane j's buffer cannot take the c points of its step from g: empty it, then take whole buffers
     of the step's points while more than GCAP remain.  Returns the first point left for the buffer."""
-    _grid_metrics(j, kb[j], g, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX)
+    _grid_metrics(j, kb[j], g, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG)
     end = g + c
     while end - g > GCAP:
         for p in range(GCAP):
             XP[p] = (TG[g + p] - t[j]) * rh[j]
         _interp_pts(j, GCAP, 0, XP, y, Fd, YG)
-        _grid_metrics(j, g, g + GCAP, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX)
+        _grid_metrics(j, g, g + GCAP, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG)
         g += GCAP
     kb[j] = g
     return g
@@ -1117,6 +1148,15 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     PX = np.zeros(3 * NPX)
     XG = np.zeros(2 * ngrid if WW == 1 else 1)
     #<many
+    # runs that share one path (the usual sweep varies the crane or the gains): x* and x*' at the
+    # grid points once for the queue (_grid_path, as in one lane) instead of at every run's points
+    same = r1 > r0
+    for r in range(r0 + 1, r1):
+        for c in G_PATH:
+            if G[r, c] != G[r0, c]:
+                same = False
+    if same:
+        XG = np.zeros(2 * ngrid)
     YG = np.empty(WW * NS * GCAP)
     OF = np.empty(GCAP)
     OX = np.empty(GCAP)
@@ -1167,6 +1207,10 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             fresh[j] = True
             status[j] = 0
             nstart += 1
+    #<many
+    if XG.shape[0] > 1:  # lane 0 holds run r0: its path is that of every run of the queue
+        _grid_path(TG, C, TS, PX, XG)
+    #>
     while True:
         if nstart > 0:
             # f0 and the initial step of the new runs (scipy's select_initial_step, error estimator order 7)
@@ -1327,7 +1371,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     g = gi[j]
                     if g + c - kb[j] > GCAP:  # full: the buffered points' metrics first
                         g = _grid_spill(j, g, c, kb, t, rh, TG, XP, y, Fd, YG, C, delay, band, acc, iacc, want, dec,
-                                        TR, run[j], OF, OX)
+                                        TR, run[j], OF, OX, XG)
                         c = gi[j] + cnt[j] - g
                     for p in range(c):
                         XP[p] = (TG[g + p] - t[j]) * rh[j]
@@ -1357,7 +1401,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             if s >= 1 and s <= 4:
                 r = run[j]
                 #<many
-                _grid_metrics(j, kb[j], gi[j], TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX)
+                _grid_metrics(j, kb[j], gi[j], TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG)
                 #>
                 _lane_finish(acc, iacc, C, TG, ngrid, s, Mout, r, j)
                 ST[r, 0] = s
