@@ -1140,6 +1140,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     ngrid = TG.shape[0]
     t0 = TG[0]
     t1 = TG[ngrid - 1]
+    rdt = (ngrid - 1) / (t1 - t0)  # grid points per second (estimate of an index)
     NSW = NS * WW
     C = np.empty(NC * WW)
     y = np.zeros(NSW)
@@ -1330,12 +1331,17 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     nrej[j] += 1
                 if nacc[j] + nrej[j] > max_steps:
                     status[j] = 4
-            # grid points in (t, t + h]
+            # grid points in (t, t + h]: from the index a uniform grid would have, corrected both
+            # ways (exact for any increasing grid; a loop to the step's end mispredicted its exit)
             c = 0
             if ok:
                 tn = t[j] + h[j]
-                while gi[j] + c < ngrid and TG[gi[j] + c] <= tn:
-                    c += 1
+                kk = min(max(int((tn - t0) * rdt), gi[j] - 1), ngrid - 1)
+                while kk + 1 < ngrid and TG[kk + 1] <= tn:
+                    kk += 1
+                while kk >= gi[j] and TG[kk] > tn:
+                    kk -= 1
+                c = kk + 1 - gi[j]
             cnt[j] = c
         cmax = 0
         for j in range(WW):
