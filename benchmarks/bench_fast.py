@@ -182,7 +182,7 @@ def main():
     simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[:64] for k, v in vary.items()}, rtol=brtol,
                    atol=batol)
     t_b, rb = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), vary=vary, rtol=brtol,
-                                             atol=batol), 3)
+                                             atol=batol), 5)
     # accuracy of the batch: a sample of its runs against their own DOP853 rtol 1e-12 references
     idx = rng.choice(n, 12, replace=False)
     sub = simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[idx] for k, v in vary.items()},
