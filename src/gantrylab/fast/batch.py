@@ -35,7 +35,7 @@ from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
 from .cache import CONFIGS, load_kernels
 from .codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
-__all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "warm_up"]
+__all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "warm_up"]
 
 _GAIN_FIELDS = {
     "x.kp": ("cart-loop proportional gain", "N/m"),
@@ -63,8 +63,9 @@ _METRIC_UNITS = {"rms_tracking_error_m": "m", "max_tracking_error_m": "m", "over
 _SIGNAL_UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "theta_ref": "rad",
                  "theta_ref_dot": "rad/s", "x_int": "m*s", "theta_int": "rad*s", "F": "N", "x_ref": "m"}
 _UNITS = {**_METRIC_UNITS, **_SIGNAL_UNITS}
-_STATUS = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
-           4: "too many steps (max_steps)"}
+#: Meaning of a run's status (``BatchResult.status``, the sweeps' ``status`` column).
+STATUS_TEXT = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
+               4: "too many steps (max_steps)"}
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
 _ONE_QUEUE = np.array([0, 1], dtype=np.int64)  # the queue bounds of a single run (the kernels only read it)
 # simulate_batch builds the kernel's G rows from BATCH_FIELDS in this order
@@ -512,7 +513,7 @@ def simulate_batch(
         failed = np.flatnonzero(status != 1)
         i = int(failed[0])
         shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
-        raise SimulationError(f"run {i} of {n_runs} failed: {_STATUS.get(int(status[i]), 'unknown')} "
+        raise SimulationError(f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
                               f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)")
     traj = None
     t_out = None

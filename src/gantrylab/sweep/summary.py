@@ -26,6 +26,8 @@ import math
 
 import numpy as np
 
+from ..fast.batch import STATUS_TEXT  # the meaning of the status column (re-exported)
+
 __all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_METRICS", "QUANTILES",
            "STATUS_TEXT"]
 
@@ -33,9 +35,6 @@ __all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_
 KEY_METRICS = ("residual_sway_deg", "max_sway_deg", "overshoot_percent", "settling_time_s", "max_force_N")
 #: Quantiles reported for each metric.
 QUANTILES = {"q05": 0.05, "q50": 0.50, "q95": 0.95}
-#: Meaning of the ``status`` column.
-STATUS_TEXT = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
-               4: "too many steps (max_steps)"}
 
 DEFINITIONS = {
     "n": "successful runs (status 1) with a non-NaN value",
