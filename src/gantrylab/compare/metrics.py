@@ -35,6 +35,7 @@ import math
 import numpy as np
 from scipy.integrate import trapezoid
 
+from ..control.metrics import move_quantities
 from ..errors import OptionError
 
 __all__ = ["X_BAND", "THETA_BAND", "arrival_time", "move_metrics"]
@@ -116,18 +117,19 @@ def move_metrics(t, x, theta, F, x_dot, d: float, planned_end: float, *, force_l
     tail = t >= planned_end
     if not tail.any():
         raise OptionError(f"the run ends at {t[-1]:g} s, before the planned end {planned_end:g} s of the move")
+    q = move_quantities(t, x, th, F, v, d)
     out = {
         "move_time_s": tm,
         "arrived": bool(math.isfinite(tm)),
         "residual_sway_deg": float(np.degrees(np.max(np.abs(th[tail])))),
         "residual_from_s": float(planned_end),
-        "max_sway_deg": float(np.degrees(np.max(np.abs(th)))),
-        "peak_force_N": float(np.max(np.abs(F))),
-        "control_energy_N2s": float(trapezoid(F**2, t)),
-        "mechanical_work_J": float(trapezoid(np.abs(F * v), t)),
-        "overshoot_m": float(max(0.0, x.max() - d)),
-        "goes_back_m": float(np.max(np.maximum.accumulate(x) - x)),
-        "final_position_error_m": float(x[-1] - d),
+        "max_sway_deg": float(np.degrees(q["max_sway_rad"])),
+        "peak_force_N": q["max_force_N"],
+        "control_energy_N2s": q["control_energy_N2s"],
+        "mechanical_work_J": q["mechanical_work_J"],
+        "overshoot_m": q["overshoot_m"],
+        "goes_back_m": q["goes_back_m"],
+        "final_position_error_m": q["final_position_error_m"],
     }
     if force_limit is not None:
         at = np.abs(F) >= force_limit * (1 - 1e-9)

@@ -13,7 +13,36 @@ from scipy.integrate import trapezoid
 
 from ..errors import OptionError
 
-__all__ = ["run_metrics", "step_metrics", "decay_rate"]
+__all__ = ["run_metrics", "move_quantities", "step_metrics", "decay_rate"]
+
+
+def move_quantities(t, x, theta, F, x_dot, d: float) -> dict:
+    r"""The quantities of a move that every metric set shares, from samples.
+
+    Parameters
+    ----------
+    t, x, theta, F, x_dot : ndarray, shape (N,)
+        Time [s], cart position [m], sway [rad], force [N], cart speed [m/s].
+    d : float
+        Target position [m].
+
+    Returns
+    -------
+    dict
+        ``overshoot_m`` (max x - d, >= 0), ``goes_back_m`` (largest retreat of x below its
+        running maximum, >= 0), ``max_sway_rad``, ``final_position_error_m``, ``max_force_N``,
+        ``control_energy_N2s`` (:math:`\int F^2 dt`) and ``mechanical_work_J``
+        (:math:`\int |F\dot x| dt`), both by the trapezoid rule on the samples.
+    """
+    return {
+        "overshoot_m": float(max(0.0, x.max() - d)),
+        "goes_back_m": float(np.max(np.maximum.accumulate(x) - x)),
+        "max_sway_rad": float(np.max(np.abs(theta))),
+        "final_position_error_m": float(x[-1] - d),
+        "max_force_N": float(np.max(np.abs(F))),
+        "control_energy_N2s": float(trapezoid(F**2, t)),
+        "mechanical_work_J": float(trapezoid(np.abs(F * x_dot), t)),
+    }
 
 
 def _last_outside(t, y, center, band):
@@ -62,7 +91,7 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     xr = path.position(t)
     d, T = path.d, path.T
     err = x - xr
-    back = float(np.max(np.maximum.accumulate(x) - x))  # largest retreat below the running maximum
+    q = move_quantities(t, x, th, F, result["x_dot"], d)
     settle = _last_outside(t, x, d, settle_band * d)
     tail = t >= T + residual_delay
     if not tail.any():
@@ -72,20 +101,20 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
         "path": {"d_m": d, "T_s": T, "alpha_1_s": path.alpha},
         "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
         "max_tracking_error_m": float(np.max(np.abs(err))),
-        "overshoot_m": float(max(0.0, x.max() - d)),
-        "overshoot_percent": float(max(0.0, x.max() - d) / d * 100),
-        "goes_back_m": back,
+        "overshoot_m": q["overshoot_m"],
+        "overshoot_percent": q["overshoot_m"] / d * 100,
+        "goes_back_m": q["goes_back_m"],
         "settling_time_s": settle,
         "settling_after_T_s": settle - T,
-        "max_sway_rad": float(np.max(np.abs(th))),
-        "max_sway_deg": float(np.degrees(np.max(np.abs(th)))),
+        "max_sway_rad": q["max_sway_rad"],
+        "max_sway_deg": float(np.degrees(q["max_sway_rad"])),
         "residual_sway_rad": float(np.max(np.abs(th[tail]))),
         "residual_sway_deg": float(np.degrees(np.max(np.abs(th[tail])))),
         "residual_window_s": [float(T + residual_delay), float(t[-1])],
-        "final_position_error_m": float(x[-1] - d),
-        "max_force_N": float(np.max(np.abs(F))),
-        "control_energy_N2s": float(trapezoid(F**2, t)),
-        "mechanical_work_J": float(trapezoid(np.abs(F * result["x_dot"]), t)),
+        "final_position_error_m": q["final_position_error_m"],
+        "max_force_N": q["max_force_N"],
+        "control_energy_N2s": q["control_energy_N2s"],
+        "mechanical_work_J": q["mechanical_work_J"],
     }
 
 
