@@ -35,7 +35,7 @@ from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
 from .cache import CONFIGS, load_kernels
 from .codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
-__all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "warm_up"]
+__all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "field_rule", "warm_up"]
 
 _GAIN_FIELDS = {
     "x.kp": ("cart-loop proportional gain", "N/m"),
@@ -180,6 +180,37 @@ def _as_runs(name: str, value, n: int | None):
     if arr.ndim == 1 and n is not None and arr.size != n:
         raise OptionError(f"vary[{name!r}] has {arr.size} values; allowed: {n} (one per run) or a scalar")
     return arr
+
+
+def field_rule(name: str, *, finite_limit: bool = False):
+    """The admissible values of a field of :data:`BATCH_FIELDS`, for simulate_batch and the sweeps.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`BATCH_FIELDS`.
+    finite_limit : bool, default False
+        ``limit`` must be finite too (a sweep's distribution bounds); otherwise ``inf`` means no limit.
+
+    Returns
+    -------
+    ok : callable
+        ``ok(values) -> bool array``: which values are admissible.
+    allowed : str
+        The range in words, for the error message.
+    """
+    if name in FIELDS:
+        info = FIELDS[name]
+        if info.lower_inclusive:
+            return (lambda v: np.isfinite(v) & (v >= info.lower)), info.range_text()
+        return (lambda v: np.isfinite(v) & (v > info.lower)), info.range_text()
+    if name == "limit" and not finite_limit:
+        return (lambda v: (v > 0) & ~np.isnan(v)), "a number > 0 (inf: no limit)"
+    if name == "limit" or name in _PATH_FIELDS:
+        return (lambda v: np.isfinite(v) & (v > 0)), "a finite number > 0"
+    if name in BATCH_FIELDS:
+        return (lambda v: np.isfinite(v)), "a finite number"
+    raise KeyError(name)
 
 
 def _check_range(name, arr, ok, allowed, error=OptionError):
@@ -385,22 +416,17 @@ def simulate_batch(
     for name in vary:
         values[name] = np.broadcast_to(_as_runs(name, vary[name], n_runs), (n_runs,)).astype(float)
     # the base values come from validated objects (CraneParams, the gains, TanhPath, z0): check the varied ones
-    for name, info in FIELDS.items():
+    for name in FIELDS:
         if name in vary:
-            v = values[name]
-            ok = np.isfinite(v) & ((v >= info.lower) if info.lower_inclusive else (v > info.lower))
-            _check_range(name, v, ok, info.range_text(), ParameterError)
+            ok, allowed = field_rule(name)
+            _check_range(name, values[name], ok(values[name]), allowed, ParameterError)
     if "r" in vary or "l" in vary:
         r_runs = np.broadcast_to(values["r"], (n_runs,))
         _check_range("r", r_runs, r_runs < values["l"], "0 <= r < l (the sphere must fit on the rod)", ParameterError)
     for name in vary:
-        v = values[name]
-        if name == "limit":
-            _check_range(name, v, (v > 0) & ~np.isnan(v), "a number > 0 (inf: no limit)")
-        elif name in _GAIN_FIELDS or name in _Z0_FIELDS:
-            _check_range(name, v, np.isfinite(v), "a finite number")
-        elif name in _PATH_FIELDS:
-            _check_range(name, v, np.isfinite(v) & (v > 0), "a finite number > 0")
+        if name not in FIELDS:
+            ok, allowed = field_rule(name)
+            _check_range(name, values[name], ok(values[name]), allowed)
 
     # ---- output grid (as gantrylab.simulate)
     TG = _grid(t0, t1, dt)

@@ -146,15 +146,11 @@ def _unknown(where: str, keys, allowed) -> None:
 
 # --------------------------------------------------------------------------- field ranges
 def _field_rule(name: str):
-    """``(ok(array) -> bool array, allowed text)`` for a field of BATCH_FIELDS."""
-    if name in FIELDS:
-        info = FIELDS[name]
-        if info.lower_inclusive:
-            return (lambda v: np.isfinite(v) & (v >= info.lower)), info.range_text()
-        return (lambda v: np.isfinite(v) & (v > info.lower)), info.range_text()
-    if name == "limit" or name.startswith("path."):
-        return (lambda v: np.isfinite(v) & (v > 0)), "a finite number > 0"
-    return (lambda v: np.isfinite(v)), "a finite number"
+    """``(ok(array) -> bool array, allowed text)`` for a field of BATCH_FIELDS: simulate_batch's rule,
+    with a finite force limit (the values of a sweep are finite)."""
+    from ..fast import batch
+
+    return batch.field_rule(name, finite_limit=True)
 
 
 def _field_text(name: str) -> str:
