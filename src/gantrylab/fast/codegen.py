@@ -213,8 +213,8 @@ def _rhs_two_ways(body, width, b):
     limit (``b["law_free"]``), and with them.
 
     They give the same bits (see _small_angle_first; without a limit F is the unsaturated sum, for
-    a finite sum); the short ones have about 25 (and 40) fewer instructions per lane-vector, in a
-    loop that is throughput-bound.
+    a finite sum).  The short loop has about 25 fewer instructions per lane-vector than the full
+    one; without the selects, 45.6 against 47.6 us per batch run.
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
     # the guard covers the argument of every sine/cosine that the short loop simplifies
@@ -801,8 +801,9 @@ def _outputs_k_function(b, width: int, table: bool = False) -> str:
         path = [f"{i}tt = _tg[p]"] + b["path"]
         views = ["    _tg = TG[k0:k0 + n]"]
     body = ys + path + b["law"] + [f"{i}_of[p] = F", f"{i}_ox[p] = x_ref"]
-    return "\n".join([deco, f"def {name}_w{width}({args}):",
-                      f'    """{_outputs_k_function.__doc__.splitlines()[0]}"""'] + views
+    doc = ("``outputs_kg``: as outputs_k, with x* and x*' at the grid points from the table XG." if table
+           else _outputs_k_function.__doc__.splitlines()[0])
+    return "\n".join([deco, f"def {name}_w{width}({args}):", f'    """{doc}"""'] + views
                      + ["    _yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]", "    _of = OF[:n]", "    _ox = OX[:n]"]
                      + head + ["    for p in range(n):"] + body) + "\n"
 
