@@ -659,7 +659,7 @@ def _per_width(width: int) -> str:
     # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each;
     # one lane has its own _stages (see _rk_functions), a batch its unrolled stages
     unused = (("run_dop853", "run_rk4", "_stages", "_grid_metrics", "_grid_spill") if width == 1 else
-              ("run_dop853_serial", "run_rk4_serial", "_stages", "_rhs_stage", "_emit"))
+              ("run_dop853_serial", "run_rk4_serial", "_stages", "_emit"))
     for nm in unused:
         text, k = re.subn(rf"@njit\([^\n]*\)\ndef {nm}\(.*?(?=\n\n\n@njit|\Z)", "", text, flags=re.S)
         if k != 1:
@@ -667,7 +667,7 @@ def _per_width(width: int) -> str:
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_dense", "_interp", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
-               "pathv", "_rhs_stage", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "outputs_kg", "_interp_pts",
+               "pathv", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "outputs_kg", "_interp_pts",
                "_grid_spill", "_nan_after"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     from scipy.integrate._ivp import dop853_coefficients as c
@@ -921,15 +921,6 @@ def _accumulate(k, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl):
         iacc[WW + j] = 1 if late else iacc[WW + j]
 
 
-@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')
-def _rhs_stage(T, Y, C, D, PX, st):
-    """The right-hand side at a stage: with the precomputed path in one lane, computing it in a batch."""
-    if WW == 1:
-        rhsp(T, Y, C, D, PX, st)
-    else:
-        rhs(T, Y, C, D)
-
-
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
 def _grid_path(TG, C, TS, PX, XG):
     """The path (x*, x*') of lane 0 at every grid time into XG (2 x ngrid), NPX times at a time."""
@@ -1013,12 +1004,10 @@ def _nan_after(TR, r, k, dec):
 def _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, j0, nl, XG):
     """A grid point per lane (lanes j0 .. j0 + nl - 1, where mask): force, metrics, trajectory.
 
-    One lane takes the path at the grid points from XG (computed once per run by _grid_path).
+    One lane only (a batch buffers its points, see _grid_metrics); the path at the grid points
+    comes from XG (computed once per run by _grid_path).
     """
-    if WW == 1:
-        outputs_gp(kidx, YI, C, O, XG)
-    else:
-        outputs_g(tq, YI, C, O, j0, nl)
+    outputs_gp(kidx, YI, C, O, XG)
     _accumulate(kidx, tq, YI, O, C, delay, band, mask, acc, iacc, j0, nl)
     if want:
         _store(kidx, YI, O, dec, TR, mask, run, j0, nl)
@@ -1169,12 +1158,16 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     KS1 = np.empty(NSW)
     yt = np.empty(NSW)
     ynew = np.empty(NSW)
-    YI = np.empty(NSW)
     Fd = np.empty(7 * NSW)
+    #<one
+    YI = np.empty(NSW)  # a grid point's states, force and path, for _emit
     O = np.empty(5 * WW)
-    tt = np.empty(WW)
     tq = np.empty(WW)
     xs = np.zeros(WW)
+    mask = np.zeros(WW, dtype=np.bool_)
+    kidx = np.zeros(WW, dtype=np.int64)
+    #>
+    tt = np.empty(WW)
     t = np.full(WW, t1)
     h = np.zeros(WW)
     rh = np.zeros(WW)
@@ -1183,11 +1176,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     status = np.full(WW, 5, dtype=np.int64)  # 0 running, 1-4 ended (success or why not), 5 idle
     rejected = np.zeros(WW, dtype=np.bool_)
     accept = np.zeros(WW, dtype=np.bool_)
-    mask = np.zeros(WW, dtype=np.bool_)
     fresh = np.zeros(WW, dtype=np.bool_)
     gi = np.zeros(WW, dtype=np.int64)
     cnt = np.zeros(WW, dtype=np.int64)
-    kidx = np.zeros(WW, dtype=np.int64)
     nacc = np.zeros(WW, dtype=np.int64)
     nrej = np.zeros(WW, dtype=np.int64)
     nfev = np.zeros(WW, dtype=np.int64)
@@ -1201,8 +1192,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     for j in range(WW):  # lanes beyond the runs idle with the constants of run r0 (finite arithmetic)
         r = nxt if nxt < r1 else r0
         _lane_start(P, G, Y0, r, j, C, y, t0, acc, iacc)
-        if WW == 1:
-            _grid_path(TG, C, TS, PX, XG)
+        #<one
+        _grid_path(TG, C, TS, PX, XG)
+        #>
         run[j] = r
         if nxt < r1:
             nxt += 1
@@ -1241,11 +1233,13 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                         yt[i * WW + j] = y[i * WW + j] + h0 * KS0[i * WW + j]
             rhs(tt, yt, C, KS1)
             for j in range(WW):
-                mask[j] = fresh[j]
+                #<one
+                mask[j] = fresh[j]  # grid point 0 for _emit
                 kidx[j] = 0
                 tq[j] = t0
                 for i in range(NS):
                     YI[i * WW + j] = y[i * WW + j]
+                #>
                 if fresh[j]:
                     d1 = 0.0
                     d2 = 0.0
@@ -1296,15 +1290,17 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             if tn > t1:
                 tn = t1
             h[j] = tn - t[j]
-        if WW == 1:  # one lane: the path at every stage time of the step first (off the critical path)
-            for st in range(N_EXT):
-                TS[st] = t[0] + (1.0 if st == N_STAGES else C_[st]) * h[0]
-            pathv(TS, C, PX)
+        #<one
+        # one lane: the path at every stage time of the step first (off the critical path)
+        for st in range(N_EXT):
+            TS[st] = t[0] + (1.0 if st == N_STAGES else C_[st]) * h[0]
+        pathv(TS, C, PX)
+        #>
         # the 12 stages (K[0] is f at y), then f at the new state (first same as last)
         #<one
         for st in range(1, N_STAGES + 1):
             _stages(st, t, h, y, K, yt if st < N_STAGES else ynew, tt)
-            _rhs_stage(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW], PX, st)
+            rhsp(tt, yt if st < N_STAGES else ynew, C, K[st * NSW:(st + 1) * NSW], PX, st)
         #>
         #<many
         #@STAGES 1 N_STAGES+1
@@ -1352,7 +1348,7 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
             #<one
             for st in range(N_STAGES + 1, N_EXT):
                 _stages(st, t, h, y, K, yt, tt)
-                _rhs_stage(tt, yt, C, K[st * NSW:(st + 1) * NSW], PX, st)
+                rhsp(tt, yt, C, K[st * NSW:(st + 1) * NSW], PX, st)
             #>
             #<many
             #@STAGES N_STAGES+1 N_EXT
@@ -1419,8 +1415,9 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     _nan_after(TR, r, gi[j], dec)
                 if nxt < r1:
                     _lane_start(P, G, Y0, nxt, j, C, y, t0, acc, iacc)
-                    if WW == 1:
-                        _grid_path(TG, C, TS, PX, XG)
+                    #<one
+                    _grid_path(TG, C, TS, PX, XG)
+                    #>
                     run[j] = nxt
                     nxt += 1
                     status[j] = 0
