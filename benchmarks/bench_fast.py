@@ -10,9 +10,11 @@ python-control's nlsys + input_output_response with the same right-hand side, Mu
 same crane (the MJCF of gantrylab.crosscheck) with the same controller in its control callback
 (RK4, fixed step), and the kernel: a single run (``simulate_batch(n=1)``, end to end, Python
 overhead included) and a batch of random parameter sets on both cores, metrics included.  Every
-single run uses rtol 3e-7, atol 3e-11 (error <= 1e-8; on this loop the absolute tolerance decides
-the step count more than the relative one), the batch rtol 7e-7, atol 2e-10 (error <= 1e-7: on 30
-random parameter sets the largest was 7.8e-8, where rtol 1e-6 let one run in 30 reach 1.55e-7); the
+single run uses rtol 3e-7, atol 3e-11 (solve_ivp's error <= 1e-8 there; on this loop the absolute
+tolerance decides the step count more than the relative one; the kernel, whose grid values come
+from a Hermite interpolant through its step points instead of DOP853's dense output, is more accurate
+at the same tolerances), the batch rtol 5e-6, atol 2e-10 (error <= 1e-7: on 30 random parameter
+sets the largest in any of the 8 states was 4.6e-8, where rtol 1e-5 let 2 runs in 30 exceed 1e-7); the
 batch error is the largest over a sample of 12 of its runs, each against its own rtol 1e-12 reference.  Cold start: a
 fresh process with an empty kernel cache (derive, generate, compile); warm start: a fresh process
 with the cache filled.  Times are the best of several repeats; on a shared machine they are noisy
@@ -178,7 +180,7 @@ def main():
     n = int(os.environ.get("BENCH_FAST_N", "20000"))
     rng = np.random.default_rng(0)
     vary = {k: params.as_dict()[k] * rng.uniform(0.8, 1.25, n) for k in ("M", "m1", "l", "b1", "b2")}
-    brtol, batol = 7e-7, 2e-10  # error <= 1e-7 on 30 random runs (the sample's error is printed)
+    brtol, batol = 5e-6, 2e-10  # error <= 1e-7 on 30 random runs (the sample's error is printed)
     simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[:64] for k, v in vary.items()}, rtol=brtol,
                    atol=batol)
     t_b, rb = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), vary=vary, rtol=brtol,

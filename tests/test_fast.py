@@ -92,6 +92,55 @@ def test_results_do_not_depend_on_the_batch():
     np.testing.assert_array_equal(a.trajectories[5], c.trajectories[0])
 
 
+@pytest.mark.parametrize("t_end, dt, steps", [(1e-5, 1e-6, 1), (1e-4, 1e-5, 2), (4e-3, 1e-4, 3)])
+def test_a_run_of_fewer_than_four_steps_interpolates_and_matches(t_end, dt, steps):
+    """The grid points come from a Hermite interpolant through a lane's last 4 step points; a run of
+    1, 2 or 3 steps has only 2, 3 or 4 points at its end (``_herm``'s loop form): it still matches
+    simulate, and gives the same bits alone and in a batch."""
+    ls = [0.2, 0.25, 0.3]
+    a = simulate_batch(PAPER, "paper", PATH, (0.0, t_end), vary={"l": ls}, dt=dt, trajectories=True)
+    assert (a.stats["n_accepted"] == steps).all() and a.success.all()
+    for i, l in enumerate(ls):
+        c = simulate_batch(PAPER, "paper", PATH, (0.0, t_end), vary={"l": ls[i:i + 1]}, dt=dt, trajectories=True)
+        np.testing.assert_array_equal(a.trajectories[i], c.trajectories[0])
+        ref = _reference(PAPER.replace(l=l), gains_preset("paper"), PATH, t_end=t_end, dt=dt, rtol=1e-12, atol=1e-14)
+        assert np.abs(a.trajectories[i, :8].T - _states(ref)).max() < 1e-12
+
+
+def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
+    """Through 4 points with values and derivatives, ``_herm`` (loops, one lane) and ``_herm4`` (all lanes,
+    unrolled), evaluated by ``_herm_pts``, reproduce a degree-7 polynomial (here one per state and lane)
+    between the nodes; with 3 points ``_herm`` reproduces a degree-5 one."""
+    k = load_kernels("forced")
+    W, NS = 16, len(STATE_NAMES)
+    rng = np.random.default_rng(3)
+    coef = rng.normal(size=(W, NS, 8))
+    for nn, deg in ((4, 7), (3, 5)):
+        c = coef.copy()
+        c[:, :, deg + 1:] = 0.0
+        nodes = np.sort(rng.uniform(0.0, 1.0, (W, 4)), axis=1) + 2.0
+        val = lambda j, t: np.polynomial.polynomial.polyval(t, c[j].T)  # noqa: E731
+        der = lambda j, t: np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c[j].T))  # noqa: E731
+        NT, NY, NF = np.zeros(4 * W), np.zeros(4 * NS * W), np.zeros(4 * NS * W)
+        for j in range(W):
+            for a in range(4):
+                NT[a * W + j] = nodes[j, a]
+                NY[(a * NS + np.arange(NS)) * W + j] = val(j, nodes[j, a])
+                NF[(a * NS + np.arange(NS)) * W + j] = der(j, nodes[j, a])
+        ZN, CF, RD = np.zeros(4 * W), np.zeros(8 * NS * W), np.zeros(16)
+        if nn == 4:
+            ZN4, CF4 = np.zeros(4 * W), np.zeros(8 * NS * W)
+            k._herm4_w16(NT, NY, NF, ZN4, CF4)
+        YG = np.zeros(W * k.GCAP * NS)
+        for j in range(W):
+            k._herm_w16(j, nn, NT, NY, NF, ZN, CF, RD)
+            t = np.linspace(nodes[j, 4 - nn], nodes[j, 3], 9)
+            for zn, cf in ((ZN, CF),) + (((ZN4, CF4),) if nn == 4 else ()):
+                k._herm_pts_w16(j, t.size, 0, t, 0, zn, cf, YG)
+                got = YG[j * k.GCAP * NS:(j * k.GCAP + t.size) * NS].reshape(t.size, NS)
+                np.testing.assert_allclose(got, val(j, t).T, rtol=1e-9, atol=1e-9)
+
+
 def test_fine_grid_in_a_batch_is_bit_identical_to_one_lane():
     """A step with more grid points than a lane's buffer holds (dt 0.2 ms): the batch spills whole
     buffers, and still gives the one-lane bits."""

@@ -5,9 +5,9 @@ Each run is the crane (configuration ``forced`` or ``full``) with
 :class:`~gantrylab.control.path.TanhPath`, exactly the augmented ODE that
 :func:`gantrylab.simulate` integrates (states ``theta, theta_dot, x, x_dot``,
 then ``theta_ref, theta_ref_dot, x_int, theta_int``), integrated by the compiled
-kernels of :mod:`gantrylab.fast.codegen`: DOP853 with dense output for a
-continuous law, fixed-step RK4 with a zero-order hold for a sampled one
-(``gains.Ts``).  The runs are split into one queue per thread; a queue feeds
+kernels of :mod:`gantrylab.fast.codegen`: DOP853 (the grid values from a Hermite
+interpolant through its step points) for a continuous law, fixed-step RK4
+with a zero-order hold for a sampled one (``gains.Ts``).  The runs are split into one queue per thread; a queue feeds
 16 SIMD lanes, and a lane whose run ends takes the next run of its queue (runs
 of one batch take from 86 to 263 steps, and a block that waited for its slowest
 lane did 1.4 times the work).  Every run has its own step-size control, so its
@@ -547,7 +547,7 @@ def simulate_batch(
         traj = TR.transpose(0, 2, 1)
         t_out = TG[::decimate].copy()
     metrics = dict(zip(METRIC_NAMES, M))
-    stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (dense output)",
+    stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (Hermite interpolant through 4 step points)",
              "rtol": None if sampled else rtol, "atol": None if sampled else atol,
              "n_accepted": S[1], "n_rejected": S[2], "nfev": S[3],
              "wall_time_s": time.perf_counter() - t_wall, "threads": used_threads, "lanes": width,
