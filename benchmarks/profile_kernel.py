@@ -50,7 +50,7 @@ def child(out_json: str, lanes: int, seconds: float) -> None:
         vary = {k: p.as_dict()[k] * rng.uniform(0.8, 1.25, 2000) for k in ("M", "m1", "l", "b1", "b2")}
 
         def work():
-            simulate_batch(p, g, path, (0.0, 10.0), vary=vary, rtol=7e-7, atol=2e-10, threads=1)
+            simulate_batch(p, g, path, (0.0, 10.0), vary=vary, rtol=5e-6, atol=2e-10, threads=1)
     work()  # compiles into the fresh cache: the object code stays in memory
     kern = load_kernels("forced")
     info = {}

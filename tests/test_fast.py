@@ -108,9 +108,9 @@ def test_a_run_of_fewer_than_four_steps_interpolates_and_matches(t_end, dt, step
 
 
 def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
-    """Through 4 points with values and derivatives, ``_herm`` (loops, one lane) and ``_herm4`` (all lanes,
-    unrolled), evaluated by ``_herm_pts``, reproduce a degree-7 polynomial (here one per state and lane)
-    between the nodes; with 3 points ``_herm`` reproduces a degree-5 one."""
+    """Through 4 points with values and derivatives, ``_herm`` (loops) and ``_herm4`` (unrolled) give the
+    same coefficients, and evaluated by ``_herm_pts`` reproduce a degree-7 polynomial (here one per state
+    and lane) between the nodes; with 3 points ``_herm`` reproduces a degree-5 one."""
     k = load_kernels("forced")
     W, NS = 16, len(STATE_NAMES)
     rng = np.random.default_rng(3)
@@ -122,23 +122,26 @@ def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
         val = lambda j, t: np.polynomial.polynomial.polyval(t, c[j].T)  # noqa: E731
         der = lambda j, t: np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c[j].T))  # noqa: E731
         NT, NY, NF = np.zeros(4 * W), np.zeros(4 * NS * W), np.zeros(4 * NS * W)
-        for j in range(W):
+        for j in range(W):  # lane j's values side by side
             for a in range(4):
-                NT[a * W + j] = nodes[j, a]
-                NY[(a * NS + np.arange(NS)) * W + j] = val(j, nodes[j, a])
-                NF[(a * NS + np.arange(NS)) * W + j] = der(j, nodes[j, a])
+                NT[4 * j + a] = nodes[j, a]
+                NY[(4 * j + a) * NS:(4 * j + a + 1) * NS] = val(j, nodes[j, a])
+                NF[(4 * j + a) * NS:(4 * j + a + 1) * NS] = der(j, nodes[j, a])
         ZN, CF, RD = np.zeros(4 * W), np.zeros(8 * NS * W), np.zeros(16)
-        if nn == 4:
-            ZN4, CF4 = np.zeros(4 * W), np.zeros(8 * NS * W)
-            k._herm4_w16(NT, NY, NF, ZN4, CF4)
+        ZN4, CF4 = np.zeros(4 * W), np.zeros(8 * NS * W)
         YG = np.zeros(W * k.GCAP * NS)
         for j in range(W):
             k._herm_w16(j, nn, NT, NY, NF, ZN, CF, RD)
+            if nn == 4:
+                k._herm4_w16(j, NT, NY, NF, ZN4, CF4)
             t = np.linspace(nodes[j, 4 - nn], nodes[j, 3], 9)
             for zn, cf in ((ZN, CF),) + (((ZN4, CF4),) if nn == 4 else ()):
                 k._herm_pts_w16(j, t.size, 0, t, 0, zn, cf, YG)
                 got = YG[j * k.GCAP * NS:(j * k.GCAP + t.size) * NS].reshape(t.size, NS)
                 np.testing.assert_allclose(got, val(j, t).T, rtol=1e-9, atol=1e-9)
+        if nn == 4:  # no contraction in either: the same bits
+            np.testing.assert_array_equal(CF4, CF)
+            np.testing.assert_array_equal(ZN4, ZN)
 
 
 def test_fine_grid_in_a_batch_is_bit_identical_to_one_lane():

@@ -611,21 +611,30 @@ def _stage_calls(W: int, first: int, stop: int, indent: str) -> list[str]:
     return lines
 
 
+#: A mask that clears an int64's two top bits: the same value for every index the kernels use, known
+#: non-negative to LLVM (so it drops numba's wrap-around select and sees consecutive addresses).
+_NONNEG = (1 << 62) - 1
+
+
 def _herm_points(W: int) -> str:
     """``_herm_pts``: lane j's interpolant at the c grid times TG[g:g + c] into its buffer from point o.
 
     The interpolant is the Newton form of ``_herm`` (coefficients CF, nodes ZN: each node twice);
-    the lane's coefficients are loaded once, and per point the 8 states are 8 like Horner chains in
-    t - z, which LLVM's SLP vectoriser packs into vectors (compiled with it on: see ``_with_slp``).
-    One lane calls the same code, so a run has the same bits alone and in a batch.
+    the lane's coefficients (contiguous, indices masked non-negative as in ``_herm4``: vector loads,
+    no gathers) are loaded once,
+    and per point the 8 states are 8 like Horner chains in t - z, which LLVM's SLP vectoriser packs
+    into vectors (compiled with it on: see ``_with_slp``).  Every call has a count known only at run
+    time: inlined into a call with a constant count (a full buffer of GCAP points), LLVM fused y * u + c
+    in fewer places (386 of 2048 values an ulp off), and a run must have the same bits alone and in a batch.
     """
     NSt = len(STATE_NAMES)
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
     lines = [deco, f"def _herm_pts_w{W}(j, c, o, TG, g, ZN, CF, YG):", f'    """{_herm_points.__doc__.splitlines()[0]}"""',
-             f"    yb = (j * GCAP + o) * {NSt}"]
-    lines += [f"    z{a} = ZN[{a * W} + j]" for a in range(4)]
-    lines += [f"    c{k}_{i} = CF[{(k * NSt + i) * W} + j]" for k in range(8) for i in range(NSt)]
-    lines += ["    for p in range(c):", "        tq = TG[g + p]"]
+             f"    jj = j & {_NONNEG}", f"    yb = (jj * GCAP + (o & {_NONNEG})) * {NSt}", f"    gg = g & {_NONNEG}",
+             "    b4 = 4 * jj", f"    bc = {8 * NSt} * jj"]
+    lines += [f"    z{a} = ZN[b4 + {a}]" for a in range(4)]
+    lines += [f"    c{k}_{i} = CF[bc + {k * NSt + i}]" for k in range(8) for i in range(NSt)]
+    lines += ["    for p in range(c):", "        tq = TG[gg + p]"]
     lines += [f"        u{a} = tq - z{a}" for a in range(4)]
     lines += [f"        y{i} = c7_{i}" for i in range(NSt)]
     for k in range(6, -1, -1):  # the nodes z_k = ZN[k // 2]
@@ -638,35 +647,40 @@ def _herm_points(W: int) -> str:
 
 
 def _herm4_function(W: int) -> str:
-    """``_herm4``: ``_herm`` for 4 points in every lane at once (a loop over the lanes, vectorised).
+    """``_herm4``: ``_herm`` for lane j with 4 points, unrolled (every step but a run's first three).
 
     The divided differences of each state are a straight line of 28 (difference, product) pairs with
-    the 6 reciprocals of the node differences shared by the states.  The terms are those of ``_herm``'s
-    loops, but a product may contract into the next difference here and not there, so the two can differ
-    in the last bits: every lane takes this one for 4 points, one lane as a batch.  Lanes with fewer than
-    4 points get values that no one reads (``_herm`` redoes them).
+    the 6 reciprocals of the node differences shared by the states, printed operation by operation
+    for the 8 states side by side, which LLVM's SLP vectoriser packs into vectors (compiled with it on).
+    The lane index is masked to a known non-negative value (``j & _NONNEG``, the same j), so that
+    LLVM drops numba's wrap-around selects for negative indices, which kept the loads scalar; slices
+    would do the same but cost two reference-count calls each (14 % of the time in a trial).  The
+    terms are those of ``_herm``'s loops, and both are compiled without contraction (a product fused
+    into the next difference gave other bits in one lane than in 16): the same bits either way.
     """
     NSt = len(STATE_NAMES)
-    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
-    lines = [deco, f"def _herm4_w{W}(NT, NY, NF, ZN, CF):", f'    """{_herm4_function.__doc__.splitlines()[0]}"""',
-             f"    for j in range({W}):"]
-    lines += [f"        t{a} = NT[{a * W} + j]" for a in range(4)]
-    lines += [f"        ZN[{a * W} + j] = t{a}" for a in range(4)]
-    lines += [f"        r{a}{b} = 1.0 / (t{b} - t{a})" for a in range(4) for b in range(a + 1, 4)]
-    for i in range(NSt):
-        cur = {}
-        for q in range(8):
-            lines.append(f"        v{q} = NY[{((q // 2) * NSt + i) * W} + j]" if q % 2 == 0 else f"        v{q} = v{q - 1}")
-            cur[q] = f"v{q}"
-        for k in range(1, 8):
-            for q in range(7, k - 1, -1):
-                new = f"v{q}_{k}"
-                if k == 1 and q % 2 == 1:
-                    lines.append(f"        {new} = NF[{((q // 2) * NSt + i) * W} + j]")
-                else:
-                    lines.append(f"        {new} = ({cur[q]} - {cur[q - 1]}) * r{(q - k) // 2}{q // 2}")
-                cur[q] = new
-        lines += [f"        CF[{(q * NSt + i) * W} + j] = {cur[q]}" for q in range(8)]
+    deco = "@njit(cache=True, error_model='numpy', nogil=True)"  # no contraction: see above
+    lines = [deco, f"def _herm4_w{W}(j, NT, NY, NF, ZN, CF):", f'    """{_herm4_function.__doc__.splitlines()[0]}"""',
+             f"    jj = j & {_NONNEG}", "    b4 = 4 * jj", f"    bn = {4 * NSt} * jj", f"    bc = {8 * NSt} * jj"]
+    lines += [f"    t{a} = NT[b4 + {a}]" for a in range(4)]
+    lines += [f"    ZN[b4 + {a}] = t{a}" for a in range(4)]
+    lines += [f"    r{a}{b} = 1.0 / (t{b} - t{a})" for a in range(4) for b in range(a + 1, 4)]
+    cur = {}
+    for q in range(0, 8, 2):
+        lines += [f"    v{q}_{i} = NY[bn + {(q // 2) * NSt + i}]" for i in range(NSt)]
+        cur[q] = cur[q + 1] = f"v{q}"
+    for k in range(1, 8):
+        for q in range(7, k - 1, -1):
+            new = f"v{q}k{k}"
+            if k == 1 and q % 2 == 1:
+                lines += [f"    {new}_{i} = NF[bn + {(q // 2) * NSt + i}]" for i in range(NSt)]
+            else:
+                lines += [f"    {new}_{i} = ({cur[q]}_{i} - {cur[q - 1]}_{i}) * r{(q - k) // 2}{q // 2}" for i in range(NSt)]
+            cur[q] = new
+    for q in range(8):
+        lines += [f"    CF[bc + {q * NSt + i}] = {cur[q]}_{i}" for i in range(NSt)]
+    lines.append(f'_with_slp(_herm4_w{W}, "void(int64, float64[::1], float64[::1], float64[::1], float64[::1], '
+                 'float64[::1])")')
     return "\n".join(lines) + "\n"
 
 
@@ -681,7 +695,7 @@ def _per_width(width: int) -> str:
         raise RuntimeError("kernel template: unbalanced #<one/#<many blocks")
     # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each;
     # one lane has its own _stages (see _rk_functions), a batch its unrolled stages
-    unused = (("run_dop853", "run_rk4", "_stages", "_grid_metrics", "_grid_spill") if width == 1 else
+    unused = (("run_dop853", "run_rk4", "_stages", "_grid_metrics") if width == 1 else
               ("run_dop853_serial", "run_rk4_serial", "_stages", "_emit"))
     for nm in unused:
         text, k = re.subn(rf"@njit\([^\n]*\)\ndef {nm}\(.*?(?=\n\n\n@njit|\Z)", "", text, flags=re.S)
@@ -691,7 +705,7 @@ def _per_width(width: int) -> str:
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
                "_errnorm", "_herm", "_herm4", "_herm_pts", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
                "pathv", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "outputs_kg",
-               "_grid_spill", "_nan_after"):
+               "_nan_after"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     from scipy.integrate._ivp import dop853_coefficients as c
     consts = {"1": 1, "N_STAGES": c.N_STAGES, "N_STAGES+1": c.N_STAGES + 1}
@@ -1121,7 +1135,7 @@ def _grid_metrics(j, k0, k1, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r
             TR[r, c, NS + 1] = ox[p]
 
 
-@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
+@njit(cache=True, error_model='numpy', nogil=True)
 def _herm(j, nn, NT, NY, NF, ZN, CF, RD):
     """Lane j's interpolant: the Hermite polynomial through its last nn accepted points (values and derivatives).
 
@@ -1132,47 +1146,35 @@ def _herm(j, nn, NT, NY, NF, ZN, CF, RD):
     for 4 points in all lanes at once; this loop form serves a run's first points and short runs.
     """
     s0 = 4 - nn
+    cb = j * 8 * NS
     for a in range(4):
-        ZN[a * WW + j] = NT[(s0 + min(a, nn - 1)) * WW + j]
+        ZN[4 * j + a] = NT[4 * j + s0 + min(a, nn - 1)]
     for a in range(nn):
         for b in range(a + 1, nn):
-            RD[a * 4 + b] = 1.0 / (ZN[b * WW + j] - ZN[a * WW + j])
+            RD[a * 4 + b] = 1.0 / (ZN[4 * j + b] - ZN[4 * j + a])
     for a in range(nn):
+        nb = (4 * j + s0 + a) * NS
         for i in range(NS):
-            v = NY[((s0 + a) * NS + i) * WW + j]
-            CF[(2 * a * NS + i) * WW + j] = v
-            CF[((2 * a + 1) * NS + i) * WW + j] = v
+            CF[cb + 2 * a * NS + i] = NY[nb + i]
+            CF[cb + (2 * a + 1) * NS + i] = NY[nb + i]
     n2 = 2 * nn
     for q in range(n2 - 1, 0, -1):  # first differences: a node's derivative, or between two nodes
         if q % 2 == 1:
+            nb = (4 * j + s0 + q // 2) * NS
             for i in range(NS):
-                CF[(q * NS + i) * WW + j] = NF[((s0 + q // 2) * NS + i) * WW + j]
+                CF[cb + q * NS + i] = NF[nb + i]
         else:
             rd = RD[(q // 2 - 1) * 4 + q // 2]
             for i in range(NS):
-                CF[(q * NS + i) * WW + j] = (CF[(q * NS + i) * WW + j] - CF[((q - 1) * NS + i) * WW + j]) * rd
+                CF[cb + q * NS + i] = (CF[cb + q * NS + i] - CF[cb + (q - 1) * NS + i]) * rd
     for k in range(2, n2):
         for q in range(n2 - 1, k - 1, -1):
             rd = RD[((q - k) // 2) * 4 + q // 2]
             for i in range(NS):
-                CF[(q * NS + i) * WW + j] = (CF[(q * NS + i) * WW + j] - CF[((q - 1) * NS + i) * WW + j]) * rd
+                CF[cb + q * NS + i] = (CF[cb + q * NS + i] - CF[cb + (q - 1) * NS + i]) * rd
     for q in range(n2, 8):
         for i in range(NS):
-            CF[(q * NS + i) * WW + j] = 0.0
-
-
-@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
-def _grid_spill(j, g, c, kb, TG, ZN, CF, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG):
-    """Lane j's buffer cannot take the c points from g: empty it, then take whole buffers of the
-    points while more than GCAP remain.  Returns the first point left for the buffer."""
-    _grid_metrics(j, kb[j], g, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG)
-    end = g + c
-    while end - g > GCAP:
-        _herm_pts(j, GCAP, 0, TG, g, ZN, CF, YG)
-        _grid_metrics(j, g, g + GCAP, TG, YG, C, delay, band, acc, iacc, want, dec, TR, r, OF, OX, XG)
-        g += GCAP
-    kb[j] = g
-    return g
+            CF[cb + q * NS + i] = 0.0
 
 
 @njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)
@@ -1200,7 +1202,8 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     PX = np.zeros(3 * NPX)
     XG = np.zeros(2 * ngrid if WW == 1 else 1)
     # the interpolant: each lane's last 4 accepted points (times NT, states NY, derivatives NF; slot 3
-    # the newest), the nodes ZN and Newton coefficients CF of _herm, and 1 / (node differences) RD
+    # the newest), the nodes ZN and Newton coefficients CF of _herm, and 1 / (node differences) RD;
+    # lane j's values side by side (NT[4 j + slot], NY[(4 j + slot) NS + state], CF[(8 j + k) NS + state])
     NT = np.zeros(4 * WW)
     NY = np.zeros(4 * WW * NS)
     NF = np.zeros(4 * WW * NS)
@@ -1238,7 +1241,6 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     t = np.full(WW, t1)
     h = np.zeros(WW)
     tnew = np.zeros(WW)
-    shift = np.zeros(WW, dtype=np.bool_)
     habs = np.ones(WW)
     err = np.zeros(WW)
     status = np.full(WW, 5, dtype=np.int64)  # 0 running, 1-4 ended (success or why not), 5 idle
@@ -1322,11 +1324,11 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     else:
                         h1 = math.sqrt(math.sqrt(math.sqrt(0.01 / max(d1, d2))))
                     habs[j] = min(100.0 * h[j], h1, t1 - t0)
-                    NT[3 * WW + j] = t0
+                    NT[4 * j + 3] = t0
                     for i in range(NS):
                         K0[i * WW + j] = KS0[i * WW + j]
-                        NY[(3 * NS + i) * WW + j] = y[i * WW + j]
-                        NF[(3 * NS + i) * WW + j] = KS0[i * WW + j]
+                        NY[(4 * j + 3) * NS + i] = y[i * WW + j]
+                        NF[(4 * j + 3) * NS + i] = KS0[i * WW + j]
                     nn[j] = 1
                     gi[j] = 1
                     nacc[j] = 0
@@ -1409,33 +1411,28 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
         # the accepted lanes' new point into their window of 4 (slot 3 the newest); a step under 1e-3
         # of the one before (the sliver that rounding can leave before t1) replaces the newest point
         for j in range(WW):
-            shift[j] = accept[j] and not (nn[j] >= 2 and h[j] < 1e-3 * (NT[3 * WW + j] - NT[2 * WW + j]))
-            t[j] = tnew[j] if accept[j] else t[j]  # t + h may round off tnew (scipy also takes tnew)
-        for a in range(3):
-            for j in range(WW):
-                NT[a * WW + j] = NT[(a + 1) * WW + j] if shift[j] else NT[a * WW + j]
-            for i in range(NS):
-                for j in range(WW):
-                    q = (a * NS + i) * WW + j
-                    NY[q] = NY[q + NSW] if shift[j] else NY[q]
-                    NF[q] = NF[q + NSW] if shift[j] else NF[q]
-        for j in range(WW):
-            NT[3 * WW + j] = t[j] if accept[j] else NT[3 * WW + j]
-        for i in range(NS):
-            for j in range(WW):
-                q = (3 * NS + i) * WW + j
-                NY[q] = y[i * WW + j] if accept[j] else NY[q]
-                NF[q] = K0[i * WW + j] if accept[j] else NF[q]
+            if accept[j]:
+                t[j] = tnew[j]  # t + h may round off tnew (scipy also takes tnew)
+                nb = 4 * j * NS
+                if not (nn[j] >= 2 and h[j] < 1e-3 * (NT[4 * j + 3] - NT[4 * j + 2])):
+                    nn[j] = min(nn[j] + 1, 4)
+                    for a in range(3):
+                        NT[4 * j + a] = NT[4 * j + a + 1]
+                    for q in range(3 * NS):
+                        NY[nb + q] = NY[nb + NS + q]
+                        NF[nb + q] = NF[nb + NS + q]
+                NT[4 * j + 3] = t[j]
+                for i in range(NS):
+                    NY[nb + 3 * NS + i] = y[i * WW + j]
+                    NF[nb + 3 * NS + i] = K0[i * WW + j]
         # each accepted lane's grid points up to its window's middle point (to its end when the run
         # ends), from the index a uniform grid would have, corrected both ways (exact for any grid)
-        cmax = 0
         for j in range(WW):
             c = 0
             if accept[j]:
-                nn[j] = min(nn[j] + 1, 4) if shift[j] else nn[j]
                 last = t[j] >= t1
                 if last or nn[j] == 4:
-                    tz = t[j] if last else NT[2 * WW + j]
+                    tz = t[j] if last else NT[4 * j + 2]
                     kk = min(max(int((tz - t0) * rdt), gi[j] - 1), ngrid - 1)
                     while kk + 1 < ngrid and TG[kk + 1] <= tz:
                         kk += 1
@@ -1443,13 +1440,12 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                         kk -= 1
                     c = kk + 1 - gi[j]
             cnt[j] = c
-            cmax = max(cmax, c)
-        if cmax > 0:
-            _herm4(NT, NY, NF, ZN, CF)
         for j in range(WW):
             c = cnt[j]
             if c > 0:
-                if nn[j] < 4:
+                if nn[j] == 4:
+                    _herm4(j, NT, NY, NF, ZN, CF)
+                else:
                     _herm(j, nn[j], NT, NY, NF, ZN, CF, RD)
                 #<one
                 for rep in range(c):  # one lane: its points one by one
@@ -1461,13 +1457,16 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     _emit(kidx, tq, YI, C, delay, band, mask, acc, iacc, want, dec, TR, O, run, 0, 1, XG)
                 #>
                 #<many
-                g = gi[j]  # the lane's points into its buffer
-                cc = c
-                if g + cc - kb[j] > GCAP:  # full: the buffered points' metrics first
-                    g = _grid_spill(j, g, cc, kb, TG, ZN, CF, YG, C, delay, band, acc, iacc, want, dec,
-                                    TR, run[j], OF, OX, XG)
-                    cc = gi[j] + c - g
-                _herm_pts(j, cc, g - kb[j], TG, g, ZN, CF, YG)
+                g = gi[j]  # the lane's points into its buffer; a full buffer's metrics first
+                end = g + c
+                while g < end:
+                    if g - kb[j] == GCAP:
+                        _grid_metrics(j, kb[j], g, TG, YG, C, delay, band, acc, iacc, want, dec, TR, run[j], OF, OX,
+                                      XG)
+                        kb[j] = g
+                    n = min(end - g, GCAP - (g - kb[j]))  # known at run time only (see _herm_points)
+                    _herm_pts(j, n, g - kb[j], TG, g, ZN, CF, YG)
+                    g += n
                 #>
                 gi[j] += c
             if accept[j]:
