@@ -7,10 +7,11 @@ Each run is the crane (configuration ``forced`` or ``full``) with
 then ``theta_ref, theta_ref_dot, x_int, theta_int``), integrated by the compiled
 kernels of :mod:`gantrylab.fast.codegen`: DOP853 (the grid values from a Hermite
 interpolant through its step points) for a continuous law, fixed-step RK4
-with a zero-order hold for a sampled one (``gains.Ts``).  The runs are split into one queue per thread; a queue feeds
-16 SIMD lanes, and a lane whose run ends takes the next run of its queue (runs
-of one batch take from 86 to 263 steps, and a block that waited for its slowest
-lane did 1.4 times the work).  Every run has its own step-size control, so its
+with a zero-order hold for a sampled one (``gains.Ts``).  The runs are split
+into one queue per thread; a queue feeds 16 SIMD lanes, and a lane whose run
+ends takes the next run of its queue (at rtol 1e-6 the runs of one batch took
+from 86 to 263 steps, and a block that waited for its slowest lane did 1.4
+times the work).  Every run has its own step-size control, so its
 result does not depend on the other runs of the batch, on its lane, on when it
 started, or on the number of threads (bit-identical).
 """

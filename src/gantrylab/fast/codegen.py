@@ -40,7 +40,7 @@ the dense output go.  Each lane has its own step size and a
 lane taking the next run of its queue when its run ends, and a fixed-step RK4
 with a zero-order-hold sampled controller, following :func:`gantrylab.sim.simulate`.
 In a single run (one lane) the path does not depend on the state, so the kernel
-evaluates it before each step at the step's 16 stage times side by side
+evaluates it before each step at the step's stage times side by side
 (``pathv``) and once on the whole output grid: the tanh is then off the chain of
 dependent operations that sets the time of a one-lane right-hand side.  One lane's stage sums
 keep the 8 states' sums in named variables (``_stages_w1``): the lanes' loop, which stores every
@@ -793,7 +793,7 @@ def kernel_source(config: str) -> str:
     return "\n\n".join(parts)
 
 
-#: Stage slots of pathv: the path at the N_EXT stage times of one step.
+#: Stage slots of pathv: the path at the stage times of one step (12 used; 16, the extended tableau's count).
 NPX = 16
 #: Grid points a lane of a batch buffers before their force and metrics are computed.
 GCAP = 256
@@ -851,7 +851,7 @@ def _tableau() -> str:
     def arr(a):
         return "np.array(" + repr(np.asarray(a, dtype=float).tolist()) + ")"
     return "\n".join([
-        f"A = {arr(c.A)}", f"C_ = {arr(c.C)}", f"B = {arr(c.B)}",  # E3, E5, D: literals in _errnorm, _dense
+        f"A = {arr(c.A)}", f"C_ = {arr(c.C)}", f"B = {arr(c.B)}",  # E3, E5: literals in _errnorm
         f"N_STAGES = {c.N_STAGES}", f"N_EXT = {c.N_STAGES_EXTENDED}",
     ])
 
