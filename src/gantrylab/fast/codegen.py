@@ -35,8 +35,8 @@ last 4 accepted step points (the derivative is the step's first-same-as-last
 stage, so no extra stage), used between the middle two (``_herm``, ``_herm4``,
 ``_herm_pts``).  On this closed loop the step points are far more accurate than
 the dense output between them (at rtol 7e-7 the largest grid error of 12 random
-runs was 1.4e-9 to 4.7e-9, against 2.0e-8 to 4.5e-8 with the dense output), and the three stages of
-the dense output go.  Each lane has its own step size and a
+runs was 1.4e-9 to 4.7e-9, against 2.0e-8 to 4.5e-8 with the dense output), and
+the three stages of the dense output go.  Each lane has its own step size and a
 lane taking the next run of its queue when its run ends, and a fixed-step RK4
 with a zero-order-hold sampled controller, following :func:`gantrylab.sim.simulate`.
 In a single run (one lane) the path does not depend on the state, so the kernel
@@ -534,7 +534,7 @@ def _lin(terms):
 
 
 def _rk_functions(width: int) -> str:
-    """Error norm of DOP853 and the stage sums, unrolled with the tableau's literals, and ``_herm_pts``."""
+    """Error norm and stage sums of DOP853, unrolled with the tableau's literals; ``_herm_pts`` and ``_herm4``."""
     from scipy.integrate._ivp import dop853_coefficients as c
 
     W, NSt, NST = width, len(STATE_NAMES), c.N_STAGES
@@ -621,9 +621,8 @@ def _herm_points(W: int) -> str:
 
     The interpolant is the Newton form of ``_herm`` (coefficients CF, nodes ZN: each node twice);
     the lane's coefficients (contiguous, indices masked non-negative as in ``_herm4``: vector loads,
-    no gathers) are loaded once,
-    and per point the 8 states are 8 like Horner chains in t - z, which LLVM's SLP vectoriser packs
-    into vectors (compiled with it on: see ``_with_slp``).  Every call has a count known only at run
+    no gathers) are loaded once, and per point the 8 states are 8 like Horner chains in t - z, which
+    LLVM's SLP vectoriser packs into vectors (compiled with it on: see ``_with_slp``).  Every call has a count known only at run
     time: inlined into a call with a constant count (a full buffer of GCAP points), LLVM fused y * u + c
     in fewer places (386 of 2048 values an ulp off), and a run must have the same bits alone and in a batch.
     """
@@ -1143,7 +1142,8 @@ def _herm(j, nn, NT, NY, NF, ZN, CF, RD):
     twice; CF gets the Newton coefficients (8 per state, divided differences; zero beyond 2 nn) and ZN
     the nodes (the last one repeated where nn < 4), which ``_herm_pts`` evaluates.  With 4 points
     (degree 7) the kernel interpolates the steps between the middle two points.  ``_herm4`` is this
-    for 4 points in all lanes at once; this loop form serves a run's first points and short runs.
+    for 4 points, unrolled; this loop form serves the last points of a run that has fewer than 4
+    (a run of 1 to 3 steps).  Compiled without contraction, as ``_herm4``: the same bits.
     """
     s0 = 4 - nn
     cb = j * 8 * NS
@@ -1248,7 +1248,6 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
     accept = np.zeros(WW, dtype=np.bool_)
     fresh = np.zeros(WW, dtype=np.bool_)
     gi = np.zeros(WW, dtype=np.int64)
-    cnt = np.zeros(WW, dtype=np.int64)
     nacc = np.zeros(WW, dtype=np.int64)
     nrej = np.zeros(WW, dtype=np.int64)
     nfev = np.zeros(WW, dtype=np.int64)
@@ -1439,9 +1438,6 @@ def _queue_dop853(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, delay, band, want
                     while kk >= gi[j] and TG[kk] > tz:
                         kk -= 1
                     c = kk + 1 - gi[j]
-            cnt[j] = c
-        for j in range(WW):
-            c = cnt[j]
             if c > 0:
                 if nn[j] == 4:
                     _herm4(j, NT, NY, NF, ZN, CF)
