@@ -7,7 +7,7 @@ state over the 10 ms output grid against DOP853 at rtol 1e-12 (gantrylab.simulat
 Rows: solve_ivp (DOP853) with a lean Python right-hand side (sympy.lambdify of the derived M and f,
 a 2x2 solve, the law in plain floats), gantrylab.simulate (the project's scipy path),
 python-control's nlsys + input_output_response with the same right-hand side, MuJoCo stepping the
-same crane (the MJCF of gantrylab.crosscheck) with the same controller in its control callback
+same crane (the MJCF of gantrylab.studies.crosscheck) with the same controller in its control callback
 (RK4, fixed step), and the kernel: a single run (``simulate_batch(n=1)``, end to end, Python
 overhead included) and a batch of random parameter sets on both cores, metrics included.  Every
 single run uses rtol 3e-7, atol 3e-11 (solve_ivp's error <= 1e-8 there; on this loop the absolute
@@ -164,7 +164,7 @@ def main():
     except Exception as exc:  # pragma: no cover - optional
         print(f"(python-control row skipped: {type(exc).__name__}: {exc})")
     try:
-        from gantrylab.crosscheck.runs import mujoco_response, run_setup
+        from gantrylab.studies.crosscheck.runs import mujoco_response, run_setup
 
         setup = run_setup("closed-loop", T_END, controller=ctl)
         for h in (1e-3, 2.5e-4):

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from gantrylab.params import preset
-from gantrylab.report.pipeline import run_reproduce
+from gantrylab.app.report.pipeline import run_reproduce
 
 
 def _run(workers: int, root: Path) -> tuple[float, dict]:

@@ -15,7 +15,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from gantrylab import CraneParams, crane_model, simulate
-from gantrylab.commands import PAPER_X0
+from gantrylab.app.jobs.paper import PAPER_X0
 from gantrylab.model.crane import SYMBOLS
 
 

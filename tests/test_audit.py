@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from gantrylab import paper as paper_data
-from gantrylab.analysis.audit import VERDICTS, audit
-from gantrylab.analysis.modes import normal_modes, symbolic_modes
+from gantrylab.model import paper as paper_data
+from gantrylab.studies.audit import VERDICTS, audit
+from gantrylab.model.modes import normal_modes, symbolic_modes
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
 
 P = paper_data.printed()
@@ -194,7 +194,7 @@ def test_views(report):
 
 
 def test_cli_audit_json(capsys, tmp_path):
-    from gantrylab.cli import main
+    from gantrylab.app.cli import main
 
     assert main(["audit", "--json", "--out", str(tmp_path)]) == 0
     data = json.loads(capsys.readouterr().out)
@@ -205,7 +205,7 @@ def test_cli_audit_json(capsys, tmp_path):
 
 
 def test_cli_modes_json(capsys, tmp_path):
-    from gantrylab.cli import main
+    from gantrylab.app.cli import main
 
     assert main(["modes", "--json", "--out", str(tmp_path)]) == 0
     data = json.loads(capsys.readouterr().out)

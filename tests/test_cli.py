@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from gantrylab.cli import main
+from gantrylab.app.cli import main
 
 
 def run(capsys, *argv):
@@ -118,7 +118,7 @@ def test_bad_options_one_line_exit_2(capsys, argv):
 
 def test_console_script_no_traceback(tmp_path):
     """The installed entry point, in a real process: one line, exit 2, no traceback."""
-    proc = subprocess.run([sys.executable, "-m", "gantrylab.cli", "derive", "--set", "m1=-2",
+    proc = subprocess.run([sys.executable, "-m", "gantrylab.app.cli", "derive", "--set", "m1=-2",
                            "--out", str(tmp_path)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1

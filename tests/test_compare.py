@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 
 from gantrylab import CraneParams, crane_model, simulate
-from gantrylab.compare import arrival_time, compare, move_metrics, run_compare, standard_scenarios
-from gantrylab.compare.controllers import REGISTRY, availability, resolve_controllers
-from gantrylab.compare.designs import rigid_bang_bang, rigid_body, shaped_force, sway_mode
-from gantrylab.compare.report import CSV_COLUMNS
+from gantrylab.app.jobs.compare import run_compare
+from gantrylab.sim.metrics import arrival_time, move_metrics
+from gantrylab.studies.compare import compare, standard_scenarios
+from gantrylab.studies.compare.controllers import REGISTRY, resolve_controllers
+from gantrylab.studies.compare.designs import rigid_bang_bang, rigid_body, shaped_force, sway_mode
+from gantrylab.app.jobs.compare import CSV_COLUMNS
 from gantrylab.control.shaping import design_shaper
 from gantrylab.errors import OptionError
 
@@ -197,7 +199,6 @@ def test_the_paper_crane_hides_the_sway(light, paper_cmp):
     assert un_paper["residual_sway_deg"] < 0.2 * un_light
 
 
-@pytest.mark.skipif(availability()["flatness"] != "available", reason="gantrylab.control.flatness not available")
 def test_a_controller_is_fast_clean_and_robust(light, paper_cmp):
     """Within 1.3 T* on the nominal 0.5 m move with residual sway < 0.1 deg, < 0.5 deg with the rope +-20 %."""
     for fr in (light[1]["conclusions"]["fast_and_robust"], paper_cmp.conclusions["fast_and_robust"]):
@@ -264,11 +265,10 @@ def test_registry_and_controller_names():
     assert resolve_controllers("zv+lqr, time-optimal") == ("zv+lqr", "time-optimal")
     assert resolve_controllers("all") == tuple(REGISTRY)
     assert "zv" not in resolve_controllers() and "time-optimal" in resolve_controllers()
-    assert set(availability()) == {"flatness", "mpc"}
 
 
 def test_cli_options_and_job(tmp_path):
-    from gantrylab.compare import cli
+    from gantrylab.studies.compare import cli
 
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
@@ -289,7 +289,7 @@ def test_cli_options_and_job(tmp_path):
 
 def test_a_feedback_design_is_silent_on_the_nominal_plant():
     """Feed-forward + LQR around the nominal model's motion: on the nominal plant z == z*, F == F_ff."""
-    from gantrylab.compare.controllers import DesignCache
+    from gantrylab.studies.compare.controllers import DesignCache
 
     p = CraneParams.preset("paper").replace(b1=0.0)
     m = crane_model(p, "forced")
@@ -306,7 +306,7 @@ def test_a_feedback_design_is_silent_on_the_nominal_plant():
 def test_no_fastest_claim_without_the_time_optimal_move(tmp_path):
     """Without the time-optimal controller in the run, the 'fastest' conclusion is not made up."""
     from gantrylab import CraneParams
-    from gantrylab.compare import run_compare
+    from gantrylab.studies.compare import run_compare
 
     summary, text = run_compare(CraneParams.preset("paper"), tmp_path, distances=(0.2,), controllers=["flatness"],
                                 cranes=("paper",), perturbations=(), own_optimum=False, figures=False)

@@ -7,11 +7,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from gantrylab import crane_model, simulate
-from gantrylab.analysis.stability import closed_loop_system, linearize, stability
-from gantrylab.commands import closed_loop_run, measured_slowest_rate
+from gantrylab.model.linearize import linearize
+from gantrylab.studies.stability import closed_loop_system, stability
+from gantrylab.app.jobs.paper import closed_loop_run, measured_slowest_rate
 from gantrylab.control.base import OpenLoop
 from gantrylab.control.law import TwoLoopGains, TwoLoopPID, gains_preset, load_gains
-from gantrylab.control.metrics import run_metrics, step_metrics
+from gantrylab.sim.metrics import run_metrics, step_metrics
 from gantrylab.control.path import TanhPath
 from gantrylab.control.pid import PID
 from gantrylab.errors import ConfigFileError, OptionError
@@ -290,7 +291,7 @@ def test_gains_file(tmp_path):
 
 
 def _cli(capsys, *argv):
-    from gantrylab.cli import main
+    from gantrylab.app.cli import main
 
     code = main(list(argv))
     out, err = capsys.readouterr()
@@ -308,7 +309,7 @@ def test_cli_gain_errors(capsys, tmp_path, argv, fragment):
 
 
 def test_cli_negative_Ts(capsys):
-    from gantrylab.cli import main
+    from gantrylab.app.cli import main
 
     with pytest.raises(SystemExit) as exc:
         main(["simulate", "closed-loop", "--Ts", "-0.001"])

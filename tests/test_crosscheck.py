@@ -10,9 +10,10 @@ import pytest
 
 from gantrylab import OptionError, ParameterError, crane_model
 from gantrylab.control.base import Controller
-from gantrylab.crosscheck import (MATERIALS, Block, CraneParts, DemoController, Rod, Sphere, compare,
+from gantrylab.app.jobs.crosscheck import run_crosscheck
+from gantrylab.studies.crosscheck import (MATERIALS, Block, CraneParts, DemoController, Rod, Sphere, compare,
                                   crosscheck, mjcf_xml, mujoco_model, mujoco_response, params_from_parts,
-                                  parts_from_params, reference_response, run_crosscheck, run_setup,
+                                  parts_from_params, reference_response, run_setup,
                                   state_to_mujoco, write_mjcf)
 
 

@@ -7,8 +7,8 @@ import pytest
 import sympy as sp
 
 from gantrylab import OptionError, crane_model, crane_system, level_x, simulate
-from gantrylab import paper as paper_data
-from gantrylab.cli import main
+from gantrylab.model import paper as paper_data
+from gantrylab.app.cli import main
 from gantrylab.model.numeric import NumericModel
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gantrylab import OptionError, crane_model, initial_condition_on_level, level_x, potential_surface
-from gantrylab import paper as paper_data
+from gantrylab.model import paper as paper_data
 
 
 def test_level_zero_exact_value(free_model, paper):

@@ -13,7 +13,7 @@ pytest.importorskip("numba")
 
 from gantrylab import CraneParams, crane_model, simulate  # noqa: E402
 from gantrylab.control.law import TwoLoopPID, gains_preset  # noqa: E402
-from gantrylab.control.metrics import run_metrics  # noqa: E402
+from gantrylab.sim.metrics import run_metrics  # noqa: E402
 from gantrylab.control.path import TanhPath  # noqa: E402
 from gantrylab.errors import OptionError, ParameterError, SimulationError  # noqa: E402
 from gantrylab.fast import STATE_NAMES, load_kernels, simulate_batch  # noqa: E402
@@ -319,7 +319,7 @@ def test_simulate_one_is_the_simulate_result():
 
 
 def test_cli_closed_loop_engine_fast(tmp_path):
-    from gantrylab.cli import main
+    from gantrylab.app.cli import main
 
     assert main(["simulate", "closed-loop", "--engine", "fast", "--t-end", "14", "--out", str(tmp_path / "f")]) == 0
     assert main(["simulate", "closed-loop", "--t-end", "14", "--out", str(tmp_path / "s")]) == 0

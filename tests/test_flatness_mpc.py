@@ -217,7 +217,7 @@ def test_mpc_discretisation_and_terminal_cost(mpc_half):
 
     import control as ct
 
-    from gantrylab.analysis.stability import linearize
+    from gantrylab.model.linearize import linearize
 
     lin = linearize(mpc_half.model)
     A, B = np.asarray(lin.A), np.asarray(lin.B)

@@ -5,7 +5,7 @@ import pytest
 import sympy as sp
 
 from gantrylab import CraneParams, crane_model, simulate
-from gantrylab.analysis.modes import (closed_form_omega, limit_cases, measure_frequencies,
+from gantrylab.model.modes import (closed_form_omega, limit_cases, measure_frequencies,
                                       mode_initial_state, mode_motion, normal_coordinates, normal_modes,
                                       small_oscillation_matrices, symbolic_modes)
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
@@ -60,7 +60,7 @@ def test_order_does_not_depend_on_solver_order(paper, monkeypatch):
     """Reversing the order in which the eigenproblem returns the modes changes nothing."""
     import scipy.linalg
 
-    import gantrylab.analysis.modes as mm
+    import gantrylab.model.modes as mm
 
     ref = normal_modes(paper)
     real = scipy.linalg.eigh

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gantrylab.analysis.modes import normal_modes
+from gantrylab.model.modes import normal_modes
 from gantrylab.params import apply_overrides, preset
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -23,7 +23,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 @pytest.fixture(scope="module")
 def short_rope(tmp_path_factory):
     """One full reproduce run with --set l=0.3, shared by the tests of this module."""
-    from gantrylab.report.pipeline import run_reproduce
+    from gantrylab.app.report.pipeline import run_reproduce
 
     params = apply_overrides(preset("paper"), ["l=0.3"])
     out = tmp_path_factory.mktemp("reproduce") / "out"
@@ -155,8 +155,8 @@ def test_report_in_headless_chromium(short_rope, tmp_path):
 
 
 def test_failed_stage_leaves_the_previous_report(tmp_path):
-    from gantrylab.report.pipeline import MARKER, run_reproduce
-    from gantrylab.report.stages import STAGES, Stage
+    from gantrylab.app.report.pipeline import MARKER, run_reproduce
+    from gantrylab.app.report.stages import STAGES, Stage
 
     out = tmp_path / "out"
     out.mkdir()
@@ -180,7 +180,7 @@ def test_failed_stage_leaves_the_previous_report(tmp_path):
 
 def test_refuses_to_replace_a_foreign_folder(tmp_path):
     from gantrylab.errors import OutputError
-    from gantrylab.report.pipeline import run_reproduce
+    from gantrylab.app.report.pipeline import run_reproduce
 
     (tmp_path / "mine.txt").write_text("keep")
     with pytest.raises(OutputError, match="not written by gantrylab reproduce"):

@@ -6,7 +6,7 @@ from scipy.linalg import solve_continuous_are
 
 from gantrylab import simulate
 from gantrylab.control.lqr import LQRTracker, lqr_gain
-from gantrylab.control.metrics import run_metrics
+from gantrylab.sim.metrics import run_metrics
 from gantrylab.control.path import TanhPath
 from gantrylab.control.shaping import SHAPERS, design_shaper, insensitivity_width
 from gantrylab.errors import OptionError
@@ -44,14 +44,14 @@ def test_shaper_errors():
 
 def test_the_papers_pendulum_is_overdamped(forced_model):
     """With b1 = 0.1 the forced crane's sway poles are real: the paper's 'overdamped answer'."""
-    from gantrylab.analysis.stability import linearize
+    from gantrylab.model.linearize import linearize
 
     ev = np.linalg.eigvals(np.asarray(linearize(forced_model).A))
     assert np.all(np.abs(ev.imag) < 1e-12)
 
 
 def test_lqr_equals_scipy_riccati(forced_model):
-    from gantrylab.analysis.stability import linearize
+    from gantrylab.model.linearize import linearize
 
     d = lqr_gain(forced_model)
     P = linearize(forced_model)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from gantrylab import OptionError, SimulationError, simulate
-from gantrylab.commands import PAPER_X0
+from gantrylab.app.jobs.paper import PAPER_X0
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Monte-Carlo and grid sweeps (gantrylab.sweep): design, validation, chunks, resume, summary, Dask.
+"""Monte-Carlo and grid sweeps (gantrylab.studies.sweep): design, validation, chunks, resume, summary, Dask.
 
 The runs are short (tuned gains on a 2 s move, 6 s each) so that the file takes seconds once the
 kernels are compiled (the session warm-up compiles them in a fresh cache, about a minute).
@@ -22,11 +22,12 @@ import pytest
 from scipy import stats
 
 from gantrylab.errors import ConfigFileError, OptionError, OutputError
-from gantrylab.sweep import draw_design, load_spec, read_manifest, read_rows, run_sweep, spec_from_mapping, summarize
-from gantrylab.sweep import execute as sweep_execute
-from gantrylab.sweep.cli import main as sweep_main
-from gantrylab.sweep.store import chunk_path
-from gantrylab.sweep.summary import metric_stats
+from gantrylab.app.jobs.sweep import run_sweep
+from gantrylab.studies.sweep import draw_design, load_spec, read_manifest, read_rows, spec_from_mapping, summarize
+from gantrylab.studies.sweep import execute as sweep_execute
+from gantrylab.app.commands.sweep import main as sweep_main
+from gantrylab.studies.sweep.store import chunk_path
+from gantrylab.studies.sweep.summary import metric_stats
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -387,7 +388,7 @@ def test_an_existing_sweep_or_foreign_folder_is_never_overwritten(reference, tmp
         with pytest.raises(OutputError, match="is not empty and holds no sweep"):
             run_sweep(spec, foreign, scheduler="sync", resume=resume, progress=False, figures=False)
     assert sorted(p.name for p in foreign.iterdir()) == [".lock", "notes.txt"]
-    from gantrylab.sweep.store import sweep_lock
+    from gantrylab.studies.sweep.store import sweep_lock
 
     with sweep_lock(tmp_path / "busy"):  # another process writing there
         with pytest.raises(OutputError, match="another process is writing the sweep folder"):
@@ -577,7 +578,7 @@ def test_progress_lines_on_stderr(warm, tmp_path, capsys):
 
 
 def test_importing_the_package_is_light():
-    code = ("import sys, gantrylab.sweep; "
+    code = ("import sys, gantrylab.studies.sweep; "
             "print(sorted(m for m in ('dask', 'distributed', 'numba', 'matplotlib', 'pyarrow') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -593,7 +594,7 @@ def _documented(name, fn, doc):
 
 
 def _sweep_api():
-    import gantrylab.sweep as sw
+    import gantrylab.studies.sweep as sw
 
     for name in sw.__all__:
         obj = getattr(sw, name)
@@ -615,7 +616,7 @@ def test_public_api_is_documented(name, fn, doc):
 
 def test_gantrylab_sweep_command(tmp_path, capsys):
     """`gantrylab sweep` (the main CLI) runs a sweep, refuses to overwrite it, and resumes it."""
-    from gantrylab.cli import main
+    from gantrylab.app.cli import main
 
     cfg = tmp_path / "s.toml"
     cfg.write_text(toml_text(BASE))

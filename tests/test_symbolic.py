@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gantrylab import crane_coefficients, crane_system, derive
-from gantrylab import paper as paper_data
+from gantrylab.model import paper as paper_data
 from gantrylab.model.crane import SYMBOLS, theta
 from gantrylab.model.independent import mechanics_equations
 

@@ -1,38 +1,80 @@
-"""Atomic file output: write to a temporary file beside the target, then rename."""
+"""Atomic file output: every file gantrylab writes goes through here.
+
+A file is written to a temporary file in its target's folder
+(``.NAME.XXXXXXXX.tmp.EXT``), given the usual mode, flushed to disk and renamed
+onto its name (``os.replace``), so a file under its final name is always
+complete and a previous version stays intact when writing fails.  A process
+killed mid-write leaves only a temporary file, which :data:`TEMP_NAME` matches.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterator, Sequence
 
-from .errors import OutputError
+import numpy as np
 
-__all__ = ["atomic_path", "write_text", "write_json"]
+from gantrylab.errors import OutputError
+
+__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "json_text", "write_csv", "write_table", "table_text",
+           "FILE_MODE", "TEMP_NAME"]
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 #: Mode of a finished output file: what ``open(path, "w")`` gives (mkstemp makes its file 0600).
 FILE_MODE = 0o666 & ~_UMASK
+#: The name of a temporary file :func:`atomic_path` makes (group ``target``: the file it is for).
+TEMP_NAME = re.compile(r"^\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp(\.[A-Za-z0-9]+)?$")
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
+def atomic_path(path: str | Path, suffix: str | None = None, *, fsync: bool = True) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it onto ``path`` on success.
 
-    On success the file gets the usual mode (:data:`FILE_MODE`), is flushed to
-    disk (fsync) and renamed onto ``path``.  If the block raises, the temporary
-    file is removed and ``path`` is left as it was (a previous version stays
-    intact).
+    Parameters
+    ----------
+    path : str or Path
+        The target; its folder is created if needed.
+    suffix : str, optional
+        Extension of the temporary file (default: the target's, so that a
+        writer that picks its format by extension picks the right one).
+    fsync : bool, default True
+        Flush the file and its folder to disk (durable across a power loss,
+        not only across a killed process).
+
+    Raises
+    ------
+    OutputError
+        If the folder or the file cannot be written (names the path and why).
+
+    Notes
+    -----
+    If the block raises, the temporary file is removed and ``path`` is left as
+    it was.
     """
     target = Path(path)
+    ext = suffix if suffix is not None else target.suffix
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.",
-                                   suffix=suffix if suffix is not None else target.suffix)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=f".tmp{ext}")
     except OSError as exc:
         raise OutputError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
     os.close(fd)
@@ -41,27 +83,169 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         yield tmp_path
         try:
             os.chmod(tmp_path, FILE_MODE)
-            fd = os.open(tmp_path, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+            if fsync:
+                fd = os.open(tmp_path, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
             os.replace(tmp_path, target)
         except OSError as exc:
             raise OutputError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
+        if fsync:
+            _fsync_dir(target.parent)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
 
 
-def write_text(path: str | Path, text: str) -> Path:
-    """Write text atomically (UTF-8) and return the path."""
-    with atomic_path(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+def write_bytes(path: str | Path, data: bytes, *, fsync: bool = True) -> Path:
+    """Write bytes atomically and return the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target.
+    data : bytes
+        The content.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+    """
+    with atomic_path(path, fsync=fsync) as tmp:
+        tmp.write_bytes(data)
     return Path(path)
 
 
-def write_json(path: str | Path, data: Any) -> Path:
-    """Write JSON atomically (indented, UTF-8) and return the path."""
-    return write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+def write_text(path: str | Path, text: str, *, fsync: bool = True) -> Path:
+    """Write text atomically (UTF-8) and return the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target.
+    text : str
+        The content.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+    """
+    return write_bytes(path, text.encode("utf-8"), fsync=fsync)
+
+
+def _json_default(o):
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def json_text(data: Any, *, strict: bool = False) -> str:
+    """Indented JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+
+    Parameters
+    ----------
+    data : object
+        Anything :func:`json.dumps` takes, plus numpy scalars, arrays and paths.
+    strict : bool, default False
+        Refuse NaN and infinities (``ValueError``) instead of writing the
+        non-standard ``NaN`` and ``Infinity``.
+    """
+    return json.dumps(data, indent=2, default=_json_default, allow_nan=not strict) + "\n"
+
+
+def write_json(path: str | Path, data: Any, *, strict: bool = False, fsync: bool = True) -> Path:
+    """Write JSON atomically (indented, UTF-8) and return the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target.
+    data : object
+        As :func:`json_text`.
+    strict : bool, default False
+        As :func:`json_text`.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+    """
+    return write_text(path, json_text(data, strict=strict), fsync=fsync)
+
+
+def write_csv(path: str | Path, header: Sequence[str], columns: Sequence, *, fsync: bool = True) -> Path:
+    """Write numeric columns as CSV atomically, every value to full precision (``%.17g``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The target.
+    header : sequence of str
+        One name per column, with its unit, e.g. ``"theta [rad]"``.
+    columns : sequence of array_like
+        The columns, each of shape (N,).
+    fsync : bool, default True
+        As :func:`atomic_path`.
+
+    Raises
+    ------
+    ValueError
+        If the header and the columns differ in number, or the columns in length.
+    """
+    cols = [np.asarray(c, dtype=float).reshape(-1) for c in columns]
+    if len(cols) != len(header) or len({c.size for c in cols}) > 1:
+        raise ValueError(f"write_csv: {len(header)} header names for {len(cols)} columns of lengths "
+                         f"{sorted({c.size for c in cols})}")
+    with atomic_path(path, fsync=fsync) as tmp:
+        np.savetxt(tmp, np.column_stack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    return Path(path)
+
+
+def table_text(header: Sequence[str], rows: Sequence[Sequence]) -> str:
+    """Rows of mixed values (text, numbers, flags, empty) as CSV text.
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column names, with units.
+    rows : sequence of sequences
+        One value per column: ``None`` is an empty field, ``True``/``False``
+        are ``true``/``false``, floats are written to full precision (``repr``).
+    """
+    import csv
+    import io
+
+    def cell(v):
+        if v is None:
+            return ""
+        if isinstance(v, (bool, np.bool_)):
+            return "true" if v else "false"
+        if isinstance(v, (float, np.floating)):
+            return repr(float(v))
+        return v
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(header))
+    for row in rows:
+        w.writerow([cell(v) for v in row])
+    return buf.getvalue()
+
+
+def write_table(path: str | Path, header: Sequence[str], rows: Sequence[Sequence], *, fsync: bool = True) -> Path:
+    """Write :func:`table_text` of ``header`` and ``rows`` atomically and return the path.
+
+    Parameters
+    ----------
+    path : str or Path
+        The target.
+    header : sequence of str
+        Column names, with units.
+    rows : sequence of sequences
+        As :func:`table_text`.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+    """
+    return write_text(path, table_text(header, rows), fsync=fsync)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from .errors import ConfigFileError, ParameterError
+from gantrylab.errors import ConfigFileError, ParameterError
 
 __all__ = [
     "CraneParams",

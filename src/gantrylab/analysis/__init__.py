@@ -1,7 +1,8 @@
-"""Analysis of the crane: energy surfaces and level sets (more to come)."""
+"""Deprecated alias of :mod:`gantrylab.model.energy`."""
 
-from .energy import (PAPER_LEVELS, EnergySurface, initial_condition_on_level, level_x,
-                     level_x_expression, potential_surface)
+from gantrylab._moved import warn_moved
 
-__all__ = ["EnergySurface", "potential_surface", "level_x", "level_x_expression",
-           "initial_condition_on_level", "PAPER_LEVELS"]
+warn_moved(__name__, "gantrylab.model.energy")
+
+from gantrylab.model.energy import *  # noqa: E402,F401,F403
+from gantrylab.model.energy import __all__  # noqa: E402,F401

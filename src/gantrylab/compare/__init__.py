@@ -1,19 +1,12 @@
-"""Beyond the paper: anti-sway controllers compared on standard moves, against the time-optimal limit (issue 8).
+"""Deprecated alias of :mod:`gantrylab.studies.compare`."""
 
-- :mod:`.scenarios`: the standard scenario set (0.2, 0.5, 1.0 m; nominal, rope ±20 %,
-  sphere mass ±50 %; the paper's crane and a lightly damped variant).
-- :mod:`.controllers`: the registry of controllers, each designed on the nominal crane.
-- :mod:`.metrics`: move time, residual sway, peak force, control energy.
-- :mod:`.run`: :func:`compare` (computation) and :func:`run_compare` (the job: tables and figures).
-- :mod:`.cli`: the options of ``gantrylab compare``.
+from gantrylab._moved import warn_moved
 
-Importing this package does not import matplotlib.
-"""
+warn_moved(__name__, "gantrylab.studies.compare")
 
-from .controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
-from .metrics import arrival_time, move_metrics
-from .run import Comparison, Run, compare, run_compare
-from .scenarios import PERTURBATIONS, Scenario, standard_scenarios
+from gantrylab.app.jobs.compare import run_compare  # noqa: E402,F401
+from gantrylab.sim.metrics import arrival_time, move_metrics  # noqa: E402,F401
+from gantrylab.studies.compare import *  # noqa: E402,F401,F403
+from gantrylab.studies.compare import __all__ as _all  # noqa: E402
 
-__all__ = ["compare", "run_compare", "Comparison", "Run", "standard_scenarios", "Scenario", "PERTURBATIONS",
-           "REGISTRY", "DEFAULT_CONTROLLERS", "resolve_controllers", "arrival_time", "move_metrics"]
+__all__ = [*_all, "run_compare", "arrival_time", "move_metrics"]

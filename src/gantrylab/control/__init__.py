@@ -1,5 +1,5 @@
 """Control: reference paths (controllers come with the control issue)."""
 
-from .path import PATH_DEFAULTS, TanhPath
+from gantrylab.control.path import PATH_DEFAULTS, TanhPath
 
 __all__ = ["TanhPath", "PATH_DEFAULTS"]

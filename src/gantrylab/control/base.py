@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import OptionError
+from gantrylab.errors import OptionError
 
 __all__ = ["Controller", "OpenLoop", "PiecewiseConstantForce"]
 

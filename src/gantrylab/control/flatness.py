@@ -1,7 +1,7 @@
 r"""Flatness-based rest-to-rest feed-forward, with state feedback around it.
 
 **The flat output of the linearised crane.**  For the single-input linear model
-:math:`\dot z = A z + B F` (from :func:`gantrylab.analysis.stability.linearize`,
+:math:`\dot z = A z + B F` (from :func:`gantrylab.model.linearize.linearize`,
 i.e. from the generated Jacobians), controllable with controllability matrix
 :math:`\mathcal C = [B, AB, A^2B, A^3B]`, the flat output is
 :math:`y = \lambda^T z` with :math:`\lambda^T` the last row of
@@ -79,9 +79,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import Chebyshev
 
-from ..errors import OptionError
-from ..model.numeric import NumericModel
-from .base import Controller
+from gantrylab.errors import OptionError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.control.base import Controller
 
 __all__ = ["FlatOutput", "flat_output", "rest_to_rest_polynomial", "RestToRestTrajectory",
            "rest_to_rest_trajectory", "shortest_duration", "FlatnessController", "make_controller",
@@ -217,7 +217,7 @@ def flat_output(model: NumericModel) -> FlatOutput:
     >>> round(float(fo.lam[0]), 6), float(fo.lam[1]), float(fo.lam[3])  # y = x + l_e theta
     (0.193255, 0.0, 0.0)
     """
-    from ..analysis.stability import linearize
+    from gantrylab.model.linearize import linearize
 
     _check_model(model, "flat_output")
     sys_ = linearize(model)
@@ -867,7 +867,7 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
     >>> bool(abs(res["x"][-1] - 0.5) < 1e-3)
     True
     """
-    from .lqr import lqr_gain
+    from gantrylab.control.lqr import lqr_gain
 
     _check_model(model, "make_controller")
     d = _number("d", d, nonzero=True, text="a finite number != 0 [m]")

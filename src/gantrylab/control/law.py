@@ -32,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from .. import paper
-from ..errors import ConfigFileError, OptionError
-from ..model.numeric import NumericModel
-from .base import Controller
-from .path import TanhPath
-from .pid import PID
+from gantrylab.model import paper
+from gantrylab.errors import ConfigFileError, OptionError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.control.base import Controller
+from gantrylab.control.path import TanhPath
+from gantrylab.control.pid import PID
 
 __all__ = ["TwoLoopGains", "TwoLoopPID", "gains_preset", "load_gains", "GAIN_PRESETS", "resolve_gains"]
 
@@ -183,7 +183,7 @@ def gains_preset(name: str) -> TwoLoopGains:
     name : {"paper", "tuned"}
         ``paper``: Tables 3 and 4, parallel form, unfiltered derivative on the
         error with measured velocities, no limits (the literal reading).
-        ``tuned``: found by :func:`gantrylab.control.tuning.tune` (see the file
+        ``tuned``: found by :func:`gantrylab.studies.tuning.tune` (see the file
         ``tuned_gains.toml`` beside this module for the cost and constraints).
 
     Raises

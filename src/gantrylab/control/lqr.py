@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import OptionError
-from ..model.numeric import NumericModel
-from .base import Controller
-from .path import TanhPath
+from gantrylab.errors import OptionError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.control.base import Controller
+from gantrylab.control.path import TanhPath
 
 __all__ = ["LQRDesign", "lqr_gain", "LQRTracker"]
 
@@ -67,7 +67,7 @@ def lqr_gain(model: NumericModel, Q=None, R=None) -> LQRDesign:
     """
     import control as ct
 
-    from ..analysis.stability import linearize
+    from gantrylab.model.linearize import linearize
 
     Q = np.diag([1.0, 0.1, 100.0, 1.0]) if Q is None else np.asarray(Q, dtype=float)
     if Q.ndim == 1:

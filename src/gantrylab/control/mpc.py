@@ -1,7 +1,7 @@
 r"""Model-predictive control of the crane: a QP on the discretised linear model, solved by CasADi.
 
 **Prediction model.**  The crane linearised about the hanging equilibrium
-(:func:`gantrylab.analysis.stability.linearize`, from the generated Jacobians),
+(:func:`gantrylab.model.linearize.linearize`, from the generated Jacobians),
 discretised exactly for a zero-order hold of period :math:`T_s`
 (:func:`scipy.signal.cont2discrete`, ``"zoh"``):
 :math:`z_{k+1} = A_d z_k + B_d F_k`.
@@ -52,9 +52,9 @@ import time
 
 import numpy as np
 
-from ..errors import OptionError, SimulationError
-from ..model.numeric import NumericModel
-from .base import Controller
+from gantrylab.errors import OptionError, SimulationError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.control.base import Controller
 
 __all__ = ["MPCController", "make_controller", "SOLVERS", "DEFAULT_Q"]
 
@@ -183,7 +183,7 @@ class MPCController(Controller):
         from scipy.linalg import solve_discrete_are
         from scipy.signal import cont2discrete
 
-        from ..analysis.stability import linearize
+        from gantrylab.model.linearize import linearize
 
         if not isinstance(model, NumericModel) or model.n_inputs != 1:
             raise OptionError("MPCController needs a crane model with the force input "
@@ -485,7 +485,7 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
         if reference != "flatness":
             raise OptionError(f"reference = {reference!r} is unknown; allowed: None, 'flatness' "
                               "or a trajectory t -> (z*, F*)")
-        from .flatness import rest_to_rest_trajectory, shortest_duration
+        from gantrylab.control.flatness import rest_to_rest_trajectory, shortest_duration
 
         if force_limit is None:
             raise OptionError("reference = 'flatness' needs a force_limit > 0 [N] to choose its duration")

@@ -9,29 +9,29 @@ Direct multiple shooting with CasADi and IPOPT: ``N`` intervals of equal
 length :math:`T/N`, the force piecewise constant (a zero-order hold, as a
 drive applies it), the dynamics integrated over each interval by ``substeps``
 RK4 steps.  The right-hand side is the model's own mass matrix and forcing,
-converted from the sympy expressions to CasADi (nothing retyped).  The result
-is verified by simulating its force profile on the nonlinear model with
-:func:`gantrylab.simulate` (adaptive DOP853, restarts at every switch).
+converted from the sympy expressions to CasADi (nothing retyped).
+:func:`gantrylab.sim.verify.verify_move` checks a result by simulating its force
+profile on the nonlinear model (adaptive DOP853, restarts at every switch).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
 
-from ..errors import OptionError, SimulationError
-from ..model.numeric import NumericModel
-from .base import PiecewiseConstantForce
+from gantrylab.errors import OptionError, SimulationError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.control.base import PiecewiseConstantForce
 
 __all__ = ["TimeOptimalMove", "time_optimal_move"]
 
 
 @dataclass(frozen=True)
 class TimeOptimalMove:
-    """A time-optimal rest-to-rest move and its verification.
+    """A time-optimal rest-to-rest move.
 
     Attributes
     ----------
@@ -45,11 +45,11 @@ class TimeOptimalMove:
         Interval length T/N [s].
     states : ndarray, shape (4, N+1)
         The optimiser's states at the interval boundaries.
-    verification : dict
-        From the nonlinear simulation of the force profile: final position error,
-        residual sway, max |F|.
     solver : dict
         IPOPT's status and iteration count.
+    verification : dict
+        Empty, or :func:`gantrylab.sim.verify.verify_move` of the move (the nonlinear
+        simulation of its force profile: final position error, residual sway, max |F|).
     """
 
     d: float
@@ -57,8 +57,8 @@ class TimeOptimalMove:
     force: np.ndarray
     h: float
     states: np.ndarray
-    verification: dict
     solver: dict
+    verification: dict = field(default_factory=dict)
 
     def controller(self) -> PiecewiseConstantForce:
         """The force profile as a controller (for :func:`gantrylab.simulate`): 0 after T."""
@@ -100,7 +100,7 @@ def _casadi_rhs(model: NumericModel):
 
 
 def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, rail=(-0.1, None),
-                      N: int = 80, substeps: int = 4, verify: bool = True) -> TimeOptimalMove:
+                      N: int = 80, substeps: int = 4) -> TimeOptimalMove:
     """Solve the time-optimal rest-to-rest move of distance ``d`` (see the module notes).
 
     Parameters
@@ -117,8 +117,6 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
         Control intervals.
     substeps : int
         RK4 steps per interval.
-    verify : bool
-        Simulate the force profile on the nonlinear model and report the errors.
 
     Raises
     ------
@@ -180,21 +178,5 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
     Zv = np.asarray(sol.value(Z), dtype=float)
     stats = opti.stats()
     solver = {"status": stats.get("return_status"), "iterations": int(stats.get("iter_count", -1))}
-    verification = {}
-    if verify:
-        from ..sim import simulate
-
-        hv = Tv / N
-        tail = 5.0
-        res = simulate(model, (0.0, Tv + tail), model.state(), controller=_profile(Uv, hv),
-                       t_eval=np.concatenate([np.linspace(0, Tv, 4 * N + 1), np.linspace(Tv, Tv + tail, 501)[1:]]))
-        at = np.searchsorted(res.t, Tv)
-        after = res.t >= Tv
-        verification = {
-            "position_error_at_T_m": float(res["x"][at] - d),
-            "max_position_error_after_T_m": float(np.max(np.abs(res["x"][after] - d))),
-            "residual_sway_deg": float(np.degrees(np.max(np.abs(res["theta"][after])))),
-            "max_force_N": float(np.max(np.abs(Uv))),
-        }
-    return TimeOptimalMove(d=float(d), T=Tv, force=Uv, h=Tv / N, states=Zv, verification=verification,
+    return TimeOptimalMove(d=float(d), T=Tv, force=Uv, h=Tv / N, states=Zv,
                            solver=solver)

@@ -20,8 +20,8 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
-from ..errors import OptionError
-from ..model.codegen import generate_function
+from gantrylab.errors import OptionError
+from gantrylab.model.codegen import generate_function
 
 __all__ = ["TanhPath", "PATH_DEFAULTS", "path_expression"]
 

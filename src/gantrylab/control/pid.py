@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..errors import OptionError
+from gantrylab.errors import OptionError
 
 __all__ = ["PID"]
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import OptionError
+from gantrylab.errors import OptionError
 
 __all__ = ["Shaper", "design_shaper", "SHAPERS", "residual_vibration", "insensitivity_width"]
 

@@ -1,37 +1,12 @@
-"""Independent cross-check of the crane model in MuJoCo.
+"""Deprecated alias of :mod:`gantrylab.studies.crosscheck`."""
 
-The paper validates its Lagrangian model against a CAD multibody simulation;
-this package does the same with MuJoCo: the crane as solids
-(:mod:`~gantrylab.crosscheck.parts`), an MJCF generated from
-:class:`~gantrylab.params.CraneParams` (:mod:`~gantrylab.crosscheck.mjcf`),
-the free, open-loop and closed-loop runs on both sides and their comparison
-(:mod:`~gantrylab.crosscheck.runs`), and the CLI job
-(:func:`~gantrylab.crosscheck.jobs.run_crosscheck`).
+from gantrylab._moved import warn_moved
 
-Importing it imports neither MuJoCo nor matplotlib; MuJoCo is loaded when a
-model is compiled or run.
+warn_moved(__name__, "gantrylab.studies.crosscheck")
 
->>> from gantrylab import CraneParams
->>> from gantrylab.crosscheck import crosscheck
->>> r = crosscheck(CraneParams.preset("paper"), "free", t_end=1.0)   # doctest: +SKIP
->>> r.convergence_ratio                                             # doctest: +SKIP
-16.2...
-"""
+from gantrylab.app.jobs.crosscheck import (CONVERGENCE_BAND, DEFAULT_TOLERANCE, run_crosscheck,  # noqa: E402,F401
+                                          write_crosscheck_csv)
+from gantrylab.studies.crosscheck import *  # noqa: E402,F401,F403
+from gantrylab.studies.crosscheck import __all__ as _all  # noqa: E402
 
-from .jobs import CONVERGENCE_BAND, DEFAULT_TOLERANCE, run_crosscheck, write_crosscheck_csv
-from .mjcf import (DEFAULT_TIMESTEP, HINGE_AXIS, check_timestep, mjcf_xml, mujoco_model, state_from_mujoco,
-                   state_to_mujoco, write_mjcf)
-from .parts import (MATERIALS, Block, CraneParts, Rod, Sphere, params_from_parts, parts_from_params)
-from .runs import (PAPER_OPEN_LOOP_FORCE, REFERENCE_ATOL, REFERENCE_RTOL, RUNS, Comparison, CrosscheckRun,
-                   DemoController, PiecewiseConstantForce, RunSetup, Trajectory, compare, crosscheck,
-                   mujoco_response, reference_response, run_setup)
-
-__all__ = [
-    "run_crosscheck", "DEFAULT_TOLERANCE", "CONVERGENCE_BAND", "write_crosscheck_csv",
-    "mjcf_xml", "write_mjcf", "mujoco_model", "check_timestep", "state_to_mujoco", "state_from_mujoco",
-    "DEFAULT_TIMESTEP", "HINGE_AXIS",
-    "MATERIALS", "Block", "Rod", "Sphere", "CraneParts", "parts_from_params", "params_from_parts",
-    "RUNS", "REFERENCE_RTOL", "REFERENCE_ATOL", "PAPER_OPEN_LOOP_FORCE", "PiecewiseConstantForce",
-    "DemoController", "RunSetup", "run_setup", "Trajectory", "Comparison", "CrosscheckRun",
-    "mujoco_response", "reference_response", "compare", "crosscheck",
-]
+__all__ = [*_all, "run_crosscheck", "write_crosscheck_csv", "DEFAULT_TOLERANCE", "CONVERGENCE_BAND"]

@@ -10,9 +10,9 @@ compiled by numba and cached on disk (:mod:`gantrylab.fast.cache`), and driven b
 >>> res = simulate_batch(CraneParams.preset("paper"), "paper", TanhPath(), (0.0, 10.0), n=1)  # doctest: +SKIP
 """
 
-from .batch import BATCH_FIELDS, BatchResult, simulate_batch, simulate_one, warm_up
-from .cache import cache_dir, load_kernels
-from .codegen import METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
+from gantrylab.fast.batch import BATCH_FIELDS, BatchResult, simulate_batch, simulate_one, warm_up
+from gantrylab.fast.cache import cache_dir, load_kernels
+from gantrylab.fast.codegen import METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
 __all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "warm_up", "cache_dir", "load_kernels",
            "METRIC_NAMES", "SIGNAL_NAMES", "STATE_NAMES"]

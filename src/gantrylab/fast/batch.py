@@ -28,13 +28,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..control.law import TwoLoopGains, gains_preset
-from ..control.path import TanhPath
-from ..errors import OptionError, ParameterError, SimulationError
-from ..params import FIELDS, CraneParams
-from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
-from .cache import CONFIGS, load_kernels
-from .codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
+from gantrylab.control.law import TwoLoopGains, gains_preset
+from gantrylab.control.path import TanhPath
+from gantrylab.errors import OptionError, ParameterError, SimulationError
+from gantrylab.params import FIELDS, CraneParams
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
+from gantrylab.fast.cache import CONFIGS, load_kernels
+from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
 __all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "field_rule", "warm_up"]
 
@@ -84,7 +84,7 @@ class BatchResult:
     n : int
         Number of runs.
     metrics : dict of str to ndarray
-        Each metric of :func:`gantrylab.control.metrics.run_metrics` (the numeric
+        Each metric of :func:`gantrylab.sim.metrics.run_metrics` (the numeric
         ones) as an array of shape ``(n,)``; NaN for a failed run.
         ``residual_sway_*`` is NaN when the run ends before ``T + residual_delay``.
     inputs : mapping of str to ndarray
@@ -312,7 +312,7 @@ def simulate_batch(
     decimate : int, default 1
         Keep every ``decimate``-th output sample in the trajectories.
     residual_delay, settle_band : float, default 3, 0.02
-        As in :func:`gantrylab.control.metrics.run_metrics`.
+        As in :func:`gantrylab.sim.metrics.run_metrics`.
     max_steps : int, default 1e6
         Largest number of step attempts of one run.
     threads : int, optional
@@ -579,9 +579,9 @@ def simulate_one(params: CraneParams, gains: TwoLoopGains | str, path: TanhPath,
     SimResult
         ``stats`` holds the kernel's method, tolerances, step counts and wall time.
     """
-    from ..control.law import TwoLoopPID
-    from ..model.numeric import crane_model
-    from ..sim.simulate import _result
+    from gantrylab.control.law import TwoLoopPID
+    from gantrylab.model.numeric import crane_model
+    from gantrylab.sim.result import SimResult
 
     if isinstance(gains, str):
         gains = gains_preset(gains)
@@ -592,5 +592,5 @@ def simulate_one(params: CraneParams, gains: TwoLoopGains | str, path: TanhPath,
     tr = res.trajectories[0]
     stats = {k: (v[0].item() if isinstance(v, np.ndarray) else v) for k, v in res.stats.items()}
     stats["engine"] = "gantrylab.fast (compiled kernel)"
-    return _result(model, ctl, res.t, tr[:4], tr[4:8], tr[SIGNAL_NAMES.index("F")], stats,
-                   "compiled kernel reached the end")
+    return SimResult.from_arrays(model, ctl, res.t, tr[:4], tr[4:8], tr[SIGNAL_NAMES.index("F")], stats,
+                                 "compiled kernel reached the end")

@@ -21,8 +21,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from ..errors import OptionError, OutputError
-from ..io import atomic_path
+from gantrylab.errors import OptionError, OutputError
+from gantrylab.io import atomic_path
 
 __all__ = ["cache_dir", "kernel_key", "load_kernels", "CONFIGS"]
 
@@ -94,7 +94,7 @@ def load_kernels(config: str = "forced") -> ModuleType:
     key = kernel_key(config)
     path = cache_dir() / f"kernels_{config}_{key}.py"
     if not path.exists():
-        from .codegen import kernel_source
+        from gantrylab.fast.codegen import kernel_source
 
         _write_atomic(path, kernel_source(config))
     name = f"_gantrylab_fast_{config}_{key}"

@@ -87,7 +87,7 @@ METRIC_NAMES = ("rms_tracking_error_m", "max_tracking_error_m", "overshoot_m", "
                 "residual_sway_rad", "residual_sway_deg", "final_position_error_m", "max_force_N",
                 "control_energy_N2s", "mechanical_work_J")
 #: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
-from ..params import FIELDS  # noqa: E402
+from gantrylab.params import FIELDS  # noqa: E402
 
 PARAM_NAMES = tuple(FIELDS)
 
@@ -292,7 +292,7 @@ def path_expressions():
         tanh, and :math:`(x^*, \dot x^*, \ddot x^*)` written with the symbol
         ``_tanh_u`` standing for :math:`\tanh u` (the kernel evaluates it once).
     """
-    from ..control.path import path_expression
+    from gantrylab.control.path import path_expression
 
     (t, d, T, alpha), x = path_expression(("tt", "pd", "pT", "palpha"))
     u = alpha * (t - T / 2)
@@ -340,8 +340,8 @@ def _solve_spd(n, m, f, out, indent, inv=None):
 
 @lru_cache(maxsize=None)
 def _model_parts(spring: bool):
-    from ..model.crane import F as F_sym
-    from ..model.crane import crane_system
+    from gantrylab.model.crane import F as F_sym
+    from gantrylab.model.crane import crane_system
 
     system = crane_system(spring=spring, friction=True, force=True)
     ps = system.plain_symbols

@@ -1,6 +1,6 @@
 """Symbolic derivation (sympy) and the numeric code generated from it."""
 
-from .crane import CONFIGS, CraneConfig, crane_coefficients, crane_system
-from .lagrange import Body, LagrangianSystem
+from gantrylab.model.crane import CONFIGS, CraneConfig, crane_coefficients, crane_system
+from gantrylab.model.lagrange import Body, LagrangianSystem
 
 __all__ = ["Body", "LagrangianSystem", "CraneConfig", "CONFIGS", "crane_system", "crane_coefficients"]

@@ -28,8 +28,8 @@ from functools import lru_cache
 import sympy as sp
 from sympy.physics.vector import dynamicsymbols
 
-from ..params import FIELDS
-from .lagrange import Body, LagrangianSystem, t
+from gantrylab.params import FIELDS
+from gantrylab.model.lagrange import Body, LagrangianSystem, t
 
 __all__ = [
     "CraneConfig",

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.physics.vector import vlatex
 
-from .. import paper
-from ..params import CraneParams
-from .crane import CONFIGS, SYMBOLS, CraneConfig, crane_coefficients, crane_system
-from .lagrange import LagrangianSystem
+from gantrylab.model import paper
+from gantrylab.params import CraneParams
+from gantrylab.model.crane import CONFIGS, SYMBOLS, CraneConfig, crane_coefficients, crane_system
+from gantrylab.model.lagrange import LagrangianSystem
 
 __all__ = ["Derivation", "NumericTerm", "derive", "numeric_terms"]
 
@@ -29,7 +29,7 @@ class NumericTerm:
     term: str              #: the term, e.g. ``"x_ddot*cos(theta)"``
     value: float           #: our coefficient
     paper: str | None      #: the paper's printed coefficient, if it prints one
-    match: str | None      #: "rounded", "truncated" or None (see :func:`gantrylab.paper.printed_match`)
+    match: str | None      #: "rounded", "truncated" or None (see :func:`gantrylab.model.paper.printed_match`)
 
     def as_dict(self) -> dict:
         return {"equation": self.equation, "term": self.term, "value": self.value,
@@ -189,7 +189,7 @@ def derive(params: CraneParams, config: str | CraneConfig = "free") -> Derivatio
     -------
     Derivation
     """
-    from .numeric import crane_model  # validates config
+    from gantrylab.model.numeric import crane_model  # validates config
 
     model = crane_model(params, config)
     system = model.system

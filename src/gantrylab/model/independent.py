@@ -16,8 +16,8 @@ import sympy as sp
 from sympy.physics.mechanics import (LagrangesMethod, Particle, Point, ReferenceFrame,
                                      RigidBody, inertia)
 
-from .crane import SYMBOLS, F, theta, x
-from .lagrange import t
+from gantrylab.model.crane import SYMBOLS, F, theta, x
+from gantrylab.model.lagrange import t
 
 __all__ = ["mechanics_equations"]
 

@@ -16,11 +16,11 @@ from typing import Callable, Mapping
 import numpy as np
 import sympy as sp
 
-from ..errors import OptionError
-from ..params import CraneParams
-from .codegen import generate_function
-from .crane import CONFIGS, CraneConfig, crane_system
-from .lagrange import LagrangianSystem
+from gantrylab.errors import OptionError
+from gantrylab.params import CraneParams
+from gantrylab.model.codegen import generate_function
+from gantrylab.model.crane import CONFIGS, CraneConfig, crane_system
+from gantrylab.model.lagrange import LagrangianSystem
 
 __all__ = ["GeneratedFunctions", "NumericModel", "crane_model", "generate_numeric"]
 

@@ -13,7 +13,7 @@ from typing import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..io import atomic_path
+from gantrylab.io import atomic_path
 
 __all__ = ["save_figure", "response_plot", "energy_surface_plot", "energy_contour_plot",
            "LABELS"]
@@ -111,7 +111,7 @@ def energy_contour_plot(surface, mark: tuple[float, float] | None = None,
     Parameters
     ----------
     surface : EnergySurface
-        From :func:`gantrylab.analysis.potential_surface`.
+        From :func:`gantrylab.model.energy.potential_surface`.
     mark : (theta, x), optional
         A point to mark, e.g. the initial condition taken on a level.
     """

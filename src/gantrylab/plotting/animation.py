@@ -21,9 +21,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from ..errors import OptionError
-from ..io import atomic_path
-from .schematic import COLORS
+from gantrylab.errors import OptionError
+from gantrylab.io import atomic_path
+from gantrylab.plotting.schematic import COLORS
 
 __all__ = ["CraneMotion", "read_run_csv", "animation_frames", "animate", "animate_csv", "ffmpeg_available"]
 

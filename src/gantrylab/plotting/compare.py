@@ -1,7 +1,7 @@
-"""Figures of the controller comparison (:mod:`gantrylab.compare`): x, theta and F overlaid, robustness.
+"""Figures of the controller comparison (:mod:`gantrylab.studies.compare`): x, theta and F overlaid, robustness.
 
 Drawn on :class:`matplotlib.figure.Figure` objects (no pyplot) from a computed
-:class:`~gantrylab.compare.run.Comparison`; nothing is computed here.
+:class:`~gantrylab.studies.compare.run.Comparison`; nothing is computed here.
 """
 
 from __future__ import annotations
@@ -10,8 +10,6 @@ import math
 
 import numpy as np
 
-from ..compare.controllers import REGISTRY
-from ..compare.scenarios import CRANES
 
 __all__ = ["overlay_plot", "robustness_plot"]
 
@@ -30,7 +28,7 @@ def _style(name):
 
 
 
-def overlay_plot(comp, crane: str, d: float):
+def overlay_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane_label: str):
     """x(t), θ(t) and F(t) of every controller on the nominal plant of one crane and distance.
 
     Parameters
@@ -38,8 +36,13 @@ def overlay_plot(comp, crane: str, d: float):
     comp : Comparison
         With the traces of the nominal runs.
     crane : str
+        The crane's key in the comparison.
     d : float
         Distance [m].
+    labels : dict
+        Legend label of every controller, by registry name.
+    crane_label : str
+        The crane's name in the title.
     """
     from matplotlib.figure import Figure
 
@@ -56,7 +59,7 @@ def overlay_plot(comp, crane: str, d: float):
         sel = tr["t"] <= t_max
         lw = 2.0 if r.controller == "time-optimal" else 1.3
         mt = r.metrics["move_time_s"]
-        lab = f"{REGISTRY[r.controller].label}: " + (f"{mt:.3f} s" if math.isfinite(mt) else "not arrived")
+        lab = f"{labels[r.controller]}: " + (f"{mt:.3f} s" if math.isfinite(mt) else "not arrived")
         axes[0].plot(tr["t"][sel], tr["x"][sel], color=c, ls=ls, lw=lw, label=lab)
         axes[1].plot(tr["t"][sel], np.degrees(tr["theta"][sel]), color=c, ls=ls, lw=lw)
         axes[2].plot(tr["t"][sel], tr["F"][sel], color=c, ls=ls, lw=lw)
@@ -74,20 +77,26 @@ def overlay_plot(comp, crane: str, d: float):
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.legend(loc="outside lower center", ncols=3, fontsize=8, title="controller: move time", title_fontsize=8)
-    fig.suptitle(f"{d:g} m move, {CRANES[crane]}, nominal plant; time-optimal T* = {t_opt:.3f} s\n"
+    fig.suptitle(f"{d:g} m move, {crane_label}, nominal plant; time-optimal T* = {t_opt:.3f} s\n"
                  "grey band: x = d ± 2 mm (move time: inside it with |θ| < 0.1° to the end of the run)", fontsize=10)
     return fig
 
 
-def robustness_plot(comp, crane: str, d: float):
+def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane_label: str):
     """Residual sway and move time / T* against the l and m1 factors, one line per controller.
 
     Parameters
     ----------
     comp : Comparison
+        The comparison.
     crane : str
+        The crane's key in the comparison.
     d : float
         Distance [m].
+    labels : dict
+        Legend label of every controller, by registry name.
+    crane_label : str
+        The crane's name in the title.
     """
     from matplotlib.figure import Figure
 
@@ -109,10 +118,10 @@ def robustness_plot(comp, crane: str, d: float):
                 v = (r.metrics["ratio_own"] if r.metrics["ratio_own"] is not None else r.metrics["ratio_nominal"]) \
                     if ok else np.nan
                 if ok and not math.isfinite(v):
-                    missing.add(REGISTRY[name].label)
+                    missing.add(labels[name])
                     v = np.nan
                 rat.append(v)
-            lab = REGISTRY[name].label if j == 0 else None
+            lab = labels[name] if j == 0 else None
             axes[0, j].plot(facs, res, color=c, ls=ls, marker="o", ms=4, lw=1.3, label=lab)
             axes[1, j].plot(facs, rat, color=c, ls=ls, marker="o", ms=4, lw=1.3)
         unit = {"l": "rope length l", "m1": "sphere mass m1"}.get(par, par)
@@ -141,7 +150,7 @@ def robustness_plot(comp, crane: str, d: float):
 
     note = (f"not arrived within {comp.options['t_end_s']:g} s (no point): " + ", ".join(sorted(missing))) \
         if missing else ""
-    title = (f"Robustness, {d:g} m move, {CRANES[crane]}\n"
+    title = (f"Robustness, {d:g} m move, {crane_label}\n"
              "top: residual sway after the planned end of the move (log; 1e-6° floor); bottom: move time / T*")
     if note:
         title += "\n" + "\n".join(textwrap.wrap(note, 60 + 50 * (len(params) - 1)))

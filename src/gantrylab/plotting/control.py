@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch, FancyBboxPatch
 
-from . import LABELS
+from gantrylab.plotting import LABELS
 
 __all__ = ["tracking_plot", "block_diagram_plot", "eigenvalue_plot"]
 

@@ -1,6 +1,6 @@
 """Figures of the MuJoCo cross-check (paper Fig. 7 and the differences behind it).
 
-Each function takes a :class:`~gantrylab.crosscheck.runs.CrosscheckRun`, draws
+Each function takes a :class:`~gantrylab.studies.crosscheck.runs.CrosscheckRun`, draws
 on a new :class:`matplotlib.figure.Figure` (no pyplot) and returns it.
 """
 

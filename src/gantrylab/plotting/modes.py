@@ -26,7 +26,7 @@ def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35) -> Figure:
     Parameters
     ----------
     modes : Modes
-        From :func:`gantrylab.analysis.modes.normal_modes`.
+        From :func:`gantrylab.model.modes.normal_modes`.
     params : CraneParams
         For the geometry.
     theta_amplitude : float
@@ -72,7 +72,7 @@ def modal_decomposition_plot(runs, modes, t_max: float | None = None) -> Figure:
     t_max : float, optional
         Right end of the time axis [s].
     """
-    from ..analysis.modes import normal_coordinates
+    from gantrylab.model.modes import normal_coordinates
 
     fig = Figure(figsize=(5.2 * len(runs), 7.5), layout="constrained")
     axes = fig.subplots(3, len(runs), sharex=True, squeeze=False)

@@ -3,7 +3,7 @@
 Like :mod:`gantrylab.plotting`, every function draws on a new
 :class:`matplotlib.figure.Figure` (no pyplot, no global state) and returns it;
 :func:`save_sweep_figures` writes them atomically.  Imported only when figures
-are made (``import gantrylab.sweep`` does not import matplotlib).
+are made (``import gantrylab.studies.sweep`` does not import matplotlib).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..sweep.store import atomic_write_bytes
+from gantrylab.io import write_bytes
 
 __all__ = ["histogram_figure", "scatter_figure", "save_sweep_figures", "MAX_SCATTER_POINTS"]
 
@@ -46,10 +46,8 @@ def _metric_label(m: str, units: dict) -> str:
     return _LABEL.get(m, (m, f"{m} [{units.get(m, '')}]"))[1]
 
 
-def _field_label(name: str) -> str:
-    from ..fast.batch import BATCH_FIELDS
-
-    desc, unit = BATCH_FIELDS[name]
+def _field_label(name: str, fields: dict) -> str:
+    desc, unit = fields[name]
     return f"{name}: {desc} [{unit}]"
 
 
@@ -67,7 +65,7 @@ def histogram_figure(df, summary: dict, metrics, units: dict, title: str = "") -
     df : pandas.DataFrame
         The rows of the sweep.
     summary : dict
-        From :func:`gantrylab.sweep.summarize` (for the bound and the counts).
+        From :func:`gantrylab.studies.sweep.summarize` (for the bound and the counts).
     metrics : sequence of str
         Metric columns, one panel each.
     units : dict
@@ -172,8 +170,8 @@ def _subsample(n: int) -> np.ndarray:
     return np.linspace(0, n - 1, MAX_SCATTER_POINTS).round().astype(int)
 
 
-def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind: str, title: str = "",
-                   groups=None) -> Figure:
+def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind: str, label: str,
+                   title: str = "", groups=None) -> Figure:
     """Each metric against one varied field, with the median of the metric along the field.
 
     Points are coloured by group (the grid points of the *other* grid fields,
@@ -187,7 +185,7 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
     df : pandas.DataFrame
         The rows.
     summary : dict
-        From :func:`gantrylab.sweep.summarize`.
+        From :func:`gantrylab.studies.sweep.summarize`.
     field : str
         The varied field (a column).
     metrics : sequence of str
@@ -196,6 +194,8 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
         Units of the metrics.
     kind : str
         The field's distribution (``"grid"``, ``"loguniform"``, ...).
+    label : str
+        The field's axis label, with its unit.
     title : str
         Figure title.
     groups : (ndarray of int, list of str), optional
@@ -254,7 +254,7 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
             ax.set_xscale("log")
         if xlim is not None:
             ax.set_xlim(*xlim)  # the same range on every panel, whatever the finite values of the metric
-        ax.set_xlabel(_field_label(field))
+        ax.set_xlabel(label)
         ax.set_ylabel(_metric_label(m, units))
         ax.set_title(_LABEL.get(m, (m, ""))[0], fontsize=10)
         ax.grid(True, alpha=0.3)
@@ -316,10 +316,8 @@ def _binned_median(x, y, kind, log_x):
     return np.array(xs), np.array(med, dtype=float)
 
 
-def _groups(df, spec, field: str, most: int = 8):
+def _groups(df, spec, field: str, fields: dict, most: int = 8):
     """Runs grouped by the grid points of the grid fields other than ``field`` (None: none, or too many)."""
-    from ..fast.batch import BATCH_FIELDS
-
     others = [k for k in spec.grid_fields if k != field]
     if not others:
         return None
@@ -327,7 +325,7 @@ def _groups(df, spec, field: str, most: int = 8):
     uniq, codes = np.unique(keys, axis=0, return_inverse=True)
     if len(uniq) > most:
         return None
-    labels = [", ".join(f"{k} = {v:.4g} {BATCH_FIELDS[k][1]}" for k, v in zip(others, row)) for row in uniq]
+    labels = [", ".join(f"{k} = {v:.4g} {fields[k][1]}" for k, v in zip(others, row)) for row in uniq]
     return codes.reshape(-1), labels
 
 
@@ -335,12 +333,26 @@ def _safe_name(field: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in field)
 
 
-def save_sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics, formats=("png",),
-                       dpi: int = 130) -> list[Path]:
+def save_sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics, *, fields: dict,
+                       formats=("png",), dpi: int = 130) -> list[Path]:
     """Write ``hist.png`` and one ``scatter-FIELD.png`` per varied field; return the paths.
 
     Parameters
     ----------
+    df : pandas.DataFrame
+        Every run of the sweep.
+    summary : dict
+        The sweep's summary.
+    spec : SweepSpec
+        The sweep (its ``title``, ``vary`` and ``grid_fields``).
+    out : Path
+        The folder.
+    units : dict
+        Unit of every column.
+    metrics : sequence of str
+        One panel each.
+    fields : dict
+        ``name -> (description, unit)`` of every field that can vary.
     formats : sequence of str, default ("png",)
         Also ``"svg"`` (scatter points are rasterised); each format costs a draw
         (about a second per figure).
@@ -348,8 +360,9 @@ def save_sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics,
     out = Path(out)
     figs = [(histogram_figure(df, summary, metrics, units, spec.title), out / "hist")]
     for name, dist in spec.vary.items():
-        figs.append((scatter_figure(df, summary, name, metrics, units, kind=dist.kind, title=spec.title,
-                                    groups=_groups(df, spec, name)),
+        figs.append((scatter_figure(df, summary, name, metrics, units, kind=dist.kind,
+                                    label=_field_label(name, fields), title=spec.title,
+                                    groups=_groups(df, spec, name, fields)),
                      out / f"scatter-{_safe_name(name)}"))
     paths = []
     for fig, stem in figs:
@@ -357,5 +370,5 @@ def save_sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics,
             buf = io.BytesIO()
             fig.savefig(buf, format=fmt, dpi=dpi, metadata={"Software": "gantrylab"} if fmt == "png" else
                         {"Date": None})
-            paths.append(atomic_write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue(), fsync=False))
+            paths.append(write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue(), fsync=False))
     return paths

@@ -1,24 +1,9 @@
-"""The report of ``gantrylab reproduce``: the pipeline, the HTML and Markdown documents, the equations.
+"""Deprecated alias of :mod:`gantrylab.app.report`."""
 
-With :mod:`gantrylab.plotting`, the only package that imports matplotlib.
-Importing :mod:`gantrylab.report` itself imports neither matplotlib nor the
-heavy stages; :func:`run_reproduce` does, when it runs.
-"""
+from gantrylab._moved import warn_moved
 
-from __future__ import annotations
+warn_moved(__name__, "gantrylab.app.report")
+
+from gantrylab.app.report import animate_csv, run_reproduce  # noqa: E402,F401
 
 __all__ = ["run_reproduce", "animate_csv"]
-
-
-def run_reproduce(*args, **kwargs):
-    """See :func:`gantrylab.report.pipeline.run_reproduce`."""
-    from .pipeline import run_reproduce as _run
-
-    return _run(*args, **kwargs)
-
-
-def animate_csv(*args, **kwargs):
-    """See :func:`gantrylab.plotting.animation.animate_csv`."""
-    from ..plotting.animation import animate_csv as _animate
-
-    return _animate(*args, **kwargs)

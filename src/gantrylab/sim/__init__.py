@@ -1,6 +1,6 @@
 """Simulation: :func:`simulate` and its :class:`SimResult`."""
 
-from .result import SimResult
-from .simulate import METHODS, simulate
+from gantrylab.sim.result import SimResult
+from gantrylab.sim.simulate import METHODS, simulate
 
 __all__ = ["simulate", "SimResult", "METHODS"]

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from ..io import atomic_path
+from gantrylab.io import write_csv
 
 __all__ = ["SimResult"]
 
@@ -72,23 +72,29 @@ class SimResult:
         """The state at the last sample, by name."""
         return {n: float(self.signals[n][-1]) for n in self.state_names}
 
-    def header(self) -> list[str]:
-        """CSV column headers with units, e.g. ``theta [rad]``."""
-        return ["t [s]"] + [f"{n} [{self.units[n]}]" for n in self.signals]
+    def header(self, columns: Sequence[str] | None = None) -> list[str]:
+        """CSV column headers with units, e.g. ``theta [rad]``.
 
-    def to_csv(self, path: str | Path) -> Path:
-        """Write all signals to a CSV file (atomically), units in the header.
+        Parameters
+        ----------
+        columns : sequence of str, optional
+            The signals (default: all, in column order); time comes first.
+        """
+        names = self.names if columns is None else tuple(columns)
+        return ["t [s]"] + [f"{n} [{self.units[n]}]" for n in names]
+
+    def to_csv(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
+        """Write the signals to a CSV file (atomically), units in the header.
 
         Parameters
         ----------
         path : str or Path
             The file to write (its folder is created).
+        columns : sequence of str, optional
+            The signals to write, in this order (default: all); time comes first.
         """
-        data = np.column_stack([self.t] + [self.signals[n] for n in self.signals])
-        with atomic_path(path) as tmp:
-            np.savetxt(tmp, data, delimiter=",", header=",".join(self.header()),
-                       comments="", fmt="%.17g")
-        return Path(path)
+        names = self.names if columns is None else tuple(columns)
+        return write_csv(path, self.header(names), [self.t] + [self[n] for n in names])
 
     def to_dataframe(self):
         """The signals as a ``pandas.DataFrame`` indexed by time (needs pandas)."""
@@ -105,8 +111,45 @@ class SimResult:
         e = self.signals["energy"]
         return float(np.max(np.abs(e - e[0])) / scale)
 
-    def plot(self, *names: str, **kwargs):
-        """Convenience: :func:`gantrylab.plotting.response_plot` of this result."""
-        from ..plotting import response_plot
+    @classmethod
+    def from_arrays(cls, model, controller, t, Z, S, U, stats: dict, message: str) -> "SimResult":
+        """Assemble the result of a successful run from its arrays.
 
-        return response_plot(self, *names, **kwargs)
+        Parameters
+        ----------
+        model : NumericModel
+            The crane that was run (names, units and the energy of its states).
+        controller : Controller or None
+            The controller, for its extra signals and the names of its states.
+        t : ndarray, shape (N,)
+            Sample times [s].
+        Z : ndarray, shape (n_states, N)
+            The crane's states at the samples.
+        S : ndarray, shape (n_controller_states, N)
+            The controller's states at the samples.
+        U : ndarray, shape (N,), or None
+            The input at the samples (``None``: zero).
+        stats : dict
+            Solver statistics.
+        message : str
+            The integrator's message.
+        """
+        signals: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        for i, (name, unit) in enumerate(zip(model.state_names, model.state_units)):
+            signals[name] = Z[i].copy()
+            units[name] = unit
+        if model.n_inputs:
+            signals[model.input_names[0]] = np.zeros_like(t) if U is None else U
+            units[model.input_names[0]] = "N"
+        signals["energy"] = np.asarray(model.energy(Z), dtype=float)
+        units["energy"] = "J"
+        if controller is not None:
+            for name, (values, unit) in controller.signals(t, Z, S).items():
+                signals[name] = np.asarray(values, dtype=float)
+                units[name] = unit
+            for i, name in enumerate(controller.state_names):
+                signals[name] = S[i].copy()
+                units[name] = getattr(controller, "state_units", {}).get(name, "")
+        return cls(t=t, signals=signals, units=units, state_names=model.state_names,
+                   success=True, message=message, stats=stats)

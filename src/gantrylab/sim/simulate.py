@@ -14,10 +14,10 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..control.base import Controller
-from ..errors import OptionError, SimulationError
-from ..model.numeric import NumericModel
-from .result import SimResult
+from gantrylab.control.base import Controller
+from gantrylab.errors import OptionError, SimulationError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.sim.result import SimResult
 
 __all__ = ["simulate", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL"]
 
@@ -66,6 +66,7 @@ def simulate(
     z0,
     *,
     controller: Controller | Callable[[float, np.ndarray], float] | None = None,
+    s0=None,
     method: str = "DOP853",
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
@@ -91,6 +92,9 @@ def simulate(
         plain function ``controller(t, z) -> u`` (force [N]) without states.
         Must be ``None`` for a model without inputs.  Exceptions it raises
         propagate unchanged.
+    s0 : array_like, optional
+        The controller's initial internal state, in the order of its
+        ``state_names`` (default: ``controller.initial_state(t0, z0)``).
     method : str, default ``"DOP853"``
         One of :data:`METHODS`.
     rtol, atol : float, default 1e-10, 1e-12
@@ -171,15 +175,22 @@ def simulate(
 
     if controller is not None and not isinstance(controller, Controller):
         controller = _Static(controller)
+    if s0 is not None:
+        nc = controller.n_states if controller is not None else 0
+        s0 = np.asarray(s0, dtype=float)
+        if controller is None or s0.shape != (nc,) or not np.all(np.isfinite(s0)):
+            names = controller.state_names if controller is not None else ()
+            raise OptionError(f"s0 = {s0.tolist()} is invalid; allowed: {nc} finite values {tuple(names)} "
+                              "(the controller's states)")
     if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
         raise OptionError(f"substeps = {substeps!r} is invalid; allowed: an integer >= 1")
     if controller is not None and controller.Ts is not None:
-        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, t_eval, int(substeps))
+        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, int(substeps))
         message = "fixed-step RK4 with a zero-order-hold sampled controller"
     else:
-        t, Z, S, U, stats, message = _run_continuous(model, controller, t0, t1, z0, t_eval, method, rtol,
+        t, Z, S, U, stats, message = _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol,
                                                     atol, max_step, breakpoints)
-    return _result(model, controller, t, Z, S, U, stats, message)
+    return SimResult.from_arrays(model, controller, t, Z, S, U, stats, message)
 
 
 class _Static(Controller):
@@ -192,7 +203,14 @@ class _Static(Controller):
         return self._fn(t, z)
 
 
-def _run_continuous(model, controller, t0, t1, z0, t_eval, method, rtol, atol, max_step, breakpoints):
+def _initial_controller_state(controller, t0, z0, s0) -> np.ndarray:
+    nc = controller.n_states
+    if s0 is not None:
+        return np.array(s0, dtype=float)
+    return np.asarray(controller.initial_state(t0, z0), dtype=float).reshape(nc)
+
+
+def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints):
     ns = 2 * model.n
     if controller is None:
         nc = 0
@@ -202,7 +220,7 @@ def _run_continuous(model, controller, t0, t1, z0, t_eval, method, rtol, atol, m
         y0 = z0
     else:
         nc = controller.n_states
-        s0 = np.asarray(controller.initial_state(t0, z0), dtype=float).reshape(nc)
+        s0 = _initial_controller_state(controller, t0, z0, s0)
 
         def fun(t, y):
             z, s = y[:ns], y[ns:]
@@ -255,7 +273,7 @@ def _run_continuous(model, controller, t0, t1, z0, t_eval, method, rtol, atol, m
     return t, Z, S, U, stats, message
 
 
-def _run_sampled(model, controller, t0, t1, z0, t_eval, substeps):
+def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
     Ts = float(controller.Ts)
     if not (math.isfinite(Ts) and Ts > 0):
         raise OptionError(f"Ts = {controller.Ts!r} is invalid; allowed: a finite number > 0 [s]")
@@ -271,7 +289,7 @@ def _run_sampled(model, controller, t0, t1, z0, t_eval, substeps):
     nc = controller.n_states
     h = Ts / substeps
     z = z0.copy()
-    s = np.asarray(controller.initial_state(t0, z0), dtype=float).reshape(nc)
+    s = _initial_controller_state(controller, t0, z0, s0)
     want = np.zeros(n_samples + 1, dtype=bool)
     want[k_eval] = True
     out_z, out_s, out_u, out_t = [], [], [], []
@@ -303,25 +321,3 @@ def _run_sampled(model, controller, t0, t1, z0, t_eval, substeps):
              "step": h, "segments": n_samples}
     return (np.array(out_t), np.array(out_z).T, np.array(out_s, dtype=float).reshape(len(out_s), nc).T, np.array(out_u),
             stats)
-
-
-def _result(model, controller, t, Z, S, U, stats, message):
-    signals: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    for i, (name, unit) in enumerate(zip(model.state_names, model.state_units)):
-        signals[name] = Z[i].copy()
-        units[name] = unit
-    if model.n_inputs:
-        signals[model.input_names[0]] = np.zeros_like(t) if U is None else U
-        units[model.input_names[0]] = "N"
-    signals["energy"] = np.asarray(model.energy(Z), dtype=float)
-    units["energy"] = "J"
-    if controller is not None:
-        for name, (values, unit) in controller.signals(t, Z, S).items():
-            signals[name] = np.asarray(values, dtype=float)
-            units[name] = unit
-        for i, name in enumerate(controller.state_names):
-            signals[name] = S[i].copy()
-            units[name] = getattr(controller, "state_units", {}).get(name, "")
-    return SimResult(t=t, signals=signals, units=units, state_names=model.state_names,
-                     success=True, message=message, stats=stats)

@@ -1,8 +1,8 @@
-"""The ``gantrylab compare`` command's options and job, for ``gantrylab.cli`` to wire.
+"""The ``gantrylab compare`` command's options and job, for ``gantrylab.app.cli`` to wire.
 
 In ``cli.build_parser``::
 
-    from .compare import cli as compare_cli
+    from gantrylab.studies.compare.compare import cli as compare_cli
     p = sub.add_parser("compare", help=compare_cli.HELP)
     _common(p, "out/compare")          # first: --params, --preset, --set, --out, --json
     compare_cli.add_arguments(p)       # then the comparison's options (it skips --out/--json if present)
@@ -10,7 +10,7 @@ In ``cli.build_parser``::
 and in ``cli.main``::
 
     elif args.command == "compare":
-        from .compare.cli import run_command
+        from gantrylab.studies.compare.compare.cli import run_command
         summary, text = run_command(args, params)
 
 ``run_command`` takes ``args.out`` (from ``_common``; ``out/compare`` if absent).
@@ -22,11 +22,12 @@ import argparse
 import math
 from pathlib import Path
 
-from ..errors import OptionError
-from ..params import CraneParams
-from .controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
-from .run import CRANE_CHOICES, run_compare
-from .scenarios import DISTANCES, FORCE_LIMIT, check_distances, check_force_limit
+from gantrylab.errors import OptionError
+from gantrylab.params import CraneParams
+from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
+from gantrylab.app.jobs.compare import run_compare
+from gantrylab.studies.compare.run import CRANE_CHOICES
+from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, check_distances, check_force_limit
 
 __all__ = ["HELP", "add_arguments", "run_command", "parse_distances"]
 
@@ -95,7 +96,7 @@ def run_command(args: argparse.Namespace, params: CraneParams) -> tuple[dict, st
     Returns
     -------
     (summary, text)
-        As :func:`~gantrylab.compare.run.run_compare`; ``summary["json"]`` is what ``--json`` prints.
+        As :func:`~gantrylab.app.jobs.compare.run_compare`; ``summary["json"]`` is what ``--json`` prints.
 
     Raises
     ------

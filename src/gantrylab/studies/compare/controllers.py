@@ -4,7 +4,7 @@ Every builder takes the nominal forced crane, the distance ``d`` [m] and the
 force limit ``force_limit`` [N] and returns a :class:`Design`: a
 :class:`~gantrylab.control.base.Controller` and its planned end of the move.
 The comparison runs every controller through
-:class:`~gantrylab.compare.designs.Saturated`, so each sees the same limit
+:class:`~gantrylab.studies.compare.designs.Saturated`, so each sees the same limit
 (:attr:`Design.saturates_itself` says whether it limits itself anyway).
 
 =================  ==========================================================================
@@ -14,7 +14,7 @@ name               design
                    the path as steep as 90 % of the limit allows on the nominal model
 ``lqr``            LQR state feedback (:class:`~gantrylab.control.lqr.LQRTracker`) on the same path
 ``unshaped+lqr``   rigid-body bang-bang force at 90 % of the limit as feed-forward, LQR around
-                   the nominal motion (:class:`~gantrylab.compare.designs.FeedforwardLQR`)
+                   the nominal motion (:class:`~gantrylab.studies.compare.designs.FeedforwardLQR`)
 ``zv+lqr`` ...     the same bang-bang force convolved with a ZV, ZVD, EI or 2EI shaper designed
                    on the sway mode of the linearised nominal crane (frequency and damping from
                    its eigenvalues), LQR around the nominal motion
@@ -28,26 +28,26 @@ name               design
 
 The 10 % kept by the feed-forward designs is room for their feedback.  The LQR
 weights are one set for every LQR-based design (:data:`LQR_Q`, :data:`LQR_R`).
-``flatness`` and ``mpc`` are imported when used; if their modules (or their
-``make_controller`` factories) do not exist, they are reported as not available.
 """
 
 from __future__ import annotations
 
-import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
-from ..control.base import Controller
-from ..errors import GantrylabError, OptionError
-from ..model.numeric import NumericModel
-from .designs import (FeedforwardLQR, rigid_bang_bang, rigid_body, shaped_force, sway_mode,
+from gantrylab.control import flatness, mpc
+from gantrylab.control.base import Controller
+from gantrylab.control.optimal import time_optimal_move
+from gantrylab.errors import GantrylabError, OptionError
+from gantrylab.model.numeric import NumericModel
+from gantrylab.sim.verify import verify_move
+from gantrylab.studies.compare.designs import (FeedforwardLQR, rigid_bang_bang, rigid_body, shaped_force, sway_mode,
                       tanh_path_for_limit)
 
-__all__ = ["Design", "ControllerSpec", "NotApplicable", "NotAvailable", "REGISTRY", "DEFAULT_CONTROLLERS",
-           "LQR_Q", "LQR_R", "HEADROOM", "DesignCache", "resolve_controllers", "availability"]
+__all__ = ["Design", "ControllerSpec", "NotApplicable", "REGISTRY", "DEFAULT_CONTROLLERS",
+           "LQR_Q", "LQR_R", "HEADROOM", "DesignCache", "resolve_controllers"]
 
 #: LQR state weight diag(theta, theta_dot, x, x_dot) and input weight of every LQR-based design.
 LQR_Q = (1e4, 1.0, 1e5, 100.0)
@@ -58,10 +58,6 @@ HEADROOM = 0.9
 
 class NotApplicable(GantrylabError):
     """The design does not exist for this crane (e.g. a shaper for an overdamped sway)."""
-
-
-class NotAvailable(GantrylabError):
-    """The controller's module is not installed or not written yet."""
 
 
 @dataclass
@@ -109,15 +105,13 @@ class DesignCache:
 
     # the shared designs ---------------------------------------------------------------------------
     def time_optimal(self, model: NumericModel, d: float, force: float):
-        """:func:`~gantrylab.control.optimal.time_optimal_move` of ``model`` (cached)."""
-        from ..control.optimal import time_optimal_move
-
+        """:func:`~gantrylab.control.optimal.time_optimal_move` of ``model``, verified (cached)."""
         return self.get(("to", model.params, float(d), float(force)),
-                        lambda: time_optimal_move(model, float(d), force_limit=float(force)))
+                        lambda: _verified_time_optimal(model, float(d), float(force)))
 
     def lqr(self, model: NumericModel):
         """:func:`~gantrylab.control.lqr.lqr_gain` with :data:`LQR_Q`, :data:`LQR_R` (cached)."""
-        from ..control.lqr import lqr_gain
+        from gantrylab.control.lqr import lqr_gain
 
         return self.get(("lqr", model.params), lambda: lqr_gain(model, Q=list(LQR_Q), R=LQR_R))
 
@@ -133,9 +127,9 @@ def _path_end(path, band=2e-3) -> float:
 
 
 def _pid(model, d, force_limit, cache):
-    from ..control.law import TwoLoopPID, gains_preset
+    from gantrylab.control.law import TwoLoopPID, gains_preset
 
-    from ..analysis.stability import stability
+    from gantrylab.studies.stability import stability
 
     gains = gains_preset("tuned").replace(limit=force_limit)
     rep = cache.get(("pid-stability", model.params), lambda: stability(model, gains))
@@ -149,7 +143,7 @@ def _pid(model, d, force_limit, cache):
 
 
 def _lqr(model, d, force_limit, cache):
-    from ..control.lqr import LQRTracker
+    from gantrylab.control.lqr import LQRTracker
 
     path = cache.path(model, d, force_limit)
     des = cache.lqr(model)
@@ -159,14 +153,14 @@ def _lqr(model, d, force_limit, cache):
 
 def _shaped(kind: str | None, feedback: bool):
     def build(model, d, force_limit, cache):
-        from ..control.shaping import design_shaper
+        from gantrylab.control.shaping import design_shaper
 
         shaper = None
         info: dict = {"base": f"rigid-body bang-bang at {HEADROOM:g} x {force_limit:g} N"}
         if kind is not None:
             mode = sway_mode(model)
             if mode is None:
-                from ..analysis.stability import linearize
+                from gantrylab.model.linearize import linearize
 
                 ev = np.linalg.eigvals(np.asarray(linearize(model).A))
                 raise NotApplicable("no oscillatory sway mode to shape: the forced crane's poles are real ("
@@ -191,6 +185,12 @@ def _to_lqr(model, d, force_limit, cache):
                    "K": K.tolist()})
 
 
+def _verified_time_optimal(model: NumericModel, d: float, force: float):
+    """The time-optimal move with its verification on the nonlinear model."""
+    mv = time_optimal_move(model, d, force_limit=force)
+    return replace(mv, verification=verify_move(model, mv))
+
+
 def _time_optimal(model, d, force_limit, cache):
     mv = cache.time_optimal(model, d, force_limit)
     return Design(mv.controller(), mv.T, False, None,
@@ -198,15 +198,9 @@ def _time_optimal(model, d, force_limit, cache):
                    "max_profile_force_N": float(np.max(np.abs(mv.force)))})
 
 
-def _external(module: str, **options):
+def _external(module: str, make: Callable, **options):
+    """A builder from a control module's ``make_controller(model, d, force_limit=..., **options)``."""
     def build(model, d, force_limit, cache):
-        try:
-            mod = importlib.import_module(f"gantrylab.control.{module}")
-        except ImportError as exc:
-            raise NotAvailable(f"not available: gantrylab.control.{module} cannot be imported ({exc})") from None
-        make = getattr(mod, "make_controller", None)
-        if make is None:
-            raise NotAvailable(f"not available: gantrylab.control.{module} has no make_controller")
         ctl = make(model, d, force_limit=force_limit, **options)
         planned = getattr(ctl, "move_time", None)
         limit = getattr(ctl, "limit", None) or getattr(ctl, "force_limit", None)
@@ -238,9 +232,11 @@ REGISTRY: dict[str, ControllerSpec] = {s.name: s for s in (
     ControllerSpec("ei+lqr", "EI + LQR", _shaped("EI", True), family="shaped"),
     ControllerSpec("2ei+lqr", "2EI + LQR", _shaped("2EI", True), family="shaped"),
     ControllerSpec("to+lqr", "time-optimal (90 %) + LQR", _to_lqr, family="feed-forward"),
-    ControllerSpec("flatness", "flatness + feedback", _external("flatness"), family="external"),
-    ControllerSpec("mpc", "MPC", _external("mpc"), family="external"),
-    ControllerSpec("mpc+flat", "MPC tracking the flat trajectory", _external("mpc", reference="flatness"),
+    ControllerSpec("flatness", "flatness + feedback", _external("flatness", flatness.make_controller),
+                   family="external"),
+    ControllerSpec("mpc", "MPC", _external("mpc", mpc.make_controller), family="external"),
+    ControllerSpec("mpc+flat", "MPC tracking the flat trajectory",
+                   _external("mpc", mpc.make_controller, reference="flatness"),
                    family="external"),
     ControllerSpec("time-optimal", "time-optimal (open loop)", _time_optimal, family="optimal"),
     ControllerSpec("unshaped", "bang-bang (open loop)", _shaped(None, False), default=False, family="open loop"),
@@ -275,15 +271,3 @@ def resolve_controllers(names=None) -> tuple[str, ...]:
         if n not in REGISTRY:
             raise OptionError(f"controller = {n!r} is unknown; allowed: {', '.join(REGISTRY)} (or all)")
     return tuple(dict.fromkeys(names))
-
-
-def availability() -> dict[str, str]:
-    """For each external controller, ``"available"`` or why it is not (the module is imported to check)."""
-    out = {}
-    for name, module in (("flatness", "flatness"), ("mpc", "mpc")):
-        try:
-            mod = importlib.import_module(f"gantrylab.control.{module}")
-            out[name] = "available" if hasattr(mod, "make_controller") else "not available: no make_controller"
-        except ImportError as exc:
-            out[name] = f"not available: {exc}"
-    return out

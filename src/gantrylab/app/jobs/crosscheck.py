@@ -1,6 +1,6 @@
 """The job behind ``gantrylab crosscheck``: run, compare, write files, summarise.
 
-Like the jobs in :mod:`gantrylab.commands`, :func:`run_crosscheck` returns
+Like the jobs in :mod:`gantrylab.app.jobs.paper`, :func:`run_crosscheck` returns
 ``(summary, text)``: a JSON-ready dict and the text for the terminal.
 """
 
@@ -12,13 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from ..control.base import Controller
-from ..errors import OptionError, ParameterError
-from ..io import atomic_path, write_json
-from ..params import CraneParams
-from .mjcf import DEFAULT_TIMESTEP, check_timestep, write_mjcf
-from .parts import parts_from_params
-from .runs import RUNS, CrosscheckRun, crosscheck
+from gantrylab.control.base import Controller
+from gantrylab.errors import OptionError, ParameterError
+from gantrylab.io import write_csv, write_json
+from gantrylab.params import CraneParams
+from gantrylab.studies.crosscheck.mjcf import DEFAULT_TIMESTEP, check_timestep, write_mjcf
+from gantrylab.studies.crosscheck.parts import parts_from_params
+from gantrylab.studies.crosscheck.runs import RUNS, CrosscheckRun, crosscheck
 
 __all__ = ["run_crosscheck", "DEFAULT_TOLERANCE", "CONVERGENCE_BAND", "write_crosscheck_csv"]
 
@@ -61,11 +61,7 @@ def write_crosscheck_csv(path: str | Path, run: CrosscheckRun) -> Path:
         cols += [("F_ours [N]", ours.force), ("F_mujoco [N]", mj.force)]
     cols += [("energy_ours [J]", ours.energy), ("energy_mujoco [J]", mj.energy),
              ("theta_diff [rad]", run.comparison.theta_diff), ("x_diff [m]", run.comparison.x_diff)]
-    data = np.column_stack([c[1] for c in cols])
-    with atomic_path(path) as tmp:
-        np.savetxt(tmp, data, delimiter=",", header=",".join(c[0] for c in cols), comments="",
-                   fmt="%.17g")
-    return Path(path)
+    return write_csv(path, [c[0] for c in cols], [c[1] for c in cols])
 
 
 def run_crosscheck(
@@ -96,12 +92,12 @@ def run_crosscheck(
         ``"free"``, ``"open-loop"``, ``"closed-loop"`` or ``"all"``.
     tolerance : float, default :data:`DEFAULT_TOLERANCE`
         Required agreement, > 0: max|Δθ| [rad] and max|Δx| [m] at step h.
-    timestep : float, default :data:`~gantrylab.crosscheck.mjcf.DEFAULT_TIMESTEP`
+    timestep : float, default :data:`~gantrylab.studies.crosscheck.mjcf.DEFAULT_TIMESTEP`
         MuJoCo's step h [s], in (0, 0.1]; must divide ``t_end`` and the 2 s
         force switch (and a sampled controller's ``Ts``).
     controller : Controller, optional
         The closed-loop controller (default
-        :class:`~gantrylab.crosscheck.runs.DemoController`).
+        :class:`~gantrylab.studies.crosscheck.runs.DemoController`).
     t_end : float, default 10.0
         Duration of every run [s].
     figures : bool, default True
@@ -152,8 +148,8 @@ def run_crosscheck(
         results[name] = s
         files.append(write_crosscheck_csv(out / f"{name}.csv", r))
         if figures:
-            from ..plotting import save_figure
-            from ..plotting.crosscheck import (crosscheck_difference_plot, crosscheck_energy_plot,
+            from gantrylab.plotting import save_figure
+            from gantrylab.plotting.crosscheck import (crosscheck_difference_plot, crosscheck_energy_plot,
                                                crosscheck_overlay_plot)
             files += save_figure(crosscheck_overlay_plot(r), out / f"{name}_overlay")
             files += save_figure(crosscheck_difference_plot(r), out / f"{name}_difference")

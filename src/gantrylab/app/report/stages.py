@@ -1,4 +1,4 @@
-"""The stages of ``gantrylab reproduce``: each one job of :mod:`gantrylab.commands` (or a figure).
+"""The stages of ``gantrylab reproduce``: each one job of :mod:`gantrylab.app.jobs.paper` (or a figure).
 
 Every stage is a top-level function ``stage(ctx, deps) -> dict`` so that it can
 run in a worker process: ``ctx`` is a :class:`StageContext` (parameters, the
@@ -16,7 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..params import PRESETS, CraneParams
+from gantrylab.params import PRESETS, CraneParams
 
 __all__ = ["StageContext", "Stage", "STAGES"]
 
@@ -68,21 +68,21 @@ def _clean(summary: dict) -> dict:
 # --------------------------------------------------------------------------- the jobs
 def derivation(ctx: StageContext, deps: dict) -> dict:
     """Section 2: energies, Lagrangian, Euler-Lagrange equations; numeric terms vs eqs. (19)-(20)."""
-    from ..commands import run_derive
+    from gantrylab.app.jobs.paper import run_derive
 
     return _clean(run_derive(ctx.params, "free", ctx.root / "derivation")[0])
 
 
 def derivation_forced(ctx: StageContext, deps: dict) -> dict:
     """Section 5: the equations with friction and force (eqs. 45-47)."""
-    from ..commands import run_derive
+    from gantrylab.app.jobs.paper import run_derive
 
     return _clean(run_derive(ctx.params, "forced", ctx.root / "derivation_forced")[0])
 
 
 def equations(ctx: StageContext, deps: dict) -> dict:
     """Typeset the derived equations as SVG images (matplotlib mathtext, offline)."""
-    from .maths import render_equations
+    from gantrylab.app.report.maths import render_equations
 
     free = deps["derivation"]["latex"]
     forced = deps["derivation (forced)"]["latex"]
@@ -94,42 +94,42 @@ def equations(ctx: StageContext, deps: dict) -> dict:
 
 def energy(ctx: StageContext, deps: dict) -> dict:
     """Section 3: potential-energy surface and contours (Figs. 3, 4), x(0) on the level 0."""
-    from ..commands import run_energy
+    from gantrylab.app.jobs.paper import run_energy
 
     return _clean(run_energy(ctx.params, ctx.root / "energy")[0])
 
 
 def free_response(ctx: StageContext, deps: dict) -> dict:
     """Section 3: the free response from Table 2 (Figs. 5, 6)."""
-    from ..commands import run_simulate_free
+    from gantrylab.app.jobs.paper import run_simulate_free
 
     return _clean(run_simulate_free(ctx.params, ctx.root / "free")[0])
 
 
 def modes(ctx: StageContext, deps: dict) -> dict:
     """Section 4: natural frequencies, mode shapes, normal coordinates, nonlinear check."""
-    from ..commands import run_modes
+    from gantrylab.app.jobs.paper import run_modes
 
     return _clean(run_modes(ctx.params, ctx.root / "modes")[0])
 
 
 def audit(ctx: StageContext, deps: dict) -> dict:
     """Every printed formula of the paper against the derivation."""
-    from ..commands import run_audit
+    from gantrylab.app.jobs.paper import run_audit
 
     return _clean(run_audit(ctx.params, ctx.root / "audit")[0])
 
 
 def open_loop(ctx: StageContext, deps: dict) -> dict:
     """Section 5: F = 0.1 N for 2 s (Figs. 9, 10)."""
-    from ..commands import run_open_loop
+    from gantrylab.app.jobs.paper import run_open_loop
 
     return _clean(run_open_loop(ctx.params, ctx.root / "open_loop")[0])
 
 
 def _closed(ctx: StageContext, name: str) -> dict:
-    from ..commands import run_closed_loop
-    from ..control.path import TanhPath
+    from gantrylab.app.jobs.paper import run_closed_loop
+    from gantrylab.control.path import TanhPath
 
     return _clean(run_closed_loop(ctx.params, ctx.root / f"closed_loop_{name}", ctx.gain(name), TanhPath())[0])
 
@@ -145,7 +145,7 @@ def closed_loop_tuned(ctx: StageContext, deps: dict) -> dict:
 
 
 def _stability(ctx: StageContext, name: str) -> dict:
-    from ..commands import run_stability
+    from gantrylab.app.jobs.paper import run_stability
 
     return _clean(run_stability(ctx.params, ctx.root / f"stability_{name}", ctx.gain(name))[0])
 
@@ -161,7 +161,7 @@ def stability_tuned(ctx: StageContext, deps: dict) -> dict:
 
 
 def _crosscheck(ctx: StageContext, run: str, controller=None) -> dict:
-    from ..crosscheck import run_crosscheck
+    from gantrylab.app.jobs.crosscheck import run_crosscheck
 
     return _clean(run_crosscheck(ctx.params, ctx.root / "crosscheck" / run, run=run, controller=controller)[0])
 
@@ -182,36 +182,23 @@ def crosscheck_closed_loop(ctx: StageContext, deps: dict) -> dict:
     MuJoCo evaluates the law in every RK4 stage through its control callback
     (10 s: growing, but still small, since the paper's gains are unstable).
     """
-    from ..control.law import TwoLoopPID, gains_preset
-    from ..control.path import TanhPath
-    from ..model.numeric import crane_model
+    from gantrylab.control.law import TwoLoopPID, gains_preset
+    from gantrylab.control.path import TanhPath
+    from gantrylab.model.numeric import crane_model
 
     ctl = TwoLoopPID(crane_model(ctx.params, "forced"), gains_preset("paper"), TanhPath())
     return _crosscheck(ctx, "closed-loop", controller=ctl)
 
 
-def _write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> Path:
-    import csv
-    import io as _io
-
-    from ..io import write_text
-
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
-    return write_text(path, buf.getvalue())
-
-
 def figures(ctx: StageContext, deps: dict) -> dict:
     """Schematic (Figs. 1, 8), the reference path (eq. 50) and the tables (1-4) as CSV."""
-    from .. import paper
-    from ..commands import PAPER_X0
-    from ..control.path import TanhPath
-    from ..io import atomic_path
-    from ..params import FIELDS
-    from ..plotting import save_figure
-    from ..plotting.schematic import crane_schematic_plot
+    from gantrylab.model import paper
+    from gantrylab.app.jobs.paper import PAPER_X0
+    from gantrylab.control.path import TanhPath
+    from gantrylab.io import write_csv, write_table
+    from gantrylab.params import FIELDS
+    from gantrylab.plotting import save_figure
+    from gantrylab.plotting.schematic import crane_schematic_plot
 
     out = ctx.root / "figures"
     p = ctx.params
@@ -221,18 +208,14 @@ def figures(ctx: StageContext, deps: dict) -> dict:
     t = np.linspace(0.0, path.T + 10.0, 2001)
     d = path.derivatives(t)
     files += save_figure(_path_plot(t, d, path), out / "reference_path")
-    data = np.column_stack([t, d[0], d[1], d[2]])
-    csv_path = out / "reference_path.csv"
-    with atomic_path(csv_path) as tmp:
-        np.savetxt(tmp, data, delimiter=",", header="t [s],x_ref [m],x_ref_dot [m/s],x_ref_ddot [m/s^2]",
-                   comments="", fmt="%.17g")
-    files.append(csv_path)
+    files.append(write_csv(out / "reference_path.csv",
+                           ["t [s]", "x_ref [m]", "x_ref_dot [m/s]", "x_ref_ddot [m/s^2]"], [t, d[0], d[1], d[2]]))
     # tables
     table_paper = PRESETS["paper"]
     rows1 = [[k, FIELDS[k].description, FIELDS[k].unit, table_paper.get(k), getattr(p, k)] for k in FIELDS]
-    files.append(_write_csv(out / "table1_parameters.csv",
+    files.append(write_table(out / "table1_parameters.csv",
                             ["name", "description", "unit", "paper (Table 1 / paper preset)", "this run"], rows1))
-    files.append(_write_csv(out / "table2_initial_conditions.csv", ["state", "unit", "paper (Table 2)", "this run"],
+    files.append(write_table(out / "table2_initial_conditions.csv", ["state", "unit", "paper (Table 2)", "this run"],
                             [["x(0)", "m", paper.INITIAL_X, PAPER_X0], ["x_dot(0)", "m/s", 0, 0.0],
                              ["theta(0)", "rad", 0, 0.0], ["theta_dot(0)", "rad/s", 0, 0.0]]))
     rows = []
@@ -241,7 +224,7 @@ def figures(ctx: StageContext, deps: dict) -> dict:
             tuned = ctx.gains.get("tuned")
             tv = getattr(getattr(tuned, loop), term) if not isinstance(tuned, (str, type(None))) else ""
             rows.append([loop, term, table, paper.GAINS[loop][term], tv])
-    files.append(_write_csv(out / "table3_4_gains.csv", ["loop", "term", "paper table", "paper", "tuned"], rows))
+    files.append(write_table(out / "table3_4_gains.csv", ["loop", "term", "paper table", "paper", "tuned"], rows))
     return {"path": path.describe(), "path_max_speed_m_s": float(np.max(d[1])),
             "path_max_acceleration_m_s2": float(np.max(np.abs(d[2]))), "files": [str(f) for f in files]}
 
@@ -269,7 +252,7 @@ def _path_plot(t, d, path):
 
 def animation_free(ctx: StageContext, deps: dict) -> dict:
     """The crane moving: the free response (first 5 s, half speed)."""
-    from ..plotting.animation import animate, animation_frames, read_run_csv
+    from gantrylab.plotting.animation import animate, animation_frames, read_run_csv
 
     out = ctx.root / "animation"
     motion = read_run_csv(ctx.root / "free" / "free.csv")
@@ -282,7 +265,7 @@ def animation_free(ctx: StageContext, deps: dict) -> dict:
 
 def animation_closed_loop(ctx: StageContext, deps: dict) -> dict:
     """The crane moving: the two-PID loop with the tuned gains along the reference path."""
-    from ..plotting.animation import animate, animation_frames, read_run_csv
+    from gantrylab.plotting.animation import animate, animation_frames, read_run_csv
 
     out = ctx.root / "animation"
     motion = read_run_csv(ctx.root / "closed_loop_tuned" / "closed_loop.csv")
@@ -300,7 +283,7 @@ COMPARE_SUBSET = {"distances": (0.5,), "perturbations": (("l", 0.8), ("l", 1.2))
 
 def beyond_the_paper(ctx: StageContext, deps: dict) -> dict:
     """Beyond the paper (issue 8): every controller on the 0.5 m move, both cranes, nominal and rope +-20 %."""
-    from ..compare.run import run_compare
+    from gantrylab.app.jobs.compare import run_compare
 
     summary = _clean(run_compare(ctx.params, ctx.root / "compare", **COMPARE_SUBSET)[0])
     summary["subset"] = {k: (list(map(list, v)) if k == "perturbations" else (list(v) if isinstance(v, tuple) else v))

@@ -25,15 +25,19 @@ import uuid
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import ConfigFileError, GantrylabError, OptionError, OutputError, SimulationError
-from . import store
-from .spec import Design, SweepSpec, draw_design, load_spec
+from gantrylab.errors import ConfigFileError, GantrylabError, OptionError, OutputError, SimulationError
+from gantrylab.io import write_bytes, write_json, write_text
+from gantrylab.studies.sweep import store
+from gantrylab.studies.sweep.spec import Design, SweepSpec, draw_design, load_spec
 
 __all__ = ["run_sweep", "SweepResult", "compute_chunk", "SCHEDULER_SYNC", "SCHEDULER_LOCAL"]
+
+#: Draws a finished sweep's figures: ``(data, summary, spec, out, units, metrics) -> paths``.
+FigureWriter = Callable[..., list]
 
 #: ``--scheduler`` values that run every chunk in this process, one after the other (no Dask).
 SCHEDULER_SYNC = ("sync", "none", "synchronous")
@@ -84,8 +88,8 @@ _ENGINE: dict[str, dict] = {}
 def engine(config: str) -> dict:
     """What the rows depend on besides the spec: gantrylab's version and the kernel's key."""
     if config not in _ENGINE:
-        from .. import __version__
-        from ..fast.cache import kernel_key
+        from gantrylab._version import __version__
+        from gantrylab.fast.cache import kernel_key
 
         _ENGINE[config] = {"gantrylab": __version__, "kernel": f"{config}_{kernel_key(config)}"}
     return _ENGINE[config]
@@ -111,7 +115,7 @@ def compute_chunk(job: _Job, chunk: _Chunk, threads: int = 1) -> dict:
     dict
         ``index``, ``data`` (Parquet bytes), ``failures``, ``wall_time_s``, ``engine``.
     """
-    from ..fast import METRIC_NAMES, simulate_batch
+    from gantrylab.fast import METRIC_NAMES, simulate_batch
 
     t0 = time.perf_counter()
     n = chunk.stop - chunk.start
@@ -152,7 +156,7 @@ class SweepResult:
         input of :data:`gantrylab.fast.BATCH_FIELDS`, every metric, ``status``,
         ``n_accepted``, ``n_rejected``.
     summary : dict
-        From :func:`gantrylab.sweep.summarize`.
+        From :func:`gantrylab.studies.sweep.summarize`.
     files : list of Path
         Manifest, summaries and figures written.
     chunks_total, chunks_computed, chunks_reused : int
@@ -193,7 +197,7 @@ class SweepResult:
 
     def text(self) -> str:
         """A few lines for the terminal."""
-        from .summary import summary_text
+        from gantrylab.studies.sweep.summary import summary_text
 
         s = self.spec
         rate = f", {self.runs_per_s:.0f} runs/s" if self.runs_per_s else ""
@@ -220,7 +224,7 @@ def _versions() -> dict:
 
 
 def _units() -> dict:
-    from ..fast.batch import _METRIC_UNITS, BATCH_FIELDS
+    from gantrylab.fast.batch import _METRIC_UNITS, BATCH_FIELDS
 
     return {"run_index": "", "grid_point": "", "sample": "", **{k: u for k, (_, u) in BATCH_FIELDS.items()},
             **_METRIC_UNITS, "status": "", "n_accepted": "", "n_rejected": ""}
@@ -262,7 +266,7 @@ def _prepare(out: Path, spec: SweepSpec, design: Design, resume: bool):
     if not entries:
         store.remove_stale_temporaries(out)  # a run killed before its first manifest
         manifest = _new_manifest(spec, design)
-        store.write_json_atomic(out / store.MANIFEST, manifest)
+        write_json(out / store.MANIFEST, manifest, strict=True)
         return manifest, list(range(spec.n_chunks)), 0, notes
     if store.MANIFEST not in entries:
         raise OutputError(f"--out {str(out)!r} is not empty and holds no sweep ({store.MANIFEST} is missing); "
@@ -323,7 +327,7 @@ def _prepare(out: Path, spec: SweepSpec, design: Design, resume: bool):
                      f"(chunk {', '.join(map(str, adopted[:5]))}{' ...' if len(adopted) > 5 else ''})")
     manifest["complete"] = False
     manifest["updated"] = _now()
-    store.write_json_atomic(out / store.MANIFEST, manifest)
+    write_json(out / store.MANIFEST, manifest, strict=True)
     return manifest, pending, reused, notes
 
 
@@ -382,11 +386,11 @@ def _cpu_count() -> int:
 
 def _warm_kernels(config: str, progress: bool) -> None:
     """Compile the kernels once here before local workers start, so they do not all compile at once."""
-    from ..fast.cache import cache_dir, kernel_key
+    from gantrylab.fast.cache import cache_dir, kernel_key
 
     if (cache_dir() / f"kernels_{config}_{kernel_key(config)}.py").exists():
         return
-    from ..fast import warm_up
+    from gantrylab.fast import warm_up
 
     if progress:
         print("sweep: compiling the simulation kernels once (about a minute; cached afterwards)", file=sys.stderr,
@@ -424,13 +428,13 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
             raise OutputError(f"chunk {k} was computed by {eng}, the sweep by {manifest['engine']} (another "
                               "gantrylab version or kernel); results would mix two versions: use a new --out")
         data = result["data"]
-        store.atomic_write_bytes(p, data)
+        write_bytes(p, data)
         a, b = spec.chunk_bounds(k)
         manifest["chunks"][k].update({"status": "done", "sha256": hashlib.sha256(data).hexdigest(),
                                       "bytes": len(data), "failures": result["failures"], "engine": eng,
                                       "wall_time_s": round(result["wall_time_s"], 4), "finished": _now()})
         manifest["updated"] = _now()
-        store.write_json_atomic(out / store.MANIFEST, manifest)
+        write_json(out / store.MANIFEST, manifest, strict=True)
         progress.chunk(b - a)
 
     if kind == "sync":
@@ -485,15 +489,15 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
 
 def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, resume: bool = False, progress: bool = True,
-              figures: bool = True) -> SweepResult:
+              figures: FigureWriter | None = None) -> SweepResult:
     """Run a sweep in chunks, write them to ``out``, and summarise every run.
 
     Parameters
     ----------
     spec : SweepSpec, str or Path
-        The sweep, or its TOML file (:func:`gantrylab.sweep.load_spec`).
+        The sweep, or its TOML file (:func:`gantrylab.studies.sweep.load_spec`).
     out : str or Path
-        The sweep folder (layout: :mod:`gantrylab.sweep.store`).  It must be
+        The sweep folder (layout: :mod:`gantrylab.studies.sweep.store`).  It must be
         new or empty, unless ``resume``.
     scheduler : str, optional
         ``None`` or ``"local"``: a new ``distributed.LocalCluster`` (processes,
@@ -511,8 +515,12 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str |
         may change: the summary is made again).
     progress : bool, default True
         Progress lines on stderr (chunks done, runs per second).
-    figures : bool, default True
-        Write the histogram and scatter figures (PNG and SVG).
+    figures : callable, optional
+        ``figures(data, summary, spec, out, units, metrics) -> list of Path``
+        draws the sweep's figures into ``out`` once every chunk is done (they are
+        listed in the manifest); ``None`` draws none.  The job
+        :func:`gantrylab.app.jobs.sweep.run_sweep` passes
+        :func:`gantrylab.plotting.sweep.save_sweep_figures`.
 
     Returns
     -------
@@ -539,7 +547,7 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str |
 
     Examples
     --------
-    >>> from gantrylab.sweep import load_spec, run_sweep
+    >>> from gantrylab.studies.sweep import load_spec, run_sweep
     >>> res = run_sweep(load_spec("examples/sweep_example.toml"), "out/sweep")  # doctest: +SKIP
     >>> res.summary["within_sway_bound"]["fraction"]  # doctest: +SKIP
     """
@@ -564,22 +572,20 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str |
         manifest["complete"] = True
         manifest["summary_files"] = [p.name for p in files]
         manifest["updated"] = _now()
-        store.write_json_atomic(out / store.MANIFEST, manifest)
+        write_json(out / store.MANIFEST, manifest, strict=True)
     return SweepResult(out=out, spec=spec, data=df, summary=summary, files=[out / store.MANIFEST, *files],
                        chunks_total=spec.n_chunks, chunks_computed=len(pending), chunks_reused=reused,
                        runs_computed=runs_computed, compute_time_s=t_compute,
                        wall_time_s=time.perf_counter() - t_wall, scheduler=desc, notes=notes)
 
 
-def _write_summary(out: Path, df, spec: SweepSpec, figures: bool) -> tuple[dict, list[Path]]:
-    from .summary import KEY_METRICS, summarize, summary_csv, summary_markdown
+def _write_summary(out: Path, df, spec: SweepSpec, figures: FigureWriter | None) -> tuple[dict, list[Path]]:
+    from gantrylab.studies.sweep.summary import KEY_METRICS, summarize, summary_csv, summary_markdown
 
     summary = summarize(df, spec)
-    files = [store.write_json_atomic(out / "summary.json", summary, fsync=False),
-             store.atomic_write_bytes(out / "summary.md", summary_markdown(summary).encode(), fsync=False),
-             store.atomic_write_bytes(out / "summary.csv", summary_csv(summary).encode(), fsync=False)]
-    if figures:
-        from ..plotting.sweep import save_sweep_figures
-
-        files += save_sweep_figures(df, summary, spec, out, _units(), KEY_METRICS)
+    files = [write_json(out / "summary.json", summary, strict=True, fsync=False),
+             write_text(out / "summary.md", summary_markdown(summary), fsync=False),
+             write_text(out / "summary.csv", summary_csv(summary), fsync=False)]
+    if figures is not None:
+        files += list(figures(df, summary, spec, out, _units(), KEY_METRICS))
     return summary, files

@@ -19,7 +19,7 @@ paper's Table 1.
 
 Frames: every solid's centre of mass is given in the frame of the body that
 carries it, z up, with the pivot at the origin and the pendulum hanging along
--z (the MJCF convention of :mod:`gantrylab.crosscheck.mjcf`).
+-z (the MJCF convention of :mod:`gantrylab.studies.crosscheck.mjcf`).
 
 Notes
 -----
@@ -40,8 +40,8 @@ from typing import Mapping
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..params import CraneParams
+from gantrylab.errors import ParameterError
+from gantrylab.params import CraneParams
 
 __all__ = ["MATERIALS", "Block", "Rod", "Sphere", "CraneParts", "parts_from_params",
            "params_from_parts", "PAPER_CART_SIZE", "PAPER_ROD_RADIUS"]

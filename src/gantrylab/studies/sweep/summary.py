@@ -20,13 +20,12 @@ Definitions (also written into ``summary.json``):
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 
 import numpy as np
 
-from ..fast.batch import STATUS_TEXT  # the meaning of the status column (re-exported)
+from gantrylab.io import table_text
+from gantrylab.fast.batch import STATUS_TEXT  # the meaning of the status column (re-exported)
 
 __all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_METRICS", "QUANTILES",
            "STATUS_TEXT"]
@@ -110,8 +109,8 @@ def summarize(df, spec) -> dict:
         drawn min and max), ``by_grid_point`` (with grid fields) and
         ``definitions``.
     """
-    from ..fast.batch import _METRIC_UNITS, BATCH_FIELDS
-    from ..fast.codegen import METRIC_NAMES
+    from gantrylab.fast.batch import _METRIC_UNITS, BATCH_FIELDS
+    from gantrylab.fast.codegen import METRIC_NAMES
 
     if len(df) != spec.n_runs or not np.array_equal(df["run_index"].to_numpy(), np.arange(spec.n_runs)):
         raise ValueError(f"summarize needs the {spec.n_runs} rows of the sweep in run order")
@@ -220,13 +219,10 @@ def summary_markdown(summary: dict) -> str:
 
 def summary_csv(summary: dict) -> str:
     """The metric table as CSV (full precision; empty cell: not finite or no value)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["metric", "unit", "n", "n_infinite", "mean", "std", "min", "q05", "q50", "q95", "max"])
-    for m, s in summary["metrics"].items():
-        w.writerow([m, s["unit"], s["n"], s["n_infinite"],
-                    *("" if s[k] is None else repr(s[k]) for k in ("mean", "std", "min", "q05", "q50", "q95", "max"))])
-    return buf.getvalue()
+    return table_text(["metric", "unit", "n", "n_infinite", "mean", "std", "min", "q05", "q50", "q95", "max"],
+                      [[m, s["unit"], s["n"], s["n_infinite"],
+                        *(s[k] for k in ("mean", "std", "min", "q05", "q50", "q95", "max"))]
+                       for m, s in summary["metrics"].items()])
 
 
 def summary_text(summary: dict, names=KEY_METRICS) -> str:

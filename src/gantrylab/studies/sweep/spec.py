@@ -73,10 +73,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..control.law import GAIN_PRESETS, TwoLoopGains, gains_from_mapping, gains_preset, load_gains
-from ..control.path import PATH_DEFAULTS, TanhPath
-from ..errors import ConfigFileError, OptionError, ParameterError
-from ..params import FIELDS, PRESETS, CraneParams, preset
+from gantrylab.control.law import GAIN_PRESETS, TwoLoopGains, gains_from_mapping, gains_preset, load_gains
+from gantrylab.control.path import PATH_DEFAULTS, TanhPath
+from gantrylab.errors import ConfigFileError, OptionError, ParameterError
+from gantrylab.params import FIELDS, PRESETS, CraneParams, preset
 
 __all__ = ["SweepSpec", "Design", "Uniform", "LogUniform", "Normal", "Grid", "load_spec", "spec_from_mapping",
            "draw_design", "MAX_RUNS", "MAX_CHUNKS", "SPEC_FORMAT"]
@@ -101,7 +101,7 @@ _Z0 = ("theta", "theta_dot", "x", "x_dot")
 
 def _batch_fields() -> dict[str, tuple[str, str]]:
     # The names and units simulate_batch accepts, without importing numba.
-    from ..fast import batch
+    from gantrylab.fast import batch
 
     return batch.BATCH_FIELDS
 
@@ -148,7 +148,7 @@ def _unknown(where: str, keys, allowed) -> None:
 def _field_rule(name: str):
     """``(ok(array) -> bool array, allowed text)`` for a field of BATCH_FIELDS: simulate_batch's rule,
     with a finite force limit (the values of a sweep are finite)."""
-    from ..fast import batch
+    from gantrylab.fast import batch
 
     return batch.field_rule(name, finite_limit=True)
 
@@ -469,7 +469,7 @@ class SweepSpec:
     rtol, atol : float
         Integrator tolerances.
     residual_delay, settle_band : float
-        Metric options (see :func:`gantrylab.control.metrics.run_metrics`).
+        Metric options (see :func:`gantrylab.sim.metrics.run_metrics`).
     chunk_size : int
         Runs per task and per Parquet file.
     sway_bound_deg : float
@@ -587,7 +587,7 @@ class SweepSpec:
 
 
 def _crane(where: str, value, base_dir: Path) -> CraneParams:
-    from ..params import load_params
+    from gantrylab.params import load_params
 
     if isinstance(value, str):
         path = Path(value)
@@ -646,7 +646,7 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     Parameters
     ----------
     data : mapping
-        The keys of the file format described in :mod:`gantrylab.sweep.spec`.
+        The keys of the file format described in :mod:`gantrylab.studies.sweep.spec`.
     source : str or Path, optional
         Where it came from (for messages and the manifest).
     base_dir : str or Path, optional
@@ -698,7 +698,7 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     config = _choice("config", data.get("config", "forced"), ("forced", "full"))
     sampling = _choice("sampling", data.get("sampling", "lhs"), _SAMPLING)
     dt = _positive("dt", data.get("dt", 0.01), "s")
-    from ..sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
+    from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
 
     rtol = _positive("rtol", data.get("rtol", DEFAULT_RTOL))
     atol = _positive("atol", data.get("atol", DEFAULT_ATOL))
@@ -790,7 +790,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     Parameters
     ----------
     path : str or Path
-        The file (format: see :mod:`gantrylab.sweep.spec`).  Relative file
+        The file (format: see :mod:`gantrylab.studies.sweep.spec`).  Relative file
         names inside it are resolved against its folder.
 
     Returns

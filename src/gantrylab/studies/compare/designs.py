@@ -31,11 +31,11 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from ..control.base import Controller, PiecewiseConstantForce
-from ..control.path import TanhPath
-from ..control.shaping import Shaper
-from ..errors import OptionError, SimulationError
-from ..model.numeric import NumericModel
+from gantrylab.control.base import Controller, PiecewiseConstantForce
+from gantrylab.control.path import TanhPath
+from gantrylab.control.shaping import Shaper
+from gantrylab.errors import OptionError, SimulationError
+from gantrylab.model.numeric import NumericModel
 
 __all__ = ["RigidBody", "rigid_body", "rigid_bang_bang", "shaped_force", "sway_mode", "FeedforwardLQR",
            "Saturated", "tanh_path_for_limit", "tanh_force_demand"]
@@ -148,10 +148,10 @@ def shaped_force(base: PiecewiseConstantForce, shaper: Shaper | None) -> Piecewi
 def sway_mode(model: NumericModel) -> tuple[float, float] | None:
     r"""The oscillatory mode of the linearised forced crane: ``(omega [rad/s], zeta)``, or None if overdamped.
 
-    From the eigenvalues :math:`\lambda` of :func:`~gantrylab.analysis.stability.linearize`:
+    From the eigenvalues :math:`\lambda` of :func:`~gantrylab.model.linearize.linearize`:
     :math:`\omega = |\lambda|`, :math:`\zeta = -\mathrm{Re}\,\lambda/|\lambda|` of the complex pair.
     """
-    from ..analysis.stability import linearize
+    from gantrylab.model.linearize import linearize
 
     ev = np.linalg.eigvals(np.asarray(linearize(model).A))
     osc = [e for e in ev if e.imag > 1e-9]

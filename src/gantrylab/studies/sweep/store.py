@@ -7,9 +7,9 @@ Layout of a sweep folder ``OUT``::
     OUT/summary.json, summary.md, summary.csv, figures (written when every chunk is done)
     OUT/.lock                    held (flock) while a process writes the folder
 
-Every file is written to a temporary file in the same folder (``.NAME.XXXX.tmp``),
-flushed and ``fsync``-ed, then renamed onto its name (``os.replace``), so a
-file under its final name is always complete.  A chunk is written first, then
+Every file is written by :mod:`gantrylab.io` (a temporary file in the same
+folder, flushed and ``fsync``-ed, then renamed onto its name), so a file under
+its final name is always complete.  A chunk is written first, then
 the manifest that lists it; a process killed between the two leaves a complete
 chunk that the manifest does not list yet, which ``--resume`` validates and
 adopts.  Finished chunks are never rewritten or deleted.
@@ -22,109 +22,25 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import os
-import re
-import tempfile
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Iterator
 
 import numpy as np
 
-from ..errors import ConfigFileError, OutputError
-from ..io import FILE_MODE
+from gantrylab.errors import ConfigFileError, OutputError
+from gantrylab.io import TEMP_NAME
 
-__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "atomic_write_bytes", "write_json_atomic",
-           "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
+__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
 
 CHUNK_DIR = "chunks"
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "gantrylab-sweep/1"
 _META_KEY = b"gantrylab.sweep"
-_TMP = re.compile(r"^\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp$")
 
 
 def chunk_path(out: Path, k: int) -> Path:
     """Path of chunk ``k``: ``OUT/chunks/chunk-KKKKK.parquet``."""
     return Path(out) / CHUNK_DIR / f"chunk-{k:05d}.parquet"
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes, *, fsync: bool = True) -> Path:
-    """Write ``data`` to ``path`` atomically: a temporary file beside it, fsync, rename.
-
-    Parameters
-    ----------
-    path : Path
-        The target; its folder is created if needed.
-    data : bytes
-        The content.
-    fsync : bool, default True
-        Flush the file and the folder to disk (durable across a power loss,
-        not only across a killed process).
-
-    Raises
-    ------
-    OutputError
-        If the folder or the file cannot be written (names the path).
-    """
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with contextlib.suppress(OSError, AttributeError):
-                os.fchmod(fh.fileno(), FILE_MODE)
-            fh.write(data)
-            if fsync:
-                fh.flush()
-                os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
-        raise
-    if fsync:
-        _fsync_dir(path.parent)
-    return path
-
-
-def _json_default(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
-
-
-def json_text(data: Any) -> str:
-    """Strict JSON (no NaN/Infinity: callers map non-finite numbers to null), indented."""
-    return json.dumps(data, indent=2, default=_json_default, allow_nan=False) + "\n"
-
-
-def write_json_atomic(path: Path, data: Any, *, fsync: bool = True) -> Path:
-    """Write strict JSON atomically (see :func:`atomic_write_bytes`)."""
-    return atomic_write_bytes(path, json_text(data).encode("utf-8"), fsync=fsync)
 
 
 @contextlib.contextmanager
@@ -163,13 +79,13 @@ def sweep_lock(out: Path) -> Iterator[None]:
 
 
 def remove_stale_temporaries(out: Path) -> list[Path]:
-    """Delete the temporary files a killed writer left (``.NAME.XXXX.tmp``); call under the lock."""
+    """Delete the temporary files a killed writer left (:data:`gantrylab.io.TEMP_NAME`); call under the lock."""
     removed = []
     for folder in (Path(out), Path(out) / CHUNK_DIR):
         if not folder.is_dir():
             continue
         for p in folder.iterdir():
-            m = _TMP.match(p.name)
+            m = TEMP_NAME.match(p.name)
             if m and p.is_file():
                 with contextlib.suppress(FileNotFoundError):
                     p.unlink()

@@ -26,7 +26,7 @@ formulations the same mechanical system:
   configuration has the force input.  A continuous controller's internal
   states are the activations of extra ``general`` actuators with
   ``dyntype="integrator"`` (so :math:`\dot s = u`) and zero gain and gear (so
-  they push nothing); see :mod:`gantrylab.crosscheck.runs`.
+  they push nothing); see :mod:`gantrylab.studies.crosscheck.runs`.
 * The pivot is at world height 0 and the cart's centre of mass on it, so
   MuJoCo's potential energy (gravity :math:`\sum m_i g z_i` plus the spring
   :math:`\tfrac12 K x^2`) has the same zero as the model's.
@@ -44,11 +44,11 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import OptionError
-from ..io import write_text
-from ..model.crane import CONFIGS, CraneConfig
-from ..params import CraneParams
-from .parts import PAPER_CART_SIZE, PAPER_ROD_RADIUS
+from gantrylab.errors import OptionError
+from gantrylab.io import write_text
+from gantrylab.model.crane import CONFIGS, CraneConfig
+from gantrylab.params import CraneParams
+from gantrylab.studies.crosscheck.parts import PAPER_CART_SIZE, PAPER_ROD_RADIUS
 
 __all__ = ["mjcf_xml", "write_mjcf", "mujoco_model", "resolve_config", "check_timestep", "state_to_mujoco",
            "state_from_mujoco", "HINGE_AXIS", "DEFAULT_TIMESTEP"]
@@ -121,9 +121,9 @@ def mjcf_xml(
     n_controller_states : int, default 0
         Extra integrator actuators holding a continuous controller's internal
         states (requires the force input).
-    cart_size : (float, float, float), default :data:`~gantrylab.crosscheck.parts.PAPER_CART_SIZE`
+    cart_size : (float, float, float), default :data:`~gantrylab.studies.crosscheck.parts.PAPER_CART_SIZE`
         Size of the drawn cart block [m] (visual only).
-    rod_radius : float, default :data:`~gantrylab.crosscheck.parts.PAPER_ROD_RADIUS`
+    rod_radius : float, default :data:`~gantrylab.studies.crosscheck.parts.PAPER_ROD_RADIUS`
         Radius of the drawn rod [m] (visual only).
 
     Returns

@@ -1,11 +1,11 @@
-r"""``gantrylab compare``: every controller on every scenario, the table, the figures, the conclusions.
+r"""The comparison: every controller on every scenario, and the conclusions.
 
-:func:`compare` computes (no files, no figures); :func:`run_compare` writes
-``compare.md``, ``compare.csv``, ``compare.json`` and the figures
-(:mod:`gantrylab.compare.report`).
+:func:`compare` computes (no files, no figures); the job
+:func:`gantrylab.app.jobs.compare.run_compare` writes ``compare.md``,
+``compare.csv``, ``compare.json`` and the figures.
 
 Each controller is designed once per crane and distance on the nominal crane
-(:mod:`gantrylab.compare.controllers`) and run, unchanged and clipped at the
+(:mod:`gantrylab.studies.compare.controllers`) and run, unchanged and clipped at the
 force limit, on the nominal and on every perturbed plant, from rest at x = 0,
 for ``t_end`` seconds, sampled every ``dt``.
 
@@ -29,18 +29,18 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import GantrylabError, OptionError
-from ..model.numeric import crane_model
-from ..params import CraneParams
-from ..sim import simulate
-from .controllers import (REGISTRY, DesignCache, NotApplicable, NotAvailable, availability,
+from gantrylab.errors import GantrylabError, OptionError
+from gantrylab.model.numeric import crane_model
+from gantrylab.params import CraneParams
+from gantrylab.sim import simulate
+from gantrylab.studies.compare.controllers import (REGISTRY, DesignCache, NotApplicable,
                           resolve_controllers)
-from .designs import Saturated
-from .metrics import THETA_BAND, X_BAND, arrival_time, move_metrics
-from .scenarios import (DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS, Scenario, check_force_limit,
+from gantrylab.studies.compare.designs import Saturated
+from gantrylab.sim.metrics import THETA_BAND, X_BAND, arrival_time, move_metrics
+from gantrylab.studies.compare.scenarios import (DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS, Scenario, check_force_limit,
                         standard_scenarios)
 
-__all__ = ["Run", "Comparison", "compare", "run_compare", "conclusions", "CRANE_CHOICES"]
+__all__ = ["Run", "Comparison", "compare", "conclusions", "CRANE_CHOICES"]
 
 #: Controller evaluations allowed per run (about 20 times what a 10 s run normally needs).
 MAX_EVALUATIONS = 500_000
@@ -58,12 +58,11 @@ class Run:
     controller : str
         Registry name.
     status : str
-        ``"ok"``, ``"n/a"`` (the design does not exist for this crane), ``"not available"``
-        (the controller's module is missing) or ``"failed"``.
+        ``"ok"``, ``"n/a"`` (the design does not exist for this crane) or ``"failed"``.
     note : str
         Why, when not ok; what was clipped, when ok.
     metrics : dict
-        See :func:`~gantrylab.compare.metrics.move_metrics`, plus the ratios and, for path
+        See :func:`~gantrylab.sim.metrics.move_metrics`, plus the ratios and, for path
         followers, the control issue's tracking metrics.
     trace : dict or None
         ``t, x, theta, F`` arrays (kept for the figures' scenarios only).
@@ -114,7 +113,6 @@ class Comparison:
     options: dict
     optima: dict
     designs: dict
-    availability: dict
     conclusions: dict
     seconds: float
     cache: dict
@@ -152,7 +150,7 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
     distances : sequence of float
         Move distances [m], > 0.
     controllers : sequence of str or str, optional
-        Registry names (default :data:`~gantrylab.compare.controllers.DEFAULT_CONTROLLERS`).
+        Registry names (default :data:`~gantrylab.studies.compare.controllers.DEFAULT_CONTROLLERS`).
     force_limit : float
         |F| limit [N], > 0.
     cranes : sequence of str
@@ -221,8 +219,6 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
                     designs[dkey] = REGISTRY[name].build(nom, sc.distance, fl, cache)
                 except NotApplicable as exc:
                     designs[dkey] = ("n/a", str(exc))
-                except NotAvailable as exc:
-                    designs[dkey] = ("not available", str(exc))
                 except GantrylabError as exc:
                     designs[dkey] = ("failed", f"design failed: {exc}")
                 if not isinstance(designs[dkey], tuple):
@@ -243,7 +239,7 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
         optima=optima, designs={f"{k[0]}/d={k[1]:g}/{k[2]}": (v.info if not isinstance(v, tuple) else
                                                                 {"status": v[0], "note": v[1]})
                                 for k, v in designs.items()},
-        availability=availability(), conclusions={}, seconds=0.0,
+        conclusions={}, seconds=0.0,
         cache={"hits": cache.hits, "misses": cache.misses})
     comp.conclusions = conclusions(comp)
     comp.seconds = time.perf_counter() - t_all
@@ -252,7 +248,7 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
 
 def _one_run(sc: Scenario, name: str, design, plant, fl: float, dt: float, t_end: float, t_opt_nom: float,
              t_opt_own: float | None, nominal_move_time, keep: bool) -> Run:
-    from ..control.metrics import run_metrics
+    from gantrylab.sim.metrics import run_metrics
 
     t0 = time.perf_counter()
     ctl = Saturated(design.controller, fl, max_evaluations=MAX_EVALUATIONS)
@@ -453,56 +449,4 @@ def conclusions(comp: Comparison) -> dict:
                                  f"{opts['light_b1']:g} ({h['distance_m']:g} m)" for h in hid)
                      + "; on the paper's crane the sway is overdamped, there is no mode to shape, and the orderings "
                        "of shapers are meaningful only on the lightly damped crane.")
-    na = sorted({f"{r.controller}: {r.note}" for r in comp.runs if r.status == "not available"})
-    if na:
-        lines.append("Not compared: " + "; ".join(na) + ".")
     return out
-
-
-# ----------------------------------------------------------------------------------------- the job
-def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=None,
-                force_limit: float = FORCE_LIMIT, cranes=("paper", "light"), light_b1: float = LIGHT_B1,
-                perturbations=PERTURBATIONS, dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
-                figures: bool = True, progress: Callable[[str], None] | None = None) -> tuple[dict, str]:
-    """Run the comparison and write ``compare.md``, ``compare.csv``, ``compare.json`` and the figures.
-
-    Parameters
-    ----------
-    params : CraneParams
-        The paper's crane (or another).
-    out : str or Path
-        Output folder.
-    distances, controllers, force_limit, cranes, light_b1, perturbations, dt, t_end, own_optimum
-        As :func:`compare`; ``cranes`` may also be ``"paper"``, ``"light"`` or ``"both"``.
-    figures : bool
-        Draw the overlaid x, θ, F figures (nominal plants) and the robustness charts.
-    progress : callable, optional
-        Receives progress lines.
-
-    Returns
-    -------
-    summary : dict
-        ``rows`` (the table), ``conclusions``, ``options``, ``optima``, ``designs``, ``availability``,
-        ``seconds`` (computation), ``files``; ``json`` (what ``--json`` prints).
-    text : str
-        The table of the nominal plants, the conclusions and the files.
-
-    Examples
-    --------
-    >>> from gantrylab import CraneParams
-    >>> summary, text = run_compare(CraneParams.preset("paper"), "out/compare",
-    ...                             distances=(0.5,), controllers=["time-optimal", "zvd+lqr"])  # doctest: +SKIP
-    """
-    from .report import write_outputs
-
-    if isinstance(cranes, str):
-        if cranes not in CRANE_CHOICES:
-            raise OptionError(f"crane = {cranes!r} is unknown; allowed: {', '.join(CRANE_CHOICES)}")
-        cranes = CRANE_CHOICES[cranes]
-    comp = compare(params, distances=distances, controllers=controllers, force_limit=force_limit, cranes=cranes,
-                   light_b1=light_b1, perturbations=perturbations, dt=dt, t_end=t_end, own_optimum=own_optimum,
-                   progress=progress)
-    t0 = time.perf_counter()
-    summary, text = write_outputs(comp, Path(out), figures=figures)
-    summary["output_seconds"] = time.perf_counter() - t0
-    return summary, text

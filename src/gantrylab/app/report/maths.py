@@ -12,7 +12,7 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
-from ..io import atomic_path
+from gantrylab.io import atomic_path
 
 __all__ = ["render_latex", "render_equations", "split_matrix", "TITLES"]
 

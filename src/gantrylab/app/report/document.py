@@ -1,7 +1,7 @@
 """The report: ``report.html`` (self-contained) and ``report.md``, organised like the paper.
 
 Every number in the text comes from the run's stage summaries (nothing is
-typed); the paper's printed values come from :mod:`gantrylab.paper`, the
+typed); the paper's printed values come from :mod:`gantrylab.model.paper`, the
 ``paper`` parameter preset (its Table 1) and the audit.  Figures are embedded
 in the HTML as PNG data URIs, equations as SVG data URIs (mathtext paths), the
 animations as GIF (and MP4 where ffmpeg made one); the page loads nothing
@@ -17,10 +17,11 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .. import __version__, paper
-from ..io import write_text
-from ..params import FIELDS, PRESETS
-from .maths import TITLES
+from gantrylab._version import __version__
+from gantrylab.model import paper
+from gantrylab.io import write_text
+from gantrylab.params import FIELDS, PRESETS
+from gantrylab.app.report.maths import TITLES
 
 __all__ = ["findings", "build_report"]
 
@@ -370,7 +371,7 @@ def _beyond(doc: _Doc, bp: dict) -> None:
     doc.bullets(bp["conclusions"]["lines"], "summary")
     rows = bp["rows"]
     variants = list(dict.fromkeys(r["plant"] for r in rows if r["plant"] != "nominal"))
-    from ..compare.scenarios import CRANES
+    from gantrylab.studies.compare.scenarios import CRANES
 
     for crane in o["cranes"]:
         for d in o["distances_m"]:
@@ -414,9 +415,6 @@ def _beyond(doc: _Doc, bp: dict) -> None:
                 doc.figure(f"Robustness, {crane} crane, {d:g} m", robs,
                            "Residual sway (log scale) and move time relative to T* when the plant differs from the "
                            "design crane.")
-    na = {k: v for k, v in bp.get("availability", {}).items() if v != "available"}
-    if na:
-        doc.para("Not available in this run: " + "; ".join(f"{k} ({v})" for k, v in na.items()) + ".")
 
 
 def build_report(summary: dict, root: Path) -> list[Path]:
@@ -425,7 +423,7 @@ def build_report(summary: dict, root: Path) -> list[Path]:
     Parameters
     ----------
     summary : dict
-        From :func:`~gantrylab.report.pipeline.run_reproduce` (``stages``,
+        From :func:`~gantrylab.app.report.pipeline.run_reproduce` (``stages``,
         ``findings``, ``params``, ``failed``).
     root : Path
         The folder the stages wrote (figures are read from it).

@@ -1,25 +1,28 @@
 """Outputs of the comparison: the table (Markdown, CSV, JSON) and the figures.
 
 Nothing here computes a result: it formats a
-:class:`~gantrylab.compare.run.Comparison`.  The figures are drawn by
+:class:`~gantrylab.studies.compare.run.Comparison`.  The figures are drawn by
 :mod:`gantrylab.plotting.compare` and written as PNG and SVG with
 :func:`gantrylab.plotting.save_figure`; text files are written atomically.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import math
+import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from ..io import write_json, write_text
-from .controllers import REGISTRY
-from .scenarios import CRANES
+from gantrylab.errors import OptionError
+from gantrylab.io import table_text, write_json, write_text
+from gantrylab.params import CraneParams
+from gantrylab.studies.compare.controllers import REGISTRY
+from gantrylab.studies.compare.run import CRANE_CHOICES, compare
+from gantrylab.studies.compare.scenarios import (CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS)
 
-__all__ = ["CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table"]
+__all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table"]
 
 #: CSV columns: (row key, header with unit).
 CSV_COLUMNS = [
@@ -101,17 +104,7 @@ def markdown_table(headers, rows) -> str:
 
 
 def _csv_text(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow([h for _, h in CSV_COLUMNS])
-    for r in rows:
-        out = []
-        for k, _ in CSV_COLUMNS:
-            v = r.get(k)
-            out.append("" if v is None else ("true" if v is True else "false" if v is False else
-                                             repr(v) if isinstance(v, float) else v))
-        w.writerow(out)
-    return buf.getvalue()
+    return table_text([h for _, h in CSV_COLUMNS], [[r.get(k) for k, _ in CSV_COLUMNS] for r in rows])
 
 
 # ------------------------------------------------------------------------------------------ figures
@@ -127,8 +120,8 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
     (summary, text)
         The JSON-ready summary (also written as ``compare.json``) and the terminal text.
     """
-    from ..plotting import save_figure
-    from ..plotting.compare import overlay_plot, robustness_plot
+    from gantrylab.plotting import save_figure
+    from gantrylab.plotting.compare import overlay_plot, robustness_plot
 
     out = Path(out)
     rows = comp.rows()
@@ -137,13 +130,14 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
     if figures:
         for crane in comp.options["cranes"]:
             for d in comp.options["distances_m"]:
+                names = {"labels": {k: v.label for k, v in REGISTRY.items()}, "crane_label": CRANES[crane]}
                 if any(r.trace is not None and r.scenario.crane == crane and r.scenario.distance == d
                        for r in comp.runs):
                     stem = out / f"overlay_{crane}_d{d:g}"
-                    files += save_figure(overlay_plot(comp, crane, d), stem)
+                    files += save_figure(overlay_plot(comp, crane, d, **names), stem)
                     figs["overlay"].append(f"{stem}")
                 stem = out / f"robustness_{crane}_d{d:g}"
-                files += save_figure(robustness_plot(comp, crane, d), stem)
+                files += save_figure(robustness_plot(comp, crane, d, **names), stem)
                 figs["robustness"].append(f"{stem}")
     md = [f"# Controller comparison (gantrylab compare)\n",
           f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
@@ -155,9 +149,6 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
           "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
           f"optimum. Computed in {comp.seconds:.0f} s.\n",
           "## Conclusions (computed in this run)\n"] + [f"- {line}" for line in _conclusion_text(comp)]
-    na = {k: v for k, v in comp.availability.items() if v != "available"}
-    if na:
-        md.append("\nNot available: " + "; ".join(f"{k}: {v}" for k, v in na.items()) + ".")
     text = []
     for crane in comp.options["cranes"]:
         md.append(f"\n## The {CRANES[crane]}\n")
@@ -174,14 +165,14 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
         for s in stems:
             md.append(f"![{kind} {rel(s)}]({rel(s)}.png)\n")
     summary = _json_ready({"options": comp.options, "rows": rows, "conclusions": comp.conclusions,
-                           "optima": comp.optima, "designs": comp.designs, "availability": comp.availability,
+                           "optima": comp.optima, "designs": comp.designs,
                            "seconds": comp.seconds, "cache": comp.cache,
                            "figures": {k: [rel(s) for s in v] for k, v in figs.items()}})
     files.append(write_text(out / "compare.md", "\n".join(md) + "\n"))
     files.append(write_text(out / "compare.csv", _csv_text(rows)))
     files.append(write_json(out / "compare.json", summary))
     summary["files"] = [str(f) for f in files]
-    summary["json"] = {k: summary[k] for k in ("options", "rows", "conclusions", "optima", "availability", "seconds")}
+    summary["json"] = {k: summary[k] for k in ("options", "rows", "conclusions", "optima", "seconds")}
     lines = ["Controller comparison: " + f"{len(rows)} runs in {comp.seconds:.1f} s"] + text
     lines += ["", "Conclusions:"] + [f"  - {x}" for x in _conclusion_text(comp)]
     lines += ["", "Wrote: " + ", ".join(summary["files"])]
@@ -213,3 +204,49 @@ def _plain(headers, rows) -> str:
     for r in [headers] + rows:
         out.append("  " + "  ".join(str(c)[:48].ljust(w) for c, w in zip(r, widths)))
     return "\n".join(out)
+
+
+def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=None,
+                force_limit: float = FORCE_LIMIT, cranes=("paper", "light"), light_b1: float = LIGHT_B1,
+                perturbations=PERTURBATIONS, dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
+                figures: bool = True, progress: Callable[[str], None] | None = None) -> tuple[dict, str]:
+    """Run the comparison and write ``compare.md``, ``compare.csv``, ``compare.json`` and the figures.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The paper's crane (or another).
+    out : str or Path
+        Output folder.
+    distances, controllers, force_limit, cranes, light_b1, perturbations, dt, t_end, own_optimum
+        As :func:`compare`; ``cranes`` may also be ``"paper"``, ``"light"`` or ``"both"``.
+    figures : bool
+        Draw the overlaid x, θ, F figures (nominal plants) and the robustness charts.
+    progress : callable, optional
+        Receives progress lines.
+
+    Returns
+    -------
+    summary : dict
+        ``rows`` (the table), ``conclusions``, ``options``, ``optima``, ``designs``,
+        ``seconds`` (computation), ``files``; ``json`` (what ``--json`` prints).
+    text : str
+        The table of the nominal plants, the conclusions and the files.
+
+    Examples
+    --------
+    >>> from gantrylab import CraneParams
+    >>> summary, text = run_compare(CraneParams.preset("paper"), "out/compare",
+    ...                             distances=(0.5,), controllers=["time-optimal", "zvd+lqr"])  # doctest: +SKIP
+    """
+    if isinstance(cranes, str):
+        if cranes not in CRANE_CHOICES:
+            raise OptionError(f"crane = {cranes!r} is unknown; allowed: {', '.join(CRANE_CHOICES)}")
+        cranes = CRANE_CHOICES[cranes]
+    comp = compare(params, distances=distances, controllers=controllers, force_limit=force_limit, cranes=cranes,
+                   light_b1=light_b1, perturbations=perturbations, dt=dt, t_end=t_end, own_optimum=own_optimum,
+                   progress=progress)
+    t0 = time.perf_counter()
+    summary, text = write_outputs(comp, Path(out), figures=figures)
+    summary["output_seconds"] = time.perf_counter() - t0
+    return summary, text

@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import OptionError, ParameterError
-from ..params import CraneParams
+from gantrylab.errors import OptionError, ParameterError
+from gantrylab.params import CraneParams
 
 __all__ = ["Scenario", "PERTURBATIONS", "CRANES", "DISTANCES", "FORCE_LIMIT", "LIGHT_B1", "crane_params",
            "standard_scenarios", "check_distances", "check_force_limit"]

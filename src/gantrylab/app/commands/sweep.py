@@ -1,6 +1,6 @@
 """The ``sweep`` command: its options and the job behind them (no logic beyond calling the API).
 
-``gantrylab sweep CONFIG.toml`` (once registered in :mod:`gantrylab.cli`) and
+``gantrylab sweep CONFIG.toml`` (once registered in :mod:`gantrylab.app.cli`) and
 ``python -m gantrylab.sweep CONFIG.toml`` share :func:`add_arguments` and
 :func:`run_command`.
 """
@@ -12,7 +12,7 @@ import json
 import sys
 from typing import Sequence
 
-from ..errors import GantrylabError
+from gantrylab.errors import GantrylabError
 
 __all__ = ["add_arguments", "run_command", "main"]
 
@@ -73,7 +73,7 @@ def run_command(args: argparse.Namespace) -> tuple[dict, str]:
     GantrylabError
         On any user mistake (one line; the CLI exits 2).
     """
-    from .execute import run_sweep
+    from gantrylab.app.jobs.sweep import run_sweep
 
     res = run_sweep(args.config, args.out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
                     progress=not (args.quiet or args.json), figures=not args.no_figures)

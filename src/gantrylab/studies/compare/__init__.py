@@ -1,0 +1,19 @@
+"""Anti-sway controllers compared on standard moves, against the time-optimal limit.
+
+- :mod:`.scenarios`: the standard scenario set (0.2, 0.5, 1.0 m; nominal, rope ±20 %,
+  sphere mass ±50 %; the paper's crane and the lightly damped ``light`` crane).
+- :mod:`.controllers`: the registry of controllers, each designed on the nominal crane.
+- :mod:`.designs`: the designs the registry builds on (rigid-body moves, shaped forces, LQR tracking).
+- :mod:`.run`: :func:`compare`, the computation, and its conclusions.
+
+The move metrics are :func:`gantrylab.sim.metrics.move_metrics`; the job that
+writes the tables and figures is :func:`gantrylab.app.jobs.compare.run_compare`.
+Importing this package does not import matplotlib.
+"""
+
+from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
+from gantrylab.studies.compare.run import Comparison, Run, compare
+from gantrylab.studies.compare.scenarios import PERTURBATIONS, Scenario, standard_scenarios
+
+__all__ = ["compare", "Comparison", "Run", "standard_scenarios", "Scenario", "PERTURBATIONS",
+           "REGISTRY", "DEFAULT_CONTROLLERS", "resolve_controllers"]
