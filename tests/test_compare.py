@@ -268,7 +268,7 @@ def test_registry_and_controller_names():
 
 
 def test_cli_options_and_job(tmp_path):
-    from gantrylab.studies.compare import cli
+    from gantrylab.app.commands import compare as cli
 
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)

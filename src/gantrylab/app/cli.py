@@ -169,13 +169,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="processes for the independent stages (default 2)")
     _common(p, "out")
 
-    from gantrylab.studies.compare import cli as compare_cli
+    from gantrylab.app.commands import compare as compare_cli
 
     p = sub.add_parser("compare", help=compare_cli.HELP)
     _common(p, "out/compare")
     compare_cli.add_arguments(p)
 
-    from gantrylab.studies.sweep import cli as sweep_cli
+    from gantrylab.app.commands import sweep as sweep_cli
 
     p = sub.add_parser("sweep", help="Monte-Carlo and grid sweeps of the closed loop from a TOML file "
                                      "(Dask chunks, Parquet, --resume, summary and figures)")
