@@ -274,8 +274,9 @@ def test_cli_options_and_job(tmp_path):
     cli.add_arguments(parser)
     args = parser.parse_args(["--distances", "0.2", "--controllers", "zvd+lqr,time-optimal", "--crane", "light",
                               "--no-own-optimum", "--no-figures", "--out", str(tmp_path / "c"), "--json"])
-    summary, text = cli.run_command(args, CraneParams.preset("paper"))
-    assert len(summary["json"]["rows"]) == 2 * 5 and (tmp_path / "c" / "compare.csv").exists()
+    result = cli.run_command(args, CraneParams.preset("paper"))
+    assert len(result.printed_json["rows"]) == 2 * 5 and (tmp_path / "c" / "compare.csv").exists()
+    assert result.exit_code == 0 and "rows" in result.summary
     assert not list((tmp_path / "c").glob("*.png"))
     for bad, match in ((["--distances", "0.2,-1"], r"--distances '0\.2,-1' is invalid; allowed: comma-separated"),
                        (["--force-limit", "0"], r"force_limit = 0\.0 is invalid; allowed: a finite number > 0"),

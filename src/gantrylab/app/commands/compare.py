@@ -1,20 +1,4 @@
-"""The ``gantrylab compare`` command's options and job, for ``gantrylab.app.cli`` to wire.
-
-In ``cli.build_parser``::
-
-    from gantrylab.studies.compare.compare import cli as compare_cli
-    p = sub.add_parser("compare", help=compare_cli.HELP)
-    _common(p, "out/compare")          # first: --params, --preset, --set, --out, --json
-    compare_cli.add_arguments(p)       # then the comparison's options (it skips --out/--json if present)
-
-and in ``cli.main``::
-
-    elif args.command == "compare":
-        from gantrylab.studies.compare.compare.cli import run_command
-        summary, text = run_command(args, params)
-
-``run_command`` takes ``args.out`` (from ``_common``; ``out/compare`` if absent).
-"""
+"""``gantrylab compare``: anti-sway controllers on the standard moves, against the time-optimal limit."""
 
 from __future__ import annotations
 
@@ -22,6 +6,9 @@ import argparse
 import math
 from pathlib import Path
 
+from gantrylab.app.commands.base import Command
+from gantrylab.app.options import add_common, crane_params, parse_numbers
+from gantrylab.app.result import JobResult
 from gantrylab.errors import OptionError
 from gantrylab.params import CraneParams
 from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
@@ -29,7 +16,7 @@ from gantrylab.app.jobs.compare import run_compare
 from gantrylab.studies.compare.run import CRANE_CHOICES
 from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, check_distances, check_force_limit
 
-__all__ = ["HELP", "add_arguments", "run_command", "parse_distances"]
+__all__ = ["HELP", "COMMAND", "add_arguments", "run_command", "parse_distances"]
 
 HELP = "compare anti-sway controllers on the standard moves, nominal and perturbed, against the time-optimal limit"
 
@@ -42,23 +29,23 @@ def parse_distances(text: str) -> tuple[float, ...]:
     OptionError
         Unless comma-separated finite numbers > 0 [m].
     """
-    try:
-        values = tuple(float(v) for v in str(text).split(",") if v.strip())
-    except ValueError:
-        raise OptionError(f"--distances {text!r} is invalid; allowed: comma-separated numbers > 0 [m]") from None
-    if not values or not all(math.isfinite(v) and v > 0 for v in values):
-        raise OptionError(f"--distances {text!r} is invalid; allowed: comma-separated finite numbers > 0 [m]")
-    return check_distances(values)
+    return check_distances(parse_numbers("--distances", text, "m", positive_only=True))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``gantrylab compare`` to a (sub)parser.
 
-    ``--distances`` (m, comma-separated), ``--controllers`` (comma-separated registry names or
+    The crane and output options (``--params``, ``--preset``, ``--set``, ``--out``, ``--json``),
+    then ``--distances`` (m, comma-separated), ``--controllers`` (comma-separated registry names or
     ``all``), ``--force-limit`` (N), ``--crane paper|light|both``, ``--light-b1``, ``--t-end``,
-    ``--dt``, ``--no-own-optimum``, ``--no-figures``; and ``--out``, ``--json`` if the parser does
-    not have them yet (the CLI adds them with its common options).
+    ``--dt``, ``--no-own-optimum``, ``--no-figures``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The parser of the ``compare`` command.
     """
+    add_common(parser, "out/compare")
     g = parser.add_argument_group("comparison")
     g.add_argument("--distances", default=",".join(f"{d:g}" for d in DISTANCES),
                    help="comma-separated move distances [m] (default 0.2,0.5,1)")
@@ -76,27 +63,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--no-own-optimum", action="store_true",
                    help="do not solve the time-optimal move of each perturbed plant (ratios to the nominal one only)")
     g.add_argument("--no-figures", action="store_true", help="write the tables only")
-    have = {a for action in parser._actions for a in action.option_strings}
-    if "--out" not in have:
-        parser.add_argument("--out", default="out/compare", help="output folder (default out/compare)")
-    if "--json" not in have:
-        parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
 
 
-def run_command(args: argparse.Namespace, params: CraneParams) -> tuple[dict, str]:
+def run_command(args: argparse.Namespace, params: CraneParams | None = None) -> JobResult:
     """Run ``gantrylab compare`` from parsed arguments.
 
     Parameters
     ----------
     args : argparse.Namespace
         From a parser set up with :func:`add_arguments`.
-    params : CraneParams
-        The crane (``--params``/``--set`` already applied).
+    params : CraneParams, optional
+        The crane (default: the one ``--params``, ``--preset`` and ``--set`` name).
 
     Returns
     -------
-    (summary, text)
-        As :func:`~gantrylab.app.jobs.compare.run_compare`; ``summary["json"]`` is what ``--json`` prints.
+    JobResult
+        As :func:`~gantrylab.app.jobs.compare.run_compare`.
 
     Raises
     ------
@@ -108,7 +90,11 @@ def run_command(args: argparse.Namespace, params: CraneParams) -> tuple[dict, st
     force_limit = check_force_limit(args.force_limit)
     if not (math.isfinite(args.light_b1) and args.light_b1 >= 0):
         raise OptionError(f"--light-b1 {args.light_b1!r} is invalid; allowed: a finite number >= 0 [N m s/rad]")
-    out = Path(getattr(args, "out", None) or "out/compare")
+    params = crane_params(args) if params is None else params
+    out = Path(args.out or "out/compare")
     return run_compare(params, out, distances=distances, controllers=controllers, force_limit=force_limit,
                        cranes=args.crane, light_b1=args.light_b1, dt=args.dt, t_end=args.t_end,
                        own_optimum=not args.no_own_optimum, figures=not args.no_figures)
+
+
+COMMAND = Command("compare", HELP, add_arguments, run_command)

@@ -1,8 +1,7 @@
-"""The ``sweep`` command: its options and the job behind them (no logic beyond calling the API).
+"""``gantrylab sweep``: Monte-Carlo and grid sweeps of the closed loop from a TOML file.
 
-``gantrylab sweep CONFIG.toml`` (once registered in :mod:`gantrylab.app.cli`) and
-``python -m gantrylab.sweep CONFIG.toml`` share :func:`add_arguments` and
-:func:`run_command`.
+``gantrylab sweep CONFIG.toml`` and ``python -m gantrylab.sweep CONFIG.toml``
+share :func:`add_arguments` and :func:`run_command`.
 """
 
 from __future__ import annotations
@@ -12,19 +11,12 @@ import json
 import sys
 from typing import Sequence
 
+from gantrylab.app.commands.base import Command
+from gantrylab.app.options import Parser, integer_at_least
+from gantrylab.app.result import JobResult
 from gantrylab.errors import GantrylabError
 
-__all__ = ["add_arguments", "run_command", "main"]
-
-
-def _workers(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 1") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= 1")
-    return v
+__all__ = ["COMMAND", "add_arguments", "run_command", "main", "interrupted"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS|local|sync", default=None,
                         help="local: a new Dask LocalCluster (default); sync: in this process, no Dask; or the "
                              "address of a running Dask scheduler, e.g. tcp://host:8786")
-    parser.add_argument("--workers", type=_workers, default=None, metavar="N",
+    parser.add_argument("--workers", type=integer_at_least(1), default=None, metavar="N",
                         help="worker processes of the local cluster (default: one per core), or kernel threads "
                              "with --scheduler sync (default 1)")
     parser.add_argument("--resume", action="store_true",
@@ -54,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
-def run_command(args: argparse.Namespace) -> tuple[dict, str]:
+def run_command(args: argparse.Namespace) -> JobResult:
     """Run the sweep the parsed arguments describe.
 
     Parameters
@@ -64,7 +56,7 @@ def run_command(args: argparse.Namespace) -> tuple[dict, str]:
 
     Returns
     -------
-    (dict, str)
+    JobResult
         The JSON-ready summary (with ``out``, ``files``, chunk counts, timing)
         and the text for the terminal.
 
@@ -83,34 +75,37 @@ def run_command(args: argparse.Namespace) -> tuple[dict, str]:
                "runs_computed": res.runs_computed, "runs_per_s": res.runs_per_s,
                "compute_time_s": res.compute_time_s, "wall_time_s": res.wall_time_s,
                "scheduler": res.scheduler, "notes": res.notes, "files": [str(f) for f in res.files]}
-    return summary, res.text()
-
-
-class _Parser(argparse.ArgumentParser):
-    """Argument errors as one line and exit code 2."""
-
-    def error(self, message: str):  # noqa: D401 - argparse API
-        self.exit(2, f"{self.prog}: error: {message}\n")
+    return JobResult(summary, res.text())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m gantrylab.sweep``: run, print, return the exit code (2 on a user mistake)."""
-    parser = _Parser(prog="python -m gantrylab.sweep",
+    parser = Parser(prog="python -m gantrylab.sweep",
                      description="Monte-Carlo and grid sweeps of the crane's closed loop, in chunks through Dask, "
                                  "with Parquet results and --resume.")
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
-        summary, text = run_command(args)
+        result = run_command(args)
     except GantrylabError as exc:
         print(f"gantrylab sweep: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"gantrylab sweep: interrupted; the finished chunks are kept in {args.out!r}: continue with --resume",
-              file=sys.stderr)
+        print(interrupted(args), file=sys.stderr)
         return 130
     if args.json:
-        print(json.dumps(summary, indent=2, allow_nan=False))
+        print(json.dumps(result.printed_json, indent=2, allow_nan=False))
     else:
-        print(text)
-    return 0
+        print(result.text)
+    return result.exit_code
+
+
+def interrupted(args: argparse.Namespace) -> str:
+    """The line printed when a sweep is stopped with Ctrl-C."""
+    return (f"gantrylab sweep: interrupted; the finished chunks are kept in {args.out!r}: continue with "
+            "--resume")
+
+
+COMMAND = Command("sweep", "Monte-Carlo and grid sweeps of the closed loop from a TOML file "
+                           "(Dask chunks, Parquet, --resume, summary and figures)", add_arguments, run_command,
+                  interrupted=interrupted)

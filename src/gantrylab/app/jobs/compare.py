@@ -8,6 +8,8 @@ Nothing here computes a result: it formats a
 
 from __future__ import annotations
 
+from gantrylab.app.result import JobResult
+
 import math
 import time
 from pathlib import Path
@@ -112,13 +114,14 @@ def _conclusion_text(comp) -> list[str]:
     return list(comp.conclusions.get("lines", []))
 
 
-def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
+def write_outputs(comp, out: Path, figures: bool = True) -> JobResult:
     """Write ``compare.md``, ``compare.csv``, ``compare.json`` and (optionally) the figures into ``out``.
 
     Returns
     -------
-    (summary, text)
-        The JSON-ready summary (also written as ``compare.json``) and the terminal text.
+    JobResult
+        The JSON-ready summary (also written as ``compare.json``), the terminal text, and as
+        ``json`` the shorter record ``--json`` prints.
     """
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.compare import overlay_plot, robustness_plot
@@ -172,11 +175,11 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
     files.append(write_text(out / "compare.csv", _csv_text(rows)))
     files.append(write_json(out / "compare.json", summary))
     summary["files"] = [str(f) for f in files]
-    summary["json"] = {k: summary[k] for k in ("options", "rows", "conclusions", "optima", "seconds")}
+    printed = {k: summary[k] for k in ("options", "rows", "conclusions", "optima", "seconds")}
     lines = ["Controller comparison: " + f"{len(rows)} runs in {comp.seconds:.1f} s"] + text
     lines += ["", "Conclusions:"] + [f"  - {x}" for x in _conclusion_text(comp)]
     lines += ["", "Wrote: " + ", ".join(summary["files"])]
-    return summary, "\n".join(lines)
+    return JobResult(summary, "\n".join(lines), json=printed)
 
 
 def _json_ready(obj):
@@ -209,7 +212,7 @@ def _plain(headers, rows) -> str:
 def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=None,
                 force_limit: float = FORCE_LIMIT, cranes=("paper", "light"), light_b1: float = LIGHT_B1,
                 perturbations=PERTURBATIONS, dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
-                figures: bool = True, progress: Callable[[str], None] | None = None) -> tuple[dict, str]:
+                figures: bool = True, progress: Callable[[str], None] | None = None) -> JobResult:
     """Run the comparison and write ``compare.md``, ``compare.csv``, ``compare.json`` and the figures.
 
     Parameters
@@ -227,11 +230,10 @@ def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=No
 
     Returns
     -------
-    summary : dict
-        ``rows`` (the table), ``conclusions``, ``options``, ``optima``, ``designs``,
-        ``seconds`` (computation), ``files``; ``json`` (what ``--json`` prints).
-    text : str
-        The table of the nominal plants, the conclusions and the files.
+    JobResult
+        ``summary``: ``rows`` (the table), ``conclusions``, ``options``, ``optima``, ``designs``,
+        ``seconds`` (computation), ``files``; ``text``: the table of the nominal plants, the
+        conclusions and the files; ``json``: what ``--json`` prints.
 
     Examples
     --------
@@ -247,6 +249,6 @@ def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=No
                    light_b1=light_b1, perturbations=perturbations, dt=dt, t_end=t_end, own_optimum=own_optimum,
                    progress=progress)
     t0 = time.perf_counter()
-    summary, text = write_outputs(comp, Path(out), figures=figures)
-    summary["output_seconds"] = time.perf_counter() - t0
-    return summary, text
+    result = write_outputs(comp, Path(out), figures=figures)
+    result.summary["output_seconds"] = time.perf_counter() - t0
+    return result

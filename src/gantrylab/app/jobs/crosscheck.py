@@ -6,6 +6,8 @@ Like the jobs in :mod:`gantrylab.app.jobs.paper`, :func:`run_crosscheck` returns
 
 from __future__ import annotations
 
+from gantrylab.app.result import JobResult
+
 import math
 from pathlib import Path
 from typing import Any
@@ -74,7 +76,7 @@ def run_crosscheck(
     *,
     t_end: float = 10.0,
     figures: bool = True,
-) -> tuple[dict[str, Any], str]:
+) -> JobResult:
     """Cross-check the crane against MuJoCo: runs, figures, CSV, JSON.
 
     For each run, MuJoCo's RK4 at step ``h = timestep`` and at ``h/2`` is
@@ -105,13 +107,12 @@ def run_crosscheck(
 
     Returns
     -------
-    summary : dict
-        ``runs`` (per run: ``max_abs_theta_diff``, ``max_abs_x_diff``,
+    JobResult
+        ``summary``: ``runs`` (per run: ``max_abs_theta_diff``, ``max_abs_x_diff``,
         ``rms_theta_diff``, ``rms_x_diff``, ``timestep``, ``convergence_ratio``,
-        ``passed``, ...), ``tolerance``, ``passed``, ``files`` and
-        ``exit_code`` (1 if any run is worse than the tolerance, else 0).
-    text : str
-        A table for the terminal.
+        ``passed``, ...), ``tolerance``, ``passed``, ``files`` and ``exit_code``;
+        ``text``: a table for the terminal; ``exit_code``: 1 if any run is worse
+        than the tolerance, else 0.
 
     Raises
     ------
@@ -179,7 +180,7 @@ def run_crosscheck(
     summary["files"] = [str(p) for p in files]
     write_json(json_path, summary)
     text = _text(summary)
-    return summary, text
+    return JobResult(summary, text, exit_code=summary["exit_code"])
 
 
 def _text(summary: dict[str, Any]) -> str:

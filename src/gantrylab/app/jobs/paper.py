@@ -1,11 +1,13 @@
 """The jobs behind the CLI commands: compose the public API and write files.
 
-Each ``run_*`` function returns ``(summary, text)``: a JSON-ready dict and the
-text printed to the terminal.  They are importable, so a notebook or the
+Each ``run_*`` function returns a :class:`~gantrylab.app.result.JobResult`: a
+JSON-ready record, the text printed to the terminal and the exit code.  They are importable, so a notebook or the
 report can run the same jobs.
 """
 
 from __future__ import annotations
+
+from gantrylab.app.result import JobResult
 
 import time
 from pathlib import Path
@@ -44,7 +46,7 @@ def run_derive(params: CraneParams, config: str, out: Path, latex: bool = False)
     summary["files"] = _rel(files)
     mismatches = [t for t in d.terms if t.paper is not None and t.match is None]
     summary["paper_numeric_mismatches"] = len(mismatches)
-    return summary, (tex_doc if latex else text)
+    return JobResult(summary, tex_doc if latex else text)
 
 
 def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float = 0.0,
@@ -84,7 +86,7 @@ def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float
                     "agrees if truncated (rounded it would be %.4f)" % x_level if match == "truncated"
                     else "DISAGREES"))
     text += "\nWrote: " + ", ".join(summary["files"])
-    return summary, text
+    return JobResult(summary, text)
 
 
 def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: float = 0.01,
@@ -137,7 +139,7 @@ def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: f
             f"  max |E(t)-E(0)| / ((m1+m2) g l) = {drift:.3e}   ({res.stats['nfev']} rhs evaluations, "
             f"{elapsed:.2f} s)\n"
             "Wrote: " + ", ".join(summary["files"]))
-    return summary, text
+    return JobResult(summary, text)
 
 
 def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float = 30.0,
@@ -218,7 +220,7 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
                          f"omega = {run['omega_measured']:.10f} rad/s, rel. error {run['relative_error']:.1e}, "
                          f"leakage into the other mode {run['leakage']:.1e}")
     lines.append("Wrote: " + ", ".join(summary["files"]))
-    return summary, "\n".join(lines)
+    return JobResult(summary, "\n".join(lines))
 
 
 def run_audit(params: CraneParams, out: Path, markdown: bool = False):
@@ -240,9 +242,8 @@ def run_audit(params: CraneParams, out: Path, markdown: bool = False):
              write_text(out / "audit.md", report.markdown() + "\n"),
              write_json(out / "audit.json", items)]
     summary = {"items": items, "counts": report.counts(), "files": _rel(files), "parameters": "paper (Table 1)"}
-    summary["json"] = items  # `gantrylab audit --json` prints the list of items
     text = note + (report.markdown() if markdown else report.text())
-    return summary, text + "\nWrote: " + ", ".join(summary["files"])
+    return JobResult(summary, text + "\nWrote: " + ", ".join(summary["files"]), json=items)
 
 
 # ----------------------------------------------------------------------------- Section 5
@@ -277,7 +278,7 @@ def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: 
     text = (f"Open loop ({note}), 0-{t_end:g} s:\n"
             f"  max |theta| = {summary['max_abs_theta_rad']:.6f} rad; final x = {fs['x']:.6f} m, "
             f"x_dot = {fs['x_dot']:.3e} m/s\nWrote: " + ", ".join(summary["files"]))
-    return summary, text
+    return JobResult(summary, text)
 
 
 ENGINES = ("scipy", "fast")
@@ -356,7 +357,7 @@ def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | 
             f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
             f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
             f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"]))
-    return summary, text
+    return JobResult(summary, text)
 
 
 def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t_end: float | None = None):
@@ -454,15 +455,20 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
             f"max |x - d| after T = {lr['max_abs_x_minus_d_after_T_m']:.4g} m, x(end) = {lr['x_final_m']:.4g} m, "
             f"max |theta| = {lr['max_abs_theta_rad']:.4g} rad, max |F| = {lr['max_abs_F_N']:.4g} N\n"
             "Wrote: " + ", ".join(summary["files"]))
-    return summary, text
+    return JobResult(summary, text)
 
 
 def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: float = 2.0,
              install: bool = False, progress: bool = True):
-    """Tune the two-PID gains; write ``tuned_gains.toml`` (and install it as the preset)."""
+    """Tune the two-PID gains; write ``tuned_gains.toml`` in ``out``.
+
+    With ``install``, the gains are also saved as ``gains/tuned.toml`` in the user's
+    configuration folder (:func:`gantrylab.app.config.config_dir`); they are used
+    with ``--gains PATH``.  The package's own ``tuned`` preset is never changed.
+    """
     import sys
 
-    from gantrylab.control.law import _TUNED_FILE
+    from gantrylab.app.config import config_dir
     from gantrylab.studies.tuning import TuningSpec, tune
     from gantrylab.errors import OptionError
 
@@ -478,7 +484,7 @@ def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: fl
     res = tune(model, spec, maxiter=maxiter, progress=report)
     files = [write_text(out / "tuned_gains.toml", res.toml())]
     if install:
-        files.append(write_text(_TUNED_FILE, res.toml()))
+        files.append(write_text(config_dir() / "gains" / "tuned.toml", res.toml()))
     ev = res.evaluation
     summary = {"gains": res.gains.as_dict(), "cost": res.cost, "feasible": ev["feasible"],
                "violations": ev["violations"], "max_real_part": ev["max_real_part"],
@@ -495,4 +501,4 @@ def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: fl
                      f"max |F| {r['max_force_N']:.3f} N")
     lines.append("Wrote: " + ", ".join(summary["files"]))
     summary["exit_code"] = 0 if ev["feasible"] else 1
-    return summary, "\n".join(lines)
+    return JobResult(summary, "\n".join(lines), exit_code=summary["exit_code"])

@@ -10,6 +10,8 @@ made in ``<out>.failed`` for inspection.
 
 from __future__ import annotations
 
+from gantrylab.app.result import JobResult
+
 import concurrent.futures as cf
 import multiprocessing
 import os
@@ -157,7 +159,7 @@ def _relative(obj, build: Path):
 
 def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
                   progress: Callable[[str], None] | None = None, workers: int = 2,
-                  tuned_gains=None, stages: tuple[Stage, ...] | None = None) -> tuple[dict, str]:
+                  tuned_gains=None, stages: tuple[Stage, ...] | None = None) -> JobResult:
     """Regenerate the paper: every stage, then ``report.html``, ``report.md`` and ``summary.json``.
 
     Parameters
@@ -180,12 +182,12 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
 
     Returns
     -------
-    summary : dict
-        ``exit_code`` (0, or 1 if a stage failed or a check failed), ``findings``
-        (the main numbers), ``stages`` (per stage: ``ok``, ``seconds``, its
-        summary or ``error``), ``files``, ``seconds``, ``out``.
-    text : str
-        The final summary for the terminal.
+    JobResult
+        ``summary`` (written as ``summary.json``): ``exit_code`` (0, or 1 if a
+        stage failed or a check failed), ``findings`` (the main numbers),
+        ``stages`` (per stage: ``ok``, ``seconds``, its summary or ``error``),
+        ``files``, ``seconds``, ``out``; ``text``: the final summary for the
+        terminal; ``exit_code``; ``json``: the shorter record ``--json`` prints.
 
     Raises
     ------
@@ -258,12 +260,12 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
         os.replace(build, failed_dir)
         where = failed_dir
     summary["written_to"] = str(where)
-    summary["json"] = {"exit_code": summary["exit_code"], "out": str(where), "seconds": summary["seconds"],
+    printed = {"exit_code": summary["exit_code"], "out": str(where), "seconds": summary["seconds"],
                        "findings": {k: v for k, v in summary["findings"].items() if k != "lines"},
                        "stage_seconds": {k: v["seconds"] for k, v in summary["stages"].items()},
                        "failed": summary["failed"], "checks_failed": summary["checks_failed"],
                        "files": len(summary["files"])}
-    return summary, _text(summary, where)
+    return JobResult(summary, _text(summary, where), exit_code=summary["exit_code"], json=printed)
 
 
 def _text(summary: dict, where: Path) -> str:

@@ -59,25 +59,19 @@ class Stage:
     cost: float = 1.0
 
 
-def _clean(summary: dict) -> dict:
-    summary = dict(summary)
-    summary.pop("json", None)
-    return summary
-
-
 # --------------------------------------------------------------------------- the jobs
 def derivation(ctx: StageContext, deps: dict) -> dict:
     """Section 2: energies, Lagrangian, Euler-Lagrange equations; numeric terms vs eqs. (19)-(20)."""
     from gantrylab.app.jobs.paper import run_derive
 
-    return _clean(run_derive(ctx.params, "free", ctx.root / "derivation")[0])
+    return run_derive(ctx.params, "free", ctx.root / "derivation").summary
 
 
 def derivation_forced(ctx: StageContext, deps: dict) -> dict:
     """Section 5: the equations with friction and force (eqs. 45-47)."""
     from gantrylab.app.jobs.paper import run_derive
 
-    return _clean(run_derive(ctx.params, "forced", ctx.root / "derivation_forced")[0])
+    return run_derive(ctx.params, "forced", ctx.root / "derivation_forced").summary
 
 
 def equations(ctx: StageContext, deps: dict) -> dict:
@@ -96,42 +90,42 @@ def energy(ctx: StageContext, deps: dict) -> dict:
     """Section 3: potential-energy surface and contours (Figs. 3, 4), x(0) on the level 0."""
     from gantrylab.app.jobs.paper import run_energy
 
-    return _clean(run_energy(ctx.params, ctx.root / "energy")[0])
+    return run_energy(ctx.params, ctx.root / "energy").summary
 
 
 def free_response(ctx: StageContext, deps: dict) -> dict:
     """Section 3: the free response from Table 2 (Figs. 5, 6)."""
     from gantrylab.app.jobs.paper import run_simulate_free
 
-    return _clean(run_simulate_free(ctx.params, ctx.root / "free")[0])
+    return run_simulate_free(ctx.params, ctx.root / "free").summary
 
 
 def modes(ctx: StageContext, deps: dict) -> dict:
     """Section 4: natural frequencies, mode shapes, normal coordinates, nonlinear check."""
     from gantrylab.app.jobs.paper import run_modes
 
-    return _clean(run_modes(ctx.params, ctx.root / "modes")[0])
+    return run_modes(ctx.params, ctx.root / "modes").summary
 
 
 def audit(ctx: StageContext, deps: dict) -> dict:
     """Every printed formula of the paper against the derivation."""
     from gantrylab.app.jobs.paper import run_audit
 
-    return _clean(run_audit(ctx.params, ctx.root / "audit")[0])
+    return run_audit(ctx.params, ctx.root / "audit").summary
 
 
 def open_loop(ctx: StageContext, deps: dict) -> dict:
     """Section 5: F = 0.1 N for 2 s (Figs. 9, 10)."""
     from gantrylab.app.jobs.paper import run_open_loop
 
-    return _clean(run_open_loop(ctx.params, ctx.root / "open_loop")[0])
+    return run_open_loop(ctx.params, ctx.root / "open_loop").summary
 
 
 def _closed(ctx: StageContext, name: str) -> dict:
     from gantrylab.app.jobs.paper import run_closed_loop
     from gantrylab.control.path import TanhPath
 
-    return _clean(run_closed_loop(ctx.params, ctx.root / f"closed_loop_{name}", ctx.gain(name), TanhPath())[0])
+    return run_closed_loop(ctx.params, ctx.root / f"closed_loop_{name}", ctx.gain(name), TanhPath()).summary
 
 
 def closed_loop_paper(ctx: StageContext, deps: dict) -> dict:
@@ -147,7 +141,7 @@ def closed_loop_tuned(ctx: StageContext, deps: dict) -> dict:
 def _stability(ctx: StageContext, name: str) -> dict:
     from gantrylab.app.jobs.paper import run_stability
 
-    return _clean(run_stability(ctx.params, ctx.root / f"stability_{name}", ctx.gain(name))[0])
+    return run_stability(ctx.params, ctx.root / f"stability_{name}", ctx.gain(name)).summary
 
 
 def stability_paper(ctx: StageContext, deps: dict) -> dict:
@@ -163,7 +157,7 @@ def stability_tuned(ctx: StageContext, deps: dict) -> dict:
 def _crosscheck(ctx: StageContext, run: str, controller=None) -> dict:
     from gantrylab.app.jobs.crosscheck import run_crosscheck
 
-    return _clean(run_crosscheck(ctx.params, ctx.root / "crosscheck" / run, run=run, controller=controller)[0])
+    return run_crosscheck(ctx.params, ctx.root / "crosscheck" / run, run=run, controller=controller).summary
 
 
 def crosscheck_free(ctx: StageContext, deps: dict) -> dict:
@@ -285,7 +279,7 @@ def beyond_the_paper(ctx: StageContext, deps: dict) -> dict:
     """Beyond the paper (issue 8): every controller on the 0.5 m move, both cranes, nominal and rope +-20 %."""
     from gantrylab.app.jobs.compare import run_compare
 
-    summary = _clean(run_compare(ctx.params, ctx.root / "compare", **COMPARE_SUBSET)[0])
+    summary = run_compare(ctx.params, ctx.root / "compare", **COMPARE_SUBSET).summary
     summary["subset"] = {k: (list(map(list, v)) if k == "perturbations" else (list(v) if isinstance(v, tuple) else v))
                          for k, v in COMPARE_SUBSET.items()}
     return summary
