@@ -307,7 +307,7 @@ def test_a_feedback_design_is_silent_on_the_nominal_plant():
 def test_no_fastest_claim_without_the_time_optimal_move(tmp_path):
     """Without the time-optimal controller in the run, the 'fastest' conclusion is not made up."""
     from gantrylab import CraneParams
-    from gantrylab.studies.compare import run_compare
+    from gantrylab.app.jobs.compare import run_compare
 
     summary, text = run_compare(CraneParams.preset("paper"), tmp_path, distances=(0.2,), controllers=["flatness"],
                                 cranes=("paper",), perturbations=(), own_optimum=False, figures=False)

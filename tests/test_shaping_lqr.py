@@ -74,10 +74,11 @@ def test_lqr_tracks_the_path(forced_model):
 
 def test_time_optimal_move_verified_on_the_nonlinear_crane(forced_model):
     from gantrylab.control.optimal import time_optimal_move
+    from gantrylab.sim.verify import verify_move
 
     moves = {d: time_optimal_move(forced_model, d) for d in (0.2, 0.5)}
     for d, mv in moves.items():
-        v = mv.verification
+        v = verify_move(forced_model, mv)
         assert mv.solver["status"] == "Solve_Succeeded"
         assert abs(v["position_error_at_T_m"]) < 1e-3 and v["max_position_error_after_T_m"] < 1e-3
         assert v["residual_sway_deg"] < 0.05

@@ -241,4 +241,4 @@ def folder_entries(out: Path) -> list[str]:
         return []
     if not out.is_dir():
         raise OutputError(f"--out {str(out)!r} is a file, not a folder")
-    return sorted(p.name for p in out.iterdir() if p.name != ".lock" and not _TMP.match(p.name))
+    return sorted(p.name for p in out.iterdir() if p.name != ".lock" and not TEMP_NAME.match(p.name))
