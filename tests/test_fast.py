@@ -319,13 +319,27 @@ def test_simulate_one_is_the_simulate_result():
 
 
 def test_cli_closed_loop_engine_fast(tmp_path):
+    """The command's two engines agree to the scipy engine's own error (against a reference at rtol 1e-13).
+
+    On the paper's unstable 14 s loop the scipy engine's error (rtol 1e-10) in theta' is about 1e-8; the
+    kernel runs a decade tighter, so its error is far smaller and the difference is the scipy engine's error.
+    """
     from gantrylab.app.cli import main
+    from gantrylab.app.jobs.paper import CLOSED_LOOP_COLUMNS
 
     assert main(["simulate", "closed-loop", "--engine", "fast", "--t-end", "14", "--out", str(tmp_path / "f")]) == 0
     assert main(["simulate", "closed-loop", "--t-end", "14", "--out", str(tmp_path / "s")]) == 0
     a = np.loadtxt(tmp_path / "f" / "closed_loop.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "s" / "closed_loop.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape and np.abs(a - b).max() < 1e-8
+    model = crane_model(PAPER, "forced")
+    ref = simulate(model, (0.0, 14.0), model.state(), controller=TwoLoopPID(model, gains_preset("paper"), PATH),
+                   dt=0.01, rtol=1e-13, atol=1e-15)
+    cols = ["t"] + list(CLOSED_LOOP_COLUMNS)
+    r = np.column_stack([ref[c] for c in cols])
+    assert a.shape == b.shape == r.shape
+    err_fast, err_scipy = np.abs(a - r).max(axis=0), np.abs(b - r).max(axis=0)
+    assert err_fast.max() < 1e-9, dict(zip(cols, err_fast))
+    assert np.all(err_fast <= err_scipy + 1e-12), dict(zip(cols, zip(err_fast, err_scipy)))
 
 
 def test_progress_is_reported_per_chunk(capsys):
