@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
@@ -20,8 +22,18 @@ def draw_crane(ax, params, theta: float, x: float, color="C0", alpha=1.0, lw=2.0
     ax.plot([x], [0.0], "o", color="k", ms=3, alpha=alpha)
 
 
-def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35) -> Figure:
-    """Both mode shapes drawn on the crane at their two extremes (amplitude exaggerated).
+def _unit_tex(unit: str) -> str:
+    """``kg^-1/2 m^-1`` -> mathtext with the exponents raised."""
+    return re.sub(r"\^(\S+)", lambda m: f"$^{{{m.group(1)}}}$", unit)
+
+
+def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35, *,
+                     shape_units: tuple[str, str] = ("kg^-1/2 m^-1", "kg^-1/2")) -> Figure:
+    r"""Both mode shapes drawn on the crane at their two extremes (amplitude exaggerated).
+
+    Each panel gives the mass-normalised shape :math:`a_k` (:math:`a_k^T\mathbf{T}a_k = 1`, so its
+    components are not an angle and a length: :math:`\eta = A\xi` with :math:`\xi` in kg^1/2 m)
+    and the ratio x/θ [m/rad], which is what the drawing shows.
 
     Parameters
     ----------
@@ -31,8 +43,10 @@ def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35) -> Figure:
         For the geometry.
     theta_amplitude : float
         Angle of the drawn extremes [rad] (the motion is linear; the scale is arbitrary).
+    shape_units : (str, str)
+        Units of the θ and x components of the mass-normalised shapes, as written.
     """
-    fig = Figure(figsize=(10, 4.6), layout="constrained")
+    fig = Figure(figsize=(10, 5.6), layout="constrained")
     axes = fig.subplots(1, 2, sharey=True)
     for k, ax in enumerate(axes):
         a = modes.A[:, k]
@@ -46,10 +60,12 @@ def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35) -> Figure:
         phase = "in phase" if ratio > 0 else "in anti-phase"
         ax.set_title(f"mode {k + 1}: $\\omega_{k + 1}$ = {modes.omega[k]:.4f} rad/s, "
                      f"f = {modes.frequency_hz[k]:.4f} Hz, T = {modes.period_s[k]:.4f} s", fontsize=10)
-        ax.text(0.02, 0.03, f"shape $a_{k + 1}$ = ({a[0]:.4g} rad, {a[1]:.4g} m)\n"
+        ax.text(0.0, -0.16, f"mass-normalised shape $a_{k + 1}$ ($a^T\\mathbf{{T}}a = 1$):\n"
+                f"$a_\\theta$ = {a[0]:.4g} {_unit_tex(shape_units[0])}, $a_x$ = {a[1]:.4g} "
+                f"{_unit_tex(shape_units[1])}\n"
                 f"x/$\\theta$ = {ratio:+.5f} m/rad: cart and pendulum {phase}\n"
                 f"drawn at $\\theta$ = $\\pm${theta_amplitude:g} rad (blue/red), rest in grey",
-                transform=ax.transAxes, fontsize=8, va="bottom")
+                transform=ax.transAxes, fontsize=8, va="top")
         ax.set_xlim(-span, span)
         ax.set_ylim(-params.l - 0.1, 0.06)
         ax.set_aspect("equal")
@@ -60,7 +76,7 @@ def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35) -> Figure:
     return fig
 
 
-def modal_decomposition_plot(runs, modes, t_max: float | None = None) -> Figure:
+def modal_decomposition_plot(runs, modes, t_max: float | None = None, *, xi_unit: str = "kg^1/2 m") -> Figure:
     r"""Free responses and their normal coordinates :math:`\xi = A^T T \eta`.
 
     Parameters
@@ -71,6 +87,8 @@ def modal_decomposition_plot(runs, modes, t_max: float | None = None) -> Figure:
         For the projection.
     t_max : float, optional
         Right end of the time axis [s].
+    xi_unit : str, default "kg^1/2 m"
+        Unit of the normal coordinates, as written.
     """
     from gantrylab.model.modes import normal_coordinates
 
@@ -89,7 +107,7 @@ def modal_decomposition_plot(runs, modes, t_max: float | None = None) -> Figure:
         for k in range(2):
             a = axes[k + 1, j]
             a.plot(res.t, xi[k], color=f"C{k + 2}", lw=1)
-            a.set_ylabel(fr"$\xi_{k + 1}$ [kg$^{{1/2}}$ m]")
+            a.set_ylabel(fr"$\xi_{k + 1}$ [{_unit_tex(xi_unit)}]")
             a.text(0.99, 0.95, fr"mode {k + 1}, $\omega_{k + 1}$ = {modes.omega[k]:.3f} rad/s",
                    transform=a.transAxes, ha="right", va="top", fontsize=8,
                    bbox=dict(fc="white", ec="none", alpha=0.8))

@@ -16,13 +16,14 @@ from typing import Callable
 import numpy as np
 
 from gantrylab.errors import OptionError
-from gantrylab.io import table_text, write_json, write_text
+from gantrylab.io import table_text, write_json, write_table, write_text
 from gantrylab.params import CraneParams
 from gantrylab.studies.compare.controllers import REGISTRY
 from gantrylab.studies.compare.run import CRANE_CHOICES, compare
 from gantrylab.studies.compare.scenarios import (CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS)
 
-__all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table"]
+__all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table",
+           "write_traces_csv", "write_robustness_csv"]
 
 #: CSV columns: (row key, header with unit).
 CSV_COLUMNS = [
@@ -108,6 +109,72 @@ def _csv_text(rows: list[dict]) -> str:
 
 
 # ------------------------------------------------------------------------------------------ figures
+def write_traces_csv(path: Path, comp, crane: str, d: float) -> Path:
+    """The signals of the overlay figure as CSV: every nominal run of one crane and distance, one row per sample.
+
+    Columns ``controller, t [s], x [m], theta [rad], F [N]``; each controller on its own time grid
+    (a sampled controller's trace is on its sampling grid), over the whole run.
+
+    Parameters
+    ----------
+    path : Path
+        Target file (beside the figure, same stem).
+    comp : Comparison
+        With the traces of the nominal runs.
+    crane : str
+        The crane's key.
+    d : float
+        Distance [m].
+    """
+    rows = []
+    for name in comp.options["controllers"]:
+        r = comp.get(crane, d, "nominal", name)
+        if r is None or r.status != "ok" or r.trace is None:
+            continue
+        tr = r.trace
+        rows += [[name, t, x, th, f] for t, x, th, f in zip(np.asarray(tr["t"]).tolist(), np.asarray(tr["x"]).tolist(),
+                                                           np.asarray(tr["theta"]).tolist(), np.asarray(tr["F"]).tolist())]
+    return write_table(path, ["controller", "t [s]", "x [m]", "theta [rad]", "F [N]"], rows)
+
+
+def write_robustness_csv(path: Path, comp, crane: str, d: float) -> Path:
+    """The points of the robustness figure as CSV: residual sway and move time / T* per controller and plant.
+
+    Columns ``controller, parameter, factor, residual sway [deg], move time / T*, T* of``; the
+    residual sway is the metric itself (the figure floors it at 1e-6° for its log axis), the ratio
+    is empty where the move did not arrive.
+
+    Parameters
+    ----------
+    path : Path
+        Target file (beside the figure, same stem).
+    comp : Comparison
+        The comparison.
+    crane : str
+        The crane's key.
+    d : float
+        Distance [m].
+    """
+    rows = []
+    params = list(dict.fromkeys(p for p, _ in comp.options["perturbations"]))
+    for name in comp.options["controllers"]:
+        nom = comp.get(crane, d, "nominal", name)
+        if nom is None or nom.status != "ok":
+            continue
+        for par in params:
+            for f in sorted({1.0} | {f for p, f in comp.options["perturbations"] if p == par}):
+                r = comp.get(crane, d, "nominal" if f == 1.0 else f"{par} x{f:g}", name)
+                if r is None or r.status != "ok":
+                    rows.append([name, par, f, None, None, None])
+                    continue
+                own = r.metrics["ratio_own"] is not None
+                v = r.metrics["ratio_own"] if own else r.metrics["ratio_nominal"]
+                rows.append([name, par, f, r.metrics["residual_sway_deg"], v if math.isfinite(v) else None,
+                             "own plant" if own else "nominal plant"])
+    return write_table(path, ["controller", "parameter", "factor", "residual sway [deg]", "move time / T*",
+                              "T* of"], rows)
+
+
 def _conclusion_text(comp) -> list[str]:
     return list(comp.conclusions.get("lines", []))
 
@@ -135,9 +202,11 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
                        for r in comp.runs):
                     stem = out / f"overlay_{crane}_d{d:g}"
                     files += save_figure(overlay_plot(comp, crane, d, **names), stem)
+                    files.append(write_traces_csv(Path(f"{stem}.csv"), comp, crane, d))
                     figs["overlay"].append(f"{stem}")
                 stem = out / f"robustness_{crane}_d{d:g}"
                 files += save_figure(robustness_plot(comp, crane, d, **names), stem)
+                files.append(write_robustness_csv(Path(f"{stem}.csv"), comp, crane, d))
                 figs["robustness"].append(f"{stem}")
     md = [f"# Controller comparison (gantrylab compare)\n",
           f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "

@@ -14,14 +14,14 @@ import numpy as np
 
 from gantrylab.model import paper
 from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
-from gantrylab.io import write_json, write_text
+from gantrylab.io import write_csv, write_json, write_table, write_text
 from gantrylab.model.derivation import derive
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
 
 __all__ = ["run_derive", "run_energy", "run_simulate_free", "run_modes", "run_audit",
-           "modal_check"]
+           "modal_check", "write_energy_csv", "write_modes_csv", "write_eigenvalues_csv", "write_gains_csv"]
 
 #: The paper's initial condition for the free response (Table 2): x(0) = 0.0624 m.
 PAPER_X0 = float(paper.INITIAL_X)
@@ -29,6 +29,25 @@ PAPER_X0 = float(paper.INITIAL_X)
 
 def _rel(paths) -> list[str]:
     return [str(p) for p in paths]
+
+
+def _unit_text(unit: str) -> str:
+    """A unit of :data:`gantrylab.params.FIELDS` as written in a figure: ``N*m*s/rad`` -> ``N·m·s/rad``."""
+    return unit.replace("*", "·")
+
+
+def write_energy_csv(path: Path, surface) -> Path:
+    """The potential-energy grid as CSV, one row per grid point: ``theta [rad], x [m], U [J]``.
+
+    Parameters
+    ----------
+    path : Path
+        Target file.
+    surface : EnergySurface
+        ``U[i, j]`` at ``(theta[j], x[i])``; rows run over theta fastest.
+    """
+    TH, X = np.meshgrid(surface.theta, surface.x)
+    return write_csv(path, ["theta [rad]", "x [m]", "U [J]"], [TH.ravel(), X.ravel(), surface.U.ravel()])
 
 
 def run_derive(params: CraneParams, config: str, out: Path, latex: bool = False):
@@ -58,9 +77,12 @@ def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float
     root = level_x_expression()[1]
     files = []
     files += save_figure(energy_surface_plot(surf), out / "energy_surface")
+    files.append(write_energy_csv(out / "energy_surface.csv", surf))
     files += save_figure(energy_contour_plot(surf, mark=(theta, x_level),
-                                             title="Potential-energy contours (paper Fig. 4)"),
+                                             title="Potential-energy contours (paper Fig. 4)",
+                                             mark_label=f"initial condition on the level {level:g} J"),
                          out / "energy_contours")
+    files.append(write_energy_csv(out / "energy_contours.csv", surf))
     match = paper.printed_match(x_level, paper.INITIAL_X) if (level == 0.0 and theta == 0.0) else None
     summary = {
         "levels_J": list(levels),
@@ -175,6 +197,40 @@ def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float
             "t_end_s": t_end, "dt_s": dt, "runs": out}
 
 
+#: Units of the mass-normalised mode shapes (A^T T A = I) and of the normal coordinates, as written.
+MODE_UNITS = {"a_theta": "kg^-1/2 m^-1", "a_x": "kg^-1/2", "xi": "kg^1/2 m"}
+
+
+def write_modes_csv(path: Path, modes) -> Path:
+    """Frequencies and mass-normalised mode shapes as CSV, one row per mode (units in the header).
+
+    Parameters
+    ----------
+    path : Path
+        Target file.
+    modes : Modes
+        From :func:`gantrylab.model.modes.normal_modes`.
+    """
+    A = modes.A
+    rows = [[k + 1, modes.omega[k], modes.frequency_hz[k], modes.period_s[k], A[0, k], A[1, k],
+             A[1, k] / A[0, k] if A[0, k] else None] for k in range(A.shape[1])]
+    return write_table(path, ["mode", "omega [rad/s]", "f [Hz]", "T [s]", f"a_theta [{MODE_UNITS['a_theta']}]",
+                              f"a_x [{MODE_UNITS['a_x']}]", "x/theta [m/rad]"], rows)
+
+
+def _write_decomposition_csv(path: Path, runs, modes) -> Path:
+    """The free responses and their normal coordinates, one row per run and sample."""
+    from gantrylab.model.modes import normal_coordinates
+
+    rows = []
+    for title, res in runs:
+        xi = normal_coordinates(modes, np.array([res["theta"], res["x"]]))
+        rows += [[title, t, th, x, a, b] for t, th, x, a, b in zip(res.t.tolist(), res["theta"].tolist(),
+                                                                   res["x"].tolist(), xi[0].tolist(), xi[1].tolist())]
+    u = MODE_UNITS["xi"]
+    return write_table(path, ["run", "t [s]", "theta [rad]", "x [m]", f"xi1 [{u}]", f"xi2 [{u}]"], rows)
+
+
 def run_modes(params: CraneParams, out: Path, check: bool = True):
     """Natural frequencies, modes, figures, and the nonlinear check."""
     from gantrylab.model.modes import closed_form_omega, normal_modes
@@ -191,13 +247,15 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
                                                           / np.maximum(modes.omega, 1e-300)))
     summary["AtTA_minus_I_max"] = e1
     summary["AtUA_minus_diag_max"] = e2
-    files = save_figure(mode_shapes_plot(modes, params), out / "mode_shapes")
+    files = save_figure(mode_shapes_plot(modes, params, shape_units=(MODE_UNITS["a_theta"], MODE_UNITS["a_x"])),
+                        out / "mode_shapes")
+    files.append(write_modes_csv(out / "mode_shapes.csv", modes))
     small = simulate(model, (0.0, 10.0), model.state(x=1e-3), dt=0.002)
     large = simulate(model, (0.0, 10.0), model.state(x=PAPER_X0), dt=0.002)
-    files += save_figure(modal_decomposition_plot(
-        [("small amplitude: x(0) = 1 mm (linear regime)", small),
-         (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large)], modes),
-        out / "modal_decomposition")
+    runs = [("small amplitude: x(0) = 1 mm (linear regime)", small),
+            (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large)]
+    files += save_figure(modal_decomposition_plot(runs, modes, xi_unit=MODE_UNITS["xi"]), out / "modal_decomposition")
+    files.append(_write_decomposition_csv(out / "modal_decomposition.csv", runs, modes))
     if check:
         summary["nonlinear_check"] = modal_check(params)
     files.append(write_json(out / "modes.json", summary))
@@ -263,7 +321,10 @@ def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: 
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
     res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
     files = [res.to_csv(out / "open_loop.csv")]
-    note = f"F = {force:g} N for {duration:g} s, then 0; b1 = {params.b1:g}, b2 = {params.b2:g}"
+    from gantrylab.params import FIELDS
+
+    note = (f"F = {force:g} N for {duration:g} s, then 0; b1 = {params.b1:g} {_unit_text(FIELDS['b1'].unit)} "
+            f"(pivot), b2 = {params.b2:g} {_unit_text(FIELDS['b2'].unit)} (cart)")
     files += save_figure(response_plot(res, "theta", title=f"Open loop: $\\theta(t)$ (paper Fig. 9)\n{note}"),
                          out / "open_loop_theta")
     files += save_figure(response_plot(res, "x", title=f"Open loop: $x(t)$ (paper Fig. 10)\n{note}"),
@@ -308,6 +369,9 @@ def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None
     return model, res
 
 
+#: Units the closed-loop figures show the sway in (the CSV and the JSON stay in rad).
+SWAY_UNITS = {"theta": "deg", "theta_dot": "deg/s"}
+
 CLOSED_LOOP_COLUMNS = ("theta", "theta_dot", "x", "x_dot", "energy", "x_ref", "x_ref_dot", "theta_ref",
                        "theta_ref_dot", "F")
 
@@ -335,18 +399,27 @@ def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | 
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"
     files = [write_closed_loop_csv(res, out / f"{stem}.csv")]
+    m = metrics
+    limits = {"F": gains.limit} if gains.limit else None
     files += save_figure(tracking_plot(res, [("theta", "theta_ref"), ("theta_dot", "theta_ref_dot")],
-                                       r"Closed loop: $\theta$ and $\dot\theta$ (paper Fig. 12)", note),
+                                       r"Closed loop: $\theta$ and $\dot\theta$ (paper Fig. 12)",
+                                       f"{note}\nmax sway {m['max_sway_deg']:.3g}°, residual sway "
+                                       f"{m['residual_sway_deg']:.2g}°; max |F| {m['max_force_N']:.3g} N",
+                                       errors=[("theta", "theta_ref")], signals=["F"], units=SWAY_UNITS,
+                                       limits=limits),
                          out / f"{stem}_theta")
     files += save_figure(tracking_plot(res, [("x", "x_ref"), ("x_dot", "x_ref_dot")],
-                                       r"Closed loop: $x$ and $\dot x$ (paper Fig. 13)", note),
+                                       r"Closed loop: $x$ and $\dot x$ (paper Fig. 13)",
+                                       f"{note}\ntracking error x − x*: RMS {m['rms_tracking_error_m'] * 1e3:.3g} mm, "
+                                       f"max {m['max_tracking_error_m'] * 1e3:.3g} mm; max |F| {m['max_force_N']:.3g} N",
+                                       errors=[("x", "x_ref")], signals=["F"], error_units={"x": "mm"},
+                                       limits=limits),
                          out / f"{stem}_x")
     summary = {"run": "closed-loop", "gains": gains.as_dict(), "path": metrics["path"], "t_end_s": float(res.t[-1]),
                "metrics": metrics, "stable": st.stable, "max_real_part": st.max_real_part,
                "final_state": res.final_state, "solver": res.stats}
     files.append(write_json(out / f"{stem}.json", summary))
     summary["files"] = _rel(files)
-    m = metrics
     text = (f"Closed loop, {gains.describe()}\n  {note}, 0-{res.t[-1]:g} s\n"
             f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
             f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
@@ -396,6 +469,44 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
     return st.slowest_rate, decay_rate(model_res.t, p)
 
 
+def write_eigenvalues_csv(path: Path, report) -> Path:
+    """The closed-loop eigenvalues as CSV: ``kind`` (physical or structural), real and imaginary parts.
+
+    Parameters
+    ----------
+    path : Path
+        Target file.
+    report : StabilityReport
+        From :func:`gantrylab.studies.stability.stability`.
+    """
+    rows = [[kind, float(z.real), float(z.imag)] for kind, ev in (("physical", report.physical),
+                                                                   ("structural", report.structural))
+            for z in np.asarray(ev, dtype=complex)]
+    return write_table(path, ["kind", "re [1/s]", "im [rad/s]"], rows)
+
+
+#: Units of the PID gains of each loop (F in N; the x loop acts on an error in m, the theta loop in rad).
+GAIN_UNITS = {"x": {"kp": "N/m", "ki": "N/(m*s)", "kd": "N*s/m", "Tf": "s"},
+              "theta": {"kp": "N/rad", "ki": "N/(rad*s)", "kd": "N*s/rad", "Tf": "s"}}
+
+
+def write_gains_csv(path: Path, gains) -> Path:
+    """The gains the block diagram shows, as CSV: ``loop, term, value, unit`` (and the force limit, Ts).
+
+    Parameters
+    ----------
+    path : Path
+        Target file.
+    gains : TwoLoopGains
+        The two PIDs.
+    """
+    d = gains.as_dict()
+    rows = [[loop, term, d[loop][term], GAIN_UNITS[loop][term]] for loop in ("x", "theta")
+            for term in ("kp", "ki", "kd", "Tf")]
+    rows += [["F", "limit", d["limit"], "N"], ["loop", "Ts", d["Ts"], "s"]]
+    return write_table(path, ["loop", "term", "value", "unit"], rows)
+
+
 def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
     """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
     from gantrylab.studies.stability import stability
@@ -435,12 +546,17 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
                            "x_final_m": float(res["x"][-1]), "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
                            "max_abs_F_N": float(np.max(np.abs(res["F"])))}
     files = save_figure(block_diagram_plot(gains), out / "block_diagram")
+    files.append(write_gains_csv(out / "block_diagram.csv", gains))
     files += save_figure(eigenvalue_plot([st]), out / "eigenvalues")
+    files.append(write_eigenvalues_csv(out / "eigenvalues.csv", st))
     from gantrylab.plotting.control import tracking_plot
 
     files += save_figure(tracking_plot(res, [("x", "x_ref"), ("theta", "theta_ref")],
-                                       f"Long run ({long_run:g} s) with gains '{gains.name}'", path.describe()),
+                                       f"Long run ({long_run:g} s) with gains '{gains.name}'", path.describe(),
+                                       signals=["F"], units=SWAY_UNITS,
+                                       limits={"F": gains.limit} if gains.limit else None),
                          out / "long_run")
+    files.append(write_closed_loop_csv(res, out / "long_run.csv"))
     files.append(write_json(out / "stability.json", summary))
     summary["files"] = _rel(files)
     lr = summary["long_run"]
