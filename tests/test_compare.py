@@ -218,8 +218,21 @@ def test_shapers_do_not_exist_on_the_overdamped_crane():
 def test_output_files_are_well_formed_and_agree(light):
     out, summary, text = light
     for name in ("compare.md", "compare.csv", "compare.json", "overlay_light_d0.5.png", "overlay_light_d0.5.svg",
-                 "robustness_light_d0.5.png", "robustness_light_d0.5.svg"):
+                 "robustness_light_d0.5.png", "robustness_light_d0.5.svg", "overlay_light_d0.5.csv",
+                 "robustness_light_d0.5.csv"):
         assert (out / name).exists() and (out / name).stat().st_size > 200, name
+    with open(out / "overlay_light_d0.5.csv", newline="") as fh:
+        traces = list(csv.DictReader(fh))
+    assert list(traces[0]) == ["controller", "t [s]", "x [m]", "theta [rad]", "F [N]"]
+    drawn = [r for r in summary["rows"] if r["plant"] == "nominal" and r["status"] == "ok"]
+    assert {r["controller"] for r in traces} == {r["controller"] for r in drawn}
+    with open(out / "robustness_light_d0.5.csv", newline="") as fh:
+        points = list(csv.DictReader(fh))
+    assert points
+    for p in (p for p in points if p["residual sway [deg]"]):
+        row = next(r for r in summary["rows"] if r["controller"] == p["controller"] and r["factor"] == float(p["factor"])
+                   and r["parameter"] in (p["parameter"], None))
+        assert float(p["residual sway [deg]"]) == row["residual_sway_deg"]
     data = json.loads((out / "compare.json").read_text(),
                       parse_constant=lambda c: pytest.fail(f"compare.json holds {c}: not strict JSON"))
     with open(out / "compare.csv", newline="") as fh:

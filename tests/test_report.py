@@ -47,6 +47,39 @@ def test_reproduce_completes_with_every_stage(short_rope):
     assert (out / "animation" / "free.gif").exists() and (out / "animation" / "closed_loop.gif").exists()
 
 
+def _csv_of(out: Path, figure: str) -> Path | None:
+    """The CSV beside a figure: ``stem.csv``, or the run's CSV for a figure of one of its signals
+    (``free_theta.png`` beside ``free.csv``, ``open-loop_overlay.png`` beside ``open-loop.csv``)."""
+    stem = out / figure[:-4]
+    for cand in (stem, stem.with_name(stem.name.rsplit("_", 1)[0])):
+        if cand.with_suffix(".csv").exists():
+            return cand.with_suffix(".csv")
+    return None
+
+
+def test_every_figure_has_its_data_beside_it(short_rope):
+    _, out, summary, _, _ = short_rope
+    pngs = [f for f in summary["files"] if f.endswith(".png") and "_frame_" not in f]
+    assert len(pngs) >= 30
+    missing = [f for f in pngs if _csv_of(out, f) is None]
+    assert missing == []
+    headers = {"energy/energy_surface.csv": "theta [rad],x [m],U [J]",
+               "energy/energy_contours.csv": "theta [rad],x [m],U [J]",
+               "modes/modal_decomposition.csv": "run,t [s],theta [rad],x [m],xi1 [kg^1/2 m],xi2 [kg^1/2 m]",
+               "stability_paper/eigenvalues.csv": "kind,re [1/s],im [rad/s]",
+               "stability_tuned/long_run.csv": (out / "closed_loop_tuned" / "closed_loop.csv").read_text()
+               .splitlines()[0],
+               "compare/overlay_light_d0.5.csv": "controller,t [s],x [m],theta [rad],F [N]"}
+    for rel, header in headers.items():
+        assert (out / rel).read_text().splitlines()[0] == header, rel
+        assert rel in summary["files"]
+    # the energy grid is the surface's: every point, U from the model
+    d = np.loadtxt(out / "energy" / "energy_surface.csv", delimiter=",", skiprows=1)
+    e = summary["stages"]["energy"]["grid"]
+    assert d.shape == (e["theta_rad"][2] * e["x_m"][2], 3)
+    assert d[:, 2].min() == pytest.approx(summary["stages"]["energy"]["U_min_J"], rel=1e-15)
+
+
 def test_numbers_follow_the_parameters(short_rope):
     """--set l=0.3: the report's frequencies are those of l = 0.3, not the paper's l = 0.2."""
     params, out, summary, _, _ = short_rope

@@ -117,7 +117,7 @@ class _Scene:
         xs = [full.x] + ([full.x_ref] if full.x_ref is not None else [])
         lo = min(float(np.min(a)) for a in xs) - 0.45 * L - r
         hi = max(float(np.max(a)) for a in xs) + 0.45 * L + r
-        if hi - lo < 3.2 * L:                       # room for the legend and the clock
+        if hi - lo < 3.2 * L:                       # at least 3.2 rod lengths wide
             c = (hi + lo) / 2
             lo, hi = c - 1.6 * L, c + 1.6 * L
         self.params = params
@@ -143,15 +143,16 @@ class _Scene:
         if motion.x_ref is not None:
             self.ref = ax.axvline(0.0, color=COLORS["ref"], lw=1.6, ls="--", label="reference $x^*$")
         (self.trace,) = ax.plot([], [], color=COLORS["sphere"], lw=0.8, alpha=0.5, label="load path")
-        ax.legend(loc="upper center", fontsize=7, ncols=5, framealpha=0.9, handlelength=1.5)
-        self.clock = ax.text(0.01, 0.03, "", transform=ax.transAxes, va="bottom", ha="left", fontsize=8,
-                             family="monospace")
+        # beside the crane, where neither the reference line nor the load passes
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, framealpha=0.9, handlelength=1.5)
         ax.set_title(title + (f"  (played at {speed:g}x)" if speed != 1 else ""), fontsize=9)
         # time traces below
         tx = self.fig.add_subplot(gs[1])
         tx.plot(full.t, full.x, color=COLORS["cart"], lw=1.2, label="x [m]")
         if full.x_ref is not None:
             tx.plot(full.t, full.x_ref, color=COLORS["ref"], lw=1.0, ls="--", label="x* [m]")
+        # the clock above the time traces, off the crane's axes (the reference line crosses those)
+        self.clock = tx.set_title(self._text(0, motion), loc="left", fontsize=8, family="monospace")
         tx.set_xlabel("t [s]")
         tx.set_ylabel("x [m]", color=COLORS["cart"])
         tx.set_xlim(motion.t[0], motion.t[-1])
@@ -161,12 +162,19 @@ class _Scene:
         tt.set_ylabel(r"$\theta$ [rad]", color=COLORS["sphere"])
         h1, l1 = tx.get_legend_handles_labels()
         h2, l2 = tt.get_legend_handles_labels()
-        tx.legend(h1 + h2, l1 + l2, loc="lower right", fontsize=7, ncols=3, framealpha=0.9)
+        self.fig.legend(h1 + h2, l1 + l2, loc="outside lower center", fontsize=7, ncols=3, frameon=False)
         self.cursor = tx.axvline(motion.t[0], color="k", lw=0.8)
         self.motion = motion
         self.dynamic = [a for a in (self.cart, self.rod, self.sphere, self.pivot, self.ref, self.trace,
                                     self.clock, self.cursor) if a is not None]
         self.background = None
+
+    @staticmethod
+    def _text(i: int, m: CraneMotion) -> str:
+        text = f"t = {m.t[i]:6.2f} s  x = {m.x[i]:+.4f} m  θ = {m.theta[i]:+.4f} rad"
+        if m.x_ref is not None:
+            text += f"  x* = {m.x_ref[i]:+.4f} m"
+        return text
 
     def draw(self, i: int) -> None:
         m, p = self.motion, self.params
@@ -178,12 +186,10 @@ class _Scene:
         self.pivot.set_data([x], [0.0])
         j0 = max(0, i - 40)
         self.trace.set_data(m.x[j0:i + 1] + p.l * np.sin(m.theta[j0:i + 1]), -p.l * np.cos(m.theta[j0:i + 1]))
-        text = f"t = {m.t[i]:6.2f} s  x = {x:+.4f} m  θ = {th:+.4f} rad"
         if self.ref is not None:
             xr = float(m.x_ref[i])
             self.ref.set_xdata([xr, xr])
-            text += f"  x* = {xr:+.4f} m"
-        self.clock.set_text(text)
+        self.clock.set_text(self._text(i, m))
         self.cursor.set_xdata([m.t[i], m.t[i]])
 
 

@@ -153,7 +153,8 @@ def run_crosscheck(
                                                crosscheck_overlay_plot)
             files += save_figure(crosscheck_overlay_plot(r), out / f"{name}_overlay")
             files += save_figure(crosscheck_difference_plot(r), out / f"{name}_difference")
-            files += save_figure(crosscheck_energy_plot(r), out / f"{name}_energy")
+            zero = "pivot height, spring at rest" if r.setup.config.spring else "pivot height; no spring"
+            files += save_figure(crosscheck_energy_plot(r, energy_zero=zero), out / f"{name}_energy")
     configs = sorted({r.setup.config.name for r in done})
     for cfg_name, cfg in (("free", "spring"), ("forced", "friction+force")):
         if cfg in configs:

@@ -14,6 +14,7 @@ import base64
 import datetime as _dt
 import html
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +37,11 @@ figure{margin:1.2em 0;padding:8px;border:1px solid #e3e3e3;border-radius:4px;bac
 figure img{max-width:100%;height:auto;display:block;margin:0 auto}
 figcaption{font-size:.92em;color:#333;margin-top:6px}figcaption b{color:#000}
 table{border-collapse:collapse;margin:.8em 0;font-size:.9em;display:block;overflow-x:auto;max-width:100%}
-td{overflow-wrap:anywhere}th,td{border:1px solid #ccc;padding:3px 7px;
-vertical-align:top;text-align:left}th{background:#eef2f8}td.num{text-align:right;font-family:monospace}
-.audit td{font-size:.85em}.agrees{color:#1b7f3b}.wrong{color:#b00020;font-weight:bold}.typo{color:#8a6d00}
+th,td{border:1px solid #ccc;padding:3px 7px;vertical-align:top;text-align:left;overflow-wrap:normal;
+word-break:normal;hyphens:manual}th{background:#eef2f8}
+td.num{text-align:right;font-family:monospace;white-space:nowrap;font-variant-numeric:tabular-nums}
+td.expr{font-family:monospace;font-size:.85em;min-width:9em}td.prose{min-width:15em}
+.audit td{font-size:.85em}.audit td,.audit th{padding:3px 4px}.agrees{color:#1b7f3b}.wrong{color:#b00020;font-weight:bold}.typo{color:#8a6d00}
 .eq{margin:.35em 0 .35em 1em}.eq img{max-width:100%;vertical-align:middle}.eqt{font-size:.85em;color:#555}
 nav{columns:2;font-size:.92em}code{font-size:.9em}.fail{background:#fde8e8;border:1px solid #e99;padding:6px 12px}
 """
@@ -288,16 +291,31 @@ class _Doc:
         self.md.append(f"![{label}]({stem}.gif)\n\n**{label}.** {caption}\n")
 
     def table(self, headers: list[str], rows: list[list[Any]], cls: str = "", caption: str = "",
-              row_classes: list[str] | None = None) -> None:
+              row_classes: list[str] | None = None, col_classes: dict[int, str] | None = None) -> None:
+        """A table; numbers (also numbers given as text, e.g. ``"1.60"``, ``"+8.20 %"``) never break.
+
+        Words break only between words.  ``col_classes`` gives a column a class: ``"expr"`` for
+        formulas (monospace, may break after an operator or a comma, never inside a name or a
+        number), ``"prose"`` for sentences (a wider column).
+        """
         cap = f"<caption style=\"caption-side:top;text-align:left\"><b>{html.escape(caption)}</b></caption>" \
             if caption else ""
         head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
         body = []
         for i, r in enumerate(rows):
             rc = f' class="{row_classes[i]}"' if row_classes else ""
-            cells = "".join(f'<td class="num">{html.escape(_fmt(c))}</td>' if isinstance(c, (int, float))
-                            and not isinstance(c, bool) else f"<td>{html.escape(_fmt(c))}</td>" for c in r)
-            body.append(f"<tr{rc}>{cells}</tr>")
+            cells = []
+            for j, c in enumerate(r):
+                text = _fmt(c)
+                if _is_number(c):
+                    cells.append(f'<td class="num">{html.escape(text)}</td>')
+                elif (col_classes or {}).get(j) == "expr":
+                    cells.append(f'<td class="expr">{_breakable(text)}</td>')
+                elif (col_classes or {}).get(j):
+                    cells.append(f'<td class="{col_classes[j]}">{html.escape(text)}</td>')
+                else:
+                    cells.append(f"<td>{html.escape(text)}</td>")
+            body.append(f"<tr{rc}>{''.join(cells)}</tr>")
         self.h.append(f'<table class="{cls}">{cap}<thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>')
         md = ([f"**{caption}**\n"] if caption else []) + ["| " + " | ".join(headers) + " |",
                                                           "|" + "---|" * len(headers)]
@@ -327,6 +345,27 @@ class _Doc:
             self.md.append(md_text)
 
 
+#: A number written as text: sign, digits, decimals, exponent, an optional percent sign.
+_NUMBER = re.compile(r"^[+\-−]?(\d+(\.\d*)?|\.\d+)([eE][+\-]?\d+)?( ?%)?$")
+
+
+def _is_number(v) -> bool:
+    """A number, or text that is one (a table cell that must not break)."""
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, (int, float)):
+        return True
+    return isinstance(v, str) and bool(_NUMBER.match(v.strip()))
+
+
+def _breakable(text: str) -> str:
+    """Escaped ``text`` with break opportunities after operators and commas (``<wbr>``), none inside a number."""
+    out = html.escape(text)
+    # after * / + = , and after a minus that follows a closing bracket or a name (not an exponent's or a sign's)
+    return re.sub(r"(\*\*|[*/+=,]|(?<=[\w)\]])-(?!\d*[eE]))(?!\d)", r"\1<wbr>", out) \
+        if out else out
+
+
 def _fmt(v) -> str:
     if v is None:
         return "-"
@@ -337,6 +376,17 @@ def _fmt(v) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_fmt(x) for x in v) + "]"
     return str(v)
+
+
+#: What the closed-loop figures show below the tracking (the caption's last sentence).
+_CL_PANELS = ("Each figure: the signal and its reference, their velocities, the tracking error (its own axis: on the "
+              "scale of the signal it would be a line width) and the force F; sway in degrees, converted from the "
+              "run's radians.")
+
+
+def _unit(name: str) -> str:
+    """The unit of a parameter as printed: ``N*m*s/rad`` -> ``N·m·s/rad``."""
+    return FIELDS[name].unit.replace("*", "·")
 
 
 def _s(results, name) -> dict:
@@ -389,7 +439,8 @@ def _beyond(doc: _Doc, bp: dict) -> None:
                               round(r["peak_force_N"], 3), float(f"{r['control_energy_N2s']:.3g}"), r["note"]])
             doc.table(["controller", "move time [s]", "/ T*", "residual sway [°]", "max sway [°]", "peak |F| [N]",
                        "∫F² dt [N² s]", "note"], table,
-                      caption=f"{d:g} m move, {CRANES[crane]}, nominal plant (T* = {t_opt:.3f} s)")
+                      caption=f"{d:g} m move, {CRANES[crane]}, nominal plant (T* = {t_opt:.3f} s)",
+                      col_classes={7: "prose"})
             rob = []
             for label in dict.fromkeys(r["label"] for r in nom if r["status"] == "ok"):
                 cells = [label]
@@ -410,11 +461,13 @@ def _beyond(doc: _Doc, bp: dict) -> None:
             if over:
                 doc.figure(f"Controllers compared, {crane} crane, {d:g} m", over,
                            f"x(t), θ(t) and F(t) of every controller on the nominal plant ({CRANES[crane]}); the legend gives "
-                           f"each move time (T* = {t_opt:.3f} s).")
+                           f"each move time (T* = {t_opt:.3f} s). The second panel zooms on x − d around the grey "
+                           f"arrival band (±{o['x_band_m'] * 1e3:g} mm); a curve that lies on another one carries "
+                           "markers and the legend names the one it lies on; the force limit is drawn dash-dot-dot.")
             if robs:
                 doc.figure(f"Robustness, {crane} crane, {d:g} m", robs,
                            "Residual sway (log scale) and move time relative to T* when the plant differs from the "
-                           "design crane.")
+                           "design crane; one marker per controller, the thresholds dash-dot-dot.")
 
 
 def build_report(summary: dict, root: Path) -> list[Path]:
@@ -581,7 +634,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
     if ol:
         doc.figure("Figures 9 and 10 (counterparts)", ["open_loop/open_loop_theta", "open_loop/open_loop_x"],
                    f"Open-loop response to F = {ol['force_N']:g} N for {ol['duration_s']:g} s, then 0, with b1 = "
-                   f"{p['b1']:g}, b2 = {p['b2']:g} (the paper's Simulink run): the load swings by at most "
+                   f"{p['b1']:g} {_unit('b1')} at the pivot, b2 = {p['b2']:g} {_unit('b2')} on the cart (the paper's "
+                   "Simulink run): the load swings by at most "
                    f"{ol['max_abs_theta_rad']:.5f} rad and the cart coasts to x = {ol['x_final_m']:.4f} m. The paper "
                    "shows this response qualitatively (no numbers printed)."
                    + (f" Its state space (49) differs from ours: {a_items['eq49']['consequence']}."
@@ -621,7 +675,7 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                    "states the cart reaches the target 'in a non-abrupt way and without going back', the pendulum in "
                    f"'quasi-equilibrium'. {verdict}Here the cart overshoots by {mm['overshoot_percent']:.1f} % of d, goes "
                    f"back {mm['goes_back_m']:.3f} m, ends {mm['final_position_error_m']:+.3f} m from the target, with "
-                   f"max sway {mm['max_sway_deg']:.2f}° and residual sway {mm['residual_sway_deg']:.2f}°.")
+                   f"max sway {mm['max_sway_deg']:.2f}° and residual sway {mm['residual_sway_deg']:.2f}°. " + _CL_PANELS)
     ctt = _s(R, "closed loop (tuned gains)")
     if ctt:
         mm = ctt["metrics"]
@@ -632,7 +686,7 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                    f"overshoot {mm['overshoot_percent']:.3f} %, goes back {mm['goes_back_m'] * 1e3:.3f} mm, final error "
                    f"{mm['final_position_error_m']:+.1e} m; max sway {mm['max_sway_deg']:.3f}°, residual "
                    f"{mm['residual_sway_deg']:.1e}°; |F| ≤ {mm['max_force_N']:.3f} N. This is what the paper's "
-                   "Figs. 12-13 describe.")
+                   "Figs. 12-13 describe. " + _CL_PANELS)
     stt = _s(R, "stability (tuned gains)")
     rows = []
     for label, s in (("paper", spp), ("tuned", stt)):
@@ -648,12 +702,15 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                   caption="Closed-loop stability (the structural zero eigenvalue of two integrators on one input is "
                           "excluded: it is a line of equilibria, not a motion)")
     doc.figure("Closed-loop eigenvalues", ["stability_paper/eigenvalues", "stability_tuned/eigenvalues"],
-               "Eigenvalues of the loop linearised about the hanging rest: with the paper's gains (top) a pair lies in "
-               "the right half-plane; with the tuned gains (bottom) all physical ones are in the left half-plane.")
+               "Eigenvalues of the loop linearised about the hanging rest, all of them (left, linear axes) and the "
+               "slowest (right, zoomed), each value written beside it: with the paper's gains (top) a pair lies in "
+               "the right half-plane (shaded); with the tuned gains (bottom) all physical ones are in the left "
+               "half-plane.")
     lr = _get(spp, "long_run") or {}
     doc.figure("Long runs", ["stability_paper/long_run", "stability_tuned/long_run"],
                f"The nonlinear loop over {lr.get('t_end_s', 0):g} s with the paper's gains (top: the oscillation grows, "
-               f"x ends at {_fmt(lr.get('x_final_m'))} m) and the tuned gains (bottom).")
+               f"x ends at {_fmt(lr.get('x_final_m'))} m) and the tuned gains (bottom): x and x*, θ and θ* (in "
+               "degrees) and the force F.")
     xo = _get(_s(R, "cross-check open loop"), "runs", "open-loop")
     xcl = _get(_s(R, "cross-check closed loop"), "runs", "closed-loop")
     doc.figure("MuJoCo cross-check, open loop", ["crosscheck/open-loop/open-loop_overlay",
@@ -683,7 +740,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                   [[it["item"], it["section"], it["paper_expression"], it["derived_expression"], it["paper_value"],
                     it["derived_value"], it["relative_difference"], it["verdict"], it["consequence"]]
                    for it in au["items"]], cls="audit",
-                  row_classes=[cls.get(it["verdict"], "typo") for it in au["items"]])
+                  row_classes=[cls.get(it["verdict"], "typo") for it in au["items"]],
+                  col_classes={2: "expr", 3: "expr", 8: "prose"})
     else:
         doc.para("The audit stage failed in this run.", "fail")
 

@@ -191,7 +191,7 @@ def crosscheck_closed_loop(ctx: StageContext, deps: dict) -> dict:
 
 
 def figures(ctx: StageContext, deps: dict) -> dict:
-    """Schematic (Figs. 1, 8), the reference path (eq. 50) and the tables (1-4) as CSV."""
+    """Schematic (Figs. 1, 8) with the parameters it is drawn from, the reference path (eq. 50), tables 1-4 as CSV."""
     from gantrylab.model import paper
     from gantrylab.app.jobs.paper import PAPER_X0
     from gantrylab.control.path import TanhPath
@@ -203,6 +203,8 @@ def figures(ctx: StageContext, deps: dict) -> dict:
     out = ctx.root / "figures"
     p = ctx.params
     files = save_figure(crane_schematic_plot(p), out / "schematic")
+    files.append(write_table(out / "schematic.csv", ["name", "description", "unit", "value"],
+                             [[k, FIELDS[k].description, FIELDS[k].unit, getattr(p, k)] for k in FIELDS]))
     # the reference path and its derivatives
     path = TanhPath()
     t = np.linspace(0.0, path.T + 10.0, 2001)
