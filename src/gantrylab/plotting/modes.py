@@ -108,9 +108,7 @@ def modal_decomposition_plot(runs, modes, t_max: float | None = None, *, xi_unit
             a = axes[k + 1, j]
             a.plot(res.t, xi[k], color=f"C{k + 2}", lw=1)
             a.set_ylabel(fr"$\xi_{k + 1}$ [{_unit_tex(xi_unit)}]")
-            a.text(0.99, 0.95, fr"mode {k + 1}, $\omega_{k + 1}$ = {modes.omega[k]:.3f} rad/s",
-                   transform=a.transAxes, ha="right", va="top", fontsize=8,
-                   bbox=dict(fc="white", ec="none", alpha=0.8))
+            a.set_title(fr"mode {k + 1}, $\omega_{k + 1}$ = {modes.omega[k]:.3f} rad/s", loc="right", fontsize=8)
             a.grid(True, alpha=0.3)
         axes[-1, j].set_xlabel("t [s]")
         axes[-1, j].set_xlim(res.t[0], t_max if t_max is not None else res.t[-1])

@@ -219,13 +219,14 @@ def write_modes_csv(path: Path, modes) -> Path:
 
 
 def _write_decomposition_csv(path: Path, runs, modes) -> Path:
-    """The free responses and their normal coordinates, one row per run and sample."""
+    """The free responses and their normal coordinates, one row per run (named by its x(0)) and sample."""
     from gantrylab.model.modes import normal_coordinates
 
     rows = []
-    for title, res in runs:
+    for res in runs:
         xi = normal_coordinates(modes, np.array([res["theta"], res["x"]]))
-        rows += [[title, t, th, x, a, b] for t, th, x, a, b in zip(res.t.tolist(), res["theta"].tolist(),
+        key = f"x(0) = {res['x'][0]:g} m"
+        rows += [[key, t, th, x, a, b] for t, th, x, a, b in zip(res.t.tolist(), res["theta"].tolist(),
                                                                    res["x"].tolist(), xi[0].tolist(), xi[1].tolist())]
     u = MODE_UNITS["xi"]
     return write_table(path, ["run", "t [s]", "theta [rad]", "x [m]", f"xi1 [{u}]", f"xi2 [{u}]"], rows)
@@ -255,7 +256,7 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     runs = [("small amplitude: x(0) = 1 mm (linear regime)", small),
             (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large)]
     files += save_figure(modal_decomposition_plot(runs, modes, xi_unit=MODE_UNITS["xi"]), out / "modal_decomposition")
-    files.append(_write_decomposition_csv(out / "modal_decomposition.csv", runs, modes))
+    files.append(_write_decomposition_csv(out / "modal_decomposition.csv", [small, large], modes))
     if check:
         summary["nonlinear_check"] = modal_check(params)
     files.append(write_json(out / "modes.json", summary))
