@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from types import SimpleNamespace
 
@@ -197,10 +198,10 @@ def test_crosscheck_energy_of_the_forced_crane_has_no_spring(paper, tmp_path, mo
     monkeypatch.setattr(xplot, "crosscheck_energy_plot", spy)
     run_crosscheck(paper, tmp_path, run="open-loop", t_end=2.5)
     assert "no spring" in zeros["open-loop"] and "spring at rest" not in titles["open-loop"]
-    overlay = xplot.crosscheck_overlay_plot  # the overlay's legend sits below the axes
     from gantrylab.studies.crosscheck import crosscheck
 
-    fig = overlay(crosscheck(paper, "open-loop", t_end=2.5, half_step=False))
+    # the overlay's legend sits below the axes
+    fig = xplot.crosscheck_overlay_plot(crosscheck(paper, "open-loop", t_end=2.5, half_step=False))
     r = _drawn(fig)
     (legend,) = fig.legends
     assert all(not _overlaps(legend.get_window_extent(r), ax.get_window_extent(r)) for ax in fig.axes)
@@ -217,7 +218,7 @@ def test_open_loop_note_gives_the_friction_units(paper, tmp_path):
 
 # ----------------------------------------------------------------------------- the report's tables
 def test_report_tables_never_break_numbers_or_words(tmp_path):
-    from gantrylab.app.report.document import _CSS, _Doc, _breakable
+    from gantrylab.app.report.document import _CSS, _breakable, _Doc
 
     doc = _Doc(tmp_path)
     doc.table(["a", "b", "c"], [["1.60", 0.111279, "Lagrangian"], ["+8.20 %", "not arrived", "m1*x**2 + 1e-06*y"]],
@@ -233,5 +234,5 @@ def test_report_tables_never_break_numbers_or_words(tmp_path):
     assert "<wbr>" in broken
     pieces = broken.split("<wbr>")
     assert "".join(pieces) == "m1*(l**2*theta_dot**2 + 1e-06*x) - 2.5e+03/4"
-    for a, b in zip(pieces, pieces[1:]):                  # never between two digits, nor inside a name
+    for a, b in itertools.pairwise(pieces):               # never between two digits, nor inside a name
         assert not (a[-1:].isalnum() and b[:1].isalnum())

@@ -12,7 +12,7 @@ import numpy as np
 
 from gantrylab.plotting import LIMIT_STYLE
 
-__all__ = ["overlay_plot", "robustness_plot", "coinciding", "COINCIDE"]
+__all__ = ["COINCIDE", "coinciding", "overlay_plot", "robustness_plot"]
 
 _STYLE = {  # colour, line style per controller (stable across figures)
     "pid": ("#8c564b", "-"), "lqr": ("#e377c2", "-"), "unshaped+lqr": ("#7f7f7f", "-"),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -224,8 +224,8 @@ def eigenvalue_plot(reports, *, unit_re: str = "1/s", unit_im: str = "rad/s") ->
             if np.size(rep.structural):
                 ax.plot(np.real(rep.structural), np.imag(rep.structural), "s", color=f"C{k}", ms=5, alpha=0.5,
                         ls="none")
-        handles.append((h, f"{rep.gains_name}: max Re = {rep.max_real_part:+.3f} {unit_re} "
-                           f"({'stable' if rep.stable else 'UNSTABLE'})"))
+        verdict = "stable" if rep.stable else "UNSTABLE"
+        handles.append((h, f"{rep.gains_name}: max Re = {rep.max_real_part:+.3f} {unit_re} ({verdict})"))
         for z in ev:  # each value written once: in the zoom if it is there, else in the full view
             if z.imag < 0:
                 continue

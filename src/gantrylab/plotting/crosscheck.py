@@ -6,7 +6,7 @@ on a new :class:`matplotlib.figure.Figure` (no pyplot) and returns it.
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 from matplotlib.figure import Figure
