@@ -50,10 +50,10 @@ def test_reproduce_completes_with_every_stage(short_rope):
 def _csv_of(out: Path, figure: str) -> Path | None:
     """The CSV beside a figure: ``stem.csv``, or the run's CSV for a figure of one of its signals
     (``free_theta.png`` beside ``free.csv``, ``open-loop_overlay.png`` beside ``open-loop.csv``)."""
-    stem = out / figure[:-4]
-    for cand in (stem, stem.with_name(stem.name.rsplit("_", 1)[0])):
-        if cand.with_suffix(".csv").exists():
-            return cand.with_suffix(".csv")
+    stem = figure[:-4]
+    for cand in (stem, stem.rsplit("_", 1)[0]):
+        if (out / f"{cand}.csv").exists():
+            return out / f"{cand}.csv"
     return None
 
 
