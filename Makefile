@@ -1,13 +1,14 @@
-# gantrylab: the two quickstart commands.  Each target creates the virtual
-# environment when it is missing (or when pyproject.toml changed) and installs
-# the package into it.
+# gantrylab: the two quickstart commands, and docs and bench.  Each target
+# creates the virtual environment when it is missing (or when pyproject.toml
+# changed) and installs the package into it, with its test and docs extras
+# (the test suite builds the documentation).
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= out
 
-.PHONY: reproduce test bench clean venv
+.PHONY: reproduce test bench docs clean venv
 
 venv: $(STAMP)
 
@@ -15,7 +16,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "gantrylab needs Python >= 3.11, found " + sys.version.split()[0])'
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
 	touch $(STAMP)
 
 reproduce: $(STAMP)
@@ -27,5 +28,11 @@ test: $(STAMP)
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
 
+# The documentation: HTML in docs/_build/html, then the pages' examples
+# (doctest builder; it reuses the pages the HTML build parsed).
+docs: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m sphinx -b html -d docs/_build/doctrees docs docs/_build/html
+	MPLBACKEND=Agg $(BIN)/python -m sphinx -b doctest -d docs/_build/doctrees docs docs/_build/doctest
+
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(OUT) .pytest_cache docs/_build

@@ -50,6 +50,10 @@ class FieldInfo:
         return f"a finite number {op} {self.lower:g}"
 
 
+#: The nine parameters by name, in the order of :class:`CraneParams`: each
+#: one's description, unit and admissible range (a :class:`FieldInfo`).
+#:
+#: :meta hide-value:
 FIELDS: dict[str, FieldInfo] = {
     f.name: f
     for f in (

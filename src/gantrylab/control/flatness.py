@@ -344,7 +344,7 @@ class RestToRestTrajectory:
     coefficients : tuple of float
         ``(alpha, beta)`` of the nonlinear sway profile (``(d, 0)`` for the linear one).
     peak_force : float
-        max |F*| over the move [N].
+        max ``|F*|`` over the move [N].
     """
 
     def __init__(self, model: NumericModel, d: float, duration: float, kind: str, smoothness: int,
@@ -703,7 +703,7 @@ class FlatnessController(Controller):
     K : array_like, shape (4,) or (1, 4), or None
         Feedback gain (e.g. ``lqr_gain(model).K``); ``None``: feed-forward only.
     force_limit : float or None
-        |F| limit [N]; ``None``: none.
+        ``|F|`` limit [N]; ``None``: none.
     Ts : float or None
         Sampling period [s] (zero-order hold); ``None``: continuous.
 
@@ -826,7 +826,7 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
     d : float
         Distance [m], finite and nonzero.
     force_limit : float or None, default 2
-        |F| limit [N] (> 0), applied to the total force; ``None``: no limit (then
+        ``|F|`` limit [N] (> 0), applied to the total force; ``None``: no limit (then
         ``duration`` is required).
     duration : float or None
         Duration of the reference [s], > 0; ``None``: the shortest whose peak

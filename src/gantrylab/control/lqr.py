@@ -35,7 +35,7 @@ class LQRDesign:
     eigenvalues : ndarray
         Eigenvalues of ``A - B K``.
     riccati_residual : float
-        max |A^T P + P A - P B R^-1 B^T P + Q|.
+        max ``|A^T P + P A - P B R^-1 B^T P + Q|``.
     Q, R : ndarray
         Weights.
     """
@@ -97,7 +97,7 @@ class LQRTracker(Controller):
     path : TanhPath
         The cart's reference.
     limit : float, optional
-        Force limit |F| [N].
+        Force limit ``|F|`` [N].
     Ts : float, optional
         Sampling period [s] (zero-order hold); ``None``: continuous.
     """

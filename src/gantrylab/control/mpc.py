@@ -116,7 +116,7 @@ class MPCController(Controller):
     d : float
         Target position [m] (rest at x = d), finite.
     force_limit : float or None, default 2
-        |F| limit [N] (> 0), a hard constraint; ``None``: none.
+        ``|F|`` limit [N] (> 0), a hard constraint; ``None``: none.
     Ts : float, default 0.05
         Sampling period [s], 0 < Ts <= 1.
     N : int, default 40
@@ -126,7 +126,7 @@ class MPCController(Controller):
     R : float, default 1
         Force weight [1/N^2], > 0.
     sway_limit : float or None
-        |theta| limit [rad], 0 < sway_limit < pi/2 (soft); ``None``: none.
+        ``|theta|`` limit [rad], 0 < sway_limit < pi/2 (soft); ``None``: none.
     slack_weight : float, default 1e7
         :math:`\rho`, linear penalty on the sway-limit slack [1/rad], > 0 (and
         :math:`\rho/2` on its square).  It must exceed the
@@ -148,7 +148,7 @@ class MPCController(Controller):
     P : ndarray
         Terminal weight (DARE solution).
     dare_residual : float
-        max |Ad^T P Ad - P - Ad^T P Bd (R + Bd^T P Bd)^-1 Bd^T P Ad + Q|.
+        max ``|Ad^T P Ad - P - Ad^T P Bd (R + Bd^T P Bd)^-1 Bd^T P Ad + Q|``.
     K_lqr : ndarray, shape (1, 4)
         The discrete LQR gain of the same weights: the MPC's law while no
         constraint is active, ``F = F* - K_lqr (z - z*)``.
@@ -157,7 +157,7 @@ class MPCController(Controller):
     solve_times : list of float
         Wall time of every QP solve of the current run [s].
     max_bound_violation : float
-        Largest violation of |F| <= force_limit by a QP solution in the current
+        Largest violation of ``|F|`` <= force_limit by a QP solution in the current
         run (before the projection onto the bounds that removes round-off) [N].
     max_slack : float
         Largest slack of the sway limit in the current run [rad] (0: the limit
@@ -440,7 +440,7 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
     d : float
         Distance [m], finite.
     force_limit : float or None, default 2
-        |F| limit [N] (hard), > 0; ``None``: none.
+        ``|F|`` limit [N] (hard), > 0; ``None``: none.
     Ts : float, default 0.05
         Sampling period [s], 0 < Ts <= 1.
     N : int, default 40
@@ -450,7 +450,7 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
     R : float, default 1
         Force weight, > 0.
     sway_limit : float or None
-        Soft |theta| limit [rad], 0 < sway_limit < pi/2; ``None``: none.
+        Soft ``|theta|`` limit [rad], 0 < sway_limit < pi/2; ``None``: none.
     slack_weight : float, default 1e7
         Penalty on the sway-limit slack, > 0.
     reference : "flatness", RestToRestTrajectory or None

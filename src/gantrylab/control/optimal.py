@@ -49,7 +49,7 @@ class TimeOptimalMove:
         IPOPT's status and iteration count.
     verification : dict
         Empty, or :func:`gantrylab.sim.verify.verify_move` of the move (the nonlinear
-        simulation of its force profile: final position error, residual sway, max |F|).
+        simulation of its force profile: final position error, residual sway, max ``|F|``).
     """
 
     d: float
@@ -110,7 +110,7 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
     d : float
         Distance [m], > 0.
     force_limit : float
-        |F| limit [N].
+        ``|F|`` limit [N].
     rail : (float or None, float or None)
         Cart limits (low, high) [m]; ``None`` for none; default (-0.1, d + 0.1).
     N : int

@@ -69,7 +69,7 @@ class PID:
     --------
     >>> pid = PID(kp=3.0, ki=0.25, kd=0.5)
     >>> s = pid.initial_state(0.0)
-    >>> pid.output(0.1, 0.0, s)
+    >>> float(pid.output(0.1, 0.0, s))
     0.30000000000000004
     """
 

@@ -53,6 +53,8 @@ _Z0_FIELDS = {f"z0.{n}": (f"initial {n}", u) for n, u in
               zip(STATE_NAMES[:4], ("rad", "rad/s", "m", "m/s"))}
 
 #: Names accepted in ``vary``: every CraneParams field, the gains, the path options and the initial state.
+#:
+#: :meta hide-value:
 BATCH_FIELDS: dict[str, tuple[str, str]] = {
     **{k: (v.description, v.unit) for k, v in FIELDS.items()}, **_GAIN_FIELDS, **_PATH_FIELDS, **_Z0_FIELDS}
 

@@ -86,9 +86,9 @@ METRIC_NAMES = ("rms_tracking_error_m", "max_tracking_error_m", "overshoot_m", "
                 "goes_back_m", "settling_time_s", "settling_after_T_s", "max_sway_rad", "max_sway_deg",
                 "residual_sway_rad", "residual_sway_deg", "final_position_error_m", "max_force_N",
                 "control_energy_N2s", "mechanical_work_J")
-#: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
 from gantrylab.params import FIELDS  # noqa: E402
 
+#: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
 PARAM_NAMES = tuple(FIELDS)
 
 # fdlibm kernels (s_sin.c / k_sin.c / k_cos.c) and Cody-Waite constants.

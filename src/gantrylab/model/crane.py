@@ -48,6 +48,8 @@ __all__ = [
 SYMBOLS: dict[str, sp.Symbol] = {name: sp.Symbol(name, positive=True) for name in FIELDS}
 #: The horizontal force on the cart [N] (the control input of Section 5).
 F = sp.Symbol("F", real=True)
+#: The generalised coordinates: the pendulum angle theta(t) [rad] (0 hanging
+#: down) and the cart position x(t) [m], as sympy dynamic symbols.
 theta, x = dynamicsymbols("theta x")
 
 

@@ -295,7 +295,7 @@ def measure_frequencies(modes: Modes, result) -> dict:
     -------
     dict
         ``omega_measured`` (rad/s), ``relative_error`` against ``modes.omega``,
-        ``crossings`` used, ``xi_max`` (max |xi_k|).
+        ``crossings`` used, ``xi_max`` (max ``|xi_k|``).
     """
     eta = np.array([result["theta"], result["x"]])
     xi = normal_coordinates(modes, eta)

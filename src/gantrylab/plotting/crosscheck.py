@@ -65,7 +65,7 @@ def _positive(v: np.ndarray) -> np.ndarray:
 
 
 def crosscheck_difference_plot(run, figsize: tuple[float, float] = (7.5, 2.8)) -> Figure:
-    """|Δθ(t)| and |Δx(t)| (MuJoCo − gantrylab) at steps h and h/2, on log axes.
+    """``|Δθ(t)|`` and ``|Δx(t)|`` (MuJoCo − gantrylab) at steps h and h/2, on log axes.
 
     For RK4 the h/2 curve lies a factor of about 16 below the h curve.
 

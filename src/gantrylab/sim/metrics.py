@@ -108,7 +108,7 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
         (largest retreat of x below its running maximum, >= 0),
         ``settling_time_s`` (last exit from d +- 2 % d; inf if it never settles),
         ``settling_after_T_s``, ``max_sway_rad``/``_deg``,
-        ``residual_sway_rad``/``_deg`` (max |theta| after T + residual_delay),
+        ``residual_sway_rad``/``_deg`` (max ``|theta|`` after T + residual_delay),
         ``final_position_error_m``, ``max_force_N``, ``control_energy_N2s``
         (:math:`\int F^2 dt`) and ``mechanical_work_J`` (:math:`\int |F\dot x| dt`).
     """
@@ -258,7 +258,7 @@ def move_metrics(t, x, theta, F, x_dot, d: float, planned_end: float, *, force_l
     planned_end : float
         The controller's planned end of the move [s]; the residual sway is measured from it.
     force_limit : float, optional
-        |F| limit [N]: the time spent at it is reported.
+        ``|F|`` limit [N]: the time spent at it is reported.
     x_band, theta_band : float
         Arrival bands [m], [rad].
 

@@ -107,7 +107,7 @@ class SimResult:
         return df
 
     def energy_drift(self, scale: float) -> float:
-        """max |E(t) - E(0)| / scale, from the ``energy`` signal."""
+        """max ``|E(t) - E(0)|`` / scale, from the ``energy`` signal."""
         e = self.signals["energy"]
         return float(np.max(np.abs(e - e[0])) / scale)
 

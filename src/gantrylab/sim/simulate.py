@@ -23,7 +23,9 @@ __all__ = ["simulate", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL"]
 
 #: Integrators accepted by :func:`simulate` (those of ``scipy.integrate.solve_ivp``).
 METHODS = ("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA")
+#: Default relative tolerance of :func:`simulate`.
 DEFAULT_RTOL = 1e-10
+#: Default absolute tolerance of :func:`simulate`.
 DEFAULT_ATOL = 1e-12
 #: Largest number of output samples a call may ask for.
 MAX_SAMPLES = 10_000_000

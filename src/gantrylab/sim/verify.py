@@ -28,7 +28,7 @@ def verify_move(model: NumericModel, move, tail: float = 5.0) -> dict:
     -------
     dict
         ``position_error_at_T_m``, ``max_position_error_after_T_m``,
-        ``residual_sway_deg`` (max |theta| after T) and ``max_force_N``.
+        ``residual_sway_deg`` (max ``|theta|`` after T) and ``max_force_N``.
     """
     n = len(move.force)
     t_eval = np.concatenate([np.linspace(0, move.T, 4 * n + 1), np.linspace(move.T, move.T + tail, 501)[1:]])

@@ -33,6 +33,7 @@ from gantrylab.model.modes import normal_coordinates, normal_modes, small_oscill
 
 __all__ = ["AuditItem", "AuditReport", "audit", "VERDICTS"]
 
+#: The verdicts an audit item can have.
 VERDICTS = ("agrees", "typo without numeric effect", "wrong")
 
 
@@ -53,7 +54,7 @@ class AuditItem:
     paper_value, derived_value : float, list or None
         Their values at Table 1 (and the reference state where they depend on it).
     relative_difference : float or None
-        max |paper - derived| / |derived| over the components (None if not numeric).
+        max ``|paper - derived|`` / ``|derived|`` over the components (None if not numeric).
     verdict : str
         One of :data:`VERDICTS`.
     consequence : str

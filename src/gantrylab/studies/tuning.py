@@ -7,7 +7,7 @@ constraints, checked on the nonlinear crane for several move distances:
 - stability: every physical closed-loop eigenvalue has real part <= ``min_decay`` (-0.2 1/s);
 - no overshoot beyond ``max_overshoot`` of d (0.5 %);
 - residual sway below ``max_residual_deg`` (0.1 deg) from ``residual_delay`` (3 s) after T;
-- |F| within ``force_limit`` (2 N);
+- ``|F|`` within ``force_limit`` (2 N);
 - a bounded bandwidth: every closed-loop eigenvalue within ``max_speed`` (60 1/s, twice the
   plant's own fastest pole, the pendulum damped by b1) of the
   origin, so that the gains stay those of a real lab crane (sensor noise, a 1 ms sampler)
@@ -47,11 +47,11 @@ class TuningSpec:
     Parameters
     ----------
     force_limit : float
-        |F| limit [N] (also stored as the loop's saturation with anti-windup).
+        ``|F|`` limit [N] (also stored as the loop's saturation with anti-windup).
     max_overshoot : float
         Largest overshoot as a fraction of d.
     max_residual_deg : float
-        Largest |theta| [deg] from ``residual_delay`` after T to the end.
+        Largest ``|theta|`` [deg] from ``residual_delay`` after T to the end.
     residual_delay : float
         [s] after T.
     min_decay : float

@@ -25,6 +25,8 @@ from gantrylab.studies.compare.scenarios import (CRANES, DISTANCES, FORCE_LIMIT,
 __all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table"]
 
 #: CSV columns: (row key, header with unit).
+#:
+#: :meta hide-value:
 CSV_COLUMNS = [
     ("crane", "crane"), ("distance_m", "distance [m]"), ("plant", "plant"), ("parameter", "parameter"),
     ("factor", "factor"), ("controller", "controller"), ("label", "label"), ("status", "status"),

@@ -146,7 +146,7 @@ def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float
 
     Returns, per mode, the measured frequency, its relative error against the
     linear one, and the leakage into the other normal coordinate
-    (max |xi_other| / max |xi_k|).
+    (max ``|xi_other|`` / max ``|xi_k|``).
     """
     from gantrylab.model.modes import measure_frequencies, mode_initial_state, normal_modes
 

@@ -51,6 +51,7 @@ __all__ = ["Design", "ControllerSpec", "NotApplicable", "REGISTRY", "DEFAULT_CON
 
 #: LQR state weight diag(theta, theta_dot, x, x_dot) and input weight of every LQR-based design.
 LQR_Q = (1e4, 1.0, 1e5, 100.0)
+#: LQR input weight of every LQR-based design (see :data:`LQR_Q`).
 LQR_R = 1.0
 #: Fraction of the force limit a feed-forward (or the tanh path) may use; the rest is for feedback.
 HEADROOM = 0.9
@@ -72,7 +73,7 @@ class Design:
         When its design says the move is over [s] (None: unknown; the comparison then
         takes its move time on the nominal plant).
     saturates_itself : bool
-        Whether the controller keeps |F| within the limit by itself.
+        Whether the controller keeps ``|F|`` within the limit by itself.
     path : TanhPath or None
         The reference path, if it follows one (for the control issue's tracking metrics).
     info : dict
@@ -223,6 +224,9 @@ class ControllerSpec:
     family: str = ""
 
 
+#: Every compared controller by name: its :class:`ControllerSpec`.
+#:
+#: :meta hide-value:
 REGISTRY: dict[str, ControllerSpec] = {s.name: s for s in (
     ControllerSpec("pid", "two-PID (tuned), tanh path", _pid, family="path"),
     ControllerSpec("lqr", "LQR, tanh path", _lqr, family="path"),

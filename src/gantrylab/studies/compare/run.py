@@ -152,7 +152,7 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
     controllers : sequence of str or str, optional
         Registry names (default :data:`~gantrylab.studies.compare.controllers.DEFAULT_CONTROLLERS`).
     force_limit : float
-        |F| limit [N], > 0.
+        ``|F|`` limit [N], > 0.
     cranes : sequence of str
         ``"paper"`` and/or ``"light"``.
     light_b1 : float

@@ -62,7 +62,7 @@ class Scenario:
     factor : float
         Its factor (1 for the nominal plant).
     force_limit : float
-        |F| limit [N].
+        ``|F|`` limit [N].
     """
 
     crane: str
@@ -152,7 +152,7 @@ def standard_scenarios(params: CraneParams, distances=DISTANCES, *, cranes=("pap
     cranes : sequence of str
         ``"paper"`` and/or ``"light"``.
     force_limit : float
-        |F| limit [N], > 0 (default 2).
+        ``|F|`` limit [N], > 0 (default 2).
     perturbations : sequence of (str, float)
         Parameter and factor (default :data:`PERTURBATIONS`).
     light_b1 : float

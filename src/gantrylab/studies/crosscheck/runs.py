@@ -81,6 +81,7 @@ PAPER_X0 = float(paper.INITIAL_X)
 #: RK4 error at h = 1e-3 s is only ~3e-12 rad, below the ~5e-12 rad global error
 #: of a 1e-12 reference, which would flatten the convergence ratio to ~1.
 REFERENCE_RTOL = 1e-13
+#: Absolute tolerance of the reference solution (see :data:`REFERENCE_RTOL`).
 REFERENCE_ATOL = 1e-16
 
 
@@ -496,7 +497,7 @@ class Comparison:
     max_abs_energy_diff : float
         [J].
     energy_model_mismatch : float
-        max |MuJoCo's energy − our model's energy|, both at MuJoCo's states [J]:
+        max ``|MuJoCo's energy − our model's energy|``, both at MuJoCo's states [J]:
         only the formulas differ (masses, inertias, energy zero), not the trajectory.
     timestep : float
         MuJoCo's step [s].

@@ -32,8 +32,11 @@ from gantrylab.io import TEMP_NAME
 
 __all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
 
+#: The folder of the Parquet chunks inside a sweep folder.
 CHUNK_DIR = "chunks"
+#: The manifest's file name inside a sweep folder.
 MANIFEST = "manifest.json"
+#: The format tag written into, and required of, every manifest.
 MANIFEST_FORMAT = "gantrylab-sweep/1"
 _META_KEY = b"gantrylab.sweep"
 
