@@ -42,6 +42,7 @@ from gantrylab.control.pid import PID
 __all__ = ["TwoLoopGains", "TwoLoopPID", "gains_preset", "load_gains", "GAIN_PRESETS", "resolve_gains"]
 
 _TUNED_FILE = Path(__file__).with_name("tuned_gains.toml")
+#: Names of the gain presets: ``paper`` (the paper's Tables 3 and 4) and ``tuned``.
 GAIN_PRESETS = ("paper", "tuned")
 
 

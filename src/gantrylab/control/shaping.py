@@ -40,6 +40,7 @@ from gantrylab.errors import OptionError
 
 __all__ = ["Shaper", "design_shaper", "SHAPERS", "residual_vibration", "insensitivity_width"]
 
+#: The shaper kinds :func:`design_shaper` accepts.
 SHAPERS = ("ZV", "ZVD", "EI", "2EI")
 
 
