@@ -1,4 +1,12 @@
-"""Control: reference paths (controllers come with the control issue)."""
+"""Control: the controller interface, reference paths and the controllers.
+
+The package re-exports the reference path; the controllers live in their
+modules: :mod:`~gantrylab.control.pid`, :mod:`~gantrylab.control.law` (the
+paper's two PID loops), :mod:`~gantrylab.control.lqr`,
+:mod:`~gantrylab.control.shaping`, :mod:`~gantrylab.control.optimal`,
+:mod:`~gantrylab.control.flatness` and :mod:`~gantrylab.control.mpc`, all on
+the interface of :mod:`~gantrylab.control.base`.
+"""
 
 from gantrylab.control.path import PATH_DEFAULTS, TanhPath
 

@@ -9,9 +9,8 @@ kernels of :mod:`gantrylab.fast.codegen`: DOP853 (the grid values from a Hermite
 interpolant through its step points) for a continuous law, fixed-step RK4
 with a zero-order hold for a sampled one (``gains.Ts``).  The runs are split
 into one queue per thread; a queue feeds 16 SIMD lanes, and a lane whose run
-ends takes the next run of its queue (at rtol 1e-6 the runs of one batch took
-from 86 to 263 steps, and a block that waited for its slowest lane did 1.4
-times the work).  Every run has its own step-size control, so its
+ends takes the next run of its queue (the runs of one batch take very
+different numbers of steps).  Every run has its own step-size control, so its
 result does not depend on the other runs of the batch, on its lane, on when it
 started, or on the number of threads (bit-identical).
 """

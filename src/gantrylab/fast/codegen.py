@@ -34,9 +34,8 @@ dense output: the degree-7 polynomial through the values and derivatives at the
 last 4 accepted step points (the derivative is the step's first-same-as-last
 stage, so no extra stage), used between the middle two (``_herm``, ``_herm4``,
 ``_herm_pts``).  On this closed loop the step points are far more accurate than
-the dense output between them (at rtol 7e-7 the largest grid error of 12 random
-runs was 1.4e-9 to 4.7e-9, against 2.0e-8 to 4.5e-8 with the dense output), and
-the three stages of the dense output go.  Each lane has its own step size and a
+DOP853's dense output between them, and the interpolant needs no stage beyond
+the step's own.  Each lane has its own step size and a
 lane taking the next run of its queue when its run ends, and a fixed-step RK4
 with a zero-order-hold sampled controller, following :func:`gantrylab.sim.simulate`.
 In a single run (one lane) the path does not depend on the state, so the kernel
@@ -220,8 +219,7 @@ def _rhs_two_ways(body, width, b):
     limit (``b["law_free"]``), and with them.
 
     They give the same bits (see _small_angle_first; without a limit F is the unsaturated sum, for
-    a finite sum).  The short loop has about 25 fewer instructions per lane-vector than the full
-    one; without the selects, 45.6 against 47.6 us per batch run.
+    a finite sum).  The short loops have fewer instructions per lane-vector than the full one.
     """
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
     # the guard covers the argument of every sine/cosine that the short loop simplifies

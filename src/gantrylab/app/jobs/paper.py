@@ -288,8 +288,8 @@ def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
-    (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults
-    (it costs milliseconds), so that the two agree to the scipy engine's own accuracy rather than
+    (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults,
+    so that the two agree to the scipy engine's own accuracy rather than
     to the sum of two tolerance-level errors (on the paper's unstable loop over 14 s those are a few
     1e-9 in theta' each, and a last-bit change moves the kernel's between 5e-9 and 1.1e-8).
     """

@@ -348,7 +348,7 @@ def _ms(v, fmt=".3f", none="not arrived") -> str:
 
 
 def _beyond(doc: _Doc, bp: dict) -> None:
-    """Section 8: the comparison of controllers (issue 8), from the stage's summary."""
+    """Section 8: the comparison of controllers, from the stage's summary."""
     doc.heading(2, "8. Beyond the paper: anti-sway controllers against the time-optimal limit", "beyond")
     if not bp:
         doc.para("The comparison stage failed in this run.", "fail")

@@ -282,7 +282,7 @@ COMPARE_SUBSET = {"distances": (0.5,), "perturbations": (("l", 0.8), ("l", 1.2))
 
 
 def beyond_the_paper(ctx: StageContext, deps: dict) -> dict:
-    """Beyond the paper (issue 8): every controller on the 0.5 m move, both cranes, nominal and rope +-20 %."""
+    """Beyond the paper: every controller on the 0.5 m move, both cranes, nominal and rope +-20 %."""
     from gantrylab.app.jobs.compare import run_compare
 
     summary = _clean(run_compare(ctx.params, ctx.root / "compare", **COMPARE_SUBSET)[0])

@@ -75,7 +75,8 @@ class Design:
     saturates_itself : bool
         Whether the controller keeps ``|F|`` within the limit by itself.
     path : TanhPath or None
-        The reference path, if it follows one (for the control issue's tracking metrics).
+        The reference path, if it follows one (for the tracking metrics of
+        :func:`~gantrylab.sim.metrics.run_metrics`).
     info : dict
         Design data for the record (JSON-ready).
     """

@@ -63,7 +63,7 @@ class Run:
         Why, when not ok; what was clipped, when ok.
     metrics : dict
         See :func:`~gantrylab.sim.metrics.move_metrics`, plus the ratios and, for path
-        followers, the control issue's tracking metrics.
+        followers, the tracking metrics of :func:`~gantrylab.sim.metrics.run_metrics`.
     trace : dict or None
         ``t, x, theta, F`` arrays (kept for the figures' scenarios only).
     """

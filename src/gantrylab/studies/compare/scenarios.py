@@ -1,4 +1,4 @@
-r"""The standard scenario set of the comparison (issue 8).
+r"""The standard scenario set of the comparison.
 
 Moves of 0.2, 0.5 and 1.0 m from rest to rest with :math:`|F| \le 2` N, each on
 the nominal crane and on four perturbed plants: the rope length ``l`` ×0.8 and
