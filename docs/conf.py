@@ -15,7 +15,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import gantrylab  # noqa: E402
+import gantrylab
 
 project = "gantrylab"
 author = "gantrylab developers"
@@ -72,30 +72,42 @@ html_theme_options = {
 }
 html_context = {"default_mode": "light"}
 html_show_sourcelink = False
+# pages without sub-pages have no section navigation: no left sidebar there
+html_sidebars = {page: [] for page in ("index", "getting-started", "cli", "performance", "development",
+                                       "changelog")}
 
 
 # ---------------------------------------------------------------------------
 # The CLI page: argparse help texts are plain text (what ``--help`` prints),
-# not reStructuredText, so sphinx-argparse gets them as text paragraphs.  A
-# help such as "force limit |F| [N]" would otherwise read as a substitution.
+# not reStructuredText.  Their markup characters are escaped before
+# sphinx-argparse parses them, so "force limit |F| [N]" reads as written
+# instead of as a substitution.
 
-import sphinxarg.ext  # noqa: E402
-from docutils import nodes  # noqa: E402
+import re
 
-_render_list = sphinxarg.ext.render_list
+import sphinxarg.ext
 
-
-def _render_plain(items, markdown_help, settings=None):
-    out = []
-    for item in items:
-        if isinstance(item, str):
-            out += [nodes.paragraph(text=p.strip()) for p in item.split("\n\n") if p.strip()]
-        else:
-            out += _render_list([item], markdown_help, settings)
-    return out
+_parse_parser = sphinxarg.ext.parse_parser
+_TEXT_KEYS = ("help", "description", "epilog", "usage_help")
 
 
-sphinxarg.ext.render_list = _render_plain
+def _escape(text):
+    return re.sub(r"([\\`*|_\[\]])", r"\\\1", text) if isinstance(text, str) else text
+
+
+def _escaped(data):
+    if isinstance(data, dict):
+        return {k: (_escape(v) if k in _TEXT_KEYS else _escaped(v)) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_escaped(v) for v in data]
+    return data
+
+
+def _parse_parser_plain(*args, **kwargs):
+    return _escaped(_parse_parser(*args, **kwargs))
+
+
+sphinxarg.ext.parse_parser = _parse_parser_plain
 
 
 # ---------------------------------------------------------------------------
@@ -109,6 +121,8 @@ def _resolve_alias(app, env, node, contnode):
     if node.get("refdomain") != "py":
         return None
     target = node.get("reftarget", "")
+    if not target.startswith("gantrylab.") and (node.get("py:module") or "").startswith("gantrylab"):
+        target = f"{node['py:module']}.{target}"  # a name relative to the current module
     if not target.startswith("gantrylab."):
         return None
     modname, _, attr = target.rpartition(".")

@@ -31,7 +31,7 @@ def _sphinx(builder: str, out: Path, doctrees: Path) -> subprocess.CompletedProc
         [str(SRC)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
     cmd = [sys.executable, "-m", "sphinx", "-b", builder, "-W", "--keep-going", "-q",
            "-d", str(doctrees), str(DOCS), str(out)]
-    return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
+    return subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,7 @@ def test_pages_examples_run(built):
     dt = _sphinx("doctest", tmp / "doctest", tmp / "doctrees")
     report = (tmp / "doctest" / "output.txt").read_text(encoding="utf-8") if (tmp / "doctest" / "output.txt").exists() else ""
     assert dt.returncode == 0, f"{dt.stderr}\n{report}"
-    ran = sum(int(n) for n in re.findall(r"^\s+(\d+) tests$", report, flags=re.M))
+    ran = sum(int(n) for n in re.findall(r"^\s+(\d+) tests$", report, flags=re.MULTILINE))
     assert ran >= 20, report
     assert "getting-started" in report
 
@@ -112,7 +112,7 @@ def test_pages_examples_run(built):
 def _documented_modules() -> list[str]:
     mods = []
     for page in sorted((DOCS / "api").glob("*.rst")):
-        mods += re.findall(r"^\.\. automodule:: (\S+)", page.read_text(encoding="utf-8"), flags=re.M)
+        mods += re.findall(r"^\.\. automodule:: (\S+)", page.read_text(encoding="utf-8"), flags=re.MULTILINE)
     return mods
 
 
