@@ -28,6 +28,8 @@ __all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robu
            "write_traces_csv", "write_robustness_csv"]
 
 #: CSV columns: (row key, header with unit).
+#:
+#: :meta hide-value:
 CSV_COLUMNS = [
     ("crane", "crane"), ("distance_m", "distance [m]"), ("plant", "plant"), ("parameter", "parameter"),
     ("factor", "factor"), ("controller", "controller"), ("label", "label"), ("status", "status"),

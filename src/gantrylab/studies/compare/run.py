@@ -63,7 +63,7 @@ class Run:
         Why, when not ok; what was clipped, when ok.
     metrics : dict
         See :func:`~gantrylab.sim.metrics.move_metrics`, plus the ratios and, for path
-        followers, the control issue's tracking metrics.
+        followers, the tracking metrics of :func:`~gantrylab.sim.metrics.run_metrics`.
     trace : dict or None
         ``t, x, theta, F`` arrays (kept for the figures' scenarios only).
     """
@@ -152,7 +152,7 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
     controllers : sequence of str or str, optional
         Registry names (default :data:`~gantrylab.studies.compare.controllers.DEFAULT_CONTROLLERS`).
     force_limit : float
-        |F| limit [N], > 0.
+        ``|F|`` limit [N], > 0.
     cranes : sequence of str
         ``"paper"`` and/or ``"light"``.
     light_b1 : float

@@ -1,4 +1,4 @@
-r"""The standard scenario set of the comparison (issue 8).
+r"""The standard scenario set of the comparison.
 
 Moves of 0.2, 0.5 and 1.0 m from rest to rest with :math:`|F| \le 2` N, each on
 the nominal crane and on four perturbed plants: the rope length ``l`` ×0.8 and
@@ -62,7 +62,7 @@ class Scenario:
     factor : float
         Its factor (1 for the nominal plant).
     force_limit : float
-        |F| limit [N].
+        ``|F|`` limit [N].
     """
 
     crane: str
@@ -152,7 +152,7 @@ def standard_scenarios(params: CraneParams, distances=DISTANCES, *, cranes=("pap
     cranes : sequence of str
         ``"paper"`` and/or ``"light"``.
     force_limit : float
-        |F| limit [N], > 0 (default 2).
+        ``|F|`` limit [N], > 0 (default 2).
     perturbations : sequence of (str, float)
         Parameter and factor (default :data:`PERTURBATIONS`).
     light_b1 : float
