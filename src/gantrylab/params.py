@@ -14,12 +14,13 @@ preset (:func:`preset`, e.g. ``"paper"``), from a TOML file
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+from gantrylab import _checks
 from gantrylab.errors import ConfigFileError, ParameterError
 
 __all__ = [
@@ -44,10 +45,14 @@ class FieldInfo:
     lower: float
     lower_inclusive: bool
 
+    @cached_property
+    def bounds(self) -> _checks.Bounds:
+        """The admissible range (:class:`gantrylab._checks.Bounds`)."""
+        return _checks.Bounds(self.lower, low_open=not self.lower_inclusive)
+
     def range_text(self) -> str:
-        """Human-readable admissible range, e.g. ``'> 0'``."""
-        op = ">=" if self.lower_inclusive else ">"
-        return f"a finite number {op} {self.lower:g}"
+        """Human-readable admissible range, e.g. ``'a finite number > 0'``."""
+        return self.bounds.text
 
 
 FIELDS: dict[str, FieldInfo] = {
@@ -68,21 +73,8 @@ FIELDS: dict[str, FieldInfo] = {
 
 def _check_number(name: str, value: Any) -> float:
     info = FIELDS[name]
-    where = f"{name} ({info.description} [{info.unit}])"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(
-            f"{where} = {value!r} is not a number; allowed: {info.range_text()}"
-        )
-    try:
-        v = float(value)
-    except OverflowError:
-        raise ParameterError(f"{where} = {value!r} is not finite; allowed: {info.range_text()}") from None
-    if not math.isfinite(v):
-        raise ParameterError(f"{where} = {v!r} is not finite; allowed: {info.range_text()}")
-    ok = v >= info.lower if info.lower_inclusive else v > info.lower
-    if not ok:
-        raise ParameterError(f"{where} = {v!r} is out of range; allowed: {info.range_text()}")
-    return v
+    return info.bounds.check(f"{name} ({info.description} [{info.unit}])", value, error=ParameterError,
+                             words=_checks.DETAILED)
 
 
 @dataclass(frozen=True)
@@ -202,20 +194,33 @@ class CraneParams:
         return self.pendulum_mass * self.g * self.l
 
 
-#: Named parameter sets.  ``paper``: Table 1 of Ospina-Henao & Lopez-Suspes,
-#: with the friction coefficients b1 = 0.1, b2 = 0.5 of their Section 5.
+_PAPER = {
+    "M": 0.548069759,
+    "m1": 0.088338025,
+    "m2": 0.022245336,
+    "l": 0.2,
+    "r": 0.02,
+    "g": 9.81,
+    "K": 100.0,
+    "b1": 0.1,
+    "b2": 0.5,
+}
+
+#: Named parameter sets (SI units).
+#:
+#: ``paper``
+#:     Table 1 of Ospina-Henao & Lopez-Suspes, with the friction coefficients
+#:     b1 = 0.1, b2 = 0.5 of their Section 5.  The pivot friction makes the sway
+#:     overdamped (the forced crane's poles are real).
+#: ``light``
+#:     The paper's crane with a frictionless pivot, b1 = 0 (the rail friction
+#:     b2 = 0.5 kept): a lightly damped crane, whose sway of the forced crane
+#:     rings at 7.75 rad/s with a damping ratio of 0.009 (from the rail
+#:     friction alone).  b1 = 0 is the limit a real rope pivot approaches; it is
+#:     the second crane of the comparison (:mod:`gantrylab.studies.compare`).
 PRESETS: dict[str, dict[str, float]] = {
-    "paper": {
-        "M": 0.548069759,
-        "m1": 0.088338025,
-        "m2": 0.022245336,
-        "l": 0.2,
-        "r": 0.02,
-        "g": 9.81,
-        "K": 100.0,
-        "b1": 0.1,
-        "b2": 0.5,
-    },
+    "paper": _PAPER,
+    "light": {**_PAPER, "b1": 0.0},
 }
 
 
@@ -225,7 +230,7 @@ def preset(name: str) -> CraneParams:
     Parameters
     ----------
     name : str
-        One of the keys of :data:`PRESETS` (``"paper"``).
+        One of the keys of :data:`PRESETS` (``"paper"``, ``"light"``).
 
     Raises
     ------
@@ -307,9 +312,7 @@ def parse_override(text: str) -> tuple[str, float]:
     if name not in FIELDS:
         raise ParameterError(f"unknown parameter {name!r} in override {text!r}; known: {', '.join(FIELDS)}")
     try:
-        if "_" in value:
-            raise ValueError(value)
-        number = float(value)
+        number = _checks.parse_float(value)
     except ValueError:
         info = FIELDS[name]
         raise ParameterError(

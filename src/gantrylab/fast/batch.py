@@ -28,11 +28,12 @@ from typing import Any, Callable
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.control.law import TwoLoopGains, gains_preset
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, ParameterError, SimulationError
 from gantrylab.params import FIELDS, CraneParams
-from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
 from gantrylab.fast.cache import CONFIGS, load_kernels
 from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
@@ -149,10 +150,7 @@ class BatchResult:
 @lru_cache(maxsize=16)
 def _grid(t0: float, t1: float, dt: float) -> np.ndarray:
     """The output times of gantrylab.simulate for (t0, t1, dt), read-only (cached: a single run is short)."""
-    n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
-    TG = t0 + dt * np.arange(n_out + 1)
-    if t1 - TG[-1] > 1e-9 * dt:
-        TG = np.append(TG, t1)
+    TG = _checks.output_grid(t0, t1, dt, max_samples=MAX_SAMPLES)
     TG.flags.writeable = False
     return TG
 
@@ -183,6 +181,12 @@ def _as_runs(name: str, value, n: int | None):
     return arr
 
 
+# the ranges of the fields that are not crane parameters (those have FIELDS[name].bounds)
+_INF_LIMIT = _checks.Bounds(0.0, finite=False, allowed="a number > 0 (inf: no limit)")
+_POSITIVE = _checks.Bounds(0.0)
+_FINITE = _checks.Bounds()
+
+
 def field_rule(name: str, *, finite_limit: bool = False):
     """The admissible values of a field of :data:`BATCH_FIELDS`, for simulate_batch and the sweeps.
 
@@ -201,17 +205,17 @@ def field_rule(name: str, *, finite_limit: bool = False):
         The range in words, for the error message.
     """
     if name in FIELDS:
-        info = FIELDS[name]
-        if info.lower_inclusive:
-            return (lambda v: np.isfinite(v) & (v >= info.lower)), info.range_text()
-        return (lambda v: np.isfinite(v) & (v > info.lower)), info.range_text()
-    if name == "limit" and not finite_limit:
-        return (lambda v: (v > 0) & ~np.isnan(v)), "a number > 0 (inf: no limit)"
-    if name == "limit" or name in _PATH_FIELDS:
-        return (lambda v: np.isfinite(v) & (v > 0)), "a finite number > 0"
-    if name in BATCH_FIELDS:
-        return (lambda v: np.isfinite(v)), "a finite number"
-    raise KeyError(name)
+        rule = FIELDS[name].bounds
+    elif name == "limit" and not finite_limit:
+        rule = _INF_LIMIT
+    elif name == "limit" or name in _PATH_FIELDS:
+        rule = _POSITIVE
+    elif name in BATCH_FIELDS:
+        rule = _FINITE
+    else:
+        raise KeyError(name)
+    return rule.admits, rule.text
+
 
 
 def _check_range(name, arr, ok, allowed, error=OptionError):
@@ -222,17 +226,6 @@ def _check_range(name, arr, ok, allowed, error=OptionError):
         where = f" (run {i})" if arr.ndim else ""
         desc, unit = BATCH_FIELDS[name]
         raise error(f"{name} ({desc} [{unit}]) = {v!r}{where} is out of range; allowed: {allowed}")
-
-
-def _positive_number(name, value, integer=False, allow_inf=False):
-    if type(value) is (int if integer else float) and 0 < value < math.inf:  # the common case, quickly
-        return value
-    ok_type = isinstance(value, (int, np.integer)) if integer else isinstance(value, (int, float, np.floating,
-                                                                                     np.integer))
-    if isinstance(value, bool) or not ok_type or not (value > 0) or (not allow_inf and not math.isfinite(value)):
-        kind = "an integer >= 1" if integer else "a finite number > 0"
-        raise OptionError(f"{name} = {value!r} is invalid; allowed: {kind}")
-    return value
 
 
 def warm_up(config: str = "forced") -> float:
@@ -362,28 +355,24 @@ def simulate_batch(
                               "(derivative from measured velocities)")
     if not isinstance(path, TanhPath):
         raise OptionError(f"path must be a TanhPath, got {type(path).__name__}")
-    if config not in CONFIGS:
-        raise OptionError(f"config = {config!r} is unknown; allowed: {', '.join(CONFIGS)}")
-    if on_failure not in ("raise", "nan"):
-        raise OptionError(f"on_failure = {on_failure!r} is unknown; allowed: raise, nan")
-    rtol = float(_positive_number("rtol", rtol))
-    atol = float(_positive_number("atol", atol))
-    dt = float(_positive_number("dt", dt))
-    substeps = int(_positive_number("substeps", substeps, integer=True))
-    decimate = int(_positive_number("decimate", decimate, integer=True))
-    max_steps = int(_positive_number("max_steps", max_steps, integer=True))
-    chunk_size = int(_positive_number("chunk_size", chunk_size, integer=True))
-    residual_delay = float(_positive_number("residual_delay", residual_delay)) if residual_delay != 0 else 0.0
-    settle_band = float(_positive_number("settle_band", settle_band))
-    if threads is not None:
-        threads = int(_positive_number("threads", threads, integer=True))
+    _checks.choice("config", config, CONFIGS)
+    _checks.choice("on_failure", on_failure, ("raise", "nan"))
+    rtol = _checks.positive("rtol", rtol)
+    atol = _checks.positive("atol", atol)
+    dt = _checks.positive("dt", dt)
+    substeps = _checks.integer("substeps", substeps, 1)
+    decimate = _checks.integer("decimate", decimate, 1)
+    max_steps = _checks.integer("max_steps", max_steps, 1)
+    chunk_size = _checks.integer("chunk_size", chunk_size, 1)
+    residual_delay = _checks.nonnegative("residual_delay", residual_delay)
+    settle_band = _checks.positive("settle_band", settle_band)
+    threads = _checks.integer("threads", threads, 1, none=True)
     if not isinstance(trajectories, bool):
         raise OptionError(f"trajectories = {trajectories!r} is invalid; allowed: True or False")
     if not (isinstance(progress, bool) or callable(progress)):
         raise OptionError(f"progress = {progress!r} is invalid; allowed: True, False or a callable(done, total)")
-    t0, t1 = check_t_span(t_span)
-    if (t1 - t0) / dt > MAX_SAMPLES:
-        raise OptionError(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most {MAX_SAMPLES:.0e}")
+    t0, t1 = _checks.time_span(t_span)
+    TG = _grid(t0, t1, dt)  # (checks the number of output samples)
 
     # ---- per-run values
     vary = dict(vary or {})
@@ -395,7 +384,7 @@ def simulate_batch(
         raise OptionError(f"vary arrays have different lengths {sorted(lengths)}; allowed: one length")
     n_vary = lengths.pop() if lengths else None
     if n is not None:
-        n = int(_positive_number("n", n, integer=True))
+        n = _checks.integer("n", n, 1)
         if n_vary is not None and n != n_vary:
             raise OptionError(f"n = {n} disagrees with the length {n_vary} of the vary arrays")
     n_runs = n_vary if n_vary is not None else (n if n is not None else 1)
@@ -430,7 +419,6 @@ def simulate_batch(
             _check_range(name, values[name], ok(values[name]), allowed)
 
     # ---- output grid (as gantrylab.simulate)
-    TG = _grid(t0, t1, dt)
     ngrid = TG.size
     n_keep = (ngrid - 1) // decimate + 1
     if trajectories:
@@ -441,13 +429,7 @@ def simulate_batch(
 
     sampled = gains.Ts is not None
     if sampled:
-        Ts = float(gains.Ts)
-        nsamp = int(round((t1 - t0) / Ts))
-        if nsamp < 1 or abs(nsamp * Ts - (t1 - t0)) > 1e-9 * max(1.0, t1 - t0):
-            raise OptionError(f"t_span length {t1 - t0:g} s is not a whole number of samples Ts = {Ts:g} s")
-        k_eval = np.round((TG - t0) / Ts).astype(np.int64)
-        if np.any(np.abs(t0 + k_eval * Ts - TG) > 1e-9 * max(1.0, t1)):
-            raise OptionError(f"dt = {dt:g} s: output times must be whole multiples of Ts = {Ts:g} s")
+        Ts, nsamp, k_eval = _checks.sampled_grid(t0, t1, gains.Ts, TG, max_samples=MAX_SAMPLES, dt=dt)
         KG = np.full(nsamp + 1, -1, dtype=np.int64)
         KG[k_eval] = np.arange(ngrid)
 

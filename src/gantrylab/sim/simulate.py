@@ -14,6 +14,8 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from gantrylab import _checks
+from gantrylab._checks import time_span as check_t_span  # noqa: F401 - importable from here too
 from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
@@ -27,37 +29,6 @@ DEFAULT_RTOL = 1e-10
 DEFAULT_ATOL = 1e-12
 #: Largest number of output samples a call may ask for.
 MAX_SAMPLES = 10_000_000
-
-
-def check_t_span(t_span) -> tuple[float, float]:
-    """Validate a time span ``(start, end)`` and return it as floats.
-
-    Parameters
-    ----------
-    t_span : sequence of two numbers
-        Start and end time [s].
-
-    Raises
-    ------
-    OptionError
-        Unless two finite numbers with start < end.
-    """
-    try:
-        t0, t1 = (float(v) for v in t_span)
-    except (TypeError, ValueError):
-        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: two numbers (start, end)") from None
-    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
-        raise OptionError(f"t_span = {t_span!r} is invalid; allowed: finite start < end")
-    return t0, t1
-
-
-def _check_positive(name: str, value, allow_none=False):
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) \
-            or not math.isfinite(float(value)) or float(value) <= 0:
-        raise OptionError(f"{name} = {value!r} is invalid; allowed: a finite number > 0")
-    return float(value)
 
 
 def simulate(
@@ -140,11 +111,10 @@ def simulate(
     """
     if not isinstance(model, NumericModel):
         raise TypeError(f"model must be a NumericModel, got {type(model).__name__}")
-    if method not in METHODS:
-        raise OptionError(f"method = {method!r} is unknown; allowed: {', '.join(METHODS)}")
-    rtol = _check_positive("rtol", rtol)
-    atol = _check_positive("atol", atol)
-    t0, t1 = check_t_span(t_span)
+    _checks.choice("method", method, METHODS)
+    rtol = _checks.positive("rtol", rtol)
+    atol = _checks.positive("atol", atol)
+    t0, t1 = _checks.time_span(t_span)
     z0 = np.asarray(z0, dtype=float)
     ns = 2 * model.n
     if z0.shape != (ns,):
@@ -155,17 +125,10 @@ def simulate(
         raise OptionError("controller given, but the model has no input (use config 'forced' or 'full')")
     if controller is not None and not isinstance(controller, Controller) and not callable(controller):
         raise OptionError(f"controller must be callable (t, z) -> u, got {type(controller).__name__}")
-    max_step = _check_positive("max_step", max_step) if max_step != math.inf else math.inf
+    max_step = _checks.positive("max_step", max_step) if max_step != math.inf else math.inf
 
     if t_eval is None:
-        dt = _check_positive("dt", dt)
-        if (t1 - t0) / dt > MAX_SAMPLES:
-            raise OptionError(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most "
-                              f"{MAX_SAMPLES:.0e} (raise dt or shorten t_span)")
-        n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
-        t_eval = t0 + dt * np.arange(n_out + 1)
-        if t1 - t_eval[-1] > 1e-9 * dt:
-            t_eval = np.append(t_eval, t1)
+        t_eval = _checks.output_grid(t0, t1, _checks.positive("dt", dt), max_samples=MAX_SAMPLES)
     else:
         t_eval = np.asarray(t_eval, dtype=float)
         if t_eval.ndim != 1 or t_eval.size == 0 or not np.all(np.isfinite(t_eval)) \
@@ -182,10 +145,9 @@ def simulate(
             names = controller.state_names if controller is not None else ()
             raise OptionError(f"s0 = {s0.tolist()} is invalid; allowed: {nc} finite values {tuple(names)} "
                               "(the controller's states)")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-        raise OptionError(f"substeps = {substeps!r} is invalid; allowed: an integer >= 1")
+    substeps = _checks.integer("substeps", substeps, 1)
     if controller is not None and controller.Ts is not None:
-        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, int(substeps))
+        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps)
         message = "fixed-step RK4 with a zero-order-hold sampled controller"
     else:
         t, Z, S, U, stats, message = _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol,
@@ -274,17 +236,7 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
 
 
 def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
-    Ts = float(controller.Ts)
-    if not (math.isfinite(Ts) and Ts > 0):
-        raise OptionError(f"Ts = {controller.Ts!r} is invalid; allowed: a finite number > 0 [s]")
-    if (t1 - t0) / Ts > MAX_SAMPLES:
-        raise OptionError(f"t_span / Ts = {(t1 - t0) / Ts:.3g} samples; allowed: at most {MAX_SAMPLES:.0e}")
-    n_samples = int(round((t1 - t0) / Ts))
-    if abs(n_samples * Ts - (t1 - t0)) > 1e-9 * max(1.0, t1 - t0):
-        raise OptionError(f"t_span length {t1 - t0:g} s is not a whole number of samples Ts = {Ts:g} s")
-    k_eval = np.round((t_eval - t0) / Ts).astype(int)
-    if np.any(np.abs(t0 + k_eval * Ts - t_eval) > 1e-9 * max(1.0, t1)):
-        raise OptionError(f"output times must be whole multiples of Ts = {Ts:g} s (choose dt accordingly)")
+    Ts, n_samples, k_eval = _checks.sampled_grid(t0, t1, controller.Ts, t_eval, max_samples=MAX_SAMPLES)
     ns = 2 * model.n
     nc = controller.n_states
     h = Ts / substeps

@@ -10,7 +10,8 @@ Two cranes:
 - ``paper``: the paper's Table 1 with its b1 = 0.1 N m s/rad, b2 = 0.5 N s/m.  The
   pivot friction makes the pendulum overdamped (the forced crane's poles are
   real), so sway dies out by itself and there is nothing to shape.
-- ``light``: the same crane with a frictionless pivot, b1 = 0 (rail friction kept).
+- ``light``: the ``light`` preset (:data:`gantrylab.params.PRESETS`), the same crane
+  with a frictionless pivot, b1 = 0 (rail friction kept).
   The sway mode then rings at about 7.75 rad/s with a damping ratio of about
   0.009 (through the cart's rail friction only): the case anti-sway control is
   for, and where orderings such as "ZVD is more robust than ZV" are meaningful.
@@ -21,11 +22,11 @@ Two cranes:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError, ParameterError
-from gantrylab.params import CraneParams
+from gantrylab.params import PRESETS, CraneParams
 
 __all__ = ["Scenario", "PERTURBATIONS", "CRANES", "DISTANCES", "FORCE_LIMIT", "LIGHT_B1", "crane_params",
            "standard_scenarios", "check_distances", "check_force_limit"]
@@ -34,8 +35,8 @@ __all__ = ["Scenario", "PERTURBATIONS", "CRANES", "DISTANCES", "FORCE_LIMIT", "L
 DISTANCES = (0.2, 0.5, 1.0)
 #: The standard force limit [N].
 FORCE_LIMIT = 2.0
-#: Pivot friction of the lightly damped crane [N m s/rad].
-LIGHT_B1 = 0.0
+#: Pivot friction of the lightly damped crane [N m s/rad]: that of the ``light`` preset.
+LIGHT_B1 = PRESETS["light"]["b1"]
 #: Perturbations of the plant: (parameter, factor) on its nominal value.
 PERTURBATIONS: tuple[tuple[str, float], ...] = (("l", 0.8), ("l", 1.2), ("m1", 0.5), ("m1", 1.5))
 #: The cranes: name -> description.
@@ -92,16 +93,15 @@ class Scenario:
 def crane_params(params: CraneParams, crane: str, light_b1: float = LIGHT_B1) -> CraneParams:
     """The design crane: ``params`` itself (``"paper"``) or with the pivot friction ``light_b1`` (``"light"``).
 
+    With the ``paper`` preset and the default ``light_b1`` the light crane is the ``light`` preset.
+
     Raises
     ------
     OptionError
         On an unknown crane name.
     """
-    if crane == "paper":
-        return params
-    if crane == "light":
-        return params.replace(b1=light_b1)
-    raise OptionError(f"crane = {crane!r} is unknown; allowed: {', '.join(CRANES)} (or both)")
+    _checks.choice("crane", crane, CRANES, allowed=f"{', '.join(CRANES)} (or both)")
+    return params if crane == "paper" else params.replace(b1=light_b1)
 
 
 def check_distances(distances) -> tuple[float, ...]:
@@ -113,15 +113,12 @@ def check_distances(distances) -> tuple[float, ...]:
         Naming the option and its allowed range.
     """
     try:
-        ds = tuple(float(v) for v in distances)
+        ds = tuple(float(v) if isinstance(v, str) else v for v in distances)
     except (TypeError, ValueError):
         raise OptionError(f"distances = {distances!r} is invalid; allowed: finite numbers > 0 [m]") from None
     if not ds:
         raise OptionError("distances is empty; allowed: one or more finite numbers > 0 [m]")
-    for v in ds:
-        if not math.isfinite(v) or v <= 0:
-            raise OptionError(f"distance = {v!r} is invalid; allowed: a finite number > 0 [m]")
-    return ds
+    return tuple(_checks.positive("distance", v, unit="m") for v in ds)
 
 
 def check_force_limit(force_limit) -> float:
@@ -132,10 +129,7 @@ def check_force_limit(force_limit) -> float:
     OptionError
         Naming the option and its allowed range.
     """
-    if isinstance(force_limit, bool) or not isinstance(force_limit, (int, float)) \
-            or not math.isfinite(float(force_limit)) or float(force_limit) <= 0:
-        raise OptionError(f"force_limit = {force_limit!r} is invalid; allowed: a finite number > 0 [N]")
-    return float(force_limit)
+    return _checks.positive("force_limit", force_limit, unit="N")
 
 
 def standard_scenarios(params: CraneParams, distances=DISTANCES, *, cranes=("paper", "light"),
