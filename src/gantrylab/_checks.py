@@ -269,22 +269,32 @@ def _float(v: Any) -> float:
         return math.inf if v > 0 else -math.inf
 
 
-def pair(name: str, value: Any, *, names: tuple[str, str] = ("low", "high"),
+def pair(name: str, value: Any, *, names: tuple[str, str] = ("low", "high"), finite: bool = True,
          error: type[Exception] = OptionError) -> tuple[float, float]:
-    """Two finite numbers ``(a, b)`` with ``a < b``, as floats.
+    """Two numbers ``(a, b)`` with ``a < b``, as floats.
+
+    Parameters
+    ----------
+    name : str
+        The field.
+    value
+        What was given: two items that ``float`` converts.
+    names : (str, str)
+        What the two are called in the message (default ``low``, ``high``).
+    finite : bool
+        Both must be finite (default); else ``-inf`` and ``inf`` are allowed.
 
     Raises
     ------
     error
-        ``... is invalid; allowed: two numbers (low, high)`` or ``... finite low < high``,
-        with ``names`` for ``low`` and ``high``.
+        ``... is invalid; allowed: two numbers (low, high)`` or ``... finite low < high``.
     """
     try:
         a, b = (_float(v) for v in value)
     except (TypeError, ValueError):
         raise error(f"{name} = {show(value)} is invalid; allowed: two numbers ({names[0]}, {names[1]})") from None
-    if not (math.isfinite(a) and math.isfinite(b) and b > a):
-        raise error(f"{name} = {show(value)} is invalid; allowed: finite {names[0]} < {names[1]}")
+    if not (a < b and (not finite or (math.isfinite(a) and math.isfinite(b)))):
+        raise error(f"{name} = {show(value)} is invalid; allowed: {'finite ' if finite else ''}{names[0]} < {names[1]}")
     return a, b
 
 

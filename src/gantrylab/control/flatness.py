@@ -79,6 +79,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import Chebyshev
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.control.base import Controller
@@ -93,26 +94,10 @@ TRAJECTORIES = ("nonlinear", "linear")
 DEFAULT_Q = (3e4, 1.0, 3e3, 30.0)
 
 _MAX_SWAY = math.radians(80.0)  # beyond this the cart-acceleration inversion is refused
+_HEADROOM = "a number 0 <= headroom < 1"
 
 
 # --------------------------------------------------------------------------- validation
-def _number(name, v, *, positive=False, nonzero=False, allow_none=False, lower=None, upper=None,
-            text=None):
-    if v is None and allow_none:
-        return None
-    allowed = text or ("a finite number" + (" > 0" if positive else "") + (" != 0" if nonzero else ""))
-    if allow_none:
-        allowed += " or None"
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(v)):
-        raise OptionError(f"{name} = {v!r} is invalid; allowed: {allowed}")
-    v = float(v)
-    if (positive and v <= 0) or (nonzero and v == 0) or (lower is not None and v < lower) \
-            or (upper is not None and v >= upper):
-        raise OptionError(f"{name} = {v!r} is out of range; allowed: {allowed}")
-    return v
-
-
 def _check_model(model, who):
     if not isinstance(model, NumericModel):
         raise OptionError(f"{who}: model must be a NumericModel (crane_model(params, 'forced')), "
@@ -122,10 +107,8 @@ def _check_model(model, who):
 
 
 def _smoothness(r):
-    if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 3 <= r <= 8:
-        raise OptionError(f"smoothness = {r!r} is invalid; allowed: an integer 3 <= r <= 8 "
-                          "(zero derivatives of y at both ends; 3: continuous state, 4: continuous force)")
-    return int(r)
+    return _checks.integer("smoothness", r, 3, 8, allowed="an integer 3 <= r <= 8 (zero derivatives of y at "
+                           "both ends; 3: continuous state, 4: continuous force)")
 
 
 # --------------------------------------------------------------------------- flat output
@@ -591,10 +574,9 @@ def rest_to_rest_trajectory(model: NumericModel, d: float, duration: float, traj
     ([0.0, 0.0, 0.5, 0.0], 0.0)
     """
     _check_model(model, "rest_to_rest_trajectory")
-    d = _number("d", d, nonzero=True, text="a finite number != 0 [m]")
-    duration = _number("duration", duration, positive=True, text="a finite number > 0 [s]")
-    if trajectory not in TRAJECTORIES:
-        raise OptionError(f"trajectory = {trajectory!r} is unknown; allowed: {', '.join(TRAJECTORIES)}")
+    d = _checks.number("d", d, nonzero=True, unit="m", words=_checks.RANGE)
+    duration = _checks.positive("duration", duration, unit="s", words=_checks.RANGE)
+    _checks.choice("trajectory", trajectory, TRAJECTORIES)
     smoothness = _smoothness(smoothness)
     try:
         return RestToRestTrajectory(model, d, duration, trajectory, smoothness, flat_output(model))
@@ -643,12 +625,11 @@ def shortest_duration(model: NumericModel, d: float, force_limit: float = 2.0, t
     True
     """
     _check_model(model, "shortest_duration")
-    d = _number("d", d, nonzero=True, text="a finite number != 0 [m]")
-    force_limit = _number("force_limit", force_limit, positive=True, text="a finite number > 0 [N]")
-    headroom = _number("headroom", headroom, lower=0.0, upper=1.0, text="a number 0 <= headroom < 1")
-    tol = _number("tol", tol, positive=True, text="a finite number > 0 [s]")
-    if trajectory not in TRAJECTORIES:
-        raise OptionError(f"trajectory = {trajectory!r} is unknown; allowed: {', '.join(TRAJECTORIES)}")
+    d = _checks.number("d", d, nonzero=True, unit="m", words=_checks.RANGE)
+    force_limit = _checks.positive("force_limit", force_limit, unit="N", words=_checks.RANGE)
+    headroom = _checks.number("headroom", headroom, 0.0, 1.0, low_open=False, allowed=_HEADROOM, words=_checks.RANGE)
+    tol = _checks.positive("tol", tol, unit="s", words=_checks.RANGE)
+    _checks.choice("trajectory", trajectory, TRAJECTORIES)
     smoothness = _smoothness(smoothness)
     from scipy.optimize import brentq
 
@@ -729,9 +710,8 @@ class FlatnessController(Controller):
             raise OptionError("reference must be a RestToRestTrajectory (from rest_to_rest_trajectory)")
         self._ref = reference
         self.K = None if K is None else np.asarray(K, dtype=float).reshape(4).copy()
-        self.force_limit = _number("force_limit", force_limit, positive=True, allow_none=True,
-                                   text="a finite number > 0 [N]")
-        self.Ts = _number("Ts", Ts, positive=True, allow_none=True, text="a finite number > 0 [s]")
+        self.force_limit = _checks.positive("force_limit", force_limit, unit="N", none=True, words=_checks.RANGE)
+        self.Ts = _checks.positive("Ts", Ts, unit="s", none=True, words=_checks.RANGE)
         if self.Ts is not None:
             # sampled: one state, the force applied over the previous sample (for the record; it also
             # keeps gantrylab.simulate's sampled loop away from a zero-state edge case)
@@ -870,12 +850,11 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
     from gantrylab.control.lqr import lqr_gain
 
     _check_model(model, "make_controller")
-    d = _number("d", d, nonzero=True, text="a finite number != 0 [m]")
-    force_limit = _number("force_limit", force_limit, positive=True, allow_none=True,
-                          text="a finite number > 0 [N]")
+    d = _checks.number("d", d, nonzero=True, unit="m", words=_checks.RANGE)
+    force_limit = _checks.positive("force_limit", force_limit, unit="N", none=True, words=_checks.RANGE)
     if not isinstance(feedback, bool):
         raise OptionError(f"feedback = {feedback!r} is invalid; allowed: True or False")
-    _number("Ts", Ts, positive=True, allow_none=True, text="a finite number > 0 [s]")
+    _checks.positive("Ts", Ts, unit="s", none=True, words=_checks.RANGE)
     K = None
     if feedback:  # the cheap checks and the gain first, the duration search after
         K = lqr_gain(model, Q=np.diag(DEFAULT_Q) if Q is None else Q, R=R).K
@@ -888,6 +867,6 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
         duration = shortest_duration(model, d, force_limit, trajectory=trajectory, smoothness=smoothness,
                                      headroom=headroom)
     else:
-        _number("headroom", headroom, lower=0.0, upper=1.0, text="a number 0 <= headroom < 1")
+        _checks.number("headroom", headroom, 0.0, 1.0, low_open=False, allowed=_HEADROOM, words=_checks.RANGE)
     ref = rest_to_rest_trajectory(model, d, duration, trajectory=trajectory, smoothness=smoothness)
     return FlatnessController(ref, K=K, force_limit=force_limit, Ts=Ts)

@@ -24,7 +24,6 @@ model's own generated functions (nothing is retyped).
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.model import paper
 from gantrylab.errors import ConfigFileError, OptionError
 from gantrylab.model.numeric import NumericModel
@@ -71,12 +71,8 @@ class TwoLoopGains:
     info: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        for nm in ("limit", "Ts"):
-            v = getattr(self, nm)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                  or not math.isfinite(v) or v <= 0):
-                unit = "N" if nm == "limit" else "s"
-                raise OptionError(f"{nm} = {v!r} is invalid; allowed: a finite number > 0 [{unit}] or none")
+        _checks.positive("limit", self.limit, unit="N", none=True)
+        _checks.positive("Ts", self.Ts, unit="s", none=True)
 
     def replace(self, **changes) -> "TwoLoopGains":
         """A copy with some fields changed."""
@@ -106,7 +102,7 @@ def _pid_from_table(table: Any, where: str) -> PID:
     if unknown:
         raise ConfigFileError(f"{where}: unknown key {unknown[0]!r}; known: {', '.join(sorted(_PID_KEYS))}")
     for k, v in table.items():
-        if k not in ("form", "anti_windup") and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        if k not in ("form", "anti_windup") and _checks.real(v) is None:
             raise ConfigFileError(f"{where}.{k} = {v!r} is not a number")
     form = table.get("form", "ideal" if "K" in table else "parallel")
     if form not in ("ideal", "parallel"):

@@ -52,6 +52,7 @@ import time
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.control.base import Controller
@@ -68,18 +69,6 @@ _SOLVER_OPTIONS = {
     "qrqp": {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False},
     "daqp": {"error_on_fail": False},
 }
-
-
-def _number(name, v, text, *, positive=False, allow_none=False, upper=None):
-    if v is None and allow_none:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(v)):
-        raise OptionError(f"{name} = {v!r} is invalid; allowed: {text}")
-    v = float(v)
-    if (positive and v <= 0) or (upper is not None and v >= upper):
-        raise OptionError(f"{name} = {v!r} is out of range; allowed: {text}")
-    return v
 
 
 @contextlib.contextmanager
@@ -189,13 +178,10 @@ class MPCController(Controller):
             raise OptionError("MPCController needs a crane model with the force input "
                               "(crane_model(params, 'forced'))")
         self.model = model
-        self.d = _number("d", d, "a finite number [m]")
-        self.force_limit = _number("force_limit", force_limit, "a finite number > 0 [N] or None",
-                                   positive=True, allow_none=True)
-        self.Ts = _number("Ts", Ts, "a finite number 0 < Ts <= 1 [s]", positive=True, upper=1.0 + 1e-12)
-        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 2 <= N <= 400:
-            raise OptionError(f"N = {N!r} is invalid; allowed: an integer 2 <= N <= 400 (samples)")
-        self.N = int(N)
+        self.d = _checks.number("d", d, unit="m", words=_checks.RANGE)
+        self.force_limit = _checks.positive("force_limit", force_limit, unit="N", none=True, words=_checks.RANGE)
+        self.Ts = _checks.number("Ts", Ts, 0.0, 1.0 + 1e-12, allowed="a finite number 0 < Ts <= 1 [s]", words=_checks.RANGE)
+        self.N = _checks.integer("N", N, 2, 400, allowed="an integer 2 <= N <= 400 (samples)")
         Qm = np.diag(DEFAULT_Q) if Q is None else np.asarray(Q, dtype=float)
         if Qm.ndim == 1:
             Qm = np.diag(Qm)
@@ -204,13 +190,11 @@ class MPCController(Controller):
             raise OptionError(f"Q = {Q!r} is invalid; allowed: 4 non-negative diagonal weights or a "
                               "4x4 positive semidefinite matrix")
         self.Q = (Qm + Qm.T) / 2
-        self.R = _number("R", R, "a finite number > 0", positive=True)
-        self.sway_limit = _number("sway_limit", sway_limit, "a finite number 0 < sway_limit < pi/2 [rad] "
-                                  "or None", positive=True, allow_none=True, upper=math.pi / 2)
-        self.slack_weight = _number("slack_weight", slack_weight, "a finite number > 0", positive=True)
-        if solver not in SOLVERS:
-            raise OptionError(f"solver = {solver!r} is unknown; allowed: {', '.join(SOLVERS)}")
-        self.solver = solver
+        self.R = _checks.positive("R", R, words=_checks.RANGE)
+        self.sway_limit = _checks.number("sway_limit", sway_limit, 0.0, math.pi / 2, none=True, words=_checks.RANGE,
+                                         allowed="a finite number 0 < sway_limit < pi/2 [rad] or None")
+        self.slack_weight = _checks.positive("slack_weight", slack_weight, words=_checks.RANGE)
+        self.solver = _checks.choice("solver", solver, SOLVERS)
         if reference is not None and not callable(reference):
             raise OptionError("reference must be None (a step to x = d) or a trajectory t -> (z*, F*), "
                               "e.g. from flatness.rest_to_rest_trajectory")

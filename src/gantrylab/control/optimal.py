@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.control.base import PiecewiseConstantForce
@@ -129,11 +130,10 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
 
     if model.n_inputs != 1 or model.config.spring:
         raise OptionError("time_optimal_move needs the forced crane (config 'forced')")
-    for name, v in (("d", d), ("force_limit", force_limit)):
-        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-            raise OptionError(f"{name} = {v!r} is invalid; allowed: a finite number > 0")
-    if not (isinstance(N, int) and N >= 4) or not (isinstance(substeps, int) and substeps >= 1):
-        raise OptionError("N must be an integer >= 4 and substeps an integer >= 1")
+    _checks.positive("d", d)
+    _checks.positive("force_limit", force_limit)
+    _checks.integer("N", N, 4)
+    _checks.integer("substeps", substeps, 1)
     lo, hi = rail
     hi = d + 0.1 if hi is None else hi
     lo = -ca.inf if lo is None else lo

@@ -13,14 +13,13 @@ obtained from this one expression with sympy and generated as code.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 import sympy as sp
 
-from gantrylab.errors import OptionError
+from gantrylab import _checks
 from gantrylab.model.codegen import generate_function
 
 __all__ = ["TanhPath", "PATH_DEFAULTS", "path_expression"]
@@ -82,10 +81,7 @@ class TanhPath:
 
     def __post_init__(self) -> None:
         for name, unit in (("d", "m"), ("T", "s"), ("alpha", "1/s")):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise OptionError(f"path option {name} [{unit}] = {v!r} is invalid; allowed: a finite number > 0")
-            object.__setattr__(self, name, float(v))
+            object.__setattr__(self, name, _checks.positive(f"path option {name} [{unit}]", getattr(self, name)))
 
     def derivatives(self, t) -> np.ndarray:
         """``(x*, x*', x*'', x*''')`` at times ``t``, shape ``(4,) + shape(t)``.

@@ -27,21 +27,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gantrylab.errors import OptionError
+from gantrylab import _checks
 
 __all__ = ["PID"]
 
 _ANTI_WINDUP = ("clamp", "back-calculation", "none")
-
-
-def _finite(name, v, positive=False, allow_none=False):
-    if v is None and allow_none:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-        raise OptionError(f"{name} = {v!r} is invalid; allowed: a finite number" + (" > 0" if positive else ""))
-    if positive and v <= 0:
-        raise OptionError(f"{name} = {v!r} is invalid; allowed: a finite number > 0")
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -84,21 +74,13 @@ class PID:
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
-        object.__setattr__(self, "Tf", _finite("Tf", self.Tf, positive=True, allow_none=True))
-        object.__setattr__(self, "Tt", _finite("Tt", self.Tt, positive=True, allow_none=True))
+            object.__setattr__(self, name, _checks.number(name, getattr(self, name)))
+        object.__setattr__(self, "Tf", _checks.positive("Tf", self.Tf, none=True))
+        object.__setattr__(self, "Tt", _checks.positive("Tt", self.Tt, none=True))
         if self.limits is not None:
-            try:
-                lo, hi = (float(v) for v in self.limits)
-            except (TypeError, ValueError):
-                raise OptionError(f"limits = {self.limits!r} is invalid; allowed: (low, high)") from None
-            if not (lo < hi) or math.isnan(lo) or math.isnan(hi):
-                raise OptionError(f"limits = {self.limits!r} is invalid; allowed: low < high")
-            object.__setattr__(self, "limits", (lo, hi))
-        if self.anti_windup not in _ANTI_WINDUP:
-            raise OptionError(f"anti_windup = {self.anti_windup!r} is unknown; allowed: {', '.join(_ANTI_WINDUP)}")
-        if self.form not in ("parallel", "ideal"):
-            raise OptionError(f"form = {self.form!r} is unknown; allowed: parallel, ideal")
+            object.__setattr__(self, "limits", _checks.pair("limits", self.limits, finite=False))
+        _checks.choice("anti_windup", self.anti_windup, _ANTI_WINDUP)
+        _checks.choice("form", self.form, ("parallel", "ideal"))
 
     @classmethod
     def ideal(cls, K: float, Ti: float | None = None, Td: float = 0.0, **kwargs) -> "PID":
@@ -115,9 +97,9 @@ class PID:
         **kwargs
             ``Tf``, ``limits``, ``anti_windup``, ``Tt`` as for :class:`PID`.
         """
-        K = _finite("K", K)
-        Ti = _finite("Ti", Ti, positive=True, allow_none=True)
-        Td = _finite("Td", Td)
+        K = _checks.number("K", K)
+        Ti = _checks.positive("Ti", Ti, none=True)
+        Td = _checks.number("Td", Td)
         return cls(kp=K, ki=0.0 if Ti is None else K / Ti, kd=K * Td, form="ideal", **kwargs)
 
     def replace(self, **changes) -> "PID":

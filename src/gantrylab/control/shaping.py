@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 
 __all__ = ["Shaper", "design_shaper", "SHAPERS", "residual_vibration", "insensitivity_width"]
@@ -139,15 +140,11 @@ def design_shaper(kind: str, omega: float, zeta: float = 0.0, vtol: float = 0.05
     OptionError
         On an unknown kind, omega <= 0, an overdamped mode (zeta >= 1) or a bad vtol.
     """
-    if kind not in SHAPERS:
-        raise OptionError(f"shaper = {kind!r} is unknown; allowed: {', '.join(SHAPERS)}")
-    if not (isinstance(omega, (int, float)) and math.isfinite(omega) and omega > 0):
-        raise OptionError(f"omega = {omega!r} is invalid; allowed: a finite number > 0 [rad/s]")
-    if not (isinstance(zeta, (int, float)) and 0 <= zeta < 1):
-        raise OptionError(f"zeta = {zeta!r} is invalid; allowed: 0 <= zeta < 1 (an overdamped mode does not "
-                          "oscillate: there is nothing to shape)")
-    if not (0 < vtol < 1):
-        raise OptionError(f"vtol = {vtol!r} is invalid; allowed: 0 < vtol < 1")
+    _checks.choice("shaper", kind, SHAPERS)
+    _checks.positive("omega", omega, unit="rad/s")
+    _checks.number("zeta", zeta, 0.0, 1.0, low_open=False, allowed="0 <= zeta < 1 (an overdamped mode does not "
+                   "oscillate: there is nothing to shape)")
+    _checks.number("vtol", vtol, 0.0, 1.0, allowed="0 < vtol < 1")
     wd = omega * math.sqrt(1 - zeta**2)
     Td = math.pi / wd
     K = math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2))
