@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from gantrylab import _checks
 from gantrylab._version import __version__
 from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.params import CraneParams, apply_overrides, load_params, preset
@@ -29,20 +30,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _finite(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
-    return v
+    return _checks.number_text(None, text, error=argparse.ArgumentTypeError)
 
 
 def _positive(text: str) -> float:
-    v = _finite(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return v
+    return _checks.number_text(None, text, 0.0, error=argparse.ArgumentTypeError)
 
 
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:

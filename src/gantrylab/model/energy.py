@@ -15,6 +15,7 @@ from functools import lru_cache
 import numpy as np
 import sympy as sp
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.model.crane import SYMBOLS, crane_system
 from gantrylab.model.numeric import NumericModel
@@ -53,16 +54,6 @@ class EnergySurface:
         return float(self.U.min())
 
 
-def _check_range(name, rng):
-    try:
-        a, b = (float(v) for v in rng)
-    except (TypeError, ValueError):
-        raise OptionError(f"{name} = {rng!r} is invalid; allowed: two numbers (low, high)") from None
-    if not (math.isfinite(a) and math.isfinite(b) and b > a):
-        raise OptionError(f"{name} = {rng!r} is invalid; allowed: finite low < high")
-    return a, b
-
-
 def potential_surface(
     model: NumericModel,
     theta_range=(-math.pi, math.pi),
@@ -90,11 +81,10 @@ def potential_surface(
     -------
     EnergySurface
     """
-    a, b = _check_range("theta_range", theta_range)
-    c, d = _check_range("x_range", x_range)
-    for name, n in (("n_theta", n_theta), ("n_x", n_x)):
-        if not isinstance(n, (int, np.integer)) or n < 2:
-            raise OptionError(f"{name} = {n!r} is invalid; allowed: an integer >= 2")
+    a, b = _checks.pair("theta_range", theta_range)
+    c, d = _checks.pair("x_range", x_range)
+    n_theta = _checks.integer("n_theta", n_theta, 2)
+    n_x = _checks.integer("n_x", n_x, 2)
     th = np.linspace(a, b, n_theta)
     xs = np.linspace(c, d, n_x)
     TH, X = np.meshgrid(th, xs)
@@ -154,11 +144,9 @@ def level_x(model: NumericModel, level: float, theta: float = 0.0, branch: str =
     if model.config is None or not model.config.spring:
         raise OptionError("level_x needs the spring: without it U does not depend on x "
                           "(use config 'free' or 'full')")
-    if branch not in ("positive", "negative"):
-        raise OptionError(f"branch = {branch!r} is unknown; allowed: positive, negative")
-    for name, v in (("level", level), ("theta", theta)):
-        if not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise OptionError(f"{name} = {v!r} is invalid; allowed: a finite number")
+    _checks.choice("branch", branch, ("positive", "negative"))
+    _checks.number("level", level)
+    _checks.number("theta", theta)
     u0 = float(model.functions.potential_energy(np.array([theta, 0.0]), model.p))
     if level < u0:
         raise OptionError(f"level = {level!r} J is below U(theta={theta:g}, x=0) = {u0:.6g} J; "

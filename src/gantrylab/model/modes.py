@@ -22,6 +22,7 @@ import scipy.linalg
 import sympy as sp
 from scipy.interpolate import CubicSpline
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
 from gantrylab.model.lagrange import LagrangianSystem
@@ -231,8 +232,7 @@ def mode_initial_state(model: NumericModel, modes: Modes, k: int, theta_amplitud
     theta_amplitude : float
         Initial angle [rad]; x follows the mode shape.
     """
-    if k not in (0, 1):
-        raise OptionError(f"mode = {k!r} is invalid; allowed: 0 (lowest) or 1")
+    k = _checks.integer("mode", k, 0, 1, allowed="0 (lowest) or 1")
     a = modes.A[:, k]
     eta = a * (theta_amplitude / a[0])
     return model.state(theta=eta[0], x=eta[1])

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.sim import simulate
@@ -222,8 +223,7 @@ def tune(model: NumericModel, spec: TuningSpec | None = None, start=None, maxite
     -------
     TuningResult
     """
-    if not isinstance(maxiter, int) or maxiter < 1:
-        raise OptionError(f"maxiter = {maxiter!r} is invalid; allowed: an integer >= 1")
+    maxiter = _checks.integer("maxiter", maxiter, 1)
     spec = spec or TuningSpec()
     x0 = list(lqi_start(model) if start is None else start)
     if len(x0) != 6:

@@ -22,12 +22,13 @@ import argparse
 import math
 from pathlib import Path
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.params import CraneParams
 from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
 from gantrylab.app.jobs.compare import run_compare
 from gantrylab.studies.compare.run import CRANE_CHOICES
-from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, check_distances, check_force_limit
+from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, LIGHT_B1, check_distances, check_force_limit
 
 __all__ = ["HELP", "add_arguments", "run_command", "parse_distances"]
 
@@ -69,8 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--crane", default="both", choices=tuple(CRANE_CHOICES),
                    help="paper: Table 1 with b1 = 0.1 (overdamped sway); light: frictionless pivot (sway rings); "
                         "both (default)")
-    g.add_argument("--light-b1", default=0.0, type=float,
-                   help="pivot friction of the light crane [N m s/rad] (default 0)")
+    g.add_argument("--light-b1", default=LIGHT_B1, type=float,
+                   help=f"pivot friction of the light crane [N m s/rad] (default {LIGHT_B1:g}, the 'light' preset's)")
     g.add_argument("--t-end", default=10.0, type=float, help="length of each run [s] (default 10)")
     g.add_argument("--dt", default=1e-3, type=float, help="sampling of the metrics [s] (default 0.001)")
     g.add_argument("--no-own-optimum", action="store_true",
@@ -106,8 +107,7 @@ def run_command(args: argparse.Namespace, params: CraneParams) -> tuple[dict, st
     distances = parse_distances(args.distances)
     controllers = resolve_controllers(args.controllers)
     force_limit = check_force_limit(args.force_limit)
-    if not (math.isfinite(args.light_b1) and args.light_b1 >= 0):
-        raise OptionError(f"--light-b1 {args.light_b1!r} is invalid; allowed: a finite number >= 0 [N m s/rad]")
+    _checks.nonnegative("--light-b1", args.light_b1, unit="N m s/rad")
     out = Path(getattr(args, "out", None) or "out/compare")
     return run_compare(params, out, distances=distances, controllers=controllers, force_limit=force_limit,
                        cranes=args.crane, light_b1=args.light_b1, dt=args.dt, t_end=args.t_end,

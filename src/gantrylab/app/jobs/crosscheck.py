@@ -6,12 +6,12 @@ Like the jobs in :mod:`gantrylab.app.jobs.paper`, :func:`run_crosscheck` returns
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError, ParameterError
 from gantrylab.io import write_csv, write_json
@@ -31,12 +31,7 @@ CONVERGENCE_BAND = (12.0, 20.0)
 
 
 def _check_tolerance(tolerance: float) -> float:
-    ok = not isinstance(tolerance, bool) and isinstance(tolerance, (int, float, np.floating, np.integer))
-    v = float(tolerance) if ok else math.nan
-    if not (ok and math.isfinite(v) and v > 0):
-        raise OptionError(f"tolerance = {tolerance!r} is invalid; allowed: a finite number > 0 "
-                          "(rad for theta, m for x)")
-    return v
+    return _checks.positive("tolerance", tolerance, allowed="a finite number > 0 (rad for theta, m for x)")
 
 
 def write_crosscheck_csv(path: str | Path, run: CrosscheckRun) -> Path:

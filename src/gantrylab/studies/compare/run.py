@@ -29,6 +29,7 @@ from typing import Callable
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
@@ -130,12 +131,6 @@ class Comparison:
         return None
 
 
-def _check_positive(name, v, unit):
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-        raise OptionError(f"{name} = {v!r} is invalid; allowed: a finite number > 0 [{unit}]")
-    return float(v)
-
-
 def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force_limit: float = FORCE_LIMIT,
             cranes=("paper", "light"), light_b1: float = LIGHT_B1, perturbations=PERTURBATIONS,
             dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
@@ -183,10 +178,8 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
     t_all = time.perf_counter()
     names = resolve_controllers(controllers)
     fl = check_force_limit(force_limit)
-    dt = _check_positive("dt", dt, "s")
-    t_end = _check_positive("t_end", t_end, "s")
-    if dt > 0.01:
-        raise OptionError(f"dt = {dt!r} is invalid; allowed: 0 < dt <= 0.01 s (the metrics need a fine grid)")
+    dt = _checks.number("dt", dt, 0.0, 0.01, high_open=False, allowed="0 < dt <= 0.01 s (the metrics need a fine grid)")
+    t_end = _checks.positive("t_end", t_end, unit="s")
     scenarios = standard_scenarios(params, distances, cranes=cranes, force_limit=fl, perturbations=perturbations,
                                    light_b1=light_b1)
     say = progress or (lambda line: None)

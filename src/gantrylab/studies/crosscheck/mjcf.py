@@ -44,6 +44,7 @@ from typing import Sequence
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.io import write_text
 from gantrylab.model.crane import CONFIGS, CraneConfig
@@ -82,11 +83,7 @@ def check_timestep(timestep: float) -> float:
     OptionError
         Naming the option and the allowed range.
     """
-    ok = not isinstance(timestep, bool) and isinstance(timestep, (int, float, np.floating, np.integer))
-    v = float(timestep) if ok else float("nan")
-    if not (ok and np.isfinite(v) and 0.0 < v <= 0.1):
-        raise OptionError(f"timestep = {timestep!r} is invalid; allowed: a finite number in (0, 0.1] [s]")
-    return v
+    return _checks.number("timestep", timestep, 0.0, 0.1, high_open=False, unit="s")
 
 
 def _f(v: float) -> str:
@@ -145,9 +142,7 @@ def mjcf_xml(
     """
     cfg = resolve_config(config)
     h = check_timestep(timestep)
-    if isinstance(n_controller_states, bool) or not isinstance(n_controller_states, (int, np.integer)) \
-            or n_controller_states < 0:
-        raise OptionError(f"n_controller_states = {n_controller_states!r} is invalid; allowed: an integer >= 0")
+    _checks.integer("n_controller_states", n_controller_states, 0)
     if n_controller_states and not cfg.force:
         raise OptionError(f"n_controller_states = {n_controller_states} needs a configuration with the "
                           f"force input; config {cfg.name!r} has none")

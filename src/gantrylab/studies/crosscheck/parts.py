@@ -40,6 +40,7 @@ from typing import Mapping
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.errors import ParameterError
 from gantrylab.params import CraneParams
 
@@ -64,14 +65,8 @@ PAPER_CART_SIZE = (0.10, 0.05, 0.04)
 PAPER_ROD_RADIUS = 0.0036
 
 
-def _positive(name: str, value: float, allow_zero: bool = False) -> float:
-    ok_type = not isinstance(value, bool) and isinstance(value, (int, float, np.floating, np.integer))
-    v = float(value) if ok_type else math.nan
-    ok = ok_type and math.isfinite(v) and (v >= 0 if allow_zero else v > 0)
-    if not ok:
-        rng = ">= 0" if allow_zero else "> 0"
-        raise ParameterError(f"{name} = {value!r} is invalid; allowed: a finite number {rng}")
-    return v
+def _positive(name: str, value: float) -> float:
+    return _checks.positive(name, value, error=ParameterError)
 
 
 def _density(name: str, density: float | str) -> float:
@@ -79,7 +74,7 @@ def _density(name: str, density: float | str) -> float:
         if density not in MATERIALS:
             raise ParameterError(f"{name} material {density!r} is unknown; known: {', '.join(MATERIALS)}")
         return MATERIALS[density]
-    return _positive(f"{name} density [kg/m^3]", density, allow_zero=True)
+    return _checks.nonnegative(f"{name} density [kg/m^3]", density, error=ParameterError)
 
 
 @dataclass(frozen=True)

@@ -58,6 +58,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.model import paper
 from gantrylab.control.base import Controller, PiecewiseConstantForce
 from gantrylab.control.path import TanhPath
@@ -194,12 +195,8 @@ def run_setup(name: str, t_end: float = 10.0, controller: Controller | None = No
     OptionError
         On an unknown run, a bad duration or a controller that is not a :class:`Controller`.
     """
-    if name not in RUNS:
-        raise OptionError(f"run = {name!r} is unknown; allowed: {', '.join(RUNS)}, all")
-    ok = not isinstance(t_end, bool) and isinstance(t_end, (int, float, np.floating, np.integer))
-    if not (ok and math.isfinite(float(t_end)) and 0 < float(t_end) <= 1000):
-        raise OptionError(f"t_end = {t_end!r} is invalid; allowed: a finite number in (0, 1000] [s]")
-    t_end = float(t_end)
+    _checks.choice("run", name, RUNS, allowed=f"{', '.join(RUNS)}, all")
+    t_end = _checks.number("t_end", t_end, 0.0, 1000.0, high_open=False, unit="s")
     if name == "free":
         return RunSetup(name, resolve_config("free"), np.array([0.0, 0.0, PAPER_X0, 0.0]), t_end)
     if name == "open-loop":
@@ -258,16 +255,16 @@ class Trajectory:
 
 
 def _grid(t_end: float, h: float) -> tuple[int, np.ndarray]:
-    n = int(round(t_end / h))
-    if n < 1 or abs(n * h - t_end) > 1e-9 * t_end:
+    n = _checks.whole_steps(t_end, h, tol=1e-9 * t_end)
+    if n is None:
         raise OptionError(f"timestep = {h!r} s does not divide t_end = {t_end!r} s; "
                           f"allowed: t_end / timestep a whole number")
     return n, h * np.arange(n + 1)
 
 
 def _steps_per(interval: float, h: float, what: str) -> int:
-    k = int(round(interval / h))
-    if k < 1 or abs(k * h - interval) > 1e-9 * max(interval, h):
+    k = _checks.whole_steps(interval, h, tol=1e-9 * max(interval, h))
+    if k is None:
         raise OptionError(f"{what} = {interval!r} s is not a whole number of MuJoCo steps "
                           f"h = {h!r} s; allowed: a timestep that divides it")
     return k

@@ -29,6 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.errors import ConfigFileError, GantrylabError, OptionError, OutputError, SimulationError
 from gantrylab.io import write_bytes, write_json, write_text
 from gantrylab.studies.sweep import store
@@ -400,8 +401,7 @@ def _warm_kernels(config: str, progress: bool) -> None:
 
 def _check_execution(scheduler, workers) -> str:
     kind = _scheduler_kind(scheduler)
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise OptionError(f"--workers {workers!r} is invalid; allowed: an integer >= 1")
+    _checks.integer("--workers", workers, 1, none=True, allowed="an integer >= 1")
     if kind == "address" and workers is not None:
         raise OptionError("--workers applies to the local cluster (and to the threads of --scheduler sync); an "
                           "existing cluster has its own workers: drop --workers")

@@ -62,6 +62,7 @@ field leaves the draws of the others unchanged.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -73,6 +74,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.control.law import GAIN_PRESETS, TwoLoopGains, gains_from_mapping, gains_preset, load_gains
 from gantrylab.control.path import PATH_DEFAULTS, TanhPath
 from gantrylab.errors import ConfigFileError, OptionError, ParameterError
@@ -107,35 +109,11 @@ def _batch_fields() -> dict[str, tuple[str, str]]:
 
 
 # --------------------------------------------------------------------------- small validators
-def _is_number(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float))
-
-
-def _number(key: str, v, *, allowed: str = "a finite number") -> float:
-    if not _is_number(v) or not math.isfinite(float(v)):
-        raise ConfigFileError(f"{key} = {v!r} is invalid; allowed: {allowed}")
-    return float(v)
-
-
-def _positive(key: str, v, unit: str = "") -> float:
-    u = f" [{unit}]" if unit else ""
-    x = _number(key, v, allowed=f"a finite number > 0{u}")
-    if not x > 0:
-        raise ConfigFileError(f"{key} = {v!r} is invalid; allowed: a finite number > 0{u}")
-    return x
-
-
-def _integer(key: str, v, low: int, high: int | None = None) -> int:
-    rng = f"an integer >= {low}" + (f" and <= {high}" if high is not None else "")
-    if isinstance(v, bool) or not isinstance(v, int) or v < low or (high is not None and v > high):
-        raise ConfigFileError(f"{key} = {v!r} is invalid; allowed: {rng}")
-    return int(v)
-
-
-def _choice(key: str, v, allowed) -> str:
-    if v not in allowed:
-        raise ConfigFileError(f"{key} = {v!r} is unknown; allowed: {', '.join(allowed)}")
-    return v
+# the shared ones (gantrylab._checks), raising ConfigFileError: the spec is a file
+_number = functools.partial(_checks.number, error=ConfigFileError)
+_positive = functools.partial(_checks.positive, error=ConfigFileError)
+_integer = functools.partial(_checks.integer, error=ConfigFileError)
+_choice = functools.partial(_checks.choice, error=ConfigFileError)
 
 
 def _unknown(where: str, keys, allowed) -> None:
@@ -322,7 +300,7 @@ Distribution = Uniform | LogUniform | Normal | Grid
 
 
 def _pair(key: str, v) -> tuple[float, float]:
-    if (not isinstance(v, list) or len(v) != 2 or not all(_is_number(x) and math.isfinite(x) for x in v)
+    if (not isinstance(v, list) or len(v) != 2 or not all(map(_checks.is_finite, v))
             or not v[0] < v[1]):
         raise ConfigFileError(f"{key} = {v!r} is invalid; allowed: two finite numbers [a, b] with a < b")
     return float(v[0]), float(v[1])
@@ -400,7 +378,7 @@ def _parse_dist(key: str, name: str, value, base: float) -> Distribution:
             _unknown(f"{key}: with values, ", value, ("dist", "values"))
             vals = value["values"]
             if (not isinstance(vals, list) or not vals
-                    or not all(_is_number(x) and math.isfinite(x) for x in vals)):
+                    or not all(map(_checks.is_finite, vals))):
                 raise ConfigFileError(f"{key}.values = {vals!r} is invalid; allowed: a non-empty list of finite "
                                       "numbers")
             if len(set(float(x) for x in vals)) != len(vals):
@@ -687,7 +665,7 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     if not isinstance(ptable, dict):
         raise ConfigFileError(f"path = {ptable!r} is invalid; allowed: a table [path] with d, T, alpha")
     _unknown("path: ", ptable, ("d", "T", "alpha"))
-    path = TanhPath(**{k: _positive(f"path.{k}", ptable.get(k, PATH_DEFAULTS[k]), u)
+    path = TanhPath(**{k: _positive(f"path.{k}", ptable.get(k, PATH_DEFAULTS[k]), unit=u)
                        for k, u in (("d", "m"), ("T", "s"), ("alpha", "1/s"))})
     ztable = data.get("z0", {})
     if not isinstance(ztable, dict):
@@ -697,20 +675,18 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
 
     config = _choice("config", data.get("config", "forced"), ("forced", "full"))
     sampling = _choice("sampling", data.get("sampling", "lhs"), _SAMPLING)
-    dt = _positive("dt", data.get("dt", 0.01), "s")
+    dt = _positive("dt", data.get("dt", 0.01), unit="s")
     from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
 
     rtol = _positive("rtol", data.get("rtol", DEFAULT_RTOL))
     atol = _positive("atol", data.get("atol", DEFAULT_ATOL))
-    residual_delay = _number("residual_delay", data.get("residual_delay", 3.0),
-                             allowed="a finite number >= 0 [s]")
-    if residual_delay < 0:
-        raise ConfigFileError(f"residual_delay = {residual_delay!r} is invalid; allowed: a finite number >= 0 [s]")
+    residual_delay = _checks.nonnegative("residual_delay", data.get("residual_delay", 3.0), unit="s",
+                                         error=ConfigFileError)
     settle_band = _positive("settle_band", data.get("settle_band", 0.02))
     if "sway_bound_deg" not in data:
         raise ConfigFileError("sway_bound_deg is missing; allowed: a finite number > 0 [deg] (the residual-sway "
                               "requirement the summary counts)")
-    sway_bound = _positive("sway_bound_deg", data["sway_bound_deg"], "deg")
+    sway_bound = _positive("sway_bound_deg", data["sway_bound_deg"], unit="deg")
 
     # -- vary
     vtable = data.get("vary")
@@ -757,7 +733,7 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     # -- time span: long enough for the residual sway of every run
     t_max_T = max(path.T, vary["path.T"].support()[1]) if "path.T" in vary else path.T
     if "t_end" in data:
-        t_end = _positive("t_end", data["t_end"], "s")
+        t_end = _positive("t_end", data["t_end"], unit="s")
     elif math.isfinite(t_max_T):
         t_end = t_max_T + 10.0
     else:
@@ -772,8 +748,7 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     if gains.Ts is not None:
         Ts = float(gains.Ts)
         for key, v in (("t_end", t_end), ("dt", dt)):
-            k = round(v / Ts)
-            if k < 1 or abs(k * Ts - v) > 1e-9 * max(1.0, v):
+            if _checks.whole_steps(v, Ts) is None:
                 raise ConfigFileError(f"{key} = {v:g} s is not a whole number of samples of the sampled gains "
                                       f"(Ts = {Ts:g} s); allowed: a multiple of Ts")
 
