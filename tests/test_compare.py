@@ -38,7 +38,7 @@ def test_standard_scenario_set(paper):
             group = [x for x in s if x.crane == crane and x.distance == d]
             assert [x.variant for x in group] == ["nominal", "l x0.8", "l x1.2", "m1 x0.5", "m1 x1.5"]
             nominal = group[0].nominal
-            assert nominal.b1 == (paper.b1 if crane == "paper" else 0.0)
+            assert nominal == (paper if crane == "paper" else CraneParams.preset("light"))
             assert all(x.nominal == nominal for x in group)            # designed on the nominal crane
             assert group[0].plant == nominal
             for x in group[1:]:
@@ -55,7 +55,7 @@ def test_a_perturbation_that_breaks_the_crane_is_named(paper):
 
 def test_the_light_crane_rings_and_the_papers_does_not(paper):
     assert sway_mode(crane_model(paper, "forced")) is None
-    w, z = sway_mode(crane_model(paper.replace(b1=0.0), "forced"))
+    w, z = sway_mode(crane_model(CraneParams.preset("light"), "forced"))
     assert w == pytest.approx(7.75, abs=0.01) and z == pytest.approx(0.009, abs=0.001)
 
 

@@ -1,8 +1,11 @@
 import dataclasses
 import math
+import re
+from pathlib import Path
 
 import pytest
 
+import gantrylab
 from gantrylab import ConfigFileError, CraneParams, ParameterError, load_params
 from gantrylab.params import FIELDS, PRESETS, apply_overrides, parse_override
 
@@ -12,6 +15,19 @@ def test_paper_preset_is_table_1(paper):
         "M": 0.548069759, "m1": 0.088338025, "m2": 0.022245336, "l": 0.2, "r": 0.02,
         "g": 9.81, "K": 100.0, "b1": 0.1, "b2": 0.5,
     }
+
+
+def test_light_preset_is_the_paper_crane_with_a_frictionless_pivot(paper):
+    light = CraneParams.preset("light")
+    assert light.b1 == 0.0
+    assert {k for k, v in light.as_dict().items() if v != paper.as_dict()[k]} == {"b1"}
+
+
+def test_every_preset_the_package_names_exists():
+    pattern = re.compile(r"""(?:\bCraneParams\.|(?<![\w.]))preset\(\s*["'](\w+)["']|\bPRESETS\[\s*["'](\w+)["']""")
+    named = {a or b for p in Path(gantrylab.__file__).parent.rglob("*.py")
+             for a, b in pattern.findall(p.read_text(encoding="utf-8"))}
+    assert {"paper", "light"} <= named <= set(PRESETS), sorted(named - set(PRESETS))
 
 
 def test_frozen(paper):

@@ -1,4 +1,4 @@
-r"""Validators every layer uses: numbers, integers, names, time spans and sampled grids.
+r"""Validators every layer uses: numbers, integers, names, time spans, sampled grids, TOML files.
 
 Each validator returns the value in its plain type (``float``, ``int``, the name) or raises
 the error class its caller gives (default :class:`~gantrylab.errors.OptionError`; for
@@ -24,15 +24,17 @@ from __future__ import annotations
 import math
 import numbers
 import sys
+import tomllib
+from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
-from gantrylab.errors import OptionError
+from gantrylab.errors import ConfigFileError, OptionError
 
 __all__ = ["INVALID", "RANGE", "DETAILED", "Bounds", "show", "real", "is_finite", "parse_float",
            "allowed_text", "number", "number_text", "positive", "nonnegative", "integer", "choice", "pair",
-           "time_span", "whole_steps", "output_grid", "sampled_grid"]
+           "time_span", "whole_steps", "output_grid", "sampled_grid", "toml_file"]
 
 #: What a message says is wrong, for (not a number, not finite, out of range): one word for all.
 INVALID = ("is invalid", "is invalid", "is invalid")
@@ -400,6 +402,36 @@ def sampled_grid(t0: float, t1: float, Ts: Any, t_out: np.ndarray, *, max_sample
         where = f"dt = {dt:g} s: " if dt is not None else ""
         raise error(f"{where}output times must be whole multiples of Ts = {Ts:g} s (choose dt accordingly)")
     return Ts, n_samples, k_out
+
+
+def toml_file(path: str | Path, what: str) -> dict[str, Any]:
+    """The table a TOML file holds, read as UTF-8.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What it is, for the messages (``"parameter"``: ``parameter file 'p.toml' does not exist``).
+
+    Raises
+    ------
+    ConfigFileError
+        If the file does not exist, is a directory, cannot be read, or is not valid TOML.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigFileError(f"{what} file {str(p)!r} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigFileError(f"{what} file {str(p)!r} is a directory") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigFileError(f"{what} file {str(p)!r} cannot be read: {exc}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigFileError(f"{what} file {str(p)!r} is not valid TOML: {exc}") from None
 
 
 class Bounds:

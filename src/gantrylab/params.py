@@ -14,7 +14,6 @@ preset (:func:`preset`, e.g. ``"paper"``), from a TOML file
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -270,16 +269,7 @@ def load_params(path: str | Path) -> CraneParams:
         On unknown names or bad values.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigFileError(f"parameter file {str(p)!r} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigFileError(f"parameter file {str(p)!r} cannot be read: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigFileError(f"parameter file {str(p)!r} is not valid TOML: {exc}") from None
+    data = _checks.toml_file(p, "parameter")
     if "crane" in data:
         if not isinstance(data["crane"], dict):
             raise ConfigFileError(f"parameter file {str(p)!r}: crane must be a table [crane] of parameters")

@@ -24,7 +24,6 @@ model's own generated functions (nothing is retyped).
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -158,16 +157,7 @@ def load_gains(path: str | Path) -> TwoLoopGains:
         If the file is missing, not TOML, or malformed.
     """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigFileError(f"gains file {str(p)!r} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigFileError(f"gains file {str(p)!r} is a directory") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigFileError(f"gains file {str(p)!r} cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigFileError(f"gains file {str(p)!r} is not valid TOML: {exc}") from None
+    data = _checks.toml_file(p, "gains")
     return gains_from_mapping(data, p.name)
 
 

@@ -66,7 +66,6 @@ import functools
 import hashlib
 import json
 import math
-import tomllib
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -783,18 +782,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     >>> spec.n_runs, spec.n_chunks  # doctest: +SKIP
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigFileError(f"sweep file {str(p)!r} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigFileError(f"sweep file {str(p)!r} is a directory") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigFileError(f"sweep file {str(p)!r} cannot be read: {exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigFileError(f"sweep file {str(p)!r} is not valid TOML: {exc}") from None
+    data = _checks.toml_file(p, "sweep")
     try:
         return spec_from_mapping(data, source=p, base_dir=p.parent)
     except (ConfigFileError, OptionError, ParameterError) as exc:
