@@ -25,16 +25,17 @@ import math
 import numbers
 import sys
 import tomllib
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 
 from gantrylab.errors import ConfigFileError, OptionError
 
-__all__ = ["INVALID", "RANGE", "DETAILED", "Bounds", "show", "real", "is_finite", "parse_float",
-           "allowed_text", "number", "number_text", "positive", "nonnegative", "integer", "choice", "pair",
-           "time_span", "whole_steps", "output_grid", "sampled_grid", "toml_file"]
+__all__ = ["DETAILED", "INVALID", "RANGE", "Bounds", "allowed_text", "choice", "integer", "is_finite", "nonnegative",
+           "number", "number_text", "output_grid", "pair", "parse_float", "positive", "real", "sampled_grid", "show",
+           "time_span", "toml_file", "whole_steps"]
 
 #: What a message says is wrong, for (not a number, not finite, out of range): one word for all.
 INVALID = ("is invalid", "is invalid", "is invalid")
@@ -130,11 +131,9 @@ def allowed_text(low: float | None = None, high: float | None = None, *, low_ope
     return f"{text} [{unit}]" if unit else text
 
 
-def _inside(v, low, high, low_open, high_open, nonzero, finite):
-    # for a float or, elementwise, an array of floats: one rule for both
-    ok = v == v  # not NaN
-    if finite:
-        ok = ok & (v != math.inf) & (v != -math.inf)
+def _inside(v, low, high, low_open, high_open, nonzero):
+    # the bounds, for a float (not NaN) or, elementwise, an array of floats: one rule for both
+    ok = True
     if low is not None:
         ok = ok & ((v > low) if low_open else (v >= low))
     if high is not None:
@@ -192,12 +191,13 @@ def number(name: str | None, value: Any, low: float | None = None, high: float |
     if value is None and none:
         return None
     v = real(value)
-    if v is not None and _inside(v, low, high, low_open, high_open, nonzero, finite):
+    if v is not None and (math.isfinite(v) if finite else not math.isnan(v)) \
+            and _inside(v, low, high, low_open, high_open, nonzero):
         return v
     if allowed is None:
         allowed = allowed_text(low, high, low_open=low_open, high_open=high_open, nonzero=nonzero,
                                finite=finite, unit=unit) + (" or None" if none else "")
-    reason = 0 if v is None else (1 if v != v or (finite and math.isinf(v)) else 2)
+    reason = 0 if v is None else (1 if math.isnan(v) or (finite and math.isinf(v)) else 2)
     raise _fail(error, name, show(value) if shown is None else shown, words[reason], allowed)
 
 
@@ -217,6 +217,8 @@ def number_text(name: str | None, text: str, low: float | None = None, high: flo
 
 def positive(name: str | None, value: Any, **options: Any) -> float | None:
     """A finite number > 0, as a float (``options`` as for :func:`number`)."""
+    if type(value) is float and 0.0 < value < math.inf:  # the common case, quickly
+        return value
     return number(name, value, 0.0, **options)
 
 
@@ -324,7 +326,7 @@ def whole_steps(span: float, step: float, *, tol: float | None = None) -> int | 
     q = span / step
     if not math.isfinite(q):
         return None
-    n = int(round(q))
+    n = round(q)
     tol = 1e-9 * max(1.0, span) if tol is None else tol
     return n if n >= 1 and abs(n * step - span) <= tol else None
 
@@ -350,7 +352,7 @@ def output_grid(t0: float, t1: float, dt: float, *, max_samples: int,
     if (t1 - t0) / dt > max_samples:
         raise error(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most "
                     f"{max_samples:.0e} (raise dt or shorten t_span)")
-    n_out = int(math.floor((t1 - t0) / dt * (1 + 1e-12)))
+    n_out = math.floor((t1 - t0) / dt * (1 + 1e-12))
     t = t0 + dt * np.arange(n_out + 1)
     if t1 - t[-1] > 1e-9 * dt:
         t = np.append(t, t1)
@@ -451,7 +453,7 @@ class Bounds:
     ('a finite number >= 0', [False, True, False])
     """
 
-    __slots__ = ("low", "high", "low_open", "high_open", "nonzero", "finite", "unit", "text")
+    __slots__ = ("finite", "high", "high_open", "low", "low_open", "nonzero", "text", "unit")
 
     def __init__(self, low: float | None = None, high: float | None = None, *, low_open: bool = True,
                  high_open: bool = True, nonzero: bool = False, finite: bool = True, unit: str = "",
@@ -463,7 +465,8 @@ class Bounds:
 
     def admits(self, values):
         """Which of ``values`` (a float or an array of floats) are inside: bool or bool array."""
-        return _inside(values, self.low, self.high, self.low_open, self.high_open, self.nonzero, self.finite)
+        ok = np.isfinite(values) if self.finite else ~np.isnan(values)
+        return ok & _inside(values, self.low, self.high, self.low_open, self.high_open, self.nonzero)
 
     def check(self, name: str | None, value: Any, **options: Any) -> float | None:
         """:func:`number` with this range (``options``: ``error``, ``words``, ``none``)."""

@@ -133,8 +133,7 @@ class BatchResult:
         """
         if self.trajectories is None:
             raise OptionError("no trajectories stored; call simulate_batch(..., trajectories=True)")
-        if name not in self.signal_names:
-            raise OptionError(f"signal = {name!r} is unknown; allowed: {', '.join(self.signal_names)}")
+        _checks.choice("signal", name, self.signal_names)
         return self.trajectories[:, self.signal_names.index(name), :]
 
     def to_dataframe(self):

@@ -21,7 +21,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from gantrylab.errors import OptionError, OutputError
+from gantrylab import _checks
+from gantrylab.errors import OutputError
 from gantrylab.io import atomic_path
 
 __all__ = ["cache_dir", "kernel_key", "load_kernels", "CONFIGS"]
@@ -87,8 +88,7 @@ def load_kernels(config: str = "forced") -> ModuleType:
     OutputError
         If the cache folder cannot be written.
     """
-    if config not in CONFIGS:
-        raise OptionError(f"config = {config!r} is unknown; allowed: {', '.join(CONFIGS)}")
+    _checks.choice("config", config, CONFIGS)
     if config in _LOADED:
         return _LOADED[config]
     key = kernel_key(config)

@@ -37,6 +37,7 @@ from typing import Callable
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.control import flatness, mpc
 from gantrylab.control.base import Controller
 from gantrylab.control.optimal import time_optimal_move
@@ -268,6 +269,5 @@ def resolve_controllers(names=None) -> tuple[str, ...]:
     if not names:
         raise OptionError(f"controllers is empty; allowed: {', '.join(REGISTRY)} (or all)")
     for n in names:
-        if n not in REGISTRY:
-            raise OptionError(f"controller = {n!r} is unknown; allowed: {', '.join(REGISTRY)} (or all)")
+        _checks.choice("controller", n, REGISTRY, allowed=f"{', '.join(REGISTRY)} (or all)")
     return tuple(dict.fromkeys(names))

@@ -70,9 +70,7 @@ def resolve_config(config: str | CraneConfig) -> CraneConfig:
     """
     if isinstance(config, CraneConfig):
         return config
-    if config not in CONFIGS:
-        raise OptionError(f"config = {config!r} is unknown; allowed: {', '.join(CONFIGS)}")
-    return CONFIGS[config]
+    return CONFIGS[_checks.choice("config", config, CONFIGS)]
 
 
 def check_timestep(timestep: float) -> float:

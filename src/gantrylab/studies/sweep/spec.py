@@ -581,9 +581,7 @@ def _crane(where: str, value, base_dir: Path) -> CraneParams:
         if not data:
             raise ConfigFileError(f"{where}: empty; allowed: preset = \"paper\" (and overrides) or all nine fields")
         return CraneParams.from_mapping(data)
-    if name not in PRESETS:
-        raise ConfigFileError(f"{where}.preset = {name!r} is unknown; allowed: {', '.join(PRESETS)}")
-    return preset(name).replace(**data)
+    return preset(_choice(f"{where}.preset", name, PRESETS)).replace(**data)
 
 
 def _gains(value, base_dir: Path) -> tuple[TwoLoopGains, str]:
