@@ -180,7 +180,8 @@ class MPCController(Controller):
         self.model = model
         self.d = _checks.number("d", d, unit="m", words=_checks.RANGE)
         self.force_limit = _checks.positive("force_limit", force_limit, unit="N", none=True, words=_checks.RANGE)
-        self.Ts = _checks.number("Ts", Ts, 0.0, 1.0 + 1e-12, allowed="a finite number 0 < Ts <= 1 [s]", words=_checks.RANGE)
+        self.Ts = _checks.number("Ts", Ts, 0.0, 1.0 + 1e-12, allowed="a finite number 0 < Ts <= 1 [s]",
+                                 words=_checks.RANGE)
         self.N = _checks.integer("N", N, 2, 400, allowed="an integer 2 <= N <= 400 (samples)")
         Qm = np.diag(DEFAULT_Q) if Q is None else np.asarray(Q, dtype=float)
         if Qm.ndim == 1:

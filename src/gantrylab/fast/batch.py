@@ -216,7 +216,6 @@ def field_rule(name: str, *, finite_limit: bool = False):
     return rule.admits, rule.text
 
 
-
 def _check_range(name, arr, ok, allowed, error=OptionError):
     bad = ~ok
     if np.any(bad):
