@@ -165,3 +165,18 @@ def test_a_huge_integer_gives_the_one_line_error(make, error, start):
     with pytest.raises(error) as info:
         make()
     assert str(info.value).startswith(start) and "\n" not in str(info.value)
+
+
+def test_toml_file(tmp_path):
+    good = tmp_path / "good.toml"
+    good.write_text('preset = "paper"\n[x]\nkp = 1\n', encoding="utf-8")
+    assert _checks.toml_file(good, "gains") == {"preset": "paper", "x": {"kp": 1}}
+    bad = tmp_path / "bad.toml"
+    bad.write_text("l = = 3\n")
+    latin = tmp_path / "latin.toml"
+    latin.write_bytes(b"title = '\xe9'\n")
+    for path, what in [(tmp_path / "none.toml", "does not exist"), (tmp_path, "is a directory"),
+                       (bad, "is not valid TOML: "), (latin, "cannot be read: ")]:
+        with pytest.raises(ConfigFileError, match=f"^parameter file {re.escape(repr(str(path)))} {what}") as info:
+            _checks.toml_file(path, "parameter")
+        assert "\n" not in str(info.value)
