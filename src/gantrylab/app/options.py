@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.params import CraneParams, apply_overrides, load_params, preset
 
@@ -21,33 +22,24 @@ class Parser(argparse.ArgumentParser):
 
 def finite(text: str) -> float:
     """argparse type: a finite number."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
-    return v
+    return _checks.number_text(None, text, error=argparse.ArgumentTypeError)
 
 
 def positive(text: str) -> float:
     """argparse type: a finite number > 0."""
-    v = finite(text)
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return v
+    return _checks.number_text(None, text, 0.0, error=argparse.ArgumentTypeError)
 
 
 def integer_at_least(low: int):
     """argparse type: an integer >= ``low``."""
     def parse(text: str) -> int:
         try:
-            v = int(text)
+            value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= {low}") from None
-        if v < low:
+            value = None
+        if value is None or value < low:
             raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= {low}")
-        return v
+        return value
     parse.__name__ = f"integer >= {low}"
     return parse
 

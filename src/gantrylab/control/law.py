@@ -24,14 +24,13 @@ model's own generated functions (nothing is retyped).
 
 from __future__ import annotations
 
-import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gantrylab import _checks
 from gantrylab.model import paper
 from gantrylab.errors import ConfigFileError, OptionError
 from gantrylab.model.numeric import NumericModel
@@ -72,12 +71,8 @@ class TwoLoopGains:
     info: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        for nm in ("limit", "Ts"):
-            v = getattr(self, nm)
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                  or not math.isfinite(v) or v <= 0):
-                unit = "N" if nm == "limit" else "s"
-                raise OptionError(f"{nm} = {v!r} is invalid; allowed: a finite number > 0 [{unit}] or none")
+        _checks.positive("limit", self.limit, unit="N", none=True)
+        _checks.positive("Ts", self.Ts, unit="s", none=True)
 
     def replace(self, **changes) -> "TwoLoopGains":
         """A copy with some fields changed."""
@@ -107,7 +102,7 @@ def _pid_from_table(table: Any, where: str) -> PID:
     if unknown:
         raise ConfigFileError(f"{where}: unknown key {unknown[0]!r}; known: {', '.join(sorted(_PID_KEYS))}")
     for k, v in table.items():
-        if k not in ("form", "anti_windup") and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        if k not in ("form", "anti_windup") and _checks.real(v) is None:
             raise ConfigFileError(f"{where}.{k} = {v!r} is not a number")
     form = table.get("form", "ideal" if "K" in table else "parallel")
     if form not in ("ideal", "parallel"):
@@ -163,16 +158,7 @@ def load_gains(path: str | Path) -> TwoLoopGains:
         If the file is missing, not TOML, or malformed.
     """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigFileError(f"gains file {str(p)!r} does not exist") from None
-    except IsADirectoryError:
-        raise ConfigFileError(f"gains file {str(p)!r} is a directory") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigFileError(f"gains file {str(p)!r} cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigFileError(f"gains file {str(p)!r} is not valid TOML: {exc}") from None
+    data = _checks.toml_file(p, "gains")
     return gains_from_mapping(data, p.name)
 
 
