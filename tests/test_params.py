@@ -1,5 +1,6 @@
 import dataclasses
 import math
+import re
 
 import pytest
 
@@ -22,7 +23,8 @@ def test_frozen(paper):
 def test_replace_validates(paper):
     assert paper.replace(l=0.3).l == 0.3
     assert paper.l == 0.2
-    with pytest.raises(ParameterError, match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number > 0$"):
+    with pytest.raises(ParameterError,
+                       match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number > 0$"):
         paper.replace(l=-0.3)
 
 
@@ -42,7 +44,8 @@ def test_bad_values_name_field_value_range(paper, name, value, fragment):
 
 
 def test_r_must_be_below_l(paper):
-    with pytest.raises(ParameterError, match=r"r \(sphere radius \[m\]\) = 0.2 is out of range; allowed: 0 <= r < l = 0.2"):
+    with pytest.raises(ParameterError,
+                       match=r"r \(sphere radius \[m\]\) = 0.2 is out of range; allowed: 0 <= r < l = 0.2"):
         paper.replace(r=0.2)
 
 
@@ -62,7 +65,7 @@ def test_overrides(paper):
     assert parse_override(" l = 0.25 ") == ("l", 0.25)
     for bad, msg in [("l", "not of the form name=value"), ("zz=1", "unknown parameter 'zz'"),
                      ("l=abc", "l (pendulum length, pivot to sphere centre [m]) = 'abc' is not a number")]:
-        with pytest.raises(ParameterError, match=msg.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")):
+        with pytest.raises(ParameterError, match=re.escape(msg)):
             parse_override(bad)
 
 

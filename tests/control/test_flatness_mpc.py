@@ -213,9 +213,8 @@ def mpc_half(paper_model):
 
 
 def test_mpc_discretisation_and_terminal_cost(mpc_half):
-    from scipy.linalg import expm
-
     import control as ct
+    from scipy.linalg import expm
 
     from gantrylab.model.linearize import linearize
 

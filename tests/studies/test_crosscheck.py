@@ -9,12 +9,27 @@ import numpy as np
 import pytest
 
 from gantrylab import OptionError, ParameterError, crane_model
-from gantrylab.control.base import Controller
 from gantrylab.app.jobs.crosscheck import run_crosscheck
-from gantrylab.studies.crosscheck import (MATERIALS, Block, CraneParts, DemoController, Rod, Sphere, compare,
-                                  crosscheck, mjcf_xml, mujoco_model, mujoco_response, params_from_parts,
-                                  parts_from_params, reference_response, run_setup,
-                                  state_to_mujoco, write_mjcf)
+from gantrylab.control.base import Controller
+from gantrylab.studies.crosscheck import (
+    MATERIALS,
+    Block,
+    CraneParts,
+    DemoController,
+    Rod,
+    Sphere,
+    compare,
+    crosscheck,
+    mjcf_xml,
+    mujoco_model,
+    mujoco_response,
+    params_from_parts,
+    parts_from_params,
+    reference_response,
+    run_setup,
+    state_to_mujoco,
+    write_mjcf,
+)
 
 
 class PDI(Controller):

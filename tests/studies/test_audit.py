@@ -9,9 +9,9 @@ import pytest
 import sympy as sp
 
 from gantrylab.model import paper as paper_data
-from gantrylab.studies.audit import VERDICTS, audit
-from gantrylab.model.modes import normal_modes, symbolic_modes
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
+from gantrylab.model.modes import normal_modes, symbolic_modes
+from gantrylab.studies.audit import VERDICTS, audit
 
 P = paper_data.printed()
 S = P["symbols"]
@@ -62,7 +62,7 @@ def test_every_numbered_formula_of_sections_2_to_5_is_audited(report):
             covered.update(range(int(a), int(b or a) + 1))
     assert set(range(1, 51)) <= covered
     # and the paper has exactly 50 numbered equations (counted from its LaTeX source)
-    src = sorted((Path(__file__).resolve().parents[2] / "shared" / "paper").glob("*.txt"))
+    src = sorted((Path(__file__).resolve().parents[3] / "shared" / "paper").glob("*.txt"))
     if src:
         text = re.sub(r"(?m)^%.*$", "", src[0].read_text())
         n = 0
@@ -191,27 +191,3 @@ def test_views(report):
     json.dumps(data)
     for d in data:
         assert {"item", "paper_value", "derived_value", "relative_difference", "verdict"} <= set(d)
-
-
-def test_cli_audit_json(capsys, tmp_path):
-    from gantrylab.app.cli import main
-
-    assert main(["audit", "--json", "--out", str(tmp_path)]) == 0
-    data = json.loads(capsys.readouterr().out)
-    assert isinstance(data, list) and len(data) > 40
-    assert (tmp_path / "audit.md").exists() and (tmp_path / "audit.txt").exists()
-    assert main(["audit", "--markdown", "--out", str(tmp_path)]) == 0
-    assert capsys.readouterr().out.startswith("| item |")
-
-
-def test_cli_modes_json(capsys, tmp_path):
-    from gantrylab.app.cli import main
-
-    assert main(["modes", "--json", "--out", str(tmp_path)]) == 0
-    data = json.loads(capsys.readouterr().out)
-    for key in ("omega_rad_s", "frequency_hz", "mode_shapes", "modal_matrix"):
-        assert key in data
-    assert data["AtTA_minus_I_max"] < 1e-12
-    assert all(run["relative_error"] < 1e-5 for run in data["nonlinear_check"]["runs"])
-    for stem in ("mode_shapes", "modal_decomposition"):
-        assert (tmp_path / f"{stem}.png").exists() and (tmp_path / f"{stem}.svg").exists()

@@ -13,10 +13,10 @@ pytest.importorskip("numba")
 
 from gantrylab import CraneParams, crane_model, simulate  # noqa: E402
 from gantrylab.control.law import TwoLoopPID, gains_preset  # noqa: E402
-from gantrylab.sim.metrics import run_metrics  # noqa: E402
 from gantrylab.control.path import TanhPath  # noqa: E402
 from gantrylab.errors import OptionError, ParameterError, SimulationError  # noqa: E402
 from gantrylab.fast import STATE_NAMES, load_kernels, simulate_batch  # noqa: E402
+from gantrylab.sim.metrics import run_metrics  # noqa: E402
 
 PAPER = CraneParams.preset("paper")
 PATH = TanhPath()
@@ -119,8 +119,8 @@ def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
         c = coef.copy()
         c[:, :, deg + 1:] = 0.0
         nodes = np.sort(rng.uniform(0.0, 1.0, (W, 4)), axis=1) + 2.0
-        val = lambda j, t: np.polynomial.polynomial.polyval(t, c[j].T)  # noqa: E731
-        der = lambda j, t: np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c[j].T))  # noqa: E731
+        val = lambda j, t, c=c: np.polynomial.polynomial.polyval(t, c[j].T)  # noqa: E731
+        der = lambda j, t, c=c: np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c[j].T))  # noqa: E731
         NT, NY, NF = np.zeros(4 * W), np.zeros(4 * NS * W), np.zeros(4 * NS * W)
         for j in range(W):  # lane j's values side by side
             for a in range(4):
@@ -284,7 +284,8 @@ def test_sampled_law_that_diverges_gives_nan_after_it_stops():
     ({"vary": {"l": [0.2, 0.3], "m1": [0.1, 0.1, 0.1]}}, OptionError, "different lengths"),
     ({"vary": {"l": [0.2, -0.3]}}, ParameterError, r"l \(pendulum length.*\) = -0.3 \(run 1\) is out of range"),
     ({"vary": {"r": [0.5]}}, ParameterError, "r < l"),
-    ({"vary": {"path.T": [0.0]}}, OptionError, r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number > 0"),
+    ({"vary": {"path.T": [0.0]}}, OptionError,
+     r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number > 0"),
     ({"rtol": -1.0}, OptionError, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
     ({"config": "free"}, OptionError, "config = 'free' is unknown; allowed: forced, full"),
     ({"decimate": 0}, OptionError, "decimate = 0 is invalid; allowed: an integer >= 1"),

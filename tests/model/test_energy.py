@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from gantrylab import OptionError, crane_model, initial_condition_on_level, level_x, potential_surface
+from gantrylab import OptionError, initial_condition_on_level, level_x, potential_surface
 from gantrylab.model import paper as paper_data
 
 
@@ -45,3 +45,8 @@ def test_surface(free_model):
     assert border.min() > 0
     with pytest.raises(OptionError, match="x_range"):
         potential_surface(free_model, x_range=(0.1, -0.1))
+
+
+def test_level_at_its_boundary(free_model):
+    u0 = float(free_model.potential_energy(free_model.state(theta=-0.2)))
+    assert abs(level_x(free_model, u0, -0.2)) < 1e-6

@@ -6,10 +6,10 @@ from scipy.linalg import solve_continuous_are
 
 from gantrylab import simulate
 from gantrylab.control.lqr import LQRTracker, lqr_gain
-from gantrylab.sim.metrics import run_metrics
 from gantrylab.control.path import TanhPath
 from gantrylab.control.shaping import SHAPERS, design_shaper, insensitivity_width
 from gantrylab.errors import OptionError
+from gantrylab.sim.metrics import run_metrics
 
 
 @pytest.mark.parametrize("kind", SHAPERS)
@@ -76,7 +76,7 @@ def test_time_optimal_move_verified_on_the_nonlinear_crane(forced_model):
     from gantrylab.control.optimal import time_optimal_move
 
     moves = {d: time_optimal_move(forced_model, d) for d in (0.2, 0.5)}
-    for d, mv in moves.items():
+    for mv in moves.values():
         v = mv.verification
         assert mv.solver["status"] == "Solve_Succeeded"
         assert abs(v["position_error_at_T_m"]) < 1e-3 and v["max_position_error_after_T_m"] < 1e-3

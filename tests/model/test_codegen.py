@@ -1,11 +1,14 @@
 """Generated numeric functions against the symbolic expressions they come from."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import sympy as sp
 
-from gantrylab import crane_model
+from gantrylab import OptionError, crane_model, crane_system
 from gantrylab.model.crane import SYMBOLS
+from gantrylab.model.numeric import NumericModel
 from gantrylab.params import FIELDS
 
 
@@ -151,3 +154,64 @@ def test_scalar_fast_path_equals_the_array_path(paper, config):
         fast = model.rhs(0.0, z, u)
         slow = model.rhs(0.0, z.astype(complex), u).real  # complex input takes the array path
         np.testing.assert_allclose(fast, slow, rtol=1e-13, atol=1e-13)
+
+
+def test_generated_code_is_keyed_by_content(paper):
+    base = crane_system()
+    doubled = dataclasses.replace(base, potential={k: 2 * v for k, v in base.potential.items()})
+    a, b = NumericModel(base, paper), NumericModel(doubled, paper)
+    z = a.state(x=0.05)
+    assert b.potential_energy(z) == pytest.approx(2 * a.potential_energy(z))
+
+
+def test_pack_keeps_trailing_axes(free_model):
+    q = np.zeros((2, 1))
+    assert free_model.functions.forcing(q, q, np.zeros(0), free_model.p).shape == (2, 1)
+    assert free_model.functions.mass_matrix(q, free_model.p).shape == (2, 2, 1)
+
+
+def test_input_to_model_without_inputs(free_model, forced_model):
+    with pytest.raises(OptionError, match="has none"):
+        free_model.rhs(0.0, free_model.state(), 5.0)
+    with pytest.raises(OptionError, match=r"input has shape \(2,\)"):
+        forced_model.rhs(0.0, forced_model.state(), [1.0, 2.0])
+
+
+@pytest.mark.parametrize("config", ["free", "forced"])
+def test_all_generated_functions_equal_symbolic_at_random_parameters(config):
+    """Every generated function, Jacobians included, at random parameters and states: rtol 1e-12."""
+    from gantrylab import CraneParams
+    from gantrylab.model.crane import SYMBOLS
+
+    rng = np.random.default_rng(11)
+    base = crane_model(CraneParams.preset("paper"), config)
+    s = base.system
+    ps = s.plain_symbols
+    q, qd = sp.Matrix(ps["q"]), sp.Matrix(ps["qd"])
+    Mm, f = s.to_plain(s.mass_matrix), s.to_plain(s.forcing)
+    u = sp.Matrix(s.inputs) if s.inputs else None
+    exprs = {"mass_matrix": Mm, "forcing": f, "kinetic_energy": s.to_plain(s.T),
+             "potential_energy": s.to_plain(s.U), "dforcing_dq": f.jacobian(q), "dforcing_dqd": f.jacobian(qd),
+             "dmass_dq": Mm.reshape(4, 1).jacobian(q)}
+    if u is not None:
+        exprs["dforcing_du"] = f.jacobian(u)
+    for _ in range(8):
+        l = rng.uniform(0.05, 2)
+        p = CraneParams(M=rng.uniform(0.1, 5), m1=rng.uniform(0.01, 2), m2=rng.uniform(0, 1), l=l,
+                        r=rng.uniform(0, 0.9) * l, g=rng.uniform(1, 20), K=rng.uniform(0, 100),
+                        b1=rng.uniform(0, 1), b2=rng.uniform(0, 1))
+        m = crane_model(p, config)
+        qv, qdv = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
+        uv = rng.uniform(-2, 2, m.n_inputs)
+        sub = {SYMBOLS[k]: sp.Float(v, 30) for k, v in p.as_dict().items()}
+        sub.update({a: sp.Float(b, 30) for a, b in zip(ps["q"], qv)})
+        sub.update({a: sp.Float(b, 30) for a, b in zip(ps["qd"], qdv)})
+        sub.update({a: sp.Float(b, 30) for a, b in zip(s.inputs, uv)})
+        args = {"q": qv, "qd": qdv, "u": uv, "p": m.p}
+        for name, e in exprs.items():
+            exact = np.array(sp.Matrix([e]).xreplace(sub).evalf(30) if not isinstance(e, sp.MatrixBase)
+                             else e.xreplace(sub).evalf(30), dtype=float).squeeze()
+            fn = m.functions.all()[name]
+            got = np.asarray(fn(*[args[a] for a in fn.argument_order]), dtype=float).reshape(exact.shape)
+            np.testing.assert_allclose(got, exact, rtol=1e-12, atol=1e-14 * (1 + np.abs(exact).max()),
+                                       err_msg=name)

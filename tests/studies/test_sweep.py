@@ -21,15 +21,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from gantrylab.errors import ConfigFileError, OptionError, OutputError
+from gantrylab.app.commands.sweep import main as sweep_main
 from gantrylab.app.jobs.sweep import run_sweep
+from gantrylab.errors import ConfigFileError, OptionError, OutputError
 from gantrylab.studies.sweep import draw_design, load_spec, read_manifest, read_rows, spec_from_mapping, summarize
 from gantrylab.studies.sweep import execute as sweep_execute
-from gantrylab.app.commands.sweep import main as sweep_main
 from gantrylab.studies.sweep.store import chunk_path
 from gantrylab.studies.sweep.summary import metric_stats
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 #: A small sweep: 2 grid points (force limit) x 48 draws (l, m1) = 96 runs, 6 chunks of 16.
 BASE = {

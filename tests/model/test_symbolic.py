@@ -164,3 +164,8 @@ def test_machinery_extends_to_hoisting():
         row = (Mm[i, :2] * sp.Matrix(fixed.accelerations))[0] - hoist.forcing[i]
         ref = (fixed.mass_matrix[i, :] * sp.Matrix(fixed.accelerations))[0] - fixed.forcing[i]
         assert sp.simplify(row.xreplace(sub).subs(L, s["l"]) - ref) == 0
+
+
+def test_printed_match_extreme_values():
+    assert paper_data.printed_match(1e300, "0.6586") is None
+    assert paper_data.printed_match(1e-300, "0.0624") is None

@@ -4,11 +4,19 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from gantrylab import CraneParams, crane_model, simulate
-from gantrylab.model.modes import (closed_form_omega, limit_cases, measure_frequencies,
-                                      mode_initial_state, mode_motion, normal_coordinates, normal_modes,
-                                      small_oscillation_matrices, symbolic_modes)
+from gantrylab import CraneParams, simulate
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
+from gantrylab.model.modes import (
+    closed_form_omega,
+    limit_cases,
+    measure_frequencies,
+    mode_initial_state,
+    mode_motion,
+    normal_coordinates,
+    normal_modes,
+    small_oscillation_matrices,
+    symbolic_modes,
+)
 
 s = SYMBOLS
 

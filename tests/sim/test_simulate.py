@@ -139,3 +139,8 @@ def test_sampled_controller_without_internal_states(forced_model):
     z0 = forced_model.state(x=0.1)
     res = simulate(forced_model, (0.0, 1.0), z0, controller=SampledP(), dt=0.01)
     assert res.t.size == 101 and abs(res["x"][-1]) < 0.1
+
+
+def test_t_eval_nan(free_model):
+    with pytest.raises(OptionError, match="t_eval"):
+        simulate(free_model, (0.0, 1.0), free_model.state(), t_eval=[0.0, np.nan, 0.5, 1.0])

@@ -122,3 +122,62 @@ def test_console_script_no_traceback(tmp_path):
                            "--out", str(tmp_path)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
+
+
+def one_line_exit_2(capsys, argv, fragment):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1 and fragment in err, (code, err)
+
+
+def test_cli_extreme_parameters(capsys, tmp_path):
+    assert main(["derive", "--set", "K=1e30", "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    big = tmp_path / "big.toml"
+    big.write_text('preset = "paper"\nl = ' + "9" * 401 + "\n")
+    one_line_exit_2(capsys, ["derive", "--params", str(big), "--out", str(tmp_path)], "is not finite")
+    one_line_exit_2(capsys, ["derive", "--set", "l=1_0", "--out", str(tmp_path)], "is not a number")
+
+
+def test_cli_unwritable_out(capsys, tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    one_line_exit_2(capsys, ["derive", "--out", str(f)], "cannot write")
+    (tmp_path / "o2" / "derivation.txt").mkdir(parents=True)
+    one_line_exit_2(capsys, ["derive", "--out", str(tmp_path / "o2")], "cannot write")
+
+
+def test_cli_levels(capsys, tmp_path):
+    assert main(["energy", "--levels", "0,0,0.1", "--json", "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    one_line_exit_2(capsys, ["energy", "--levels", "-5", "--out", str(tmp_path)], "outside the surface")
+
+
+def test_sample_cap(capsys, tmp_path):
+    one_line_exit_2(capsys, ["simulate", "free", "--t-end", "1e300", "--out", str(tmp_path)], "output samples")
+    one_line_exit_2(capsys, ["simulate", "free", "--dt", "1e-9", "--t-end", "1", "--out", str(tmp_path)],
+                    "output samples")
+
+
+def test_cli_audit_json(capsys, tmp_path):
+    from gantrylab.app.cli import main
+
+    assert main(["audit", "--json", "--out", str(tmp_path)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert isinstance(data, list) and len(data) > 40
+    assert (tmp_path / "audit.md").exists() and (tmp_path / "audit.txt").exists()
+    assert main(["audit", "--markdown", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.startswith("| item |")
+
+
+def test_cli_modes_json(capsys, tmp_path):
+    from gantrylab.app.cli import main
+
+    assert main(["modes", "--json", "--out", str(tmp_path)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for key in ("omega_rad_s", "frequency_hz", "mode_shapes", "modal_matrix"):
+        assert key in data
+    assert data["AtTA_minus_I_max"] < 1e-12
+    assert all(run["relative_error"] < 1e-5 for run in data["nonlinear_check"]["runs"])
+    for stem in ("mode_shapes", "modal_decomposition"):
+        assert (tmp_path / f"{stem}.png").exists() and (tmp_path / f"{stem}.svg").exists()

@@ -179,30 +179,10 @@ def test_failed_stage_leaves_the_previous_report(tmp_path):
 
 
 def test_refuses_to_replace_a_foreign_folder(tmp_path):
-    from gantrylab.errors import OutputError
     from gantrylab.app.report.pipeline import run_reproduce
+    from gantrylab.errors import OutputError
 
     (tmp_path / "mine.txt").write_text("keep")
     with pytest.raises(OutputError, match="not written by gantrylab reproduce"):
         run_reproduce(preset("paper"), tmp_path, quiet=True)
     assert (tmp_path / "mine.txt").read_text() == "keep"
-
-
-def test_animate_csv(tmp_path):
-    from PIL import Image
-
-    from gantrylab.errors import OptionError
-    from gantrylab.plotting.animation import animate_csv
-
-    t = np.linspace(0.0, 2.0, 201)
-    csv = tmp_path / "run.csv"
-    np.savetxt(csv, np.column_stack([t, 0.1 * np.sin(7 * t), 0.05 * t, 0.06 * t]), delimiter=",",
-               header="t [s],theta [rad],x [m],x_ref [m]", comments="")
-    files = animate_csv(csv, preset("paper"), fps=10, mp4=False)
-    assert files == [tmp_path / "run.gif"]
-    with Image.open(files[0]) as im:
-        assert im.n_frames == 21
-    bad = tmp_path / "bad.csv"
-    bad.write_text("t [s],x [m]\n0,0\n1,1\n")
-    with pytest.raises(OptionError, match="lacks the column 'theta \\[rad\\]'"):
-        animate_csv(bad, preset("paper"))

@@ -1,21 +1,20 @@
 """Section 5: the forced crane, the PID object, the paper's law, stability, sampling, tuned gains."""
 
-import json
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from gantrylab import crane_model, simulate
-from gantrylab.model.linearize import linearize
-from gantrylab.studies.stability import closed_loop_system, stability
-from gantrylab.app.jobs.paper import closed_loop_run, measured_slowest_rate
+from gantrylab import simulate
+from gantrylab.app.jobs.paper import closed_loop_run
 from gantrylab.control.base import OpenLoop
-from gantrylab.control.law import TwoLoopGains, TwoLoopPID, gains_preset, load_gains
-from gantrylab.sim.metrics import run_metrics, step_metrics
+from gantrylab.control.law import TwoLoopPID, gains_preset, load_gains
 from gantrylab.control.path import TanhPath
 from gantrylab.control.pid import PID
 from gantrylab.errors import ConfigFileError, OptionError
+from gantrylab.model.linearize import linearize
+from gantrylab.sim.metrics import run_metrics, step_metrics
+from gantrylab.studies.stability import stability
 
 
 # ------------------------------------------------------------------ the PID object
@@ -120,7 +119,6 @@ def test_sway_reference_is_the_driven_pendulum(forced_model, paper):
     import control as ct  # noqa: F401
 
     """At a tiny distance theta* obeys the linear pendulum J th'' + b1 th' + B g l th = -B l x*''."""
-    import control as ct
 
     path = TanhPath(d=1e-4)
     ctl = TwoLoopPID(forced_model, gains_preset("paper"), path)
@@ -134,60 +132,6 @@ def test_sway_reference_is_the_driven_pendulum(forced_model, paper):
 
     lin = solve_ivp(lin_rhs, (0.0, 20.0), [0.0, 0.0], t_eval=res.t, rtol=1e-12, atol=1e-18).y[0]
     assert np.max(np.abs(res["theta_ref"] - lin)) < 1e-6 * np.max(np.abs(lin))
-
-
-# ------------------------------------------------------------------ stability
-def test_interconnect_equals_jacobian_of_the_nonlinear_loop(forced_model):
-    """The block-diagram A matrix equals the complex-step Jacobian of our nonlinear closed loop."""
-    gains = TwoLoopGains(x=PID(5.0, 2.0, 1.0, Tf=0.02), theta=PID(-1.0, 0.3, 0.2), name="t")
-    sysl = closed_loop_system(forced_model, gains)
-    ctl = TwoLoopPID(forced_model, gains, path=None)
-    names = list(sysl.state_labels)
-    idx = [list(ctl.state_names).index(n.replace("pid_", "")) for n in names[4:]]
-
-    def f(y):
-        z = y[:4]
-        s = np.zeros(ctl.n_states, dtype=complex)
-        s[idx] = y[4:]
-        dz = forced_model.rhs(0.0, z, ctl.output(0.0, z, s))
-        ds = ctl.derivative(0.0, z, s)
-        return np.concatenate([dz, ds[idx]])
-
-    n = len(names)
-    J = np.zeros((n, n))
-    for k in range(n):
-        dy = np.zeros(n, dtype=complex)
-        dy[k] = 1e-30j
-        J[:, k] = f(dy).imag / 1e-30
-    np.testing.assert_allclose(J, np.asarray(sysl.A), atol=1e-12 * np.abs(J).max())
-
-
-def test_structural_zero_for_any_gains(forced_model):
-    rng = np.random.default_rng(8)
-    for _ in range(5):
-        g = rng.uniform(-3, 3, 6)
-        gains = TwoLoopGains(x=PID(*g[:3]), theta=PID(*g[3:]), name="r")
-        st = stability(forced_model, gains)
-        assert st.structural.size == 1 and abs(st.structural[0]) < 1e-12
-        assert np.min(np.abs(st.eigenvalues)) < 1e-9
-        assert st.physical.size == st.eigenvalues.size - 1
-
-
-def test_paper_gains_are_unstable_in_this_plant(forced_model, paper):
-    st = stability(forced_model, gains_preset("paper"))
-    assert not st.stable
-    assert st.max_real_part == pytest.approx(0.054375, abs=1e-5)
-    assert st.slowest_frequency == pytest.approx(0.829308, abs=1e-5)
-    # and the nonlinear crane diverges along the default path: |x - d| grows
-    _, res = closed_loop_run(paper, gains_preset("paper"), TanhPath(), t_end=80.0, dt=0.05)
-    dev = np.abs(res["x"] - 0.5)
-    assert dev[res.t > 60].max() > 3 * dev[(res.t > 15) & (res.t < 35)].max()
-
-
-@pytest.mark.parametrize("preset", ["paper", "tuned"])
-def test_linear_rate_predicts_the_nonlinear_one(paper, preset):
-    predicted, measured = measured_slowest_rate(paper, gains_preset(preset))
-    assert abs(measured - predicted) <= 0.02 * abs(predicted)
 
 
 # ------------------------------------------------------------------ tuned gains and sampling
@@ -227,50 +171,13 @@ def test_force_limit_saturates_with_antiwindup(paper):
     assert over["clamp"] < over["none"] and over["back-calculation"] < over["none"]
 
 
-def test_negative_step_metrics():
-    import control as ct
-
-    G = ct.tf([-4.0], [1.0, 1.2, 4.0])
-    t = np.linspace(0, 15, 15001)
-    y = ct.step_response(G, T=t).outputs
-    info = ct.step_info(G, T=t)
-    ours = step_metrics(t, y, y_final=float(ct.dcgain(G)))
-    assert ours["Overshoot"] == pytest.approx(info["Overshoot"], abs=1e-3)
-    assert abs(ours["RiseTime"] - info["RiseTime"]) <= 2e-3
-
-
-def test_goes_back_catches_a_retreat_during_the_move():
-    from gantrylab.sim.result import SimResult
-
-    t = np.linspace(0, 20, 2001)
-    path = TanhPath()
-    x = path.position(t) - 0.08 * np.exp(-((t - 8.0) / 0.3) ** 2)  # backs up 8 cm after arriving, then returns
-    sig = {"theta": 0 * t, "theta_dot": 0 * t, "x": x, "x_dot": np.gradient(x, t), "F": 0 * t}
-    res = SimResult(t=t, signals=sig, units={k: "" for k in sig}, state_names=("theta", "theta_dot", "x", "x_dot"),
-                    success=True, message="")
-    assert run_metrics(res, path)["goes_back_m"] > 0.05
-
-
-def test_sampled_stability_verdict(forced_model):
-    """Judged on the discrete loop: the tuned gains lose stability between Ts = 0.02 and 0.03 s."""
-    assert stability(forced_model, gains_preset("tuned").replace(Ts=0.01)).stable
-    st = stability(forced_model, gains_preset("tuned").replace(Ts=0.03))
-    assert not st.stable and np.exp(st.max_real_part * 0.03) == pytest.approx(1.0743, abs=1e-3)
-
-
-def test_marginal_line_of_equilibria(forced_model):
-    st = stability(forced_model, TwoLoopGains(x=PID(5.0, 0.0, 2.0), theta=PID(-1.0, 0.3, -0.5), name="g"))
-    assert not st.stable and any("marginal" in n for n in st.notes)
-    assert not any("diverges from" in n for n in st.notes)
-
-
 def test_back_calculation_with_opposite_gain_signs():
     pid = PID(-4.9, 0.0047, -2.59, limits=(-0.2, 0.2), anti_windup="back-calculation")
     s = pid.initial_state(0.0)
     assert np.isfinite(pid.derivative(1.0, 0.0, s)).all()
 
 
-# ------------------------------------------------------------------ gains files and the CLI
+# ------------------------------------------------------------------ gains files
 def test_gains_file(tmp_path):
     f = tmp_path / "g.toml"
     f.write_text("[x]\nkp = 1\nki = 0.5\nkd = 2\n[theta]\nK = 2\nTi = 4\nTd = 0.25\n[loop]\nlimit = 2\nTs = 0.001\n")
@@ -288,74 +195,3 @@ def test_gains_file(tmp_path):
             load_gains(f)
     with pytest.raises(OptionError, match="unknown gains preset 'fast'"):
         gains_preset("fast")
-
-
-def _cli(capsys, *argv):
-    from gantrylab.app.cli import main
-
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-@pytest.mark.parametrize("argv,fragment", [
-    (["simulate", "closed-loop", "--gains", "fast"], "unknown gains preset 'fast'"),
-    (["simulate", "closed-loop", "--gains", "nofile.toml"], "does not exist"),
-    (["stability", "--gains", "nofile.toml"], "does not exist"),
-])
-def test_cli_gain_errors(capsys, tmp_path, argv, fragment):
-    code, out, err = _cli(capsys, *argv, "--out", str(tmp_path))
-    assert code == 2 and err.count("\n") == 1 and fragment in err
-
-
-def test_cli_negative_Ts(capsys):
-    from gantrylab.app.cli import main
-
-    with pytest.raises(SystemExit) as exc:
-        main(["simulate", "closed-loop", "--Ts", "-0.001"])
-    assert exc.value.code == 2 and capsys.readouterr().err.count("\n") == 1
-
-
-def test_cli_closed_loop_outputs(capsys, tmp_path):
-    code, out, _ = _cli(capsys, "simulate", "closed-loop", "--gains", "tuned", "--distance", "0.3", "--json",
-                        "--out", str(tmp_path))
-    data = json.loads(out)
-    assert code == 0 and data["t_end_s"] == pytest.approx(20.0)
-    header = (tmp_path / "closed_loop.csv").read_text().splitlines()[0]
-    assert header == ("t [s],theta [rad],theta_dot [rad/s],x [m],x_dot [m/s],energy [J],x_ref [m],"
-                      "x_ref_dot [m/s],theta_ref [rad],theta_ref_dot [rad/s],F [N]")
-    assert data["metrics"]["path"] == {"d_m": 0.3, "T_s": 10.0, "alpha_1_s": 1.5}
-    for stem in ("closed_loop_theta", "closed_loop_x"):
-        assert (tmp_path / f"{stem}.png").exists()
-
-
-def test_cli_stability_json(capsys, tmp_path):
-    code, out, _ = _cli(capsys, "stability", "--long-run", "30", "--json", "--out", str(tmp_path))
-    data = json.loads(out)
-    assert code == 0 and data["stable"] is False
-    assert all(len(p) == 2 for p in data["eigenvalues"])
-    assert data["max_real_part"] > 0 and "exactly 0" in data["notes"][0]
-    assert (tmp_path / "block_diagram.png").exists()
-
-
-def test_cli_open_loop(capsys, tmp_path):
-    code, out, _ = _cli(capsys, "simulate", "open-loop", "--json", "--out", str(tmp_path))
-    assert code == 0 and json.loads(out)["x_final_m"] == pytest.approx(0.3995, abs=1e-3)
-
-
-def test_cli_tune_runs(capsys, tmp_path):
-    code, out, err = _cli(capsys, "tune", "--maxiter", "2", "--json", "--out", str(tmp_path))
-    data = json.loads(out)
-    assert code in (0, 1) and "feasible" in data
-    assert (tmp_path / "tuned_gains.toml").exists()
-    load_gains(tmp_path / "tuned_gains.toml")
-
-
-def test_cli_stability_marginal_gains(capsys, tmp_path):
-    f = tmp_path / "g.toml"
-    f.write_text("[x]\nkp = 5\nki = 0\nkd = 2\n[theta]\nkp = -1\nki = 0.3\nkd = -0.5\n")
-    code, out, _ = _cli(capsys, "stability", "--gains", str(f), "--long-run", "20", "--json", "--out", str(tmp_path))
-    data = json.loads(out)
-    assert code == 0 and data["stable"] is False
-    assert data["nonlinear_check"]["measured_rate_1_s"] is None
-    assert any("marginal" in n for n in data["notes"])
