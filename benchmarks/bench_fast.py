@@ -168,7 +168,7 @@ def main():
 
         setup = run_setup("closed-loop", T_END, controller=ctl)
         for h in (1e-3, 2.5e-4):
-            t_mj, tr = best_of(lambda: mujoco_response(params, setup, h), 1)
+            t_mj, tr = best_of(lambda h=h: mujoco_response(params, setup, h), 1)
             step = int(round(0.01 / h))
             rows.append((f"MuJoCo RK4 h = {h * 1e3:g} ms, law in mjcb_control", t_mj,
                          err_of(tr.z[:, ::step].T, Zref), 1))

@@ -19,8 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from gantrylab.params import preset
 from gantrylab.app.report.pipeline import run_reproduce
+from gantrylab.params import preset
 
 
 def _run(workers: int, root: Path) -> tuple[float, dict]:

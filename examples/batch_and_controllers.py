@@ -3,7 +3,6 @@
 Run: python examples/batch_and_controllers.py [OUT_DIR]
 """
 
-import sys
 
 import numpy as np
 

@@ -8,16 +8,14 @@ matplotlib (figures live in :mod:`gantrylab.plotting`).
 >>> res = simulate(model, (0.0, 10.0), model.state(x=0.0624))
 """
 
-from gantrylab.model.energy import (EnergySurface, initial_condition_on_level, level_x, potential_surface)
-from gantrylab.errors import (ConfigFileError, GantrylabError, OptionError, ParameterError,
-                     SimulationError)
+from gantrylab._version import __version__
+from gantrylab.errors import ConfigFileError, GantrylabError, OptionError, ParameterError, SimulationError
 from gantrylab.model import CONFIGS, CraneConfig, crane_coefficients, crane_system
 from gantrylab.model.derivation import Derivation, derive
+from gantrylab.model.energy import EnergySurface, initial_condition_on_level, level_x, potential_surface
 from gantrylab.model.numeric import NumericModel, crane_model
 from gantrylab.params import CraneParams, apply_overrides, load_params, preset
 from gantrylab.sim import SimResult, simulate
-
-from gantrylab._version import __version__
 
 __all__ = [
     "CraneParams", "preset", "load_params", "apply_overrides",

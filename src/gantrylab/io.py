@@ -14,14 +14,16 @@ import json
 import os
 import re
 import tempfile
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 
 from gantrylab.errors import OutputError
 
-__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "json_text", "write_csv", "write_table", "table_text",
+__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "json_text", "write_csv", "write_table",
+           "table_text",
            "FILE_MODE", "TEMP_NAME"]
 
 _UMASK = os.umask(0)

@@ -16,9 +16,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from gantrylab.errors import ConfigFileError, ParameterError
 
@@ -145,12 +146,12 @@ class CraneParams:
 
     # -- construction -------------------------------------------------------
     @classmethod
-    def preset(cls, name: str) -> "CraneParams":
+    def preset(cls, name: str) -> CraneParams:
         """Return the named preset (see :data:`PRESETS`)."""
         return preset(name)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "CraneParams":
+    def from_mapping(cls, values: Mapping[str, Any]) -> CraneParams:
         """Build from a mapping holding exactly the nine fields.
 
         Raises
@@ -171,7 +172,7 @@ class CraneParams:
             )
         return cls(**{n: values[n] for n in FIELDS})
 
-    def replace(self, **changes: Any) -> "CraneParams":
+    def replace(self, **changes: Any) -> CraneParams:
         """Return a copy with some fields changed (validated again).
 
         Raises

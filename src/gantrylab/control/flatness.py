@@ -74,14 +74,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 from numpy.polynomial import Chebyshev
 
+from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.control.base import Controller
 
 __all__ = ["FlatOutput", "flat_output", "rest_to_rest_polynomial", "RestToRestTrajectory",
            "rest_to_rest_trajectory", "shortest_duration", "FlatnessController", "make_controller",
@@ -246,7 +246,7 @@ def _bump(power: int) -> Chebyshev:
     return Chebyshev.interpolate(lambda s: s**power * (1.0 - s)**power, 2 * power, domain=[0.0, 1.0])
 
 
-@lru_cache(maxsize=None)
+@cache
 def rest_to_rest_polynomial(smoothness: int = 4) -> Chebyshev:
     r"""The rest-to-rest polynomial :math:`P` on :math:`[0, 1]`.
 
@@ -655,7 +655,7 @@ def shortest_duration(model: NumericModel, d: float, force_limit: float = 2.0, t
     flat = flat_output(model)
     target = (1.0 - headroom) * force_limit
 
-    @lru_cache(maxsize=None)
+    @cache
     def peak(T):
         try:
             return RestToRestTrajectory(model, d, T, trajectory, smoothness, flat).peak_force

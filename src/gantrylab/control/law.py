@@ -32,12 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from gantrylab.model import paper
-from gantrylab.errors import ConfigFileError, OptionError
-from gantrylab.model.numeric import NumericModel
 from gantrylab.control.base import Controller
 from gantrylab.control.path import TanhPath
 from gantrylab.control.pid import PID
+from gantrylab.errors import ConfigFileError, OptionError
+from gantrylab.model import paper
+from gantrylab.model.numeric import NumericModel
 
 __all__ = ["TwoLoopGains", "TwoLoopPID", "gains_preset", "load_gains", "GAIN_PRESETS", "resolve_gains"]
 
@@ -78,7 +78,7 @@ class TwoLoopGains:
                 unit = "N" if nm == "limit" else "s"
                 raise OptionError(f"{nm} = {v!r} is invalid; allowed: a finite number > 0 [{unit}] or none")
 
-    def replace(self, **changes) -> "TwoLoopGains":
+    def replace(self, **changes) -> TwoLoopGains:
         """A copy with some fields changed."""
         return replace(self, **changes)
 

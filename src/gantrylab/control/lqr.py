@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gantrylab.errors import OptionError
-from gantrylab.model.numeric import NumericModel
 from gantrylab.control.base import Controller
 from gantrylab.control.path import TanhPath
+from gantrylab.errors import OptionError
+from gantrylab.model.numeric import NumericModel
 
 __all__ = ["LQRDesign", "lqr_gain", "LQRTracker"]
 

@@ -52,9 +52,9 @@ import time
 
 import numpy as np
 
+from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.control.base import Controller
 
 __all__ = ["MPCController", "make_controller", "SOLVERS", "DEFAULT_Q"]
 

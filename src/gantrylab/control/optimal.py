@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from gantrylab.control.base import PiecewiseConstantForce
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.control.base import PiecewiseConstantForce
 
 __all__ = ["TimeOptimalMove", "time_optimal_move"]
 

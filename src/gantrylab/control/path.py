@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import sympy as sp
@@ -46,7 +46,7 @@ def path_expression(names=("t", "d", "T", "alpha")):
     return (t, d, T, alpha), d / 2 * sp.tanh(alpha * (t - T / 2)) + d / 2
 
 
-@lru_cache(maxsize=None)
+@cache
 def _path_functions(scalar: bool = False):
     (t, d, T, alpha), x = path_expression()
     derivs = [x] + [sp.diff(x, t, k) for k in (1, 2, 3)]

@@ -101,7 +101,7 @@ class PID:
             raise OptionError(f"form = {self.form!r} is unknown; allowed: parallel, ideal")
 
     @classmethod
-    def ideal(cls, K: float, Ti: float | None = None, Td: float = 0.0, **kwargs) -> "PID":
+    def ideal(cls, K: float, Ti: float | None = None, Td: float = 0.0, **kwargs) -> PID:
         """A PID from the ideal (ISA) form ``K (e + 1/Ti int e + Td de/dt)``.
 
         Parameters
@@ -120,7 +120,7 @@ class PID:
         Td = _finite("Td", Td)
         return cls(kp=K, ki=0.0 if Ti is None else K / Ti, kd=K * Td, form="ideal", **kwargs)
 
-    def replace(self, **changes) -> "PID":
+    def replace(self, **changes) -> PID:
         """A copy with some fields changed (validated)."""
         return replace(self, **changes)
 

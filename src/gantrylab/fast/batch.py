@@ -21,20 +21,20 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from gantrylab.control.law import TwoLoopGains, gains_preset
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, ParameterError, SimulationError
-from gantrylab.params import FIELDS, CraneParams
-from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
 from gantrylab.fast.cache import CONFIGS, load_kernels
 from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
+from gantrylab.params import FIELDS, CraneParams
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES, check_t_span
 
 __all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "field_rule", "warm_up"]
 
@@ -548,7 +548,8 @@ def simulate_batch(
         traj = TR.transpose(0, 2, 1)
         t_out = TG[::decimate].copy()
     metrics = dict(zip(METRIC_NAMES, M))
-    stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (Hermite interpolant through 4 step points)",
+    stats = {"method": ("RK4 (fixed step, sampled law, zero-order hold)" if sampled
+                        else "DOP853 (Hermite interpolant through 4 step points)"),
              "rtol": None if sampled else rtol, "atol": None if sampled else atol,
              "n_accepted": S[1], "n_rejected": S[2], "nfev": S[3],
              "wall_time_s": time.perf_counter() - t_wall, "threads": used_threads, "lanes": width,

@@ -3,7 +3,8 @@ r"""Generate the source of the compiled closed-loop kernels from the symbolic mo
 Nothing here types an equation of the crane: the mass matrix :math:`M(q)` and
 the forcing :math:`f(q, \dot q, F)` come from
 :func:`gantrylab.model.crane_system`, the sway reference
-:math:`\ddot\theta^* = (f_\theta(\theta^*, \dot\theta^*) - M_{\theta x}(\theta^*)\,\ddot x^*) / M_{\theta\theta}(\theta^*)`
+:math:`\ddot\theta^* = (f_\theta(\theta^*, \dot\theta^*)
+- M_{\theta x}(\theta^*)\,\ddot x^*) / M_{\theta\theta}(\theta^*)`
 is built from the same two objects (as :class:`~gantrylab.control.law.TwoLoopPID`
 does numerically), and the path derivatives are differentiated by sympy.  The
 expressions are reduced with :func:`sympy.cse` and printed as straight-line
@@ -57,9 +58,9 @@ Every variant keeps the arithmetic of one lane, so a run gives the same bits alo
 from __future__ import annotations
 
 import hashlib
-import re
 import math as _m
-from functools import lru_cache
+import re
+from functools import cache
 
 import numpy as np
 import sympy as sp
@@ -281,7 +282,7 @@ def _emit_tanh(arg, out, p, indent):
     return lines
 
 
-@lru_cache(maxsize=None)
+@cache
 def path_expressions():
     r"""The tanh path :math:`x^*(t) = \tfrac d2\tanh(\alpha(t - T/2)) + \tfrac d2` and its derivatives.
 
@@ -338,7 +339,7 @@ def _solve_spd(n, m, f, out, indent, inv=None):
     return lines
 
 
-@lru_cache(maxsize=None)
+@cache
 def _model_parts(spring: bool):
     from gantrylab.model.crane import F as F_sym
     from gantrylab.model.crane import crane_system
@@ -517,7 +518,8 @@ def _function(name, args, body, doc, width, inline=True, lanes=None):
     ``lanes`` replaces the loop's range (a run-time group of lanes: with a small constant trip count
     LLVM unrolls the loop fully and does not vectorise it).
     """
-    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True" + (", inline='always')" if inline else ")")
+    deco = ("@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True"
+            + (", inline='always')" if inline else ")"))
     if width == 1:
         body = _small_angle_first(body)
     lines = [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
@@ -557,7 +559,8 @@ def _rk_functions(width: int) -> str:
     out.append("\n".join(lines) + "\n")
     if W == 1:  # the template's _stages for one lane: the same terms in the same order, sums in registers
         ls = [deco, "def _stages_w1(st, t, h, y, K, out, tt):",
-              '    """Stage st of DOP853, one lane: out = y + h * sum_k a_k K_k (the sums in s0 .. s7), tt = t + c h."""',
+              '    """Stage st of DOP853, one lane: out = y + h * sum_k a_k K_k (the sums in s0 .. s7), '
+              'tt = t + c h."""',
               "    last = st == N_STAGES",
               "    hh = h[0]", "    tt[0] = t[0] + (1.0 if last else C_[st]) * hh"]
         ls += [f"    s{i} = 0.0" for i in range(NSt)]
@@ -581,7 +584,7 @@ def _batch_stages(W: int) -> list[str]:
     """
     from scipy.integrate._ivp import dop853_coefficients as c
 
-    NSt, NSW = len(STATE_NAMES), len(STATE_NAMES) * W
+    NSW = len(STATE_NAMES) * W
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
     out = []
     for st in range(1, c.N_STAGES + 1):
@@ -622,13 +625,15 @@ def _herm_points(W: int) -> str:
     The interpolant is the Newton form of ``_herm`` (coefficients CF, nodes ZN: each node twice);
     the lane's coefficients (contiguous, indices masked non-negative as in ``_herm4``: vector loads,
     no gathers) are loaded once, and per point the 8 states are 8 like Horner chains in t - z, which
-    LLVM's SLP vectoriser packs into vectors (compiled with it on: see ``_with_slp``).  Every call has a count known only at run
-    time: inlined into a call with a constant count (a full buffer of GCAP points), LLVM fused y * u + c
-    in fewer places (386 of 2048 values an ulp off), and a run must have the same bits alone and in a batch.
+    LLVM's SLP vectoriser packs into vectors (compiled with it on: see ``_with_slp``).  Every call has a count
+    known only at run time: inlined into a call with a constant count (a full buffer of GCAP points), LLVM
+    fused y * u + c in fewer places (386 of 2048 values an ulp off), and a run must have the same bits alone
+    and in a batch.
     """
     NSt = len(STATE_NAMES)
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
-    lines = [deco, f"def _herm_pts_w{W}(j, c, o, TG, g, ZN, CF, YG):", f'    """{_herm_points.__doc__.splitlines()[0]}"""',
+    lines = [deco, f"def _herm_pts_w{W}(j, c, o, TG, g, ZN, CF, YG):",
+             f'    """{_herm_points.__doc__.splitlines()[0]}"""',
              f"    jj = j & {_NONNEG}", f"    yb = (jj * GCAP + (o & {_NONNEG})) * {NSt}", f"    gg = g & {_NONNEG}",
              "    b4 = 4 * jj", f"    bc = {8 * NSt} * jj"]
     lines += [f"    z{a} = ZN[b4 + {a}]" for a in range(4)]
@@ -674,7 +679,8 @@ def _herm4_function(W: int) -> str:
             if k == 1 and q % 2 == 1:
                 lines += [f"    {new}_{i} = NF[bn + {(q // 2) * NSt + i}]" for i in range(NSt)]
             else:
-                lines += [f"    {new}_{i} = ({cur[q]}_{i} - {cur[q - 1]}_{i}) * r{(q - k) // 2}{q // 2}" for i in range(NSt)]
+                lines += [f"    {new}_{i} = ({cur[q]}_{i} - {cur[q - 1]}_{i}) * r{(q - k) // 2}{q // 2}"
+                          for i in range(NSt)]
             cur[q] = new
     for q in range(8):
         lines += [f"    CF[bc + {q * NSt + i}] = {cur[q]}_{i}" for i in range(NSt)]
@@ -702,7 +708,8 @@ def _per_width(width: int) -> str:
             raise RuntimeError(f"kernel template: function {nm} not found")
     for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
                "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
-               "_errnorm", "_herm", "_herm4", "_herm_pts", "_stages", "outputs_g", "_accumulate", "_store", "_emit", "rhsp",
+               "_errnorm", "_herm", "_herm4", "_herm_pts", "_stages", "outputs_g", "_accumulate", "_store", "_emit",
+               "rhsp",
                "pathv", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "outputs_kg",
                "_nan_after"):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
@@ -755,7 +762,8 @@ def kernel_source(config: str) -> str:
                 + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
     parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
                            CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX,
-                           G_PATH=", ".join(str(GAIN_NAMES.index(n)) for n in PATH_NAMES) + ",", GCAP=GCAP, tableau=_tableau())]
+                           G_PATH=", ".join(str(GAIN_NAMES.index(n)) for n in PATH_NAMES) + ",", GCAP=GCAP,
+                           tableau=_tableau())]
     for w in WIDTHS:
         parts += [
             _lane_function("prep1", "P, G, r, C, j", b["prep"],

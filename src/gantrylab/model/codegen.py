@@ -11,7 +11,7 @@ come from the symbolic model.
 from __future__ import annotations
 
 import keyword
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import sympy as sp
@@ -102,7 +102,7 @@ def generate_function(
         doc_lines.append(f"    {description}: ({', '.join(names)})")
         if names:
             body.append(f"    {', '.join(names)}{',' if len(names) == 1 else ''} = {arg_name}")
-    doc_lines += ["", "Returns", "-------", f"ndarray", f"    {returns}"]
+    doc_lines += ["", "Returns", "-------", "ndarray", f"    {returns}"]
     for sym, sub in replacements:
         body.append(f"    {sym} = {printer.doprint(sub)}")
     printed = [printer.doprint(e) for e in reduced]

@@ -23,13 +23,13 @@ the paper: ``T1`` cart, ``T2`` sphere translation, ``T3`` rod translation,
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import sympy as sp
 from sympy.physics.vector import dynamicsymbols
 
-from gantrylab.params import FIELDS
 from gantrylab.model.lagrange import Body, LagrangianSystem, t
+from gantrylab.params import FIELDS
 
 __all__ = [
     "CraneConfig",
@@ -123,7 +123,7 @@ def crane_bodies(rope_length: sp.Expr):
     return cart, rod, sphere
 
 
-@lru_cache(maxsize=None)
+@cache
 def crane_system(spring: bool = True, friction: bool = False, force: bool = False) -> LagrangianSystem:
     r"""Derive the crane's Euler-Lagrange equations for one configuration.
 

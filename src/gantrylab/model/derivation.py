@@ -14,9 +14,9 @@ import sympy as sp
 from sympy.physics.vector import vlatex
 
 from gantrylab.model import paper
-from gantrylab.params import CraneParams
-from gantrylab.model.crane import CONFIGS, SYMBOLS, CraneConfig, crane_coefficients, crane_system
+from gantrylab.model.crane import SYMBOLS, CraneConfig, crane_coefficients
 from gantrylab.model.lagrange import LagrangianSystem
+from gantrylab.params import CraneParams
 
 __all__ = ["Derivation", "NumericTerm", "derive", "numeric_terms"]
 
@@ -80,7 +80,7 @@ class Derivation:
         lines += ["", "Coefficients (read off M(q); the paper's eqs. (16)-(18)):"]
         for k, v in self.coefficients.items():
             lines.append(f"  {k} = {v} = {self.coefficient_values[k]:.10g}")
-        lines += ["", f"Numeric equations at the given parameters:"]
+        lines += ["", "Numeric equations at the given parameters:"]
         for name, eq in zip(s.coordinate_names(), self.numeric_equations()):
             lines.append(f"  [{name}]  {eq}")
         lines += ["", "Numeric coefficients against the paper's eqs. (19)-(20):",

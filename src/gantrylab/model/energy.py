@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import sympy as sp
@@ -108,7 +108,7 @@ def potential_surface(
     return EnergySurface(theta=th, x=xs, U=U, levels=levels)
 
 
-@lru_cache(maxsize=None)
+@cache
 def level_x_expression() -> tuple[sp.Expr, ...]:
     r"""The roots x of :math:`U(\theta, x) = E` from the spring model, symbolically.
 

@@ -13,8 +13,7 @@ else uses it.
 from __future__ import annotations
 
 import sympy as sp
-from sympy.physics.mechanics import (LagrangesMethod, Particle, Point, ReferenceFrame,
-                                     RigidBody, inertia)
+from sympy.physics.mechanics import LagrangesMethod, Particle, Point, ReferenceFrame, RigidBody, inertia
 
 from gantrylab.model.crane import SYMBOLS, F, theta, x
 from gantrylab.model.lagrange import t

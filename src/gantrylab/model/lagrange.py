@@ -22,9 +22,9 @@ energies, so the energies of a new configuration are computed, never typed.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping, Sequence
 
 import sympy as sp
 from sympy.physics.vector import dynamicsymbols

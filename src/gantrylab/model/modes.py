@@ -15,7 +15,7 @@ natural frequencies solve the secular equation
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import scipy.linalg
@@ -25,7 +25,7 @@ from scipy.interpolate import CubicSpline
 from gantrylab.errors import OptionError
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
 from gantrylab.model.lagrange import LagrangianSystem
-from gantrylab.model.numeric import NumericModel, crane_model
+from gantrylab.model.numeric import NumericModel
 from gantrylab.params import CraneParams
 
 __all__ = [
@@ -94,7 +94,7 @@ class SymbolicModes:
         return tuple(sp.sqrt(w2) for w2 in self.omega_squared)
 
 
-@lru_cache(maxsize=None)
+@cache
 def symbolic_modes() -> SymbolicModes:
     """Closed forms of the crane's natural frequencies (spring on), from the secular equation.
 
@@ -313,7 +313,7 @@ def measure_frequencies(modes: Modes, result) -> dict:
     }
 
 
-@lru_cache(maxsize=None)
+@cache
 def limit_cases() -> dict[str, dict]:
     r"""Limits of the closed-form frequencies, with the textbook forms they must equal.
 

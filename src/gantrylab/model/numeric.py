@@ -10,17 +10,17 @@ State order is :math:`z = (\theta, \dot\theta, x, \dot x)`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Mapping
 
 import numpy as np
 import sympy as sp
 
 from gantrylab.errors import OptionError
-from gantrylab.params import CraneParams
 from gantrylab.model.codegen import generate_function
 from gantrylab.model.crane import CONFIGS, CraneConfig, crane_system
 from gantrylab.model.lagrange import LagrangianSystem
+from gantrylab.params import CraneParams
 
 __all__ = ["GeneratedFunctions", "NumericModel", "crane_model", "generate_numeric"]
 

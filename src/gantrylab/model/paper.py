@@ -11,7 +11,8 @@ from decimal import ROUND_DOWN, ROUND_HALF_EVEN, Decimal, InvalidOperation, loca
 
 __all__ = ["NUMERIC_EQUATIONS", "INITIAL_X", "POTENTIAL_UT", "printed_match"]
 
-#: Eqs. (19)-(20) (numbered as the LaTeX source numbers them): coefficient of each term, by equation and term, as printed.
+#: Eqs. (19)-(20) (numbered as the LaTeX source numbers them): coefficient of each term, by equation and term,
+#: as printed.
 #: Terms are written in our plain symbols (theta_ddot = second derivative of theta).
 NUMERIC_EQUATIONS: dict[str, dict[str, str]] = {
     "theta": {

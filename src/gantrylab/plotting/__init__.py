@@ -7,8 +7,8 @@ and returns the figure.  :func:`save_figure` writes PNG and SVG atomically.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure

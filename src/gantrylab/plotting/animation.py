@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import csv
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -49,7 +49,7 @@ class CraneMotion:
     x: np.ndarray
     x_ref: np.ndarray | None = None
 
-    def at(self, times) -> "CraneMotion":
+    def at(self, times) -> CraneMotion:
         """The motion linearly interpolated at ``times`` [s]."""
         times = np.asarray(times, dtype=float)
         ref = None if self.x_ref is None else np.interp(times, self.t, self.x_ref)

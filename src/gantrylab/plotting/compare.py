@@ -10,7 +10,6 @@ import math
 
 import numpy as np
 
-
 __all__ = ["overlay_plot", "robustness_plot"]
 
 _STYLE = {  # colour, line style per controller (stable across figures)

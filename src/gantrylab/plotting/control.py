@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyArrowPatch, FancyBboxPatch
 
@@ -69,7 +68,8 @@ def block_diagram_plot(gains=None) -> Figure:
     ax.set_xlim(0, 11)
     ax.set_ylim(0, 4.6)
     ax.axis("off")
-    _box(ax, (1.1, 2.7), 1.9, 1.5, "Set point\n(Consigna)\n$x^*$: tanh path\n$\\theta^*$: pendulum eq.\ndriven by $\\ddot x^*$",
+    _box(ax, (1.1, 2.7), 1.9, 1.5,
+         "Set point\n(Consigna)\n$x^*$: tanh path\n$\\theta^*$: pendulum eq.\ndriven by $\\ddot x^*$",
          fc="#f4efe1")
     gx = gains.x.describe() if gains is not None else ""
     gth = gains.theta.describe() if gains is not None else ""

@@ -210,7 +210,8 @@ THETA_BAND = math.radians(0.1)
 
 
 def arrival_time(t, x, theta, d: float, x_band: float = X_BAND, theta_band: float = THETA_BAND) -> float:
-    r"""First sample time after which :math:`|x - d| \le` ``x_band`` and :math:`|\theta| <` ``theta_band`` hold to the end.
+    r"""First sample time after which :math:`|x - d| \le` ``x_band`` and :math:`|\theta| <` ``theta_band`` hold to
+    the end.
 
     Parameters
     ----------

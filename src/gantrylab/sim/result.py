@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -112,7 +113,7 @@ class SimResult:
         return float(np.max(np.abs(e - e[0])) / scale)
 
     @classmethod
-    def from_arrays(cls, model, controller, t, Z, S, U, stats: dict, message: str) -> "SimResult":
+    def from_arrays(cls, model, controller, t, Z, S, U, stats: dict, message: str) -> SimResult:
         """Assemble the result of a successful run from its arrays.
 
         Parameters

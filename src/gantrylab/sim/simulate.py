@@ -9,7 +9,7 @@ segments split at ``breakpoints`` so no step straddles a jump.
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -285,7 +285,6 @@ def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
     k_eval = np.round((t_eval - t0) / Ts).astype(int)
     if np.any(np.abs(t0 + k_eval * Ts - t_eval) > 1e-9 * max(1.0, t1)):
         raise OptionError(f"output times must be whole multiples of Ts = {Ts:g} s (choose dt accordingly)")
-    ns = 2 * model.n
     nc = controller.n_states
     h = Ts / substeps
     z = z0.copy()

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import sympy as sp
@@ -28,8 +28,8 @@ from scipy.integrate import solve_ivp
 
 from gantrylab.model import paper
 from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
-from gantrylab.params import CraneParams
 from gantrylab.model.modes import normal_coordinates, normal_modes, small_oscillation_matrices, symbolic_modes
+from gantrylab.params import CraneParams
 
 __all__ = ["AuditItem", "AuditReport", "audit", "VERDICTS"]
 
@@ -169,7 +169,7 @@ def _jsonable(v):
 
 
 # ------------------------------------------------------------------ the model in plain symbols
-@lru_cache(maxsize=None)
+@cache
 def _ours():
     """Our equations as residuals lhs - rhs in plain symbols: Section 2 (spring, conservative)
     and Section 5 (no spring, friction, force)."""
@@ -192,7 +192,7 @@ def _open_loop(rhs, t_end=10.0):
     for (a, b, force) in ((0.0, 2.0, 0.1), (2.0, t_end, 0.0)):
         mask = (t_eval >= a) & (t_eval < b) if b < t_end else (t_eval >= a)
         ev = np.append(t_eval[mask], b) if b < t_end else t_eval[mask]
-        sol = solve_ivp(lambda t, y: rhs(t, y, force), (a, b), z, method="DOP853", rtol=1e-11,
+        sol = solve_ivp(lambda t, y, force=force: rhs(t, y, force), (a, b), z, method="DOP853", rtol=1e-11,
                         atol=1e-13, t_eval=ev)
         if not sol.success:  # pragma: no cover
             raise RuntimeError(sol.message)
@@ -254,7 +254,6 @@ def audit(params: CraneParams | None = None) -> AuditReport:
         "the definition our Body class applies to each body's centre of mass")
     energies = paper.energies()
     kin = {**full.kinetic, **full.potential}
-    zsub = {**{q: v for q, v in zip(full.coordinates, (ref[th], ref[x]))}}
     names = {"T1": "(2) cart", "T2": "(3) sphere translation", "T3": "(4) rod translation",
              "T4": "(5) rod rotation", "T5": "(6) sphere rotation", "U1": "(7) spring", "U2": "(8) gravity"}
     for k, e in energies.items():

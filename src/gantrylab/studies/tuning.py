@@ -29,13 +29,13 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
+from gantrylab.control.law import TwoLoopGains, TwoLoopPID
+from gantrylab.control.path import TanhPath
+from gantrylab.control.pid import PID
 from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.sim import simulate
-from gantrylab.control.law import TwoLoopGains, TwoLoopPID
 from gantrylab.sim.metrics import run_metrics
-from gantrylab.control.path import TanhPath
-from gantrylab.control.pid import PID
 
 __all__ = ["TuningSpec", "TuningResult", "tune", "evaluate", "lqi_start", "gains_from_vector"]
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from gantrylab.io import table_text, write_json, write_text
 from gantrylab.params import CraneParams
 from gantrylab.studies.compare.controllers import REGISTRY
 from gantrylab.studies.compare.run import CRANE_CHOICES, compare
-from gantrylab.studies.compare.scenarios import (CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS)
+from gantrylab.studies.compare.scenarios import CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS
 
 __all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table"]
 
@@ -139,12 +139,13 @@ def write_outputs(comp, out: Path, figures: bool = True) -> tuple[dict, str]:
                 stem = out / f"robustness_{crane}_d{d:g}"
                 files += save_figure(robustness_plot(comp, crane, d, **names), stem)
                 figs["robustness"].append(f"{stem}")
-    md = [f"# Controller comparison (gantrylab compare)\n",
+    md = ["# Controller comparison (gantrylab compare)\n",
           f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
           f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
           "the nominal and the perturbed plants ("
           + ", ".join(_variants(comp)) + "). Move time: inside x = d ± 2 mm with |θ| < 0.1° to the end of the "
-          f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). Residual sway: max |θ| "
+          f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). "
+          "Residual sway: max |θ| "
           "after the controller's planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the same "
           "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
           f"optimum. Computed in {comp.seconds:.0f} s.\n",

@@ -149,8 +149,11 @@ def run_crosscheck(
         files.append(write_crosscheck_csv(out / f"{name}.csv", r))
         if figures:
             from gantrylab.plotting import save_figure
-            from gantrylab.plotting.crosscheck import (crosscheck_difference_plot, crosscheck_energy_plot,
-                                               crosscheck_overlay_plot)
+            from gantrylab.plotting.crosscheck import (
+                crosscheck_difference_plot,
+                crosscheck_energy_plot,
+                crosscheck_overlay_plot,
+            )
             files += save_figure(crosscheck_overlay_plot(r), out / f"{name}_overlay")
             files += save_figure(crosscheck_difference_plot(r), out / f"{name}_difference")
             files += save_figure(crosscheck_energy_plot(r), out / f"{name}_energy")

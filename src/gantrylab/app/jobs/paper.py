@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gantrylab.model import paper
-from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
 from gantrylab.io import write_json, write_text
+from gantrylab.model import paper
 from gantrylab.model.derivation import derive
+from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
@@ -81,7 +81,7 @@ def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float
     if match is not None:
         text += (f"\n  the paper prints x = {paper.INITIAL_X}: "
                  + ("agrees (rounded)" if match == "rounded" else
-                    "agrees if truncated (rounded it would be %.4f)" % x_level if match == "truncated"
+                    f"agrees if truncated (rounded it would be {x_level:.4f})" if match == "truncated"
                     else "DISAGREES"))
     text += "\nWrote: " + ", ".join(summary["files"])
     return summary, text
@@ -227,8 +227,8 @@ def run_audit(params: CraneParams, out: Path, markdown: bool = False):
     The audit compares the paper's printed numbers with our derivation at the paper's own
     parameters (Table 1), whatever ``params`` say: printed numbers belong to Table 1.
     """
-    from gantrylab.studies.audit import audit
     from gantrylab.params import preset
+    from gantrylab.studies.audit import audit
 
     paper_params = preset("paper")
     note = "" if params == paper_params else (
@@ -320,12 +320,11 @@ def write_closed_loop_csv(res, path: Path) -> Path:
 def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | None = None,
                     dt: float = 0.01, stem: str = "closed_loop", engine: str = "scipy"):
     """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
-    from gantrylab.studies.stability import stability
-    from gantrylab.sim.metrics import run_metrics
+    from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import tracking_plot
-
-    from gantrylab.errors import OptionError
+    from gantrylab.sim.metrics import run_metrics
+    from gantrylab.studies.stability import stability
 
     if dt > 0.05:
         raise OptionError(f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
@@ -368,9 +367,9 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
     """
     import scipy.linalg
 
-    from gantrylab.studies.stability import closed_loop_system, stability
     from gantrylab.control.law import TwoLoopPID
     from gantrylab.sim.metrics import decay_rate
+    from gantrylab.studies.stability import closed_loop_system, stability
 
     model = crane_model(params, "forced")
     st = stability(model, gains)
@@ -398,14 +397,13 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
 
 def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
     """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
-    from gantrylab.studies.stability import stability
-    from gantrylab.control.path import TanhPath
-    from gantrylab.plotting import save_figure
-    from gantrylab.plotting.control import block_diagram_plot, eigenvalue_plot
-
     import math
 
+    from gantrylab.control.path import TanhPath
     from gantrylab.errors import OptionError
+    from gantrylab.plotting import save_figure
+    from gantrylab.plotting.control import block_diagram_plot, eigenvalue_plot
+    from gantrylab.studies.stability import stability
 
     model = crane_model(params, "forced")
     st = stability(model, gains)
@@ -463,8 +461,8 @@ def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: fl
     import sys
 
     from gantrylab.control.law import _TUNED_FILE
-    from gantrylab.studies.tuning import TuningSpec, tune
     from gantrylab.errors import OptionError
+    from gantrylab.studies.tuning import TuningSpec, tune
 
     if maxiter < 1:
         raise OptionError(f"--maxiter {maxiter} is invalid; allowed: an integer >= 1")

@@ -18,10 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from gantrylab._version import __version__
-from gantrylab.model import paper
-from gantrylab.io import write_text
-from gantrylab.params import FIELDS, PRESETS
 from gantrylab.app.report.maths import TITLES
+from gantrylab.io import write_text
+from gantrylab.model import paper
+from gantrylab.params import FIELDS, PRESETS
 
 __all__ = ["findings", "build_report"]
 
@@ -189,7 +189,8 @@ def findings(results: dict, params, gains: dict) -> dict:
     if st and ct:
         mt = ct["metrics"]
         tg = {"stable": st["stable"], "max_real_part_1_s": st["max_real_part"],
-              "rms_tracking_error_m": _num(mt["rms_tracking_error_m"]), "overshoot_percent": _num(mt["overshoot_percent"]),
+              "rms_tracking_error_m": _num(mt["rms_tracking_error_m"]),
+              "overshoot_percent": _num(mt["overshoot_percent"]),
               "settling_time_s": _num(mt["settling_time_s"]), "max_sway_deg": _num(mt["max_sway_deg"]),
               "residual_sway_deg": _num(mt["residual_sway_deg"]), "max_force_N": _num(mt["max_force_N"]),
               "final_position_error_m": _num(mt["final_position_error_m"])}
@@ -357,7 +358,8 @@ def _beyond(doc: _Doc, bp: dict) -> None:
     sub = bp.get("subset", {})
     plants = ", ".join(f"{p} ×{f:g}" for p, f in o["perturbations"])
     doc.para(f"Every controller designed on the nominal crane for a rest-to-rest move of "
-             f"{', '.join(f'{d:g}' for d in o['distances_m'])} m with |F| ≤ {o['force_limit_N']:g} N, then run unchanged "
+             f"{', '.join(f'{d:g}' for d in o['distances_m'])} m with |F| ≤ {o['force_limit_N']:g} N, "
+             "then run unchanged "
              f"on the nominal plant and on the perturbed plants ({plants}), on the paper's crane and on a lightly "
              f"damped variant with a frictionless pivot (b1 = {o['light_b1']:g}): with the paper's b1 the sway is "
              "overdamped and dies out by itself, which hides what anti-sway control is for. Move time: x within "
@@ -409,7 +411,8 @@ def _beyond(doc: _Doc, bp: dict) -> None:
             robs = [st for st in stems if "robustness" in st]
             if over:
                 doc.figure(f"Controllers compared, {crane} crane, {d:g} m", over,
-                           f"x(t), θ(t) and F(t) of every controller on the nominal plant ({CRANES[crane]}); the legend gives "
+                           f"x(t), θ(t) and F(t) of every controller on the nominal plant ({CRANES[crane]}); "
+                           "the legend gives "
                            f"each move time (T* = {t_opt:.3f} s).")
             if robs:
                 doc.figure(f"Robustness, {crane} crane, {d:g} m", robs,
@@ -463,7 +466,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
     doc.figure("Figures 1 and 8 (counterparts)", ["figures/schematic"],
                f"The crane drawn from this run's parameters, the pendulum to scale (rod l = {p['l']:g} m, sphere "
                f"r = {p['r']:g} m). Left: the free crane of Sections 2-4, the cart held by a spring K = {p['K']:g} N/m "
-               "(the paper's Fig. 1 shows the CAD model). Right: the controlled crane of Section 5, without the spring, "
+               "(the paper's Fig. 1 shows the CAD model). Right: the controlled crane of Section 5, "
+               "without the spring, "
                f"pushed by F, with viscous friction b1 = {p['b1']:g} N m s/rad at the pivot and b2 = {p['b2']:g} N s/m "
                "on the rail (the paper's Fig. 8). θ = 0 hangs down; the load is at x + l sin θ.")
     rows = [[k, FIELDS[k].description, FIELDS[k].unit, PRESETS["paper"].get(k), v,
@@ -483,7 +487,7 @@ def build_report(summary: dict, root: Path) -> list[Path]:
     a_items = {it["key"]: it for it in _s(R, "audit").get("items", [])}
     if a_items:
         sec2 = [it for it in a_items.values() if it["section"] == "2"]
-        doc.para(f"Against the paper's eqs. (1)-(18): " + ", ".join(
+        doc.para("Against the paper's eqs. (1)-(18): " + ", ".join(
             f"{sum(1 for it in sec2 if it['verdict'] == v)} {v}" for v in sorted({it['verdict'] for it in sec2}))
             + " (details in the audit table, Section 6).")
 
@@ -522,7 +526,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
               caption="Table 2 (counterpart). Initial conditions of the free response")
     if fr:
         doc.figure("Figures 5 and 6 (counterparts)", ["free/free_theta", "free/free_x"],
-                   f"Free response θ(t) and x(t) from Table 2 over 0-{fr['t_end_s']:g} s (the paper shows the first 5 s, "
+                   f"Free response θ(t) and x(t) from Table 2 over 0-{fr['t_end_s']:g} s "
+                   "(the paper shows the first 5 s, "
                    f"MATLAB ode45): conservative, the two modes beat; max |θ| = {fr['max_abs_theta_rad']:.4f} rad, "
                    f"max |x| = {fr['max_abs_x_m']:.4f} m. Integrated with DOP853 at rtol 1e-10: the energy drifts by "
                    f"{fr['relative_energy_drift']:.1e} of (m1 + m2) g l, so the curves are the model's, not the "
@@ -560,7 +565,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
         doc.figure("Mode shapes", ["modes/mode_shapes"],
                    f"The two normal modes drawn on the crane (amplitude exaggerated): the slow mode "
                    f"(ω1 = {m['omega_rad_s'][0]:.4f} rad/s) swings cart and pendulum in phase, the fast one "
-                   f"(ω2 = {m['omega_rad_s'][1]:.4f} rad/s) in anti-phase. The paper gives the frequencies (eqs. 31-34) "
+                   f"(ω2 = {m['omega_rad_s'][1]:.4f} rad/s) in anti-phase. "
+                   "The paper gives the frequencies (eqs. 31-34) "
                    "and normal coordinates (41-43) but draws no modes.")
         nc = _get(m, "nonlinear_check", "runs") or []
         doc.figure("Normal coordinates", ["modes/modal_decomposition"],
@@ -573,7 +579,6 @@ def build_report(summary: dict, root: Path) -> list[Path]:
 
     # 5 PID
     doc.heading(2, "5. PID control (Section 5)", "pid")
-    df = _s(R, "derivation (forced)")
     doc.para("Without the spring, with the force F and the frictions b1, b2 (the paper's eqs. 44-47), the derived "
              "equations are:")
     doc.equations(eqs, ["forced_EL_theta", "forced_EL_x", "forced_M", "forced_f"])
@@ -594,7 +599,6 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                    f"{fg['path_max_acceleration_m_s2']:.4f} m/s²). As the paper says, it starts and ends at rest with "
                    "continuous acceleration; the sway reference θ*(t) is the model's pendulum equation driven by ẍ* "
                    "(dashed in Fig. 12).")
-    tuned = summary.get("gains", {})
     gp = paper.GAINS
     tg = _get(_s(R, "closed loop (tuned gains)"), "gains")
     rows = []
@@ -617,9 +621,11 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                    f"{pg.get('max_real_part_1_s', float('nan')):+.3f} 1/s. " if pg and not pg.get("stable") else "")
         doc.figure("Figures 12 and 13 (counterparts), the paper's gains",
                    ["closed_loop_paper/closed_loop_theta", "closed_loop_paper/closed_loop_x"],
-                   f"The two-PID loop with the paper's Tables 3-4 gains along the path ({cpp['t_end_s']:g} s). The paper "
+                   f"The two-PID loop with the paper's Tables 3-4 gains along the path ({cpp['t_end_s']:g} s). "
+                   "The paper "
                    "states the cart reaches the target 'in a non-abrupt way and without going back', the pendulum in "
-                   f"'quasi-equilibrium'. {verdict}Here the cart overshoots by {mm['overshoot_percent']:.1f} % of d, goes "
+                   f"'quasi-equilibrium'. {verdict}Here the cart overshoots by {mm['overshoot_percent']:.1f} % of d, "
+                   "goes "
                    f"back {mm['goes_back_m']:.3f} m, ends {mm['final_position_error_m']:+.3f} m from the target, with "
                    f"max sway {mm['max_sway_deg']:.2f}° and residual sway {mm['residual_sway_deg']:.2f}°.")
     ctt = _s(R, "closed loop (tuned gains)")
@@ -629,7 +635,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                    ["closed_loop_tuned/closed_loop_theta", "closed_loop_tuned/closed_loop_x"],
                    f"The same structure with tuned gains: the cart follows x* with RMS error "
                    f"{mm['rms_tracking_error_m'] * 1e3:.2f} mm (max {mm['max_tracking_error_m'] * 1e3:.2f} mm), "
-                   f"overshoot {mm['overshoot_percent']:.3f} %, goes back {mm['goes_back_m'] * 1e3:.3f} mm, final error "
+                   f"overshoot {mm['overshoot_percent']:.3f} %, goes back {mm['goes_back_m'] * 1e3:.3f} mm, "
+                   "final error "
                    f"{mm['final_position_error_m']:+.1e} m; max sway {mm['max_sway_deg']:.3f}°, residual "
                    f"{mm['residual_sway_deg']:.1e}°; |F| ≤ {mm['max_force_N']:.3f} N. This is what the paper's "
                    "Figs. 12-13 describe.")
@@ -652,7 +659,8 @@ def build_report(summary: dict, root: Path) -> list[Path]:
                "the right half-plane; with the tuned gains (bottom) all physical ones are in the left half-plane.")
     lr = _get(spp, "long_run") or {}
     doc.figure("Long runs", ["stability_paper/long_run", "stability_tuned/long_run"],
-               f"The nonlinear loop over {lr.get('t_end_s', 0):g} s with the paper's gains (top: the oscillation grows, "
+               f"The nonlinear loop over {lr.get('t_end_s', 0):g} s with the paper's gains "
+               "(top: the oscillation grows, "
                f"x ends at {_fmt(lr.get('x_final_m'))} m) and the tuned gains (bottom).")
     xo = _get(_s(R, "cross-check open loop"), "runs", "open-loop")
     xcl = _get(_s(R, "cross-check closed loop"), "runs", "closed-loop")

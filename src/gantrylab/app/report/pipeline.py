@@ -17,13 +17,14 @@ import shutil
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
+from gantrylab.app.report.stages import STAGES, Stage, StageContext
 from gantrylab.errors import OutputError
 from gantrylab.io import write_json, write_text
 from gantrylab.params import CraneParams
-from gantrylab.app.report.stages import STAGES, Stage, StageContext
 
 __all__ = ["run_reproduce", "MARKER"]
 
@@ -228,7 +229,7 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
         failed = {k: v["error"] for k, v in results.items() if not v["ok"]}
         checks = {k: "a check failed (exit code 1)" for k, v in results.items()
                   if v.get("ok") and v.get("exit_code", 0) != 0}
-        say(f"[report] writing report.html and report.md")
+        say("[report] writing report.html and report.md")
         t_rep = time.perf_counter()
         summary: dict[str, Any] = {
             "out": str(out), "params": params.as_dict(), "workers": workers,

@@ -10,9 +10,9 @@ JSON-ready summary with the list of its files.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
 
 import numpy as np
 
@@ -192,10 +192,10 @@ def crosscheck_closed_loop(ctx: StageContext, deps: dict) -> dict:
 
 def figures(ctx: StageContext, deps: dict) -> dict:
     """Schematic (Figs. 1, 8), the reference path (eq. 50) and the tables (1-4) as CSV."""
-    from gantrylab.model import paper
     from gantrylab.app.jobs.paper import PAPER_X0
     from gantrylab.control.path import TanhPath
     from gantrylab.io import write_csv, write_table
+    from gantrylab.model import paper
     from gantrylab.params import FIELDS
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.schematic import crane_schematic_plot

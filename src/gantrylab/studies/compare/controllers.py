@@ -32,8 +32,8 @@ weights are one set for every LQR-based design (:data:`LQR_Q`, :data:`LQR_R`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
@@ -43,8 +43,14 @@ from gantrylab.control.optimal import time_optimal_move
 from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.sim.verify import verify_move
-from gantrylab.studies.compare.designs import (FeedforwardLQR, rigid_bang_bang, rigid_body, shaped_force, sway_mode,
-                      tanh_path_for_limit)
+from gantrylab.studies.compare.designs import (
+    FeedforwardLQR,
+    rigid_bang_bang,
+    rigid_body,
+    shaped_force,
+    sway_mode,
+    tanh_path_for_limit,
+)
 
 __all__ = ["Design", "ControllerSpec", "NotApplicable", "REGISTRY", "DEFAULT_CONTROLLERS",
            "LQR_Q", "LQR_R", "HEADROOM", "DesignCache", "resolve_controllers"]
@@ -128,7 +134,6 @@ def _path_end(path, band=2e-3) -> float:
 
 def _pid(model, d, force_limit, cache):
     from gantrylab.control.law import TwoLoopPID, gains_preset
-
     from gantrylab.studies.stability import stability
 
     gains = gains_preset("tuned").replace(limit=force_limit)

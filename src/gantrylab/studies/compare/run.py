@@ -23,9 +23,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -33,12 +32,18 @@ from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
-from gantrylab.studies.compare.controllers import (REGISTRY, DesignCache, NotApplicable,
-                          resolve_controllers)
-from gantrylab.studies.compare.designs import Saturated
 from gantrylab.sim.metrics import THETA_BAND, X_BAND, arrival_time, move_metrics
-from gantrylab.studies.compare.scenarios import (DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS, Scenario, check_force_limit,
-                        standard_scenarios)
+from gantrylab.studies.compare.controllers import REGISTRY, DesignCache, NotApplicable, resolve_controllers
+from gantrylab.studies.compare.designs import Saturated
+from gantrylab.studies.compare.scenarios import (
+    DISTANCES,
+    FORCE_LIMIT,
+    LIGHT_B1,
+    PERTURBATIONS,
+    Scenario,
+    check_force_limit,
+    standard_scenarios,
+)
 
 __all__ = ["Run", "Comparison", "compare", "conclusions", "CRANE_CHOICES"]
 
@@ -368,7 +373,8 @@ def conclusions(comp: Comparison) -> dict:
                            "holds": zvd < zv})
     out["zvd_vs_zv_rope"] = zz
     if zz:
-        lines.append(f"ZVD is more robust than ZV to rope-length error on the lightly damped crane in {sum(z['holds'] for z in zz)} "
+        lines.append("ZVD is more robust than ZV to rope-length error on the lightly damped crane in "
+                     f"{sum(z['holds'] for z in zz)} "
                      f"of {len(zz)} cases (residual sway ZVD vs ZV: "
                      + "; ".join(f"{z['distance_m']:g} m {z['plant']}: {z['zvd_residual_deg']:.3g}° vs "
                                  f"{z['zv_residual_deg']:.3g}°" for z in zz) + ").")
@@ -426,13 +432,15 @@ def conclusions(comp: Comparison) -> dict:
                 good = [f["controller"] for f in items if f["holds"]]
                 near = sorted((f for f in items if f["fast"] and f["clean"]), key=lambda f: f["worst_rope_residual_deg"]
                               if f["worst_rope_residual_deg"] is not None else math.inf)
-                s = (f"{crane} crane, {d:g} m: " + (f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
-                                                     f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
-                                                     if good else "no controller is within 1.3 x T* with residual sway < "
+                s = (f"{crane} crane, {d:g} m: "
+                     + (f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
+                        f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
+                        if good else "no controller is within 1.3 x T* with residual sway < "
                                                      "0.1° and below 0.5° with the rope ±20 %"))
                 if near and not good:
                     n = near[0]
-                    s += (f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with {n['residual_nominal_deg']:.2g}° "
+                    s += (f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with "
+                          f"{n['residual_nominal_deg']:.2g}° "
                           f"nominal but {n['worst_rope_residual_deg']:.2g}° with the rope off")
                 lines.append(s + ".")
     # 5. the paper's crane hides sway

@@ -18,12 +18,42 @@ model is compiled or run.
 16.2...
 """
 
-from gantrylab.studies.crosscheck.mjcf import (DEFAULT_TIMESTEP, HINGE_AXIS, check_timestep, mjcf_xml, mujoco_model, state_from_mujoco,
-                   state_to_mujoco, write_mjcf)
-from gantrylab.studies.crosscheck.parts import (MATERIALS, Block, CraneParts, Rod, Sphere, params_from_parts, parts_from_params)
-from gantrylab.studies.crosscheck.runs import (PAPER_OPEN_LOOP_FORCE, REFERENCE_ATOL, REFERENCE_RTOL, RUNS, Comparison, CrosscheckRun,
-                   DemoController, PiecewiseConstantForce, RunSetup, Trajectory, compare, crosscheck,
-                   mujoco_response, reference_response, run_setup)
+from gantrylab.studies.crosscheck.mjcf import (
+    DEFAULT_TIMESTEP,
+    HINGE_AXIS,
+    check_timestep,
+    mjcf_xml,
+    mujoco_model,
+    state_from_mujoco,
+    state_to_mujoco,
+    write_mjcf,
+)
+from gantrylab.studies.crosscheck.parts import (
+    MATERIALS,
+    Block,
+    CraneParts,
+    Rod,
+    Sphere,
+    params_from_parts,
+    parts_from_params,
+)
+from gantrylab.studies.crosscheck.runs import (
+    PAPER_OPEN_LOOP_FORCE,
+    REFERENCE_ATOL,
+    REFERENCE_RTOL,
+    RUNS,
+    Comparison,
+    CrosscheckRun,
+    DemoController,
+    PiecewiseConstantForce,
+    RunSetup,
+    Trajectory,
+    compare,
+    crosscheck,
+    mujoco_response,
+    reference_response,
+    run_setup,
+)
 
 __all__ = [
     "mjcf_xml", "write_mjcf", "mujoco_model", "check_timestep", "state_to_mujoco", "state_from_mujoco",

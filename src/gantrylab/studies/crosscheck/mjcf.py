@@ -39,8 +39,8 @@ MuJoCo's generalised coordinates are ``qpos = (x, theta)``,
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 

@@ -53,20 +53,27 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 
-from gantrylab.model import paper
 from gantrylab.control.base import Controller, PiecewiseConstantForce
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, SimulationError
+from gantrylab.model import paper
 from gantrylab.model.crane import CraneConfig
 from gantrylab.model.numeric import NumericModel, crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
-from gantrylab.studies.crosscheck.mjcf import check_timestep, mujoco_model, resolve_config, state_from_mujoco, state_to_mujoco
+from gantrylab.studies.crosscheck.mjcf import (
+    check_timestep,
+    mujoco_model,
+    resolve_config,
+    state_from_mujoco,
+    state_to_mujoco,
+)
 
 __all__ = ["RUNS", "PAPER_X0", "REFERENCE_RTOL", "REFERENCE_ATOL", "PiecewiseConstantForce",
            "PAPER_OPEN_LOOP_FORCE", "DemoController", "Trajectory", "Comparison", "CrosscheckRun",

@@ -18,7 +18,17 @@ Importing this package imports neither Dask, numba nor matplotlib.
 """
 
 from gantrylab.studies.sweep.execute import SweepResult, run_sweep
-from gantrylab.studies.sweep.spec import Design, Grid, LogUniform, Normal, SweepSpec, Uniform, draw_design, load_spec, spec_from_mapping
+from gantrylab.studies.sweep.spec import (
+    Design,
+    Grid,
+    LogUniform,
+    Normal,
+    SweepSpec,
+    Uniform,
+    draw_design,
+    load_spec,
+    spec_from_mapping,
+)
 from gantrylab.studies.sweep.store import read_manifest, read_rows
 from gantrylab.studies.sweep.summary import KEY_METRICS, summarize
 

@@ -67,9 +67,10 @@ import json
 import math
 import tomllib
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -597,7 +598,7 @@ def _crane(where: str, value, base_dir: Path) -> CraneParams:
                               "overrides, or all nine fields) or a parameter file name")
     data = dict(value)
     name = data.pop("preset", None)
-    for k, v in data.items():
+    for k in data:
         if k not in FIELDS:
             raise ConfigFileError(f"{where}: unknown key {k!r}; allowed: preset, {', '.join(FIELDS)}")
     if name is None:

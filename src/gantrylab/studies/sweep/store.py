@@ -22,15 +22,16 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from gantrylab.errors import ConfigFileError, OutputError
 from gantrylab.io import TEMP_NAME
 
-__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
+__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk",
+           "read_rows", "check_chunk"]
 
 CHUNK_DIR = "chunks"
 MANIFEST = "manifest.json"
@@ -241,4 +242,4 @@ def folder_entries(out: Path) -> list[str]:
         return []
     if not out.is_dir():
         raise OutputError(f"--out {str(out)!r} is a file, not a folder")
-    return sorted(p.name for p in out.iterdir() if p.name != ".lock" and not _TMP.match(p.name))
+    return sorted(p.name for p in out.iterdir() if p.name != ".lock" and not TEMP_NAME.match(p.name))

@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from gantrylab.io import table_text
 from gantrylab.fast.batch import STATUS_TEXT  # the meaning of the status column (re-exported)
+from gantrylab.io import table_text
 
 __all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_METRICS", "QUANTILES",
            "STATUS_TEXT"]
