@@ -1,3 +1,11 @@
+"""Session fixtures the tests share: the paper's crane and its models, and the expensive shared runs.
+
+The shared runs (:mod:`shared_runs`: the compiled kernels of gantrylab.fast, a full reproduce, two
+comparison runs) start in processes of their own when the tests start, for the tests selected,
+and the modules that wait for one run after the others, so that the runs compute while the
+other tests do.
+"""
+
 import os
 
 import pytest
@@ -5,6 +13,8 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from hypothesis import settings  # noqa: E402
+
+import shared_runs  # noqa: E402  (tests/ is on the path: pyproject's pythonpath)
 
 settings.register_profile("ci", derandomize=True, max_examples=200, deadline=None)
 settings.load_profile("ci")
@@ -29,3 +39,80 @@ def forced_model(paper):
     from gantrylab import crane_model
 
     return crane_model(paper, "forced")
+
+
+# ------------------------------------------------------------------ the shared runs
+def _runs_of(item) -> set[str]:
+    """The shared runs a test waits for."""
+    return {run for name in item.fixturenames for run in shared_runs.FIXTURES.get(name, ())}
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Run the modules with a test that waits for a shared run last (in their order), the others first."""
+    late = {item.path for item in items if _runs_of(item)}
+    items[:] = [i for i in items if i.path not in late] + [i for i in items if i.path in late]
+
+
+class SharedRuns:
+    """The shared runs of this session, by name; a run the selection did not foresee starts when asked for."""
+
+    def __init__(self, tmp_path_factory):
+        self._factory = tmp_path_factory
+        self.jobs: dict[str, shared_runs.Job] = {}
+
+    def start(self, name: str) -> None:
+        if name not in self.jobs:
+            self.jobs[name] = shared_runs.Job(name, self._factory.mktemp(name))
+
+    def result(self, name: str):
+        self.start(name)
+        return self.jobs[name].result()
+
+    def stop(self) -> None:
+        for job in self.jobs.values():
+            job.stop()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _shared_runs(request, tmp_path_factory):
+    """Start, before the first test, the shared runs the selected tests need."""
+    runs = SharedRuns(tmp_path_factory)
+    for name in sorted(set().union(*map(_runs_of, request.session.items))):
+        runs.start(name)
+    yield runs
+    runs.stop()
+
+
+@pytest.fixture(scope="session")
+def fast_kernels(_shared_runs):
+    """gantrylab.fast's kernels, compiled once for the session (one process per configuration).
+
+    Every test that runs the compiled engine (itself or in a process it starts) asks for this
+    fixture, so that no test and no second process compiles a kernel.  Returns the kernel modules
+    by configuration, loaded from the kernel cache.
+    """
+    pytest.importorskip("numba")
+    for name in shared_runs.FIXTURES["fast_kernels"]:
+        _shared_runs.result(name)
+    from gantrylab.fast import load_kernels
+
+    return {config: load_kernels(config) for config in ("forced", "full")}
+
+
+@pytest.fixture(scope="session")
+def reproduce_short_rope(_shared_runs):
+    """One full ``gantrylab reproduce`` with ``--set l=0.3``: (params, out, summary, text, progress lines)."""
+    return _shared_runs.result("reproduce_short_rope")
+
+
+@pytest.fixture(scope="session")
+def compare_light(_shared_runs):
+    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures: (out, summary,
+    text)."""
+    return _shared_runs.result("compare_light")
+
+
+@pytest.fixture(scope="session")
+def compare_paper(_shared_runs):
+    """The 0.5 m move on the paper's crane, nominal and rope +-20 % (computation only): the Comparison."""
+    return _shared_runs.result("compare_paper")

@@ -14,10 +14,24 @@ def test_there_are_examples():
     assert len(EXAMPLES) >= 3
 
 
-@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
-def test_example_runs(path, tmp_path):
+#: The examples that run the compiled engine (gantrylab.fast).
+FAST = [p for p in EXAMPLES if "gantrylab.fast" in p.read_text()]
+
+
+def _runs(path, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")
     proc = subprocess.run([sys.executable, str(path), str(tmp_path)], capture_output=True, text=True,
                           cwd=tmp_path, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip()
+
+
+@pytest.mark.parametrize("path", [p for p in EXAMPLES if p not in FAST], ids=lambda p: p.name)
+def test_example_runs(path, tmp_path):
+    _runs(path, tmp_path)
+
+
+@pytest.mark.parametrize("path", FAST, ids=lambda p: p.name)
+def test_example_with_the_compiled_engine_runs(path, tmp_path, fast_kernels):
+    """As test_example_runs, once the session compiled the kernels (not in the example's process)."""
+    _runs(path, tmp_path)

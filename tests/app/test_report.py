@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from gantrylab.model.modes import normal_modes
-from gantrylab.params import apply_overrides, preset
+from gantrylab.params import preset
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -21,15 +21,10 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
 
 
 @pytest.fixture(scope="module")
-def short_rope(tmp_path_factory):
-    """One full reproduce run with --set l=0.3, shared by the tests of this module."""
-    from gantrylab.app.report.pipeline import run_reproduce
-
-    params = apply_overrides(preset("paper"), ["l=0.3"])
-    out = tmp_path_factory.mktemp("reproduce") / "out"
-    lines: list[str] = []
-    summary, text = run_reproduce(params, out, progress=lines.append)
-    return params, out, summary, text, lines
+def short_rope(reproduce_short_rope):
+    """One full reproduce run with --set l=0.3, shared by the tests of this module (a shared run of the
+    session: tests/shared_runs.py)."""
+    return reproduce_short_rope
 
 
 def test_reproduce_completes_with_every_stage(short_rope):

@@ -1,7 +1,8 @@
 """The compiled batch core (gantrylab.fast) against the scipy path (gantrylab.simulate).
 
 The kernels compile on first use and are cached on disk (``~/.cache/gantrylab/fast`` or
-``$GANTRYLAB_CACHE_DIR/fast``); a cold first run of this file spends most of its time there.
+``$GANTRYLAB_CACHE_DIR/fast``); the session compiles them once, in a process of its own, before these
+tests run (the ``fast_kernels`` fixture).
 """
 
 from __future__ import annotations
@@ -17,6 +18,9 @@ from gantrylab.control.path import TanhPath  # noqa: E402
 from gantrylab.errors import OptionError, ParameterError, SimulationError  # noqa: E402
 from gantrylab.fast import STATE_NAMES, load_kernels, simulate_batch  # noqa: E402
 from gantrylab.sim.metrics import run_metrics  # noqa: E402
+
+#: Every test here runs the compiled kernels: compiled once for the session (tests/shared_runs.py).
+pytestmark = pytest.mark.usefixtures("fast_kernels")
 
 PAPER = CraneParams.preset("paper")
 PATH = TanhPath()

@@ -12,16 +12,14 @@ import numpy as np
 import pytest
 
 from gantrylab import CraneParams, crane_model, simulate
-from gantrylab.app.jobs.compare import CSV_COLUMNS, run_compare
+from gantrylab.app.jobs.compare import CSV_COLUMNS
 from gantrylab.control.shaping import design_shaper
 from gantrylab.errors import OptionError
 from gantrylab.studies.compare import compare, standard_scenarios
 from gantrylab.studies.compare.controllers import REGISTRY, resolve_controllers
 from gantrylab.studies.compare.designs import rigid_bang_bang, rigid_body, shaped_force, sway_mode
 
-ROPE = (("l", 0.8), ("l", 1.2))
-LIGHT_SET = ["unshaped+lqr", "zv+lqr", "zvd+lqr", "ei+lqr", "2ei+lqr", "to+lqr", "flatness", "time-optimal"]
-PAPER_SET = ["pid", "lqr", "unshaped+lqr", "to+lqr", "flatness", "mpc", "time-optimal"]
+from shared_runs import LIGHT_SET
 
 
 # ------------------------------------------------------------------------------------------ scenarios
@@ -79,19 +77,16 @@ def test_rigid_bang_bang_and_its_shaped_versions_move_the_rigid_body_rest_to_res
 
 # ------------------------------------------------------------------------------------------ the comparison
 @pytest.fixture(scope="module")
-def light(tmp_path_factory):
-    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures."""
-    out = tmp_path_factory.mktemp("compare")
-    summary, text = run_compare(CraneParams.preset("paper"), out, distances=(0.5,), cranes="light",
-                                controllers=LIGHT_SET, perturbations=ROPE, own_optimum=False)
-    return out, summary, text
+def light(compare_light):
+    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures (a shared run:
+    tests/shared_runs.py)."""
+    return compare_light
 
 
 @pytest.fixture(scope="module")
-def paper_cmp():
-    """The 0.5 m move on the paper's crane, nominal and rope +-20 % (computation only)."""
-    return compare(CraneParams.preset("paper"), distances=(0.5,), cranes=("paper",), controllers=PAPER_SET,
-                   perturbations=ROPE, own_optimum=False)
+def paper_cmp(compare_paper):
+    """The 0.5 m move on the paper's crane, nominal and rope +-20 % (computation only; a shared run)."""
+    return compare_paper
 
 
 def _rows(summary, **match):

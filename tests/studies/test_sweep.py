@@ -1,7 +1,7 @@
 """Monte-Carlo and grid sweeps (gantrylab.studies.sweep): design, validation, chunks, resume, summary, Dask.
 
 The runs are short (tuned gains on a 2 s move, 6 s each) so that the file takes seconds once the
-kernels are compiled (the session warm-up compiles them in a fresh cache, about a minute).
+kernels are compiled (the session's shared run compiles them in a fresh cache: tests/shared_runs.py).
 """
 
 from __future__ import annotations
@@ -94,10 +94,9 @@ def file_ids(paths) -> dict:
 
 
 @pytest.fixture(scope="session")
-def warm():
-    from gantrylab.fast import warm_up
-
-    warm_up("forced")
+def warm(fast_kernels):
+    """The compiled kernels, before a test or a process it starts runs them."""
+    return fast_kernels
 
 
 @pytest.fixture(scope="module")
@@ -614,7 +613,7 @@ def test_public_api_is_documented(name, fn, doc):
     _documented(name, fn, doc)
 
 
-def test_gantrylab_sweep_command(tmp_path, capsys):
+def test_gantrylab_sweep_command(warm, tmp_path, capsys):
     """`gantrylab sweep` (the main CLI) runs a sweep, refuses to overwrite it, and resumes it."""
     from gantrylab.app.cli import main
 
