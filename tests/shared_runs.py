@@ -163,7 +163,13 @@ class Job:
 
 
 def _main(name: str, folder: str) -> None:
+    import resource
+
+    t0 = time.perf_counter()
     value = RUNS[name](Path(folder))
+    use = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
+    print(f"shared run {name}: {time.perf_counter() - t0:.1f} s, {sum(u.ru_utime + u.ru_stime for u in use):.1f} s CPU "
+          "(with its processes)", flush=True)
     tmp = Path(folder) / "result.pickle.tmp"
     with open(tmp, "wb") as f:
         pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)
