@@ -48,9 +48,13 @@ def _runs_of(item) -> set[str]:
 
 
 def pytest_collection_modifyitems(session, config, items):
-    """Run the modules with a test that waits for a shared run last (in their order), the others first."""
-    late = {item.path for item in items if _runs_of(item)}
-    items[:] = [i for i in items if i.path not in late] + [i for i in items if i.path in late]
+    """Run the modules with no test that waits for a shared run first, then the others, those that wait for
+    the quicker runs (:data:`shared_runs.RUNS`) first; within a module the order stays."""
+    rank = {name: k + 1 for k, name in enumerate(shared_runs.RUNS)}
+    late: dict = {}
+    for item in items:
+        late[item.path] = max([late.get(item.path, 0), *(rank[r] for r in _runs_of(item))])
+    items.sort(key=lambda item: late[item.path])  # stable
 
 
 class SharedRuns:

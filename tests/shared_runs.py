@@ -101,9 +101,9 @@ def compare_paper(folder: Path):
                    perturbations=ROPE, own_optimum=False)
 
 
-#: Every shared run, by name.
-RUNS: dict[str, Callable[[Path], Any]] = {f.__name__: f for f in (kernels_forced, kernels_full, reproduce_short_rope,
-                                                                     compare_light, compare_paper)}
+#: Every shared run, by name, the quicker first (the order the modules that wait for them run in).
+RUNS: dict[str, Callable[[Path], Any]] = {f.__name__: f for f in (compare_light, compare_paper, kernels_full,
+                                                                     kernels_forced, reproduce_short_rope)}
 #: The session fixtures of tests/conftest.py and the runs each waits for: one process per kernel
 #: configuration (two configurations share no compiled code, two processes of one would compile it twice).
 FIXTURES: dict[str, tuple[str, ...]] = {
