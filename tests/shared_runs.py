@@ -4,8 +4,8 @@ A run here is a function ``run(folder)`` that writes what it makes under ``folde
 picklable value.  The session (``tests/conftest.py``) starts every run its selected tests need as
 soon as the tests start, in a subprocess each (``python tests/shared_runs.py NAME FOLDER``), so
 that they compute beside the tests that need none of them; the session fixture of a run waits for
-its process and loads the value it pickled to ``FOLDER/result.pickle``.  The value is the one the
-tests built themselves before: the same calls with the same arguments.
+its process and loads the value it pickled to ``FOLDER/result.pickle``.  The value is what the
+tests would build themselves: the same calls with the same arguments.
 
 The compiled kernels of :mod:`gantrylab.fast` are two such runs, one per configuration: each
 compiles the kernels the tests call into the kernel cache (``$GANTRYLAB_CACHE_DIR`` or
