@@ -22,15 +22,16 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
 from gantrylab.errors import ConfigFileError, OutputError
 from gantrylab.io import TEMP_NAME
 
-__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk", "read_rows", "check_chunk"]
+__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk",
+           "read_rows", "check_chunk"]
 
 #: The folder of the Parquet chunks inside a sweep folder.
 CHUNK_DIR = "chunks"
