@@ -61,6 +61,7 @@ def lean_rhs(params, gains, path):
     s = crane_system(spring=False, friction=True, force=True)
     ps = s.plain_symbols
     from gantrylab.model.crane import F
+
     vals = {SYMBOLS[k]: v for k, v in params.as_dict().items()}
     args = [ps["q"][0], ps["qd"][0], ps["qd"][1], F]
     Mm = s.to_plain(s.mass_matrix).xreplace(vals)
@@ -88,6 +89,7 @@ def lean_rhs(params, gains, path):
         r00, r01, _ = Mf(thr, thrd, vr, 0.0)
         g0, _ = ff(thr, thrd, vr, 0.0)
         return [thd, thdd, xd, xdd, thrd, (g0 - r01 * ar) / r00, ex, eth]
+
     return rhs
 
 
@@ -97,13 +99,15 @@ def err_of(Z, ref):
 
 def start_times():
     """(cold, warm) seconds of a fresh process: import + first single run, empty and filled cache."""
-    code = ("import time; t0 = time.perf_counter(); "
-            "from gantrylab import CraneParams; from gantrylab.control.path import TanhPath; "
-            "from gantrylab.fast import simulate_batch; "
-            "t1 = time.perf_counter(); "
-            "simulate_batch(CraneParams.preset('paper'), 'paper', TanhPath(), (0.0, 10.0), n=1); "
-            "simulate_batch(CraneParams.preset('paper'), 'paper', TanhPath(), (0.0, 10.0), n=16); "
-            "print(time.perf_counter() - t0, time.perf_counter() - t1)")
+    code = (
+        "import time; t0 = time.perf_counter(); "
+        "from gantrylab import CraneParams; from gantrylab.control.path import TanhPath; "
+        "from gantrylab.fast import simulate_batch; "
+        "t1 = time.perf_counter(); "
+        "simulate_batch(CraneParams.preset('paper'), 'paper', TanhPath(), (0.0, 10.0), n=1); "
+        "simulate_batch(CraneParams.preset('paper'), 'paper', TanhPath(), (0.0, 10.0), n=16); "
+        "print(time.perf_counter() - t0, time.perf_counter() - t1)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, GANTRYLAB_CACHE_DIR=tmp)
         out = []
@@ -149,17 +153,22 @@ def main():
         t, rk = best_of(kernel_one, 20)
         t_k1 = min(t_k1, t)
     rows.append(("solve_ivp DOP853, Python rhs", t_py, err_of(sol.y.T, Zref), 1))
-    t_sim, res = best_of(lambda: simulate(model, (0.0, T_END), model.state(), controller=ctl, rtol=rtol,
-                                          atol=atol), 2)
-    rows.append(("gantrylab.simulate (scipy path)", t_sim, err_of(np.column_stack([res[n] for n in STATE_NAMES]),
-                                                                   Zref), 1))
+    t_sim, res = best_of(lambda: simulate(model, (0.0, T_END), model.state(), controller=ctl, rtol=rtol, atol=atol), 2)
+    rows.append(
+        ("gantrylab.simulate (scipy path)", t_sim, err_of(np.column_stack([res[n] for n in STATE_NAMES]), Zref), 1)
+    )
     try:
         import control as ct
 
-        sysn = ct.nlsys(lambda t, x, u, p: np.asarray(rhs(t, x)), None, inputs=0, outputs=8, states=8,
-                        name="crane_loop")
-        t_ct, r_ct = best_of(lambda: ct.input_output_response(
-            sysn, GRID, 0, y0, solve_ivp_method="DOP853", solve_ivp_kwargs={"rtol": rtol, "atol": atol}), 2)
+        sysn = ct.nlsys(
+            lambda t, x, u, p: np.asarray(rhs(t, x)), None, inputs=0, outputs=8, states=8, name="crane_loop"
+        )
+        t_ct, r_ct = best_of(
+            lambda: ct.input_output_response(
+                sysn, GRID, 0, y0, solve_ivp_method="DOP853", solve_ivp_kwargs={"rtol": rtol, "atol": atol}
+            ),
+            2,
+        )
         rows.append(("python-control nlsys + input_output_response", t_ct, err_of(r_ct.states.T, Zref), 1))
     except Exception as exc:  # pragma: no cover - optional
         print(f"(python-control row skipped: {type(exc).__name__}: {exc})")
@@ -170,8 +179,9 @@ def main():
         for h in (1e-3, 2.5e-4):
             t_mj, tr = best_of(lambda h=h: mujoco_response(params, setup, h), 1)
             step = int(round(0.01 / h))
-            rows.append((f"MuJoCo RK4 h = {h * 1e3:g} ms, law in mjcb_control", t_mj,
-                         err_of(tr.z[:, ::step].T, Zref), 1))
+            rows.append(
+                (f"MuJoCo RK4 h = {h * 1e3:g} ms, law in mjcb_control", t_mj, err_of(tr.z[:, ::step].T, Zref), 1)
+            )
     except Exception as exc:  # pragma: no cover - optional
         print(f"(MuJoCo rows skipped: {type(exc).__name__}: {exc})")
     rows.append(("kernel, single run (1 lane)", t_k1, err_of(rk.trajectories[0].T, Zref), 1))
@@ -181,14 +191,20 @@ def main():
     rng = np.random.default_rng(0)
     vary = {k: params.as_dict()[k] * rng.uniform(0.8, 1.25, n) for k in ("M", "m1", "l", "b1", "b2")}
     brtol, batol = 5e-6, 2e-10  # error <= 1e-7 on 30 random runs (the sample's error is printed)
-    simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[:64] for k, v in vary.items()}, rtol=brtol,
-                   atol=batol)
-    t_b, rb = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), vary=vary, rtol=brtol,
-                                             atol=batol), 5)
+    simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[:64] for k, v in vary.items()}, rtol=brtol, atol=batol)
+    t_b, rb = best_of(lambda: simulate_batch(params, gains, path, (0.0, T_END), vary=vary, rtol=brtol, atol=batol), 5)
     # accuracy of the batch: a sample of its runs against their own DOP853 rtol 1e-12 references
     idx = rng.choice(n, 12, replace=False)
-    sub = simulate_batch(params, gains, path, (0.0, T_END), vary={k: v[idx] for k, v in vary.items()},
-                         rtol=brtol, atol=batol, trajectories=True)
+    sub = simulate_batch(
+        params,
+        gains,
+        path,
+        (0.0, T_END),
+        vary={k: v[idx] for k, v in vary.items()},
+        rtol=brtol,
+        atol=batol,
+        trajectories=True,
+    )
     errs = []
     for j, i in enumerate(idx):
         p = params.replace(**{k: float(v[i]) for k, v in vary.items()})
@@ -197,8 +213,10 @@ def main():
         errs.append(err_of(sub.trajectories[j].T, np.column_stack([r[s] for s in STATE_NAMES])))
     rows.append((f"kernel, batch of {n} ({rb.stats['threads']} threads)", t_b, max(errs), n))
 
-    print(f"closed loop 0-{T_END:g} s, gains '{gname}'; single runs at rtol {rtol:g}, atol {atol:g}; "
-          f"batch at rtol {brtol:g}, atol {batol:g}")
+    print(
+        f"closed loop 0-{T_END:g} s, gains '{gname}'; single runs at rtol {rtol:g}, atol {atol:g}; "
+        f"batch at rtol {brtol:g}, atol {batol:g}"
+    )
     print(f"| {'run':56s} | {'time [s]':>10s} | {'runs/s':>10s} | {'vs Python rhs':>13s} | {'max error':>9s} |")
     print(f"|{'-' * 58}|{'-' * 12}:|{'-' * 12}:|{'-' * 15}:|{'-' * 11}:|")
     for name, t, e, k in rows:
@@ -206,9 +224,11 @@ def main():
         print(f"| {name:56s} | {t:10.4g} | {k / t:10.4g} | {t_py / per_run:12.1f}x | {e:9.1e} |")
     if os.environ.get("BENCH_FAST_COLD", "1") != "0":
         (cold, cold_k), (warm, warm_k) = start_times()
-        print(f"start of a fresh process (import + first runs, 1 and 16 lanes): cold {cold:.1f} s "
-              f"(empty cache: derive, generate, compile; {cold_k:.1f} s after the import), warm {warm:.2f} s "
-              f"(cached kernels; the kernels add {warm_k:.2f} s to the import)")
+        print(
+            f"start of a fresh process (import + first runs, 1 and 16 lanes): cold {cold:.1f} s "
+            f"(empty cache: derive, generate, compile; {cold_k:.1f} s after the import), warm {warm:.2f} s "
+            f"(cached kernels; the kernels add {warm_k:.2f} s to the import)"
+        )
 
 
 if __name__ == "__main__":

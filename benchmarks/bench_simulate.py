@@ -43,8 +43,7 @@ def main():
 
     z0 = model.state(x=PAPER_X0)
     t_eval = np.linspace(0, 10, 1001)
-    tb, rb = best_of(lambda: solve_ivp(base_rhs, (0, 10), z0, method="DOP853", rtol=1e-10, atol=1e-12,
-                                       t_eval=t_eval))
+    tb, rb = best_of(lambda: solve_ivp(base_rhs, (0, 10), z0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=t_eval))
     to, ro = best_of(lambda: simulate(model, (0.0, 10.0), z0, dt=0.01))
     diff = np.max(np.abs(rb.y[:, -1] - ro.states[-1]))
     print(f"{'run':44s} {'best of 5 [s]':>14s} {'ratio':>8s}")

@@ -43,6 +43,7 @@ def child(out_json: str, lanes: int, seconds: float) -> None:
 
     p, g, path = CraneParams.preset("paper"), gains_preset("paper"), TanhPath()
     if lanes == 1:
+
         def work():
             simulate_batch(p, g, path, (0.0, 10.0), n=1, rtol=3e-7, atol=3e-11, trajectories=True)
     else:
@@ -51,6 +52,7 @@ def child(out_json: str, lanes: int, seconds: float) -> None:
 
         def work():
             simulate_batch(p, g, path, (0.0, 10.0), vary=vary, rtol=5e-6, atol=2e-10, threads=1)
+
     work()  # compiles into the fresh cache: the object code stays in memory
     kern = load_kernels("forced")
     info = {}
@@ -102,12 +104,31 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, GANTRYLAB_CACHE_DIR=os.path.join(tmp, "cache"))
         info_json, data = os.path.join(tmp, "objects.json"), os.path.join(tmp, "perf.data")
-        cmd = ["perf", "record", "-q", "-e", "cpu-clock", "-F", "10000", "-o", data, sys.executable, __file__,
-               "--child", info_json, "--lanes", str(a.lanes), "--seconds", str(a.seconds)]
+        cmd = [
+            "perf",
+            "record",
+            "-q",
+            "-e",
+            "cpu-clock",
+            "-F",
+            "10000",
+            "-o",
+            data,
+            sys.executable,
+            __file__,
+            "--child",
+            info_json,
+            "--lanes",
+            str(a.lanes),
+            "--seconds",
+            str(a.seconds),
+        ]
         r = subprocess.run(cmd, env=env)
         if r.returncode != 0:
-            print(f"profile_kernel: perf record failed (exit {r.returncode}); is perf_event_paranoid <= 2?",
-                  file=sys.stderr)
+            print(
+                f"profile_kernel: perf record failed (exit {r.returncode}); is perf_event_paranoid <= 2?",
+                file=sys.stderr,
+            )
             return 2
         with open(info_json) as fh:
             info = json.load(fh)
@@ -119,8 +140,9 @@ def main() -> int:
             base = addr - syms[sym][0]
             ranges += [(base + o, base + o + n, name, base) for o, n in syms.values()]
         script = subprocess.run(["perf", "script", "-i", data, "-F", "ip,dso"], capture_output=True, text=True).stdout
-        ips = collections.Counter(int(p[0], 16) for p in (ln.split() for ln in script.splitlines())
-                                  if len(p) == 2 and "perf-" in p[1])
+        ips = collections.Counter(
+            int(p[0], 16) for p in (ln.split() for ln in script.splitlines()) if len(p) == 2 and "perf-" in p[1]
+        )
         per_fun, per_off = collections.Counter(), collections.Counter()
         for ip, c in ips.items():
             for lo, hi, name, base in ranges:
@@ -143,14 +165,23 @@ def main() -> int:
                 print(f"profile_kernel: no function {top!r}; functions: {', '.join(sorted(info))}", file=sys.stderr)
                 return 2
             return 0
-        dis = subprocess.run(["objdump", "-d", "--no-show-raw-insn", info[top][0]], capture_output=True,
-                             text=True).stdout
-        rows = [(int(m.group(1), 16), m.group(2)) for m in (re.match(r"\s*([0-9a-f]+):\s+(.*)", ln)
-                                                           for ln in dis.splitlines()) if m]
+        dis = subprocess.run(
+            ["objdump", "-d", "--no-show-raw-insn", info[top][0]], capture_output=True, text=True
+        ).stdout
+        rows = [
+            (int(m.group(1), 16), m.group(2))
+            for m in (re.match(r"\s*([0-9a-f]+):\s+(.*)", ln) for ln in dis.splitlines())
+            if m
+        ]
         counts = [per_off.get((top, off), 0) for off, _ in rows]
         win = 40
-        spots = sorted(((sum(counts[s:s + win]), rows[s][0], rows[min(s + win, len(rows)) - 1][0])
-                        for s in range(0, len(rows), win)), reverse=True)
+        spots = sorted(
+            (
+                (sum(counts[s : s + win]), rows[s][0], rows[min(s + win, len(rows)) - 1][0])
+                for s in range(0, len(rows), win)
+            ),
+            reverse=True,
+        )
         ftot = sum(counts)
         print(f"hottest windows of {win} instructions in {top} (offsets into its object file):")
         for c, lo, hi in spots[:10]:

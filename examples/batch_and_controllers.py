@@ -3,7 +3,6 @@
 Run: python examples/batch_and_controllers.py [OUT_DIR]
 """
 
-
 import numpy as np
 
 from gantrylab import CraneParams, crane_model, simulate
@@ -20,8 +19,10 @@ def main() -> None:
     lengths = np.linspace(0.15, 0.30, 256)
     res = simulate_batch(params, "tuned", TanhPath(d=0.5), (0.0, 20.0), vary={"l": lengths})
     sway = res.metrics["residual_sway_deg"]
-    print(f"{res.n} runs in {res.stats['wall_time_s']:.2f} s: residual sway {sway.min():.2e} to "
-          f"{sway.max():.2e} deg, worst at l = {lengths[np.argmax(sway)]:.3f} m")
+    print(
+        f"{res.n} runs in {res.stats['wall_time_s']:.2f} s: residual sway {sway.min():.2e} to "
+        f"{sway.max():.2e} deg, worst at l = {lengths[np.argmax(sway)]:.3f} m"
+    )
 
     # 2. a 0.5 m rest-to-rest move with |F| <= 2 N: the time-optimal limit and the flatness move
     model = crane_model(params, "forced")
@@ -29,9 +30,11 @@ def main() -> None:
     flat = flatness_controller(model, 0.5, force_limit=2.0)
     run = simulate(model, (0.0, 6.0), model.state(), controller=flat, dt=0.001)
     after = run.t >= flat.move_time
-    print(f"time-optimal move: {best.T:.3f} s; flatness move planned over {flat.move_time:.3f} s "
-          f"({flat.move_time / best.T:.2f} x), residual sway {np.degrees(np.abs(run['theta'][after])).max():.1e} deg, "
-          f"final x {run['x'][-1]:.6f} m")
+    print(
+        f"time-optimal move: {best.T:.3f} s; flatness move planned over {flat.move_time:.3f} s "
+        f"({flat.move_time / best.T:.2f} x), residual sway {np.degrees(np.abs(run['theta'][after])).max():.1e} deg, "
+        f"final x {run['x'][-1]:.6f} m"
+    )
 
 
 if __name__ == "__main__":

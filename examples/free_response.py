@@ -9,7 +9,7 @@ from gantrylab.plotting import response_plot, save_figure
 out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("out/examples")
 
 params = CraneParams.preset("paper")
-model = crane_model(params, "free")          # spring on, no friction, no force
+model = crane_model(params, "free")  # spring on, no friction, no force
 
 # the paper's initial condition: at rest, theta = 0, on the potential level U = 0
 z0 = initial_condition_on_level(model, level=0.0, theta=0.0)

@@ -87,8 +87,15 @@ def compare_light(folder: Path):
 
     out = folder / "compare"
     out.mkdir()
-    summary, text = run_compare(CraneParams.preset("paper"), out, distances=(0.5,), cranes="light",
-                                controllers=LIGHT_SET, perturbations=ROPE, own_optimum=False)
+    summary, text = run_compare(
+        CraneParams.preset("paper"),
+        out,
+        distances=(0.5,),
+        cranes="light",
+        controllers=LIGHT_SET,
+        perturbations=ROPE,
+        own_optimum=False,
+    )
     return out, summary, text
 
 
@@ -97,13 +104,20 @@ def compare_paper(folder: Path):
     from gantrylab import CraneParams
     from gantrylab.studies.compare import compare
 
-    return compare(CraneParams.preset("paper"), distances=(0.5,), cranes=("paper",), controllers=PAPER_SET,
-                   perturbations=ROPE, own_optimum=False)
+    return compare(
+        CraneParams.preset("paper"),
+        distances=(0.5,),
+        cranes=("paper",),
+        controllers=PAPER_SET,
+        perturbations=ROPE,
+        own_optimum=False,
+    )
 
 
 #: Every shared run, by name, the quicker first (the order the modules that wait for them run in).
-RUNS: dict[str, Callable[[Path], Any]] = {f.__name__: f for f in (compare_light, compare_paper, kernels_full,
-                                                                     kernels_forced, reproduce_short_rope)}
+RUNS: dict[str, Callable[[Path], Any]] = {
+    f.__name__: f for f in (compare_light, compare_paper, kernels_full, kernels_forced, reproduce_short_rope)
+}
 #: The session fixtures of tests/conftest.py and the runs each waits for: one process per kernel
 #: configuration (two configurations share no compiled code, two processes of one would compile it twice).
 FIXTURES: dict[str, tuple[str, ...]] = {
@@ -128,8 +142,13 @@ class Job:
         self.log = self.folder / "run.log"
         env = dict(os.environ, MPLBACKEND="Agg")
         with open(self.log, "wb") as log:
-            self.proc = subprocess.Popen([sys.executable, str(HERE), name, str(self.folder)], stdout=log,
-                                         stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            self.proc = subprocess.Popen(
+                [sys.executable, str(HERE), name, str(self.folder)],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                start_new_session=True,
+            )
         self._value: Any = None
         self._done = False
 
@@ -140,8 +159,9 @@ class Job:
                 code = self.proc.wait(timeout=self.TIMEOUT)
             except subprocess.TimeoutExpired:
                 self.stop()
-                raise RuntimeError(f"shared run {self.name} took longer than {self.TIMEOUT:g} s:\n"
-                                   f"{self._tail()}") from None
+                raise RuntimeError(
+                    f"shared run {self.name} took longer than {self.TIMEOUT:g} s:\n{self._tail()}"
+                ) from None
             if code != 0:
                 raise RuntimeError(f"shared run {self.name} failed (exit {code}):\n{self._tail()}")
             with open(self.folder / "result.pickle", "rb") as f:
@@ -168,8 +188,11 @@ def _main(name: str, folder: str) -> None:
     t0 = time.perf_counter()
     value = RUNS[name](Path(folder))
     use = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-    print(f"shared run {name}: {time.perf_counter() - t0:.1f} s, {sum(u.ru_utime + u.ru_stime for u in use):.1f} s CPU "
-          "(with its processes)", flush=True)
+    print(
+        f"shared run {name}: {time.perf_counter() - t0:.1f} s, {sum(u.ru_utime + u.ru_stime for u in use):.1f} s CPU "
+        "(with its processes)",
+        flush=True,
+    )
     tmp = Path(folder) / "result.pickle.tmp"
     with open(tmp, "wb") as f:
         pickle.dump(value, f, protocol=pickle.HIGHEST_PROTOCOL)

@@ -27,11 +27,15 @@ def test_documented(name, obj):
         sig = inspect.signature(target)
     except (TypeError, ValueError):
         return
-    params = [p for p in sig.parameters.values()
-              if p.name not in ("self", "cls") and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    params = [
+        p
+        for p in sig.parameters.values()
+        if p.name not in ("self", "cls") and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+    ]
     for p in params:
-        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name} :" in doc, \
+        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name} :" in doc, (
             f"{name}: parameter {p.name!r} is not documented"
+        )
 
 
 def test_unknown_keywords_rejected(free_model):
@@ -55,8 +59,15 @@ def _public_methods():
     from gantrylab.control.path import TanhPath
     from gantrylab.control.pid import PID
 
-    for cls in (gantrylab.NumericModel, gantrylab.SimResult, gantrylab.CraneParams, PID, TwoLoopGains, TanhPath,
-                Controller):
+    for cls in (
+        gantrylab.NumericModel,
+        gantrylab.SimResult,
+        gantrylab.CraneParams,
+        PID,
+        TwoLoopGains,
+        TanhPath,
+        Controller,
+    ):
         for name, fn in inspect.getmembers(cls, inspect.isfunction):
             if not name.startswith("_") and fn.__qualname__.startswith(cls.__name__):
                 yield f"{cls.__name__}.{name}", fn
@@ -70,5 +81,6 @@ def test_methods_documented(name, fn):
     for p in inspect.signature(fn).parameters.values():
         if p.name in ("self", "cls") or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
             continue
-        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name}" in doc, \
+        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name}" in doc, (
             f"{name}: parameter {p.name!r} is not documented"
+        )

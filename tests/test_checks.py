@@ -16,8 +16,27 @@ from gantrylab.errors import ConfigFileError, OptionError, ParameterError
 BIG = 10**400
 
 
-@pytest.mark.parametrize("value", [True, False, np.True_, "1", None, 1j, [1.0], math.nan, math.inf, -math.inf, BIG,
-                                   -BIG, 0, -1.0, np.float64(-1.0), np.int64(0)])
+@pytest.mark.parametrize(
+    "value",
+    [
+        True,
+        False,
+        np.True_,
+        "1",
+        None,
+        1j,
+        [1.0],
+        math.nan,
+        math.inf,
+        -math.inf,
+        BIG,
+        -BIG,
+        0,
+        -1.0,
+        np.float64(-1.0),
+        np.int64(0),
+    ],
+)
 def test_positive_refuses_everything_but_a_finite_number_above_zero(value):
     with pytest.raises(OptionError, match=r"^rtol = .+ is invalid; allowed: a finite number > 0$"):
         _checks.positive("rtol", value)
@@ -29,10 +48,19 @@ def test_positive_accepts_numbers_and_numpy_scalars_as_floats(value):
     assert type(v) is float and v == float(value)
 
 
-@pytest.mark.parametrize("value,shown", [(-1, "-1"), (-1.0, "-1.0"), (np.float64(-1.5), "-1.5"), (np.int64(-2), "-2"),
-                                         ("a", "'a'"), (BIG, "10000...00000 (401 digits)"),
-                                         (-BIG, "-10000...00000 (401 digits)"),
-                                         pytest.param(10**5000, "an integer of more than", id="5001-digits")])
+@pytest.mark.parametrize(
+    "value,shown",
+    [
+        (-1, "-1"),
+        (-1.0, "-1.0"),
+        (np.float64(-1.5), "-1.5"),
+        (np.int64(-2), "-2"),
+        ("a", "'a'"),
+        (BIG, "10000...00000 (401 digits)"),
+        (-BIG, "-10000...00000 (401 digits)"),
+        pytest.param(10**5000, "an integer of more than", id="5001-digits"),
+    ],
+)
 def test_the_message_shows_the_value_as_given(value, shown):
     with pytest.raises(ParameterError) as info:
         _checks.positive("kp", value, error=ParameterError)
@@ -49,14 +77,17 @@ def test_the_words_say_what_is_wrong():
             _checks.positive("R", value, words=_checks.RANGE)
 
 
-@pytest.mark.parametrize("kwargs,text", [
-    ({}, "a finite number"),
-    ({"low": 0.0, "low_open": False}, "a finite number >= 0"),
-    ({"high": 1.0}, "a finite number < 1"),
-    ({"low": 0.0, "high": 0.1, "high_open": False, "unit": "s"}, "a finite number in (0, 0.1] [s]"),
-    ({"nonzero": True, "unit": "m"}, "a finite number != 0 [m]"),
-    ({"low": 0.0, "finite": False}, "a number > 0"),
-])
+@pytest.mark.parametrize(
+    "kwargs,text",
+    [
+        ({}, "a finite number"),
+        ({"low": 0.0, "low_open": False}, "a finite number >= 0"),
+        ({"high": 1.0}, "a finite number < 1"),
+        ({"low": 0.0, "high": 0.1, "high_open": False, "unit": "s"}, "a finite number in (0, 0.1] [s]"),
+        ({"nonzero": True, "unit": "m"}, "a finite number != 0 [m]"),
+        ({"low": 0.0, "finite": False}, "a number > 0"),
+    ],
+)
 def test_ranges_in_words(kwargs, text):
     assert _checks.allowed_text(**kwargs) == text
 
@@ -103,9 +134,14 @@ def test_choice():
 
 def test_pair_and_time_span():
     assert _checks.time_span((0, np.float64(2.5))) == (0.0, 2.5)
-    for bad, what in [((0, 1, 2), "two numbers (start, end)"), (5, "two numbers (start, end)"),
-                      ((1, 0), "finite start < end"), ((0, math.inf), "finite start < end"),
-                      ((0, BIG), "finite start < end"), ((0, math.nan), "finite start < end")]:
+    for bad, what in [
+        ((0, 1, 2), "two numbers (start, end)"),
+        (5, "two numbers (start, end)"),
+        ((1, 0), "finite start < end"),
+        ((0, math.inf), "finite start < end"),
+        ((0, BIG), "finite start < end"),
+        ((0, math.nan), "finite start < end"),
+    ]:
         with pytest.raises(OptionError, match=rf"^t_span = .* is invalid; allowed: {re.escape(what)}$") as info:
             _checks.time_span(bad)
         assert len(str(info.value)) < 120
@@ -132,8 +168,9 @@ def test_output_and_sampled_grids():
     Ts, n, k = _checks.sampled_grid(0.0, 1.0, 0.02, grid, max_samples=100)
     assert (Ts, n) == (0.02, 50) and k.tolist() == list(range(0, 51, 2))
     with pytest.raises(OptionError, match=r"^dt = 0.01 s: output times must be whole multiples of Ts = 0.02 s"):
-        _checks.sampled_grid(0.0, 1.0, 0.02, _checks.output_grid(0.0, 1.0, 0.01, max_samples=100), max_samples=100,
-                             dt=0.01)
+        _checks.sampled_grid(
+            0.0, 1.0, 0.02, _checks.output_grid(0.0, 1.0, 0.01, max_samples=100), max_samples=100, dt=0.01
+        )
     with pytest.raises(OptionError, match=r"^t_span length 1 s is not a whole number of samples Ts = 0.03 s$"):
         _checks.sampled_grid(0.0, 1.0, 0.03, grid, max_samples=100)
     with pytest.raises(OptionError, match=r"^Ts = 0 is invalid; allowed: a finite number > 0 \[s\]$"):
@@ -145,22 +182,31 @@ def test_output_and_sampled_grids():
 def test_bounds_hold_one_rule_for_floats_and_arrays():
     b = _checks.Bounds(0.0, 1.0, low_open=False)
     values = [-1.0, 0.0, 0.5, 1.0, math.nan, math.inf]
-    assert b.admits(np.array(values)).tolist() == [bool(b.admits(v)) for v in values] == [False, True, True, False,
-                                                                                          False, False]
+    assert (
+        b.admits(np.array(values)).tolist()
+        == [bool(b.admits(v)) for v in values]
+        == [False, True, True, False, False, False]
+    )
     assert b.text == "a finite number in [0, 1)"
     assert b.check("x", 0.5) == 0.5
     with pytest.raises(OptionError, match=r"^x = 1.0 is invalid; allowed: a finite number in \[0, 1\)$"):
         b.check("x", 1.0)
 
 
-@pytest.mark.parametrize("make,error,start", [
-    (lambda: PID(kp=BIG), OptionError, "kp = 10000...00000 (401 digits) is invalid"),
-    (lambda: PID(kp=1.0, Tf=BIG), OptionError, "Tf = 10000...00000 (401 digits) is invalid"),
-    (lambda: PID(kp=1.0, limits=(BIG, 0)), OptionError, "limits = (10000...00000 (401 digits), 0) is invalid"),
-    (lambda: TanhPath(d=BIG), OptionError, "path option d [m] = 10000...00000 (401 digits) is invalid"),
-    (lambda: CraneParams.preset("paper").replace(l=BIG), ParameterError,
-     "l (pendulum length, pivot to sphere centre [m]) = 10000...00000 (401 digits) is not finite"),
-])
+@pytest.mark.parametrize(
+    "make,error,start",
+    [
+        (lambda: PID(kp=BIG), OptionError, "kp = 10000...00000 (401 digits) is invalid"),
+        (lambda: PID(kp=1.0, Tf=BIG), OptionError, "Tf = 10000...00000 (401 digits) is invalid"),
+        (lambda: PID(kp=1.0, limits=(BIG, 0)), OptionError, "limits = (10000...00000 (401 digits), 0) is invalid"),
+        (lambda: TanhPath(d=BIG), OptionError, "path option d [m] = 10000...00000 (401 digits) is invalid"),
+        (
+            lambda: CraneParams.preset("paper").replace(l=BIG),
+            ParameterError,
+            "l (pendulum length, pivot to sphere centre [m]) = 10000...00000 (401 digits) is not finite",
+        ),
+    ],
+)
 def test_a_huge_integer_gives_the_one_line_error(make, error, start):
     with pytest.raises(error) as info:
         make()
@@ -175,8 +221,12 @@ def test_toml_file(tmp_path):
     bad.write_text("l = = 3\n")
     latin = tmp_path / "latin.toml"
     latin.write_bytes(b"title = '\xe9'\n")
-    for path, what in [(tmp_path / "none.toml", "does not exist"), (tmp_path, "is a directory"),
-                       (bad, "is not valid TOML: "), (latin, "cannot be read: ")]:
+    for path, what in [
+        (tmp_path / "none.toml", "does not exist"),
+        (tmp_path, "is a directory"),
+        (bad, "is not valid TOML: "),
+        (latin, "cannot be read: "),
+    ]:
         with pytest.raises(ConfigFileError, match=f"^parameter file {re.escape(repr(str(path)))} {what}") as info:
             _checks.toml_file(path, "parameter")
         assert "\n" not in str(info.value)

@@ -27,10 +27,25 @@ SRC = ROOT / "src"
 
 
 def _sphinx(builder: str, out: Path, doctrees: Path) -> subprocess.CompletedProcess:
-    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=os.pathsep.join(
-        [str(SRC)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])))
-    cmd = [sys.executable, "-m", "sphinx", "-b", builder, "-W", "--keep-going", "-q",
-           "-d", str(doctrees), str(DOCS), str(out)]
+    env = dict(
+        os.environ,
+        MPLBACKEND="Agg",
+        PYTHONPATH=os.pathsep.join([str(SRC)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])),
+    )
+    cmd = [
+        sys.executable,
+        "-m",
+        "sphinx",
+        "-b",
+        builder,
+        "-W",
+        "--keep-going",
+        "-q",
+        "-d",
+        str(doctrees),
+        str(DOCS),
+        str(out),
+    ]
     return subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
 
 
@@ -45,8 +60,17 @@ def test_html_builds_without_warnings(built):
     tmp, proc = built
     assert proc.returncode == 0, f"sphinx html failed or warned:\n{proc.stderr}\n{proc.stdout}"
     assert proc.stderr.strip() == "", proc.stderr
-    for page in ("index", "getting-started", "cli", "api/index", "api/sim", "performance",
-                 "development", "changelog", "user-guide/findings"):
+    for page in (
+        "index",
+        "getting-started",
+        "cli",
+        "api/index",
+        "api/sim",
+        "performance",
+        "development",
+        "changelog",
+        "user-guide/findings",
+    ):
         assert (tmp / "html" / f"{page}.html").is_file(), page
 
 
@@ -102,7 +126,11 @@ def test_pages_examples_run(built):
     tmp, proc = built
     assert proc.returncode == 0, proc.stderr
     dt = _sphinx("doctest", tmp / "doctest", tmp / "doctrees")
-    report = (tmp / "doctest" / "output.txt").read_text(encoding="utf-8") if (tmp / "doctest" / "output.txt").exists() else ""
+    report = (
+        (tmp / "doctest" / "output.txt").read_text(encoding="utf-8")
+        if (tmp / "doctest" / "output.txt").exists()
+        else ""
+    )
     assert dt.returncode == 0, f"{dt.stderr}\n{report}"
     ran = sum(int(n) for n in re.findall(r"^\s+(\d+) tests$", report, flags=re.MULTILINE))
     assert ran >= 20, report

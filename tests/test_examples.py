@@ -20,8 +20,9 @@ FAST = [p for p in EXAMPLES if "gantrylab.fast" in p.read_text()]
 
 def _runs(path, tmp_path):
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, str(path), str(tmp_path)], capture_output=True, text=True,
-                          cwd=tmp_path, env=env, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(path), str(tmp_path)], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip()
 

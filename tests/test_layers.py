@@ -20,8 +20,17 @@ ROOT = Path(gantrylab.__file__).parent
 
 #: The layers in order, each with the module prefixes it holds.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("base", ("gantrylab._version", "gantrylab._moved", "gantrylab.errors", "gantrylab._checks", "gantrylab.io",
-              "gantrylab.params")),
+    (
+        "base",
+        (
+            "gantrylab._version",
+            "gantrylab._moved",
+            "gantrylab.errors",
+            "gantrylab._checks",
+            "gantrylab.io",
+            "gantrylab.params",
+        ),
+    ),
     ("model", ("gantrylab.model",)),
     ("control", ("gantrylab.control",)),
     ("sim", ("gantrylab.sim",)),
@@ -82,8 +91,10 @@ def imports_of(path: Path) -> list[tuple[int, str]]:
 def is_alias(path: Path) -> bool:
     """A deprecated alias: a module-level call of ``warn_moved``."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    return any(isinstance(n, ast.Expr) and isinstance(n.value, ast.Call)
-               and getattr(n.value.func, "id", None) == "warn_moved" for n in tree.body)
+    return any(
+        isinstance(n, ast.Expr) and isinstance(n.value, ast.Call) and getattr(n.value.func, "id", None) == "warn_moved"
+        for n in tree.body
+    )
 
 
 ALIASES = {m for m, p in MODULES.items() if is_alias(p)}
@@ -146,9 +157,13 @@ def test_plotting_imports_nothing_after_sim():
 def test_aliases_hold_only_imports(mod):
     tree = ast.parse(MODULES[mod].read_text(encoding="utf-8"))
     for node in tree.body:
-        ok = (isinstance(node, (ast.Import, ast.ImportFrom))
-              or isinstance(node, ast.Expr) and isinstance(node.value, (ast.Constant, ast.Call))
-              or isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["__all__"])
+        ok = (
+            isinstance(node, (ast.Import, ast.ImportFrom))
+            or isinstance(node, ast.Expr)
+            and isinstance(node.value, (ast.Constant, ast.Call))
+            or isinstance(node, ast.Assign)
+            and [getattr(t, "id", None) for t in node.targets] == ["__all__"]
+        )
         assert ok, f"{mod}:{node.lineno}: an alias module holds only imports, warn_moved() and __all__"
 
 

@@ -37,7 +37,6 @@ def test_ruff_check():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-@pytest.mark.xfail(strict=False, reason="tree not yet formatted")
 def test_ruff_format():
     proc = run_ruff("format", "--check", "--no-cache")
     assert proc.returncode == 0, proc.stdout + proc.stderr

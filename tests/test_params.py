@@ -12,8 +12,15 @@ from gantrylab.params import FIELDS, PRESETS, apply_overrides, parse_override
 
 def test_paper_preset_is_table_1(paper):
     assert paper.as_dict() == {
-        "M": 0.548069759, "m1": 0.088338025, "m2": 0.022245336, "l": 0.2, "r": 0.02,
-        "g": 9.81, "K": 100.0, "b1": 0.1, "b2": 0.5,
+        "M": 0.548069759,
+        "m1": 0.088338025,
+        "m2": 0.022245336,
+        "l": 0.2,
+        "r": 0.02,
+        "g": 9.81,
+        "K": 100.0,
+        "b1": 0.1,
+        "b2": 0.5,
     }
 
 
@@ -25,8 +32,11 @@ def test_light_preset_is_the_paper_crane_with_a_frictionless_pivot(paper):
 
 def test_every_preset_the_package_names_exists():
     pattern = re.compile(r"""(?:\bCraneParams\.|(?<![\w.]))preset\(\s*["'](\w+)["']|\bPRESETS\[\s*["'](\w+)["']""")
-    named = {a or b for p in Path(gantrylab.__file__).parent.rglob("*.py")
-             for a, b in pattern.findall(p.read_text(encoding="utf-8"))}
+    named = {
+        a or b
+        for p in Path(gantrylab.__file__).parent.rglob("*.py")
+        for a, b in pattern.findall(p.read_text(encoding="utf-8"))
+    }
     assert {"paper", "light"} <= named <= set(PRESETS), sorted(named - set(PRESETS))
 
 
@@ -38,19 +48,23 @@ def test_frozen(paper):
 def test_replace_validates(paper):
     assert paper.replace(l=0.3).l == 0.3
     assert paper.l == 0.2
-    with pytest.raises(ParameterError,
-                       match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number > 0$"):
+    with pytest.raises(
+        ParameterError, match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number > 0$"
+    ):
         paper.replace(l=-0.3)
 
 
-@pytest.mark.parametrize("name,value,fragment", [
-    ("M", -1.0, "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number > 0"),
-    ("m1", 0.0, "m1 (sphere (payload) mass [kg]) = 0.0 is out of range; allowed: a finite number > 0"),
-    ("m2", -0.1, "m2 (rod mass [kg]) = -0.1 is out of range; allowed: a finite number >= 0"),
-    ("K", math.nan, "K (spring stiffness [N/m]) = nan is not finite"),
-    ("g", math.inf, "g (gravitational acceleration [m/s^2]) = inf is not finite"),
-    ("b1", "a", "b1 (viscous friction at the pivot [N*m*s/rad]) = 'a' is not a number"),
-])
+@pytest.mark.parametrize(
+    "name,value,fragment",
+    [
+        ("M", -1.0, "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number > 0"),
+        ("m1", 0.0, "m1 (sphere (payload) mass [kg]) = 0.0 is out of range; allowed: a finite number > 0"),
+        ("m2", -0.1, "m2 (rod mass [kg]) = -0.1 is out of range; allowed: a finite number >= 0"),
+        ("K", math.nan, "K (spring stiffness [N/m]) = nan is not finite"),
+        ("g", math.inf, "g (gravitational acceleration [m/s^2]) = inf is not finite"),
+        ("b1", "a", "b1 (viscous friction at the pivot [N*m*s/rad]) = 'a' is not a number"),
+    ],
+)
 def test_bad_values_name_field_value_range(paper, name, value, fragment):
     with pytest.raises(ParameterError) as exc:
         paper.replace(**{name: value})
@@ -59,8 +73,9 @@ def test_bad_values_name_field_value_range(paper, name, value, fragment):
 
 
 def test_r_must_be_below_l(paper):
-    with pytest.raises(ParameterError,
-                       match=r"r \(sphere radius \[m\]\) = 0.2 is out of range; allowed: 0 <= r < l = 0.2"):
+    with pytest.raises(
+        ParameterError, match=r"r \(sphere radius \[m\]\) = 0.2 is out of range; allowed: 0 <= r < l = 0.2"
+    ):
         paper.replace(r=0.2)
 
 
@@ -78,8 +93,11 @@ def test_overrides(paper):
     p = apply_overrides(paper, ["l=0.3", "K=50"])
     assert (p.l, p.K) == (0.3, 50.0)
     assert parse_override(" l = 0.25 ") == ("l", 0.25)
-    for bad, msg in [("l", "not of the form name=value"), ("zz=1", "unknown parameter 'zz'"),
-                     ("l=abc", "l (pendulum length, pivot to sphere centre [m]) = 'abc' is not a number")]:
+    for bad, msg in [
+        ("l", "not of the form name=value"),
+        ("zz=1", "unknown parameter 'zz'"),
+        ("l=abc", "l (pendulum length, pivot to sphere centre [m]) = 'abc' is not a number"),
+    ]:
         with pytest.raises(ParameterError, match=re.escape(msg)):
             parse_override(bad)
 

@@ -33,9 +33,29 @@ import numpy as np
 
 from gantrylab.errors import ConfigFileError, OptionError
 
-__all__ = ["DETAILED", "INVALID", "RANGE", "Bounds", "allowed_text", "choice", "integer", "is_finite", "nonnegative",
-           "number", "number_text", "output_grid", "pair", "parse_float", "positive", "real", "sampled_grid", "show",
-           "time_span", "toml_file", "whole_steps"]
+__all__ = [
+    "DETAILED",
+    "INVALID",
+    "RANGE",
+    "Bounds",
+    "allowed_text",
+    "choice",
+    "integer",
+    "is_finite",
+    "nonnegative",
+    "number",
+    "number_text",
+    "output_grid",
+    "pair",
+    "parse_float",
+    "positive",
+    "real",
+    "sampled_grid",
+    "show",
+    "time_span",
+    "toml_file",
+    "whole_steps",
+]
 
 #: What a message says is wrong, for (not a number, not finite, out of range): one word for all.
 INVALID = ("is invalid", "is invalid", "is invalid")
@@ -100,8 +120,16 @@ def parse_float(text: str) -> float:
     return float(text)
 
 
-def allowed_text(low: float | None = None, high: float | None = None, *, low_open: bool = True,
-                 high_open: bool = True, nonzero: bool = False, finite: bool = True, unit: str = "") -> str:
+def allowed_text(
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_open: bool = True,
+    high_open: bool = True,
+    nonzero: bool = False,
+    finite: bool = True,
+    unit: str = "",
+) -> str:
     """A range in words: ``a finite number > 0``, ``a finite number in (0, 0.1] [s]``, ...
 
     Parameters
@@ -148,11 +176,23 @@ def _fail(error: type[Exception], name: str | None, shown: str, verdict: str, al
     return error(f"{subject} {verdict}; allowed: {allowed}")
 
 
-def number(name: str | None, value: Any, low: float | None = None, high: float | None = None, *,
-           low_open: bool = True, high_open: bool = True, nonzero: bool = False, finite: bool = True,
-           unit: str = "", allowed: str | None = None, none: bool = False,
-           error: type[Exception] = OptionError, words: tuple[str, str, str] = INVALID,
-           shown: str | None = None) -> float | None:
+def number(
+    name: str | None,
+    value: Any,
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_open: bool = True,
+    high_open: bool = True,
+    nonzero: bool = False,
+    finite: bool = True,
+    unit: str = "",
+    allowed: str | None = None,
+    none: bool = False,
+    error: type[Exception] = OptionError,
+    words: tuple[str, str, str] = INVALID,
+    shown: str | None = None,
+) -> float | None:
     """A real number inside a range, as a float.
 
     Parameters
@@ -191,18 +231,23 @@ def number(name: str | None, value: Any, low: float | None = None, high: float |
     if value is None and none:
         return None
     v = real(value)
-    if v is not None and (math.isfinite(v) if finite else not math.isnan(v)) \
-            and _inside(v, low, high, low_open, high_open, nonzero):
+    if (
+        v is not None
+        and (math.isfinite(v) if finite else not math.isnan(v))
+        and _inside(v, low, high, low_open, high_open, nonzero)
+    ):
         return v
     if allowed is None:
-        allowed = allowed_text(low, high, low_open=low_open, high_open=high_open, nonzero=nonzero,
-                               finite=finite, unit=unit) + (" or None" if none else "")
+        allowed = allowed_text(
+            low, high, low_open=low_open, high_open=high_open, nonzero=nonzero, finite=finite, unit=unit
+        ) + (" or None" if none else "")
     reason = 0 if v is None else (1 if math.isnan(v) or (finite and math.isinf(v)) else 2)
     raise _fail(error, name, show(value) if shown is None else shown, words[reason], allowed)
 
 
-def number_text(name: str | None, text: str, low: float | None = None, high: float | None = None,
-                **options: Any) -> float:
+def number_text(
+    name: str | None, text: str, low: float | None = None, high: float | None = None, **options: Any
+) -> float:
     """A number typed as text (:func:`parse_float`), checked as :func:`number` does.
 
     The message shows the text as typed, e.g. ``'-1' is invalid; allowed: a finite number > 0``.
@@ -227,8 +272,16 @@ def nonnegative(name: str | None, value: Any, **options: Any) -> float | None:
     return number(name, value, 0.0, low_open=False, **options)
 
 
-def integer(name: str | None, value: Any, low: int | None = None, high: int | None = None, *,
-            allowed: str | None = None, none: bool = False, error: type[Exception] = OptionError) -> int | None:
+def integer(
+    name: str | None,
+    value: Any,
+    low: int | None = None,
+    high: int | None = None,
+    *,
+    allowed: str | None = None,
+    none: bool = False,
+    error: type[Exception] = OptionError,
+) -> int | None:
     """An integer (``int`` or a numpy integer, not ``bool``) with ``low <= value <= high``, as an int.
 
     Raises
@@ -238,8 +291,11 @@ def integer(name: str | None, value: Any, low: int | None = None, high: int | No
     """
     if value is None and none:
         return None
-    if (type(value) is int or isinstance(value, numbers.Integral) and not isinstance(value, bool)) \
-            and (low is None or value >= low) and (high is None or value <= high):
+    if (
+        (type(value) is int or isinstance(value, numbers.Integral) and not isinstance(value, bool))
+        and (low is None or value >= low)
+        and (high is None or value <= high)
+    ):
         return int(value)
     if allowed is None:
         bounds = [f">= {low}"] * (low is not None) + [f"<= {high}"] * (high is not None)
@@ -248,8 +304,9 @@ def integer(name: str | None, value: Any, low: int | None = None, high: int | No
     raise _fail(error, name, show(value), "is invalid", allowed)
 
 
-def choice(name: str, value: Any, choices: Iterable[str], *, allowed: str | None = None,
-           error: type[Exception] = OptionError) -> Any:
+def choice(
+    name: str, value: Any, choices: Iterable[str], *, allowed: str | None = None, error: type[Exception] = OptionError
+) -> Any:
     """One of ``choices`` (names); returns it.
 
     Raises
@@ -273,8 +330,14 @@ def _float(v: Any) -> float:
         return math.inf if v > 0 else -math.inf
 
 
-def pair(name: str, value: Any, *, names: tuple[str, str] = ("low", "high"), finite: bool = True,
-         error: type[Exception] = OptionError) -> tuple[float, float]:
+def pair(
+    name: str,
+    value: Any,
+    *,
+    names: tuple[str, str] = ("low", "high"),
+    finite: bool = True,
+    error: type[Exception] = OptionError,
+) -> tuple[float, float]:
     """Two numbers ``(a, b)`` with ``a < b``, as floats.
 
     Parameters
@@ -331,8 +394,9 @@ def whole_steps(span: float, step: float, *, tol: float | None = None) -> int | 
     return n if n >= 1 and abs(n * step - span) <= tol else None
 
 
-def output_grid(t0: float, t1: float, dt: float, *, max_samples: int,
-                error: type[Exception] = OptionError) -> np.ndarray:
+def output_grid(
+    t0: float, t1: float, dt: float, *, max_samples: int, error: type[Exception] = OptionError
+) -> np.ndarray:
     """The output times of a run: ``t0, t0 + dt, ...`` and ``t1`` (appended unless on the grid).
 
     Parameters
@@ -350,8 +414,10 @@ def output_grid(t0: float, t1: float, dt: float, *, max_samples: int,
         If there would be more than ``max_samples`` output samples.
     """
     if (t1 - t0) / dt > max_samples:
-        raise error(f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most "
-                    f"{max_samples:.0e} (raise dt or shorten t_span)")
+        raise error(
+            f"t_span / dt = {(t1 - t0) / dt:.3g} output samples; allowed: at most "
+            f"{max_samples:.0e} (raise dt or shorten t_span)"
+        )
     n_out = math.floor((t1 - t0) / dt * (1 + 1e-12))
     t = t0 + dt * np.arange(n_out + 1)
     if t1 - t[-1] > 1e-9 * dt:
@@ -359,8 +425,16 @@ def output_grid(t0: float, t1: float, dt: float, *, max_samples: int,
     return t
 
 
-def sampled_grid(t0: float, t1: float, Ts: Any, t_out: np.ndarray, *, max_samples: int, dt: float | None = None,
-                 error: type[Exception] = OptionError) -> tuple[float, int, np.ndarray]:
+def sampled_grid(
+    t0: float,
+    t1: float,
+    Ts: Any,
+    t_out: np.ndarray,
+    *,
+    max_samples: int,
+    dt: float | None = None,
+    error: type[Exception] = OptionError,
+) -> tuple[float, int, np.ndarray]:
     """Check that a sampled controller's samples fit a run and its output times.
 
     The span must be a whole number of sample periods and every output time a whole
@@ -455,13 +529,27 @@ class Bounds:
 
     __slots__ = ("finite", "high", "high_open", "low", "low_open", "nonzero", "text", "unit")
 
-    def __init__(self, low: float | None = None, high: float | None = None, *, low_open: bool = True,
-                 high_open: bool = True, nonzero: bool = False, finite: bool = True, unit: str = "",
-                 allowed: str | None = None) -> None:
+    def __init__(
+        self,
+        low: float | None = None,
+        high: float | None = None,
+        *,
+        low_open: bool = True,
+        high_open: bool = True,
+        nonzero: bool = False,
+        finite: bool = True,
+        unit: str = "",
+        allowed: str | None = None,
+    ) -> None:
         self.low, self.high, self.low_open, self.high_open = low, high, low_open, high_open
         self.nonzero, self.finite, self.unit = nonzero, finite, unit
-        self.text = allowed if allowed is not None else allowed_text(
-            low, high, low_open=low_open, high_open=high_open, nonzero=nonzero, finite=finite, unit=unit)
+        self.text = (
+            allowed
+            if allowed is not None
+            else allowed_text(
+                low, high, low_open=low_open, high_open=high_open, nonzero=nonzero, finite=finite, unit=unit
+            )
+        )
 
     def admits(self, values):
         """Which of ``values`` (a float or an array of floats) are inside: bool or bool array."""
@@ -470,8 +558,19 @@ class Bounds:
 
     def check(self, name: str | None, value: Any, **options: Any) -> float | None:
         """:func:`number` with this range (``options``: ``error``, ``words``, ``none``)."""
-        return number(name, value, self.low, self.high, low_open=self.low_open, high_open=self.high_open,
-                      nonzero=self.nonzero, finite=self.finite, unit=self.unit, allowed=self.text, **options)
+        return number(
+            name,
+            value,
+            self.low,
+            self.high,
+            low_open=self.low_open,
+            high_open=self.high_open,
+            nonzero=self.nonzero,
+            finite=self.finite,
+            unit=self.unit,
+            allowed=self.text,
+            **options,
+        )
 
     def __repr__(self) -> str:
         return f"Bounds({self.text!r})"

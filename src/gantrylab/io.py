@@ -22,9 +22,18 @@ import numpy as np
 
 from gantrylab.errors import OutputError
 
-__all__ = ["atomic_path", "write_bytes", "write_text", "write_json", "json_text", "write_csv", "write_table",
-           "table_text",
-           "FILE_MODE", "TEMP_NAME"]
+__all__ = [
+    "atomic_path",
+    "write_bytes",
+    "write_text",
+    "write_json",
+    "json_text",
+    "write_csv",
+    "write_table",
+    "table_text",
+    "FILE_MODE",
+    "TEMP_NAME",
+]
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -198,8 +207,9 @@ def write_csv(path: str | Path, header: Sequence[str], columns: Sequence, *, fsy
     """
     cols = [np.asarray(c, dtype=float).reshape(-1) for c in columns]
     if len(cols) != len(header) or len({c.size for c in cols}) > 1:
-        raise ValueError(f"write_csv: {len(header)} header names for {len(cols)} columns of lengths "
-                         f"{sorted({c.size for c in cols})}")
+        raise ValueError(
+            f"write_csv: {len(header)} header names for {len(cols)} columns of lengths {sorted({c.size for c in cols})}"
+        )
     with atomic_path(path, fsync=fsync) as tmp:
         np.savetxt(tmp, np.column_stack(cols), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
     return Path(path)

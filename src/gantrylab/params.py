@@ -14,10 +14,11 @@ preset (:func:`preset`, e.g. ``"paper"``), from a TOML file
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any
 
 from gantrylab import _checks
 from gantrylab.errors import ConfigFileError, ParameterError
@@ -76,8 +77,9 @@ FIELDS: dict[str, FieldInfo] = {
 
 def _check_number(name: str, value: Any) -> float:
     info = FIELDS[name]
-    return info.bounds.check(f"{name} ({info.description} [{info.unit}])", value, error=ParameterError,
-                             words=_checks.DETAILED)
+    return info.bounds.check(
+        f"{name} ({info.description} [{info.unit}])", value, error=ParameterError, words=_checks.DETAILED
+    )
 
 
 @dataclass(frozen=True)
@@ -140,12 +142,12 @@ class CraneParams:
 
     # -- construction -------------------------------------------------------
     @classmethod
-    def preset(cls, name: str) -> "CraneParams":
+    def preset(cls, name: str) -> CraneParams:
         """Return the named preset (see :data:`PRESETS`)."""
         return preset(name)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "CraneParams":
+    def from_mapping(cls, values: Mapping[str, Any]) -> CraneParams:
         """Build from a mapping holding exactly the nine fields.
 
         Raises
@@ -155,18 +157,15 @@ class CraneParams:
         """
         unknown = sorted(set(values) - set(FIELDS))
         if unknown:
-            raise ParameterError(
-                f"unknown parameter {unknown[0]!r}; known: {', '.join(FIELDS)}"
-            )
+            raise ParameterError(f"unknown parameter {unknown[0]!r}; known: {', '.join(FIELDS)}")
         missing = [n for n in FIELDS if n not in values]
         if missing:
             raise ParameterError(
-                f"missing parameter {missing[0]!r}; give all of {', '.join(FIELDS)} "
-                f"or start from a preset"
+                f"missing parameter {missing[0]!r}; give all of {', '.join(FIELDS)} or start from a preset"
             )
         return cls(**{n: values[n] for n in FIELDS})
 
-    def replace(self, **changes: Any) -> "CraneParams":
+    def replace(self, **changes: Any) -> CraneParams:
         """Return a copy with some fields changed (validated again).
 
         Raises
@@ -176,9 +175,7 @@ class CraneParams:
         """
         for name in changes:
             if name not in FIELDS:
-                raise ParameterError(
-                    f"unknown parameter {name!r}; known: {', '.join(FIELDS)}"
-                )
+                raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(FIELDS)}")
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict[str, float]:
@@ -278,9 +275,7 @@ def load_params(path: str | Path) -> CraneParams:
         if not isinstance(data["crane"], dict):
             raise ConfigFileError(f"parameter file {str(p)!r}: crane must be a table [crane] of parameters")
         if len(data) != 1:
-            raise ConfigFileError(
-                f"parameter file {str(p)!r}: use either a [crane] table or top-level keys, not both"
-            )
+            raise ConfigFileError(f"parameter file {str(p)!r}: use either a [crane] table or top-level keys, not both")
         data = dict(data["crane"])
     base_name = data.pop("preset", None)
     if base_name is None:

@@ -63,8 +63,24 @@ def test_simulate_free(capsys, tmp_path):
 
 
 def test_simulate_on_level_and_overrides(capsys, tmp_path):
-    code, out, _ = run(capsys, "simulate", "free", "--on-level", "0", "--t-end", "1", "--dt", "0.1",
-                       "--set", "l=0.3", "--set", "K=50", "--json", "--out", str(tmp_path))
+    code, out, _ = run(
+        capsys,
+        "simulate",
+        "free",
+        "--on-level",
+        "0",
+        "--t-end",
+        "1",
+        "--dt",
+        "0.1",
+        "--set",
+        "l=0.3",
+        "--set",
+        "K=50",
+        "--json",
+        "--out",
+        str(tmp_path),
+    )
     data = json.loads(out)
     assert code == 0
     assert data["initial_state"]["x"] == pytest.approx(np.sqrt(2 * 9.81 * 0.3 * (0.088338025 + 0.022245336 / 2) / 50))
@@ -77,17 +93,20 @@ def test_params_file(capsys, tmp_path):
     assert code == 0 and json.loads(out)["coefficients"]["C"]["value"] == pytest.approx(0.65865312)
 
 
-@pytest.mark.parametrize("argv,fragment", [
-    (["derive", "--set", "M=-1"], "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number > 0"),
-    (["derive", "--set", "r=0.3"], "r (sphere radius [m]) = 0.3 is out of range; allowed: 0 <= r < l = 0.2"),
-    (["derive", "--set", "K=nan"], "K (spring stiffness [N/m]) = nan is not finite"),
-    (["derive", "--set", "mass=1"], "unknown parameter 'mass'"),
-    (["derive", "--set", "l"], "is not of the form name=value"),
-    (["energy", "--level", "-1"], "level = -1.0 J is below"),
-    (["energy", "--levels", "a,b"], "--levels 'a,b' is invalid"),
-    (["simulate", "free", "--x0", "0.1", "--on-level", "0"], "give either --x0 or --on-level"),
-    (["derive", "--preset", "nope"], "unknown preset 'nope'"),
-])
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        (["derive", "--set", "M=-1"], "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number > 0"),
+        (["derive", "--set", "r=0.3"], "r (sphere radius [m]) = 0.3 is out of range; allowed: 0 <= r < l = 0.2"),
+        (["derive", "--set", "K=nan"], "K (spring stiffness [N/m]) = nan is not finite"),
+        (["derive", "--set", "mass=1"], "unknown parameter 'mass'"),
+        (["derive", "--set", "l"], "is not of the form name=value"),
+        (["energy", "--level", "-1"], "level = -1.0 J is below"),
+        (["energy", "--levels", "a,b"], "--levels 'a,b' is invalid"),
+        (["simulate", "free", "--x0", "0.1", "--on-level", "0"], "give either --x0 or --on-level"),
+        (["derive", "--preset", "nope"], "unknown preset 'nope'"),
+    ],
+)
 def test_user_errors_one_line_exit_2(capsys, tmp_path, argv, fragment):
     code, out, err = run(capsys, *argv, "--out", str(tmp_path))
     assert code == 2
@@ -104,10 +123,16 @@ def test_malformed_and_missing_toml(capsys, tmp_path):
         assert code == 2 and err.count("\n") == 1 and fragment in err
 
 
-@pytest.mark.parametrize("argv", [
-    ["derive", "--bogus"], ["simulate", "wobble"], ["nosuchcommand"], ["simulate", "free", "--dt", "-1"],
-    ["simulate", "free", "--method", "Euler"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["derive", "--bogus"],
+        ["simulate", "wobble"],
+        ["nosuchcommand"],
+        ["simulate", "free", "--dt", "-1"],
+        ["simulate", "free", "--method", "Euler"],
+    ],
+)
 def test_bad_options_one_line_exit_2(capsys, argv):
     with pytest.raises(SystemExit) as exc:
         main(argv)
@@ -118,8 +143,11 @@ def test_bad_options_one_line_exit_2(capsys, argv):
 
 def test_console_script_no_traceback(tmp_path):
     """The installed entry point, in a real process: one line, exit 2, no traceback."""
-    proc = subprocess.run([sys.executable, "-m", "gantrylab.app.cli", "derive", "--set", "m1=-2",
-                           "--out", str(tmp_path)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gantrylab.app.cli", "derive", "--set", "m1=-2", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.count("\n") == 1
 
@@ -155,8 +183,9 @@ def test_cli_levels(capsys, tmp_path):
 
 def test_sample_cap(capsys, tmp_path):
     one_line_exit_2(capsys, ["simulate", "free", "--t-end", "1e300", "--out", str(tmp_path)], "output samples")
-    one_line_exit_2(capsys, ["simulate", "free", "--dt", "1e-9", "--t-end", "1", "--out", str(tmp_path)],
-                    "output samples")
+    one_line_exit_2(
+        capsys, ["simulate", "free", "--dt", "1e-9", "--t-end", "1", "--out", str(tmp_path)], "output samples"
+    )
 
 
 def test_cli_audit_json(capsys, tmp_path):

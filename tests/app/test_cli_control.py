@@ -15,11 +15,14 @@ def _cli(capsys, *argv):
     return code, out, err
 
 
-@pytest.mark.parametrize("argv,fragment", [
-    (["simulate", "closed-loop", "--gains", "fast"], "unknown gains preset 'fast'"),
-    (["simulate", "closed-loop", "--gains", "nofile.toml"], "does not exist"),
-    (["stability", "--gains", "nofile.toml"], "does not exist"),
-])
+@pytest.mark.parametrize(
+    "argv,fragment",
+    [
+        (["simulate", "closed-loop", "--gains", "fast"], "unknown gains preset 'fast'"),
+        (["simulate", "closed-loop", "--gains", "nofile.toml"], "does not exist"),
+        (["stability", "--gains", "nofile.toml"], "does not exist"),
+    ],
+)
 def test_cli_gain_errors(capsys, tmp_path, argv, fragment):
     code, out, err = _cli(capsys, *argv, "--out", str(tmp_path))
     assert code == 2 and err.count("\n") == 1 and fragment in err
@@ -34,13 +37,16 @@ def test_cli_negative_Ts(capsys):
 
 
 def test_cli_closed_loop_outputs(capsys, tmp_path):
-    code, out, _ = _cli(capsys, "simulate", "closed-loop", "--gains", "tuned", "--distance", "0.3", "--json",
-                        "--out", str(tmp_path))
+    code, out, _ = _cli(
+        capsys, "simulate", "closed-loop", "--gains", "tuned", "--distance", "0.3", "--json", "--out", str(tmp_path)
+    )
     data = json.loads(out)
     assert code == 0 and data["t_end_s"] == pytest.approx(20.0)
     header = (tmp_path / "closed_loop.csv").read_text().splitlines()[0]
-    assert header == ("t [s],theta [rad],theta_dot [rad/s],x [m],x_dot [m/s],energy [J],x_ref [m],"
-                      "x_ref_dot [m/s],theta_ref [rad],theta_ref_dot [rad/s],F [N]")
+    assert header == (
+        "t [s],theta [rad],theta_dot [rad/s],x [m],x_dot [m/s],energy [J],x_ref [m],"
+        "x_ref_dot [m/s],theta_ref [rad],theta_ref_dot [rad/s],F [N]"
+    )
     assert data["metrics"]["path"] == {"d_m": 0.3, "T_s": 10.0, "alpha_1_s": 1.5}
     for stem in ("closed_loop_theta", "closed_loop_x"):
         assert (tmp_path / f"{stem}.png").exists()

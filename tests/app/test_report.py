@@ -15,9 +15,18 @@ from gantrylab.model.modes import normal_modes
 from gantrylab.params import preset
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--enable-logging=stderr", "--v=0"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-logging=stderr",
+    "--v=0",
+]
 
 
 @pytest.fixture(scope="module")
@@ -33,12 +42,12 @@ def test_reproduce_completes_with_every_stage(short_rope):
     assert all(s["ok"] for s in summary["stages"].values())
     assert (out / "report.html").exists() and (out / "report.md").exists()
     assert json.loads((out / "summary.json").read_text())["exit_code"] == 0
-    assert any(line.startswith("[19/19]") for line in lines)          # staged progress lines
+    assert any(line.startswith("[19/19]") for line in lines)  # staged progress lines
     assert "Wrote" in text and "report.html" in text
-    for f in summary["files"]:                                          # the listing is what is on disk
+    for f in summary["files"]:  # the listing is what is on disk
         assert (out / f).exists(), f
     pngs = [f for f in summary["files"] if f.endswith(".png") and "_frame_" not in f]
-    assert pngs and all(f[:-4] + ".svg" in summary["files"] for f in pngs)   # every figure PNG and SVG
+    assert pngs and all(f[:-4] + ".svg" in summary["files"] for f in pngs)  # every figure PNG and SVG
     assert (out / "animation" / "free.gif").exists() and (out / "animation" / "closed_loop.gif").exists()
 
 
@@ -58,13 +67,14 @@ def test_every_figure_has_its_data_beside_it(short_rope):
     assert len(pngs) >= 30
     missing = [f for f in pngs if _csv_of(out, f) is None]
     assert missing == []
-    headers = {"energy/energy_surface.csv": "theta [rad],x [m],U [J]",
-               "energy/energy_contours.csv": "theta [rad],x [m],U [J]",
-               "modes/modal_decomposition.csv": "run,t [s],theta [rad],x [m],xi1 [kg^1/2 m],xi2 [kg^1/2 m]",
-               "stability_paper/eigenvalues.csv": "kind,re [1/s],im [rad/s]",
-               "stability_tuned/long_run.csv": (out / "closed_loop_tuned" / "closed_loop.csv").read_text()
-               .splitlines()[0],
-               "compare/overlay_light_d0.5.csv": "controller,t [s],x [m],theta [rad],F [N]"}
+    headers = {
+        "energy/energy_surface.csv": "theta [rad],x [m],U [J]",
+        "energy/energy_contours.csv": "theta [rad],x [m],U [J]",
+        "modes/modal_decomposition.csv": "run,t [s],theta [rad],x [m],xi1 [kg^1/2 m],xi2 [kg^1/2 m]",
+        "stability_paper/eigenvalues.csv": "kind,re [1/s],im [rad/s]",
+        "stability_tuned/long_run.csv": (out / "closed_loop_tuned" / "closed_loop.csv").read_text().splitlines()[0],
+        "compare/overlay_light_d0.5.csv": "controller,t [s],x [m],theta [rad],F [N]",
+    }
     for rel, header in headers.items():
         assert (out / rel).read_text().splitlines()[0] == header, rel
         assert rel in summary["files"]
@@ -83,7 +93,7 @@ def test_numbers_follow_the_parameters(short_rope):
     got = np.array(summary["findings"]["modes"]["omega_rad_s"])
     np.testing.assert_allclose(got, w_short, rtol=1e-12)
     rel = np.abs(got - w_paper) / w_paper
-    assert rel[0] > 0.15 and rel[1] > 0.005      # pendulum mode -17 %, spring mode -1.3 %
+    assert rel[0] > 0.15 and rel[1] > 0.005  # pendulum mode -17 %, spring mode -1.3 %
     page = (out / "report.html").read_text()
     md = (out / "report.md").read_text()
     for w in w_short:
@@ -149,13 +159,22 @@ def _chromium(tmp_path: Path, page: Path, *extra: str) -> tuple[str, list[str]]:
     """Load a page; return chromium's stderr and the URLs the page (not the browser) requested."""
     profile = tmp_path / f"profile-{page.stem}"
     netlog = tmp_path / f"net-{page.stem}.json"
-    proc = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", f"--log-net-log={netlog}", *extra,
-                           page.resolve().as_uri()], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", f"--log-net-log={netlog}", *extra, page.resolve().as_uri()],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     log = json.loads(netlog.read_text())
     start = log["constants"]["logEventTypes"]["URL_REQUEST_START_JOB"]
-    urls = [e["params"]["url"] for e in log["events"] if e["type"] == start and "url" in e.get("params", {})
-            and e.get("params", {}).get("initiator") != "not an origin"]   # browser-internal requests have none
+    urls = [
+        e["params"]["url"]
+        for e in log["events"]
+        if e["type"] == start
+        and "url" in e.get("params", {})
+        and e.get("params", {}).get("initiator") != "not an origin"
+    ]  # browser-internal requests have none
     return proc.stderr, urls
 
 
@@ -163,14 +182,19 @@ def _console(stderr: str) -> list[str]:
     return [line for line in stderr.splitlines() if ":CONSOLE" in line]
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed: apt-get install -y chromium "
-                                             "(Debian/Ubuntu), then rerun to check the report in a browser")
+@pytest.mark.skipif(
+    CHROMIUM is None,
+    reason="chromium is not installed: apt-get install -y chromium "
+    "(Debian/Ubuntu), then rerun to check the report in a browser",
+)
 def test_report_in_headless_chromium(short_rope, tmp_path):
     _, out, _, _, _ = short_rope
     # the checks catch a bad page: a console error and a network request
     bad = tmp_path / "bad.html"
-    bad.write_text('<!DOCTYPE html><html><body><script>console.error("boom")</script>'
-                   '<img src="http://example.invalid/x.png"></body></html>')
+    bad.write_text(
+        '<!DOCTYPE html><html><body><script>console.error("boom")</script>'
+        '<img src="http://example.invalid/x.png"></body></html>'
+    )
     err, urls = _chromium(tmp_path, bad, "--dump-dom")
     assert any("boom" in line for line in _console(err))
     assert "http://example.invalid/x.png" in urls
@@ -194,8 +218,11 @@ def test_failed_stage_leaves_the_previous_report(tmp_path):
     def broken(ctx, deps):
         raise ValueError("the model exploded")
 
-    stages = (next(s for s in STAGES if s.name == "open loop"), Stage("broken", "broken", broken),
-              Stage("after broken", "x", broken, after=("broken",)))
+    stages = (
+        next(s for s in STAGES if s.name == "open loop"),
+        Stage("broken", "broken", broken),
+        Stage("after broken", "x", broken, after=("broken",)),
+    )
     summary, text = run_reproduce(preset("paper"), out, quiet=True, stages=stages, workers=1)
     assert summary["exit_code"] == 1
     assert summary["failed"]["broken"] == "ValueError: the model exploded"

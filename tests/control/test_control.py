@@ -1,6 +1,5 @@
 """Section 5: the forced crane, the PID object, the paper's law, stability, sampling, tuned gains."""
 
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -74,8 +73,8 @@ def test_anti_windup_bounds_overshoot():
         t, y, u, integ = _pid_loop(pid, plant="integrator", t_end=40.0)
         assert np.all(u <= 0.5 + 1e-12) and np.all(u >= -0.5 - 1e-12)
         res[aw] = (step_metrics(t, y)["Overshoot"], np.max(np.abs(integ)))
-    assert res["none"][0] > 30.0                      # wind-up: a large overshoot
-    assert res["clamp"][0] < 0.5 * res["none"][0]     # anti-windup bounds it
+    assert res["none"][0] > 30.0  # wind-up: a large overshoot
+    assert res["clamp"][0] < 0.5 * res["none"][0]  # anti-windup bounds it
     assert res["back-calculation"][0] < 0.5 * res["none"][0]
     assert res["clamp"][1] < res["none"][1]
 
@@ -127,8 +126,7 @@ def test_sway_reference_is_the_driven_pendulum(forced_model, paper):
     B = paper.m1 + paper.m2 / 2
 
     def lin_rhs(t, y):
-        return [y[1], (-B * paper.l * float(path.acceleration(t)) - paper.b1 * y[1]
-                       - B * paper.g * paper.l * y[0]) / J]
+        return [y[1], (-B * paper.l * float(path.acceleration(t)) - paper.b1 * y[1] - B * paper.g * paper.l * y[0]) / J]
 
     lin = solve_ivp(lin_rhs, (0.0, 20.0), [0.0, 0.0], t_eval=res.t, rtol=1e-12, atol=1e-18).y[0]
     assert np.max(np.abs(res["theta_ref"] - lin)) < 1e-6 * np.max(np.abs(lin))
@@ -183,13 +181,15 @@ def test_gains_file(tmp_path):
     f.write_text("[x]\nkp = 1\nki = 0.5\nkd = 2\n[theta]\nK = 2\nTi = 4\nTd = 0.25\n[loop]\nlimit = 2\nTs = 0.001\n")
     g = load_gains(f)
     assert g.x.kd == 2.0 and g.theta.ki == 0.5 and g.theta.form == "ideal" and g.Ts == 0.001
-    for text, msg in [("[x]\nkp = 1\n", "missing table [theta]"),
-                      ("[x]\nkp = 1\nkq = 2\n[theta]\nkp = 1\n", "unknown key 'kq'"),
-                      ("[x]\nkp = 'a'\n[theta]\nkp = 1\n", "is not a number"),
-                      ("[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nTs = -1\n", "Ts = -1 is invalid"),
-                      ("x = = 1", "is not valid TOML"),
-                      ("info = 5\n[x]\nkp = 1\n[theta]\nkp = 1\n", "info must be a table"),
-                      ("[x]\nkp = 1\nform = 'weird'\n[theta]\nkp = 1\n", "form = 'weird' is unknown")]:
+    for text, msg in [
+        ("[x]\nkp = 1\n", "missing table [theta]"),
+        ("[x]\nkp = 1\nkq = 2\n[theta]\nkp = 1\n", "unknown key 'kq'"),
+        ("[x]\nkp = 'a'\n[theta]\nkp = 1\n", "is not a number"),
+        ("[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nTs = -1\n", "Ts = -1 is invalid"),
+        ("x = = 1", "is not valid TOML"),
+        ("info = 5\n[x]\nkp = 1\n[theta]\nkp = 1\n", "info must be a table"),
+        ("[x]\nkp = 1\nform = 'weird'\n[theta]\nkp = 1\n", "form = 'weird' is unknown"),
+    ]:
         f.write_text(text)
         with pytest.raises(ConfigFileError, match=msg.replace("[", r"\[").replace("]", r"\]")):
             load_gains(f)

@@ -13,8 +13,8 @@ from gantrylab.control import mpc
 from gantrylab.control.base import PiecewiseConstantForce
 from gantrylab.errors import OptionError
 
-POS_TOL = 2e-3                      # arrival band [m]
-SWAY_TOL = math.radians(0.1)        # arrival sway band [rad]
+POS_TOL = 2e-3  # arrival band [m]
+SWAY_TOL = math.radians(0.1)  # arrival sway band [rad]
 TIME_OPTIMAL = {0.2: 1.093, 0.5: 1.578, 1.0: 2.068}  # s, |F| <= 2 N, paper crane (control.optimal)
 
 
@@ -52,9 +52,9 @@ def flat_half(paper_model):
 # ----------------------------------------------------------------------------- the flat output
 def test_flat_output_is_the_swing_free_point_without_pivot_friction(undamped, undamped_model):
     p = undamped
-    J_O = p.m1 * (p.l**2 + 0.4 * p.r**2) + p.m2 * p.l**2 / 3      # inertia about the pivot
-    md = p.m1 * p.l + p.m2 * p.l / 2                                # first moment
-    l_e = J_O / md                                                  # equivalent simple pendulum
+    J_O = p.m1 * (p.l**2 + 0.4 * p.r**2) + p.m2 * p.l**2 / 3  # inertia about the pivot
+    md = p.m1 * p.l + p.m2 * p.l / 2  # first moment
+    l_e = J_O / md  # equivalent simple pendulum
     fo = fl.flat_output(undamped_model)
     np.testing.assert_allclose(fo.lam, [l_e, 0.0, 1.0, 0.0], rtol=1e-12, atol=1e-12)
     z = np.random.default_rng(0).normal(size=(4, 50))
@@ -118,8 +118,14 @@ def test_nonlinear_reference_is_exact_on_the_nonlinear_model(b1):
 def test_feedforward_alone_arrives_exactly_on_the_linear_model(paper_model):
     ctl = fl.make_controller(paper_model, 0.5, 2.0, trajectory="linear", feedback=False)
     fo, T = ctl.trajectory.flat, ctl.move_time
-    sol = solve_ivp(lambda t, z: fo.A @ z + fo.B[:, 0] * ctl.output(t, z, ()), (0.0, T), np.zeros(4),
-                    method="DOP853", rtol=1e-12, atol=1e-14)
+    sol = solve_ivp(
+        lambda t, z: fo.A @ z + fo.B[:, 0] * ctl.output(t, z, ()),
+        (0.0, T),
+        np.zeros(4),
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+    )
     np.testing.assert_allclose(sol.y[:, -1], [0.0, 0.0, 0.5, 0.0], atol=1e-10)
 
 
@@ -138,8 +144,7 @@ def test_nonlinear_feedforward_alone_arrives_exactly_on_the_nonlinear_crane(b1):
 
 
 # ----------------------------------------------------------------------------- closed loop
-@pytest.mark.parametrize("b1,trajectory", [(0.1, "nonlinear"), (0.0, "nonlinear"), (0.1, "linear"),
-                                           (0.0, "linear")])
+@pytest.mark.parametrize("b1,trajectory", [(0.1, "nonlinear"), (0.0, "nonlinear"), (0.1, "linear"), (0.0, "linear")])
 def test_flatness_with_feedback_arrives_on_the_nonlinear_crane(b1, trajectory):
     model = crane_model(CraneParams.preset("paper").replace(b1=b1), "forced")
     ctl = fl.make_controller(model, 0.5, 2.0, trajectory=trajectory)
@@ -238,8 +243,7 @@ def test_mpc_unconstrained_equals_the_discrete_lqr(paper_model):
 
 def test_mpc_force_limit_and_arrival(paper_model, mpc_half):
     t0 = time.perf_counter()
-    res = simulate(paper_model, (0.0, 10.0), paper_model.state(), controller=mpc_half, dt=mpc_half.Ts,
-                   substeps=4)
+    res = simulate(paper_model, (0.0, 10.0), paper_model.state(), controller=mpc_half, dt=mpc_half.Ts, substeps=4)
     wall = time.perf_counter() - t0
     assert np.abs(res["F"]).max() <= 2.0 + 1e-9
     assert mpc_half.max_bound_violation <= 1e-9
@@ -261,8 +265,13 @@ def test_mpc_sway_limit(paper_model):
     assert np.abs(res["F"]).max() <= 2.0 + 1e-9
     # between the samples too: replay the held forces on a fine grid
     F = res["F"][:-1]
-    fine = simulate(paper_model, (0.0, 6.0), paper_model.state(), dt=0.001,
-                    controller=PiecewiseConstantForce(tuple(ctl.Ts * np.arange(1, F.size)), tuple(F)))
+    fine = simulate(
+        paper_model,
+        (0.0, 6.0),
+        paper_model.state(),
+        dt=0.001,
+        controller=PiecewiseConstantForce(tuple(ctl.Ts * np.arange(1, F.size)), tuple(F)),
+    )
     assert np.abs(fine["theta"]).max() <= 1.01 * limit
     assert math.isfinite(move_time(fine, 0.5)) and move_time(fine, 0.5) < 4.0
 
@@ -293,37 +302,43 @@ def test_mpc_tracking_the_flat_reference(paper_model):
 
 
 # ----------------------------------------------------------------------------- errors
-@pytest.mark.parametrize("kwargs,match", [
-    ({"d": 0.0}, r"d = 0.0 is out of range; allowed: a finite number != 0 \[m\]"),
-    ({"d": math.nan}, r"d = nan is invalid"),
-    ({"force_limit": -2.0}, r"force_limit = -2.0 is out of range; allowed: a finite number > 0 \[N\]"),
-    ({"duration": -1.0}, r"duration = -1.0 is out of range; allowed: a finite number > 0 \[s\]"),
-    ({"smoothness": 2}, r"smoothness = 2 is invalid; allowed: an integer 3 <= r <= 8"),
-    ({"trajectory": "cubic"}, r"trajectory = 'cubic' is unknown; allowed: nonlinear, linear"),
-    ({"headroom": 1.0}, r"headroom = 1.0 is out of range; allowed: a number 0 <= headroom < 1"),
-    ({"feedback": "yes"}, r"feedback = 'yes' is invalid; allowed: True or False"),
-    ({"force_limit": None}, r"duration = None needs a force_limit"),
-    ({"Ts": 0.0}, r"Ts = 0.0 is out of range; allowed: a finite number > 0 \[s\]"),
-    ({"duration": 0.3}, r"duration = 0.3 s is too short for an exact nonlinear move"),
-    ({"Q": np.eye(3)}, r"Q must be 4x4"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"d": 0.0}, r"d = 0.0 is out of range; allowed: a finite number != 0 \[m\]"),
+        ({"d": math.nan}, r"d = nan is invalid"),
+        ({"force_limit": -2.0}, r"force_limit = -2.0 is out of range; allowed: a finite number > 0 \[N\]"),
+        ({"duration": -1.0}, r"duration = -1.0 is out of range; allowed: a finite number > 0 \[s\]"),
+        ({"smoothness": 2}, r"smoothness = 2 is invalid; allowed: an integer 3 <= r <= 8"),
+        ({"trajectory": "cubic"}, r"trajectory = 'cubic' is unknown; allowed: nonlinear, linear"),
+        ({"headroom": 1.0}, r"headroom = 1.0 is out of range; allowed: a number 0 <= headroom < 1"),
+        ({"feedback": "yes"}, r"feedback = 'yes' is invalid; allowed: True or False"),
+        ({"force_limit": None}, r"duration = None needs a force_limit"),
+        ({"Ts": 0.0}, r"Ts = 0.0 is out of range; allowed: a finite number > 0 \[s\]"),
+        ({"duration": 0.3}, r"duration = 0.3 s is too short for an exact nonlinear move"),
+        ({"Q": np.eye(3)}, r"Q must be 4x4"),
+    ],
+)
 def test_flatness_option_errors(paper_model, kwargs, match):
     args = {"d": 0.5, **kwargs}
     with pytest.raises(OptionError, match=match):
         fl.make_controller(paper_model, args.pop("d"), **args)
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"Ts": 0.0}, r"Ts = 0.0 is out of range; allowed: a finite number 0 < Ts <= 1 \[s\]"),
-    ({"N": 1}, r"N = 1 is invalid; allowed: an integer 2 <= N <= 400"),
-    ({"sway_limit": 2.0}, r"sway_limit = 2.0 is out of range; allowed: a finite number 0 < sway_limit < pi/2"),
-    ({"solver": "gurobi"}, r"solver = 'gurobi' is unknown; allowed: qpoases, daqp, qrqp"),
-    ({"R": 0.0}, r"R = 0.0 is out of range; allowed: a finite number > 0"),
-    ({"Q": [1.0, 2.0]}, r"Q = \[1.0, 2.0\] is invalid; allowed: 4 non-negative diagonal weights"),
-    ({"reference": "tanh"}, r"reference = 'tanh' is unknown; allowed: None, 'flatness'"),
-    ({"force_limit": 0.0}, r"force_limit = 0.0 is out of range; allowed: a finite number > 0 \[N\] or None"),
-    ({"slack_weight": -1.0}, r"slack_weight = -1.0 is out of range"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"Ts": 0.0}, r"Ts = 0.0 is out of range; allowed: a finite number 0 < Ts <= 1 \[s\]"),
+        ({"N": 1}, r"N = 1 is invalid; allowed: an integer 2 <= N <= 400"),
+        ({"sway_limit": 2.0}, r"sway_limit = 2.0 is out of range; allowed: a finite number 0 < sway_limit < pi/2"),
+        ({"solver": "gurobi"}, r"solver = 'gurobi' is unknown; allowed: qpoases, daqp, qrqp"),
+        ({"R": 0.0}, r"R = 0.0 is out of range; allowed: a finite number > 0"),
+        ({"Q": [1.0, 2.0]}, r"Q = \[1.0, 2.0\] is invalid; allowed: 4 non-negative diagonal weights"),
+        ({"reference": "tanh"}, r"reference = 'tanh' is unknown; allowed: None, 'flatness'"),
+        ({"force_limit": 0.0}, r"force_limit = 0.0 is out of range; allowed: a finite number > 0 \[N\] or None"),
+        ({"slack_weight": -1.0}, r"slack_weight = -1.0 is out of range"),
+    ],
+)
 def test_mpc_option_errors(paper_model, kwargs, match):
     with pytest.raises(OptionError, match=match):
         mpc.make_controller(paper_model, 0.5, **kwargs)

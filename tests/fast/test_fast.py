@@ -105,7 +105,7 @@ def test_a_run_of_fewer_than_four_steps_interpolates_and_matches(t_end, dt, step
     a = simulate_batch(PAPER, "paper", PATH, (0.0, t_end), vary={"l": ls}, dt=dt, trajectories=True)
     assert (a.stats["n_accepted"] == steps).all() and a.success.all()
     for i, l in enumerate(ls):
-        c = simulate_batch(PAPER, "paper", PATH, (0.0, t_end), vary={"l": ls[i:i + 1]}, dt=dt, trajectories=True)
+        c = simulate_batch(PAPER, "paper", PATH, (0.0, t_end), vary={"l": ls[i : i + 1]}, dt=dt, trajectories=True)
         np.testing.assert_array_equal(a.trajectories[i], c.trajectories[0])
         ref = _reference(PAPER.replace(l=l), gains_preset("paper"), PATH, t_end=t_end, dt=dt, rtol=1e-12, atol=1e-14)
         assert np.abs(a.trajectories[i, :8].T - _states(ref)).max() < 1e-12
@@ -121,7 +121,7 @@ def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
     coef = rng.normal(size=(W, NS, 8))
     for nn, deg in ((4, 7), (3, 5)):
         c = coef.copy()
-        c[:, :, deg + 1:] = 0.0
+        c[:, :, deg + 1 :] = 0.0
         nodes = np.sort(rng.uniform(0.0, 1.0, (W, 4)), axis=1) + 2.0
         val = lambda j, t, c=c: np.polynomial.polynomial.polyval(t, c[j].T)  # noqa: E731
         der = lambda j, t, c=c: np.polynomial.polynomial.polyval(t, np.polynomial.polynomial.polyder(c[j].T))  # noqa: E731
@@ -129,8 +129,8 @@ def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
         for j in range(W):  # lane j's values side by side
             for a in range(4):
                 NT[4 * j + a] = nodes[j, a]
-                NY[(4 * j + a) * NS:(4 * j + a + 1) * NS] = val(j, nodes[j, a])
-                NF[(4 * j + a) * NS:(4 * j + a + 1) * NS] = der(j, nodes[j, a])
+                NY[(4 * j + a) * NS : (4 * j + a + 1) * NS] = val(j, nodes[j, a])
+                NF[(4 * j + a) * NS : (4 * j + a + 1) * NS] = der(j, nodes[j, a])
         ZN, CF, RD = np.zeros(4 * W), np.zeros(8 * NS * W), np.zeros(16)
         ZN4, CF4 = np.zeros(4 * W), np.zeros(8 * NS * W)
         YG = np.zeros(W * k.GCAP * NS)
@@ -141,7 +141,7 @@ def test_the_interpolant_reproduces_a_polynomial_of_degree_7():
             t = np.linspace(nodes[j, 4 - nn], nodes[j, 3], 9)
             for zn, cf in ((ZN, CF),) + (((ZN4, CF4),) if nn == 4 else ()):
                 k._herm_pts_w16(j, t.size, 0, t, 0, zn, cf, YG)
-                got = YG[j * k.GCAP * NS:(j * k.GCAP + t.size) * NS].reshape(t.size, NS)
+                got = YG[j * k.GCAP * NS : (j * k.GCAP + t.size) * NS].reshape(t.size, NS)
                 np.testing.assert_allclose(got, val(j, t).T, rtol=1e-9, atol=1e-9)
         if nn == 4:  # no contraction in either: the same bits
             np.testing.assert_array_equal(CF4, CF)
@@ -155,8 +155,9 @@ def test_fine_grid_in_a_batch_is_bit_identical_to_one_lane():
     a = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"M": ms}, dt=2e-4, trajectories=True, decimate=3)
     assert a.trajectories.shape == (3, 10, 16667)
     for i in range(3):
-        c = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"M": ms[i:i + 1]}, dt=2e-4, trajectories=True,
-                           decimate=3)
+        c = simulate_batch(
+            PAPER, "paper", PATH, (0.0, 10.0), vary={"M": ms[i : i + 1]}, dt=2e-4, trajectories=True, decimate=3
+        )
         np.testing.assert_array_equal(a.trajectories[i], c.trajectories[0])
         for k in a.metrics:
             assert a.metrics[k][i] == c.metrics[k][0] or (np.isnan(a.metrics[k][i]) and np.isnan(c.metrics[k][0]))
@@ -170,12 +171,14 @@ def test_a_batch_on_many_paths_gives_the_one_lane_bits():
     vary = {"l": rng.uniform(0.15, 0.3, n), "path.d": rng.uniform(0.2, 0.5, n), "path.alpha": rng.uniform(1.5, 3.0, n)}
     many = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary=vary, threads=1, trajectories=True)
     for i in (0, 7, 17):
-        one = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={k: v[i:i + 1] for k, v in vary.items()},
-                             trajectories=True)
+        one = simulate_batch(
+            PAPER, "paper", PATH, (0.0, 10.0), vary={k: v[i : i + 1] for k, v in vary.items()}, trajectories=True
+        )
         np.testing.assert_array_equal(many.trajectories[i], one.trajectories[0])
         for k in many.metrics:
-            assert many.metrics[k][i] == one.metrics[k][0] or (np.isnan(many.metrics[k][i])
-                                                                and np.isnan(one.metrics[k][0]))
+            assert many.metrics[k][i] == one.metrics[k][0] or (
+                np.isnan(many.metrics[k][i]) and np.isnan(one.metrics[k][0])
+            )
 
 
 def test_a_limit_never_reached_gives_the_bits_of_no_limit():
@@ -185,8 +188,9 @@ def test_a_limit_never_reached_gives_the_bits_of_no_limit():
     free = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls}, threads=1, trajectories=True)
     lims = np.full(17, np.inf)
     lims[0] = 1e3
-    mixed = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": lims}, threads=1,
-                           trajectories=True)
+    mixed = simulate_batch(
+        PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": lims}, threads=1, trajectories=True
+    )
     assert free.metrics["max_force_N"].max() < 10.0
     np.testing.assert_array_equal(free.trajectories, mixed.trajectories)
     for k in free.metrics:
@@ -208,8 +212,7 @@ def test_force_limit_and_spring_and_gains_vary():
 def test_sampled_law_matches_simulate():
     """A sampled law (Ts = 10 ms, zero-order hold) runs the fixed-step RK4 kernel."""
     gains = gains_preset("tuned").replace(Ts=0.01)
-    res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), vary={"m1": [0.08, 0.1]}, trajectories=True,
-                         substeps=2)
+    res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), vary={"m1": [0.08, 0.1]}, trajectories=True, substeps=2)
     assert res.stats["method"].startswith("RK4")
     for i, m1 in enumerate((0.08, 0.1)):
         ref = _reference(PAPER.replace(m1=m1), gains, PATH, substeps=2)
@@ -217,8 +220,15 @@ def test_sampled_law_matches_simulate():
 
 
 def test_initial_state_and_path_vary():
-    res = simulate_batch(PAPER, "tuned", PATH, (0.0, 10.0), vary={"z0.theta": [0.0, 0.05], "path.d": [0.2, 0.4]},
-                         trajectories=True, decimate=10)
+    res = simulate_batch(
+        PAPER,
+        "tuned",
+        PATH,
+        (0.0, 10.0),
+        vary={"z0.theta": [0.0, 0.05], "path.d": [0.2, 0.4]},
+        trajectories=True,
+        decimate=10,
+    )
     assert res.t.shape == (101,)
     assert res.trajectories.shape == (2, 10, 101)
     assert res.signal("theta")[1, 0] == 0.05
@@ -239,8 +249,26 @@ def test_generated_rhs_agrees_with_the_model():
     T = rng.uniform(0, 10, W)
     Y = rng.normal(0, 0.3, (8, W))
     P = m.p[None, :].copy()
-    G = np.array([[gains.x.kp, gains.x.ki, gains.x.kd, gains.theta.kp, gains.theta.ki, gains.theta.kd,
-                   np.inf, 1, 1, 1, 1, PATH.d, PATH.T, PATH.alpha]])
+    G = np.array(
+        [
+            [
+                gains.x.kp,
+                gains.x.ki,
+                gains.x.kd,
+                gains.theta.kp,
+                gains.theta.ki,
+                gains.theta.kd,
+                np.inf,
+                1,
+                1,
+                1,
+                1,
+                PATH.d,
+                PATH.T,
+                PATH.alpha,
+            ]
+        ]
+    )
     C = np.empty(k.NC * W)
     for j in range(W):  # flat lane arrays: row i of lane j at i * W + j
         k.prep1_w16(P, G, 0, C, j)
@@ -256,8 +284,9 @@ def test_generated_rhs_agrees_with_the_model():
 def test_failures_raise_or_give_nan():
     with pytest.raises(SimulationError, match="run 0 of 2 failed: too many steps"):
         simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20)
-    res = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20, on_failure="nan",
-                         trajectories=True)
+    res = simulate_batch(
+        PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2, 0.3]}, max_steps=20, on_failure="nan", trajectories=True
+    )
     assert (res.status == 4).all() and np.isnan(res.metrics["max_force_N"]).all()
     # the trajectories hold the points the runs reached, NaN after
     reached = np.isfinite(res.trajectories[:, 0, :])
@@ -265,8 +294,9 @@ def test_failures_raise_or_give_nan():
     for row in reached:
         k = row.argmin()
         assert 0 < k < row.size and row[:k].all() and not row[k:].any()
-    one = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2]}, max_steps=20, on_failure="nan",
-                         trajectories=True)
+    one = simulate_batch(
+        PAPER, "paper", PATH, (0.0, 10.0), vary={"l": [0.2]}, max_steps=20, on_failure="nan", trajectories=True
+    )
     np.testing.assert_array_equal(one.trajectories[0], res.trajectories[0])
 
 
@@ -274,8 +304,9 @@ def test_sampled_law_that_diverges_gives_nan_after_it_stops():
     """RK4 with a sampled law that blows up (Ts = 50 ms, kd = 2000): status 3, its points up to then, NaN after."""
     g = gains_preset("paper").replace(Ts=0.05)
     g = g.replace(x=g.x.replace(kd=2000.0))
-    res = simulate_batch(PAPER, g, PATH, (0.0, 10.0), vary={"l": [0.2, 0.25]}, dt=0.05, trajectories=True,
-                         on_failure="nan")
+    res = simulate_batch(
+        PAPER, g, PATH, (0.0, 10.0), vary={"l": [0.2, 0.25]}, dt=0.05, trajectories=True, on_failure="nan"
+    )
     assert (res.status == 3).all() and np.isnan(res.metrics["max_force_N"]).all()
     reached = np.isfinite(res.trajectories[:, 0, :])
     for row in reached:
@@ -283,19 +314,25 @@ def test_sampled_law_that_diverges_gives_nan_after_it_stops():
         assert 0 < k < row.size and row[:k].all() and not row[k:].any()
 
 
-@pytest.mark.parametrize("kwargs, exc, message", [
-    ({"vary": {"q": [1.0]}}, OptionError, "vary key 'q' is unknown; allowed: M, m1"),
-    ({"vary": {"l": [0.2, 0.3], "m1": [0.1, 0.1, 0.1]}}, OptionError, "different lengths"),
-    ({"vary": {"l": [0.2, -0.3]}}, ParameterError, r"l \(pendulum length.*\) = -0.3 \(run 1\) is out of range"),
-    ({"vary": {"r": [0.5]}}, ParameterError, "r < l"),
-    ({"vary": {"path.T": [0.0]}}, OptionError,
-     r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number > 0"),
-    ({"rtol": -1.0}, OptionError, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
-    ({"config": "free"}, OptionError, "config = 'free' is unknown; allowed: forced, full"),
-    ({"decimate": 0}, OptionError, "decimate = 0 is invalid; allowed: an integer >= 1"),
-    ({"on_failure": "skip"}, OptionError, "on_failure = 'skip' is unknown"),
-    ({"z0": [0.0, 0.0]}, OptionError, "z0 = .* is invalid; allowed: 4 finite values"),
-])
+@pytest.mark.parametrize(
+    "kwargs, exc, message",
+    [
+        ({"vary": {"q": [1.0]}}, OptionError, "vary key 'q' is unknown; allowed: M, m1"),
+        ({"vary": {"l": [0.2, 0.3], "m1": [0.1, 0.1, 0.1]}}, OptionError, "different lengths"),
+        ({"vary": {"l": [0.2, -0.3]}}, ParameterError, r"l \(pendulum length.*\) = -0.3 \(run 1\) is out of range"),
+        ({"vary": {"r": [0.5]}}, ParameterError, "r < l"),
+        (
+            {"vary": {"path.T": [0.0]}},
+            OptionError,
+            r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number > 0",
+        ),
+        ({"rtol": -1.0}, OptionError, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
+        ({"config": "free"}, OptionError, "config = 'free' is unknown; allowed: forced, full"),
+        ({"decimate": 0}, OptionError, "decimate = 0 is invalid; allowed: an integer >= 1"),
+        ({"on_failure": "skip"}, OptionError, "on_failure = 'skip' is unknown"),
+        ({"z0": [0.0, 0.0]}, OptionError, "z0 = .* is invalid; allowed: 4 finite values"),
+    ],
+)
 def test_bad_inputs(kwargs, exc, message):
     with pytest.raises(exc, match=message):
         simulate_batch(PAPER, "paper", PATH, (0.0, 1.0), **kwargs)
@@ -337,8 +374,15 @@ def test_cli_closed_loop_engine_fast(tmp_path):
     a = np.loadtxt(tmp_path / "f" / "closed_loop.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(tmp_path / "s" / "closed_loop.csv", delimiter=",", skiprows=1)
     model = crane_model(PAPER, "forced")
-    ref = simulate(model, (0.0, 14.0), model.state(), controller=TwoLoopPID(model, gains_preset("paper"), PATH),
-                   dt=0.01, rtol=1e-13, atol=1e-15)
+    ref = simulate(
+        model,
+        (0.0, 14.0),
+        model.state(),
+        controller=TwoLoopPID(model, gains_preset("paper"), PATH),
+        dt=0.01,
+        rtol=1e-13,
+        atol=1e-15,
+    )
     cols = ["t"] + list(CLOSED_LOOP_COLUMNS)
     r = np.column_stack([ref[c] for c in cols])
     assert a.shape == b.shape == r.shape
@@ -350,11 +394,19 @@ def test_cli_closed_loop_engine_fast(tmp_path):
 def test_progress_is_reported_per_chunk(capsys):
     """A callable gets (done, total) after every chunk; True prints one line per chunk to stderr."""
     calls = []
-    simulate_batch(PAPER, "tuned", PATH, (0.0, 2.0), vary={"l": np.linspace(0.15, 0.3, 40)}, chunk_size=16,
-                   progress=lambda done, total: calls.append((done, total)))
+    simulate_batch(
+        PAPER,
+        "tuned",
+        PATH,
+        (0.0, 2.0),
+        vary={"l": np.linspace(0.15, 0.3, 40)},
+        chunk_size=16,
+        progress=lambda done, total: calls.append((done, total)),
+    )
     assert calls == [(16, 40), (32, 40), (40, 40)]
-    simulate_batch(PAPER, "tuned", PATH, (0.0, 2.0), vary={"l": np.linspace(0.15, 0.3, 40)}, chunk_size=16,
-                   progress=True)
+    simulate_batch(
+        PAPER, "tuned", PATH, (0.0, 2.0), vary={"l": np.linspace(0.15, 0.3, 40)}, chunk_size=16, progress=True
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and err[-1].startswith("simulate_batch: 40/40 runs (100 %)")
 
@@ -364,8 +416,11 @@ def test_back_calculation_tracking_time_as_the_pid():
     from gantrylab.control.pid import PID
 
     g = gains_preset("tuned")
-    gains = g.replace(limit=0.3, x=g.x.replace(anti_windup="back-calculation"),
-                      theta=PID(kp=0.0, ki=0.05, kd=-2.5, anti_windup="back-calculation"))
+    gains = g.replace(
+        limit=0.3,
+        x=g.x.replace(anti_windup="back-calculation"),
+        theta=PID(kp=0.0, ki=0.05, kd=-2.5, anti_windup="back-calculation"),
+    )
     res = simulate_batch(PAPER, gains, PATH, (0.0, 10.0), n=1, trajectories=True)
     ref = _reference(PAPER, gains, PATH)
     assert res.metrics["max_force_N"][0] == pytest.approx(0.3)

@@ -38,15 +38,22 @@ def test_generated_equal_symbolic(paper, config):
         sub.update(zip(ps["qd"], qd))
         sub.update(zip(s.inputs, u))
         for name, expr in exprs.items():
-            exact = np.array(sp.N(sp.Matrix([expr]) if not isinstance(expr, sp.MatrixBase) else expr, 30)
-                             .xreplace({k: sp.Float(v, 30) for k, v in sub.items()}).evalf(30),
-                             dtype=float)
+            exact = np.array(
+                sp.N(sp.Matrix([expr]) if not isinstance(expr, sp.MatrixBase) else expr, 30)
+                .xreplace({k: sp.Float(v, 30) for k, v in sub.items()})
+                .evalf(30),
+                dtype=float,
+            )
             fn = model.functions.all()[name]
             args = {"q": q, "qd": qd, "u": u[: model.n_inputs], "p": model.p}
             got = np.asarray(fn(*[args[a] for a in fn.argument_order]), dtype=float)
-            np.testing.assert_allclose(got.reshape(exact.squeeze().shape) if got.size == exact.size else got,
-                                       exact.squeeze() if exact.size > 1 else exact.item(),
-                                       rtol=1e-12, atol=1e-15, err_msg=name)
+            np.testing.assert_allclose(
+                got.reshape(exact.squeeze().shape) if got.size == exact.size else got,
+                exact.squeeze() if exact.size > 1 else exact.item(),
+                rtol=1e-12,
+                atol=1e-15,
+                err_msg=name,
+            )
 
 
 def test_argument_order_documented(free_model, forced_model):
@@ -190,16 +197,30 @@ def test_all_generated_functions_equal_symbolic_at_random_parameters(config):
     q, qd = sp.Matrix(ps["q"]), sp.Matrix(ps["qd"])
     Mm, f = s.to_plain(s.mass_matrix), s.to_plain(s.forcing)
     u = sp.Matrix(s.inputs) if s.inputs else None
-    exprs = {"mass_matrix": Mm, "forcing": f, "kinetic_energy": s.to_plain(s.T),
-             "potential_energy": s.to_plain(s.U), "dforcing_dq": f.jacobian(q), "dforcing_dqd": f.jacobian(qd),
-             "dmass_dq": Mm.reshape(4, 1).jacobian(q)}
+    exprs = {
+        "mass_matrix": Mm,
+        "forcing": f,
+        "kinetic_energy": s.to_plain(s.T),
+        "potential_energy": s.to_plain(s.U),
+        "dforcing_dq": f.jacobian(q),
+        "dforcing_dqd": f.jacobian(qd),
+        "dmass_dq": Mm.reshape(4, 1).jacobian(q),
+    }
     if u is not None:
         exprs["dforcing_du"] = f.jacobian(u)
     for _ in range(8):
         l = rng.uniform(0.05, 2)
-        p = CraneParams(M=rng.uniform(0.1, 5), m1=rng.uniform(0.01, 2), m2=rng.uniform(0, 1), l=l,
-                        r=rng.uniform(0, 0.9) * l, g=rng.uniform(1, 20), K=rng.uniform(0, 100),
-                        b1=rng.uniform(0, 1), b2=rng.uniform(0, 1))
+        p = CraneParams(
+            M=rng.uniform(0.1, 5),
+            m1=rng.uniform(0.01, 2),
+            m2=rng.uniform(0, 1),
+            l=l,
+            r=rng.uniform(0, 0.9) * l,
+            g=rng.uniform(1, 20),
+            K=rng.uniform(0, 100),
+            b1=rng.uniform(0, 1),
+            b2=rng.uniform(0, 1),
+        )
         m = crane_model(p, config)
         qv, qdv = rng.uniform(-3, 3, 2), rng.uniform(-3, 3, 2)
         uv = rng.uniform(-2, 2, m.n_inputs)
@@ -209,9 +230,12 @@ def test_all_generated_functions_equal_symbolic_at_random_parameters(config):
         sub.update({a: sp.Float(b, 30) for a, b in zip(s.inputs, uv)})
         args = {"q": qv, "qd": qdv, "u": uv, "p": m.p}
         for name, e in exprs.items():
-            exact = np.array(sp.Matrix([e]).xreplace(sub).evalf(30) if not isinstance(e, sp.MatrixBase)
-                             else e.xreplace(sub).evalf(30), dtype=float).squeeze()
+            exact = np.array(
+                sp.Matrix([e]).xreplace(sub).evalf(30)
+                if not isinstance(e, sp.MatrixBase)
+                else e.xreplace(sub).evalf(30),
+                dtype=float,
+            ).squeeze()
             fn = m.functions.all()[name]
             got = np.asarray(fn(*[args[a] for a in fn.argument_order]), dtype=float).reshape(exact.shape)
-            np.testing.assert_allclose(got, exact, rtol=1e-12, atol=1e-14 * (1 + np.abs(exact).max()),
-                                       err_msg=name)
+            np.testing.assert_allclose(got, exact, rtol=1e-12, atol=1e-14 * (1 + np.abs(exact).max()), err_msg=name)

@@ -38,8 +38,9 @@ def test_surface(free_model):
     s = potential_surface(free_model)
     assert s.U.shape == (201, 241)
     assert s.theta[0] == -math.pi and s.x[-1] == 0.1
-    assert s.minimum == pytest.approx(-free_model.params.g * free_model.params.l
-                                      * (free_model.params.m1 + free_model.params.m2 / 2), rel=1e-12)
+    assert s.minimum == pytest.approx(
+        -free_model.params.g * free_model.params.l * (free_model.params.m1 + free_model.params.m2 / 2), rel=1e-12
+    )
     # the level-0 contour is closed: U > 0 on the whole boundary of the grid
     border = np.concatenate([s.U[0], s.U[-1], s.U[:, 0], s.U[:, -1]])
     assert border.min() > 0

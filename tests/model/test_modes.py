@@ -24,8 +24,17 @@ s = SYMBOLS
 def random_params(rng, n=20):
     for _ in range(n):
         l = rng.uniform(0.05, 3.0)
-        yield CraneParams(M=rng.uniform(0.05, 5), m1=rng.uniform(0.01, 3), m2=rng.uniform(0, 2), l=l,
-                          r=rng.uniform(0, 0.9) * l, g=9.81, K=rng.uniform(0.1, 500), b1=0.0, b2=0.0)
+        yield CraneParams(
+            M=rng.uniform(0.05, 5),
+            m1=rng.uniform(0.01, 3),
+            m2=rng.uniform(0, 2),
+            l=l,
+            r=rng.uniform(0, 0.9) * l,
+            g=9.81,
+            K=rng.uniform(0.1, 500),
+            b1=0.0,
+            b2=0.0,
+        )
 
 
 def test_matrices_from_the_model():
@@ -49,8 +58,11 @@ def test_orthonormality_and_closed_forms(paper):
         m = normal_modes(p)
         e1, e2 = m.orthogonality_errors()
         closed = closed_form_omega(p)
-        worst = [max(worst[0], e1), max(worst[1], e2 / np.max(m.omega**2)),
-                 max(worst[2], np.max(np.abs(closed - m.omega) / m.omega))]
+        worst = [
+            max(worst[0], e1),
+            max(worst[1], e2 / np.max(m.omega**2)),
+            max(worst[2], np.max(np.abs(closed - m.omega) / m.omega)),
+        ]
         assert np.all(np.diff(m.omega) > 0)
     assert worst[0] < 1e-12 and worst[1] < 1e-12 and worst[2] < 1e-12
 
@@ -155,8 +167,7 @@ def test_mode_errors(paper, free_model):
     with pytest.raises(OptionError, match="mode = 2 is invalid"):
         mode_initial_state(free_model, normal_modes(paper), 2, 1e-3)
     with pytest.raises(OptionError, match="too few oscillations"):
-        measure_frequencies(normal_modes(paper),
-                            simulate(free_model, (0.0, 0.2), free_model.state(x=1e-4), dt=1e-3))
+        measure_frequencies(normal_modes(paper), simulate(free_model, (0.0, 0.2), free_model.state(x=1e-4), dt=1e-3))
 
 
 def test_no_spring_gives_zero_frequency(paper):

@@ -75,8 +75,7 @@ def test_mass_matrix_symmetric_and_pd_symbolically():
 pos = st.floats(min_value=1e-3, max_value=1e3, allow_nan=False)
 
 
-@given(M=pos, m1=pos, m2=st.floats(0, 1e3), l=st.floats(1e-2, 1e2), rfrac=st.floats(0, 0.99),
-       th=st.floats(-10, 10))
+@given(M=pos, m1=pos, m2=st.floats(0, 1e3), l=st.floats(1e-2, 1e2), rfrac=st.floats(0, 0.99), th=st.floats(-10, 10))
 def test_mass_matrix_spd_property(free_model, M, m1, m2, l, rfrac, th):
     from gantrylab import CraneParams, crane_model
 
@@ -120,8 +119,24 @@ def test_printed_match():
 
 def test_latex_of_every_equation(paper):
     tex = derive(paper, "forced").latex()
-    for key in ["T1", "T2", "T3", "T4", "T5", "U2", "L", "EL_theta", "EL_x", "M", "f", "A", "B", "C",
-                "numeric_theta", "numeric_x"]:
+    for key in [
+        "T1",
+        "T2",
+        "T3",
+        "T4",
+        "T5",
+        "U2",
+        "L",
+        "EL_theta",
+        "EL_x",
+        "M",
+        "f",
+        "A",
+        "B",
+        "C",
+        "numeric_theta",
+        "numeric_x",
+    ]:
         assert tex[key], key
     assert r"\ddot{\theta}" in tex["EL_theta"] and r"b_{1} \dot{\theta}" in tex["EL_theta"]
 
@@ -131,8 +146,13 @@ def test_equations_form():
     th_dd, x_dd = s.accelerations
     # M q'' - (f - Q) = Q: with q'' -> 0 and q' -> 0 the theta equation is the gravity torque only
     lhs = s.equations[0].lhs
-    assert sp.simplify(lhs.subs({th_dd: 0, x_dd: 0}) - SYMBOLS["g"] * SYMBOLS["l"]
-                       * (SYMBOLS["m1"] + SYMBOLS["m2"] / 2) * sp.sin(theta)) == 0
+    assert (
+        sp.simplify(
+            lhs.subs({th_dd: 0, x_dd: 0})
+            - SYMBOLS["g"] * SYMBOLS["l"] * (SYMBOLS["m1"] + SYMBOLS["m2"] / 2) * sp.sin(theta)
+        )
+        == 0
+    )
 
 
 def test_machinery_extends_to_hoisting():
@@ -150,11 +170,17 @@ def test_machinery_extends_to_hoisting():
     s = SYMBOLS
     cart, rod, sphere = crane_bodies(L)
     hoist = LagrangianSystem(
-        name="crane[hoist]", coordinates=(theta, x, L),
-        kinetic={"cart": cart.translational_energy(), "rod": rod.translational_energy() + rod.rotational_energy(),
-                 "sphere": sphere.translational_energy() + sphere.rotational_energy()},
+        name="crane[hoist]",
+        coordinates=(theta, x, L),
+        kinetic={
+            "cart": cart.translational_energy(),
+            "rod": rod.translational_energy() + rod.rotational_energy(),
+            "sphere": sphere.translational_energy() + sphere.rotational_energy(),
+        },
         potential={"gravity": rod.height_energy(s["g"]) + sphere.height_energy(s["g"])},
-        forces={}, parameters=tuple(SYMBOLS.values()))
+        forces={},
+        parameters=tuple(SYMBOLS.values()),
+    )
     Mm = hoist.mass_matrix
     assert Mm.shape == (3, 3) and sp.simplify(Mm - Mm.T) == sp.zeros(3, 3)
     assert hoist.power_balance == 0

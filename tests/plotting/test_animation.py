@@ -14,8 +14,13 @@ def test_animate_csv(tmp_path):
 
     t = np.linspace(0.0, 2.0, 201)
     csv = tmp_path / "run.csv"
-    np.savetxt(csv, np.column_stack([t, 0.1 * np.sin(7 * t), 0.05 * t, 0.06 * t]), delimiter=",",
-               header="t [s],theta [rad],x [m],x_ref [m]", comments="")
+    np.savetxt(
+        csv,
+        np.column_stack([t, 0.1 * np.sin(7 * t), 0.05 * t, 0.06 * t]),
+        delimiter=",",
+        header="t [s],theta [rad],x [m],x_ref [m]",
+        comments="",
+    )
     files = animate_csv(csv, preset("paper"), fps=10, mp4=False)
     assert files == [tmp_path / "run.gif"]
     with Image.open(files[0]) as im:

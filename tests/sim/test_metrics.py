@@ -27,10 +27,16 @@ def test_goes_back_catches_a_retreat_during_the_move():
 
     t = np.linspace(0, 20, 2001)
     path = TanhPath()
-    x = path.position(t) - 0.08 * np.exp(-((t - 8.0) / 0.3) ** 2)  # backs up 8 cm after arriving, then returns
+    x = path.position(t) - 0.08 * np.exp(-(((t - 8.0) / 0.3) ** 2))  # backs up 8 cm after arriving, then returns
     sig = {"theta": 0 * t, "theta_dot": 0 * t, "x": x, "x_dot": np.gradient(x, t), "F": 0 * t}
-    res = SimResult(t=t, signals=sig, units={k: "" for k in sig}, state_names=("theta", "theta_dot", "x", "x_dot"),
-                    success=True, message="")
+    res = SimResult(
+        t=t,
+        signals=sig,
+        units={k: "" for k in sig},
+        state_names=("theta", "theta_dot", "x", "x_dot"),
+        success=True,
+        message="",
+    )
     assert run_metrics(res, path)["goes_back_m"] > 0.05
 
 
@@ -43,16 +49,16 @@ def test_move_time_needs_to_stay_in_the_band():
     t, x, th = _signals()
     x[t < 2.0] = 0.0
     assert arrival_time(t, x, th, 0.5) == pytest.approx(2.0)
-    x[(t > 4.0) & (t < 4.5)] = 0.5 + 2.5e-3                 # enters, leaves again, comes back
+    x[(t > 4.0) & (t < 4.5)] = 0.5 + 2.5e-3  # enters, leaves again, comes back
     assert arrival_time(t, x, th, 0.5) == pytest.approx(4.5)
-    x[(t > 6.0) & (t < 6.2)] = 0.5 - 1.9e-3                 # just inside the band
+    x[(t > 6.0) & (t < 6.2)] = 0.5 - 1.9e-3  # just inside the band
     assert arrival_time(t, x, th, 0.5) == pytest.approx(4.5)
-    th[(t > 7.0) & (t < 7.5)] = math.radians(0.1)           # |theta| < 0.1 deg is strict
+    th[(t > 7.0) & (t < 7.5)] = math.radians(0.1)  # |theta| < 0.1 deg is strict
     assert arrival_time(t, x, th, 0.5) == pytest.approx(7.5)
-    th[-1] = math.radians(0.2)                               # out at the last sample: not arrived
+    th[-1] = math.radians(0.2)  # out at the last sample: not arrived
     assert arrival_time(t, x, th, 0.5) == math.inf
     t, x, th = _signals()
-    assert arrival_time(t, x, th, 0.5) == 0.0               # inside from the start
+    assert arrival_time(t, x, th, 0.5) == 0.0  # inside from the start
 
 
 def test_move_metrics_on_a_hand_built_move():

@@ -46,8 +46,7 @@ def test_repeated_runs_bit_identical(free_model):
 def test_solvers_agree(free_model, free_run):
     radau = simulate(free_model, (0.0, 10.0), free_model.state(x=PAPER_X0), method="Radau")
     assert np.max(np.abs(radau.states - free_run.states)) < 1e-7
-    lsoda = simulate(free_model, (0.0, 10.0), free_model.state(x=PAPER_X0), method="LSODA",
-                     rtol=1e-11, atol=1e-13)
+    lsoda = simulate(free_model, (0.0, 10.0), free_model.state(x=PAPER_X0), method="LSODA", rtol=1e-11, atol=1e-13)
     assert np.max(np.abs(lsoda.states - free_run.states)) < 1e-6
 
 
@@ -64,8 +63,14 @@ def test_open_loop_force_work_balance(forced_model, paper):
     """E(T) - E(0) = int F x' dt - int (b1 theta'^2 + b2 x'^2) dt."""
     from scipy.integrate import trapezoid
 
-    res = simulate(forced_model, (0.0, 6.0), forced_model.state(),
-                   controller=lambda t, z: 0.1 if t < 2.0 else 0.0, breakpoints=[2.0], dt=1e-4)
+    res = simulate(
+        forced_model,
+        (0.0, 6.0),
+        forced_model.state(),
+        controller=lambda t, z: 0.1 if t < 2.0 else 0.0,
+        breakpoints=[2.0],
+        dt=1e-4,
+    )
     work = trapezoid(res["F"] * res["x_dot"], res.t)
     loss = trapezoid(paper.b1 * res["theta_dot"] ** 2 + paper.b2 * res["x_dot"] ** 2, res.t)
     assert abs(res["energy"][-1] - res["energy"][0] - (work - loss)) < 1e-6
@@ -102,12 +107,15 @@ def test_divergence_raises(forced_model):
         simulate(forced_model, (0.0, 1.0), forced_model.state(), controller=lambda t, z: 1e300 * (1 + z[3]))
 
 
-@pytest.mark.parametrize("kwargs,msg", [
-    ({"method": "Euler"}, "method = 'Euler' is unknown; allowed: DOP853"),
-    ({"rtol": -1.0}, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
-    ({"atol": float("nan")}, "atol = nan is invalid"),
-    ({"dt": 0.0}, "dt = 0.0 is invalid"),
-])
+@pytest.mark.parametrize(
+    "kwargs,msg",
+    [
+        ({"method": "Euler"}, "method = 'Euler' is unknown; allowed: DOP853"),
+        ({"rtol": -1.0}, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
+        ({"atol": float("nan")}, "atol = nan is invalid"),
+        ({"dt": 0.0}, "dt = 0.0 is invalid"),
+    ],
+)
 def test_bad_options(free_model, kwargs, msg):
     with pytest.raises(OptionError, match=msg.replace("(", r"\(").replace(")", r"\)")):
         simulate(free_model, (0.0, 1.0), free_model.state(), **kwargs)

@@ -35,7 +35,7 @@ def test_standard_scenario_set(paper):
             assert [x.variant for x in group] == ["nominal", "l x0.8", "l x1.2", "m1 x0.5", "m1 x1.5"]
             nominal = group[0].nominal
             assert nominal == (paper if crane == "paper" else CraneParams.preset("light"))
-            assert all(x.nominal == nominal for x in group)            # designed on the nominal crane
+            assert all(x.nominal == nominal for x in group)  # designed on the nominal crane
             assert group[0].plant == nominal
             for x in group[1:]:
                 changed = {k for k, v in x.plant.as_dict().items() if v != nominal.as_dict()[k]}
@@ -67,7 +67,7 @@ def test_rigid_bang_bang_and_its_shaped_versions_move_the_rigid_body_rest_to_res
         assert max(abs(v) for v in f.values) <= 1.8 + 1e-12 and f.values[-1] == 0.0
         T = f.switch_times[-1]
         x = v = 0.0
-        for a, b, F in f.pieces(0.0, T):                      # exact piecewise solution of m v' = F - c v
+        for a, b, F in f.pieces(0.0, T):  # exact piecewise solution of m v' = F - c v
             tau, vinf = body.mass / body.friction, F / body.friction
             e = math.exp(-(b - a) / tau)
             x += vinf * (b - a) + (v - vinf) * tau * (1 - e)
@@ -112,12 +112,14 @@ def test_every_controller_sees_the_force_limit(light, paper_cmp):
 
 def test_time_optimal_is_the_fastest_on_the_nominal_scenarios(light, paper_cmp):
     _, summary, _ = light
-    for rows in (_rows(summary, plant="nominal", status="ok"),
-                 [r for r in paper_cmp.rows() if r["plant"] == "nominal" and r["status"] == "ok"]):
+    for rows in (
+        _rows(summary, plant="nominal", status="ok"),
+        [r for r in paper_cmp.rows() if r["plant"] == "nominal" and r["status"] == "ok"],
+    ):
         to = next(r for r in rows if r["controller"] == "time-optimal")
         others = [r["move_time_s"] for r in rows if r["controller"] != "time-optimal" and r["move_time_s"]]
         assert others and to["move_time_s"] < min(others)
-        assert to["move_time_s"] <= to["optimum_nominal_s"] + 1e-3   # the band is reached no later than T*
+        assert to["move_time_s"] <= to["optimum_nominal_s"] + 1e-3  # the band is reached no later than T*
         assert to["residual_sway_deg"] < 0.05
     items = summary["conclusions"]["fastest_nominal"] + paper_cmp.conclusions["fastest_nominal"]
     assert items and all(f["holds"] and f["fastest"] == "time-optimal" for f in items)
@@ -136,7 +138,7 @@ def test_zvd_is_more_robust_than_zv_to_rope_length_error(light):
 def test_shaped_moves_leave_far_less_residual_sway_than_the_unshaped_move(light):
     _, summary, _ = light
     un = _one(summary, plant="nominal", controller="unshaped+lqr")["residual_sway_deg"]
-    assert un > 10.0                                            # the light crane keeps swinging
+    assert un > 10.0  # the light crane keeps swinging
     for name in ("zv+lqr", "zvd+lqr", "2ei+lqr"):
         assert _one(summary, plant="nominal", controller=name)["residual_sway_deg"] < 0.01 * un
     # EI is designed to tolerate 5 % at the design frequency, and leaves about that on the nonlinear crane
@@ -161,17 +163,26 @@ def test_a_controller_is_fast_clean_and_robust(light, paper_cmp):
 
 
 def test_shapers_do_not_exist_on_the_overdamped_crane():
-    c = compare(CraneParams.preset("paper"), distances=(0.2,), cranes=("paper",), controllers=["zv+lqr"],
-                perturbations=())
+    c = compare(
+        CraneParams.preset("paper"), distances=(0.2,), cranes=("paper",), controllers=["zv+lqr"], perturbations=()
+    )
     (run,) = c.runs
     assert run.status == "n/a" and "overdamped" in run.note
 
 
 def test_output_files_are_well_formed_and_agree(light):
     out, summary, text = light
-    for name in ("compare.md", "compare.csv", "compare.json", "overlay_light_d0.5.png", "overlay_light_d0.5.svg",
-                 "robustness_light_d0.5.png", "robustness_light_d0.5.svg", "overlay_light_d0.5.csv",
-                 "robustness_light_d0.5.csv"):
+    for name in (
+        "compare.md",
+        "compare.csv",
+        "compare.json",
+        "overlay_light_d0.5.png",
+        "overlay_light_d0.5.svg",
+        "robustness_light_d0.5.png",
+        "robustness_light_d0.5.svg",
+        "overlay_light_d0.5.csv",
+        "robustness_light_d0.5.csv",
+    ):
         assert (out / name).exists() and (out / name).stat().st_size > 200, name
     with open(out / "overlay_light_d0.5.csv", newline="") as fh:
         traces = list(csv.DictReader(fh))
@@ -182,11 +193,18 @@ def test_output_files_are_well_formed_and_agree(light):
         points = list(csv.DictReader(fh))
     assert points
     for p in (p for p in points if p["residual sway [deg]"]):
-        row = next(r for r in summary["rows"] if r["controller"] == p["controller"] and r["factor"] == float(p["factor"])
-                   and r["parameter"] in (p["parameter"], None))
+        row = next(
+            r
+            for r in summary["rows"]
+            if r["controller"] == p["controller"]
+            and r["factor"] == float(p["factor"])
+            and r["parameter"] in (p["parameter"], None)
+        )
         assert float(p["residual sway [deg]"]) == row["residual_sway_deg"]
-    data = json.loads((out / "compare.json").read_text(),
-                      parse_constant=lambda c: pytest.fail(f"compare.json holds {c}: not strict JSON"))
+    data = json.loads(
+        (out / "compare.json").read_text(),
+        parse_constant=lambda c: pytest.fail(f"compare.json holds {c}: not strict JSON"),
+    )
     with open(out / "compare.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [h for _, h in CSV_COLUMNS] == list(rows[0])
@@ -210,17 +228,20 @@ def test_output_files_are_well_formed_and_agree(light):
 
 
 # ------------------------------------------------------------------------------------------ options
-@pytest.mark.parametrize("kwargs,match", [
-    ({"controllers": ["zv+lqr", "pidd"]}, r"controller = 'pidd' is unknown; allowed: pid, lqr"),
-    ({"distances": (0.5, 0.0)}, r"distance = 0\.0 is invalid; allowed: a finite number > 0 \[m\]"),
-    ({"distances": (-1.0,)}, r"distance = -1\.0 is invalid; allowed: a finite number > 0 \[m\]"),
-    ({"distances": ()}, r"distances is empty"),
-    ({"force_limit": 0.0}, r"force_limit = 0\.0 is invalid; allowed: a finite number > 0 \[N\]"),
-    ({"force_limit": -2.0}, r"force_limit = -2\.0 is invalid; allowed: a finite number > 0 \[N\]"),
-    ({"force_limit": float("nan")}, r"force_limit = nan is invalid"),
-    ({"cranes": ("paper", "heavy")}, r"crane = 'heavy' is unknown; allowed: paper, light"),
-    ({"dt": 0.05}, r"dt = 0\.05 is invalid; allowed: 0 < dt <= 0\.01 s"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"controllers": ["zv+lqr", "pidd"]}, r"controller = 'pidd' is unknown; allowed: pid, lqr"),
+        ({"distances": (0.5, 0.0)}, r"distance = 0\.0 is invalid; allowed: a finite number > 0 \[m\]"),
+        ({"distances": (-1.0,)}, r"distance = -1\.0 is invalid; allowed: a finite number > 0 \[m\]"),
+        ({"distances": ()}, r"distances is empty"),
+        ({"force_limit": 0.0}, r"force_limit = 0\.0 is invalid; allowed: a finite number > 0 \[N\]"),
+        ({"force_limit": -2.0}, r"force_limit = -2\.0 is invalid; allowed: a finite number > 0 \[N\]"),
+        ({"force_limit": float("nan")}, r"force_limit = nan is invalid"),
+        ({"cranes": ("paper", "heavy")}, r"crane = 'heavy' is unknown; allowed: paper, light"),
+        ({"dt": 0.05}, r"dt = 0\.05 is invalid; allowed: 0 < dt <= 0\.01 s"),
+    ],
+)
 def test_bad_options_name_the_option_and_its_range(kwargs, match):
     with pytest.raises(OptionError, match=match):
         compare(CraneParams.preset("paper"), **kwargs)
@@ -237,16 +258,31 @@ def test_cli_options_and_job(tmp_path):
 
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
-    args = parser.parse_args(["--distances", "0.2", "--controllers", "zvd+lqr,time-optimal", "--crane", "light",
-                              "--no-own-optimum", "--no-figures", "--out", str(tmp_path / "c"), "--json"])
+    args = parser.parse_args(
+        [
+            "--distances",
+            "0.2",
+            "--controllers",
+            "zvd+lqr,time-optimal",
+            "--crane",
+            "light",
+            "--no-own-optimum",
+            "--no-figures",
+            "--out",
+            str(tmp_path / "c"),
+            "--json",
+        ]
+    )
     result = cli.run_command(args, CraneParams.preset("paper"))
     assert len(result.printed_json["rows"]) == 2 * 5 and (tmp_path / "c" / "compare.csv").exists()
     assert result.exit_code == 0 and "rows" in result.summary
     assert not list((tmp_path / "c").glob("*.png"))
-    for bad, match in ((["--distances", "0.2,-1"], r"--distances '0\.2,-1' is invalid; allowed: comma-separated"),
-                       (["--force-limit", "0"], r"force_limit = 0\.0 is invalid; allowed: a finite number > 0"),
-                       (["--controllers", "fuzzy"], r"controller = 'fuzzy' is unknown"),
-                       (["--light-b1", "-1"], r"--light-b1 -1\.0 is invalid")):
+    for bad, match in (
+        (["--distances", "0.2,-1"], r"--distances '0\.2,-1' is invalid; allowed: comma-separated"),
+        (["--force-limit", "0"], r"force_limit = 0\.0 is invalid; allowed: a finite number > 0"),
+        (["--controllers", "fuzzy"], r"controller = 'fuzzy' is unknown"),
+        (["--light-b1", "-1"], r"--light-b1 -1\.0 is invalid"),
+    ):
         with pytest.raises(OptionError, match=match):
             cli.run_command(parser.parse_args(bad), CraneParams.preset("paper"))
     with pytest.raises(SystemExit):
@@ -274,7 +310,15 @@ def test_no_fastest_claim_without_the_time_optimal_move(tmp_path):
     from gantrylab import CraneParams
     from gantrylab.app.jobs.compare import run_compare
 
-    summary, text = run_compare(CraneParams.preset("paper"), tmp_path, distances=(0.2,), controllers=["flatness"],
-                                cranes=("paper",), perturbations=(), own_optimum=False, figures=False)
+    summary, text = run_compare(
+        CraneParams.preset("paper"),
+        tmp_path,
+        distances=(0.2,),
+        controllers=["flatness"],
+        cranes=("paper",),
+        perturbations=(),
+        own_optimum=False,
+        figures=False,
+    )
     assert "is the fastest" not in text
     assert "The rope-length scenarios were not run" in text

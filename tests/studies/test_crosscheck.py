@@ -173,8 +173,7 @@ def test_order_over_several_steps(paper):
     diffs = []
     for h in (4e-3, 2e-3, 1e-3):
         mj = mujoco_response(paper, setup, h)
-        diffs.append(compare(paper, reference_response(paper, setup, mj.t), mj, setup.config, h)
-                     .max_abs_theta_diff)
+        diffs.append(compare(paper, reference_response(paper, setup, mj.t), mj, setup.config, h).max_abs_theta_diff)
     orders = np.log2(np.array(diffs[:-1]) / np.array(diffs[1:]))
     assert orders == pytest.approx([4.0, 4.0], abs=0.2)
 
@@ -184,11 +183,17 @@ def test_random_parameters_change_both_sides_alike(paper):
     rng = np.random.default_rng(2024)
     base = crosscheck(paper, "free", timestep=1e-3, t_end=2.0, half_step=False)
     for _ in range(4):
-        p = paper.replace(l=rng.uniform(0.1, 0.5), m1=rng.uniform(0.02, 0.5), m2=rng.uniform(0.0, 0.1),
-                          M=rng.uniform(0.2, 2.0), r=rng.uniform(0.005, 0.05), K=rng.uniform(20, 200),
-                          b1=rng.uniform(0.0, 0.2), b2=rng.uniform(0.0, 1.0))
-        runs = {run: crosscheck(p, run, timestep=1e-3, t_end=2.0, half_step=False)
-                for run in ("free", "open-loop")}
+        p = paper.replace(
+            l=rng.uniform(0.1, 0.5),
+            m1=rng.uniform(0.02, 0.5),
+            m2=rng.uniform(0.0, 0.1),
+            M=rng.uniform(0.2, 2.0),
+            r=rng.uniform(0.005, 0.05),
+            K=rng.uniform(20, 200),
+            b1=rng.uniform(0.0, 0.2),
+            b2=rng.uniform(0.0, 1.0),
+        )
+        runs = {run: crosscheck(p, run, timestep=1e-3, t_end=2.0, half_step=False) for run in ("free", "open-loop")}
         for run, r in runs.items():
             assert r.comparison.max_abs_theta_diff < 1e-6, (run, p)
             assert r.comparison.max_abs_x_diff < 1e-7, (run, p)
@@ -237,8 +242,14 @@ def test_run_crosscheck_writes_files_and_summary(paper, tmp_path):
     assert summary["exit_code"] == 0 and summary["passed"]
     for name in ("free", "open-loop", "closed-loop"):
         s = summary["runs"][name]
-        for key in ("max_abs_theta_diff", "max_abs_x_diff", "rms_theta_diff", "rms_x_diff", "timestep",
-                    "convergence_ratio"):
+        for key in (
+            "max_abs_theta_diff",
+            "max_abs_x_diff",
+            "rms_theta_diff",
+            "rms_x_diff",
+            "timestep",
+            "convergence_ratio",
+        ):
             assert isinstance(s[key], float), (name, key)
         assert s["timestep"] == 1e-3
         for stem in ("overlay", "difference", "energy"):
@@ -260,16 +271,19 @@ def test_run_crosscheck_fails_beyond_tolerance(paper, tmp_path):
     assert "WORSE THAN TOLERANCE" in text
 
 
-@pytest.mark.parametrize("kwargs,message", [
-    ({"run": "sideways"}, r"run = 'sideways' is unknown; allowed: free, open-loop, closed-loop, all"),
-    ({"timestep": -1e-3}, r"timestep = -0.001 is invalid; allowed: a finite number in \(0, 0.1\] \[s\]"),
-    ({"timestep": 0.0}, r"timestep = 0.0 is invalid"),
-    ({"timestep": float("nan")}, r"timestep = nan is invalid"),
-    ({"tolerance": -1.0}, r"tolerance = -1.0 is invalid; allowed: a finite number > 0"),
-    ({"tolerance": 0}, r"tolerance = 0 is invalid"),
-    ({"timestep": 3e-3, "run": "open-loop"}, r"force switch time = 2.0 s is not a whole number of MuJoCo steps"),
-    ({"controller": "pid", "run": "closed-loop"}, r"controller must be a gantrylab Controller"),
-])
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"run": "sideways"}, r"run = 'sideways' is unknown; allowed: free, open-loop, closed-loop, all"),
+        ({"timestep": -1e-3}, r"timestep = -0.001 is invalid; allowed: a finite number in \(0, 0.1\] \[s\]"),
+        ({"timestep": 0.0}, r"timestep = 0.0 is invalid"),
+        ({"timestep": float("nan")}, r"timestep = nan is invalid"),
+        ({"tolerance": -1.0}, r"tolerance = -1.0 is invalid; allowed: a finite number > 0"),
+        ({"tolerance": 0}, r"tolerance = 0 is invalid"),
+        ({"timestep": 3e-3, "run": "open-loop"}, r"force switch time = 2.0 s is not a whole number of MuJoCo steps"),
+        ({"controller": "pid", "run": "closed-loop"}, r"controller must be a gantrylab Controller"),
+    ],
+)
 def test_bad_inputs_raise_option_error(paper, tmp_path, kwargs, message):
     with pytest.raises(OptionError, match=message) as info:
         run_crosscheck(paper, tmp_path, t_end=kwargs.pop("t_end", 6.0), figures=False, **kwargs)

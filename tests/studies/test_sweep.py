@@ -61,6 +61,7 @@ def spec_of(**changes):
 
 def toml_text(data: dict) -> str:
     """A TOML file for a spec mapping (enough for the specs of these tests)."""
+
     def value(v):
         if isinstance(v, str):
             return json.dumps(v)
@@ -110,15 +111,22 @@ def reference(warm, tmp_path_factory):
 
 # --------------------------------------------------------------------------- design
 def test_lhs_one_sample_per_stratum_in_every_dimension():
-    spec = spec_of(runs=500, vary={"l": {"dist": "uniform", "low": 0.15, "high": 0.25},
-                                   "b2": {"dist": "loguniform", "low": 0.1, "high": 10.0},
-                                   "m1": {"dist": "normal", "mean": 0.09, "std": 0.01, "low": 0.06},
-                                   "z0.x": {"dist": "normal", "mean": 0.0, "std": 0.01}})
+    spec = spec_of(
+        runs=500,
+        vary={
+            "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
+            "b2": {"dist": "loguniform", "low": 0.1, "high": 10.0},
+            "m1": {"dist": "normal", "mean": 0.09, "std": 0.01, "low": 0.06},
+            "z0.x": {"dist": "normal", "mean": 0.0, "std": 0.01},
+        },
+    )
     d = draw_design(spec)
-    cdfs = {"l": stats.uniform(0.15, 0.1).cdf(d.columns["l"]),
-            "b2": stats.loguniform(0.1, 10.0).cdf(d.columns["b2"]),
-            "m1": stats.truncnorm((0.06 - 0.09) / 0.01, np.inf, loc=0.09, scale=0.01).cdf(d.columns["m1"]),
-            "z0.x": stats.norm(0.0, 0.01).cdf(d.columns["z0.x"])}
+    cdfs = {
+        "l": stats.uniform(0.15, 0.1).cdf(d.columns["l"]),
+        "b2": stats.loguniform(0.1, 10.0).cdf(d.columns["b2"]),
+        "m1": stats.truncnorm((0.06 - 0.09) / 0.01, np.inf, loc=0.09, scale=0.01).cdf(d.columns["m1"]),
+        "z0.x": stats.norm(0.0, 0.01).cdf(d.columns["z0.x"]),
+    }
     for name, u in cdfs.items():
         strata = np.floor(u * 500).astype(int)
         assert np.array_equal(np.sort(strata), np.arange(500)), name
@@ -129,11 +137,17 @@ def test_lhs_one_sample_per_stratum_in_every_dimension():
 
 def test_distributions_stay_in_range_and_have_the_right_moments():
     n = 200_000
-    spec = spec_of(runs=n, chunk_size=1000, sampling="iid", vary={
-        "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
-        "b2": {"dist": "loguniform", "low": 0.1, "high": 10.0},
-        "z0.x": {"dist": "normal", "mean": 0.01, "std": 0.002},
-        "m1": {"dist": "normal", "mean": 0.09, "std": 0.02, "low": 0.07, "high": 0.12}})
+    spec = spec_of(
+        runs=n,
+        chunk_size=1000,
+        sampling="iid",
+        vary={
+            "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
+            "b2": {"dist": "loguniform", "low": 0.1, "high": 10.0},
+            "z0.x": {"dist": "normal", "mean": 0.01, "std": 0.002},
+            "m1": {"dist": "normal", "mean": 0.09, "std": 0.02, "low": 0.07, "high": 0.12},
+        },
+    )
     c = draw_design(spec).columns
     assert c["l"].min() >= 0.15 and c["l"].max() <= 0.25
     assert abs(c["l"].mean() - 0.2) < 5 * (0.1 / np.sqrt(12)) / np.sqrt(n)
@@ -152,9 +166,14 @@ def test_distributions_stay_in_range_and_have_the_right_moments():
 
 
 def test_grid_is_the_cartesian_product_crossed_with_the_same_draws():
-    spec = spec_of(runs=5, vary={"limit": {"dist": "grid", "low": 1.0, "high": 3.0, "num": 3},
-                                 "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
-                                 "x.kp": {"dist": "grid", "values": [1000.0, 1500.0]}})
+    spec = spec_of(
+        runs=5,
+        vary={
+            "limit": {"dist": "grid", "low": 1.0, "high": 3.0, "num": 3},
+            "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
+            "x.kp": {"dist": "grid", "values": [1000.0, 1500.0]},
+        },
+    )
     d = draw_design(spec)
     assert spec.n_grid == 6 and spec.n_runs == d.n == 30
     assert spec.grid_fields == ("limit", "x.kp") and spec.random_fields == ("l",)
@@ -166,8 +185,15 @@ def test_grid_is_the_cartesian_product_crossed_with_the_same_draws():
     assert np.array_equal(d.grid_point, np.repeat(np.arange(6), 5))
     assert np.array_equal(d.sample, np.tile(np.arange(5), 6))
     # a grid alone: the sweep is the grid (no runs, no seed); geomspace and relative forms
-    g = spec_of(runs=None, seed=None, vary={"b2": {"dist": "grid", "low": 0.1, "high": 10.0, "num": 3, "log": True},
-                                            "l": {"dist": "grid", "scale": [0.5, 1.0], "num": 2}, "M": [0.5]})
+    g = spec_of(
+        runs=None,
+        seed=None,
+        vary={
+            "b2": {"dist": "grid", "low": 0.1, "high": 10.0, "num": 3, "log": True},
+            "l": {"dist": "grid", "scale": [0.5, 1.0], "num": 2},
+            "M": [0.5],
+        },
+    )
     dg = draw_design(g)
     assert g.n_runs == 6 and g.runs is None
     np.testing.assert_allclose(np.unique(dg.columns["b2"]), [0.1, 1.0, 10.0], rtol=1e-15)
@@ -191,8 +217,9 @@ def test_design_is_deterministic_and_each_field_has_its_own_stream():
 
 
 def test_relative_ranges_follow_the_base_value_and_its_sign():
-    spec = spec_of(vary={"theta.kd": {"dist": "uniform", "scale": [0.5, 1.5]},
-                         "l": {"dist": "normal", "rel_std": 0.1, "low": 0.1}})
+    spec = spec_of(
+        vary={"theta.kd": {"dist": "uniform", "scale": [0.5, 1.5]}, "l": {"dist": "normal", "rel_std": 0.1, "low": 0.1}}
+    )
     kd = spec.base_values()["theta.kd"]
     assert kd < 0
     assert (spec.vary["theta.kd"].low, spec.vary["theta.kd"].high) == (1.5 * kd, 0.5 * kd)
@@ -210,29 +237,53 @@ def test_the_example_config_is_valid():
 V = BASE["vary"]
 BAD = [
     ({"runz": 5}, ConfigFileError, ["unknown key 'runz'", "allowed: title, runs"]),
-    ({"vary": {**V, "l": {"dist": "gaussian"}}}, ConfigFileError,
-     ["vary.l.dist = 'gaussian' is unknown", "allowed: uniform, loguniform, normal, grid"]),
-    ({"vary": {"l": {"dist": "uniform", "low": 0.3, "high": 0.2}}}, ConfigFileError,
-     ["vary.l: low = 0.3 must be < high = 0.2"]),
-    ({"vary": {"l": {"dist": "uniform", "low": -0.1, "high": 0.2}}}, ConfigFileError,
-     ["vary.l:", "out of range of l (pendulum length", "allowed: a finite number > 0"]),
+    (
+        {"vary": {**V, "l": {"dist": "gaussian"}}},
+        ConfigFileError,
+        ["vary.l.dist = 'gaussian' is unknown", "allowed: uniform, loguniform, normal, grid"],
+    ),
+    (
+        {"vary": {"l": {"dist": "uniform", "low": 0.3, "high": 0.2}}},
+        ConfigFileError,
+        ["vary.l: low = 0.3 must be < high = 0.2"],
+    ),
+    (
+        {"vary": {"l": {"dist": "uniform", "low": -0.1, "high": 0.2}}},
+        ConfigFileError,
+        ["vary.l:", "out of range of l (pendulum length", "allowed: a finite number > 0"],
+    ),
     ({"vary": {"l": {"dist": "uniform", "low": 0.1}}}, ConfigFileError, ["vary.l: missing high"]),
-    ({"vary": {"l": {"dist": "uniform", "low": 0.1, "high": 0.2, "mean": 1}}}, ConfigFileError,
-     ["vary.l: unknown key 'mean'", "allowed: dist, low, high, scale"]),
-    ({"vary": {"m1": {"dist": "normal", "std": 0.01}}}, ConfigFileError,
-     ["vary.m1: an untruncated normal", "m1 (sphere (payload) mass [kg])", "add low"]),
-    ({"vary": {"m1": {"dist": "normal", "std": 0.01, "rel_std": 0.1, "low": 0.01}}}, ConfigFileError,
-     ["vary.m1: give exactly one of std"]),
-    ({"vary": {"b2": {"dist": "loguniform", "low": 0.0, "high": 1.0}}}, ConfigFileError,
-     ["vary.b2: loguniform needs 0 < low"]),
+    (
+        {"vary": {"l": {"dist": "uniform", "low": 0.1, "high": 0.2, "mean": 1}}},
+        ConfigFileError,
+        ["vary.l: unknown key 'mean'", "allowed: dist, low, high, scale"],
+    ),
+    (
+        {"vary": {"m1": {"dist": "normal", "std": 0.01}}},
+        ConfigFileError,
+        ["vary.m1: an untruncated normal", "m1 (sphere (payload) mass [kg])", "add low"],
+    ),
+    (
+        {"vary": {"m1": {"dist": "normal", "std": 0.01, "rel_std": 0.1, "low": 0.01}}},
+        ConfigFileError,
+        ["vary.m1: give exactly one of std"],
+    ),
+    (
+        {"vary": {"b2": {"dist": "loguniform", "low": 0.0, "high": 1.0}}},
+        ConfigFileError,
+        ["vary.b2: loguniform needs 0 < low"],
+    ),
     ({"vary": {"x.kpp": [1.0]}}, ConfigFileError, ["vary: unknown key 'x.kpp'", "allowed: M, m1"]),
     ({"vary": {"l": []}}, ConfigFileError, ["vary.l.values = []", "non-empty list"]),
     ({"vary": {"l": [0.2, 0.2]}}, ConfigFileError, ["vary.l.values", "repeats a value"]),
     ({"vary": {"l": 0.2}}, ConfigFileError, ["vary.l = 0.2 is invalid", "a list of grid values"]),
     ({"vary": {}}, ConfigFileError, ["vary is empty"]),
     ({"vary": None}, ConfigFileError, ["vary is missing"]),
-    ({"vary": {"limit": {"dist": "uniform", "scale": [0.5, 2.0]}}, "gains": "paper"}, ConfigFileError,
-     ["vary.limit: scale needs a finite nonzero base value", "limit = inf", "give low and high"]),
+    (
+        {"vary": {"limit": {"dist": "uniform", "scale": [0.5, 2.0]}}, "gains": "paper"},
+        ConfigFileError,
+        ["vary.limit: scale needs a finite nonzero base value", "limit = inf", "give low and high"],
+    ),
     ({"runs": None}, ConfigFileError, ["runs is missing", "allowed: an integer >= 1"]),
     ({"runs": 0}, ConfigFileError, ["runs = 0 is invalid; allowed: an integer >= 1"]),
     ({"runs": 2.5}, ConfigFileError, ["runs = 2.5 is invalid"]),
@@ -268,8 +319,9 @@ def test_bad_specs_name_the_key_and_the_allowed_values(change, error, parts):
 
 
 def test_an_invalid_combination_is_caught_when_the_design_is_drawn():
-    spec = spec_of(vary={"r": {"dist": "uniform", "low": 0.01, "high": 0.19},
-                         "l": {"dist": "uniform", "low": 0.15, "high": 0.25}})
+    spec = spec_of(
+        vary={"r": {"dist": "uniform", "low": 0.01, "high": 0.19}, "l": {"dist": "uniform", "low": 0.15, "high": 0.25}}
+    )
     with pytest.raises(ConfigFileError, match=r"vary: run \d+ has r = .* >= l = .*; allowed: r < l"):
         draw_design(spec)
 
@@ -285,11 +337,14 @@ def test_spec_files_errors(tmp_path):
     with pytest.raises(ConfigFileError, match=r"sweep file '.*bad.toml': sampling = 'sobol' is unknown"):
         load_spec(bad)
     # nested tables [vary.x] kp = ... are the dotted names; a gains file is relative to the spec
-    (tmp_path / "g.toml").write_text("[x]\nkp = 1500.0\nki = 300.0\nkd = 25.0\n[theta]\nkp = -5.0\nkd = -2.5\n"
-                                     "[loop]\nlimit = 2.0\n")
+    (tmp_path / "g.toml").write_text(
+        "[x]\nkp = 1500.0\nki = 300.0\nkd = 25.0\n[theta]\nkp = -5.0\nkd = -2.5\n[loop]\nlimit = 2.0\n"
+    )
     good = tmp_path / "good.toml"
-    good.write_text(toml_text({**{k: v for k, v in BASE.items() if k != "vary"}, "gains": "g.toml"})
-                    + '[vary.x]\nkp = { dist = "uniform", scale = [0.9, 1.1] }\n')
+    good.write_text(
+        toml_text({**{k: v for k, v in BASE.items() if k != "vary"}, "gains": "g.toml"})
+        + '[vary.x]\nkp = { dist = "uniform", scale = [0.9, 1.1] }\n'
+    )
     spec = load_spec(good)
     assert list(spec.vary) == ["x.kp"] and spec.vary["x.kp"].low == pytest.approx(1350.0)
     assert spec.gains.x.kp == 1500.0 and spec.gains.limit == 2.0
@@ -308,13 +363,25 @@ def test_rows_do_not_depend_on_chunking_and_equal_one_batch(reference, tmp_path)
     assert (df["status"] == 1).all()
     # one simulate_batch call over the whole design gives the same rows, bit for bit
     d = draw_design(spec)
-    res = simulate_batch(spec.params, spec.gains, spec.path, (0.0, spec.t_end), vary=d.columns, z0=spec.z0,
-                         config=spec.config, rtol=spec.rtol, atol=spec.atol, dt=spec.dt, on_failure="nan")
+    res = simulate_batch(
+        spec.params,
+        spec.gains,
+        spec.path,
+        (0.0, spec.t_end),
+        vary=d.columns,
+        z0=spec.z0,
+        config=spec.config,
+        rtol=spec.rtol,
+        atol=spec.atol,
+        dt=spec.dt,
+        on_failure="nan",
+    )
     for k, v in {**res.inputs, **res.metrics}.items():
         assert df[k].to_numpy().tobytes() == v.tobytes(), k
     # another chunking (19: a last chunk of one run), and the in-process kernel on 2 threads
-    res19 = run_sweep(spec_of(chunk_size=19), tmp_path / "c19", scheduler="sync", workers=2, progress=False,
-                      figures=False)
+    res19 = run_sweep(
+        spec_of(chunk_size=19), tmp_path / "c19", scheduler="sync", workers=2, progress=False, figures=False
+    )
     assert res19.chunks_total == 6 and len(read_rows(tmp_path / "c19", 6)) == 96
     assert bits(res19.data) == bits(df)
     # the same chunking again: the same files, byte for byte
@@ -330,9 +397,13 @@ def test_rows_do_not_depend_on_chunking_and_equal_one_batch(reference, tmp_path)
 
 def test_summary_matches_a_direct_numpy_computation(warm, tmp_path):
     # the paper's gains: many runs never settle (inf), a real test of the definitions
-    spec = spec_of(gains="paper", runs=40, chunk_size=40, sway_bound_deg=0.66,
-                   vary={"l": {"dist": "uniform", "scale": [0.75, 1.25]},
-                         "b2": {"dist": "uniform", "scale": [0.5, 2.0]}})
+    spec = spec_of(
+        gains="paper",
+        runs=40,
+        chunk_size=40,
+        sway_bound_deg=0.66,
+        vary={"l": {"dist": "uniform", "scale": [0.75, 1.25]}, "b2": {"dist": "uniform", "scale": [0.5, 2.0]}},
+    )
     res = run_sweep(spec, tmp_path / "s", scheduler="sync", progress=False, figures=False)
     df = res.data.copy()
     # make a few runs "failed" to check how failures count
@@ -352,8 +423,7 @@ def test_summary_matches_a_direct_numpy_computation(warm, tmp_path):
         fin = v[np.isfinite(v)]
         got = s["metrics"][m]
         assert got["n"] == v.size and got["n_infinite"] == v.size - fin.size, m
-        for key, ref in (("mean", np.mean(fin)), ("std", np.std(fin, ddof=1)), ("min", fin.min()),
-                         ("max", fin.max())):
+        for key, ref in (("mean", np.mean(fin)), ("std", np.std(fin, ddof=1)), ("min", fin.min()), ("max", fin.max())):
             assert got[key] == ref, (m, key)
         for key, q in (("q05", 0.05), ("q50", 0.5), ("q95", 0.95)):
             ref = np.sort(v)[int(np.ceil(q * v.size)) - 1]  # inverted CDF, by hand
@@ -403,11 +473,13 @@ def test_resume_refuses_a_changed_spec_and_allows_a_new_bound(reference, tmp_pat
     out = tmp_path / "copy"
     shutil.copytree(ref_out, out)
     before = file_ids([*chunk_files(out)])
-    for change, parts in (({"runs": 50}, ["changed: runs (48 -> 50)", "restore it, or use a new --out"]),
-                          ({"vary": {**V, "l": {"dist": "uniform", "scale": [0.7, 1.2]}}}, ["changed: vary.l"]),
-                          ({"seed": 8}, ["changed: seed (7 -> 8)"]),
-                          ({"gains": "paper"}, ["changed: gains.limit, gains.theta, gains.x"]),
-                          ({"chunk_size": 32}, ["chunk_size = 32 differs", "(chunk_size = 16)"])):
+    for change, parts in (
+        ({"runs": 50}, ["changed: runs (48 -> 50)", "restore it, or use a new --out"]),
+        ({"vary": {**V, "l": {"dist": "uniform", "scale": [0.7, 1.2]}}}, ["changed: vary.l"]),
+        ({"seed": 8}, ["changed: seed (7 -> 8)"]),
+        ({"gains": "paper"}, ["changed: gains.limit, gains.theta, gains.x"]),
+        ({"chunk_size": 32}, ["chunk_size = 32 differs", "(chunk_size = 16)"]),
+    ):
         with pytest.raises(ConfigFileError) as exc:
             run_sweep(spec_of(**change), out, scheduler="sync", resume=True, progress=False, figures=False)
         for p in parts:
@@ -429,8 +501,11 @@ def test_resume_rejects_a_damaged_chunk_recomputes_a_missing_one_adopts_an_unlis
     damaged = bytearray(good)
     damaged[len(damaged) // 2] ^= 0xFF
     p2.write_bytes(bytes(damaged))
-    with pytest.raises(OutputError, match=r"chunk-00002.parquet' does not match its checksum .* delete it and run "
-                                          r"again with --resume"):
+    with pytest.raises(
+        OutputError,
+        match=r"chunk-00002.parquet' does not match its checksum .* delete it and run "
+        r"again with --resume",
+    ):
         run_sweep(spec, out, scheduler="sync", resume=True, progress=False, figures=False)
     p2.write_bytes(good)
     # chunk 4 deleted (recomputed), chunk 1 written but not yet listed (a kill between the two writes),
@@ -466,8 +541,9 @@ def test_an_existing_scheduler_by_address(reference, tmp_path, monkeypatch):
     from distributed import LocalCluster
 
     spec, _, df = reference
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None,
-                      scheduler_port=0) as cluster:
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", dashboard_address=None, scheduler_port=0
+    ) as cluster:
         address = cluster.scheduler_address
         assert address.startswith("tcp://")
         with pytest.raises(OptionError, match="--workers applies to the local cluster"):
@@ -493,8 +569,18 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(warm, tmp_path):
     ref = run_sweep(spec, tmp_path / "ref", scheduler="sync", progress=False, figures=False)
 
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "gantrylab.sweep", str(cfg), "--out", str(out), "--scheduler", "sync",
-           "--no-figures", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "gantrylab.sweep",
+        str(cfg),
+        "--out",
+        str(out),
+        "--scheduler",
+        "sync",
+        "--no-figures",
+        "--quiet",
+    ]
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
@@ -577,8 +663,10 @@ def test_progress_lines_on_stderr(warm, tmp_path, capsys):
 
 
 def test_importing_the_package_is_light():
-    code = ("import sys, gantrylab.studies.sweep; "
-            "print(sorted(m for m in ('dask', 'distributed', 'numba', 'matplotlib', 'pyarrow') if m in sys.modules))")
+    code = (
+        "import sys, gantrylab.studies.sweep; "
+        "print(sorted(m for m in ('dask', 'distributed', 'numba', 'matplotlib', 'pyarrow') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
 
@@ -588,8 +676,9 @@ def _documented(name, fn, doc):
     for p in sig.parameters.values():
         if p.name in ("self", "cls") or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
             continue
-        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name} :" in doc, \
+        assert f"{p.name} :" in doc or f"{p.name}," in doc or f", {p.name} :" in doc, (
             f"{name}: parameter {p.name!r} is not documented"
+        )
 
 
 def _sweep_api():

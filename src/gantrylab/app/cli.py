@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from gantrylab._version import __version__
 from gantrylab.app.commands import COMMANDS
@@ -22,9 +22,11 @@ __all__ = ["main", "build_parser", "entry_point"]
 
 def build_parser() -> Parser:
     """The argument parser of the ``gantrylab`` command (one sub-parser per command)."""
-    parser = Parser(prog="gantrylab",
-                    description="Dynamics and anti-sway control of a gantry crane "
-                                "(the paper of Ospina-Henao & Lopez-Suspes, and beyond).")
+    parser = Parser(
+        prog="gantrylab",
+        description="Dynamics and anti-sway control of a gantry crane "
+        "(the paper of Ospina-Henao & Lopez-Suspes, and beyond).",
+    )
     parser.add_argument("--version", action="version", version=f"gantrylab {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for cmd in COMMANDS:

@@ -9,8 +9,19 @@ from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.params import CraneParams, apply_overrides, load_params, preset
 
-__all__ = ["Parser", "finite", "positive", "integer_at_least", "add_common", "add_integration", "add_closed_loop",
-           "crane_params", "gains_from", "tanh_path_from", "parse_numbers"]
+__all__ = [
+    "Parser",
+    "finite",
+    "positive",
+    "integer_at_least",
+    "add_common",
+    "add_integration",
+    "add_closed_loop",
+    "crane_params",
+    "gains_from",
+    "tanh_path_from",
+    "parse_numbers",
+]
 
 
 class Parser(argparse.ArgumentParser):
@@ -32,6 +43,7 @@ def positive(text: str) -> float:
 
 def integer_at_least(low: int):
     """argparse type: an integer >= ``low``."""
+
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -40,6 +52,7 @@ def integer_at_least(low: int):
         if value is None or value < low:
             raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= {low}")
         return value
+
     parse.__name__ = f"integer >= {low}"
     return parse
 
@@ -50,8 +63,14 @@ def add_common(p: argparse.ArgumentParser, out_default: str, crane: bool = True)
     if crane:
         g.add_argument("--params", metavar="FILE", help="TOML parameter file (default: the 'paper' preset)")
         g.add_argument("--preset", default=None, help="named parameter preset (default: paper)")
-        g.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE",
-                       help="override one parameter, SI units (repeatable), e.g. --set l=0.3")
+        g.add_argument(
+            "--set",
+            dest="overrides",
+            action="append",
+            default=[],
+            metavar="NAME=VALUE",
+            help="override one parameter, SI units (repeatable), e.g. --set l=0.3",
+        )
     g.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {out_default})")
     g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
 
@@ -59,26 +78,36 @@ def add_common(p: argparse.ArgumentParser, out_default: str, crane: bool = True)
 def add_integration(p: argparse.ArgumentParser) -> None:
     """End time, output period, integrator, tolerances and the initial state."""
     g = p.add_argument_group("integration")
-    g.add_argument("--t-end", type=positive, default=None,
-                   help="end time [s] (default 10; closed loop: T + 10)")
+    g.add_argument("--t-end", type=positive, default=None, help="end time [s] (default 10; closed loop: T + 10)")
     g.add_argument("--dt", type=positive, default=0.01, help="output sampling period [s] (default 0.01)")
-    g.add_argument("--method", default="DOP853",
-                   choices=("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"),
-                   help="integrator (default DOP853)")
+    g.add_argument(
+        "--method",
+        default="DOP853",
+        choices=("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"),
+        help="integrator (default DOP853)",
+    )
     g.add_argument("--rtol", type=positive, default=1e-10, help="relative tolerance (default 1e-10)")
     g.add_argument("--atol", type=positive, default=1e-12, help="absolute tolerance (default 1e-12)")
-    g.add_argument("--x0", type=finite, default=None,
-                   help="initial cart position [m] (default: the paper's 0.0624)")
+    g.add_argument("--x0", type=finite, default=None, help="initial cart position [m] (default: the paper's 0.0624)")
     g.add_argument("--theta0", type=finite, default=0.0, help="initial angle [rad] (default 0)")
-    g.add_argument("--on-level", type=finite, default=None, metavar="E",
-                   help="take x0 on the potential level E [J] at --theta0 (instead of --x0)")
+    g.add_argument(
+        "--on-level",
+        type=finite,
+        default=None,
+        metavar="E",
+        help="take x0 on the potential level E [J] at --theta0 (instead of --x0)",
+    )
 
 
 def add_closed_loop(p: argparse.ArgumentParser, path: bool = True) -> None:
     """The gains, the sampling period, the force limit and (when ``path``) the tanh path."""
     g = p.add_argument_group("closed loop")
-    g.add_argument("--gains", default="paper", metavar="paper|tuned|FILE",
-                   help="gain preset or TOML file (default paper: Tables 3 and 4)")
+    g.add_argument(
+        "--gains",
+        default="paper",
+        metavar="paper|tuned|FILE",
+        help="gain preset or TOML file (default paper: Tables 3 and 4)",
+    )
     g.add_argument("--Ts", type=positive, default=None, help="sampling period [s] (default: continuous)")
     g.add_argument("--limit", type=positive, default=None, help="force limit |F| [N] (default: the gains')")
     if path:

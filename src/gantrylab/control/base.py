@@ -177,10 +177,8 @@ class PiecewiseConstantForce(Controller):
         ts = tuple(float(v) for v in self.switch_times)
         vs = tuple(float(v) for v in self.values)
         if len(vs) != len(ts) + 1:
-            raise OptionError(f"force values: {len(vs)} given; allowed: one more than the "
-                              f"{len(ts)} switch times")
-        if any(not math.isfinite(v) for v in ts + vs) or any(b <= a for a, b in zip(ts, ts[1:])) \
-                or (ts and ts[0] <= 0):
+            raise OptionError(f"force values: {len(vs)} given; allowed: one more than the {len(ts)} switch times")
+        if any(not math.isfinite(v) for v in ts + vs) or any(b <= a for a, b in zip(ts, ts[1:])) or (ts and ts[0] <= 0):
             raise OptionError("force switch times must be finite, increasing and > 0, values finite")
         object.__setattr__(self, "switch_times", ts)
         object.__setattr__(self, "values", vs)

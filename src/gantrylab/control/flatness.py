@@ -74,19 +74,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 from numpy.polynomial import Chebyshev
 
 from gantrylab import _checks
+from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.control.base import Controller
 
-__all__ = ["FlatOutput", "flat_output", "rest_to_rest_polynomial", "RestToRestTrajectory",
-           "rest_to_rest_trajectory", "shortest_duration", "FlatnessController", "make_controller",
-           "TRAJECTORIES", "DEFAULT_Q"]
+__all__ = [
+    "FlatOutput",
+    "flat_output",
+    "rest_to_rest_polynomial",
+    "RestToRestTrajectory",
+    "rest_to_rest_trajectory",
+    "shortest_duration",
+    "FlatnessController",
+    "make_controller",
+    "TRAJECTORIES",
+    "DEFAULT_Q",
+]
 
 #: The kinds of feed-forward trajectory (see the module notes).
 TRAJECTORIES = ("nonlinear", "linear")
@@ -100,15 +109,21 @@ _HEADROOM = "a number 0 <= headroom < 1"
 # --------------------------------------------------------------------------- validation
 def _check_model(model, who):
     if not isinstance(model, NumericModel):
-        raise OptionError(f"{who}: model must be a NumericModel (crane_model(params, 'forced')), "
-                          f"got {type(model).__name__}")
+        raise OptionError(
+            f"{who}: model must be a NumericModel (crane_model(params, 'forced')), got {type(model).__name__}"
+        )
     if model.n_inputs != 1:
         raise OptionError(f"{who} needs a crane with the force input (config 'forced' or 'full')")
 
 
 def _smoothness(r):
-    return _checks.integer("smoothness", r, 3, 8, allowed="an integer 3 <= r <= 8 (zero derivatives of y at "
-                           "both ends; 3: continuous state, 4: continuous force)")
+    return _checks.integer(
+        "smoothness",
+        r,
+        3,
+        8,
+        allowed="an integer 3 <= r <= 8 (zero derivatives of y at both ends; 3: continuous state, 4: continuous force)",
+    )
 
 
 # --------------------------------------------------------------------------- flat output
@@ -208,8 +223,10 @@ def flat_output(model: NumericModel) -> FlatOutput:
     C = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(4)])
     cond = float(np.linalg.cond(C))
     if not cond < 1e12:
-        raise OptionError(f"the linearised crane is not controllable (cond of the controllability "
-                          f"matrix = {cond:.3g}; allowed: < 1e12)")
+        raise OptionError(
+            f"the linearised crane is not controllable (cond of the controllability "
+            f"matrix = {cond:.3g}; allowed: < 1e12)"
+        )
     lam = np.linalg.solve(C.T, np.array([0.0, 0.0, 0.0, 1.0]))  # last row of C^-1
     if abs(lam[2]) < 1e-12 * np.abs(lam).max():
         raise OptionError("the flat output does not contain x; cannot scale it to y = x at rest")
@@ -220,16 +237,15 @@ def flat_output(model: NumericModel) -> FlatOutput:
     b = float(lam @ np.linalg.matrix_power(A, 3) @ B[:, 0])
     for arr in (lam, T, a):
         arr.setflags(write=False)
-    return FlatOutput(A=A, B=B, lam=lam, T=T, T_inv=np.linalg.inv(T), a=a, b=b,
-                      controllability_condition=cond)
+    return FlatOutput(A=A, B=B, lam=lam, T=T, T_inv=np.linalg.inv(T), a=a, b=b, controllability_condition=cond)
 
 
 def _bump(power: int) -> Chebyshev:
     """:math:`s^p (1-s)^p` on [0, 1] in the Chebyshev basis (exact: interpolation of degree 2p)."""
-    return Chebyshev.interpolate(lambda s: s**power * (1.0 - s)**power, 2 * power, domain=[0.0, 1.0])
+    return Chebyshev.interpolate(lambda s: s**power * (1.0 - s) ** power, 2 * power, domain=[0.0, 1.0])
 
 
-@lru_cache(maxsize=None)
+@cache
 def rest_to_rest_polynomial(smoothness: int = 4) -> Chebyshev:
     r"""The rest-to-rest polynomial :math:`P` on :math:`[0, 1]`.
 
@@ -278,8 +294,10 @@ def _nonlinear_structure(model: NumericModel) -> None:
     cart = {ps["q"][1], ps["qd"][1]}
     (F,) = s.inputs
     if (f[0].free_symbols | Mm[0, 0].free_symbols | Mm[0, 1].free_symbols) & (cart | {F}):
-        raise OptionError("trajectory = 'nonlinear' needs a pendulum equation free of x, x_dot and F; "
-                          "allowed for this model: trajectory = 'linear'")
+        raise OptionError(
+            "trajectory = 'nonlinear' needs a pendulum equation free of x, x_dot and F; "
+            "allowed for this model: trajectory = 'linear'"
+        )
     if sp.diff(f[1], F, 2) != 0:
         raise OptionError("trajectory = 'nonlinear' needs a forcing affine in F; allowed: trajectory = 'linear'")
     _STRUCTURE_OK[id(s)] = s
@@ -330,8 +348,9 @@ class RestToRestTrajectory:
         max ``|F*|`` over the move [N].
     """
 
-    def __init__(self, model: NumericModel, d: float, duration: float, kind: str, smoothness: int,
-                 flat: FlatOutput) -> None:
+    def __init__(
+        self, model: NumericModel, d: float, duration: float, kind: str, smoothness: int, flat: FlatOutput
+    ) -> None:
         self.model, self.d, self.duration, self.kind, self.smoothness = model, d, duration, kind, smoothness
         self.flat = flat
         T = duration
@@ -383,7 +402,7 @@ class RestToRestTrajectory:
     def _interpolant(self, alpha, beta):
         T = self.duration
         degrees = (24, 48, 96, 192, 384)
-        for deg in degrees[degrees.index(getattr(self, "_deg", 24)):]:
+        for deg in degrees[degrees.index(getattr(self, "_deg", 24)) :]:
             acc = Chebyshev.interpolate(self._cart_acceleration, deg, domain=[0.0, T], args=(alpha, beta))
             c = np.abs(acc.coef)
             if c[-4:].max() <= 1e-13 * max(c.max(), 1e-300):  # at the round-off plateau
@@ -513,14 +532,19 @@ class RestToRestTrajectory:
         T = self.duration
         t = np.linspace(0.0, T, 2001)
         _, _, F = self.evaluate(t[1:-1])
-        F = np.concatenate([[self._during(np.array([1e-15 * T]))[2][0]], F,
-                            [self._during(np.array([T * (1 - 1e-15)]))[2][0]]])
+        F = np.concatenate(
+            [[self._during(np.array([1e-15 * T]))[2][0]], F, [self._during(np.array([T * (1 - 1e-15)]))[2][0]]]
+        )
         k = int(np.argmax(np.abs(F)))
         peak = float(abs(F[k]))
         if 0 < k < t.size - 1:
             sign = np.sign(F[k])
-            res = minimize_scalar(lambda tt: -sign * self._during(np.array([tt]))[2][0],
-                                  bounds=(t[k - 1], t[k + 1]), method="bounded", options={"xatol": 1e-12})
+            res = minimize_scalar(
+                lambda tt: -sign * self._during(np.array([tt]))[2][0],
+                bounds=(t[k - 1], t[k + 1]),
+                method="bounded",
+                options={"xatol": 1e-12},
+            )
             peak = max(peak, float(-res.fun))
         return peak
 
@@ -537,8 +561,9 @@ class _Infeasible(Exception):
     """The nonlinear profile does not exist for this duration (sway too large, Newton fails)."""
 
 
-def rest_to_rest_trajectory(model: NumericModel, d: float, duration: float, trajectory: str = "nonlinear",
-                            smoothness: int = 4) -> RestToRestTrajectory:
+def rest_to_rest_trajectory(
+    model: NumericModel, d: float, duration: float, trajectory: str = "nonlinear", smoothness: int = 4
+) -> RestToRestTrajectory:
     """A rest-to-rest reference of distance ``d`` and duration ``duration``.
 
     Parameters
@@ -581,13 +606,22 @@ def rest_to_rest_trajectory(model: NumericModel, d: float, duration: float, traj
     try:
         return RestToRestTrajectory(model, d, duration, trajectory, smoothness, flat_output(model))
     except _Infeasible:
-        raise OptionError(f"duration = {duration:g} s is too short for an exact nonlinear move of "
-                          f"d = {d:g} m (sway beyond 80 degrees or no solution); allowed: a longer duration "
-                          "or trajectory = 'linear'") from None
+        raise OptionError(
+            f"duration = {duration:g} s is too short for an exact nonlinear move of "
+            f"d = {d:g} m (sway beyond 80 degrees or no solution); allowed: a longer duration "
+            "or trajectory = 'linear'"
+        ) from None
 
 
-def shortest_duration(model: NumericModel, d: float, force_limit: float = 2.0, trajectory: str = "nonlinear",
-                      smoothness: int = 4, headroom: float = 0.0, tol: float = 1e-6) -> float:
+def shortest_duration(
+    model: NumericModel,
+    d: float,
+    force_limit: float = 2.0,
+    trajectory: str = "nonlinear",
+    smoothness: int = 4,
+    headroom: float = 0.0,
+    tol: float = 1e-6,
+) -> float:
     r"""The shortest duration whose peak feed-forward force stays within the limit.
 
     Bisection on T for :math:`\max_t |F^*(t)| \le (1 - h) F_{max}` (``h`` the
@@ -636,7 +670,7 @@ def shortest_duration(model: NumericModel, d: float, force_limit: float = 2.0, t
     flat = flat_output(model)
     target = (1.0 - headroom) * force_limit
 
-    @lru_cache(maxsize=None)
+    @cache
     def peak(T):
         try:
             return RestToRestTrajectory(model, d, T, trajectory, smoothness, flat).peak_force
@@ -659,8 +693,10 @@ def shortest_duration(model: NumericModel, d: float, force_limit: float = 2.0, t
     while peak(hi) > target:
         lo, hi = hi, 1.5 * hi
         if hi > 1e6:
-            raise OptionError(f"force_limit = {force_limit:g} N cannot hold the move (peak force never "
-                              f"falls below {target:g} N); allowed: a larger force_limit")
+            raise OptionError(
+                f"force_limit = {force_limit:g} N cannot hold the move (peak force never "
+                f"falls below {target:g} N); allowed: a larger force_limit"
+            )
     # the peak is continuous in T (a maximum of continuous functions) but is inf where no
     # nonlinear profile exists: Brent's method where it is finite, bisection otherwise
     while not math.isfinite(peak(0.5 * (lo + hi))) and hi - lo > tol:
@@ -704,8 +740,9 @@ class FlatnessController(Controller):
 
     state_names = ()
 
-    def __init__(self, reference: RestToRestTrajectory, K=None, force_limit: float | None = None,
-                 Ts: float | None = None) -> None:
+    def __init__(
+        self, reference: RestToRestTrajectory, K=None, force_limit: float | None = None, Ts: float | None = None
+    ) -> None:
         if not isinstance(reference, RestToRestTrajectory):
             raise OptionError("reference must be a RestToRestTrajectory (from rest_to_rest_trajectory)")
         self._ref = reference
@@ -789,14 +826,29 @@ class FlatnessController(Controller):
             Internal states.
         """
         zr, F = self._ref(np.asarray(t, dtype=float))
-        return {"theta_ref": (zr[0], "rad"), "theta_ref_dot": (zr[1], "rad/s"), "x_ref": (zr[2], "m"),
-                "x_ref_dot": (zr[3], "m/s"), "F_ff": (F, "N")}
+        return {
+            "theta_ref": (zr[0], "rad"),
+            "theta_ref_dot": (zr[1], "rad/s"),
+            "x_ref": (zr[2], "m"),
+            "x_ref_dot": (zr[3], "m/s"),
+            "F_ff": (F, "N"),
+        }
 
 
-def make_controller(model: NumericModel, d: float, force_limit: float | None = 2.0, *,
-                    duration: float | None = None, feedback: bool = True, trajectory: str = "nonlinear",
-                    smoothness: int = 4, headroom: float = 0.0, Q=None, R=None,
-                    Ts: float | None = None) -> FlatnessController:
+def make_controller(
+    model: NumericModel,
+    d: float,
+    force_limit: float | None = 2.0,
+    *,
+    duration: float | None = None,
+    feedback: bool = True,
+    trajectory: str = "nonlinear",
+    smoothness: int = 4,
+    headroom: float = 0.0,
+    Q=None,
+    R=None,
+    Ts: float | None = None,
+) -> FlatnessController:
     """A flatness-based rest-to-rest controller for a move of ``d`` from rest at x = 0.
 
     Parameters
@@ -862,10 +914,12 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
         raise OptionError("Q and R are the feedback's weights; allowed with feedback = True only")
     if duration is None:
         if force_limit is None:
-            raise OptionError("duration = None needs a force_limit; allowed: a duration > 0 [s] "
-                              "or a force_limit > 0 [N]")
-        duration = shortest_duration(model, d, force_limit, trajectory=trajectory, smoothness=smoothness,
-                                     headroom=headroom)
+            raise OptionError(
+                "duration = None needs a force_limit; allowed: a duration > 0 [s] or a force_limit > 0 [N]"
+            )
+        duration = shortest_duration(
+            model, d, force_limit, trajectory=trajectory, smoothness=smoothness, headroom=headroom
+        )
     else:
         _checks.number("headroom", headroom, 0.0, 1.0, low_open=False, allowed=_HEADROOM, words=_checks.RANGE)
     ref = rest_to_rest_trajectory(model, d, duration, trajectory=trajectory, smoothness=smoothness)

@@ -31,12 +31,12 @@ from typing import Any
 import numpy as np
 
 from gantrylab import _checks
-from gantrylab.model import paper
-from gantrylab.errors import ConfigFileError, OptionError
-from gantrylab.model.numeric import NumericModel
 from gantrylab.control.base import Controller
 from gantrylab.control.path import TanhPath
 from gantrylab.control.pid import PID
+from gantrylab.errors import ConfigFileError, OptionError
+from gantrylab.model import paper
+from gantrylab.model.numeric import NumericModel
 
 __all__ = ["TwoLoopGains", "TwoLoopPID", "gains_preset", "load_gains", "GAIN_PRESETS", "resolve_gains"]
 
@@ -74,7 +74,7 @@ class TwoLoopGains:
         _checks.positive("limit", self.limit, unit="N", none=True)
         _checks.positive("Ts", self.Ts, unit="s", none=True)
 
-    def replace(self, **changes) -> "TwoLoopGains":
+    def replace(self, **changes) -> TwoLoopGains:
         """A copy with some fields changed."""
         return replace(self, **changes)
 
@@ -85,10 +85,18 @@ class TwoLoopGains:
 
     def as_dict(self) -> dict:
         """JSON-ready."""
+
         def pid(p: PID):
             return {"kp": p.kp, "ki": p.ki, "kd": p.kd, "Tf": p.Tf}
-        return {"name": self.name, "x": pid(self.x), "theta": pid(self.theta), "limit": self.limit,
-                "Ts": self.Ts, "info": self.info}
+
+        return {
+            "name": self.name,
+            "x": pid(self.x),
+            "theta": pid(self.theta),
+            "limit": self.limit,
+            "Ts": self.Ts,
+            "info": self.info,
+        }
 
 
 _PID_KEYS = {"kp", "ki", "kd", "Tf", "K", "Ti", "Td", "form", "anti_windup", "Tt"}
@@ -134,10 +142,14 @@ def gains_from_mapping(data: dict, name: str) -> TwoLoopGains:
     if not isinstance(loop, dict) or set(loop) - _LOOP_KEYS:
         raise ConfigFileError(f"gains {name!r}: [loop] takes only {', '.join(sorted(_LOOP_KEYS))}")
     try:
-        return TwoLoopGains(x=_pid_from_table(data["x"], f"{name} [x]"),
-                            theta=_pid_from_table(data["theta"], f"{name} [theta]"),
-                            limit=loop.get("limit"), Ts=loop.get("Ts"), name=name,
-                            info=dict(data.get("info", {})))
+        return TwoLoopGains(
+            x=_pid_from_table(data["x"], f"{name} [x]"),
+            theta=_pid_from_table(data["theta"], f"{name} [theta]"),
+            limit=loop.get("limit"),
+            Ts=loop.get("Ts"),
+            name=name,
+            info=dict(data.get("info", {})),
+        )
     except OptionError as exc:
         raise ConfigFileError(f"gains {name!r}: {exc}") from None
 
@@ -179,8 +191,12 @@ def gains_preset(name: str) -> TwoLoopGains:
         On an unknown name.
     """
     if name == "paper":
-        return TwoLoopGains(x=PID(**paper.GAINS["x"]), theta=PID(**paper.GAINS["theta"]), name="paper",
-                            info={"source": "Tables 3 and 4 of the paper"})
+        return TwoLoopGains(
+            x=PID(**paper.GAINS["x"]),
+            theta=PID(**paper.GAINS["theta"]),
+            name="paper",
+            info={"source": "Tables 3 and 4 of the paper"},
+        )
     if name == "tuned":
         g = load_gains(_TUNED_FILE)
         return g.replace(name="tuned")
@@ -222,11 +238,20 @@ class TwoLoopPID(Controller):
         self.gains = gains
         self.path = path
         self.Ts = gains.Ts
-        self.state_names = ("theta_ref", "theta_ref_dot",
-                            *(f"x_{s}" for s in gains.x.state_suffixes),
-                            *(f"theta_{s}" for s in gains.theta.state_suffixes))
-        self.state_units = {"theta_ref": "rad", "theta_ref_dot": "rad/s", "x_int": "m*s", "theta_int": "rad*s",
-                            "x_filt": "m", "theta_filt": "rad"}
+        self.state_names = (
+            "theta_ref",
+            "theta_ref_dot",
+            *(f"x_{s}" for s in gains.x.state_suffixes),
+            *(f"theta_{s}" for s in gains.theta.state_suffixes),
+        )
+        self.state_units = {
+            "theta_ref": "rad",
+            "theta_ref_dot": "rad/s",
+            "x_int": "m*s",
+            "theta_int": "rad*s",
+            "x_filt": "m",
+            "theta_filt": "rad",
+        }
         self._nx = gains.x.n_states
         self._p = model.p
         self._fns = model.functions
@@ -258,7 +283,7 @@ class TwoLoopPID(Controller):
     # ---------------------------------------------------------------- the law
     def _split(self, s):
         nx = self._nx
-        return s[:2], s[2:2 + nx], s[2 + nx:]
+        return s[:2], s[2 : 2 + nx], s[2 + nx :]
 
     def _errors(self, t, z, s):
         xr, vr, ar, thr, thdr = self.reference(t, s)
@@ -288,8 +313,8 @@ class TwoLoopPID(Controller):
     def initial_state(self, t0, z0):
         s = np.zeros(self.n_states)
         xr, vr, _, thr, thdr, ex, exd, eth, ethd = self._errors(t0, z0, s)
-        s[2:2 + self._nx] = self.gains.x.initial_state(ex)
-        s[2 + self._nx:] = self.gains.theta.initial_state(eth)
+        s[2 : 2 + self._nx] = self.gains.x.initial_state(ex)
+        s[2 + self._nx :] = self.gains.theta.initial_state(eth)
         return s
 
     def output(self, t, z, s):
@@ -300,8 +325,9 @@ class TwoLoopPID(Controller):
         xr, vr, ar, thr, thdr, ex, exd, eth, ethd = self._errors(t, z, s)
         F, raw, _, _ = self.forces(t, z, s)
         dref = [thdr, self._theta_ref_acc(xr, vr, ar, thr, thdr)] if self.path is not None else [0.0, 0.0]
-        return np.concatenate([dref, self.gains.x.derivative(ex, exd, sx, raw, F),
-                               self.gains.theta.derivative(eth, ethd, sth, raw, F)])
+        return np.concatenate(
+            [dref, self.gains.x.derivative(ex, exd, sx, raw, F), self.gains.theta.derivative(eth, ethd, sth, raw, F)]
+        )
 
     def step(self, t, z, s):
         # the reference generator is a model of the plant: advance it with RK4 over Ts
@@ -310,17 +336,20 @@ class TwoLoopPID(Controller):
         xr, vr, ar, thr, thdr, ex, exd, eth, ethd = self._errors(t, z, s)
         F, raw, _, _ = self.forces(t, z, s)
         if self.path is not None:
+
             def g(tt, y):
                 x_, v_, a_, _ = self.path.at(tt)
                 return np.array([y[1], self._theta_ref_acc(x_, v_, a_, y[0], y[1])])
+
             y = sr.copy()
             k1 = g(t, y)
             k2 = g(t + Ts / 2, y + Ts / 2 * k1)
             k3 = g(t + Ts / 2, y + Ts / 2 * k2)
             k4 = g(t + Ts, y + Ts * k3)
             sr = y + Ts / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return np.concatenate([sr, self.gains.x.step(ex, exd, sx, Ts, raw, F),
-                               self.gains.theta.step(eth, ethd, sth, Ts, raw, F)])
+        return np.concatenate(
+            [sr, self.gains.x.step(ex, exd, sx, Ts, raw, F), self.gains.theta.step(eth, ethd, sth, Ts, raw, F)]
+        )
 
     def signals(self, t, Z, S):
         n = t.size
@@ -330,6 +359,12 @@ class TwoLoopPID(Controller):
             _, _, fx, fth = self.forces(t[j], Z[:, j], S[:, j])
             for k, v in zip(out, (xr, vr, thr, thdr, fx, fth)):
                 out[k][j] = v
-        units = {"x_ref": "m", "x_ref_dot": "m/s", "theta_ref": "rad", "theta_ref_dot": "rad/s",
-                 "F_x": "N", "F_theta": "N"}
+        units = {
+            "x_ref": "m",
+            "x_ref_dot": "m/s",
+            "theta_ref": "rad",
+            "theta_ref_dot": "rad/s",
+            "F_x": "N",
+            "F_theta": "N",
+        }
         return {k: (v, units[k]) for k, v in out.items()}

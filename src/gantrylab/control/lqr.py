@@ -105,8 +105,14 @@ class LQRTracker(Controller):
     state_names = ("theta_ref", "theta_ref_dot")
     state_units = {"theta_ref": "rad", "theta_ref_dot": "rad/s"}
 
-    def __init__(self, model: NumericModel, design: LQRDesign, path: TanhPath, limit: float | None = None,
-                 Ts: float | None = None) -> None:
+    def __init__(
+        self,
+        model: NumericModel,
+        design: LQRDesign,
+        path: TanhPath,
+        limit: float | None = None,
+        Ts: float | None = None,
+    ) -> None:
         if model.n_inputs != 1:
             raise OptionError("LQRTracker needs a crane with the force input (config 'forced' or 'full')")
         self.model, self.K, self.path, self.limit, self.Ts = model, design.K[0].copy(), path, limit, Ts
@@ -134,5 +140,9 @@ class LQRTracker(Controller):
 
     def signals(self, t, Z, S):
         D = self.path.derivatives(t)
-        return {"x_ref": (D[0], "m"), "x_ref_dot": (D[1], "m/s"), "theta_ref": (S[0], "rad"),
-                "theta_ref_dot": (S[1], "rad/s")}
+        return {
+            "x_ref": (D[0], "m"),
+            "x_ref_dot": (D[1], "m/s"),
+            "theta_ref": (S[0], "rad"),
+            "theta_ref_dot": (S[1], "rad/s"),
+        }

@@ -53,9 +53,9 @@ import time
 import numpy as np
 
 from gantrylab import _checks
+from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.control.base import Controller
 
 __all__ = ["MPCController", "make_controller", "SOLVERS", "DEFAULT_Q"]
 
@@ -166,39 +166,60 @@ class MPCController(Controller):
     state_names = ("F_last",)
     state_units = {"F_last": "N"}
 
-    def __init__(self, model: NumericModel, d: float, force_limit: float | None = 2.0, *, Ts: float = 0.05,
-                 N: int = 40, Q=None, R: float = 1.0, sway_limit: float | None = None,
-                 slack_weight: float = 1e7, reference=None, solver: str = "qpoases") -> None:
+    def __init__(
+        self,
+        model: NumericModel,
+        d: float,
+        force_limit: float | None = 2.0,
+        *,
+        Ts: float = 0.05,
+        N: int = 40,
+        Q=None,
+        R: float = 1.0,
+        sway_limit: float | None = None,
+        slack_weight: float = 1e7,
+        reference=None,
+        solver: str = "qpoases",
+    ) -> None:
         from scipy.linalg import solve_discrete_are
         from scipy.signal import cont2discrete
 
         from gantrylab.model.linearize import linearize
 
         if not isinstance(model, NumericModel) or model.n_inputs != 1:
-            raise OptionError("MPCController needs a crane model with the force input "
-                              "(crane_model(params, 'forced'))")
+            raise OptionError("MPCController needs a crane model with the force input (crane_model(params, 'forced'))")
         self.model = model
         self.d = _checks.number("d", d, unit="m", words=_checks.RANGE)
         self.force_limit = _checks.positive("force_limit", force_limit, unit="N", none=True, words=_checks.RANGE)
-        self.Ts = _checks.number("Ts", Ts, 0.0, 1.0 + 1e-12, allowed="a finite number 0 < Ts <= 1 [s]",
-                                 words=_checks.RANGE)
+        self.Ts = _checks.number(
+            "Ts", Ts, 0.0, 1.0 + 1e-12, allowed="a finite number 0 < Ts <= 1 [s]", words=_checks.RANGE
+        )
         self.N = _checks.integer("N", N, 2, 400, allowed="an integer 2 <= N <= 400 (samples)")
         Qm = np.diag(DEFAULT_Q) if Q is None else np.asarray(Q, dtype=float)
         if Qm.ndim == 1:
             Qm = np.diag(Qm)
-        if Qm.shape != (4, 4) or not np.all(np.isfinite(Qm)) \
-                or np.min(np.linalg.eigvalsh((Qm + Qm.T) / 2)) < 0:
-            raise OptionError(f"Q = {Q!r} is invalid; allowed: 4 non-negative diagonal weights or a "
-                              "4x4 positive semidefinite matrix")
+        if Qm.shape != (4, 4) or not np.all(np.isfinite(Qm)) or np.min(np.linalg.eigvalsh((Qm + Qm.T) / 2)) < 0:
+            raise OptionError(
+                f"Q = {Q!r} is invalid; allowed: 4 non-negative diagonal weights or a 4x4 positive semidefinite matrix"
+            )
         self.Q = (Qm + Qm.T) / 2
         self.R = _checks.positive("R", R, words=_checks.RANGE)
-        self.sway_limit = _checks.number("sway_limit", sway_limit, 0.0, math.pi / 2, none=True, words=_checks.RANGE,
-                                         allowed="a finite number 0 < sway_limit < pi/2 [rad] or None")
+        self.sway_limit = _checks.number(
+            "sway_limit",
+            sway_limit,
+            0.0,
+            math.pi / 2,
+            none=True,
+            words=_checks.RANGE,
+            allowed="a finite number 0 < sway_limit < pi/2 [rad] or None",
+        )
         self.slack_weight = _checks.positive("slack_weight", slack_weight, words=_checks.RANGE)
         self.solver = _checks.choice("solver", solver, SOLVERS)
         if reference is not None and not callable(reference):
-            raise OptionError("reference must be None (a step to x = d) or a trajectory t -> (z*, F*), "
-                              "e.g. from flatness.rest_to_rest_trajectory")
+            raise OptionError(
+                "reference must be None (a step to x = d) or a trajectory t -> (z*, F*), "
+                "e.g. from flatness.rest_to_rest_trajectory"
+            )
         self._reference = reference
 
         lin = linearize(model)
@@ -232,7 +253,7 @@ class MPCController(Controller):
         AkB = [np.linalg.matrix_power(Ad, k) @ Bd for k in range(N)]
         for k in range(1, N + 1):  # z_k = Ad^k z0 + sum_{j<k} Ad^(k-1-j) Bd u_j
             for j in range(k):
-                Gam[n * (k - 1):n * k, j] = AkB[k - 1 - j][:, 0]
+                Gam[n * (k - 1) : n * k, j] = AkB[k - 1 - j][:, 0]
         Qbar = np.kron(np.eye(N), self.Q)
         Qbar[-n:, -n:] = self.P
         self._Phi = Phi
@@ -258,9 +279,12 @@ class MPCController(Controller):
         import casadi as ca
 
         with _quiet_stdout():  # qpOASES prints its licence banner at every construction
-            self._qp = ca.conic("mpc", self.solver, {"h": ca.Sparsity.dense(self._nw, self._nw),
-                                                     "a": ca.Sparsity.dense(*self._A.shape)},
-                                _SOLVER_OPTIONS[self.solver])
+            self._qp = ca.conic(
+                "mpc",
+                self.solver,
+                {"h": ca.Sparsity.dense(self._nw, self._nw), "a": ca.Sparsity.dense(*self._A.shape)},
+                _SOLVER_OPTIONS[self.solver],
+            )
         self._Hdm, self._Adm = ca.DM(self._H), ca.DM(self._A)
         self._warm = None
 
@@ -334,7 +358,7 @@ class MPCController(Controller):
         z = np.asarray(z, dtype=float).reshape(4)
         Zr, Ur = self._horizon_reference(t)
         g = np.zeros(self._nw)
-        g[:self.N] = self._GQ @ (self._Phi @ z - Zr) - self.R * Ur
+        g[: self.N] = self._GQ @ (self._Phi @ z - Zr) - self.R * Ur
         args = {"h": self._Hdm, "a": self._Adm, "g": g, "lbx": self._lbx, "ubx": self._ubx}
         if self.sway_limit is not None:
             g[self.N] = self.slack_weight
@@ -352,16 +376,16 @@ class MPCController(Controller):
         self.solve_times.append(time.perf_counter() - t0)
         stats = self._qp.stats()
         if not stats.get("success", False):
-            raise SimulationError(f"MPC: the QP solver {self.solver} failed at t = {t:.6g} s: "
-                                  f"{stats.get('return_status')}")
+            raise SimulationError(
+                f"MPC: the QP solver {self.solver} failed at t = {t:.6g} s: {stats.get('return_status')}"
+            )
         w = np.asarray(sol["x"], dtype=float).ravel()
         self._warm = {"x0": sol["x"], "lam_x0": sol["lam_x"], "lam_a0": sol["lam_a"]}
         if self.sway_limit is not None:
             self.max_slack = max(self.max_slack, float(w[self.N]))
-        U = w[:self.N]
+        U = w[: self.N]
         if self.force_limit is not None:
-            self.max_bound_violation = max(self.max_bound_violation,
-                                           float(np.max(np.abs(U)) - self.force_limit))
+            self.max_bound_violation = max(self.max_bound_violation, float(np.max(np.abs(U)) - self.force_limit))
             U = np.clip(U, -self.force_limit, self.force_limit)
         return U
 
@@ -409,13 +433,27 @@ class MPCController(Controller):
             Internal states.
         """
         zr, Fr = self.reference(np.asarray(t, dtype=float))
-        return {"theta_ref": (np.asarray(zr)[0], "rad"), "x_ref": (np.asarray(zr)[2], "m"),
-                "F_ref": (np.asarray(Fr, dtype=float), "N")}
+        return {
+            "theta_ref": (np.asarray(zr)[0], "rad"),
+            "x_ref": (np.asarray(zr)[2], "m"),
+            "F_ref": (np.asarray(Fr, dtype=float), "N"),
+        }
 
 
-def make_controller(model: NumericModel, d: float, force_limit: float | None = 2.0, *, Ts: float = 0.05,
-                    N: int = 40, Q=None, R: float = 1.0, sway_limit: float | None = None,
-                    slack_weight: float = 1e7, reference=None, solver: str = "qpoases") -> MPCController:
+def make_controller(
+    model: NumericModel,
+    d: float,
+    force_limit: float | None = 2.0,
+    *,
+    Ts: float = 0.05,
+    N: int = 40,
+    Q=None,
+    R: float = 1.0,
+    sway_limit: float | None = None,
+    slack_weight: float = 1e7,
+    reference=None,
+    solver: str = "qpoases",
+) -> MPCController:
     r"""An MPC for a rest-to-rest move of ``d`` from rest at x = 0 (see :class:`MPCController`).
 
     Parameters
@@ -468,13 +506,25 @@ def make_controller(model: NumericModel, d: float, force_limit: float | None = 2
     """
     if isinstance(reference, str):
         if reference != "flatness":
-            raise OptionError(f"reference = {reference!r} is unknown; allowed: None, 'flatness' "
-                              "or a trajectory t -> (z*, F*)")
+            raise OptionError(
+                f"reference = {reference!r} is unknown; allowed: None, 'flatness' or a trajectory t -> (z*, F*)"
+            )
         from gantrylab.control.flatness import rest_to_rest_trajectory, shortest_duration
 
         if force_limit is None:
             raise OptionError("reference = 'flatness' needs a force_limit > 0 [N] to choose its duration")
         T = shortest_duration(model, d, force_limit)
         reference = rest_to_rest_trajectory(model, d, T)
-    return MPCController(model, d, force_limit, Ts=Ts, N=N, Q=Q, R=R, sway_limit=sway_limit,
-                         slack_weight=slack_weight, reference=reference, solver=solver)
+    return MPCController(
+        model,
+        d,
+        force_limit,
+        Ts=Ts,
+        N=N,
+        Q=Q,
+        R=R,
+        sway_limit=sway_limit,
+        slack_weight=slack_weight,
+        reference=reference,
+        solver=solver,
+    )

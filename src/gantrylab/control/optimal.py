@@ -23,9 +23,9 @@ import numpy as np
 import sympy as sp
 
 from gantrylab import _checks
+from gantrylab.control.base import PiecewiseConstantForce
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.control.base import PiecewiseConstantForce
 
 __all__ = ["TimeOptimalMove", "time_optimal_move"]
 
@@ -100,8 +100,9 @@ def _casadi_rhs(model: NumericModel):
     return ca.Function("crane_rhs", [z, u], [zdot])
 
 
-def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, rail=(-0.1, None),
-                      N: int = 80, substeps: int = 4) -> TimeOptimalMove:
+def time_optimal_move(
+    model: NumericModel, d: float, force_limit: float = 2.0, rail=(-0.1, None), N: int = 80, substeps: int = 4
+) -> TimeOptimalMove:
     """Solve the time-optimal rest-to-rest move of distance ``d`` (see the module notes).
 
     Parameters
@@ -167,8 +168,7 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
     opti.set_initial(Z[2, :], d * (3 * s**2 - 2 * s**3))
     opti.set_initial(U, np.where(np.arange(N) < N / 2, force_limit * 0.5, -force_limit * 0.5))
     opti.minimize(T)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "tol": 1e-10,
-                                                 "sb": "yes"})
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "tol": 1e-10, "sb": "yes"})
     try:
         sol = opti.solve()
     except RuntimeError as exc:
@@ -178,5 +178,4 @@ def time_optimal_move(model: NumericModel, d: float, force_limit: float = 2.0, r
     Zv = np.asarray(sol.value(Z), dtype=float)
     stats = opti.stats()
     solver = {"status": stats.get("return_status"), "iterations": int(stats.get("iter_count", -1))}
-    return TimeOptimalMove(d=float(d), T=Tv, force=Uv, h=Tv / N, states=Zv,
-                           solver=solver)
+    return TimeOptimalMove(d=float(d), T=Tv, force=Uv, h=Tv / N, states=Zv, solver=solver)

@@ -50,9 +50,14 @@ def _path_functions(scalar: bool = False):
     (t, d, T, alpha), x = path_expression()
     derivs = [x] + [sp.diff(x, t, k) for k in (1, 2, 3)]
     return generate_function(
-        "tanh_path", [("tt", (t,), "time [s]"), ("p", (d, T, alpha), "path parameters")],
-        sp.Matrix(derivs), "x*, x*', x*'', x*''' of the tanh path.", "shape (4, ...)", as_vector=True,
-        scalar=scalar)
+        "tanh_path",
+        [("tt", (t,), "time [s]"), ("p", (d, T, alpha), "path parameters")],
+        sp.Matrix(derivs),
+        "x*, x*', x*'', x*''' of the tanh path.",
+        "shape (4, ...)",
+        as_vector=True,
+        scalar=scalar,
+    )
 
 
 @dataclass(frozen=True)

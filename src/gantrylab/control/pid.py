@@ -192,8 +192,9 @@ class PID:
             Tt = math.sqrt(abs(ratio)) if ratio else 1.0
         return e + (u_sat - u_raw) / (self.ki * Tt)
 
-    def derivative(self, e: float, e_dot: float, s: np.ndarray, u_raw: float | None = None,
-                   u_sat: float | None = None) -> np.ndarray:
+    def derivative(
+        self, e: float, e_dot: float, s: np.ndarray, u_raw: float | None = None, u_sat: float | None = None
+    ) -> np.ndarray:
         """ds/dt: integral (with anti-windup) and, if present, the filter.
 
         Parameters

@@ -143,8 +143,14 @@ def design_shaper(kind: str, omega: float, zeta: float = 0.0, vtol: float = 0.05
     """
     _checks.choice("shaper", kind, SHAPERS)
     _checks.positive("omega", omega, unit="rad/s")
-    _checks.number("zeta", zeta, 0.0, 1.0, low_open=False, allowed="0 <= zeta < 1 (an overdamped mode does not "
-                   "oscillate: there is nothing to shape)")
+    _checks.number(
+        "zeta",
+        zeta,
+        0.0,
+        1.0,
+        low_open=False,
+        allowed="0 <= zeta < 1 (an overdamped mode does not oscillate: there is nothing to shape)",
+    )
     _checks.number("vtol", vtol, 0.0, 1.0, allowed="0 < vtol < 1")
     wd = omega * math.sqrt(1 - zeta**2)
     Td = math.pi / wd
@@ -163,8 +169,9 @@ def design_shaper(kind: str, omega: float, zeta: float = 0.0, vtol: float = 0.05
         a1 = (3 * X**2 + 2 * X + 3 * vtol**2) / (16 * X)
         A = np.array([a1, 0.5 - a1, 0.5 - a1, a1])
         n = 4
-    return Shaper(kind=kind, amplitudes=A, times=Td * np.arange(n), omega=float(omega), zeta=float(zeta),
-                  vtol=float(vtol))
+    return Shaper(
+        kind=kind, amplitudes=A, times=Td * np.arange(n), omega=float(omega), zeta=float(zeta), vtol=float(vtol)
+    )
 
 
 def insensitivity_width(shaper: Shaper, level: float = 0.05, span: float = 0.9) -> float:

@@ -14,5 +14,15 @@ from gantrylab.fast.batch import BATCH_FIELDS, BatchResult, simulate_batch, simu
 from gantrylab.fast.cache import cache_dir, load_kernels
 from gantrylab.fast.codegen import METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 
-__all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "warm_up", "cache_dir", "load_kernels",
-           "METRIC_NAMES", "SIGNAL_NAMES", "STATE_NAMES"]
+__all__ = [
+    "simulate_batch",
+    "simulate_one",
+    "BatchResult",
+    "BATCH_FIELDS",
+    "warm_up",
+    "cache_dir",
+    "load_kernels",
+    "METRIC_NAMES",
+    "SIGNAL_NAMES",
+    "STATE_NAMES",
+]

@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from collections.abc import Mapping
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -31,10 +31,10 @@ from gantrylab import _checks
 from gantrylab.control.law import TwoLoopGains, gains_preset
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, ParameterError, SimulationError
-from gantrylab.params import FIELDS, CraneParams
-from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
 from gantrylab.fast.cache import CONFIGS, load_kernels
 from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
+from gantrylab.params import FIELDS, CraneParams
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
 
 __all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "field_rule", "warm_up"]
 
@@ -47,28 +47,60 @@ _GAIN_FIELDS = {
     "theta.kd": ("sway-loop derivative gain", "N s/rad"),
     "limit": ("force limit (inf: none)", "N"),
 }
-_PATH_FIELDS = {"path.d": ("distance to travel", "m"), "path.T": ("path time scale", "s"),
-                "path.alpha": ("path steepness", "1/s")}
-_Z0_FIELDS = {f"z0.{n}": (f"initial {n}", u) for n, u in
-              zip(STATE_NAMES[:4], ("rad", "rad/s", "m", "m/s"))}
+_PATH_FIELDS = {
+    "path.d": ("distance to travel", "m"),
+    "path.T": ("path time scale", "s"),
+    "path.alpha": ("path steepness", "1/s"),
+}
+_Z0_FIELDS = {f"z0.{n}": (f"initial {n}", u) for n, u in zip(STATE_NAMES[:4], ("rad", "rad/s", "m", "m/s"))}
 
 #: Names accepted in ``vary``: every CraneParams field, the gains, the path options and the initial state.
 #:
 #: :meta hide-value:
 BATCH_FIELDS: dict[str, tuple[str, str]] = {
-    **{k: (v.description, v.unit) for k, v in FIELDS.items()}, **_GAIN_FIELDS, **_PATH_FIELDS, **_Z0_FIELDS}
+    **{k: (v.description, v.unit) for k, v in FIELDS.items()},
+    **_GAIN_FIELDS,
+    **_PATH_FIELDS,
+    **_Z0_FIELDS,
+}
 
-_METRIC_UNITS = {"rms_tracking_error_m": "m", "max_tracking_error_m": "m", "overshoot_m": "m",
-                 "overshoot_percent": "%", "goes_back_m": "m", "settling_time_s": "s", "settling_after_T_s": "s",
-                 "max_sway_rad": "rad", "max_sway_deg": "deg", "residual_sway_rad": "rad",
-                 "residual_sway_deg": "deg", "final_position_error_m": "m", "max_force_N": "N",
-                 "control_energy_N2s": "N^2 s", "mechanical_work_J": "J"}
-_SIGNAL_UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "theta_ref": "rad",
-                 "theta_ref_dot": "rad/s", "x_int": "m*s", "theta_int": "rad*s", "F": "N", "x_ref": "m"}
+_METRIC_UNITS = {
+    "rms_tracking_error_m": "m",
+    "max_tracking_error_m": "m",
+    "overshoot_m": "m",
+    "overshoot_percent": "%",
+    "goes_back_m": "m",
+    "settling_time_s": "s",
+    "settling_after_T_s": "s",
+    "max_sway_rad": "rad",
+    "max_sway_deg": "deg",
+    "residual_sway_rad": "rad",
+    "residual_sway_deg": "deg",
+    "final_position_error_m": "m",
+    "max_force_N": "N",
+    "control_energy_N2s": "N^2 s",
+    "mechanical_work_J": "J",
+}
+_SIGNAL_UNITS = {
+    "theta": "rad",
+    "theta_dot": "rad/s",
+    "x": "m",
+    "x_dot": "m/s",
+    "theta_ref": "rad",
+    "theta_ref_dot": "rad/s",
+    "x_int": "m*s",
+    "theta_int": "rad*s",
+    "F": "N",
+    "x_ref": "m",
+}
 _UNITS = {**_METRIC_UNITS, **_SIGNAL_UNITS}
 #: Meaning of a run's status (``BatchResult.status``, the sweeps' ``status`` column).
-STATUS_TEXT = {1: "success", 2: "step size became too small", 3: "diverged (non-finite state)",
-               4: "too many steps (max_steps)"}
+STATUS_TEXT = {
+    1: "success",
+    2: "step size became too small",
+    3: "diverged (non-finite state)",
+    4: "too many steps (max_steps)",
+}
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
 _ONE_QUEUE = np.array([0, 1], dtype=np.int64)  # the queue bounds of a single run (the kernels only read it)
 # simulate_batch builds the kernel's G rows from BATCH_FIELDS in this order
@@ -350,8 +382,10 @@ def simulate_batch(
     for loop in ("x", "theta"):
         pid = getattr(gains, loop)
         if pid.Tf is not None:
-            raise OptionError(f"gains.{loop}.Tf = {pid.Tf!r} is not supported by the fast kernel; allowed: None "
-                              "(derivative from measured velocities)")
+            raise OptionError(
+                f"gains.{loop}.Tf = {pid.Tf!r} is not supported by the fast kernel; allowed: None "
+                "(derivative from measured velocities)"
+            )
     if not isinstance(path, TanhPath):
         raise OptionError(f"path must be a TanhPath, got {type(path).__name__}")
     _checks.choice("config", config, CONFIGS)
@@ -394,11 +428,22 @@ def simulate_batch(
     else:
         z0 = np.asarray(z0, dtype=float)
         if z0.shape != (4,) or not np.all(np.isfinite(z0)):
-            raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: 4 finite values (theta, theta_dot, x, "
-                              "x_dot)")
+            raise OptionError(f"z0 = {z0.tolist()} is invalid; allowed: 4 finite values (theta, theta_dot, x, x_dot)")
     gx, gt = gains.x, gains.theta
-    base = (*(getattr(params, f) for f in FIELDS), gx.kp, gx.ki, gx.kd, gt.kp, gt.ki, gt.kd,
-            math.inf if gains.limit is None else gains.limit, path.d, path.T, path.alpha, *z0)
+    base = (
+        *(getattr(params, f) for f in FIELDS),
+        gx.kp,
+        gx.ki,
+        gx.kd,
+        gt.kp,
+        gt.ki,
+        gt.kd,
+        math.inf if gains.limit is None else gains.limit,
+        path.d,
+        path.T,
+        path.alpha,
+        *z0,
+    )
     # a field's value: one float for all runs, or an array of one per run (the varied ones), in the
     # order of BATCH_FIELDS
     values: dict[str, Any] = dict(zip(BATCH_FIELDS, map(float, base)))
@@ -423,8 +468,10 @@ def simulate_batch(
     if trajectories:
         need = n_runs * len(SIGNAL_NAMES) * n_keep * 8
         if need > MAX_TRAJECTORY_BYTES:
-            raise OptionError(f"trajectories of {n_runs} runs need {need / 2**30:.1f} GiB; allowed: at most "
-                              f"{MAX_TRAJECTORY_BYTES / 2**30:.0f} GiB (raise decimate or split the batch)")
+            raise OptionError(
+                f"trajectories of {n_runs} runs need {need / 2**30:.1f} GiB; allowed: at most "
+                f"{MAX_TRAJECTORY_BYTES / 2**30:.0f} GiB (raise decimate or split the batch)"
+            )
 
     sampled = gains.Ts is not None
     if sampled:
@@ -462,9 +509,12 @@ def simulate_batch(
     cols = list(values.values())  # in the order of BATCH_FIELDS: the crane, the gains, the path, z0
     nf, ng = len(FIELDS), len(_GAIN_FIELDS)
     P = rows(cols[:nf])
-    G = rows(cols[nf:nf + ng] + [_AW[gx.anti_windup], _AW[gt.anti_windup], tracking_time("x"),
-                                 tracking_time("theta")] + cols[nf + ng:nf + ng + len(_PATH_FIELDS)])
-    Y0 = rows(cols[nf + ng + len(_PATH_FIELDS):])
+    G = rows(
+        cols[nf : nf + ng]
+        + [_AW[gx.anti_windup], _AW[gt.anti_windup], tracking_time("x"), tracking_time("theta")]
+        + cols[nf + ng : nf + ng + len(_PATH_FIELDS)]
+    )
+    Y0 = rows(cols[nf + ng + len(_PATH_FIELDS) :])
     Mout = np.zeros((n_runs, len(METRIC_NAMES)))
     ST = np.zeros((n_runs, 4), dtype=np.int64)
     # point-major for the kernel (the signals of one output time side by side: one or two cache lines
@@ -489,8 +539,11 @@ def simulate_batch(
             used_threads = max(used_threads, n_q)
             # the kernels have a serial entry for one lane, a parallel one for lanes
             run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if one_lane else ''}_w{width}")
-            bounds = _ONE_QUEUE if (n_q == 1 and c1 - c0 == 1) else np.array(
-                [(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
+            bounds = (
+                _ONE_QUEUE
+                if (n_q == 1 and c1 - c0 == 1)
+                else np.array([(c1 - c0) * q // n_q for q in range(n_q + 1)], dtype=np.int64)
+            )
             if sampled:
                 bounds = np.unique(np.minimum(np.ceil(bounds / width) * width, c1 - c0).astype(np.int64))
             if c0 == 0 and c1 == n_runs:  # one chunk: the arrays themselves
@@ -499,15 +552,49 @@ def simulate_batch(
                 sl = slice(c0, c1)
                 p_, g_, y_, m_, s_, tr = P[sl], G[sl], Y0[sl], Mout[sl], ST[sl], TR[sl] if trajectories else TR
             if sampled:
-                run(TG, Ts, nsamp, KG, substeps, p_, g_, y_, bounds, residual_delay, settle_band, trajectories,
-                    decimate, m_, tr, s_)
+                run(
+                    TG,
+                    Ts,
+                    nsamp,
+                    KG,
+                    substeps,
+                    p_,
+                    g_,
+                    y_,
+                    bounds,
+                    residual_delay,
+                    settle_band,
+                    trajectories,
+                    decimate,
+                    m_,
+                    tr,
+                    s_,
+                )
             else:
-                run(TG, rtol, atol, max_steps, p_, g_, y_, bounds, residual_delay, settle_band, trajectories,
-                    decimate, m_, tr, s_)
+                run(
+                    TG,
+                    rtol,
+                    atol,
+                    max_steps,
+                    p_,
+                    g_,
+                    y_,
+                    bounds,
+                    residual_delay,
+                    settle_band,
+                    trajectories,
+                    decimate,
+                    m_,
+                    tr,
+                    s_,
+                )
             if progress is True:
                 el = time.perf_counter() - t_wall
-                print(f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
             elif callable(progress):
                 progress(c1, n_runs)
     finally:
@@ -521,29 +608,57 @@ def simulate_batch(
         failed = np.flatnonzero(status != 1)
         i = int(failed[0])
         shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
-        raise SimulationError(f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
-                              f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)")
+        raise SimulationError(
+            f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
+            f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)"
+        )
     traj = None
     t_out = None
     if trajectories:
         traj = TR.transpose(0, 2, 1)
         t_out = TG[::decimate].copy()
     metrics = dict(zip(METRIC_NAMES, M))
-    stats = {"method": "RK4 (fixed step, sampled law, zero-order hold)" if sampled else "DOP853 (Hermite interpolant through 4 step points)",
-             "rtol": None if sampled else rtol, "atol": None if sampled else atol,
-             "n_accepted": S[1], "n_rejected": S[2], "nfev": S[3],
-             "wall_time_s": time.perf_counter() - t_wall, "threads": used_threads, "lanes": width,
-             "config": config}
+    stats = {
+        "method": "RK4 (fixed step, sampled law, zero-order hold)"
+        if sampled
+        else "DOP853 (Hermite interpolant through 4 step points)",
+        "rtol": None if sampled else rtol,
+        "atol": None if sampled else atol,
+        "n_accepted": S[1],
+        "n_rejected": S[2],
+        "nfev": S[3],
+        "wall_time_s": time.perf_counter() - t_wall,
+        "threads": used_threads,
+        "lanes": width,
+        "config": config,
+    }
     if sampled:
         stats.update({"Ts": Ts, "substeps": substeps})
     inputs = _Inputs(values, n_runs)
-    return BatchResult(n=n_runs, metrics=metrics, inputs=inputs, status=status, t=t_out, trajectories=traj,
-                       units=dict(_UNITS), stats=stats)
+    return BatchResult(
+        n=n_runs,
+        metrics=metrics,
+        inputs=inputs,
+        status=status,
+        t=t_out,
+        trajectories=traj,
+        units=dict(_UNITS),
+        stats=stats,
+    )
 
 
-def simulate_one(params: CraneParams, gains: TwoLoopGains | str, path: TanhPath, t_span=(0.0, 10.0), *,
-                 config: str = "forced", dt: float = 0.01, rtol: float = DEFAULT_RTOL,
-                 atol: float = DEFAULT_ATOL, substeps: int = 1):
+def simulate_one(
+    params: CraneParams,
+    gains: TwoLoopGains | str,
+    path: TanhPath,
+    t_span=(0.0, 10.0),
+    *,
+    config: str = "forced",
+    dt: float = 0.01,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    substeps: int = 1,
+):
     """One closed-loop run with the compiled kernel, as the :class:`~gantrylab.SimResult` of :func:`gantrylab.simulate`.
 
     The same run as ``simulate(model, t_span, model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)``
@@ -566,12 +681,24 @@ def simulate_one(params: CraneParams, gains: TwoLoopGains | str, path: TanhPath,
 
     if isinstance(gains, str):
         gains = gains_preset(gains)
-    res = simulate_batch(params, gains, path, t_span, n=1, config=config, dt=dt, rtol=rtol, atol=atol,
-                         substeps=substeps, trajectories=True)
+    res = simulate_batch(
+        params,
+        gains,
+        path,
+        t_span,
+        n=1,
+        config=config,
+        dt=dt,
+        rtol=rtol,
+        atol=atol,
+        substeps=substeps,
+        trajectories=True,
+    )
     model = crane_model(params, config)
     ctl = TwoLoopPID(model, gains, path)
     tr = res.trajectories[0]
     stats = {k: (v[0].item() if isinstance(v, np.ndarray) else v) for k, v in res.stats.items()}
     stats["engine"] = "gantrylab.fast (compiled kernel)"
-    return SimResult.from_arrays(model, ctl, res.t, tr[:4], tr[4:8], tr[SIGNAL_NAMES.index("F")], stats,
-                                 "compiled kernel reached the end")
+    return SimResult.from_arrays(
+        model, ctl, res.t, tr[:4], tr[4:8], tr[SIGNAL_NAMES.index("F")], stats, "compiled kernel reached the end"
+    )

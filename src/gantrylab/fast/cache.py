@@ -52,8 +52,7 @@ def kernel_key(config: str) -> str:
     here = Path(__file__).resolve().parent
     pkg = here.parent
     h = hashlib.sha256()
-    for f in (here / "codegen.py", pkg / "model" / "crane.py", pkg / "model" / "lagrange.py",
-              pkg / "params.py"):
+    for f in (here / "codegen.py", pkg / "model" / "crane.py", pkg / "model" / "lagrange.py", pkg / "params.py"):
         h.update(f.read_bytes())
     h.update(f"{config}|{sympy.__version__}|{scipy.__version__}|{numba.__version__}|{numpy.__version__}".encode())
     return h.hexdigest()[:16]

@@ -65,8 +65,17 @@ import numpy as np
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-__all__ = ["kernel_source", "source_key", "path_expressions", "STATE_NAMES", "PARAM_NAMES",
-           "GAIN_NAMES", "METRIC_NAMES", "SIGNAL_NAMES", "LANES"]
+__all__ = [
+    "kernel_source",
+    "source_key",
+    "path_expressions",
+    "STATE_NAMES",
+    "PARAM_NAMES",
+    "GAIN_NAMES",
+    "METRIC_NAMES",
+    "SIGNAL_NAMES",
+    "LANES",
+]
 
 #: Runs processed together by one integrator step (SIMD lanes) in batches.
 LANES = 16
@@ -75,28 +84,67 @@ WIDTHS = (LANES, 1)
 #: Integrated states of the closed loop (plant, then the controller's internal states).
 STATE_NAMES = ("theta", "theta_dot", "x", "x_dot", "theta_ref", "theta_ref_dot", "x_int", "theta_int")
 #: Per-run controller and path values, in the order of the kernel's ``G`` array.
-GAIN_NAMES = ("x.kp", "x.ki", "x.kd", "theta.kp", "theta.ki", "theta.kd", "limit",
-              "x.aw", "theta.aw", "x.Tt", "theta.Tt", "path.d", "path.T", "path.alpha")
+GAIN_NAMES = (
+    "x.kp",
+    "x.ki",
+    "x.kd",
+    "theta.kp",
+    "theta.ki",
+    "theta.kd",
+    "limit",
+    "x.aw",
+    "theta.aw",
+    "x.Tt",
+    "theta.Tt",
+    "path.d",
+    "path.T",
+    "path.alpha",
+)
 #: The entries of GAIN_NAMES that set the path (and nothing else).
 PATH_NAMES = ("path.d", "path.T", "path.alpha")
 #: Signals of a trajectory (states, then the force and the cart reference).
 SIGNAL_NAMES = STATE_NAMES + ("F", "x_ref")
 #: Per-run metrics computed by the kernel, in the order of its output array.
-METRIC_NAMES = ("rms_tracking_error_m", "max_tracking_error_m", "overshoot_m", "overshoot_percent",
-                "goes_back_m", "settling_time_s", "settling_after_T_s", "max_sway_rad", "max_sway_deg",
-                "residual_sway_rad", "residual_sway_deg", "final_position_error_m", "max_force_N",
-                "control_energy_N2s", "mechanical_work_J")
+METRIC_NAMES = (
+    "rms_tracking_error_m",
+    "max_tracking_error_m",
+    "overshoot_m",
+    "overshoot_percent",
+    "goes_back_m",
+    "settling_time_s",
+    "settling_after_T_s",
+    "max_sway_rad",
+    "max_sway_deg",
+    "residual_sway_rad",
+    "residual_sway_deg",
+    "final_position_error_m",
+    "max_force_N",
+    "control_energy_N2s",
+    "mechanical_work_J",
+)
 from gantrylab.params import FIELDS  # noqa: E402
 
 #: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
 PARAM_NAMES = tuple(FIELDS)
 
 # fdlibm kernels (s_sin.c / k_sin.c / k_cos.c) and Cody-Waite constants.
-_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
-      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
-_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
-      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
-_PIO2 = (1.57079632673412561417e+00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
+_S = (
+    -1.66666666666666324348e-01,
+    8.33333333332248946124e-03,
+    -1.98412698298579493134e-04,
+    2.75573137070700676789e-06,
+    -2.50507602534068634195e-08,
+    1.58969099521155010221e-10,
+)
+_C = (
+    4.16666666666666019037e-02,
+    -1.38888888888741095749e-03,
+    2.48015872894767294178e-05,
+    -2.75573143513906633035e-07,
+    2.08757232129817482790e-09,
+    -1.13596475577881948265e-11,
+)
+_PIO2 = (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624871116645580e-21)
 
 
 class _Printer(PythonCodePrinter):
@@ -184,7 +232,7 @@ def _rewrite_sincos(lines, rewrite):
             out.append(lines[k])
             k += 1
             continue
-        out += rewrite(*m.groups(), lines[k:k + _SINCOS_LINES])
+        out += rewrite(*m.groups(), lines[k : k + _SINCOS_LINES])
         k += _SINCOS_LINES
     return out
 
@@ -202,9 +250,15 @@ def _small_angle_first(lines):
     reduction (a rounding and three dependent multiply-adds) off the chain of a one-lane
     right-hand side, where crane angles are small.  Lanes keep the branch-free form (vectorised).
     """
+
     def branch(i, p, arg, block):
-        return ([f"{i}if abs({arg}) < 0.785:"] + ["    " + ln for ln in _small_form(i, p, arg, block)]
-                + [f"{i}else:"] + ["    " + ln for ln in block])
+        return (
+            [f"{i}if abs({arg}) < 0.785:"]
+            + ["    " + ln for ln in _small_form(i, p, arg, block)]
+            + [f"{i}else:"]
+            + ["    " + ln for ln in block]
+        )
+
     return _rewrite_sincos(lines, branch)
 
 
@@ -229,22 +283,35 @@ def _rhs_two_ways(body, width, b):
         raise RuntimeError(f"kernel generator: sine/cosine arguments {args} must be states")
     rows = [STATE_NAMES.index(a) * width for a in args]
     law, k = b["law"], body.index(b["law"][0])
-    if body[k:k + len(law)] != law:
+    if body[k : k + len(law)] != law:
         raise RuntimeError("kernel generator: the law is not one block of the right-hand side")
-    free = body[:k] + b["law_free"] + body[k + len(law):]
+    free = body[:k] + b["law_free"] + body[k + len(law) :]
 
     def loop(lines):
         return ["    " + ln for ln in _function("rhs", "T, Y, C, D", lines, "", width, inline=False).split("\n")[3:]]
-    head = [deco, f"def rhs_w{width}(T, Y, C, D):",
-            '    """Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C."""',
-            "    big = 0.0",
-            "    lo = math.inf",
-            f"    for j in range({width}):",
-            "        big = max(big, " + ", ".join(f"abs(Y[{r} + j])" if r else "abs(Y[j])" for r in rows) + ")",
-            f"        lo = min(lo, C[{b['ci_lim'] * width} + j])",
-            "    if big < 0.785 and lo == math.inf:"]
-    return "\n".join(head + loop(_small_angle_only(free)) + ["    elif big < 0.785:"]
-                     + loop(_small_angle_only(body)) + ["    else:"] + loop(body)) + "\n"
+
+    head = [
+        deco,
+        f"def rhs_w{width}(T, Y, C, D):",
+        '    """Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C."""',
+        "    big = 0.0",
+        "    lo = math.inf",
+        f"    for j in range({width}):",
+        "        big = max(big, " + ", ".join(f"abs(Y[{r} + j])" if r else "abs(Y[j])" for r in rows) + ")",
+        f"        lo = min(lo, C[{b['ci_lim'] * width} + j])",
+        "    if big < 0.785 and lo == math.inf:",
+    ]
+    return (
+        "\n".join(
+            head
+            + loop(_small_angle_only(free))
+            + ["    elif big < 0.785:"]
+            + loop(_small_angle_only(body))
+            + ["    else:"]
+            + loop(body)
+        )
+        + "\n"
+    )
 
 
 def _emit_tanh(arg, out, p, indent):
@@ -264,6 +331,7 @@ def _emit_tanh(arg, out, p, indent):
         for k in range(len(coefs) - 2, -1, -1):
             h = f"{coefs[k]!r} + {p}w * ({h})"
         return h
+
     lines = [
         f"{i}{p}w = min(2.0 * abs({arg}), 40.0) * 0.015625",
         f"{i}{p}a = {horner(c[:8])}",
@@ -359,6 +427,7 @@ def _hoist(exprs, consts, table):
     by the kernel's ``prep`` instead of at every evaluation.  In a sum or product the constant
     operands are grouped, so ``a * b * sin(theta)`` becomes ``_c0 * sin(theta)``.
     """
+
     def const(e):
         return not e.is_Number and e.free_symbols and e.free_symbols <= consts
 
@@ -371,8 +440,10 @@ def _hoist(exprs, consts, table):
 
     def split(term):  # a product as (constant factor, the rest)
         fac = sp.Mul.make_args(term)
-        return (sp.Mul(*[a for a in fac if a.is_Number or const(a)]),
-                sp.Mul(*[a for a in fac if not (a.is_Number or const(a))]))
+        return (
+            sp.Mul(*[a for a in fac if a.is_Number or const(a)]),
+            sp.Mul(*[a for a in fac if not (a.is_Number or const(a))]),
+        )
 
     def rec(e):
         if e.is_Atom:
@@ -438,8 +509,9 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
         r, c = min(r, c), max(r, c)
         return f"_m{r}{c}"
 
-    plant += _solve_spd(n, mij, lambda r: f"_f{r}", ["theta_ddot", "x_ddot"], i,
-                        inv={k: str(v) for k, v in inv_syms.items()})
+    plant += _solve_spd(
+        n, mij, lambda r: f"_f{r}", ["theta_ddot", "x_ddot"], i, inv={k: str(v) for k, v in inv_syms.items()}
+    )
 
     # sway reference: the theta row with x'' prescribed, at (theta*, x*, theta*', x*'), F = 0
     xr, vr, ar = sp.symbols("x_ref v_ref a_ref", real=True)
@@ -457,8 +529,9 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     th_u = sp.Symbol("_tanh_u", real=True)
     u, e_x, e_v, e_a = _hoist([u, e_x, e_v, e_a], consts, table)
     path = [f"{i}_u = {_pr(u)}"] + _emit_tanh("_u", "_tanh_u", "_tn", i)
-    path += _emit_cse(["x_ref", "v_ref", "a_ref"], [e_x, e_v, e_a], "_q",
-                      {tt, pd, pT, palpha, th_u} | set(table.values()), i)
+    path += _emit_cse(
+        ["x_ref", "v_ref", "a_ref"], [e_x, e_v, e_a], "_q", {tt, pd, pT, palpha, th_u} | set(table.values()), i
+    )
 
     # the law, in the order of operations of PID.unsaturated / integral_rate / TwoLoopPID.forces
     law = [
@@ -496,9 +569,20 @@ def _body(spring: bool, indent: str) -> dict[str, list[str]]:
     # for a finite _raw (the batch's right-hand side uses it when no lane has a limit)
     k_sat = law.index(f"{i}F = min(max(_raw, -lim), lim)")
     law_free = law[:k_sat] + [f"{i}F = _raw", f"{i}_ax = _ex", f"{i}_at = _eth"]
-    return {"plant": plant, "ref": ref, "path": path, "law": law, "law_free": law_free, "load_c": load_c,
-            "prep": prep, "n_const": len(cnames), "load_y": load_y, "ci_pd": cnames.index("pd"),
-            "ci_pT": cnames.index("pT"), "ci_lim": cnames.index("lim")}
+    return {
+        "plant": plant,
+        "ref": ref,
+        "path": path,
+        "law": law,
+        "law_free": law_free,
+        "load_c": load_c,
+        "prep": prep,
+        "n_const": len(cnames),
+        "load_y": load_y,
+        "ci_pd": cnames.index("pd"),
+        "ci_pT": cnames.index("pT"),
+        "ci_lim": cnames.index("lim"),
+    }
 
 
 def _lane_function(name, args, body, doc, width):
@@ -516,14 +600,17 @@ def _function(name, args, body, doc, width, inline=True, lanes=None):
     ``lanes`` replaces the loop's range (a run-time group of lanes: with a small constant trip count
     LLVM unrolls the loop fully and does not vectorise it).
     """
-    deco = ("@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True"
-            + (", inline='always')" if inline else ")"))
+    deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True" + (
+        ", inline='always')" if inline else ")"
+    )
     if width == 1:
         body = _small_angle_first(body)
     lines = [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
     lines.append(f"    for j in {lanes or f'range({width})'}:")
-    body = [re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
-            for ln in body]
+    body = [
+        re.sub(r"\b([YPGDOCU])\[(\d+), j\]", lambda m: f"{m.group(1)}[{int(m.group(2)) * width} + j]", ln)
+        for ln in body
+    ]
     return "\n".join(lines + body) + "\n"
 
 
@@ -543,27 +630,47 @@ def _rk_functions(width: int) -> str:
     out = []
 
     # error norm (DOP853._estimate_error_norm) and finiteness
-    lines = [deco, f"def _errnorm_w{W}(h, Y, YN, K, rtol, atol, ERR):", f"    for j in range({W}):",
-             "        e5 = 0.0", "        e3 = 0.0", "        fin = 0.0"]
+    lines = [
+        deco,
+        f"def _errnorm_w{W}(h, Y, YN, K, rtol, atol, ERR):",
+        f"    for j in range({W}):",
+        "        e5 = 0.0",
+        "        e3 = 0.0",
+        "        fin = 0.0",
+    ]
     for i in range(NSt):
         c5 = _lin([(float(c.E5[k]), kf(k, i)) for k in range(NST + 1)])
         c3 = _lin([(float(c.E3[k]), kf(k, i)) for k in range(NST + 1)])
-        lines += [f"        sc = 1.0 / (atol + max(abs(Y[{i * W} + j]), abs(YN[{i * W} + j])) * rtol)",
-                  f"        a5 = ({c5}) * sc", f"        a3 = ({c3}) * sc",
-                  "        e5 += a5 * a5", "        e3 += a3 * a3", f"        fin += YN[{i * W} + j] * 0.0"]
-    lines += ["        en = abs(h[j]) * e5 / math.sqrt((e5 + 0.01 * e3) * NS)",
-              "        en = 0.0 if (e5 == 0.0 and e3 == 0.0) else en",
-              "        ERR[j] = en if fin == 0.0 else np.nan"]
+        lines += [
+            f"        sc = 1.0 / (atol + max(abs(Y[{i * W} + j]), abs(YN[{i * W} + j])) * rtol)",
+            f"        a5 = ({c5}) * sc",
+            f"        a3 = ({c3}) * sc",
+            "        e5 += a5 * a5",
+            "        e3 += a3 * a3",
+            f"        fin += YN[{i * W} + j] * 0.0",
+        ]
+    lines += [
+        "        en = abs(h[j]) * e5 / math.sqrt((e5 + 0.01 * e3) * NS)",
+        "        en = 0.0 if (e5 == 0.0 and e3 == 0.0) else en",
+        "        ERR[j] = en if fin == 0.0 else np.nan",
+    ]
     out.append("\n".join(lines) + "\n")
     if W == 1:  # the template's _stages for one lane: the same terms in the same order, sums in registers
-        ls = [deco, "def _stages_w1(st, t, h, y, K, out, tt):",
-              '    """Stage st of DOP853, one lane: out = y + h * sum_k a_k K_k (the sums in s0 .. s7), '
-              'tt = t + c h."""',
-              "    last = st == N_STAGES",
-              "    hh = h[0]", "    tt[0] = t[0] + (1.0 if last else C_[st]) * hh"]
+        ls = [
+            deco,
+            "def _stages_w1(st, t, h, y, K, out, tt):",
+            '    """Stage st of DOP853, one lane: out = y + h * sum_k a_k K_k (the sums in s0 .. s7), tt = t + c h."""',
+            "    last = st == N_STAGES",
+            "    hh = h[0]",
+            "    tt[0] = t[0] + (1.0 if last else C_[st]) * hh",
+        ]
         ls += [f"    s{i} = 0.0" for i in range(NSt)]
-        ls += ["    for k in range(st):", "        a = B[k] if last else A[st, k]", "        if a != 0.0:",
-               f"            b = k * {NSt}"]
+        ls += [
+            "    for k in range(st):",
+            "        a = B[k] if last else A[st, k]",
+            "        if a != 0.0:",
+            f"            b = k * {NSt}",
+        ]
         ls += [f"            s{i} += a * K[b + {i}]" for i in range(NSt)]
         ls += [f"    out[{i}] = y[{i}] + s{i} * hh" for i in range(NSt)]
         out.append("\n".join(ls) + "\n")
@@ -590,12 +697,23 @@ def _batch_stages(W: int) -> list[str]:
         cs = 1.0 if last else float(c.C[st])
         row = c.B if last else c.A[st]
         terms = " + ".join(f"{float(row[k])!r} * K[{k * NSW} + q]" for k in range(st) if float(row[k]) != 0.0)
-        out.append("\n".join([
-            deco, f"def _st{st}_w{W}(t, h, y, K, out, tt):",
-            f'    """Stage {st} of DOP853 ({"B, the new state" if last else f"row {st} of A"}) for {W} lanes."""',
-            f"    for j in range({W}):", f"        tt[j] = t[j] + {cs!r} * h[j]",
-            "    for i in range(NS):", f"        for j in range({W}):", f"            q = i * {W} + j",
-            f"            out[q] = y[q] + (0.0 + {terms}) * h[j]"]) + "\n")
+        out.append(
+            "\n".join(
+                [
+                    deco,
+                    f"def _st{st}_w{W}(t, h, y, K, out, tt):",
+                    f'    """Stage {st} of DOP853 ({"B, the new state" if last else f"row {st} of A"})'
+                    f' for {W} lanes."""',
+                    f"    for j in range({W}):",
+                    f"        tt[j] = t[j] + {cs!r} * h[j]",
+                    "    for i in range(NS):",
+                    f"        for j in range({W}):",
+                    f"            q = i * {W} + j",
+                    f"            out[q] = y[q] + (0.0 + {terms}) * h[j]",
+                ]
+            )
+            + "\n"
+        )
     return out
 
 
@@ -607,8 +725,10 @@ def _stage_calls(W: int, first: int, stop: int, indent: str) -> list[str]:
     lines = []
     for st in range(first, stop):
         dst = "ynew" if st == c.N_STAGES else "yt"
-        lines += [f"{indent}_st{st}_w{W}(t, h, y, K, {dst}, tt)",
-                  f"{indent}rhs_w{W}(tt, {dst}, C, K[{st * NSW}:{(st + 1) * NSW}])"]
+        lines += [
+            f"{indent}_st{st}_w{W}(t, h, y, K, {dst}, tt)",
+            f"{indent}rhs_w{W}(tt, {dst}, C, K[{st * NSW}:{(st + 1) * NSW}])",
+        ]
     return lines
 
 
@@ -630,10 +750,16 @@ def _herm_points(W: int) -> str:
     """
     NSt = len(STATE_NAMES)
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True)"
-    lines = [deco, f"def _herm_pts_w{W}(j, c, o, TG, g, ZN, CF, YG):",
-             f'    """{_herm_points.__doc__.splitlines()[0]}"""',
-             f"    jj = j & {_NONNEG}", f"    yb = (jj * GCAP + (o & {_NONNEG})) * {NSt}", f"    gg = g & {_NONNEG}",
-             "    b4 = 4 * jj", f"    bc = {8 * NSt} * jj"]
+    lines = [
+        deco,
+        f"def _herm_pts_w{W}(j, c, o, TG, g, ZN, CF, YG):",
+        f'    """{_herm_points.__doc__.splitlines()[0]}"""',
+        f"    jj = j & {_NONNEG}",
+        f"    yb = (jj * GCAP + (o & {_NONNEG})) * {NSt}",
+        f"    gg = g & {_NONNEG}",
+        "    b4 = 4 * jj",
+        f"    bc = {8 * NSt} * jj",
+    ]
     lines += [f"    z{a} = ZN[b4 + {a}]" for a in range(4)]
     lines += [f"    c{k}_{i} = CF[bc + {k * NSt + i}]" for k in range(8) for i in range(NSt)]
     lines += ["    for p in range(c):", "        tq = TG[gg + p]"]
@@ -643,8 +769,10 @@ def _herm_points(W: int) -> str:
         lines += [f"        y{i} = y{i} * u{k // 2} + c{k}_{i}" for i in range(NSt)]
     lines += [f"        YG[yb + p * {NSt} + {i}] = y{i}" for i in range(NSt)]
     for tg in ("Array(float64, 1, 'C', readonly=True)", "float64[::1]"):  # the grid TG as the kernels get it
-        lines.append(f'_with_slp(_herm_pts_w{W}, "void(int64, int64, int64, {tg}, int64, float64[::1], '
-                     'float64[::1], float64[::1])")')
+        lines.append(
+            f'_with_slp(_herm_pts_w{W}, "void(int64, int64, int64, {tg}, int64, float64[::1], '
+            'float64[::1], float64[::1])")'
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -662,8 +790,15 @@ def _herm4_function(W: int) -> str:
     """
     NSt = len(STATE_NAMES)
     deco = "@njit(cache=True, error_model='numpy', nogil=True)"  # no contraction: see above
-    lines = [deco, f"def _herm4_w{W}(j, NT, NY, NF, ZN, CF):", f'    """{_herm4_function.__doc__.splitlines()[0]}"""',
-             f"    jj = j & {_NONNEG}", "    b4 = 4 * jj", f"    bn = {4 * NSt} * jj", f"    bc = {8 * NSt} * jj"]
+    lines = [
+        deco,
+        f"def _herm4_w{W}(j, NT, NY, NF, ZN, CF):",
+        f'    """{_herm4_function.__doc__.splitlines()[0]}"""',
+        f"    jj = j & {_NONNEG}",
+        "    b4 = 4 * jj",
+        f"    bn = {4 * NSt} * jj",
+        f"    bc = {8 * NSt} * jj",
+    ]
     lines += [f"    t{a} = NT[b4 + {a}]" for a in range(4)]
     lines += [f"    ZN[b4 + {a}] = t{a}" for a in range(4)]
     lines += [f"    r{a}{b} = 1.0 / (t{b} - t{a})" for a in range(4) for b in range(a + 1, 4)]
@@ -677,13 +812,15 @@ def _herm4_function(W: int) -> str:
             if k == 1 and q % 2 == 1:
                 lines += [f"    {new}_{i} = NF[bn + {(q // 2) * NSt + i}]" for i in range(NSt)]
             else:
-                lines += [f"    {new}_{i} = ({cur[q]}_{i} - {cur[q - 1]}_{i}) * r{(q - k) // 2}{q // 2}"
-                          for i in range(NSt)]
+                lines += [
+                    f"    {new}_{i} = ({cur[q]}_{i} - {cur[q - 1]}_{i}) * r{(q - k) // 2}{q // 2}" for i in range(NSt)
+                ]
             cur[q] = new
     for q in range(8):
         lines += [f"    CF[bc + {q * NSt + i}] = {cur[q]}_{i}" for i in range(NSt)]
-    lines.append(f'_with_slp(_herm4_w{W}, "void(int64, float64[::1], float64[::1], float64[::1], float64[::1], '
-                 'float64[::1])")')
+    lines.append(
+        f'_with_slp(_herm4_w{W}, "void(int64, float64[::1], float64[::1], float64[::1], float64[::1], float64[::1])")'
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -698,24 +835,56 @@ def _per_width(width: int) -> str:
         raise RuntimeError("kernel template: unbalanced #<one/#<many blocks")
     # one lane runs in the calling thread (no thread pool), lanes through prange: keep one entry each;
     # one lane has its own _stages (see _rk_functions), a batch its unrolled stages
-    unused = (("run_dop853", "run_rk4", "_stages", "_grid_metrics") if width == 1 else
-              ("run_dop853_serial", "run_rk4_serial", "_stages", "_emit"))
+    unused = (
+        ("run_dop853", "run_rk4", "_stages", "_grid_metrics")
+        if width == 1
+        else ("run_dop853_serial", "run_rk4_serial", "_stages", "_emit")
+    )
     for nm in unused:
         text, k = re.subn(rf"@njit\([^\n]*\)\ndef {nm}\(.*?(?=\n\n\n@njit|\Z)", "", text, flags=re.S)
         if k != 1:
             raise RuntimeError(f"kernel template: function {nm} not found")
-    for nm in ("prep1", "rhs", "outputs", "plant", "refgen", "_lane_start", "_lane_finish",
-               "_store", "_queue_dop853", "run_dop853", "run_dop853_serial", "_block_rk4", "run_rk4", "run_rk4_serial",
-               "_errnorm", "_herm", "_herm4", "_herm_pts", "_stages", "outputs_g", "_accumulate", "_store", "_emit",
-               "rhsp",
-               "pathv", "outputs_gp", "_grid_path", "_grid_metrics", "outputs_k", "outputs_kg",
-               "_nan_after"):
+    for nm in (
+        "prep1",
+        "rhs",
+        "outputs",
+        "plant",
+        "refgen",
+        "_lane_start",
+        "_lane_finish",
+        "_store",
+        "_queue_dop853",
+        "run_dop853",
+        "run_dop853_serial",
+        "_block_rk4",
+        "run_rk4",
+        "run_rk4_serial",
+        "_errnorm",
+        "_herm",
+        "_herm4",
+        "_herm_pts",
+        "_stages",
+        "outputs_g",
+        "_accumulate",
+        "_store",
+        "_emit",
+        "rhsp",
+        "pathv",
+        "outputs_gp",
+        "_grid_path",
+        "_grid_metrics",
+        "outputs_k",
+        "outputs_kg",
+        "_nan_after",
+    ):
         text = re.sub(rf"\b{nm}\(", f"{nm}_w{width}(", text)
     from scipy.integrate._ivp import dop853_coefficients as c
+
     consts = {"1": 1, "N_STAGES": c.N_STAGES, "N_STAGES+1": c.N_STAGES + 1}
 
     def stages(m):
         return "\n".join(_stage_calls(width, consts[m.group(2)], consts[m.group(3)], m.group(1)))
+
     text, k = re.subn(r"^( *)#@STAGES (\S+) (\S+)$", stages, text, flags=re.M)
     if k != (1 if width > 1 else 0):
         raise RuntimeError("kernel template: #@STAGES markers")
@@ -739,59 +908,120 @@ def kernel_source(config: str) -> str:
         raise ValueError(f"config {config!r}; allowed: forced, full")
     b = _body(spring=(config == "full"), indent="        ")
     i = "        "
-    rhs_body = (["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"] + b["law"]
-                + b["plant"] + b["ref"] + [
-                    f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
-                    f"{i}D[3, j] = x_ddot", f"{i}D[4, j] = theta_ref_dot", f"{i}D[5, j] = theta_ref_ddot",
-                    f"{i}D[6, j] = _ax", f"{i}D[7, j] = _at"])
+    rhs_body = (
+        ["        tt = T[j]"]
+        + b["load_y"]
+        + b["load_c"]
+        + b["path"]
+        + b["law"]
+        + b["plant"]
+        + b["ref"]
+        + [
+            f"{i}D[0, j] = theta_dot",
+            f"{i}D[1, j] = theta_ddot",
+            f"{i}D[2, j] = x_dot",
+            f"{i}D[3, j] = x_ddot",
+            f"{i}D[4, j] = theta_ref_dot",
+            f"{i}D[5, j] = theta_ref_ddot",
+            f"{i}D[6, j] = _ax",
+            f"{i}D[7, j] = _at",
+        ]
+    )
     px = [f"{i}x_ref = PX[st]", f"{i}v_ref = PX[{NPX} + st]", f"{i}a_ref = PX[{2 * NPX} + st]"]
     rhsp_body = [ln for ln in rhs_body if ln != "        tt = T[j]"]
     k0 = rhsp_body.index(b["path"][0])
-    rhsp_body[k0:k0 + len(b["path"])] = px
-    out_body = (["        tt = T[j]"] + b["load_y"] + b["load_c"] + b["path"] + b["law"]
-                + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref", f"{i}O[2, j] = _raw", f"{i}O[3, j] = _ax",
-                   f"{i}O[4, j] = _at"])
-    plant_body = ([f"{i}theta = Y[0, j]", f"{i}theta_dot = Y[1, j]", f"{i}x = Y[2, j]",
-                   f"{i}x_dot = Y[3, j]", f"{i}F = U[j]"] + b["load_c"] + b["plant"]
-                  + [f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot",
-                     f"{i}D[3, j] = x_ddot"])
-    ref_body = (["        tt = T[j]", f"{i}theta_ref = Y[0, j]", f"{i}theta_ref_dot = Y[1, j]"]
-                + b["load_c"] + b["path"] + b["ref"]
-                + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"])
-    parts = [HEADER.format(config=config, NS=len(STATE_NAMES), NM=len(METRIC_NAMES), NC=b["n_const"],
-                           CI_PD=b["ci_pd"], CI_PT=b["ci_pT"], NPX=NPX,
-                           G_PATH=", ".join(str(GAIN_NAMES.index(n)) for n in PATH_NAMES) + ",", GCAP=GCAP,
-                           tableau=_tableau())]
+    rhsp_body[k0 : k0 + len(b["path"])] = px
+    out_body = (
+        ["        tt = T[j]"]
+        + b["load_y"]
+        + b["load_c"]
+        + b["path"]
+        + b["law"]
+        + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref", f"{i}O[2, j] = _raw", f"{i}O[3, j] = _ax", f"{i}O[4, j] = _at"]
+    )
+    plant_body = (
+        [f"{i}theta = Y[0, j]", f"{i}theta_dot = Y[1, j]", f"{i}x = Y[2, j]", f"{i}x_dot = Y[3, j]", f"{i}F = U[j]"]
+        + b["load_c"]
+        + b["plant"]
+        + [f"{i}D[0, j] = theta_dot", f"{i}D[1, j] = theta_ddot", f"{i}D[2, j] = x_dot", f"{i}D[3, j] = x_ddot"]
+    )
+    ref_body = (
+        ["        tt = T[j]", f"{i}theta_ref = Y[0, j]", f"{i}theta_ref_dot = Y[1, j]"]
+        + b["load_c"]
+        + b["path"]
+        + b["ref"]
+        + [f"{i}D[0, j] = theta_ref_dot", f"{i}D[1, j] = theta_ref_ddot"]
+    )
+    parts = [
+        HEADER.format(
+            config=config,
+            NS=len(STATE_NAMES),
+            NM=len(METRIC_NAMES),
+            NC=b["n_const"],
+            CI_PD=b["ci_pd"],
+            CI_PT=b["ci_pT"],
+            NPX=NPX,
+            G_PATH=", ".join(str(GAIN_NAMES.index(n)) for n in PATH_NAMES) + ",",
+            GCAP=GCAP,
+            tableau=_tableau(),
+        )
+    ]
     for w in WIDTHS:
         parts += [
-            _lane_function("prep1", "P, G, r, C, j", b["prep"],
-                           "Constants C of lane j from row r of the parameters P and of the gains and path options G.",
-                           w),
+            _lane_function(
+                "prep1",
+                "P, G, r, C, j",
+                b["prep"],
+                "Constants C of lane j from row r of the parameters P and of the gains and path options G.",
+                w,
+            ),
             # a batch calls its right-hand side at 12 places (the stages unrolled): not inlined
-            _function("rhs", "T, Y, C, D", rhs_body,
-                      "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.", w)
-            if w == 1 else _rhs_two_ways(rhs_body, w, b),
+            _function(
+                "rhs",
+                "T, Y, C, D",
+                rhs_body,
+                "Closed-loop derivative D (8, W) at times T (W,), states Y (8, W), per-run constants C.",
+                w,
+            )
+            if w == 1
+            else _rhs_two_ways(rhs_body, w, b),
             _path_function(b, w),
         ]
         if w == 1:
             parts += [
-                _function("rhsp", "T, Y, C, D, PX, st", rhsp_body,
-                          "As rhs, with the path at stage st taken from PX (see pathv).", w),
-                _function("outputs_gp", "K, Y, C, O, XG", [ln for ln in b["load_y"] + b["load_c"]]
-                          + [f"{i}x_ref = XG[K[j]]", f"{i}v_ref = XG[XG.shape[0] // 2 + K[j]]"] + b["law"]
-                          + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
-                          "Force F and x_ref (O rows 0 and 1) of one lane, with the path at the grid points K "
-                          "from XG (see _grid_path).", w),
+                _function(
+                    "rhsp",
+                    "T, Y, C, D, PX, st",
+                    rhsp_body,
+                    "As rhs, with the path at stage st taken from PX (see pathv).",
+                    w,
+                ),
+                _function(
+                    "outputs_gp",
+                    "K, Y, C, O, XG",
+                    [ln for ln in b["load_y"] + b["load_c"]]
+                    + [f"{i}x_ref = XG[K[j]]", f"{i}v_ref = XG[XG.shape[0] // 2 + K[j]]"]
+                    + b["law"]
+                    + [f"{i}O[0, j] = F", f"{i}O[1, j] = x_ref"],
+                    "Force F and x_ref (O rows 0 and 1) of one lane, with the path at the grid points K "
+                    "from XG (see _grid_path).",
+                    w,
+                ),
             ]
         else:
             parts += [_outputs_k_function(b, w), _outputs_k_function(b, w, table=True)]
         parts += [
-            _function("outputs", "T, Y, C, O", out_body,
-                      "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).", w),
-            _function("plant", "Y, U, C, D", plant_body,
-                      "Plant derivative D (4, W) at Y (4, W) for a held force U.", w),
-            _function("refgen", "T, Y, C, D", ref_body,
-                      "Derivative of the sway reference (theta*, theta*').", w),
+            _function(
+                "outputs",
+                "T, Y, C, O",
+                out_body,
+                "Force F, x_ref, the raw force and both integral rates at (T, Y): O (5, W).",
+                w,
+            ),
+            _function(
+                "plant", "Y, U, C, D", plant_body, "Plant derivative D (4, W) at Y (4, W) for a held force U.", w
+            ),
+            _function("refgen", "T, Y, C, D", ref_body, "Derivative of the sway reference (theta*, theta*').", w),
             _rk_functions(w),
             _per_width(w),
         ]
@@ -814,10 +1044,20 @@ def _path_function(b, width: int) -> str:
     deco = "@njit(cache=True, error_model='numpy', fastmath={'contract'}, nogil=True, inline='always')"
     head = [re.sub(r"\bC\[(\d+), j\]", lambda m: f"C[{int(m.group(1)) * width}]", ln[4:]) for ln in b["load_c"]]
     i = "        "
-    body = ([f"{i}tt = TS[s]"] + b["path"]
-            + [f"{i}PX[s] = x_ref", f"{i}PX[{NPX} + s] = v_ref", f"{i}PX[{2 * NPX} + s] = a_ref"])
-    return "\n".join([deco, f"def pathv_w{width}(TS, C, PX):", f'    """{_path_function.__doc__.splitlines()[0]}"""']
-                     + head + [f"    for s in range({NPX}):"] + body) + "\n"
+    body = (
+        [f"{i}tt = TS[s]"]
+        + b["path"]
+        + [f"{i}PX[s] = x_ref", f"{i}PX[{NPX} + s] = v_ref", f"{i}PX[{2 * NPX} + s] = a_ref"]
+    )
+    return (
+        "\n".join(
+            [deco, f"def pathv_w{width}(TS, C, PX):", f'    """{_path_function.__doc__.splitlines()[0]}"""']
+            + head
+            + [f"    for s in range({NPX}):"]
+            + body
+        )
+        + "\n"
+    )
 
 
 def _outputs_k_function(b, width: int, table: bool = False) -> str:
@@ -843,11 +1083,22 @@ def _outputs_k_function(b, width: int, table: bool = False) -> str:
         path = [f"{i}tt = _tg[p]"] + b["path"]
         views = ["    _tg = TG[k0:k0 + n]"]
     body = ys + path + b["law"] + [f"{i}_of[p] = F", f"{i}_ox[p] = x_ref"]
-    doc = ("``outputs_kg``: as outputs_k, with x* and x*' at the grid points from the table XG." if table
-           else _outputs_k_function.__doc__.splitlines()[0])
-    return "\n".join([deco, f"def {name}_w{width}({args}):", f'    """{doc}"""'] + views
-                     + ["    _yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]", "    _of = OF[:n]", "    _ox = OX[:n]"]
-                     + head + ["    for p in range(n):"] + body) + "\n"
+    doc = (
+        "``outputs_kg``: as outputs_k, with x* and x*' at the grid points from the table XG."
+        if table
+        else _outputs_k_function.__doc__.splitlines()[0]
+    )
+    return (
+        "\n".join(
+            [deco, f"def {name}_w{width}({args}):", f'    """{doc}"""']
+            + views
+            + ["    _yg = YG[j * GCAP * NS:(j * GCAP + n) * NS]", "    _of = OF[:n]", "    _ox = OX[:n]"]
+            + head
+            + ["    for p in range(n):"]
+            + body
+        )
+        + "\n"
+    )
 
 
 def _tableau() -> str:
@@ -855,10 +1106,16 @@ def _tableau() -> str:
 
     def arr(a):
         return "np.array(" + repr(np.asarray(a, dtype=float).tolist()) + ")"
-    return "\n".join([
-        f"A = {arr(c.A)}", f"C_ = {arr(c.C)}", f"B = {arr(c.B)}",  # E3, E5: literals in _errnorm
-        f"N_STAGES = {c.N_STAGES}", f"N_EXT = {c.N_STAGES_EXTENDED}",
-    ])
+
+    return "\n".join(
+        [
+            f"A = {arr(c.A)}",
+            f"C_ = {arr(c.C)}",
+            f"B = {arr(c.B)}",  # E3, E5: literals in _errnorm
+            f"N_STAGES = {c.N_STAGES}",
+            f"N_EXT = {c.N_STAGES_EXTENDED}",
+        ]
+    )
 
 
 def source_key(source: str) -> str:

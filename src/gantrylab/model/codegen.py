@@ -116,22 +116,24 @@ def generate_function(
     else:
         body.append(f"    return {printed[0]} + 0.0 * _zeros_like({args[0][0]})")
     doc = "\n    ".join(doc_lines)
-    source = (
-        f"def {name}({', '.join(a[0] for a in args)}):\n"
-        f'    """{doc}\n    """\n' + "\n".join(body) + "\n"
-    )
+    source = f'def {name}({", ".join(a[0] for a in args)}):\n    """{doc}\n    """\n' + "\n".join(body) + "\n"
     namespace = {
         "_pack": _pack,
         "_zeros_like": lambda a: np.zeros(np.shape(a)[1:]) if np.ndim(a) > 1 else 0.0,
     }
-    namespace.update({k: getattr(np, k) for k in ("sin", "cos", "tan", "sqrt", "exp", "log",
-                                                    "tanh", "cosh", "sinh", "arctan2", "abs", "pi")})
+    namespace.update(
+        {
+            k: getattr(np, k)
+            for k in ("sin", "cos", "tan", "sqrt", "exp", "log", "tanh", "cosh", "sinh", "arctan2", "abs", "pi")
+        }
+    )
     namespace["numpy"] = np
     if scalar:
         import math
 
-        namespace.update({k: getattr(math, k) for k in ("sin", "cos", "tan", "sqrt", "exp", "log", "tanh",
-                                                         "cosh", "sinh", "pi")})
+        namespace.update(
+            {k: getattr(math, k) for k in ("sin", "cos", "tan", "sqrt", "exp", "log", "tanh", "cosh", "sinh", "pi")}
+        )
         namespace["atan2"] = math.atan2
     code = compile(source, f"<gantrylab generated {name}>", "exec")
     exec(code, namespace)

@@ -115,11 +115,17 @@ def crane_bodies(rope_length: sp.Expr):
     pivot = sp.Matrix([x, 0, 0])
     cart = Body("cart", M, pivot)
     rod = Body(
-        "rod", m2, pivot + L / 2 * down, omega=wdot * ez,
+        "rod",
+        m2,
+        pivot + L / 2 * down,
+        omega=wdot * ez,
         inertia=sp.diag(0, 0, m2 * L**2 / 12),  # uniform slender rod about its centre
     )
     sphere = Body(
-        "sphere", m1, pivot + L * down, omega=wdot * ez,
+        "sphere",
+        m1,
+        pivot + L * down,
+        omega=wdot * ez,
         inertia=sp.eye(3) * sp.Rational(2, 5) * m1 * r**2,  # solid sphere
     )
     return cart, rod, sphere

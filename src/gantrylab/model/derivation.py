@@ -25,15 +25,20 @@ __all__ = ["Derivation", "NumericTerm", "derive", "numeric_terms"]
 class NumericTerm:
     """One term of a numeric equation and its comparison with the paper."""
 
-    equation: str          #: which equation ("theta" or "x")
-    term: str              #: the term, e.g. ``"x_ddot*cos(theta)"``
-    value: float           #: our coefficient
-    paper: str | None      #: the paper's printed coefficient, if it prints one
-    match: str | None      #: "rounded", "truncated" or None (see :func:`gantrylab.model.paper.printed_match`)
+    equation: str  #: which equation ("theta" or "x")
+    term: str  #: the term, e.g. ``"x_ddot*cos(theta)"``
+    value: float  #: our coefficient
+    paper: str | None  #: the paper's printed coefficient, if it prints one
+    match: str | None  #: "rounded", "truncated" or None (see :func:`gantrylab.model.paper.printed_match`)
 
     def as_dict(self) -> dict:
-        return {"equation": self.equation, "term": self.term, "value": self.value,
-                "paper": self.paper, "match": self.match}
+        return {
+            "equation": self.equation,
+            "term": self.term,
+            "value": self.value,
+            "paper": self.paper,
+            "match": self.match,
+        }
 
 
 @dataclass(frozen=True)
@@ -70,8 +75,12 @@ class Derivation:
         lines.append("Energies:")
         for k, v in self.energies.items():
             lines.append(f"  {k} = {s.to_plain(v)}")
-        lines += ["", f"Lagrangian L = {sp.simplify(s.to_plain(s.lagrangian))}", "",
-                  "Euler-Lagrange equations, M(q) q'' = f(q, q', u):"]
+        lines += [
+            "",
+            f"Lagrangian L = {sp.simplify(s.to_plain(s.lagrangian))}",
+            "",
+            "Euler-Lagrange equations, M(q) q'' = f(q, q', u):",
+        ]
         for name, eq in zip(s.coordinate_names(), self.collected_equations()):
             lines.append(f"  [{name}]  {s.to_plain(eq.lhs)} = {s.to_plain(eq.rhs)}")
         lines += ["", "Mass matrix M(q):"]
@@ -83,11 +92,13 @@ class Derivation:
         lines += ["", "Numeric equations at the given parameters:"]
         for name, eq in zip(s.coordinate_names(), self.numeric_equations()):
             lines.append(f"  [{name}]  {eq}")
-        lines += ["", "Numeric coefficients against the paper's eqs. (19)-(20):",
-                  f"  {'equation':8s} {'term':26s} {'ours':>14s} {'paper':>10s}  agreement"]
+        lines += [
+            "",
+            "Numeric coefficients against the paper's eqs. (19)-(20):",
+            f"  {'equation':8s} {'term':26s} {'ours':>14s} {'paper':>10s}  agreement",
+        ]
         for tm in self.terms:
-            lines.append(f"  {tm.equation:8s} {tm.term:26s} {tm.value:14.8g} {tm.paper or '-':>10s}  "
-                         f"{_match_text(tm)}")
+            lines.append(f"  {tm.equation:8s} {tm.term:26s} {tm.value:14.8g} {tm.paper or '-':>10s}  {_match_text(tm)}")
         return "\n".join(lines)
 
     def latex(self) -> dict[str, str]:
@@ -109,8 +120,7 @@ class Derivation:
         """The equations with terms collected by acceleration, velocity and angle functions."""
         s = self.system
         th, xx = s.coordinates
-        keys = [*s.accelerations, sp.sin(th) * th.diff(s.coordinates[0].args[0]) ** 2,
-                sp.sin(th), *s.coordinates]
+        keys = [*s.accelerations, sp.sin(th) * th.diff(s.coordinates[0].args[0]) ** 2, sp.sin(th), *s.coordinates]
         out = []
         for eq in s.equations:
             parts = sp.collect(sp.expand(eq.lhs), keys, evaluate=False)
@@ -138,8 +148,9 @@ class Derivation:
             "equations": [f"{s.to_plain(e.lhs)} = {s.to_plain(e.rhs)}" for e in s.equations],
             "mass_matrix": [[str(s.to_plain(e)) for e in s.mass_matrix.row(i)] for i in range(s.n)],
             "forcing": [str(s.to_plain(e)) for e in s.forcing],
-            "coefficients": {k: {"expression": str(v), "value": self.coefficient_values[k]}
-                             for k, v in self.coefficients.items()},
+            "coefficients": {
+                k: {"expression": str(v), "value": self.coefficient_values[k]} for k, v in self.coefficients.items()
+            },
             "numeric_equations": self.numeric_equations(),
             "numeric_terms": [tm.as_dict() for tm in self.terms],
             "latex": self.latex(),
@@ -198,5 +209,11 @@ def derive(params: CraneParams, config: str | CraneConfig = "free") -> Derivatio
     coeffs = crane_coefficients(system)
     values = {SYMBOLS[k]: v for k, v in params.as_dict().items()}
     coeff_values = {k: float(v.xreplace(values)) for k, v in coeffs.items()}
-    return Derivation(system=system, params=params, energies=energies, coefficients=coeffs,
-                      coefficient_values=coeff_values, terms=numeric_terms(system, params))
+    return Derivation(
+        system=system,
+        params=params,
+        energies=energies,
+        coefficients=coeffs,
+        coefficient_values=coeff_values,
+        terms=numeric_terms(system, params),
+    )

@@ -20,8 +20,14 @@ from gantrylab.errors import OptionError
 from gantrylab.model.crane import SYMBOLS, crane_system
 from gantrylab.model.numeric import NumericModel
 
-__all__ = ["EnergySurface", "potential_surface", "level_x", "level_x_expression",
-           "initial_condition_on_level", "PAPER_LEVELS"]
+__all__ = [
+    "EnergySurface",
+    "potential_surface",
+    "level_x",
+    "level_x_expression",
+    "initial_condition_on_level",
+    "PAPER_LEVELS",
+]
 
 #: The contour levels of the paper's Figure 4 [J].
 PAPER_LEVELS = (0.0, 0.1, 0.2)
@@ -93,8 +99,9 @@ def potential_surface(
     levels = tuple(sorted({float(v) for v in levels}))
     for v in levels:
         if not (math.isfinite(v) and U.min() < v < U.max()):
-            raise OptionError(f"level {v!r} J is outside the surface; allowed: between "
-                              f"{U.min():.6g} and {U.max():.6g} J on this grid")
+            raise OptionError(
+                f"level {v!r} J is outside the surface; allowed: between {U.min():.6g} and {U.max():.6g} J on this grid"
+            )
     return EnergySurface(theta=th, x=xs, U=U, levels=levels)
 
 
@@ -142,15 +149,16 @@ def level_x(model: NumericModel, level: float, theta: float = 0.0, branch: str =
         below the potential at x = 0 for this theta (no real root).
     """
     if model.config is None or not model.config.spring:
-        raise OptionError("level_x needs the spring: without it U does not depend on x "
-                          "(use config 'free' or 'full')")
+        raise OptionError("level_x needs the spring: without it U does not depend on x (use config 'free' or 'full')")
     _checks.choice("branch", branch, ("positive", "negative"))
     _checks.number("level", level)
     _checks.number("theta", theta)
     u0 = float(model.functions.potential_energy(np.array([theta, 0.0]), model.p))
     if level < u0:
-        raise OptionError(f"level = {level!r} J is below U(theta={theta:g}, x=0) = {u0:.6g} J; "
-                          f"allowed: level >= {u0:.6g} J for this theta")
+        raise OptionError(
+            f"level = {level!r} J is below U(theta={theta:g}, x=0) = {u0:.6g} J; "
+            f"allowed: level >= {u0:.6g} J for this theta"
+        )
     roots = level_x_expression()
     sub = {SYMBOLS[n]: getattr(model.params, n) for n in ("M", "m1", "m2", "l", "r", "g", "K")}
     sub[sp.Symbol("theta", real=True)] = theta
@@ -164,8 +172,9 @@ def level_x(model: NumericModel, level: float, theta: float = 0.0, branch: str =
     return real[-1] if branch == "positive" else real[0]
 
 
-def initial_condition_on_level(model: NumericModel, level: float, theta: float = 0.0,
-                               branch: str = "positive") -> np.ndarray:
+def initial_condition_on_level(
+    model: NumericModel, level: float, theta: float = 0.0, branch: str = "positive"
+) -> np.ndarray:
     """A state at rest on a potential level: ``(theta, 0, x, 0)`` with ``U = level``.
 
     Parameters

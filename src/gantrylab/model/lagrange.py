@@ -195,13 +195,8 @@ class LagrangianSystem:
         Each equation keeps the generalised forces on the right-hand side,
         the way the paper writes them.
         """
-        lhs = self.mass_matrix * sp.Matrix(self.accelerations) - (
-            self.forcing - self.generalized_forces
-        )
-        return [
-            sp.Eq(sp.expand(lhs[i]), sp.expand(self.generalized_forces[i]))
-            for i in range(self.n)
-        ]
+        lhs = self.mass_matrix * sp.Matrix(self.accelerations) - (self.forcing - self.generalized_forces)
+        return [sp.Eq(sp.expand(lhs[i]), sp.expand(self.generalized_forces[i])) for i in range(self.n)]
 
     @cached_property
     def power_balance(self) -> sp.Expr:
@@ -268,5 +263,4 @@ class LagrangianSystem:
         if not isinstance(values, Mapping):
             values = dict(zip(self.parameters, values))
         sub = {s: sp.Float(v, 17) for s, v in values.items()}
-        return [sp.Eq(sp.expand(e.lhs.xreplace(sub)), sp.expand(e.rhs.xreplace(sub)))
-                for e in self.equations]
+        return [sp.Eq(sp.expand(e.lhs.xreplace(sub)), sp.expand(e.rhs.xreplace(sub))) for e in self.equations]

@@ -42,5 +42,13 @@ def linearize(model: NumericModel, z0=None, u0: float = 0.0):
         raise OptionError("linearize needs a crane with the force input (config 'forced' or 'full')")
     z0 = np.zeros(4) if z0 is None else np.asarray(z0, dtype=float)
     A, B = model.jacobian(z0, u0)
-    return ct.ss(A, B, np.eye(4), np.zeros((4, 1)), inputs=["F"], outputs=list(STATE_NAMES),
-                 states=list(STATE_NAMES), name="plant")
+    return ct.ss(
+        A,
+        B,
+        np.eye(4),
+        np.zeros((4, 1)),
+        inputs=["F"],
+        outputs=list(STATE_NAMES),
+        states=list(STATE_NAMES),
+        name="plant",
+    )

@@ -30,8 +30,15 @@ from gantrylab.model.numeric import NumericModel
 from gantrylab.params import CraneParams
 
 __all__ = [
-    "SymbolicModes", "Modes", "symbolic_modes", "small_oscillation_matrices", "normal_modes",
-    "normal_coordinates", "mode_motion", "mode_initial_state", "measure_frequencies",
+    "SymbolicModes",
+    "Modes",
+    "symbolic_modes",
+    "small_oscillation_matrices",
+    "normal_modes",
+    "normal_coordinates",
+    "mode_motion",
+    "mode_initial_state",
+    "measure_frequencies",
     "limit_cases",
 ]
 
@@ -154,8 +161,7 @@ class Modes:
     def mode_shapes(self) -> np.ndarray:
         """Columns of A scaled so that each mode's largest component has magnitude 1."""
         A = self.A
-        return A / np.abs(A).max(axis=0, keepdims=True) * np.sign(A[np.abs(A).argmax(axis=0),
-                                                                     np.arange(A.shape[1])])
+        return A / np.abs(A).max(axis=0, keepdims=True) * np.sign(A[np.abs(A).argmax(axis=0), np.arange(A.shape[1])])
 
     def orthogonality_errors(self) -> tuple[float, float]:
         """``max|A^T T A - I|`` and ``max|A^T U A - diag(omega^2)|``."""
@@ -347,8 +353,9 @@ def limit_cases() -> dict[str, dict]:
         for sym, val in pairs:
             expr = sp.limit(expr, sym, val)
         # sqrt of a perfect square: factor the radicand so sympy can take the root
-        expr = expr.replace(lambda e: isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2),
-                            lambda e: sp.sqrt(sp.factor(e.base)))
+        expr = expr.replace(
+            lambda e: isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2), lambda e: sp.sqrt(sp.factor(e.base))
+        )
         return sp.simplify(expr)
 
     m = m1 + m2

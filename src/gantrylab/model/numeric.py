@@ -33,16 +33,16 @@ class GeneratedFunctions:
     ``p`` holds the parameters in the order of ``system.parameters``.
     """
 
-    mass_matrix: Callable        #: M(q, p) -> (n, n)
-    forcing: Callable            #: f(q, qd, u, p) -> (n,)
-    kinetic_energy: Callable     #: T(q, qd, p)
-    potential_energy: Callable   #: U(q, p)
-    dforcing_dq: Callable        #: df/dq (q, qd, u, p) -> (n, n)
-    dforcing_dqd: Callable       #: df/dqd (q, qd, u, p) -> (n, n)
-    dforcing_du: Callable        #: df/du (q, qd, u, p) -> (n, m)
-    dmass_dq: Callable           #: d vec(M) / dq (q, p) -> (n*n, n)
+    mass_matrix: Callable  #: M(q, p) -> (n, n)
+    forcing: Callable  #: f(q, qd, u, p) -> (n,)
+    kinetic_energy: Callable  #: T(q, qd, p)
+    potential_energy: Callable  #: U(q, p)
+    dforcing_dq: Callable  #: df/dq (q, qd, u, p) -> (n, n)
+    dforcing_dqd: Callable  #: df/dqd (q, qd, u, p) -> (n, n)
+    dforcing_du: Callable  #: df/du (q, qd, u, p) -> (n, m)
+    dmass_dq: Callable  #: d vec(M) / dq (q, p) -> (n*n, n)
     mass_matrix_scalar: Callable | None = None  #: M(q, p) at one point, a row-major tuple (math module)
-    forcing_scalar: Callable | None = None      #: f(q, qd, u, p) at one point, a tuple (math module)
+    forcing_scalar: Callable | None = None  #: f(q, qd, u, p) at one point, a tuple (math module)
 
     def all(self) -> dict[str, Callable]:
         """The functions by name."""
@@ -54,8 +54,14 @@ _CACHE: dict[str, GeneratedFunctions] = {}
 
 def _system_key(system: LagrangianSystem) -> str:
     """A key that identifies a system by its content (not just its name)."""
-    parts = [system.coordinates, tuple(system.kinetic.items()), tuple(system.potential.items()),
-             tuple(system.forces.items()), system.parameters, system.inputs]
+    parts = [
+        system.coordinates,
+        tuple(system.kinetic.items()),
+        tuple(system.potential.items()),
+        tuple(system.forces.items()),
+        system.parameters,
+        system.inputs,
+    ]
     return sp.srepr(parts)
 
 
@@ -82,30 +88,51 @@ def generate_numeric(system: LagrangianSystem) -> GeneratedFunctions:
     if not u:
         dfdu = sp.zeros(system.n, 1)  # shape placeholder, unused (no inputs)
     fns = GeneratedFunctions(
-        mass_matrix=generate_function("mass_matrix", [a_q, a_p], Mm,
-                                      f"Mass matrix M(q) of {nm}.", "M, shape (n, n, ...)"),
-        forcing=generate_function("forcing", [a_q, a_qd, a_u, a_p], f,
-                                  f"Forcing f(q, qd, u) of {nm}, M(q) qdd = f.", "f, shape (n, ...)",
-                                  as_vector=True),
-        kinetic_energy=generate_function("kinetic_energy", [a_q, a_qd, a_p], T,
-                                         f"Kinetic energy of {nm}.", "T [J]"),
-        potential_energy=generate_function("potential_energy", [a_q, a_p], U,
-                                           f"Potential energy of {nm}.", "U [J]"),
-        dforcing_dq=generate_function("dforcing_dq", [a_q, a_qd, a_u, a_p], f.jacobian(qv),
-                                      f"Jacobian df/dq of {nm}.", "shape (n, n, ...)"),
-        dforcing_dqd=generate_function("dforcing_dqd", [a_q, a_qd, a_u, a_p], f.jacobian(qdv),
-                                       f"Jacobian df/dqd of {nm}.", "shape (n, n, ...)"),
-        dforcing_du=generate_function("dforcing_du", [a_q, a_qd, a_u, a_p], dfdu,
-                                      f"Jacobian df/du of {nm}.", "shape (n, m, ...)"),
-        dmass_dq=generate_function("dmass_dq", [a_q, a_p], Mm.reshape(system.n**2, 1).jacobian(qv),
-                                   f"Jacobian of vec(M) (row-major) with respect to q, {nm}.",
-                                   "shape (n*n, n, ...)"),
-        mass_matrix_scalar=generate_function("mass_matrix_scalar", [a_q, a_p], Mm,
-                                             f"Mass matrix M(q) of {nm} at one point (row-major tuple).",
-                                             "tuple of n*n floats", scalar=True),
-        forcing_scalar=generate_function("forcing_scalar", [a_q, a_qd, a_u, a_p], f,
-                                         f"Forcing f(q, qd, u) of {nm} at one point.", "tuple of n floats",
-                                         scalar=True),
+        mass_matrix=generate_function(
+            "mass_matrix", [a_q, a_p], Mm, f"Mass matrix M(q) of {nm}.", "M, shape (n, n, ...)"
+        ),
+        forcing=generate_function(
+            "forcing",
+            [a_q, a_qd, a_u, a_p],
+            f,
+            f"Forcing f(q, qd, u) of {nm}, M(q) qdd = f.",
+            "f, shape (n, ...)",
+            as_vector=True,
+        ),
+        kinetic_energy=generate_function("kinetic_energy", [a_q, a_qd, a_p], T, f"Kinetic energy of {nm}.", "T [J]"),
+        potential_energy=generate_function("potential_energy", [a_q, a_p], U, f"Potential energy of {nm}.", "U [J]"),
+        dforcing_dq=generate_function(
+            "dforcing_dq", [a_q, a_qd, a_u, a_p], f.jacobian(qv), f"Jacobian df/dq of {nm}.", "shape (n, n, ...)"
+        ),
+        dforcing_dqd=generate_function(
+            "dforcing_dqd", [a_q, a_qd, a_u, a_p], f.jacobian(qdv), f"Jacobian df/dqd of {nm}.", "shape (n, n, ...)"
+        ),
+        dforcing_du=generate_function(
+            "dforcing_du", [a_q, a_qd, a_u, a_p], dfdu, f"Jacobian df/du of {nm}.", "shape (n, m, ...)"
+        ),
+        dmass_dq=generate_function(
+            "dmass_dq",
+            [a_q, a_p],
+            Mm.reshape(system.n**2, 1).jacobian(qv),
+            f"Jacobian of vec(M) (row-major) with respect to q, {nm}.",
+            "shape (n*n, n, ...)",
+        ),
+        mass_matrix_scalar=generate_function(
+            "mass_matrix_scalar",
+            [a_q, a_p],
+            Mm,
+            f"Mass matrix M(q) of {nm} at one point (row-major tuple).",
+            "tuple of n*n floats",
+            scalar=True,
+        ),
+        forcing_scalar=generate_function(
+            "forcing_scalar",
+            [a_q, a_qd, a_u, a_p],
+            f,
+            f"Forcing f(q, qd, u) of {nm} at one point.",
+            "tuple of n floats",
+            scalar=True,
+        ),
     )
     _CACHE[key] = fns
     return fns
@@ -130,8 +157,20 @@ class NumericModel:
     (the mass matrix is never inverted symbolically).
     """
 
-    __slots__ = ("system", "params", "p", "functions", "config", "n", "state_names",
-                 "state_units", "input_names", "_q_idx", "_qd_idx", "_pf")
+    __slots__ = (
+        "system",
+        "params",
+        "p",
+        "functions",
+        "config",
+        "n",
+        "state_names",
+        "state_units",
+        "input_names",
+        "_q_idx",
+        "_qd_idx",
+        "_pf",
+    )
 
     def __init__(self, system: LagrangianSystem, params: CraneParams) -> None:
         set_ = object.__setattr__
@@ -269,8 +308,7 @@ class NumericModel:
             det = a * d - b * c
             return np.array([z[1], (d * f0 - b * f1) / det, z[3], (a * f1 - c * f0) / det])
         q, qd = self.split(z)
-        qdd = np.linalg.solve(self.functions.mass_matrix(q, self.p),
-                              self.functions.forcing(q, qd, ua, self.p))
+        qdd = np.linalg.solve(self.functions.mass_matrix(q, self.p), self.functions.forcing(q, qd, ua, self.p))
         out = np.empty(2 * self.n, dtype=np.result_type(qdd, qd))
         out[self._q_idx] = qd
         out[self._qd_idx] = qdd

@@ -125,41 +125,64 @@ def printed():
     w2 = sp.sqrt((g * (M + m2) + K * l - root) / den)
     # Section 4: eqs. (41)-(43), the "normal modes"
     om1, om2 = sp.symbols("omega_1 omega_2", positive=True)
-    A_xi = (2 * M * (g**2 + l**2 * om1**4 - 2 * g * l * om1**2) + 2 * m2 * g * (g - l * om1**2)
-            + 2 * om1**2 * m1 * l * (2 * g - l * om1**2))
-    B_xi = (2 * M * x * (g - l * om2**2) + m2 * (2 * g * x - l * x * om2**2 + th * g * l)
-            + 2 * m1 * l * (x * om2**2 + th * g))
+    A_xi = (
+        2 * M * (g**2 + l**2 * om1**4 - 2 * g * l * om1**2)
+        + 2 * m2 * g * (g - l * om1**2)
+        + 2 * om1**2 * m1 * l * (2 * g - l * om1**2)
+    )
+    B_xi = (
+        2 * M * x * (g - l * om2**2)
+        + m2 * (2 * g * x - l * x * om2**2 + th * g * l)
+        + 2 * m1 * l * (x * om2**2 + th * g)
+    )
     xi = sp.Matrix([sp.sqrt(2) * B_xi / (2 * sp.sqrt(A_xi)), -sp.sqrt(2) * B_xi / (2 * sp.sqrt(A_xi))])
     # Section 5: eq. (47), and the state space (49) with its epsilons
     D = sp.Rational(2, 5) * m1 * r**2
     e1 = F - b2 * xd + thd**2 * l * B * sin
     e2 = b1 * thd + g * l * B * sin
     e3 = l**2 * B**2 * cos**2 - l**2 * B * C - D * C
-    zdot = sp.Matrix([thd, (l * B * cos * e1 + C * e2) / e3, xd,
-                      ((l**2 * B + D) * e1 + (l * B * cos) * e2) / (-e3)])
+    zdot = sp.Matrix([thd, (l * B * cos * e1 + C * e2) / e3, xd, ((l**2 * B + D) * e1 + (l * B * cos) * e2) / (-e3)])
     return {
-        "symbols": {"theta": th, "theta_dot": thd, "theta_ddot": thdd, "x": x, "x_dot": xd,
-                    "x_ddot": xdd, "F": F, "omega_1": om1, "omega_2": om2},
+        "symbols": {
+            "theta": th,
+            "theta_dot": thd,
+            "theta_ddot": thdd,
+            "x": x,
+            "x_dot": xd,
+            "x_ddot": xdd,
+            "F": F,
+            "omega_1": om1,
+            "omega_2": om2,
+        },
         # (14), (15): residuals lhs - rhs
         "eq14": thdd * l**2 * A + (xdd * l * cos + g * l * sin) * B,
         "eq15": xdd * C - (thdd * l * cos - l * thd**2 * sin) * B + K * x,
-        "A": A, "B": B, "C": C,
+        "A": A,
+        "B": B,
+        "C": C,
         # (21), (22)
         "U_T": -g * l * cos * (m1 + m2 / 2) + half * K * x**2,
         "U_T_numeric": {"cos(theta)": "-0.19514", "x**2": "50"},
         # (24)-(27)
-        "T_small": (half * thd**2 * (m1 * l**2 + sp.Rational(7, 12) * m2 * l**2)
-                    + half * xd**2 * (m2 + M) + thd * xd * l * (m1 + half * m2)),
+        "T_small": (
+            half * thd**2 * (m1 * l**2 + sp.Rational(7, 12) * m2 * l**2)
+            + half * xd**2 * (m2 + M)
+            + thd * xd * l * (m1 + half * m2)
+        ),
         "U_small": half * K * x**2 + half * th**2 * g * l * (m1 + half * m2),
-        "T_matrix": sp.Matrix([[l**2 * (m1 + sp.Rational(7, 12) * m2), l * (m1 + half * m2)],
-                               [l * (m1 + half * m2), m2 + M]]),
+        "T_matrix": sp.Matrix(
+            [[l**2 * (m1 + sp.Rational(7, 12) * m2), l * (m1 + half * m2)], [l * (m1 + half * m2), m2 + M]]
+        ),
         "U_matrix": sp.Matrix([[g * l * (m1 + half * m2), 0], [0, K]]),
         # (31)-(34)
-        "omega_1": w1, "omega_2": w2,
+        "omega_1": w1,
+        "omega_2": w2,
         "omega_2_limit_K_M_0": sp.sqrt(g / l * 2 * m2 / (m2 - 2 * m1)),
         "omega_1_limit_m_0": sp.sqrt(K / M),
         # (41)-(43)
-        "xi": xi, "A_xi": A_xi, "B_xi": B_xi,
+        "xi": xi,
+        "A_xi": A_xi,
+        "B_xi": B_xi,
         # (45)-(47): residuals lhs - rhs
         "D": D,
         "eq45": thdd * D + (xdd * l * cos + g * l * sin) * B + b1 * thd,
@@ -173,6 +196,6 @@ def printed():
 
 #: Tables 3 and 4: the PID gains the paper tuned (parallel form), theta loop and x loop.
 GAINS = {
-    "theta": {"kp": 3.0, "ki": 0.25, "kd": 0.5},   # Table 3
-    "x": {"kp": 0.01, "ki": 1.7, "kd": 2.0},       # Table 4
+    "theta": {"kp": 3.0, "ki": 0.25, "kd": 0.5},  # Table 3
+    "x": {"kp": 0.01, "ki": 1.7, "kd": 2.0},  # Table 4
 }

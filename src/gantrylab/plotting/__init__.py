@@ -23,8 +23,18 @@ from matplotlib.figure import Figure
 
 from gantrylab.io import atomic_path
 
-__all__ = ["save_figure", "response_plot", "energy_surface_plot", "energy_contour_plot",
-           "LABELS", "SYMBOLS", "CONVERSIONS", "LIMIT_STYLE", "axis_label", "shown"]
+__all__ = [
+    "save_figure",
+    "response_plot",
+    "energy_surface_plot",
+    "energy_contour_plot",
+    "LABELS",
+    "SYMBOLS",
+    "CONVERSIONS",
+    "LIMIT_STYLE",
+    "axis_label",
+    "shown",
+]
 
 #: Axis symbols of the standard signals (mathtext); other names are drawn as given by the caller.
 SYMBOLS = {
@@ -41,8 +51,18 @@ SYMBOLS = {
 }
 
 #: Units of the standard signals (SI), for a caller that gives none.
-_SI = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "energy": "J", "F": "N",
-       "x_ref": "m", "x_ref_dot": "m/s", "theta_ref": "rad", "theta_ref_dot": "rad/s"}
+_SI = {
+    "theta": "rad",
+    "theta_dot": "rad/s",
+    "x": "m",
+    "x_dot": "m/s",
+    "energy": "J",
+    "F": "N",
+    "x_ref": "m",
+    "x_ref_dot": "m/s",
+    "theta_ref": "rad",
+    "theta_ref_dot": "rad/s",
+}
 
 #: Axis labels with units (SI) of the standard signals.
 LABELS = {name: f"{SYMBOLS[name]} [{_SI[name]}]" for name in ("theta", "theta_dot", "x", "x_dot", "energy", "F")}
@@ -68,12 +88,15 @@ def _factor(unit: str, show: str | None) -> float:
     try:
         return CONVERSIONS[(unit, show)]
     except KeyError:
-        raise ValueError(f"unit = {show!r} for data in {unit!r} is unknown; allowed: "
-                         + ", ".join(f"{b!r} for {a!r}" for a, b in CONVERSIONS)) from None
+        raise ValueError(
+            f"unit = {show!r} for data in {unit!r} is unknown; allowed: "
+            + ", ".join(f"{b!r} for {a!r}" for a, b in CONVERSIONS)
+        ) from None
 
 
-def axis_label(name: str, unit: str, *, labels: Mapping[str, str] | None = None,
-               units: Mapping[str, str] | None = None) -> str:
+def axis_label(
+    name: str, unit: str, *, labels: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None
+) -> str:
     """The axis label of signal ``name`` whose data are in ``unit``: ``symbol [shown unit]``.
 
     Parameters
@@ -104,8 +127,7 @@ def _unit(result, name: str) -> str:
     return getattr(result, "units", {}).get(name, _SI.get(name, ""))
 
 
-def save_figure(fig: Figure, stem: str | Path, formats: Sequence[str] = ("png", "svg"),
-                dpi: int = 150) -> list[Path]:
+def save_figure(fig: Figure, stem: str | Path, formats: Sequence[str] = ("png", "svg"), dpi: int = 150) -> list[Path]:
     """Write a figure as ``stem.png`` and ``stem.svg`` (atomically); return the paths."""
     paths = []
     for fmt in formats:
@@ -116,9 +138,15 @@ def save_figure(fig: Figure, stem: str | Path, formats: Sequence[str] = ("png", 
     return paths
 
 
-def response_plot(result, *names: str, title: str | None = None, t_max: float | None = None,
-                  figsize=(7.0, 3.2), labels: Mapping[str, str] | None = None,
-                  units: Mapping[str, str] | None = None) -> Figure:
+def response_plot(
+    result,
+    *names: str,
+    title: str | None = None,
+    t_max: float | None = None,
+    figsize=(7.0, 3.2),
+    labels: Mapping[str, str] | None = None,
+    units: Mapping[str, str] | None = None,
+) -> Figure:
     """Plot signals of a :class:`~gantrylab.sim.SimResult` against time, one axis each.
 
     Parameters
@@ -167,19 +195,23 @@ def energy_surface_plot(surface, title: str | None = None, *, unit: str = "J") -
     fig = Figure(figsize=(7.5, 6.2), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     TH, X = np.meshgrid(surface.theta, surface.x)
-    ax.plot_surface(TH, X, surface.U, cmap="viridis", linewidth=0, antialiased=True,
-                    rcount=80, ccount=80, alpha=0.85)
+    ax.plot_surface(TH, X, surface.U, cmap="viridis", linewidth=0, antialiased=True, rcount=80, ccount=80, alpha=0.85)
     levels = sorted(surface.levels)
     floor = float(surface.U.min()) - 0.25 * float(np.ptp(surface.U))
     if levels:
         colors = [f"C{i}" for i in range(len(levels))]
         # the levels on the surface, and projected onto the floor as in Fig. 4
         ax.contour(TH, X, surface.U, levels=levels, colors=colors, linewidths=1.6)
-        ax.contour(TH, X, surface.U, levels=levels, colors=colors, linewidths=1.2,
-                   zdir="z", offset=floor)
+        ax.contour(TH, X, surface.U, levels=levels, colors=colors, linewidths=1.2, zdir="z", offset=floor)
         handles = [ax.plot([], [], color=c, label=f"U = {v:g} {unit}")[0] for c, v in zip(colors, levels)]
-        fig.legend(handles=handles, loc="outside lower center", ncols=len(levels), fontsize=8,
-                   title="levels, drawn on the surface and projected below", title_fontsize=8)
+        fig.legend(
+            handles=handles,
+            loc="outside lower center",
+            ncols=len(levels),
+            fontsize=8,
+            title="levels, drawn on the surface and projected below",
+            title_fontsize=8,
+        )
     ax.set_zlim(floor, float(surface.U.max()))
     ax.set_xlabel(r"$\theta$ [rad]", labelpad=6)
     ax.set_ylabel(r"$x$ [m]", labelpad=14)
@@ -189,9 +221,14 @@ def energy_surface_plot(surface, title: str | None = None, *, unit: str = "J") -
     return fig
 
 
-def energy_contour_plot(surface, mark: tuple[float, float] | None = None,
-                        title: str | None = None, *, mark_label: str = "initial condition",
-                        unit: str = "J") -> Figure:
+def energy_contour_plot(
+    surface,
+    mark: tuple[float, float] | None = None,
+    title: str | None = None,
+    *,
+    mark_label: str = "initial condition",
+    unit: str = "J",
+) -> Figure:
     r"""Contours of :math:`U(\theta, x)` at the surface's levels, labelled (paper Fig. 4).
 
     The legend sits below the axes, off the data.
@@ -220,8 +257,16 @@ def energy_contour_plot(surface, mark: tuple[float, float] | None = None,
     ax.clabel(cs, fmt=lambda v: f"{v:g} {unit}", fontsize=9)
     handles = [ax.plot([], [], color=c, lw=1.8, label=f"U = {v:g} {unit}")[0] for c, v in zip(colors, levels)]
     if mark is not None:
-        handles.append(ax.plot([mark[0]], [mark[1]], "o", color="C3", ms=7,
-                               label=fr"{mark_label} ($\theta$ = {mark[0]:g} rad, x = {mark[1]:.5f} m)")[0])
+        handles.append(
+            ax.plot(
+                [mark[0]],
+                [mark[1]],
+                "o",
+                color="C3",
+                ms=7,
+                label=rf"{mark_label} ($\theta$ = {mark[0]:g} rad, x = {mark[1]:.5f} m)",
+            )[0]
+        )
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=8)
     ax.set_xlabel(r"$\theta$ [rad]")
     ax.set_ylabel(r"$x$ [m]")

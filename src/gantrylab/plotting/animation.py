@@ -86,14 +86,18 @@ def read_run_csv(path: str | Path) -> CraneMotion:
     need = ("t [s]", "theta [rad]", "x [m]")
     missing = [c for c in need if c not in cols]
     if missing:
-        raise OptionError(f"run file {str(p)!r} lacks the column {missing[0]!r}; required: "
-                          f"{', '.join(need)} (optional: x_ref [m])")
+        raise OptionError(
+            f"run file {str(p)!r} lacks the column {missing[0]!r}; required: {', '.join(need)} (optional: x_ref [m])"
+        )
     try:
         data = np.loadtxt(p, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
         raise OptionError(f"run file {str(p)!r} has a non-numeric row: {exc}") from None
-    if data.shape[0] < 2 or data.shape[1] != len(cols) or not np.all(np.isfinite(data[:, [cols.index(c)
-                                                                                          for c in need]])):
+    if (
+        data.shape[0] < 2
+        or data.shape[1] != len(cols)
+        or not np.all(np.isfinite(data[:, [cols.index(c) for c in need]]))
+    ):
         raise OptionError(f"run file {str(p)!r} needs at least 2 rows of finite numbers in {', '.join(need)}")
     get = {c: data[:, i] for i, c in enumerate(cols)}
     t = get["t [s]"]
@@ -110,14 +114,13 @@ def ffmpeg_available() -> bool:
 class _Scene:
     """The artists of one animation, updated frame by frame."""
 
-    def __init__(self, params, motion: CraneMotion, title: str, figsize, speed: float,
-                 full: CraneMotion | None = None):
+    def __init__(self, params, motion: CraneMotion, title: str, figsize, speed: float, full: CraneMotion | None = None):
         L, r = params.l, params.r
         full = motion if full is None else full
         xs = [full.x] + ([full.x_ref] if full.x_ref is not None else [])
         lo = min(float(np.min(a)) for a in xs) - 0.45 * L - r
         hi = max(float(np.max(a)) for a in xs) + 0.45 * L + r
-        if hi - lo < 3.2 * L:                       # at least 3.2 rod lengths wide
+        if hi - lo < 3.2 * L:  # at least 3.2 rod lengths wide
             c = (hi + lo) / 2
             lo, hi = c - 1.6 * L, c + 1.6 * L
         self.params = params
@@ -134,8 +137,9 @@ class _Scene:
         ax.grid(True, alpha=0.2)
         rail_y = -self.h / 2 - 0.03 * L
         ax.axhline(rail_y, color="k", lw=1.5)
-        self.cart = ax.add_patch(Rectangle((0, -self.h / 2), self.w, self.h, fc=COLORS["cart"], ec="k",
-                                           alpha=0.45, lw=1.2, label="cart"))
+        self.cart = ax.add_patch(
+            Rectangle((0, -self.h / 2), self.w, self.h, fc=COLORS["cart"], ec="k", alpha=0.45, lw=1.2, label="cart")
+        )
         (self.rod,) = ax.plot([], [], color=COLORS["rod"], lw=3, solid_capstyle="round", label="rod")
         self.sphere = ax.add_patch(Circle((0, 0), r, fc=COLORS["sphere"], ec="k", lw=0.8, label="sphere"))
         (self.pivot,) = ax.plot([], [], "o", color="k", ms=4)
@@ -165,8 +169,11 @@ class _Scene:
         self.fig.legend(h1 + h2, l1 + l2, loc="outside lower center", fontsize=7, ncols=3, frameon=False)
         self.cursor = tx.axvline(motion.t[0], color="k", lw=0.8)
         self.motion = motion
-        self.dynamic = [a for a in (self.cart, self.rod, self.sphere, self.pivot, self.ref, self.trace,
-                                    self.clock, self.cursor) if a is not None]
+        self.dynamic = [
+            a
+            for a in (self.cart, self.rod, self.sphere, self.pivot, self.ref, self.trace, self.clock, self.cursor)
+            if a is not None
+        ]
         self.background = None
 
     @staticmethod
@@ -185,7 +192,7 @@ class _Scene:
         self.sphere.center = tip
         self.pivot.set_data([x], [0.0])
         j0 = max(0, i - 40)
-        self.trace.set_data(m.x[j0:i + 1] + p.l * np.sin(m.theta[j0:i + 1]), -p.l * np.cos(m.theta[j0:i + 1]))
+        self.trace.set_data(m.x[j0 : i + 1] + p.l * np.sin(m.theta[j0 : i + 1]), -p.l * np.cos(m.theta[j0 : i + 1]))
         if self.ref is not None:
             xr = float(m.x_ref[i])
             self.ref.set_xdata([xr, xr])
@@ -193,8 +200,15 @@ class _Scene:
         self.cursor.set_xdata([m.t[i], m.t[i]])
 
 
-def animation_frames(params, motion: CraneMotion, times: Sequence[float], stem: str | Path,
-                     title: str = "", figsize=(7.0, 4.6), dpi: int = 100) -> list[Path]:
+def animation_frames(
+    params,
+    motion: CraneMotion,
+    times: Sequence[float],
+    stem: str | Path,
+    title: str = "",
+    figsize=(7.0, 4.6),
+    dpi: int = 100,
+) -> list[Path]:
     """Write single frames at given times as PNG (``stem_t<time>.png``), e.g. to check a GIF.
 
     Parameters
@@ -254,17 +268,49 @@ def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) ->
     import subprocess
 
     h, w = frames[0].shape[:2]
-    cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
-           "-r", f"{fps:g}", "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264",
-           "-pix_fmt", "yuv420p", "-f", "mp4", str(path)]
+    cmd = [
+        ffmpeg,
+        "-y",
+        "-loglevel",
+        "error",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        f"{w}x{h}",
+        "-r",
+        f"{fps:g}",
+        "-i",
+        "-",
+        "-vf",
+        "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+        "-c:v",
+        "libx264",
+        "-pix_fmt",
+        "yuv420p",
+        "-f",
+        "mp4",
+        str(path),
+    ]
     proc = subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames), capture_output=True)
     if proc.returncode != 0:
         raise OSError(f"ffmpeg failed: {proc.stderr.decode(errors='replace').strip()[:300]}")
 
 
-def animate(params, motion: CraneMotion, stem: str | Path, *, title: str = "", fps: float = 10.0,
-            speed: float = 1.0, dpi: int = 80, figsize=(7.0, 4.6), mp4: bool | None = None,
-            t_max: float | None = None) -> list[Path]:
+def animate(
+    params,
+    motion: CraneMotion,
+    stem: str | Path,
+    *,
+    title: str = "",
+    fps: float = 10.0,
+    speed: float = 1.0,
+    dpi: int = 80,
+    figsize=(7.0, 4.6),
+    mp4: bool | None = None,
+    t_max: float | None = None,
+) -> list[Path]:
     """Animate a motion of the crane; write ``stem.gif`` (and ``stem.mp4`` where ffmpeg exists).
 
     The layout is computed once and the moving parts (cart, rod, sphere, the
@@ -311,8 +357,9 @@ def animate(params, motion: CraneMotion, stem: str | Path, *, title: str = "", f
         raise OptionError(f"fps = {fps!r} and speed = {speed!r} must be finite numbers > 0")
     if t_max is not None:
         keep = motion.t <= t_max
-        motion = CraneMotion(motion.t[keep], motion.theta[keep], motion.x[keep],
-                             None if motion.x_ref is None else motion.x_ref[keep])
+        motion = CraneMotion(
+            motion.t[keep], motion.theta[keep], motion.x[keep], None if motion.x_ref is None else motion.x_ref[keep]
+        )
     times = np.arange(motion.t[0], motion.t[-1] + 1e-12, speed / fps)
     scene = _Scene(params, motion.at(times), title, figsize, speed, full=motion)
     scene.fig.set_dpi(dpi)
@@ -320,13 +367,21 @@ def animate(params, motion: CraneMotion, stem: str | Path, *, title: str = "", f
     frames = [_frame(scene, i) for i in range(len(times))]
     # one palette for all frames, no dithering: small files, no flicker
     palette = Image.fromarray(np.concatenate([frames[0], frames[len(frames) // 2]], axis=0)).quantize(
-        colors=96, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        colors=96, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
+    )
     images = [Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
     paths = []
     gif = Path(f"{stem}.gif")
     with atomic_path(gif) as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=int(round(1000 / fps)), loop=0, optimize=False)
+        images[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(round(1000 / fps)),
+            loop=0,
+            optimize=False,
+        )
     paths.append(gif)
     ffmpeg = shutil.which("ffmpeg")
     if (mp4 if mp4 is not None else ffmpeg is not None) and ffmpeg is not None:

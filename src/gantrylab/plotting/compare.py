@@ -15,11 +15,22 @@ from gantrylab.plotting import LIMIT_STYLE
 __all__ = ["COINCIDE", "coinciding", "overlay_plot", "robustness_plot"]
 
 _STYLE = {  # colour, line style per controller (stable across figures)
-    "pid": ("#8c564b", "-"), "lqr": ("#e377c2", "-"), "unshaped+lqr": ("#7f7f7f", "-"),
-    "zv+lqr": ("#1f77b4", "-"), "zvd+lqr": ("#2ca02c", "-"), "ei+lqr": ("#ff7f0e", "-"),
-    "2ei+lqr": ("#9467bd", "-"), "to+lqr": ("#17becf", "--"), "time-optimal": ("#000000", "-"),
-    "flatness": ("#bcbd22", "-."), "mpc": ("#d62728", "-."), "mpc+flat": ("#d62728", ":"),
-    "unshaped": ("#7f7f7f", ":"), "zv": ("#1f77b4", ":"), "zvd": ("#2ca02c", ":"), "ei": ("#ff7f0e", ":"),
+    "pid": ("#8c564b", "-"),
+    "lqr": ("#e377c2", "-"),
+    "unshaped+lqr": ("#7f7f7f", "-"),
+    "zv+lqr": ("#1f77b4", "-"),
+    "zvd+lqr": ("#2ca02c", "-"),
+    "ei+lqr": ("#ff7f0e", "-"),
+    "2ei+lqr": ("#9467bd", "-"),
+    "to+lqr": ("#17becf", "--"),
+    "time-optimal": ("#000000", "-"),
+    "flatness": ("#bcbd22", "-."),
+    "mpc": ("#d62728", "-."),
+    "mpc+flat": ("#d62728", ":"),
+    "unshaped": ("#7f7f7f", ":"),
+    "zv": ("#1f77b4", ":"),
+    "zvd": ("#2ca02c", ":"),
+    "ei": ("#ff7f0e", ":"),
     "2ei": ("#9467bd", ":"),
 }
 
@@ -35,8 +46,9 @@ _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">", "h", "p")
 COINCIDE = 0.015
 
 
-def coinciding(curves: dict[str, tuple[np.ndarray, np.ndarray]], t_max: float, tol: float = COINCIDE,
-               n: int = 2000) -> list[tuple[str, str]]:
+def coinciding(
+    curves: dict[str, tuple[np.ndarray, np.ndarray]], t_max: float, tol: float = COINCIDE, n: int = 2000
+) -> list[tuple[str, str]]:
     """Pairs of curves that lie on each other over ``[0, t_max]``, by name, in the order given.
 
     Parameters
@@ -57,20 +69,41 @@ def coinciding(curves: dict[str, tuple[np.ndarray, np.ndarray]], t_max: float, t
         return []
     span = max(float(np.ptp(v)) for v in ys.values()) or 1.0
     names = list(ys)
-    return [(a, b) for i, a in enumerate(names) for b in names[i + 1:]
-            if float(np.max(np.abs(ys[a] - ys[b]))) <= tol * span]
+    return [
+        (a, b)
+        for i, a in enumerate(names)
+        for b in names[i + 1 :]
+        if float(np.max(np.abs(ys[a] - ys[b]))) <= tol * span
+    ]
 
 
 def _threshold(ax, y, text=None):
     """A threshold line in the neutral :data:`LIMIT_STYLE`, labelled (if ``text``) beyond the right spine."""
     ax.axhline(y, **LIMIT_STYLE, zorder=1)
     if text:
-        ax.annotate(text, (1.0, y), xycoords=("axes fraction", "data"), xytext=(3, 0), textcoords="offset points",
-                    ha="left", va="center", fontsize=7, color=LIMIT_STYLE["color"])
+        ax.annotate(
+            text,
+            (1.0, y),
+            xycoords=("axes fraction", "data"),
+            xytext=(3, 0),
+            textcoords="offset points",
+            ha="left",
+            va="center",
+            fontsize=7,
+            color=LIMIT_STYLE["color"],
+        )
 
 
-def overlay_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane_label: str,
-                 x_band: float | None = None, theta_band_deg: float | None = None):
+def overlay_plot(
+    comp,
+    crane: str,
+    d: float,
+    *,
+    labels: dict[str, str],
+    crane_label: str,
+    x_band: float | None = None,
+    theta_band_deg: float | None = None,
+):
     """x(t), x(t) − d near the target, θ(t) and F(t) of every controller on the nominal plant.
 
     Curves that lie on each other (closer than :data:`COINCIDE` of the panel's range over the
@@ -105,7 +138,7 @@ def overlay_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane_la
     t_max = min(comp.options["t_end_s"], max([3.0 * t_opt] + [1.15 * v for v in finite]))
     signals = (("x", 1.0), ("theta", 180.0 / math.pi), ("F", 1.0))
     panel_names = {"x": "x", "theta": "θ", "F": "F"}
-    same: dict[str, list[tuple[str, str]]] = {}          # later controller -> [(signal, earlier controller)]
+    same: dict[str, list[tuple[str, str]]] = {}  # later controller -> [(signal, earlier controller)]
     for sig, k in signals:
         for a, b in coinciding({r.controller: (r.trace["t"], k * r.trace[sig]) for r in runs}, t_max):
             same.setdefault(b, []).append((sig, a))
@@ -156,11 +189,21 @@ def overlay_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane_la
 
     handles += [Patch(fc="0.75", alpha=0.6, lw=0), Line2D([], [], **LIMIT_STYLE)]
     texts += [f"arrival band x = d ± {band * 1e3:g} mm", f"force limit ±{fl:g} N"]
-    fig.legend(handles, texts, loc="outside lower center", ncols=2, fontsize=8,
-               title="controller: move time (markers: a curve lying on another one)", title_fontsize=8)
-    fig.suptitle(f"{d:g} m move, {crane_label}, nominal plant; time-optimal T* = {t_opt:.3f} s\n"
-                 f"grey band: x = d ± {band * 1e3:g} mm (move time: inside it with |θ| < {th_band:g}° to the end "
-                 "of the run)", fontsize=10)
+    fig.legend(
+        handles,
+        texts,
+        loc="outside lower center",
+        ncols=2,
+        fontsize=8,
+        title="controller: move time (markers: a curve lying on another one)",
+        title_fontsize=8,
+    )
+    fig.suptitle(
+        f"{d:g} m move, {crane_label}, nominal plant; time-optimal T* = {t_opt:.3f} s\n"
+        f"grey band: x = d ± {band * 1e3:g} mm (move time: inside it with |θ| < {th_band:g}° to the end "
+        "of the run)",
+        fontsize=10,
+    )
     return fig
 
 
@@ -190,8 +233,11 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
     fig = Figure(figsize=(1.5 + 4.8 * len(params), 8.6), layout="constrained")
     axes = fig.subplots(2, len(params), squeeze=False, sharey="row")
     missing = set()
-    names = [n for n in comp.options["controllers"]
-             if (r := comp.get(crane, d, "nominal", n)) is not None and r.status == "ok"]
+    names = [
+        n
+        for n in comp.options["controllers"]
+        if (r := comp.get(crane, d, "nominal", n)) is not None and r.status == "ok"
+    ]
     marker = {name: _MARKERS[i % len(_MARKERS)] for i, name in enumerate(names)}
     series = {}
     for j, par in enumerate(params):
@@ -203,8 +249,11 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
                 r = comp.get(crane, d, "nominal" if f == 1.0 else f"{par} x{f:g}", name)
                 ok = r is not None and r.status == "ok"
                 res.append(max(r.metrics["residual_sway_deg"], 1e-6) if ok else np.nan)
-                v = (r.metrics["ratio_own"] if r.metrics["ratio_own"] is not None else r.metrics["ratio_nominal"]) \
-                    if ok else np.nan
+                v = (
+                    (r.metrics["ratio_own"] if r.metrics["ratio_own"] is not None else r.metrics["ratio_nominal"])
+                    if ok
+                    else np.nan
+                )
                 if ok and not math.isfinite(v):
                     missing.add(labels[name])
                     v = np.nan
@@ -219,6 +268,7 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
             ax.set_xticks(facs)
             ax.grid(True, alpha=0.3, which="both")
             ax.axvline(1.0, color="0.6", lw=0.8)
+
     # lines lying on each other over every factor and both rows, within COINCIDE of each panel's range
     def span(j, row):
         v = np.concatenate([series[n][j][row] for n in names])
@@ -226,17 +276,18 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
         return float(np.ptp(v)) if v.size and np.ptp(v) > 0 else 1.0
 
     spans = [[span(j, row) for row in (0, 1)] for j in range(len(params))]
-    same: dict[str, dict[str, list[str]]] = {}   # later controller -> earlier one -> rows it lies on
+    same: dict[str, dict[str, list[str]]] = {}  # later controller -> earlier one -> rows it lies on
     rows = ("residual sway", "move time")
     for i, a in enumerate(names):
-        for b in names[i + 1:]:
+        for b in names[i + 1 :]:
             for row in (0, 1):
                 close = True
                 for j in range(len(params)):
                     u, v = series[a][j][row], series[b][j][row]
                     both = np.isfinite(u) & np.isfinite(v)
-                    if np.any(np.isfinite(u) != np.isfinite(v)) or \
-                            (both.any() and np.max(np.abs(u[both] - v[both])) > COINCIDE * spans[j][row]):
+                    if np.any(np.isfinite(u) != np.isfinite(v)) or (
+                        both.any() and np.max(np.abs(u[both] - v[both])) > COINCIDE * spans[j][row]
+                    ):
                         close = False
                 if close:
                     same.setdefault(b, {}).setdefault(a, []).append(rows[row])
@@ -250,19 +301,34 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
     axes[1, 0].set_ylabel("move time / T* of " + ("that plant" if own else "the nominal plant"))
     for j, ax in enumerate(axes[1]):
         _threshold(ax, 1.3, "1.3" if j == len(params) - 1 else None)
-    handles = [Line2D([], [], color=_style(n)[0], ls=_style(n)[1], marker=marker[n], ms=5, mfc="none", mew=1.1,
-                      lw=1.3) for n in names] + [Line2D([], [], **LIMIT_STYLE)]
-    texts = [labels[n] + "".join(f"; {' and '.join(r)} on {labels[o]}" for o, r in same.get(n, {}).items())
-             for n in names]
+    handles = [
+        Line2D([], [], color=_style(n)[0], ls=_style(n)[1], marker=marker[n], ms=5, mfc="none", mew=1.1, lw=1.3)
+        for n in names
+    ] + [Line2D([], [], **LIMIT_STYLE)]
+    texts = [
+        labels[n] + "".join(f"; {' and '.join(r)} on {labels[o]}" for o, r in same.get(n, {}).items()) for n in names
+    ]
     texts.append("thresholds: residual sway 0.1° and 0.5°, move time 1.3 T*")
-    fig.legend(handles, texts, loc="outside lower center", ncols=3 if len(params) == 1 else 4, fontsize=8,
-               title="controller", title_fontsize=8)
+    fig.legend(
+        handles,
+        texts,
+        loc="outside lower center",
+        ncols=3 if len(params) == 1 else 4,
+        fontsize=8,
+        title="controller",
+        title_fontsize=8,
+    )
     import textwrap
 
-    note = (f"not arrived within {comp.options['t_end_s']:g} s (no point): " + ", ".join(sorted(missing))) \
-        if missing else ""
-    title = (f"Robustness, {d:g} m move, {crane_label}\n"
-             "top: residual sway after the planned end of the move (log; 1e-6° floor); bottom: move time / T*")
+    note = (
+        (f"not arrived within {comp.options['t_end_s']:g} s (no point): " + ", ".join(sorted(missing)))
+        if missing
+        else ""
+    )
+    title = (
+        f"Robustness, {d:g} m move, {crane_label}\n"
+        "top: residual sway after the planned end of the move (log; 1e-6° floor); bottom: move time / T*"
+    )
     if note:
         title += "\n" + "\n".join(textwrap.wrap(note, 60 + 50 * (len(params) - 1)))
     fig.suptitle(title, fontsize=10)

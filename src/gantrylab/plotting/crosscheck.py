@@ -15,8 +15,11 @@ from gantrylab.plotting import axis_label, shown
 
 __all__ = ["crosscheck_overlay_plot", "crosscheck_difference_plot", "crosscheck_energy_plot"]
 
-_TITLES = {"free": "free response (Section 3)", "open-loop": "open-loop response (Section 5)",
-           "closed-loop": "closed loop (Section 5)"}
+_TITLES = {
+    "free": "free response (Section 3)",
+    "open-loop": "open-loop response (Section 5)",
+    "closed-loop": "closed loop (Section 5)",
+}
 
 
 def _title(run) -> str:
@@ -31,9 +34,13 @@ def _h(step: float) -> str:
 UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "F": "N", "energy": "J"}
 
 
-def crosscheck_overlay_plot(run, figsize: tuple[float, float] = (7.5, 2.6), *,
-                            labels: Mapping[str, str] | None = None,
-                            units: Mapping[str, str] | None = None) -> Figure:
+def crosscheck_overlay_plot(
+    run,
+    figsize: tuple[float, float] = (7.5, 2.6),
+    *,
+    labels: Mapping[str, str] | None = None,
+    units: Mapping[str, str] | None = None,
+) -> Figure:
     """Both trajectories overlaid, as the paper's Fig. 7: θ, x (and F when forced).
 
     The legend sits below the axes, off the data.
@@ -60,16 +67,27 @@ def crosscheck_overlay_plot(run, figsize: tuple[float, float] = (7.5, 2.6), *,
     for ax, name in zip(axes, names):
         u = UNITS[name]
         ax.plot(ours.t, shown(ours[name], name, u, units), color="C0", lw=1.6, label="gantrylab (Lagrange, DOP853)")
-        ax.plot(mj.t[::every], shown(mj[name][::every], name, u, units), ls="none", marker="o", ms=3.5, mfc="none",
-                color="C3", label=f"MuJoCo (RK4, h = {_h(run.timestep)}; one marker per {every} steps)")
+        ax.plot(
+            mj.t[::every],
+            shown(mj[name][::every], name, u, units),
+            ls="none",
+            marker="o",
+            ms=3.5,
+            mfc="none",
+            color="C3",
+            label=f"MuJoCo (RK4, h = {_h(run.timestep)}; one marker per {every} steps)",
+        )
         ax.set_ylabel(axis_label(name, u, labels=labels, units=units))
         ax.grid(True, alpha=0.3)
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=2, fontsize=8)
     axes[-1].set_xlabel("t [s]")
     axes[-1].set_xlim(ours.t[0], ours.t[-1])
     c = run.comparison
-    fig.suptitle(f"MuJoCo vs gantrylab, {_title(run)}: max|Δθ| = {c.max_abs_theta_diff:.2e} rad, "
-                 f"max|Δx| = {c.max_abs_x_diff:.2e} m", fontsize=10)
+    fig.suptitle(
+        f"MuJoCo vs gantrylab, {_title(run)}: max|Δθ| = {c.max_abs_theta_diff:.2e} rad, "
+        f"max|Δx| = {c.max_abs_x_diff:.2e} m",
+        fontsize=10,
+    )
     return fig
 
 
@@ -99,20 +117,30 @@ def crosscheck_difference_plot(run, figsize: tuple[float, float] = (7.5, 2.8)) -
     comps = [(run.comparison, "C0", "-")]
     if run.comparison_half is not None:
         comps.append((run.comparison_half, "C1", "-"))
-    for ax, attr, label, ratio in ((axes[0], "theta_diff", r"$|\Delta\theta|$ [rad]", run.convergence_ratio),
-                                   (axes[1], "x_diff", r"$|\Delta x|$ [m]", run.convergence_ratio_x)):
+    for ax, attr, label, ratio in (
+        (axes[0], "theta_diff", r"$|\Delta\theta|$ [rad]", run.convergence_ratio),
+        (axes[1], "x_diff", r"$|\Delta x|$ [m]", run.convergence_ratio_x),
+    ):
         for comp, color, ls in comps:
-            ax.semilogy(comp.t, _positive(getattr(comp, attr)), color=color, ls=ls, lw=1.0,
-                        label=f"h = {_h(comp.timestep)}")
+            ax.semilogy(
+                comp.t, _positive(getattr(comp, attr)), color=color, ls=ls, lw=1.0, label=f"h = {_h(comp.timestep)}"
+            )
         ax.set_ylabel(label)
         ax.grid(True, which="major", alpha=0.3)
-        peak = max(float(np.nanmax(_positive(getattr(c, attr)))) if np.any(getattr(c, attr)) else 0.0
-                   for c, _, _ in comps)
+        peak = max(
+            float(np.nanmax(_positive(getattr(c, attr)))) if np.any(getattr(c, attr)) else 0.0 for c, _, _ in comps
+        )
         if peak > 0:  # show 8 decades below the peak, not the round-off floor
             ax.set_ylim(peak * 1e-8, peak * 3)
         if run.comparison_half is not None and np.isfinite(ratio):
-            ax.text(0.01, 0.04, f"max ratio h : h/2 = {ratio:.1f}  (RK4: 16)", transform=ax.transAxes,
-                    fontsize=8, bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+            ax.text(
+                0.01,
+                0.04,
+                f"max ratio h : h/2 = {ratio:.1f}  (RK4: 16)",
+                transform=ax.transAxes,
+                fontsize=8,
+                bbox={"facecolor": "white", "alpha": 0.8, "lw": 0},
+            )
     fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=2, fontsize=8)
     axes[-1].set_xlabel("t [s]")
     axes[-1].set_xlim(run.comparison.t[0], run.comparison.t[-1])
@@ -120,8 +148,9 @@ def crosscheck_difference_plot(run, figsize: tuple[float, float] = (7.5, 2.8)) -
     return fig
 
 
-def crosscheck_energy_plot(run, figsize: tuple[float, float] = (7.5, 2.8), *,
-                           energy_zero: str = "pivot height, spring at rest") -> Figure:
+def crosscheck_energy_plot(
+    run, figsize: tuple[float, float] = (7.5, 2.8), *, energy_zero: str = "pivot height, spring at rest"
+) -> Figure:
     """Mechanical energy from both sides (MuJoCo's ``data.energy`` and the model's) and their difference.
 
     Parameters
@@ -143,8 +172,16 @@ def crosscheck_energy_plot(run, figsize: tuple[float, float] = (7.5, 2.8), *,
     ax0, ax1 = fig.subplots(2, 1, sharex=True)
     every = max(1, ours.t.size // 70)
     ax0.plot(ours.t, ours.energy, color="C0", lw=1.6, label="gantrylab: model.energy (T + U)")
-    ax0.plot(mj.t[::every], mj.energy[::every], ls="none", marker="o", ms=3.5, mfc="none", color="C3",
-             label="MuJoCo: data.energy (potential + kinetic)")
+    ax0.plot(
+        mj.t[::every],
+        mj.energy[::every],
+        ls="none",
+        marker="o",
+        ms=3.5,
+        mfc="none",
+        color="C3",
+        label="MuJoCo: data.energy (potential + kinetic)",
+    )
     ax0.set_ylabel(r"$E$ [J]")
     ax0.grid(True, alpha=0.3)
     lo, hi = float(np.min(ours.energy)), float(np.max(ours.energy))
@@ -159,7 +196,9 @@ def crosscheck_energy_plot(run, figsize: tuple[float, float] = (7.5, 2.8), *,
     ax1.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
     ax1.set_xlabel("t [s]")
     ax1.set_xlim(ours.t[0], ours.t[-1])
-    fig.suptitle(f"Energy, {_title(run)} (zero: {energy_zero}); "
-                 f"max|ΔE| / ((m1+m2) g l) = {run.comparison.max_abs_energy_diff / run.energy_scale:.1e}",
-                 fontsize=10)
+    fig.suptitle(
+        f"Energy, {_title(run)} (zero: {energy_zero}); "
+        f"max|ΔE| / ((m1+m2) g l) = {run.comparison.max_abs_energy_diff / run.energy_scale:.1e}",
+        fontsize=10,
+    )
     return fig

@@ -11,8 +11,7 @@ from matplotlib.patches import Circle, Rectangle
 __all__ = ["draw_crane", "mode_shapes_plot", "modal_decomposition_plot"]
 
 
-def draw_crane(ax, params, theta: float, x: float, color="C0", alpha=1.0, lw=2.0,
-               cart_size=(0.08, 0.035)) -> None:
+def draw_crane(ax, params, theta: float, x: float, color="C0", alpha=1.0, lw=2.0, cart_size=(0.08, 0.035)) -> None:
     """Draw the cart, rod and sphere at ``(theta, x)`` on an axis (metres, y up, pivot at y = 0)."""
     w, h = cart_size
     ax.add_patch(Rectangle((x - w / 2, -h / 4), w, h, fc=color, ec="k", alpha=0.35 * alpha, lw=1))
@@ -27,8 +26,9 @@ def _unit_tex(unit: str) -> str:
     return re.sub(r"\^(\S+)", lambda m: f"$^{{{m.group(1)}}}$", unit)
 
 
-def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35, *,
-                     shape_units: tuple[str, str] = ("kg^-1/2 m^-1", "kg^-1/2")) -> Figure:
+def mode_shapes_plot(
+    modes, params, theta_amplitude: float = 0.35, *, shape_units: tuple[str, str] = ("kg^-1/2 m^-1", "kg^-1/2")
+) -> Figure:
     r"""Both mode shapes drawn on the crane at their two extremes (amplitude exaggerated).
 
     Each panel gives the mass-normalised shape :math:`a_k` (:math:`a_k^T\mathbf{T}a_k = 1`, so its
@@ -58,14 +58,23 @@ def mode_shapes_plot(modes, params, theta_amplitude: float = 0.35, *,
             th = sign * theta_amplitude
             draw_crane(ax, params, th, ratio * th, color=color)
         phase = "in phase" if ratio > 0 else "in anti-phase"
-        ax.set_title(f"mode {k + 1}: $\\omega_{k + 1}$ = {modes.omega[k]:.4f} rad/s, "
-                     f"f = {modes.frequency_hz[k]:.4f} Hz, T = {modes.period_s[k]:.4f} s", fontsize=10)
-        ax.text(0.0, -0.16, f"mass-normalised shape $a_{k + 1}$ ($a^T\\mathbf{{T}}a = 1$):\n"
-                f"$a_\\theta$ = {a[0]:.4g} {_unit_tex(shape_units[0])}, $a_x$ = {a[1]:.4g} "
-                f"{_unit_tex(shape_units[1])}\n"
-                f"x/$\\theta$ = {ratio:+.5f} m/rad: cart and pendulum {phase}\n"
-                f"drawn at $\\theta$ = $\\pm${theta_amplitude:g} rad (blue/red), rest in grey",
-                transform=ax.transAxes, fontsize=8, va="top")
+        ax.set_title(
+            f"mode {k + 1}: $\\omega_{k + 1}$ = {modes.omega[k]:.4f} rad/s, "
+            f"f = {modes.frequency_hz[k]:.4f} Hz, T = {modes.period_s[k]:.4f} s",
+            fontsize=10,
+        )
+        ax.text(
+            0.0,
+            -0.16,
+            f"mass-normalised shape $a_{k + 1}$ ($a^T\\mathbf{{T}}a = 1$):\n"
+            f"$a_\\theta$ = {a[0]:.4g} {_unit_tex(shape_units[0])}, $a_x$ = {a[1]:.4g} "
+            f"{_unit_tex(shape_units[1])}\n"
+            f"x/$\\theta$ = {ratio:+.5f} m/rad: cart and pendulum {phase}\n"
+            f"drawn at $\\theta$ = $\\pm${theta_amplitude:g} rad (blue/red), rest in grey",
+            transform=ax.transAxes,
+            fontsize=8,
+            va="top",
+        )
         ax.set_xlim(-span, span)
         ax.set_ylim(-params.l - 0.1, 0.06)
         ax.set_aspect("equal")
@@ -107,8 +116,8 @@ def modal_decomposition_plot(runs, modes, t_max: float | None = None, *, xi_unit
         for k in range(2):
             a = axes[k + 1, j]
             a.plot(res.t, xi[k], color=f"C{k + 2}", lw=1)
-            a.set_ylabel(fr"$\xi_{k + 1}$ [{_unit_tex(xi_unit)}]")
-            a.set_title(fr"mode {k + 1}, $\omega_{k + 1}$ = {modes.omega[k]:.3f} rad/s", loc="right", fontsize=8)
+            a.set_ylabel(rf"$\xi_{k + 1}$ [{_unit_tex(xi_unit)}]")
+            a.set_title(rf"mode {k + 1}, $\omega_{k + 1}$ = {modes.omega[k]:.3f} rad/s", loc="right", fontsize=8)
             a.grid(True, alpha=0.3)
         axes[-1, j].set_xlabel("t [s]")
         axes[-1, j].set_xlim(res.t[0], t_max if t_max is not None else res.t[-1])

@@ -85,8 +85,7 @@ def histogram_figure(df, summary: dict, metrics, units: dict, title: str = "") -
                 ax.set_xscale("log" if v.min() > 0 and v.max() / v.min() > 100 else "linear")
             ax.axvline(bound, color=_BOUND, ls="--", lw=1.2, label=f"bound {bound:g}°")
             w = summary["within_sway_bound"]
-            ax.axhline(w["fraction"], color="0.4", ls=":", lw=1.0,
-                       label=f"{100 * w['fraction']:.1f} % of runs within")
+            ax.axhline(w["fraction"], color="0.4", ls=":", lw=1.0, label=f"{100 * w['fraction']:.1f} % of runs within")
             ax.set_ylim(0, 1.02)
             ax.set_xlabel(_metric_label("residual_sway_deg", units))
             ax.set_ylabel("fraction of runs ≤ value")
@@ -122,18 +121,27 @@ def histogram_figure(df, summary: dict, metrics, units: dict, title: str = "") -
             if note:
                 notes.append(note)
         if notes:
-            ax.text(0.98, 0.80 if ax.get_legend() else 0.97, "\n".join(notes), ha="right", va="top",
-                    transform=ax.transAxes, fontsize=7.5, color="0.3")
+            ax.text(
+                0.98,
+                0.80 if ax.get_legend() else 0.97,
+                "\n".join(notes),
+                ha="right",
+                va="top",
+                transform=ax.transAxes,
+                fontsize=7.5,
+                color="0.3",
+            )
         s = summary["metrics"][m]
-        ax.set_title(f"{name}: median {_fmt(s['q50'])} {unit}, 95 % of runs ≤ {_fmt(s['q95'])} {unit}",
-                     fontsize=9.5)
+        ax.set_title(f"{name}: median {_fmt(s['q50'])} {unit}, 95 % of runs ≤ {_fmt(s['q95'])} {unit}", fontsize=9.5)
         ax.set_xlabel(_metric_label(m, units))
         ax.set_ylabel("runs")
         ax.grid(True, alpha=0.3)
     w = summary["within_sway_bound"]
-    fig.suptitle((title + "\n" if title else "")
-                 + f"{summary['runs']} runs: {100 * w['fraction']:.1f} % with residual sway ≤ {bound:g}°, "
-                   f"{summary['failed']} failed")
+    fig.suptitle(
+        (title + "\n" if title else "")
+        + f"{summary['runs']} runs: {100 * w['fraction']:.1f} % with residual sway ≤ {bound:g}°, "
+        f"{summary['failed']} failed"
+    )
     return fig
 
 
@@ -170,8 +178,9 @@ def _subsample(n: int) -> np.ndarray:
     return np.linspace(0, n - 1, MAX_SCATTER_POINTS).round().astype(int)
 
 
-def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind: str, label: str,
-                   title: str = "", groups=None) -> Figure:
+def scatter_figure(
+    df, summary: dict, field: str, metrics, units: dict, *, kind: str, label: str, title: str = "", groups=None
+) -> Figure:
     """Each metric against one varied field, with the median of the metric along the field.
 
     Points are coloured by group (the grid points of the *other* grid fields,
@@ -227,13 +236,26 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
                 h = ax.scatter(x_all[pin], y_all[pin], s=6, alpha=0.45, color=color, lw=0, rasterized=True)
                 legend.setdefault(glabel or f"residual sway ≤ {bound:g}°", h)
             if pout.any():
-                h = ax.scatter(x_all[pout], y_all[pout], s=10, alpha=0.6, color=_OUT if glabel is None else color,
-                               marker="x", lw=0.8, rasterized=True)
+                h = ax.scatter(
+                    x_all[pout],
+                    y_all[pout],
+                    s=10,
+                    alpha=0.6,
+                    color=_OUT if glabel is None else color,
+                    marker="x",
+                    lw=0.8,
+                    rasterized=True,
+                )
                 legend.setdefault(f"residual sway > {bound:g}°", h if glabel is None else _cross())
             xs, med = _binned_median(x_all[ok & in_g], y_all[ok & in_g], kind, log_x)
             if xs.size:
-                ax.plot(xs, med, color="k" if glabel is None else color, lw=1.6,
-                        path_effects=None if glabel is None else _outline())
+                ax.plot(
+                    xs,
+                    med,
+                    color="k" if glabel is None else color,
+                    lw=1.6,
+                    path_effects=None if glabel is None else _outline(),
+                )
         log_y = _wide(y_all[ok])
         if log_y:
             ax.set_yscale("log")
@@ -248,8 +270,9 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
         if n_inf:
             notes.append(f"{n_inf} runs not finite (never settled), not shown")
         if notes:
-            ax.text(0.98, 0.97, "\n".join(notes), ha="right", va="top", transform=ax.transAxes, fontsize=7.5,
-                    color="0.3")
+            ax.text(
+                0.98, 0.97, "\n".join(notes), ha="right", va="top", transform=ax.transAxes, fontsize=7.5, color="0.3"
+            )
         if log_x:
             ax.set_xscale("log")
         if xlim is not None:
@@ -262,8 +285,14 @@ def scatter_figure(df, summary: dict, field: str, metrics, units: dict, *, kind:
 
     legend["median" if groups is None else "median of each group"] = Line2D([], [], color="k", lw=1.6)
     first = [k for k in legend if k in glabels] + [k for k in legend if k not in glabels]
-    fig.legend([legend[k] for k in first], first, loc="outside lower center", ncol=min(6, len(first)),
-               fontsize=8, markerscale=2)
+    fig.legend(
+        [legend[k] for k in first],
+        first,
+        loc="outside lower center",
+        ncol=min(6, len(first)),
+        fontsize=8,
+        markerscale=2,
+    )
     shown = f" ({int(show.sum())} of {n} runs drawn)" if show.sum() < n else ""
     fig.suptitle((title + "\n" if title else "") + f"Metrics against {field}{shown}")
     return fig
@@ -333,8 +362,9 @@ def _safe_name(field: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in field)
 
 
-def save_sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics, *, fields: dict,
-                       formats=("png",), dpi: int = 130) -> list[Path]:
+def save_sweep_figures(
+    df, summary: dict, spec, out: Path, units: dict, metrics, *, fields: dict, formats=("png",), dpi: int = 130
+) -> list[Path]:
     """Write ``hist.png`` and one ``scatter-FIELD.png`` per varied field; return the paths.
 
     Parameters
@@ -360,15 +390,28 @@ def save_sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics,
     out = Path(out)
     figs = [(histogram_figure(df, summary, metrics, units, spec.title), out / "hist")]
     for name, dist in spec.vary.items():
-        figs.append((scatter_figure(df, summary, name, metrics, units, kind=dist.kind,
-                                    label=_field_label(name, fields), title=spec.title,
-                                    groups=_groups(df, spec, name, fields)),
-                     out / f"scatter-{_safe_name(name)}"))
+        figs.append(
+            (
+                scatter_figure(
+                    df,
+                    summary,
+                    name,
+                    metrics,
+                    units,
+                    kind=dist.kind,
+                    label=_field_label(name, fields),
+                    title=spec.title,
+                    groups=_groups(df, spec, name, fields),
+                ),
+                out / f"scatter-{_safe_name(name)}",
+            )
+        )
     paths = []
     for fig, stem in figs:
         for fmt in formats:
             buf = io.BytesIO()
-            fig.savefig(buf, format=fmt, dpi=dpi, metadata={"Software": "gantrylab"} if fmt == "png" else
-                        {"Date": None})
+            fig.savefig(
+                buf, format=fmt, dpi=dpi, metadata={"Software": "gantrylab"} if fmt == "png" else {"Date": None}
+            )
             paths.append(write_bytes(Path(f"{stem}.{fmt}"), buf.getvalue(), fsync=False))
     return paths

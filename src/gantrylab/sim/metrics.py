@@ -40,8 +40,16 @@ from scipy.integrate import trapezoid
 
 from gantrylab.errors import OptionError
 
-__all__ = ["run_metrics", "move_quantities", "step_metrics", "decay_rate", "X_BAND", "THETA_BAND",
-           "arrival_time", "move_metrics"]
+__all__ = [
+    "run_metrics",
+    "move_quantities",
+    "step_metrics",
+    "decay_rate",
+    "X_BAND",
+    "THETA_BAND",
+    "arrival_time",
+    "move_metrics",
+]
 
 
 def move_quantities(t, x, theta, F, x_dot, d: float) -> dict:
@@ -123,8 +131,10 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     settle = _last_outside(t, x, d, settle_band * d)
     tail = t >= T + residual_delay
     if not tail.any():
-        raise OptionError(f"the run ends at {t[-1]:g} s, before T + residual_delay = {T + residual_delay:g} s; "
-                          "run longer to measure the residual sway")
+        raise OptionError(
+            f"the run ends at {t[-1]:g} s, before T + residual_delay = {T + residual_delay:g} s; "
+            "run longer to measure the residual sway"
+        )
     return {
         "path": {"d_m": d, "T_s": T, "alpha_1_s": path.alpha},
         "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
@@ -146,8 +156,7 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     }
 
 
-def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9),
-                 y_final: float | None = None) -> dict:
+def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9), y_final: float | None = None) -> dict:
     """Step-response metrics with python-control's ``step_info`` definitions.
 
     Parameters
@@ -184,9 +193,14 @@ def step_metrics(t, y, settling_threshold: float = 0.02, rise_limits=(0.1, 0.9),
     outside = np.nonzero(np.abs(yn - 1) > settling_threshold)[0]
     settling = t[outside[-1] + 1] if outside.size and outside[-1] + 1 < t.size else t[0]
     peak_idx = int(np.argmax(np.abs(y)))
-    return {"RiseTime": float(rise), "SettlingTime": float(settling),
-            "Overshoot": float(max(0.0, (yn.max() - 1) * 100)), "Peak": float(abs(y[peak_idx])),
-            "PeakTime": float(t[peak_idx]), "SteadyStateValue": float(yf)}
+    return {
+        "RiseTime": float(rise),
+        "SettlingTime": float(settling),
+        "Overshoot": float(max(0.0, (yn.max() - 1) * 100)),
+        "Peak": float(abs(y[peak_idx])),
+        "PeakTime": float(t[peak_idx]),
+        "SteadyStateValue": float(yf),
+    }
 
 
 def decay_rate(t, p) -> float:
@@ -246,8 +260,19 @@ def arrival_time(t, x, theta, d: float, x_band: float = X_BAND, theta_band: floa
     return float(t[0] if out.size == 0 else t[out[-1] + 1])
 
 
-def move_metrics(t, x, theta, F, x_dot, d: float, planned_end: float, *, force_limit: float | None = None,
-                 x_band: float = X_BAND, theta_band: float = THETA_BAND) -> dict:
+def move_metrics(
+    t,
+    x,
+    theta,
+    F,
+    x_dot,
+    d: float,
+    planned_end: float,
+    *,
+    force_limit: float | None = None,
+    x_band: float = X_BAND,
+    theta_band: float = THETA_BAND,
+) -> dict:
     """Metrics of one move (see the module's definitions).
 
     Parameters

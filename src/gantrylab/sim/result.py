@@ -152,5 +152,6 @@ class SimResult:
             for i, name in enumerate(controller.state_names):
                 signals[name] = S[i].copy()
                 units[name] = getattr(controller, "state_units", {}).get(name, "")
-        return cls(t=t, signals=signals, units=units, state_names=model.state_names,
-                   success=True, message=message, stats=stats)
+        return cls(
+            t=t, signals=signals, units=units, state_names=model.state_names, success=True, message=message, stats=stats
+        )

@@ -9,7 +9,7 @@ segments split at ``breakpoints`` so no step straddles a jump.
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -133,9 +133,15 @@ def simulate(
         t_eval = _checks.output_grid(t0, t1, _checks.positive("dt", dt), max_samples=MAX_SAMPLES)
     else:
         t_eval = np.asarray(t_eval, dtype=float)
-        if t_eval.ndim != 1 or t_eval.size == 0 or not np.all(np.isfinite(t_eval)) \
-                or t_eval.size > MAX_SAMPLES or np.any(np.diff(t_eval) <= 0) \
-                or t_eval[0] < t0 or t_eval[-1] > t1:
+        if (
+            t_eval.ndim != 1
+            or t_eval.size == 0
+            or not np.all(np.isfinite(t_eval))
+            or t_eval.size > MAX_SAMPLES
+            or np.any(np.diff(t_eval) <= 0)
+            or t_eval[0] < t0
+            or t_eval[-1] > t1
+        ):
             raise OptionError("t_eval must be a non-empty increasing array inside t_span")
 
     if controller is not None and not isinstance(controller, Controller):
@@ -145,15 +151,17 @@ def simulate(
         s0 = np.asarray(s0, dtype=float)
         if controller is None or s0.shape != (nc,) or not np.all(np.isfinite(s0)):
             names = controller.state_names if controller is not None else ()
-            raise OptionError(f"s0 = {s0.tolist()} is invalid; allowed: {nc} finite values {tuple(names)} "
-                              "(the controller's states)")
+            raise OptionError(
+                f"s0 = {s0.tolist()} is invalid; allowed: {nc} finite values {tuple(names)} (the controller's states)"
+            )
     substeps = _checks.integer("substeps", substeps, 1)
     if controller is not None and controller.Ts is not None:
         t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps)
         message = "fixed-step RK4 with a zero-order-hold sampled controller"
     else:
-        t, Z, S, U, stats, message = _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol,
-                                                    atol, max_step, breakpoints)
+        t, Z, S, U, stats, message = _run_continuous(
+            model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints
+        )
     return SimResult.from_arrays(model, controller, t, Z, S, U, stats, message)
 
 
@@ -181,6 +189,7 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
 
         def fun(t, y):
             return model.rhs(t, y)
+
         y0 = z0
     else:
         nc = controller.n_states
@@ -193,6 +202,7 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
             if nc:
                 return np.concatenate([dz, np.asarray(controller.derivative(t, z, s), dtype=float)])
             return dz
+
         y0 = np.concatenate([z0, s0])
         breakpoints = tuple(breakpoints) + tuple(controller.breakpoints())
 
@@ -204,8 +214,7 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
     cuts = sorted({float(b) for b in breakpoints if t0 < float(b) < t1})
     edges = [t0, *cuts, t1]
     ts, ys = [], []
-    stats = {"nfev": 0, "njev": 0, "nlu": 0, "method": method, "rtol": rtol, "atol": atol,
-             "segments": len(edges) - 1}
+    stats = {"nfev": 0, "njev": 0, "nlu": 0, "method": method, "rtol": rtol, "atol": atol, "segments": len(edges) - 1}
     y = y0
     message = ""
     for k, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
@@ -213,8 +222,7 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
         keep = t_eval[(t_eval >= a) & ((t_eval <= b) if last else (t_eval < b))]
         # always evaluate at b too: the state there starts the next segment
         seg_eval = keep if (keep.size and keep[-1] == b) else np.append(keep, b)
-        sol = solve_ivp(fun, (a, b), y, method=method, rtol=rtol, atol=atol, t_eval=seg_eval,
-                        **options)
+        sol = solve_ivp(fun, (a, b), y, method=method, rtol=rtol, atol=atol, t_eval=seg_eval, **options)
         stats["nfev"] += int(sol.nfev)
         stats["njev"] += int(sol.njev)
         stats["nlu"] += int(sol.nlu)
@@ -239,7 +247,6 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
 
 def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
     Ts, n_samples, k_eval = _checks.sampled_grid(t0, t1, controller.Ts, t_eval, max_samples=MAX_SAMPLES)
-    ns = 2 * model.n
     nc = controller.n_states
     h = Ts / substeps
     z = z0.copy()
@@ -271,7 +278,19 @@ def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
         if not np.all(np.isfinite(z)):
             raise SimulationError(f"sampled simulation produced non-finite values at t = {tk + Ts:.6g} s")
         s = s_next
-    stats = {"nfev": nfev, "njev": 0, "nlu": 0, "method": "RK4 (fixed step, order 4)", "Ts": Ts,
-             "step": h, "segments": n_samples}
-    return (np.array(out_t), np.array(out_z).T, np.array(out_s, dtype=float).reshape(len(out_s), nc).T, np.array(out_u),
-            stats)
+    stats = {
+        "nfev": nfev,
+        "njev": 0,
+        "nlu": 0,
+        "method": "RK4 (fixed step, order 4)",
+        "Ts": Ts,
+        "step": h,
+        "segments": n_samples,
+    }
+    return (
+        np.array(out_t),
+        np.array(out_z).T,
+        np.array(out_s, dtype=float).reshape(len(out_s), nc).T,
+        np.array(out_u),
+        stats,
+    )

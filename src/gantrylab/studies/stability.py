@@ -34,6 +34,7 @@ from gantrylab.model.numeric import NumericModel
 
 __all__ = ["pid_block", "closed_loop_system", "StabilityReport", "stability"]
 
+
 def pid_block(pid: PID, name: str, err: str, out: str):
     """A PID (without limits) as a linear block with inputs ``(e, e_dot)`` and output ``out``."""
     import control as ct
@@ -75,9 +76,12 @@ def closed_loop_system(model: NumericModel, gains: TwoLoopGains):
         ct.summing_junction(["theta_ref_dot", "-theta_dot"], "e_theta_dot", name="sum_e_theta_dot"),
         ct.summing_junction(["F_x", "F_theta"], "F", name="sum_F"),
     ]
-    return ct.interconnect([plant, px, pth, *sums], name="closed_loop",
-                           inplist=["x_ref", "x_ref_dot", "theta_ref", "theta_ref_dot"],
-                           outlist=[*STATE_NAMES, "F"])
+    return ct.interconnect(
+        [plant, px, pth, *sums],
+        name="closed_loop",
+        inplist=["x_ref", "x_ref_dot", "theta_ref", "theta_ref_dot"],
+        outlist=[*STATE_NAMES, "F"],
+    )
 
 
 @dataclass(frozen=True)
@@ -136,8 +140,11 @@ class StabilityReport:
             "physical_eigenvalues": pair(self.physical),
             "max_real_part": self.max_real_part,
             "stable": self.stable,
-            "slowest_mode": {"rate_1_s": self.slowest_rate, "frequency_rad_s": self.slowest_frequency,
-                             "time_constant_s": (math.inf if self.slowest_rate == 0 else 1 / abs(self.slowest_rate))},
+            "slowest_mode": {
+                "rate_1_s": self.slowest_rate,
+                "frequency_rad_s": self.slowest_frequency,
+                "time_constant_s": (math.inf if self.slowest_rate == 0 else 1 / abs(self.slowest_rate)),
+            },
             "margins": self.margins,
             "notes": list(self.notes),
         }
@@ -151,15 +158,19 @@ class StabilityReport:
             lines.append(f"  {v.real:+.1e} {v.imag:+.1e}j   (structural: excluded, see below)")
         verdict = "STABLE" if self.stable else "UNSTABLE"
         kind = "grows" if self.slowest_rate > 0 else "decays"
-        lines.append(f"{verdict}: max real part of the physical modes = {self.max_real_part:+.6f} 1/s; the slowest "
-                     f"mode {kind} at {abs(self.slowest_rate):.6f} 1/s, frequency {self.slowest_frequency:.6f} rad/s")
+        lines.append(
+            f"{verdict}: max real part of the physical modes = {self.max_real_part:+.6f} 1/s; the slowest "
+            f"mode {kind} at {abs(self.slowest_rate):.6f} 1/s, frequency {self.slowest_frequency:.6f} rad/s"
+        )
         m = self.margins
         f = lambda v, spec: "inf (no crossing)" if v is None else format(v, spec)  # noqa: E731
-        lines.append(f"Loop margins at the plant input: gain margin {f(m['gain_margin'], '.4g')} "
-                     f"({f(m['gain_margin_db'], '.3g')} dB) at {f(m['phase_crossover_rad_s'], '.4g')} rad/s, "
-                     f"phase margin {f(m['phase_margin_deg'], '.4g')} deg at {f(m['gain_crossover_rad_s'], '.4g')} "
-                     f"rad/s; stability margin (min |1 + L|) {f(m['stability_margin'], '.3g')}"
-                     + ("" if self.stable else " (for an unstable loop these are crossings, not robustness)"))
+        lines.append(
+            f"Loop margins at the plant input: gain margin {f(m['gain_margin'], '.4g')} "
+            f"({f(m['gain_margin_db'], '.3g')} dB) at {f(m['phase_crossover_rad_s'], '.4g')} rad/s, "
+            f"phase margin {f(m['phase_margin_deg'], '.4g')} deg at {f(m['gain_crossover_rad_s'], '.4g')} "
+            f"rad/s; stability margin (min |1 + L|) {f(m['stability_margin'], '.3g')}"
+            + ("" if self.stable else " (for an unstable loop these are crossings, not robustness)")
+        )
         lines += [f"Note: {n}" for n in self.notes]
         return "\n".join(lines)
 
@@ -168,6 +179,7 @@ def _margins(model, gains) -> dict:
     import control as ct
 
     plant = linearize(model)
+
     # u = -K(s) y with y = (theta, theta_dot, x, x_dot): K = [kp_th + ki_th/s, kd_th, kp_x + ki_x/s, kd_x]
     # (the loop broken at F; references set to zero)
     def row(p: PID):
@@ -176,6 +188,7 @@ def _margins(model, gains) -> dict:
         if p.Tf is None:
             return prop, p.kd
         return prop + p.kd * s / (p.Tf * s + 1), 0.0
+
     pth, dth = row(gains.theta)
     px, dx = row(gains.x)
     G = ct.ss2tf(plant)
@@ -190,11 +203,16 @@ def _margins(model, gains) -> dict:
     k = int(np.argmin(resp))
     sm, wms = float(resp[k]), float(w[k])
     conv = lambda v: None if v is None or not np.isfinite(v) else float(v)  # noqa: E731
-    return {"gain_margin": conv(gm) if gm is not None else None,
-            "gain_margin_db": conv(20 * np.log10(gm)) if gm and np.isfinite(gm) and gm > 0 else None,
-            "phase_margin_deg": conv(pm), "phase_crossover_rad_s": conv(wpc), "gain_crossover_rad_s": conv(wgc),
-            "stability_margin": conv(sm), "stability_margin_rad_s": conv(wms),
-            "convention": "L(s) = K(s) P(s), u = -K y, loop broken at the force F"}
+    return {
+        "gain_margin": conv(gm) if gm is not None else None,
+        "gain_margin_db": conv(20 * np.log10(gm)) if gm and np.isfinite(gm) and gm > 0 else None,
+        "phase_margin_deg": conv(pm),
+        "phase_crossover_rad_s": conv(wpc),
+        "gain_crossover_rad_s": conv(wgc),
+        "stability_margin": conv(sm),
+        "stability_margin_rad_s": conv(wms),
+        "convention": "L(s) = K(s) P(s), u = -K y, loop broken at the force F",
+    }
 
 
 def stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
@@ -282,8 +300,10 @@ def _stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
     notes = []
     if gains.Ts is not None:
         A = _sampled_matrix(model, gains, sys)
-        notes.append(f"sampled at Ts = {gains.Ts:g} s with a zero-order hold: judged on the discrete closed loop "
-                     "(|z| < 1); eigenvalues are reported as ln(z)/Ts")
+        notes.append(
+            f"sampled at Ts = {gains.Ts:g} s with a zero-order hold: judged on the discrete closed loop "
+            "(|z| < 1); eigenvalues are reported as ln(z)/Ts"
+        )
     eig_all = _rates(np.linalg.eigvals(A), gains.Ts)
     ix = names.index("pid_x_int")
     ith = names.index("pid_theta_int")
@@ -293,19 +313,23 @@ def _stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
     T = np.eye(n)
     drop = []
     if kix != 0.0 and kith != 0.0:
-        T[ix, ix], T[ix, ith] = kix, kith          # w = kix I_x + kith I_th reaches F
-        T[ith, ix], T[ith, ith] = kith, -kix        # v = kith I_x - kix I_th does not
+        T[ix, ix], T[ix, ith] = kix, kith  # w = kix I_x + kith I_th reaches F
+        T[ith, ix], T[ith, ith] = kith, -kix  # v = kith I_x - kix I_th does not
         drop = [ith]
-        notes.append("two integrators and one input: v = ki_theta*I_x - ki_x*I_theta integrates the errors but "
-                     "never reaches F, so one closed-loop eigenvalue is exactly 0 for any gains; the equilibria "
-                     "form a line (x = x*, theta = 0, and only ki_x*I_x + ki_theta*I_theta = 0 is fixed); v drifts "
-                     "during transients and keeps whatever value it reached. Stability is judged on the other modes.")
+        notes.append(
+            "two integrators and one input: v = ki_theta*I_x - ki_x*I_theta integrates the errors but "
+            "never reaches F, so one closed-loop eigenvalue is exactly 0 for any gains; the equilibria "
+            "form a line (x = x*, theta = 0, and only ki_x*I_x + ki_theta*I_theta = 0 is fixed); v drifts "
+            "during transients and keeps whatever value it reached. Stability is judged on the other modes."
+        )
     else:
         for idx, ki, nm in ((ix, kix, "x"), (ith, kith, "theta")):
             if ki == 0.0:
                 drop.append(idx)
-                notes.append(f"ki_{nm} = 0: the {nm} integrator feeds nothing back; its eigenvalue 0 is "
-                             "excluded from the judgement")
+                notes.append(
+                    f"ki_{nm} = 0: the {nm} integrator feeds nothing back; its eigenvalue 0 is "
+                    "excluded from the judgement"
+                )
     At = T @ A @ np.linalg.inv(T)
     keep = [i for i in range(n) if i not in drop]
     for i in drop:
@@ -320,13 +344,25 @@ def _stability(model: NumericModel, gains: TwoLoopGains) -> StabilityReport:
     marginal = np.abs(physical) < 1e-9 * scale
     stable = bool(np.all(physical.real < 0) and not marginal.any())
     if marginal.any():
-        notes.append(f"{int(marginal.sum())} further eigenvalue(s) at 0 (to rounding): a line of equilibria, e.g. "
-                     "without the x integrator the cart can come to rest away from x*. The loop neither diverges "
-                     "nor returns to a unique rest: marginal, not asymptotically stable")
+        notes.append(
+            f"{int(marginal.sum())} further eigenvalue(s) at 0 (to rounding): a line of equilibria, e.g. "
+            "without the x integrator the cart can come to rest away from x*. The loop neither diverges "
+            "nor returns to a unique rest: marginal, not asymptotically stable"
+        )
     if np.any((physical.real > 0) & ~marginal):
         n_unst = int(np.sum((physical.real > 0) & ~marginal))
-        notes.append(f"{n_unst} physical eigenvalue(s) in the right half-plane: the loop diverges from "
-                     f"any small perturbation, growing like exp({slowest.real:.4f} t)")
-    return StabilityReport(eigenvalues=eig_all, structural=structural, physical=physical, stable=stable,
-                           max_real_part=float(physical.real.max()), slowest=slowest,
-                           margins=_margins(model, gains), notes=tuple(notes), gains_name=gains.name)
+        notes.append(
+            f"{n_unst} physical eigenvalue(s) in the right half-plane: the loop diverges from "
+            f"any small perturbation, growing like exp({slowest.real:.4f} t)"
+        )
+    return StabilityReport(
+        eigenvalues=eig_all,
+        structural=structural,
+        physical=physical,
+        stable=stable,
+        max_real_part=float(physical.real.max()),
+        slowest=slowest,
+        margins=_margins(model, gains),
+        notes=tuple(notes),
+        gains_name=gains.name,
+    )

@@ -30,13 +30,13 @@ import numpy as np
 from scipy.optimize import minimize
 
 from gantrylab import _checks
+from gantrylab.control.law import TwoLoopGains, TwoLoopPID
+from gantrylab.control.path import TanhPath
+from gantrylab.control.pid import PID
 from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.sim import simulate
-from gantrylab.control.law import TwoLoopGains, TwoLoopPID
 from gantrylab.sim.metrics import run_metrics
-from gantrylab.control.path import TanhPath
-from gantrylab.control.pid import PID
 
 __all__ = ["TuningSpec", "TuningResult", "tune", "evaluate", "lqi_start", "gains_from_vector"]
 
@@ -101,24 +101,43 @@ class TuningResult:
         """The gains as a TOML file (the ``tuned`` preset format) with provenance."""
         g = self.gains
         ev = self.evaluation
-        lines = ["# gantrylab 'tuned' gains for the paper's two-PID structure (parallel form,",
-                 "# derivative on the error with measured velocities), written by gantrylab tune.",
-                 "# Cost: sum over the distances of RMS(x - x*)/d + effort_weight * int F^2 dt, with",
-                 "# penalties on the constraints in [info.constraints].", "",
-                 "[x]", f"kp = {g.x.kp!r}", f"ki = {g.x.ki!r}", f"kd = {g.x.kd!r}", "",
-                 "[theta]", f"kp = {g.theta.kp!r}", f"ki = {g.theta.ki!r}", f"kd = {g.theta.kd!r}", "",
-                 "[loop]", f"limit = {g.limit!r}", "",
-                 "[info]", f"cost = {self.cost!r}", f"max_real_part = {ev['max_real_part']!r}",
-                 f"max_speed = {ev.get('max_speed')!r}",
-                 f"evaluations = {self.n_evaluations}", f"start = {self.start!r}", "",
-                 "[info.constraints]"]
+        lines = [
+            "# gantrylab 'tuned' gains for the paper's two-PID structure (parallel form,",
+            "# derivative on the error with measured velocities), written by gantrylab tune.",
+            "# Cost: sum over the distances of RMS(x - x*)/d + effort_weight * int F^2 dt, with",
+            "# penalties on the constraints in [info.constraints].",
+            "",
+            "[x]",
+            f"kp = {g.x.kp!r}",
+            f"ki = {g.x.ki!r}",
+            f"kd = {g.x.kd!r}",
+            "",
+            "[theta]",
+            f"kp = {g.theta.kp!r}",
+            f"ki = {g.theta.ki!r}",
+            f"kd = {g.theta.kd!r}",
+            "",
+            "[loop]",
+            f"limit = {g.limit!r}",
+            "",
+            "[info]",
+            f"cost = {self.cost!r}",
+            f"max_real_part = {ev['max_real_part']!r}",
+            f"max_speed = {ev.get('max_speed')!r}",
+            f"evaluations = {self.n_evaluations}",
+            f"start = {self.start!r}",
+            "",
+            "[info.constraints]",
+        ]
         for k, v in asdict(self.spec).items():
             lines.append(f"{k} = {list(v) if isinstance(v, tuple) else v!r}")
         lines += ["", "[info.achieved]"]
         for d, m in zip(self.spec.distances, ev["runs"]):
-            lines.append(f'"d={d:g}" = {{ rms_tracking_error_m = {m["rms_tracking_error_m"]!r}, '
-                         f'overshoot_percent = {m["overshoot_percent"]!r}, residual_sway_deg = '
-                         f'{m["residual_sway_deg"]!r}, max_force_N = {m["max_force_N"]!r} }}')
+            lines.append(
+                f'"d={d:g}" = {{ rms_tracking_error_m = {m["rms_tracking_error_m"]!r}, '
+                f"overshoot_percent = {m['overshoot_percent']!r}, residual_sway_deg = "
+                f"{m['residual_sway_deg']!r}, max_force_N = {m['max_force_N']!r} }}"
+            )
         return "\n".join(lines) + "\n"
 
 
@@ -151,8 +170,9 @@ def lqi_start(model: NumericModel, q=(10.0, 0.1, 1000.0, 10.0, 1000.0), r: float
     return [float(K[2]), float(-K[4]), float(K[3]), float(K[0]), 0.0, float(K[1])]
 
 
-def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: float = 1e-7,
-             atol: float = 1e-10) -> dict:
+def evaluate(
+    model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: float = 1e-7, atol: float = 1e-10
+) -> dict:
     """Simulate every distance of ``spec`` and evaluate cost and constraints."""
     from gantrylab.studies.stability import stability
 
@@ -171,8 +191,15 @@ def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: f
     for d in spec.distances:
         path = TanhPath(d=d, T=spec.T, alpha=spec.alpha)
         try:
-            res = simulate(model, (0.0, spec.T + spec.t_after), model.state(),
-                           controller=TwoLoopPID(model, gains, path), rtol=rtol, atol=atol, dt=0.01)
+            res = simulate(
+                model,
+                (0.0, spec.T + spec.t_after),
+                model.state(),
+                controller=TwoLoopPID(model, gains, path),
+                rtol=rtol,
+                atol=atol,
+                dt=0.01,
+            )
         except Exception as exc:  # noqa: BLE001 - a failed run is an infeasible point
             out.update(cost=1e3, feasible=False, violations=[f"simulation failed: {exc}"])
             return out
@@ -184,12 +211,16 @@ def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: f
         pen += max(0.0, m["residual_sway_deg"] - s * spec.max_residual_deg) / spec.max_residual_deg
         pen += max(0.0, m["max_force_N"] - s * spec.force_limit) / spec.force_limit
         pen += max(0.0, abs(m["final_position_error_m"]) / d - 0.01) / 0.01
-        for ok, msg in ((m["overshoot_m"] <= spec.max_overshoot * d, f"overshoot at d={d}"),
-                        (m["goes_back_m"] <= spec.max_overshoot * d, f"goes back at d={d}"),
-                        (abs(m["final_position_error_m"]) <= 0.01 * d and math.isfinite(m["settling_time_s"]),
-                         f"does not arrive at d={d}"),
-                        (m["residual_sway_deg"] <= spec.max_residual_deg, f"residual sway at d={d}"),
-                        (m["max_force_N"] <= spec.force_limit, f"force at d={d}")):
+        for ok, msg in (
+            (m["overshoot_m"] <= spec.max_overshoot * d, f"overshoot at d={d}"),
+            (m["goes_back_m"] <= spec.max_overshoot * d, f"goes back at d={d}"),
+            (
+                abs(m["final_position_error_m"]) <= 0.01 * d and math.isfinite(m["settling_time_s"]),
+                f"does not arrive at d={d}",
+            ),
+            (m["residual_sway_deg"] <= spec.max_residual_deg, f"residual sway at d={d}"),
+            (m["max_force_N"] <= spec.force_limit, f"force at d={d}"),
+        ):
             if not ok:
                 out["violations"].append(msg)
     if st.max_real_part > spec.min_decay:
@@ -202,8 +233,9 @@ def evaluate(model: NumericModel, gains: TwoLoopGains, spec: TuningSpec, rtol: f
     return out
 
 
-def tune(model: NumericModel, spec: TuningSpec | None = None, start=None, maxiter: int = 200,
-         progress=None) -> TuningResult:
+def tune(
+    model: NumericModel, spec: TuningSpec | None = None, start=None, maxiter: int = 200, progress=None
+) -> TuningResult:
     """Optimise the six gains of the two-PID structure.
 
     Parameters
@@ -240,10 +272,21 @@ def tune(model: NumericModel, spec: TuningSpec | None = None, start=None, maxite
             progress(count["n"], c)
         return c
 
-    res = minimize(f, np.array(x0) / scale, method="Nelder-Mead",
-                   options={"maxiter": maxiter, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": None})
+    res = minimize(
+        f,
+        np.array(x0) / scale,
+        method="Nelder-Mead",
+        options={"maxiter": maxiter, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": None},
+    )
     best = res.x * scale
     gains = gains_from_vector(best, spec.force_limit)
     ev = evaluate(model, gains, spec, rtol=1e-10, atol=1e-12)
-    return TuningResult(gains=gains, cost=float(ev["cost"]), evaluation=ev, start=[float(v) for v in x0],
-                        n_evaluations=count["n"], seconds=time.perf_counter() - t0, spec=spec)
+    return TuningResult(
+        gains=gains,
+        cost=float(ev["cost"]),
+        evaluation=ev,
+        start=[float(v) for v in x0],
+        n_evaluations=count["n"],
+        seconds=time.perf_counter() - t0,
+        spec=spec,
+    )

@@ -13,5 +13,11 @@ from gantrylab.app.commands.base import Command
 __all__ = ["Command", "COMMANDS"]
 
 #: Every command, in the order ``gantrylab --help`` lists them.
-COMMANDS: tuple[Command, ...] = (*paper.COMMANDS, crosscheck.COMMAND, reproduce.COMMAND, compare.COMMAND,
-                                 sweep.COMMAND, animate.COMMAND)
+COMMANDS: tuple[Command, ...] = (
+    *paper.COMMANDS,
+    crosscheck.COMMAND,
+    reproduce.COMMAND,
+    compare.COMMAND,
+    sweep.COMMAND,
+    animate.COMMAND,
+)

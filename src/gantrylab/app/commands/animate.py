@@ -22,11 +22,16 @@ def _options(p: argparse.ArgumentParser) -> None:
 def _run(args) -> JobResult:
     from gantrylab.plotting.animation import animate_csv
 
-    files = animate_csv(args.csv, crane_params(args), out=args.out or None, fps=args.fps, speed=args.speed,
-                        t_max=args.t_max)
+    files = animate_csv(
+        args.csv, crane_params(args), out=args.out or None, fps=args.fps, speed=args.speed, t_max=args.t_max
+    )
     summary = {"files": [str(f) for f in files]}
     return JobResult(summary, "Wrote: " + ", ".join(summary["files"]))
 
 
-COMMAND = Command("animate", "animate a run CSV (t [s], theta [rad], x [m], optional x_ref [m]): "
-                             "GIF, and MP4 where ffmpeg exists", _options, _run)
+COMMAND = Command(
+    "animate",
+    "animate a run CSV (t [s], theta [rad], x [m], optional x_ref [m]): GIF, and MP4 where ffmpeg exists",
+    _options,
+    _run,
+)

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from gantrylab import _checks
 from gantrylab.app.commands.base import Command
+from gantrylab.app.jobs.compare import run_compare
 from gantrylab.app.options import add_common, crane_params, parse_numbers
 from gantrylab.app.result import JobResult
-from gantrylab.errors import OptionError
 from gantrylab.params import CraneParams
 from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
-from gantrylab.app.jobs.compare import run_compare
 from gantrylab.studies.compare.run import CRANE_CHOICES
 from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, LIGHT_B1, check_distances, check_force_limit
 
@@ -48,21 +46,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """
     add_common(parser, "out/compare")
     g = parser.add_argument_group("comparison")
-    g.add_argument("--distances", default=",".join(f"{d:g}" for d in DISTANCES),
-                   help="comma-separated move distances [m] (default 0.2,0.5,1)")
-    g.add_argument("--controllers", default=",".join(DEFAULT_CONTROLLERS),
-                   help="comma-separated controllers, or 'all'; known: " + ", ".join(REGISTRY)
-                        + " (default: all but the open-loop shapers)")
+    g.add_argument(
+        "--distances",
+        default=",".join(f"{d:g}" for d in DISTANCES),
+        help="comma-separated move distances [m] (default 0.2,0.5,1)",
+    )
+    g.add_argument(
+        "--controllers",
+        default=",".join(DEFAULT_CONTROLLERS),
+        help="comma-separated controllers, or 'all'; known: "
+        + ", ".join(REGISTRY)
+        + " (default: all but the open-loop shapers)",
+    )
     g.add_argument("--force-limit", default=FORCE_LIMIT, type=float, help="|F| limit [N] (default 2)")
-    g.add_argument("--crane", default="both", choices=tuple(CRANE_CHOICES),
-                   help="paper: Table 1 with b1 = 0.1 (overdamped sway); light: frictionless pivot (sway rings); "
-                        "both (default)")
-    g.add_argument("--light-b1", default=LIGHT_B1, type=float,
-                   help=f"pivot friction of the light crane [N m s/rad] (default {LIGHT_B1:g}, the 'light' preset's)")
+    g.add_argument(
+        "--crane",
+        default="both",
+        choices=tuple(CRANE_CHOICES),
+        help="paper: Table 1 with b1 = 0.1 (overdamped sway); light: frictionless pivot (sway rings); both (default)",
+    )
+    g.add_argument(
+        "--light-b1",
+        default=LIGHT_B1,
+        type=float,
+        help=f"pivot friction of the light crane [N m s/rad] (default {LIGHT_B1:g}, the 'light' preset's)",
+    )
     g.add_argument("--t-end", default=10.0, type=float, help="length of each run [s] (default 10)")
     g.add_argument("--dt", default=1e-3, type=float, help="sampling of the metrics [s] (default 0.001)")
-    g.add_argument("--no-own-optimum", action="store_true",
-                   help="do not solve the time-optimal move of each perturbed plant (ratios to the nominal one only)")
+    g.add_argument(
+        "--no-own-optimum",
+        action="store_true",
+        help="do not solve the time-optimal move of each perturbed plant (ratios to the nominal one only)",
+    )
     g.add_argument("--no-figures", action="store_true", help="write the tables only")
 
 
@@ -92,9 +107,19 @@ def run_command(args: argparse.Namespace, params: CraneParams | None = None) -> 
     _checks.nonnegative("--light-b1", args.light_b1, unit="N m s/rad")
     params = crane_params(args) if params is None else params
     out = Path(args.out or "out/compare")
-    return run_compare(params, out, distances=distances, controllers=controllers, force_limit=force_limit,
-                       cranes=args.crane, light_b1=args.light_b1, dt=args.dt, t_end=args.t_end,
-                       own_optimum=not args.no_own_optimum, figures=not args.no_figures)
+    return run_compare(
+        params,
+        out,
+        distances=distances,
+        controllers=controllers,
+        force_limit=force_limit,
+        cranes=args.crane,
+        light_b1=args.light_b1,
+        dt=args.dt,
+        t_end=args.t_end,
+        own_optimum=not args.no_own_optimum,
+        figures=not args.no_figures,
+    )
 
 
 COMMAND = Command("compare", HELP, add_arguments, run_command)

@@ -14,12 +14,25 @@ __all__ = ["COMMAND"]
 
 
 def _options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", nargs="?", default="all", choices=("free", "open-loop", "closed-loop", "all"),
-                   help="which run (default all)")
-    p.add_argument("--tolerance", type=finite, default=1e-6,
-                   help="required max|dtheta| [rad] and max|dx| [m] at the MuJoCo step (default 1e-6)")
-    p.add_argument("--timestep", type=finite, default=1e-3,
-                   help="MuJoCo RK4 step h [s]; also run at h/2 (default 1e-3; must divide 2 s and t-end)")
+    p.add_argument(
+        "run",
+        nargs="?",
+        default="all",
+        choices=("free", "open-loop", "closed-loop", "all"),
+        help="which run (default all)",
+    )
+    p.add_argument(
+        "--tolerance",
+        type=finite,
+        default=1e-6,
+        help="required max|dtheta| [rad] and max|dx| [m] at the MuJoCo step (default 1e-6)",
+    )
+    p.add_argument(
+        "--timestep",
+        type=finite,
+        default=1e-3,
+        help="MuJoCo RK4 step h [s]; also run at h/2 (default 1e-3; must divide 2 s and t-end)",
+    )
     p.add_argument("--t-end", type=finite, default=10.0, help="duration of each run [s] (default 10)")
     add_closed_loop(p)
     add_common(p, "out/crosscheck")
@@ -31,9 +44,15 @@ def _run(args) -> JobResult:
 
     params = crane_params(args)
     controller = TwoLoopPID(crane_model(params, "forced"), gains_from(args), tanh_path_from(args))
-    return run_crosscheck(params, Path(args.out), run=args.run, tolerance=args.tolerance, timestep=args.timestep,
-                          controller=controller, t_end=args.t_end)
+    return run_crosscheck(
+        params,
+        Path(args.out),
+        run=args.run,
+        tolerance=args.tolerance,
+        timestep=args.timestep,
+        controller=controller,
+        t_end=args.t_end,
+    )
 
 
-COMMAND = Command("crosscheck", "the crane in MuJoCo against gantrylab: free, open-loop, closed-loop", _options,
-                  _run)
+COMMAND = Command("crosscheck", "the crane in MuJoCo against gantrylab: free, open-loop, closed-loop", _options, _run)

@@ -7,17 +7,30 @@ from pathlib import Path
 
 from gantrylab.app.commands.base import Command
 from gantrylab.app.jobs import paper as jobs
-from gantrylab.app.options import (add_closed_loop, add_common, add_integration, crane_params, finite, gains_from,
-                                   parse_numbers, positive, tanh_path_from)
+from gantrylab.app.options import (
+    add_closed_loop,
+    add_common,
+    add_integration,
+    crane_params,
+    finite,
+    gains_from,
+    parse_numbers,
+    positive,
+    tanh_path_from,
+)
 from gantrylab.app.result import JobResult
 
 __all__ = ["COMMANDS"]
 
 
 def _derive_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", default="free", choices=("free", "forced", "full"),
-                   help="free: spring, no friction (Section 3); forced: no spring, friction, "
-                        "force F (Section 5); full: all terms (default free)")
+    p.add_argument(
+        "--config",
+        default="free",
+        choices=("free", "forced", "full"),
+        help="free: spring, no friction (Section 3); forced: no spring, friction, "
+        "force F (Section 5); full: all terms (default free)",
+    )
     p.add_argument("--latex", action="store_true", help="print LaTeX instead of text")
     add_common(p, "out/derive")
 
@@ -27,8 +40,9 @@ def _derive(args) -> JobResult:
 
 
 def _energy_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--levels", default="0,0.1,0.2",
-                   help="comma-separated contour levels [J] (default 0,0.1,0.2 as the paper)")
+    p.add_argument(
+        "--levels", default="0,0.1,0.2", help="comma-separated contour levels [J] (default 0,0.1,0.2 as the paper)"
+    )
     p.add_argument("--level", type=finite, default=0.0, help="level of the initial condition [J] (default 0)")
     p.add_argument("--theta", type=finite, default=0.0, help="angle of the initial condition [rad] (default 0)")
     add_common(p, "out/energy")
@@ -40,17 +54,24 @@ def _energy(args) -> JobResult:
 
 
 def _simulate_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", choices=("free", "open-loop", "closed-loop"),
-                   help="free: the conservative crane of Section 3; open-loop: F = 0.1 N for 2 s (Figs. 9, 10); "
-                        "closed-loop: the paper's two PID loops along the tanh path (Figs. 12, 13)")
+    p.add_argument(
+        "run",
+        choices=("free", "open-loop", "closed-loop"),
+        help="free: the conservative crane of Section 3; open-loop: F = 0.1 N for 2 s (Figs. 9, 10); "
+        "closed-loop: the paper's two PID loops along the tanh path (Figs. 12, 13)",
+    )
     add_integration(p)
     g = p.add_argument_group("open loop")
     g.add_argument("--force", type=finite, default=0.1, help="open-loop force [N] (default 0.1)")
     g.add_argument("--force-duration", type=positive, default=2.0, help="how long it is held [s] (default 2)")
     g = p.add_argument_group("closed loop")
-    g.add_argument("--engine", choices=jobs.ENGINES, default="scipy",
-                   help="scipy: gantrylab.simulate; fast: the compiled kernel (gantrylab.fast; first use compiles "
-                        "for about a minute, later runs load the cache) (default scipy)")
+    g.add_argument(
+        "--engine",
+        choices=jobs.ENGINES,
+        default="scipy",
+        help="scipy: gantrylab.simulate; fast: the compiled kernel (gantrylab.fast; first use compiles "
+        "for about a minute, later runs load the cache) (default scipy)",
+    )
     add_closed_loop(p)
     add_common(p, "out/simulate")
 
@@ -58,14 +79,25 @@ def _simulate_options(p: argparse.ArgumentParser) -> None:
 def _simulate(args) -> JobResult:
     params, out = crane_params(args), Path(args.out)
     if args.run == "free":
-        return jobs.run_simulate_free(params, out, t_end=args.t_end or 10.0, dt=args.dt, method=args.method,
-                                      rtol=args.rtol, atol=args.atol, x0=args.x0, theta0=args.theta0,
-                                      on_level=args.on_level)
+        return jobs.run_simulate_free(
+            params,
+            out,
+            t_end=args.t_end or 10.0,
+            dt=args.dt,
+            method=args.method,
+            rtol=args.rtol,
+            atol=args.atol,
+            x0=args.x0,
+            theta0=args.theta0,
+            on_level=args.on_level,
+        )
     if args.run == "open-loop":
-        return jobs.run_open_loop(params, out, force=args.force, duration=args.force_duration,
-                                  t_end=args.t_end or 10.0, dt=args.dt)
-    return jobs.run_closed_loop(params, out, gains_from(args), tanh_path_from(args), t_end=args.t_end, dt=args.dt,
-                                engine=args.engine)
+        return jobs.run_open_loop(
+            params, out, force=args.force, duration=args.force_duration, t_end=args.t_end or 10.0, dt=args.dt
+        )
+    return jobs.run_closed_loop(
+        params, out, gains_from(args), tanh_path_from(args), t_end=args.t_end, dt=args.dt, engine=args.engine
+    )
 
 
 def _stability_options(p: argparse.ArgumentParser) -> None:
@@ -81,15 +113,24 @@ def _stability(args) -> JobResult:
 def _tune_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--maxiter", type=int, default=150, help="Nelder-Mead iterations (default 150)")
     p.add_argument("--force-limit", type=positive, default=2.0, help="|F| limit [N] (default 2)")
-    p.add_argument("--install", action="store_true",
-                   help="also save the gains in the user's configuration folder ($GANTRYLAB_CONFIG_DIR, or "
-                        "$XDG_CONFIG_HOME/gantrylab, or ~/.config/gantrylab), as gains/tuned.toml")
+    p.add_argument(
+        "--install",
+        action="store_true",
+        help="also save the gains in the user's configuration folder ($GANTRYLAB_CONFIG_DIR, or "
+        "$XDG_CONFIG_HOME/gantrylab, or ~/.config/gantrylab), as gains/tuned.toml",
+    )
     add_common(p, "out/tune")
 
 
 def _tune(args) -> JobResult:
-    return jobs.run_tune(crane_params(args), Path(args.out), maxiter=args.maxiter, force_limit=args.force_limit,
-                         install=args.install, progress=not args.json)
+    return jobs.run_tune(
+        crane_params(args),
+        Path(args.out),
+        maxiter=args.maxiter,
+        force_limit=args.force_limit,
+        install=args.install,
+        progress=not args.json,
+    )
 
 
 def _modes_options(p: argparse.ArgumentParser) -> None:
@@ -114,8 +155,9 @@ COMMANDS = (
     Command("derive", "print the equations of motion and the numeric coefficients", _derive_options, _derive),
     Command("energy", "potential-energy surface, contours and the initial condition", _energy_options, _energy),
     Command("simulate", "simulate a response: free, open-loop or closed-loop", _simulate_options, _simulate),
-    Command("stability", "closed-loop eigenvalues, structure, margins, long-run evidence", _stability_options,
-            _stability),
+    Command(
+        "stability", "closed-loop eigenvalues, structure, margins, long-run evidence", _stability_options, _stability
+    ),
     Command("tune", "optimise the two-PID gains against the paper's objective", _tune_options, _tune),
     Command("modes", "natural frequencies, normal modes, figures, nonlinear check", _modes_options, _modes),
     Command("audit", "the paper's printed formulas against the derivation", _audit_options, _audit),

@@ -14,8 +14,9 @@ __all__ = ["COMMAND"]
 
 def _options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
-    p.add_argument("--workers", type=int, default=2, choices=(1, 2, 3, 4),
-                   help="processes for the independent stages (default 2)")
+    p.add_argument(
+        "--workers", type=int, default=2, choices=(1, 2, 3, 4), help="processes for the independent stages (default 2)"
+    )
     add_common(p, "out")
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
 from gantrylab.app.commands.base import Command
 from gantrylab.app.options import Parser, integer_at_least
@@ -27,20 +27,38 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser : argparse.ArgumentParser
         The parser of the ``sweep`` command.
     """
-    parser.add_argument("config", metavar="CONFIG.toml",
-                        help="sweep file: base crane, gains, path, [vary] distributions and grids (see "
-                             "examples/sweep_example.toml)")
-    parser.add_argument("--out", metavar="DIR", default="out/sweep",
-                        help="sweep folder: chunks/*.parquet, manifest.json, summary, figures (default out/sweep); "
-                             "must be new or empty unless --resume")
-    parser.add_argument("--scheduler", metavar="ADDRESS|local|sync", default=None,
-                        help="local: a new Dask LocalCluster (default); sync: in this process, no Dask; or the "
-                             "address of a running Dask scheduler, e.g. tcp://host:8786")
-    parser.add_argument("--workers", type=integer_at_least(1), default=None, metavar="N",
-                        help="worker processes of the local cluster (default: one per core), or kernel threads "
-                             "with --scheduler sync (default 1)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the sweep in --out: keep its finished chunks, compute the missing ones")
+    parser.add_argument(
+        "config",
+        metavar="CONFIG.toml",
+        help="sweep file: base crane, gains, path, [vary] distributions and grids (see examples/sweep_example.toml)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default="out/sweep",
+        help="sweep folder: chunks/*.parquet, manifest.json, summary, figures (default out/sweep); "
+        "must be new or empty unless --resume",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local|sync",
+        default=None,
+        help="local: a new Dask LocalCluster (default); sync: in this process, no Dask; or the "
+        "address of a running Dask scheduler, e.g. tcp://host:8786",
+    )
+    parser.add_argument(
+        "--workers",
+        type=integer_at_least(1),
+        default=None,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per core), or kernel threads "
+        "with --scheduler sync (default 1)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in --out: keep its finished chunks, compute the missing ones",
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the histogram and scatter figures")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -67,22 +85,38 @@ def run_command(args: argparse.Namespace) -> JobResult:
     """
     from gantrylab.app.jobs.sweep import run_sweep
 
-    res = run_sweep(args.config, args.out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
-                    progress=not (args.quiet or args.json), figures=not args.no_figures)
-    summary = {**res.summary,
-               "out": str(res.out), "spec_hash": res.spec.spec_hash,
-               "chunks": {"total": res.chunks_total, "computed": res.chunks_computed, "reused": res.chunks_reused},
-               "runs_computed": res.runs_computed, "runs_per_s": res.runs_per_s,
-               "compute_time_s": res.compute_time_s, "wall_time_s": res.wall_time_s,
-               "scheduler": res.scheduler, "notes": res.notes, "files": [str(f) for f in res.files]}
+    res = run_sweep(
+        args.config,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        resume=args.resume,
+        progress=not (args.quiet or args.json),
+        figures=not args.no_figures,
+    )
+    summary = {
+        **res.summary,
+        "out": str(res.out),
+        "spec_hash": res.spec.spec_hash,
+        "chunks": {"total": res.chunks_total, "computed": res.chunks_computed, "reused": res.chunks_reused},
+        "runs_computed": res.runs_computed,
+        "runs_per_s": res.runs_per_s,
+        "compute_time_s": res.compute_time_s,
+        "wall_time_s": res.wall_time_s,
+        "scheduler": res.scheduler,
+        "notes": res.notes,
+        "files": [str(f) for f in res.files],
+    }
     return JobResult(summary, res.text())
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m gantrylab.sweep``: run, print, return the exit code (2 on a user mistake)."""
-    parser = Parser(prog="python -m gantrylab.sweep",
-                     description="Monte-Carlo and grid sweeps of the crane's closed loop, in chunks through Dask, "
-                                 "with Parquet results and --resume.")
+    parser = Parser(
+        prog="python -m gantrylab.sweep",
+        description="Monte-Carlo and grid sweeps of the crane's closed loop, in chunks through Dask, "
+        "with Parquet results and --resume.",
+    )
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:
@@ -102,10 +136,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def interrupted(args: argparse.Namespace) -> str:
     """The line printed when a sweep is stopped with Ctrl-C."""
-    return (f"gantrylab sweep: interrupted; the finished chunks are kept in {args.out!r}: continue with "
-            "--resume")
+    return f"gantrylab sweep: interrupted; the finished chunks are kept in {args.out!r}: continue with --resume"
 
 
-COMMAND = Command("sweep", "Monte-Carlo and grid sweeps of the closed loop from a TOML file "
-                           "(Dask chunks, Parquet, --resume, summary and figures)", add_arguments, run_command,
-                  interrupted=interrupted)
+COMMAND = Command(
+    "sweep",
+    "Monte-Carlo and grid sweeps of the closed loop from a TOML file "
+    "(Dask chunks, Parquet, --resume, summary and figures)",
+    add_arguments,
+    run_command,
+    interrupted=interrupted,
+)

@@ -8,8 +8,6 @@ Nothing here computes a result: it formats a
 
 from __future__ import annotations
 
-from gantrylab.app.result import JobResult
-
 import math
 import time
 from collections.abc import Callable
@@ -17,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gantrylab.app.result import JobResult
 from gantrylab.errors import OptionError
 from gantrylab.io import table_text, write_json, write_table, write_text
 from gantrylab.params import CraneParams
@@ -24,27 +23,53 @@ from gantrylab.studies.compare.controllers import REGISTRY
 from gantrylab.studies.compare.run import CRANE_CHOICES, compare
 from gantrylab.studies.compare.scenarios import CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS
 
-__all__ = ["run_compare", "CSV_COLUMNS", "write_outputs", "nominal_table", "robustness_table", "markdown_table",
-           "write_traces_csv", "write_robustness_csv"]
+__all__ = [
+    "run_compare",
+    "CSV_COLUMNS",
+    "write_outputs",
+    "nominal_table",
+    "robustness_table",
+    "markdown_table",
+    "write_traces_csv",
+    "write_robustness_csv",
+]
 
 #: CSV columns: (row key, header with unit).
 #:
 #: :meta hide-value:
 CSV_COLUMNS = [
-    ("crane", "crane"), ("distance_m", "distance [m]"), ("plant", "plant"), ("parameter", "parameter"),
-    ("factor", "factor"), ("controller", "controller"), ("label", "label"), ("status", "status"),
-    ("move_time_s", "move time [s]"), ("arrived", "arrived"), ("optimum_nominal_s", "T* nominal [s]"),
-    ("optimum_own_s", "T* own plant [s]"), ("ratio_nominal", "move time / T* nominal"),
-    ("ratio_own", "move time / T* own plant"), ("residual_sway_deg", "residual sway [deg]"),
-    ("residual_from_s", "residual measured from [s]"), ("max_sway_deg", "max sway [deg]"),
-    ("peak_force_N", "peak |F| [N]"), ("raw_peak_force_N", "raw peak |F| before clipping [N]"),
-    ("time_at_limit_s", "time at the force limit [s]"), ("control_energy_N2s", "control energy int F^2 dt [N^2 s]"),
-    ("mechanical_work_J", "mechanical work int |F v| dt [J]"), ("overshoot_m", "overshoot [m]"),
-    ("goes_back_m", "goes back [m]"), ("final_position_error_m", "final position error [m]"),
-    ("rms_tracking_error_m", "RMS tracking error [m]"), ("max_tracking_error_m", "max tracking error [m]"),
+    ("crane", "crane"),
+    ("distance_m", "distance [m]"),
+    ("plant", "plant"),
+    ("parameter", "parameter"),
+    ("factor", "factor"),
+    ("controller", "controller"),
+    ("label", "label"),
+    ("status", "status"),
+    ("move_time_s", "move time [s]"),
+    ("arrived", "arrived"),
+    ("optimum_nominal_s", "T* nominal [s]"),
+    ("optimum_own_s", "T* own plant [s]"),
+    ("ratio_nominal", "move time / T* nominal"),
+    ("ratio_own", "move time / T* own plant"),
+    ("residual_sway_deg", "residual sway [deg]"),
+    ("residual_from_s", "residual measured from [s]"),
+    ("max_sway_deg", "max sway [deg]"),
+    ("peak_force_N", "peak |F| [N]"),
+    ("raw_peak_force_N", "raw peak |F| before clipping [N]"),
+    ("time_at_limit_s", "time at the force limit [s]"),
+    ("control_energy_N2s", "control energy int F^2 dt [N^2 s]"),
+    ("mechanical_work_J", "mechanical work int |F v| dt [J]"),
+    ("overshoot_m", "overshoot [m]"),
+    ("goes_back_m", "goes back [m]"),
+    ("final_position_error_m", "final position error [m]"),
+    ("rms_tracking_error_m", "RMS tracking error [m]"),
+    ("max_tracking_error_m", "max tracking error [m]"),
     ("reference_residual_sway_deg", "sway reference after the planned end [deg]"),
-    ("note", "note"), ("seconds", "run wall time [s]"),
+    ("note", "note"),
+    ("seconds", "run wall time [s]"),
 ]
+
 
 def _f(v, fmt=".3f", none="-"):
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
@@ -59,8 +84,16 @@ def _move(v):
 # ------------------------------------------------------------------------------------------ tables
 def nominal_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]:
     """Headers and rows of the nominal-plant table of one crane and distance."""
-    headers = ["controller", "move time [s]", "/ T*", "residual sway [°]", "max sway [°]", "peak |F| [N]",
-               "∫F² dt [N²s]", "note"]
+    headers = [
+        "controller",
+        "move time [s]",
+        "/ T*",
+        "residual sway [°]",
+        "max sway [°]",
+        "peak |F| [N]",
+        "∫F² dt [N²s]",
+        "note",
+    ]
     rows = []
     for name in comp.options["controllers"]:
         r = comp.get(crane, d, "nominal", name)
@@ -70,9 +103,18 @@ def nominal_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]:
             rows.append([REGISTRY[name].label, r.status, "-", "-", "-", "-", "-", r.note])
             continue
         m = r.metrics
-        rows.append([REGISTRY[name].label, _move(m["move_time_s"]), _f(m["ratio_nominal"], ".2f"),
-                     _f(m["residual_sway_deg"], ".3g"), _f(m["max_sway_deg"], ".3g"), _f(m["peak_force_N"], ".3f"),
-                     _f(m["control_energy_N2s"], ".3g"), r.note])
+        rows.append(
+            [
+                REGISTRY[name].label,
+                _move(m["move_time_s"]),
+                _f(m["ratio_nominal"], ".2f"),
+                _f(m["residual_sway_deg"], ".3g"),
+                _f(m["max_sway_deg"], ".3g"),
+                _f(m["peak_force_N"], ".3f"),
+                _f(m["control_energy_N2s"], ".3g"),
+                r.note,
+            ]
+        )
     return headers, rows
 
 
@@ -136,8 +178,15 @@ def write_traces_csv(path: Path, comp, crane: str, d: float) -> Path:
         if r is None or r.status != "ok" or r.trace is None:
             continue
         tr = r.trace
-        rows += [[name, t, x, th, f] for t, x, th, f in zip(np.asarray(tr["t"]).tolist(), np.asarray(tr["x"]).tolist(),
-                                                           np.asarray(tr["theta"]).tolist(), np.asarray(tr["F"]).tolist())]
+        rows += [
+            [name, t, x, th, f]
+            for t, x, th, f in zip(
+                np.asarray(tr["t"]).tolist(),
+                np.asarray(tr["x"]).tolist(),
+                np.asarray(tr["theta"]).tolist(),
+                np.asarray(tr["F"]).tolist(),
+            )
+        ]
     return write_table(path, ["controller", "t [s]", "x [m]", "theta [rad]", "F [N]"], rows)
 
 
@@ -173,10 +222,19 @@ def write_robustness_csv(path: Path, comp, crane: str, d: float) -> Path:
                     continue
                 own = r.metrics["ratio_own"] is not None
                 v = r.metrics["ratio_own"] if own else r.metrics["ratio_nominal"]
-                rows.append([name, par, f, r.metrics["residual_sway_deg"], v if math.isfinite(v) else None,
-                             "own plant" if own else "nominal plant"])
-    return write_table(path, ["controller", "parameter", "factor", "residual sway [deg]", "move time / T*",
-                              "T* of"], rows)
+                rows.append(
+                    [
+                        name,
+                        par,
+                        f,
+                        r.metrics["residual_sway_deg"],
+                        v if math.isfinite(v) else None,
+                        "own plant" if own else "nominal plant",
+                    ]
+                )
+    return write_table(
+        path, ["controller", "parameter", "factor", "residual sway [deg]", "move time / T*", "T* of"], rows
+    )
 
 
 def _conclusion_text(comp) -> list[str]:
@@ -203,8 +261,9 @@ def write_outputs(comp, out: Path, figures: bool = True) -> JobResult:
         for crane in comp.options["cranes"]:
             for d in comp.options["distances_m"]:
                 names = {"labels": {k: v.label for k, v in REGISTRY.items()}, "crane_label": CRANES[crane]}
-                if any(r.trace is not None and r.scenario.crane == crane and r.scenario.distance == d
-                       for r in comp.runs):
+                if any(
+                    r.trace is not None and r.scenario.crane == crane and r.scenario.distance == d for r in comp.runs
+                ):
                     stem = out / f"overlay_{crane}_d{d:g}"
                     files += save_figure(overlay_plot(comp, crane, d, **names), stem)
                     files.append(write_traces_csv(Path(f"{stem}.csv"), comp, crane, d))
@@ -213,17 +272,20 @@ def write_outputs(comp, out: Path, figures: bool = True) -> JobResult:
                 files += save_figure(robustness_plot(comp, crane, d, **names), stem)
                 files.append(write_robustness_csv(Path(f"{stem}.csv"), comp, crane, d))
                 figs["robustness"].append(f"{stem}")
-    md = ["# Controller comparison (gantrylab compare)\n",
-          f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
-          f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
-          "the nominal and the perturbed plants ("
-          + ", ".join(_variants(comp)) + "). Move time: inside x = d ± 2 mm with |θ| < 0.1° to the end of the "
-          f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). "
-          "Residual sway: max |θ| "
-          "after the controller's planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the same "
-          "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
-          f"optimum. Computed in {comp.seconds:.0f} s.\n",
-          "## Conclusions (computed in this run)\n"] + [f"- {line}" for line in _conclusion_text(comp)]
+    md = [
+        "# Controller comparison (gantrylab compare)\n",
+        f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
+        f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
+        "the nominal and the perturbed plants ("
+        + ", ".join(_variants(comp))
+        + "). Move time: inside x = d ± 2 mm with |θ| < 0.1° to the end of the "
+        f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). "
+        "Residual sway: max |θ| "
+        "after the controller's planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the same "
+        "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
+        f"optimum. Computed in {comp.seconds:.0f} s.\n",
+        "## Conclusions (computed in this run)\n",
+    ] + [f"- {line}" for line in _conclusion_text(comp)]
     text = []
     for crane in comp.options["cranes"]:
         md.append(f"\n## The {CRANES[crane]}\n")
@@ -239,10 +301,18 @@ def write_outputs(comp, out: Path, figures: bool = True) -> JobResult:
     for kind, stems in figs.items():
         for s in stems:
             md.append(f"![{kind} {rel(s)}]({rel(s)}.png)\n")
-    summary = _json_ready({"options": comp.options, "rows": rows, "conclusions": comp.conclusions,
-                           "optima": comp.optima, "designs": comp.designs,
-                           "seconds": comp.seconds, "cache": comp.cache,
-                           "figures": {k: [rel(s) for s in v] for k, v in figs.items()}})
+    summary = _json_ready(
+        {
+            "options": comp.options,
+            "rows": rows,
+            "conclusions": comp.conclusions,
+            "optima": comp.optima,
+            "designs": comp.designs,
+            "seconds": comp.seconds,
+            "cache": comp.cache,
+            "figures": {k: [rel(s) for s in v] for k, v in figs.items()},
+        }
+    )
     files.append(write_text(out / "compare.md", "\n".join(md) + "\n"))
     files.append(write_text(out / "compare.csv", _csv_text(rows)))
     files.append(write_json(out / "compare.json", summary))
@@ -281,10 +351,22 @@ def _plain(headers, rows) -> str:
     return "\n".join(out)
 
 
-def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=None,
-                force_limit: float = FORCE_LIMIT, cranes=("paper", "light"), light_b1: float = LIGHT_B1,
-                perturbations=PERTURBATIONS, dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
-                figures: bool = True, progress: Callable[[str], None] | None = None) -> JobResult:
+def run_compare(
+    params: CraneParams,
+    out,
+    *,
+    distances=DISTANCES,
+    controllers=None,
+    force_limit: float = FORCE_LIMIT,
+    cranes=("paper", "light"),
+    light_b1: float = LIGHT_B1,
+    perturbations=PERTURBATIONS,
+    dt: float = 1e-3,
+    t_end: float = 10.0,
+    own_optimum: bool = True,
+    figures: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> JobResult:
     """Run the comparison and write ``compare.md``, ``compare.csv``, ``compare.json`` and the figures.
 
     Parameters
@@ -317,9 +399,19 @@ def run_compare(params: CraneParams, out, *, distances=DISTANCES, controllers=No
         if cranes not in CRANE_CHOICES:
             raise OptionError(f"crane = {cranes!r} is unknown; allowed: {', '.join(CRANE_CHOICES)}")
         cranes = CRANE_CHOICES[cranes]
-    comp = compare(params, distances=distances, controllers=controllers, force_limit=force_limit, cranes=cranes,
-                   light_b1=light_b1, perturbations=perturbations, dt=dt, t_end=t_end, own_optimum=own_optimum,
-                   progress=progress)
+    comp = compare(
+        params,
+        distances=distances,
+        controllers=controllers,
+        force_limit=force_limit,
+        cranes=cranes,
+        light_b1=light_b1,
+        perturbations=perturbations,
+        dt=dt,
+        t_end=t_end,
+        own_optimum=own_optimum,
+        progress=progress,
+    )
     t0 = time.perf_counter()
     result = write_outputs(comp, Path(out), figures=figures)
     result.summary["output_seconds"] = time.perf_counter() - t0

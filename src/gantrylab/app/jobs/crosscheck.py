@@ -6,13 +6,13 @@ Like the jobs in :mod:`gantrylab.app.jobs.paper`, :func:`run_crosscheck` returns
 
 from __future__ import annotations
 
-from gantrylab.app.result import JobResult
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from gantrylab import _checks
+from gantrylab.app.result import JobResult
 from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError, ParameterError
 from gantrylab.io import write_csv, write_json
@@ -55,8 +55,12 @@ def write_crosscheck_csv(path: str | Path, run: CrosscheckRun) -> Path:
         cols += [(f"{name}_ours [{unit}]", ours[name]), (f"{name}_mujoco [{unit}]", mj[name])]
     if ours.force is not None:
         cols += [("F_ours [N]", ours.force), ("F_mujoco [N]", mj.force)]
-    cols += [("energy_ours [J]", ours.energy), ("energy_mujoco [J]", mj.energy),
-             ("theta_diff [rad]", run.comparison.theta_diff), ("x_diff [m]", run.comparison.x_diff)]
+    cols += [
+        ("energy_ours [J]", ours.energy),
+        ("energy_mujoco [J]", mj.energy),
+        ("theta_diff [rad]", run.comparison.theta_diff),
+        ("x_diff [m]", run.comparison.x_diff),
+    ]
     return write_csv(path, [c[0] for c in cols], [c[1] for c in cols])
 
 
@@ -125,8 +129,9 @@ def run_crosscheck(
     tol = _check_tolerance(tolerance)
     h = check_timestep(timestep)
     if controller is not None and not isinstance(controller, Controller):
-        raise OptionError(f"controller must be a gantrylab Controller (control/base.py), "
-                          f"got {type(controller).__name__}")
+        raise OptionError(
+            f"controller must be a gantrylab Controller (control/base.py), got {type(controller).__name__}"
+        )
     names = RUNS if run == "all" else (run,)
     out = Path(out_dir)
     files: list[Path] = []
@@ -138,8 +143,7 @@ def run_crosscheck(
         s = r.summary()
         lo, hi = CONVERGENCE_BAND
         s["passed"] = bool(s["max_abs_theta_diff"] <= tol and s["max_abs_x_diff"] <= tol)
-        s["convergence_in_rk4_band"] = bool(s["convergence_ratio"] is not None
-                                            and lo <= s["convergence_ratio"] <= hi)
+        s["convergence_in_rk4_band"] = bool(s["convergence_ratio"] is not None and lo <= s["convergence_ratio"] <= hi)
         results[name] = s
         files.append(write_crosscheck_csv(out / f"{name}.csv", r))
         if figures:
@@ -149,6 +153,7 @@ def run_crosscheck(
                 crosscheck_energy_plot,
                 crosscheck_overlay_plot,
             )
+
             files += save_figure(crosscheck_overlay_plot(r), out / f"{name}_overlay")
             files += save_figure(crosscheck_difference_plot(r), out / f"{name}_difference")
             zero = "pivot height, spring at rest" if r.setup.config.spring else "pivot height; no spring"
@@ -183,20 +188,26 @@ def run_crosscheck(
 
 def _text(summary: dict[str, Any]) -> str:
     tol = summary["tolerance"]
-    lines = [f"MuJoCo cross-check, RK4 at h = {summary['timestep']:g} s and h/2, {summary['t_end']:g} s; "
-             f"tolerance {tol:g} (rad, m)",
-             f"  {'run':<12} {'max|dθ| [rad]':>14} {'rms|dθ| [rad]':>14} {'max|dx| [m]':>12} "
-             f"{'rms|dx| [m]':>12} {'ratio h:h/2':>11} {'order':>6}  result"]
+    lines = [
+        f"MuJoCo cross-check, RK4 at h = {summary['timestep']:g} s and h/2, {summary['t_end']:g} s; "
+        f"tolerance {tol:g} (rad, m)",
+        f"  {'run':<12} {'max|dθ| [rad]':>14} {'rms|dθ| [rad]':>14} {'max|dx| [m]':>12} "
+        f"{'rms|dx| [m]':>12} {'ratio h:h/2':>11} {'order':>6}  result",
+    ]
     for name, s in summary["runs"].items():
         ratio = s["convergence_ratio"]
         order = s["observed_order"]
-        lines.append(f"  {name:<12} {s['max_abs_theta_diff']:>14.3e} {s['rms_theta_diff']:>14.3e} "
-                     f"{s['max_abs_x_diff']:>12.3e} {s['rms_x_diff']:>12.3e} "
-                     f"{(f'{ratio:.1f}' if ratio is not None else 'n/a'):>11} "
-                     f"{(f'{order:.2f}' if order is not None else 'n/a'):>6}  "
-                     f"{'ok' if s['passed'] else 'WORSE THAN TOLERANCE'}")
-    lines.append("  energy: MuJoCo's data.energy vs the model's energy at the same states, max "
-                 + ", ".join(f"{n} {s['energy_model_mismatch']:.1e} J" for n, s in summary["runs"].items()))
+        lines.append(
+            f"  {name:<12} {s['max_abs_theta_diff']:>14.3e} {s['rms_theta_diff']:>14.3e} "
+            f"{s['max_abs_x_diff']:>12.3e} {s['rms_x_diff']:>12.3e} "
+            f"{(f'{ratio:.1f}' if ratio is not None else 'n/a'):>11} "
+            f"{(f'{order:.2f}' if order is not None else 'n/a'):>6}  "
+            f"{'ok' if s['passed'] else 'WORSE THAN TOLERANCE'}"
+        )
+    lines.append(
+        "  energy: MuJoCo's data.energy vs the model's energy at the same states, max "
+        + ", ".join(f"{n} {s['energy_model_mismatch']:.1e} J" for n, s in summary["runs"].items())
+    )
     lines.append("agreement " + ("holds" if summary["passed"] else "FAILS") + f" (exit code {summary['exit_code']})")
     lines.append("Wrote: " + ", ".join(summary["files"]))
     return "\n".join(lines)

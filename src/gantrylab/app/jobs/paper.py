@@ -7,23 +7,32 @@ report can run the same jobs.
 
 from __future__ import annotations
 
-from gantrylab.app.result import JobResult
-
 import time
 from pathlib import Path
 
 import numpy as np
 
-from gantrylab.model import paper
-from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
+from gantrylab.app.result import JobResult
 from gantrylab.io import write_csv, write_json, write_table, write_text
+from gantrylab.model import paper
 from gantrylab.model.derivation import derive
+from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
 
-__all__ = ["run_derive", "run_energy", "run_simulate_free", "run_modes", "run_audit",
-           "modal_check", "write_energy_csv", "write_modes_csv", "write_eigenvalues_csv", "write_gains_csv"]
+__all__ = [
+    "run_derive",
+    "run_energy",
+    "run_simulate_free",
+    "run_modes",
+    "run_audit",
+    "modal_check",
+    "write_energy_csv",
+    "write_modes_csv",
+    "write_eigenvalues_csv",
+    "write_gains_csv",
+]
 
 #: The paper's initial condition for the free response (Table 2): x(0) = 0.0624 m.
 PAPER_X0 = float(paper.INITIAL_X)
@@ -59,17 +68,18 @@ def run_derive(params: CraneParams, config: str, out: Path, latex: bool = False)
     tex = d.latex()
     tex_doc = "\n".join(f"% {k}\n\\begin{{equation}}\n{v}\n\\end{{equation}}" for k, v in tex.items())
     summary = d.as_dict()
-    files = [write_text(out / "derivation.txt", text + "\n"),
-             write_text(out / "equations.tex", tex_doc + "\n"),
-             write_json(out / "derivation.json", summary)]
+    files = [
+        write_text(out / "derivation.txt", text + "\n"),
+        write_text(out / "equations.tex", tex_doc + "\n"),
+        write_json(out / "derivation.json", summary),
+    ]
     summary["files"] = _rel(files)
     mismatches = [t for t in d.terms if t.paper is not None and t.match is None]
     summary["paper_numeric_mismatches"] = len(mismatches)
     return JobResult(summary, tex_doc if latex else text)
 
 
-def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float = 0.0,
-               theta: float = 0.0):
+def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float = 0.0, theta: float = 0.0):
     """Potential-energy surface and contours (paper Figs. 3, 4) and the initial condition."""
     from gantrylab.plotting import energy_contour_plot, energy_surface_plot, save_figure
 
@@ -80,40 +90,60 @@ def run_energy(params: CraneParams, out: Path, levels=PAPER_LEVELS, level: float
     files = []
     files += save_figure(energy_surface_plot(surf), out / "energy_surface")
     files.append(write_energy_csv(out / "energy_surface.csv", surf))
-    files += save_figure(energy_contour_plot(surf, mark=(theta, x_level),
-                                             title="Potential-energy contours (paper Fig. 4)",
-                                             mark_label=f"initial condition on the level {level:g} J"),
-                         out / "energy_contours")
+    files += save_figure(
+        energy_contour_plot(
+            surf,
+            mark=(theta, x_level),
+            title="Potential-energy contours (paper Fig. 4)",
+            mark_label=f"initial condition on the level {level:g} J",
+        ),
+        out / "energy_contours",
+    )
     files.append(write_energy_csv(out / "energy_contours.csv", surf))
     match = paper.printed_match(x_level, paper.INITIAL_X) if (level == 0.0 and theta == 0.0) else None
     summary = {
         "levels_J": list(levels),
-        "grid": {"theta_rad": [float(surf.theta[0]), float(surf.theta[-1]), len(surf.theta)],
-                 "x_m": [float(surf.x[0]), float(surf.x[-1]), len(surf.x)]},
+        "grid": {
+            "theta_rad": [float(surf.theta[0]), float(surf.theta[-1]), len(surf.theta)],
+            "x_m": [float(surf.x[0]), float(surf.x[-1]), len(surf.x)],
+        },
         "U_min_J": surf.minimum,
-        "initial_condition": {"level_J": level, "theta_rad": theta, "x_m": x_level,
-                              "x_expression": f"x = {root}"},
+        "initial_condition": {"level_J": level, "theta_rad": theta, "x_m": x_level, "x_expression": f"x = {root}"},
         "paper_x0": paper.INITIAL_X,
         "paper_x0_match": match,
     }
     files.append(write_json(out / "energy.json", summary))
     summary["files"] = _rel(files)
-    text = (f"Potential energy U(theta, x) on theta in [-pi, pi], x in [-0.1, 0.1] m; "
-            f"minimum {surf.minimum:.6f} J\n"
-            f"Initial condition on level {level:g} J at theta = {theta:g} rad: x = {x_level:.10f} m\n"
-            f"  from {summary['initial_condition']['x_expression']}")
+    text = (
+        f"Potential energy U(theta, x) on theta in [-pi, pi], x in [-0.1, 0.1] m; "
+        f"minimum {surf.minimum:.6f} J\n"
+        f"Initial condition on level {level:g} J at theta = {theta:g} rad: x = {x_level:.10f} m\n"
+        f"  from {summary['initial_condition']['x_expression']}"
+    )
     if match is not None:
-        text += (f"\n  the paper prints x = {paper.INITIAL_X}: "
-                 + ("agrees (rounded)" if match == "rounded" else
-                    "agrees if truncated (rounded it would be %.4f)" % x_level if match == "truncated"
-                    else "DISAGREES"))
+        text += f"\n  the paper prints x = {paper.INITIAL_X}: " + (
+            "agrees (rounded)"
+            if match == "rounded"
+            else f"agrees if truncated (rounded it would be {x_level:.4f})"
+            if match == "truncated"
+            else "DISAGREES"
+        )
     text += "\nWrote: " + ", ".join(summary["files"])
     return JobResult(summary, text)
 
 
-def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: float = 0.01,
-                      method: str = "DOP853", rtol: float = 1e-10, atol: float = 1e-12,
-                      x0: float | None = None, theta0: float = 0.0, on_level: float | None = None):
+def run_simulate_free(
+    params: CraneParams,
+    out: Path,
+    t_end: float = 10.0,
+    dt: float = 0.01,
+    method: str = "DOP853",
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    x0: float | None = None,
+    theta0: float = 0.0,
+    on_level: float | None = None,
+):
     """Free response of the conservative crane (Section 3); paper Figs. 5 and 6."""
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
@@ -131,10 +161,10 @@ def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: f
     elapsed = time.perf_counter() - t0
     drift = res.energy_drift(params.energy_scale)
     files = [res.to_csv(out / "free.csv")]
-    files += save_figure(response_plot(res, "theta", title=r"Free response: $\theta(t)$ (paper Fig. 5)"),
-                         out / "free_theta")
-    files += save_figure(response_plot(res, "x", title=r"Free response: $x(t)$ (paper Fig. 6)"),
-                         out / "free_x")
+    files += save_figure(
+        response_plot(res, "theta", title=r"Free response: $\theta(t)$ (paper Fig. 5)"), out / "free_theta"
+    )
+    files += save_figure(response_plot(res, "x", title=r"Free response: $x(t)$ (paper Fig. 6)"), out / "free_x")
     summary = {
         "run": "free",
         "initial_state": dict(zip(model.state_names, z0.tolist())),
@@ -154,18 +184,19 @@ def run_simulate_free(params: CraneParams, out: Path, t_end: float = 10.0, dt: f
     files.append(write_json(out / "free.json", summary))
     summary["files"] = _rel(files)
     fs = res.final_state
-    text = (f"Free response, {method}, rtol={rtol:g}, atol={atol:g}, 0-{t_end:g} s from "
-            f"theta0={theta0:g} rad, x0={x0:.6g} m\n"
-            f"  final state: theta={fs['theta']:.9f} rad, theta_dot={fs['theta_dot']:.9f} rad/s, "
-            f"x={fs['x']:.9f} m, x_dot={fs['x_dot']:.9f} m/s\n"
-            f"  max |E(t)-E(0)| / ((m1+m2) g l) = {drift:.3e}   ({res.stats['nfev']} rhs evaluations, "
-            f"{elapsed:.2f} s)\n"
-            "Wrote: " + ", ".join(summary["files"]))
+    text = (
+        f"Free response, {method}, rtol={rtol:g}, atol={atol:g}, 0-{t_end:g} s from "
+        f"theta0={theta0:g} rad, x0={x0:.6g} m\n"
+        f"  final state: theta={fs['theta']:.9f} rad, theta_dot={fs['theta_dot']:.9f} rad/s, "
+        f"x={fs['x']:.9f} m, x_dot={fs['x_dot']:.9f} m/s\n"
+        f"  max |E(t)-E(0)| / ((m1+m2) g l) = {drift:.3e}   ({res.stats['nfev']} rhs evaluations, "
+        f"{elapsed:.2f} s)\n"
+        "Wrote: " + ", ".join(summary["files"])
+    )
     return JobResult(summary, text)
 
 
-def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float = 30.0,
-                dt: float = 1e-3) -> dict:
+def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float = 30.0, dt: float = 1e-3) -> dict:
     """Nonlinear check of the modes: start on each mode at a small amplitude and measure.
 
     Returns, per mode, the measured frequency, its relative error against the
@@ -185,18 +216,24 @@ def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float
         res = simulate(model, (0.0, t_end), z0, dt=dt, rtol=1e-12, atol=1e-15)
         m = measure_frequencies(modes, res)
         other = 1 - k
-        out.append({
-            "mode": k + 1,
-            "theta_amplitude_rad": theta_amplitude,
-            "omega_linear": float(modes.omega[k]),
-            "omega_measured": m["omega_measured"][k],
-            "relative_error": m["relative_error"][k],
-            "crossings": m["crossings"][k],
-            "leakage": m["xi_max"][other] / m["xi_max"][k],
-        })
-    return {"method": "normal coordinate of a run started on one mode at rest; period = slope of its "
-                      "upward zero crossings (cubic-spline roots) against their index",
-            "t_end_s": t_end, "dt_s": dt, "runs": out}
+        out.append(
+            {
+                "mode": k + 1,
+                "theta_amplitude_rad": theta_amplitude,
+                "omega_linear": float(modes.omega[k]),
+                "omega_measured": m["omega_measured"][k],
+                "relative_error": m["relative_error"][k],
+                "crossings": m["crossings"][k],
+                "leakage": m["xi_max"][other] / m["xi_max"][k],
+            }
+        )
+    return {
+        "method": "normal coordinate of a run started on one mode at rest; period = slope of its "
+        "upward zero crossings (cubic-spline roots) against their index",
+        "t_end_s": t_end,
+        "dt_s": dt,
+        "runs": out,
+    }
 
 
 #: Units of the mass-normalised mode shapes (A^T T A = I) and of the normal coordinates, as written.
@@ -214,10 +251,31 @@ def write_modes_csv(path: Path, modes) -> Path:
         From :func:`gantrylab.model.modes.normal_modes`.
     """
     A = modes.A
-    rows = [[k + 1, modes.omega[k], modes.frequency_hz[k], modes.period_s[k], A[0, k], A[1, k],
-             A[1, k] / A[0, k] if A[0, k] else None] for k in range(A.shape[1])]
-    return write_table(path, ["mode", "omega [rad/s]", "f [Hz]", "T [s]", f"a_theta [{MODE_UNITS['a_theta']}]",
-                              f"a_x [{MODE_UNITS['a_x']}]", "x/theta [m/rad]"], rows)
+    rows = [
+        [
+            k + 1,
+            modes.omega[k],
+            modes.frequency_hz[k],
+            modes.period_s[k],
+            A[0, k],
+            A[1, k],
+            A[1, k] / A[0, k] if A[0, k] else None,
+        ]
+        for k in range(A.shape[1])
+    ]
+    return write_table(
+        path,
+        [
+            "mode",
+            "omega [rad/s]",
+            "f [Hz]",
+            "T [s]",
+            f"a_theta [{MODE_UNITS['a_theta']}]",
+            f"a_x [{MODE_UNITS['a_x']}]",
+            "x/theta [m/rad]",
+        ],
+        rows,
+    )
 
 
 def _write_decomposition_csv(path: Path, runs, modes) -> Path:
@@ -228,8 +286,12 @@ def _write_decomposition_csv(path: Path, runs, modes) -> Path:
     for res in runs:
         xi = normal_coordinates(modes, np.array([res["theta"], res["x"]]))
         key = f"x(0) = {res['x'][0]:g} m"
-        rows += [[key, t, th, x, a, b] for t, th, x, a, b in zip(res.t.tolist(), res["theta"].tolist(),
-                                                                   res["x"].tolist(), xi[0].tolist(), xi[1].tolist())]
+        rows += [
+            [key, t, th, x, a, b]
+            for t, th, x, a, b in zip(
+                res.t.tolist(), res["theta"].tolist(), res["x"].tolist(), xi[0].tolist(), xi[1].tolist()
+            )
+        ]
     u = MODE_UNITS["xi"]
     return write_table(path, ["run", "t [s]", "theta [rad]", "x [m]", f"xi1 [{u}]", f"xi2 [{u}]"], rows)
 
@@ -246,17 +308,21 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     e1, e2 = modes.orthogonality_errors()
     summary = modes.as_dict()
     summary["closed_form_omega_rad_s"] = closed.tolist()
-    summary["closed_form_vs_eigh_max_rel"] = float(np.max(np.abs(closed - modes.omega)
-                                                          / np.maximum(modes.omega, 1e-300)))
+    summary["closed_form_vs_eigh_max_rel"] = float(
+        np.max(np.abs(closed - modes.omega) / np.maximum(modes.omega, 1e-300))
+    )
     summary["AtTA_minus_I_max"] = e1
     summary["AtUA_minus_diag_max"] = e2
-    files = save_figure(mode_shapes_plot(modes, params, shape_units=(MODE_UNITS["a_theta"], MODE_UNITS["a_x"])),
-                        out / "mode_shapes")
+    files = save_figure(
+        mode_shapes_plot(modes, params, shape_units=(MODE_UNITS["a_theta"], MODE_UNITS["a_x"])), out / "mode_shapes"
+    )
     files.append(write_modes_csv(out / "mode_shapes.csv", modes))
     small = simulate(model, (0.0, 10.0), model.state(x=1e-3), dt=0.002)
     large = simulate(model, (0.0, 10.0), model.state(x=PAPER_X0), dt=0.002)
-    runs = [("small amplitude: x(0) = 1 mm (linear regime)", small),
-            (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large)]
+    runs = [
+        ("small amplitude: x(0) = 1 mm (linear regime)", small),
+        (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large),
+    ]
     files += save_figure(modal_decomposition_plot(runs, modes, xi_unit=MODE_UNITS["xi"]), out / "modal_decomposition")
     files.append(_write_decomposition_csv(out / "modal_decomposition.csv", [small, large], modes))
     if check:
@@ -265,19 +331,24 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     summary["files"] = _rel(files)
     lines = ["Natural frequencies (small oscillations about theta = 0, x = 0), lowest first:"]
     for k in range(2):
-        lines.append(f"  mode {k + 1}: omega = {modes.omega[k]:.10f} rad/s, f = {modes.frequency_hz[k]:.8f} Hz, "
-                     f"T = {modes.period_s[k]:.8f} s; shape (theta, x) = ({modes.A[0, k]:.6g}, {modes.A[1, k]:.6g})")
-    lines.append(f"  closed forms vs generalised eigenproblem: max rel. difference "
-                 f"{summary['closed_form_vs_eigh_max_rel']:.1e}")
+        lines.append(
+            f"  mode {k + 1}: omega = {modes.omega[k]:.10f} rad/s, f = {modes.frequency_hz[k]:.8f} Hz, "
+            f"T = {modes.period_s[k]:.8f} s; shape (theta, x) = ({modes.A[0, k]:.6g}, {modes.A[1, k]:.6g})"
+        )
+    lines.append(
+        f"  closed forms vs generalised eigenproblem: max rel. difference {summary['closed_form_vs_eigh_max_rel']:.1e}"
+    )
     lines.append(f"  |A^T T A - I| = {e1:.1e}, |A^T U A - diag(w^2)| = {e2:.1e}")
     if check:
         for run in summary["nonlinear_check"]["runs"]:
             if "skipped" in run:
                 lines.append(f"  nonlinear run on mode {run['mode']}: skipped, {run['skipped']}")
                 continue
-            lines.append(f"  nonlinear run on mode {run['mode']} (theta0 = {run['theta_amplitude_rad']:g} rad): "
-                         f"omega = {run['omega_measured']:.10f} rad/s, rel. error {run['relative_error']:.1e}, "
-                         f"leakage into the other mode {run['leakage']:.1e}")
+            lines.append(
+                f"  nonlinear run on mode {run['mode']} (theta0 = {run['theta_amplitude_rad']:g} rad): "
+                f"omega = {run['omega_measured']:.10f} rad/s, rel. error {run['relative_error']:.1e}, "
+                f"leakage into the other mode {run['leakage']:.1e}"
+            )
     lines.append("Wrote: " + ", ".join(summary["files"]))
     return JobResult(summary, "\n".join(lines))
 
@@ -288,18 +359,25 @@ def run_audit(params: CraneParams, out: Path, markdown: bool = False):
     The audit compares the paper's printed numbers with our derivation at the paper's own
     parameters (Table 1), whatever ``params`` say: printed numbers belong to Table 1.
     """
-    from gantrylab.studies.audit import audit
     from gantrylab.params import preset
+    from gantrylab.studies.audit import audit
 
     paper_params = preset("paper")
-    note = "" if params == paper_params else (
-        "Note: the audit is evaluated at Table 1 (the paper preset), not at the parameters given: "
-        "the paper's printed numbers belong to Table 1.\n")
+    note = (
+        ""
+        if params == paper_params
+        else (
+            "Note: the audit is evaluated at Table 1 (the paper preset), not at the parameters given: "
+            "the paper's printed numbers belong to Table 1.\n"
+        )
+    )
     report = audit(paper_params)
     items = report.as_list()
-    files = [write_text(out / "audit.txt", report.text() + "\n"),
-             write_text(out / "audit.md", report.markdown() + "\n"),
-             write_json(out / "audit.json", items)]
+    files = [
+        write_text(out / "audit.txt", report.text() + "\n"),
+        write_text(out / "audit.md", report.markdown() + "\n"),
+        write_json(out / "audit.json", items),
+    ]
     summary = {"items": items, "counts": report.counts(), "files": _rel(files), "parameters": "paper (Table 1)"}
     text = note + (report.markdown() if markdown else report.text())
     return JobResult(summary, text + "\nWrote: " + ", ".join(summary["files"]), json=items)
@@ -310,8 +388,9 @@ def _path_note(path) -> str:
     return f"path: {path.describe()}"
 
 
-def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0,
-                  t_end: float = 10.0, dt: float = 0.01):
+def run_open_loop(
+    params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0, t_end: float = 10.0, dt: float = 0.01
+):
     """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
     from gantrylab.control.base import PiecewiseConstantForce
     from gantrylab.errors import OptionError
@@ -325,29 +404,43 @@ def run_open_loop(params: CraneParams, out: Path, force: float = 0.1, duration: 
     files = [res.to_csv(out / "open_loop.csv")]
     from gantrylab.params import FIELDS
 
-    note = (f"F = {force:g} N for {duration:g} s, then 0; b1 = {params.b1:g} {_unit_text(FIELDS['b1'].unit)} "
-            f"(pivot), b2 = {params.b2:g} {_unit_text(FIELDS['b2'].unit)} (cart)")
-    files += save_figure(response_plot(res, "theta", title=f"Open loop: $\\theta(t)$ (paper Fig. 9)\n{note}"),
-                         out / "open_loop_theta")
-    files += save_figure(response_plot(res, "x", title=f"Open loop: $x(t)$ (paper Fig. 10)\n{note}"),
-                         out / "open_loop_x")
-    summary = {"run": "open-loop", "force_N": force, "duration_s": duration, "t_end_s": t_end,
-               "final_state": res.final_state, "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
-               "x_final_m": float(res["x"][-1]), "solver": res.stats}
+    note = (
+        f"F = {force:g} N for {duration:g} s, then 0; b1 = {params.b1:g} {_unit_text(FIELDS['b1'].unit)} "
+        f"(pivot), b2 = {params.b2:g} {_unit_text(FIELDS['b2'].unit)} (cart)"
+    )
+    files += save_figure(
+        response_plot(res, "theta", title=f"Open loop: $\\theta(t)$ (paper Fig. 9)\n{note}"), out / "open_loop_theta"
+    )
+    files += save_figure(
+        response_plot(res, "x", title=f"Open loop: $x(t)$ (paper Fig. 10)\n{note}"), out / "open_loop_x"
+    )
+    summary = {
+        "run": "open-loop",
+        "force_N": force,
+        "duration_s": duration,
+        "t_end_s": t_end,
+        "final_state": res.final_state,
+        "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
+        "x_final_m": float(res["x"][-1]),
+        "solver": res.stats,
+    }
     files.append(write_json(out / "open_loop.json", summary))
     summary["files"] = _rel(files)
     fs = res.final_state
-    text = (f"Open loop ({note}), 0-{t_end:g} s:\n"
-            f"  max |theta| = {summary['max_abs_theta_rad']:.6f} rad; final x = {fs['x']:.6f} m, "
-            f"x_dot = {fs['x_dot']:.3e} m/s\nWrote: " + ", ".join(summary["files"]))
+    text = (
+        f"Open loop ({note}), 0-{t_end:g} s:\n"
+        f"  max |theta| = {summary['max_abs_theta_rad']:.6f} rad; final x = {fs['x']:.6f} m, "
+        f"x_dot = {fs['x_dot']:.3e} m/s\nWrote: " + ", ".join(summary["files"])
+    )
     return JobResult(summary, text)
 
 
 ENGINES = ("scipy", "fast")
 
 
-def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01,
-                    engine: str = "scipy"):
+def closed_loop_run(
+    params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01, engine: str = "scipy"
+):
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
@@ -374,8 +467,18 @@ def closed_loop_run(params: CraneParams, gains, path, t_end: float | None = None
 #: Units the closed-loop figures show the sway in (the CSV and the JSON stay in rad).
 SWAY_UNITS = {"theta": "deg", "theta_dot": "deg/s"}
 
-CLOSED_LOOP_COLUMNS = ("theta", "theta_dot", "x", "x_dot", "energy", "x_ref", "x_ref_dot", "theta_ref",
-                       "theta_ref_dot", "F")
+CLOSED_LOOP_COLUMNS = (
+    "theta",
+    "theta_dot",
+    "x",
+    "x_dot",
+    "energy",
+    "x_ref",
+    "x_ref_dot",
+    "theta_ref",
+    "theta_ref_dot",
+    "F",
+)
 
 
 def write_closed_loop_csv(res, path: Path) -> Path:
@@ -383,19 +486,28 @@ def write_closed_loop_csv(res, path: Path) -> Path:
     return res.to_csv(path, CLOSED_LOOP_COLUMNS)
 
 
-def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | None = None,
-                    dt: float = 0.01, stem: str = "closed_loop", engine: str = "scipy"):
+def run_closed_loop(
+    params: CraneParams,
+    out: Path,
+    gains,
+    path,
+    t_end: float | None = None,
+    dt: float = 0.01,
+    stem: str = "closed_loop",
+    engine: str = "scipy",
+):
     """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
-    from gantrylab.studies.stability import stability
-    from gantrylab.sim.metrics import run_metrics
+    from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import tracking_plot
-
-    from gantrylab.errors import OptionError
+    from gantrylab.sim.metrics import run_metrics
+    from gantrylab.studies.stability import stability
 
     if dt > 0.05:
-        raise OptionError(f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
-                          "samples; allowed: dt <= 0.05 s")
+        raise OptionError(
+            f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
+            "samples; allowed: dt <= 0.05 s"
+        )
     model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine)
     metrics = run_metrics(res, path)
     st = stability(model, gains)
@@ -403,34 +515,58 @@ def run_closed_loop(params: CraneParams, out: Path, gains, path, t_end: float | 
     files = [write_closed_loop_csv(res, out / f"{stem}.csv")]
     m = metrics
     limits = {"F": gains.limit} if gains.limit else None
-    files += save_figure(tracking_plot(res, [("theta", "theta_ref"), ("theta_dot", "theta_ref_dot")],
-                                       r"Closed loop: $\theta$ and $\dot\theta$ (paper Fig. 12)",
-                                       f"{note}\nmax sway {m['max_sway_deg']:.3g}°, residual sway "
-                                       f"{m['residual_sway_deg']:.2g}°; max |F| {m['max_force_N']:.3g} N",
-                                       errors=[("theta", "theta_ref")], signals=["F"], units=SWAY_UNITS,
-                                       limits=limits),
-                         out / f"{stem}_theta")
-    files += save_figure(tracking_plot(res, [("x", "x_ref"), ("x_dot", "x_ref_dot")],
-                                       r"Closed loop: $x$ and $\dot x$ (paper Fig. 13)",
-                                       f"{note}\ntracking error x − x*: RMS {m['rms_tracking_error_m'] * 1e3:.3g} mm, "
-                                       f"max {m['max_tracking_error_m'] * 1e3:.3g} mm; max |F| {m['max_force_N']:.3g} N",
-                                       errors=[("x", "x_ref")], signals=["F"], error_units={"x": "mm"},
-                                       limits=limits),
-                         out / f"{stem}_x")
-    summary = {"run": "closed-loop", "gains": gains.as_dict(), "path": metrics["path"], "t_end_s": float(res.t[-1]),
-               "metrics": metrics, "stable": st.stable, "max_real_part": st.max_real_part,
-               "final_state": res.final_state, "solver": res.stats}
+    files += save_figure(
+        tracking_plot(
+            res,
+            [("theta", "theta_ref"), ("theta_dot", "theta_ref_dot")],
+            r"Closed loop: $\theta$ and $\dot\theta$ (paper Fig. 12)",
+            f"{note}\nmax sway {m['max_sway_deg']:.3g}°, residual sway "
+            f"{m['residual_sway_deg']:.2g}°; max |F| {m['max_force_N']:.3g} N",
+            errors=[("theta", "theta_ref")],
+            signals=["F"],
+            units=SWAY_UNITS,
+            limits=limits,
+        ),
+        out / f"{stem}_theta",
+    )
+    files += save_figure(
+        tracking_plot(
+            res,
+            [("x", "x_ref"), ("x_dot", "x_ref_dot")],
+            r"Closed loop: $x$ and $\dot x$ (paper Fig. 13)",
+            f"{note}\ntracking error x − x*: RMS {m['rms_tracking_error_m'] * 1e3:.3g} mm, "
+            f"max {m['max_tracking_error_m'] * 1e3:.3g} mm; max |F| {m['max_force_N']:.3g} N",
+            errors=[("x", "x_ref")],
+            signals=["F"],
+            error_units={"x": "mm"},
+            limits=limits,
+        ),
+        out / f"{stem}_x",
+    )
+    summary = {
+        "run": "closed-loop",
+        "gains": gains.as_dict(),
+        "path": metrics["path"],
+        "t_end_s": float(res.t[-1]),
+        "metrics": metrics,
+        "stable": st.stable,
+        "max_real_part": st.max_real_part,
+        "final_state": res.final_state,
+        "solver": res.stats,
+    }
     files.append(write_json(out / f"{stem}.json", summary))
     summary["files"] = _rel(files)
-    text = (f"Closed loop, {gains.describe()}\n  {note}, 0-{res.t[-1]:g} s\n"
-            f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
-            f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
-            f"overshoot {m['overshoot_percent']:.3f} % of d; goes back {m['goes_back_m']:.3e} m\n"
-            f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
-            f"final error {m['final_position_error_m']:+.3e} m\n"
-            f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
-            f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
-            f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"]))
+    text = (
+        f"Closed loop, {gains.describe()}\n  {note}, 0-{res.t[-1]:g} s\n"
+        f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
+        f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
+        f"overshoot {m['overshoot_percent']:.3f} % of d; goes back {m['goes_back_m']:.3e} m\n"
+        f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
+        f"final error {m['final_position_error_m']:+.3e} m\n"
+        f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
+        f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
+        f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"])
+    )
     return JobResult(summary, text)
 
 
@@ -443,9 +579,9 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
     """
     import scipy.linalg
 
-    from gantrylab.studies.stability import closed_loop_system, stability
     from gantrylab.control.law import TwoLoopPID
     from gantrylab.sim.metrics import decay_rate
+    from gantrylab.studies.stability import closed_loop_system, stability
 
     model = crane_model(params, "forced")
     st = stability(model, gains)
@@ -465,8 +601,10 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
     rate = abs(st.slowest_rate)
     t_end = t_end if t_end is not None else min(60.0, 4.0 / max(rate, 1e-3))
     model_res = simulate(model, (0.0, t_end), z0, controller=ctl, s0=s0, dt=0.01, rtol=1e-12, atol=1e-16)
-    Y = np.vstack([model_res["theta"], model_res["theta_dot"], model_res["x"], model_res["x_dot"]]
-                  + [model_res[nm.replace("pid_", "")] for nm in names[4:]])
+    Y = np.vstack(
+        [model_res["theta"], model_res["theta_dot"], model_res["x"], model_res["x_dot"]]
+        + [model_res[nm.replace("pid_", "")] for nm in names[4:]]
+    )
     p = w.conj() @ Y
     return st.slowest_rate, decay_rate(model_res.t, p)
 
@@ -481,15 +619,19 @@ def write_eigenvalues_csv(path: Path, report) -> Path:
     report : StabilityReport
         From :func:`gantrylab.studies.stability.stability`.
     """
-    rows = [[kind, float(z.real), float(z.imag)] for kind, ev in (("physical", report.physical),
-                                                                   ("structural", report.structural))
-            for z in np.asarray(ev, dtype=complex)]
+    rows = [
+        [kind, float(z.real), float(z.imag)]
+        for kind, ev in (("physical", report.physical), ("structural", report.structural))
+        for z in np.asarray(ev, dtype=complex)
+    ]
     return write_table(path, ["kind", "re [1/s]", "im [rad/s]"], rows)
 
 
 #: Units of the PID gains of each loop (F in N; the x loop acts on an error in m, the theta loop in rad).
-GAIN_UNITS = {"x": {"kp": "N/m", "ki": "N/(m*s)", "kd": "N*s/m", "Tf": "s"},
-              "theta": {"kp": "N/rad", "ki": "N/(rad*s)", "kd": "N*s/rad", "Tf": "s"}}
+GAIN_UNITS = {
+    "x": {"kp": "N/m", "ki": "N/(m*s)", "kd": "N*s/m", "Tf": "s"},
+    "theta": {"kp": "N/rad", "ki": "N/(rad*s)", "kd": "N*s/rad", "Tf": "s"},
+}
 
 
 def write_gains_csv(path: Path, gains) -> Path:
@@ -503,22 +645,24 @@ def write_gains_csv(path: Path, gains) -> Path:
         The two PIDs.
     """
     d = gains.as_dict()
-    rows = [[loop, term, d[loop][term], GAIN_UNITS[loop][term]] for loop in ("x", "theta")
-            for term in ("kp", "ki", "kd", "Tf")]
+    rows = [
+        [loop, term, d[loop][term], GAIN_UNITS[loop][term]]
+        for loop in ("x", "theta")
+        for term in ("kp", "ki", "kd", "Tf")
+    ]
     rows += [["F", "limit", d["limit"], "N"], ["loop", "Ts", d["Ts"], "s"]]
     return write_table(path, ["loop", "term", "value", "unit"], rows)
 
 
 def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
     """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
-    from gantrylab.studies.stability import stability
-    from gantrylab.control.path import TanhPath
-    from gantrylab.plotting import save_figure
-    from gantrylab.plotting.control import block_diagram_plot, eigenvalue_plot
-
     import math
 
+    from gantrylab.control.path import TanhPath
     from gantrylab.errors import OptionError
+    from gantrylab.plotting import save_figure
+    from gantrylab.plotting.control import block_diagram_plot, eigenvalue_plot
+    from gantrylab.studies.stability import stability
 
     model = crane_model(params, "forced")
     st = stability(model, gains)
@@ -539,44 +683,68 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
     summary = st.as_dict()
     summary["nonlinear_check"] = {
         "method": "nonlinear loop started on the slowest mode at amplitude 1e-4 (regulation); rate = slope of "
-                  "log|w^H y(t)|, w the left eigenvector" + (" (continuous loop)" if gains.Ts else ""),
-        "predicted_rate_1_s": predicted, "measured_rate_1_s": measured,
-        "relative_difference": (abs(measured - predicted) / abs(predicted)
-                                if (predicted and measured is not None) else None)}
-    summary["long_run"] = {"t_end_s": long_run, "path": path.describe(),
-                           "max_abs_x_minus_d_after_T_m": float(np.max(np.abs(res["x"][res.t >= path.T] - path.d))),
-                           "x_final_m": float(res["x"][-1]), "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
-                           "max_abs_F_N": float(np.max(np.abs(res["F"])))}
+        "log|w^H y(t)|, w the left eigenvector" + (" (continuous loop)" if gains.Ts else ""),
+        "predicted_rate_1_s": predicted,
+        "measured_rate_1_s": measured,
+        "relative_difference": (
+            abs(measured - predicted) / abs(predicted) if (predicted and measured is not None) else None
+        ),
+    }
+    summary["long_run"] = {
+        "t_end_s": long_run,
+        "path": path.describe(),
+        "max_abs_x_minus_d_after_T_m": float(np.max(np.abs(res["x"][res.t >= path.T] - path.d))),
+        "x_final_m": float(res["x"][-1]),
+        "max_abs_theta_rad": float(np.max(np.abs(res["theta"]))),
+        "max_abs_F_N": float(np.max(np.abs(res["F"]))),
+    }
     files = save_figure(block_diagram_plot(gains), out / "block_diagram")
     files.append(write_gains_csv(out / "block_diagram.csv", gains))
     files += save_figure(eigenvalue_plot([st]), out / "eigenvalues")
     files.append(write_eigenvalues_csv(out / "eigenvalues.csv", st))
     from gantrylab.plotting.control import tracking_plot
 
-    files += save_figure(tracking_plot(res, [("x", "x_ref"), ("theta", "theta_ref")],
-                                       f"Long run ({long_run:g} s) with gains '{gains.name}'", path.describe(),
-                                       signals=["F"], units=SWAY_UNITS,
-                                       limits={"F": gains.limit} if gains.limit else None),
-                         out / "long_run")
+    files += save_figure(
+        tracking_plot(
+            res,
+            [("x", "x_ref"), ("theta", "theta_ref")],
+            f"Long run ({long_run:g} s) with gains '{gains.name}'",
+            path.describe(),
+            signals=["F"],
+            units=SWAY_UNITS,
+            limits={"F": gains.limit} if gains.limit else None,
+        ),
+        out / "long_run",
+    )
     files.append(write_closed_loop_csv(res, out / "long_run.csv"))
     files.append(write_json(out / "stability.json", summary))
     summary["files"] = _rel(files)
     lr = summary["long_run"]
     nc = summary["nonlinear_check"]
-    check = ("Nonlinear check: skipped, the slowest mode is marginal (eigenvalue 0: no rate to measure)"
-             if nc["measured_rate_1_s"] is None else
-             f"Nonlinear check: slowest-mode rate measured {nc['measured_rate_1_s']:+.6f} 1/s vs predicted "
-             f"{nc['predicted_rate_1_s']:+.6f} 1/s (rel. diff. {nc['relative_difference']:.1e})")
-    text = (st.text() + f"\n{check}\n"
-            f"Long nonlinear run along the default path ({path.describe()}), 0-{long_run:g} s: "
-            f"max |x - d| after T = {lr['max_abs_x_minus_d_after_T_m']:.4g} m, x(end) = {lr['x_final_m']:.4g} m, "
-            f"max |theta| = {lr['max_abs_theta_rad']:.4g} rad, max |F| = {lr['max_abs_F_N']:.4g} N\n"
-            "Wrote: " + ", ".join(summary["files"]))
+    check = (
+        "Nonlinear check: skipped, the slowest mode is marginal (eigenvalue 0: no rate to measure)"
+        if nc["measured_rate_1_s"] is None
+        else f"Nonlinear check: slowest-mode rate measured {nc['measured_rate_1_s']:+.6f} 1/s vs predicted "
+        f"{nc['predicted_rate_1_s']:+.6f} 1/s (rel. diff. {nc['relative_difference']:.1e})"
+    )
+    text = (
+        st.text() + f"\n{check}\n"
+        f"Long nonlinear run along the default path ({path.describe()}), 0-{long_run:g} s: "
+        f"max |x - d| after T = {lr['max_abs_x_minus_d_after_T_m']:.4g} m, x(end) = {lr['x_final_m']:.4g} m, "
+        f"max |theta| = {lr['max_abs_theta_rad']:.4g} rad, max |F| = {lr['max_abs_F_N']:.4g} N\n"
+        "Wrote: " + ", ".join(summary["files"])
+    )
     return JobResult(summary, text)
 
 
-def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: float = 2.0,
-             install: bool = False, progress: bool = True):
+def run_tune(
+    params: CraneParams,
+    out: Path,
+    maxiter: int = 150,
+    force_limit: float = 2.0,
+    install: bool = False,
+    progress: bool = True,
+):
     """Tune the two-PID gains; write ``tuned_gains.toml`` in ``out``.
 
     With ``install``, the gains are also saved as ``gains/tuned.toml`` in the user's
@@ -586,8 +754,8 @@ def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: fl
     import sys
 
     from gantrylab.app.config import config_dir
-    from gantrylab.studies.tuning import TuningSpec, tune
     from gantrylab.errors import OptionError
+    from gantrylab.studies.tuning import TuningSpec, tune
 
     if maxiter < 1:
         raise OptionError(f"--maxiter {maxiter} is invalid; allowed: an integer >= 1")
@@ -603,19 +771,43 @@ def run_tune(params: CraneParams, out: Path, maxiter: int = 150, force_limit: fl
     if install:
         files.append(write_text(config_dir() / "gains" / "tuned.toml", res.toml()))
     ev = res.evaluation
-    summary = {"gains": res.gains.as_dict(), "cost": res.cost, "feasible": ev["feasible"],
-               "violations": ev["violations"], "max_real_part": ev["max_real_part"],
-               "runs": [{"d_m": d, **{k: m[k] for k in ("rms_tracking_error_m", "overshoot_percent",
-                                                        "residual_sway_deg", "max_force_N", "goes_back_m")}}
-                        for d, m in zip(spec.distances, ev["runs"])],
-               "evaluations": res.n_evaluations, "seconds": res.seconds, "files": _rel(files)}
-    lines = [f"Tuned in {res.seconds:.0f} s ({res.n_evaluations} evaluations): {res.gains.describe()}",
-             f"  cost {res.cost:.6g}; max Re of the physical eigenvalues {ev['max_real_part']:+.4f} 1/s; "
-             f"constraints {'all met' if ev['feasible'] else 'VIOLATED: ' + ', '.join(ev['violations'])}"]
+    summary = {
+        "gains": res.gains.as_dict(),
+        "cost": res.cost,
+        "feasible": ev["feasible"],
+        "violations": ev["violations"],
+        "max_real_part": ev["max_real_part"],
+        "runs": [
+            {
+                "d_m": d,
+                **{
+                    k: m[k]
+                    for k in (
+                        "rms_tracking_error_m",
+                        "overshoot_percent",
+                        "residual_sway_deg",
+                        "max_force_N",
+                        "goes_back_m",
+                    )
+                },
+            }
+            for d, m in zip(spec.distances, ev["runs"])
+        ],
+        "evaluations": res.n_evaluations,
+        "seconds": res.seconds,
+        "files": _rel(files),
+    }
+    lines = [
+        f"Tuned in {res.seconds:.0f} s ({res.n_evaluations} evaluations): {res.gains.describe()}",
+        f"  cost {res.cost:.6g}; max Re of the physical eigenvalues {ev['max_real_part']:+.4f} 1/s; "
+        f"constraints {'all met' if ev['feasible'] else 'VIOLATED: ' + ', '.join(ev['violations'])}",
+    ]
     for r in summary["runs"]:
-        lines.append(f"  d = {r['d_m']:g} m: RMS error {r['rms_tracking_error_m']:.3e} m, overshoot "
-                     f"{r['overshoot_percent']:.3f} %, residual sway {r['residual_sway_deg']:.2e} deg, "
-                     f"max |F| {r['max_force_N']:.3f} N")
+        lines.append(
+            f"  d = {r['d_m']:g} m: RMS error {r['rms_tracking_error_m']:.3e} m, overshoot "
+            f"{r['overshoot_percent']:.3f} %, residual sway {r['residual_sway_deg']:.2e} deg, "
+            f"max |F| {r['max_force_N']:.3f} N"
+        )
     lines.append("Wrote: " + ", ".join(summary["files"]))
     summary["exit_code"] = 0 if ev["feasible"] else 1
     return JobResult(summary, "\n".join(lines), exit_code=summary["exit_code"])

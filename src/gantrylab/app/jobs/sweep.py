@@ -35,9 +35,16 @@ def sweep_figures(df, summary: dict, spec, out: Path, units: dict, metrics) -> l
     return save_sweep_figures(df, summary, spec, out, units, metrics, fields=BATCH_FIELDS)
 
 
-def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str | None = None,
-              workers: int | None = None, resume: bool = False, progress: bool = True,
-              figures: bool = True) -> SweepResult:
+def run_sweep(
+    spec: SweepSpec | str | Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    figures: bool = True,
+) -> SweepResult:
     """Run a sweep (:func:`gantrylab.studies.sweep.run_sweep`) and draw its figures.
 
     Parameters
@@ -51,5 +58,12 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str |
     -------
     SweepResult
     """
-    return _run_sweep(spec, out, scheduler=scheduler, workers=workers, resume=resume, progress=progress,
-                      figures=sweep_figures if figures else None)
+    return _run_sweep(
+        spec,
+        out,
+        scheduler=scheduler,
+        workers=workers,
+        resume=resume,
+        progress=progress,
+        figures=sweep_figures if figures else None,
+    )

@@ -96,8 +96,11 @@ def render_equations(eqs: dict[str, str], out: Path) -> tuple[list[Path], dict[s
         cells = split_matrix(tex)
         if cells is not None:
             sym = _SYMBOL.get(base, base)
-            parts = [(f"{sym}_{{{i + 1}{j + 1}}} = {c}" if len(row) > 1 else f"{sym}_{{{i + 1}}} = {c}")
-                     for i, row in enumerate(cells) for j, c in enumerate(row)]
+            parts = [
+                (f"{sym}_{{{i + 1}{j + 1}}} = {c}" if len(row) > 1 else f"{sym}_{{{i + 1}}} = {c}")
+                for i, row in enumerate(cells)
+                for j, c in enumerate(row)
+            ]
         else:
             lhs = "" if "=" in tex else (f"{base} = " if len(base) <= 2 else "")
             parts = [lhs + tex]

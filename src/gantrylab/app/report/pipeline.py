@@ -10,8 +10,6 @@ made in ``<out>.failed`` for inspection.
 
 from __future__ import annotations
 
-from gantrylab.app.result import JobResult
-
 import concurrent.futures as cf
 import multiprocessing
 import os
@@ -24,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from gantrylab.app.report.stages import STAGES, Stage, StageContext
+from gantrylab.app.result import JobResult
 from gantrylab.errors import OutputError
 from gantrylab.io import write_json, write_text
 from gantrylab.params import CraneParams
@@ -45,8 +44,7 @@ def _run_stage(stage: Stage, ctx: StageContext, deps: dict) -> dict:
         summary = stage.fn(ctx, deps)
         summary["ok"] = True
     except Exception as exc:  # a stage's failure is reported by name, the others go on
-        summary = {"ok": False, "error": f"{type(exc).__name__}: {exc}",
-                   "traceback": traceback.format_exc(limit=6)}
+        summary = {"ok": False, "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=6)}
     summary["seconds"] = time.perf_counter() - t0
     summary["pid"] = os.getpid()
     return summary
@@ -72,8 +70,10 @@ def _check_target(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {str(out)!r} is a file; give a folder")
     if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists():
-        raise OutputError(f"--out {str(out)!r} exists and was not written by gantrylab reproduce "
-                          f"(no {MARKER} file); refusing to replace it: choose another folder")
+        raise OutputError(
+            f"--out {str(out)!r} exists and was not written by gantrylab reproduce "
+            f"(no {MARKER} file); refusing to replace it: choose another folder"
+        )
 
 
 def _swap(build: Path, out: Path) -> None:
@@ -92,8 +92,9 @@ def _swap(build: Path, out: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def _schedule(stages: tuple[Stage, ...], ctx: StageContext, workers: int,
-              report: Callable[[str, dict, int, int], None]) -> dict[str, dict]:
+def _schedule(
+    stages: tuple[Stage, ...], ctx: StageContext, workers: int, report: Callable[[str, dict, int, int], None]
+) -> dict[str, dict]:
     """Run the stages (dependencies first, longest first) on ``workers`` processes."""
     done: dict[str, dict] = {}
     pending = list(stages)
@@ -140,8 +141,7 @@ def _schedule(stages: tuple[Stage, ...], ctx: StageContext, workers: int,
                 try:
                     done[s.name] = fut.result()
                 except Exception as exc:  # the worker process died
-                    done[s.name] = {"ok": False, "error": f"worker failed: {type(exc).__name__}: {exc}",
-                                    "seconds": 0.0}
+                    done[s.name] = {"ok": False, "error": f"worker failed: {type(exc).__name__}: {exc}", "seconds": 0.0}
                 report(s.name, done[s.name], len(done), n)
     return done
 
@@ -150,7 +150,7 @@ def _relative(obj, build: Path):
     """Paths under ``build`` written by the jobs, made relative to the report folder."""
     prefix = str(build) + os.sep
     if isinstance(obj, str) and obj.startswith(prefix):
-        return obj[len(prefix):]
+        return obj[len(prefix) :]
     if isinstance(obj, list):
         return [_relative(v, build) for v in obj]
     if isinstance(obj, dict):
@@ -158,9 +158,16 @@ def _relative(obj, build: Path):
     return obj
 
 
-def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
-                  progress: Callable[[str], None] | None = None, workers: int = 2,
-                  tuned_gains=None, stages: tuple[Stage, ...] | None = None) -> JobResult:
+def run_reproduce(
+    params: CraneParams,
+    out: str | Path,
+    *,
+    quiet: bool = False,
+    progress: Callable[[str], None] | None = None,
+    workers: int = 2,
+    tuned_gains=None,
+    stages: tuple[Stage, ...] | None = None,
+) -> JobResult:
     """Regenerate the paper: every stage, then ``report.html``, ``report.md`` and ``summary.json``.
 
     Parameters
@@ -215,8 +222,7 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
         shutil.rmtree(build)
     build.mkdir()
     ctx = StageContext(params=params, root=build, gains=_resolve_gains(tuned_gains))
-    say(f"reproduce: {len(stages)} stages on {max(1, workers)} process(es), building {build.name}/ "
-        f"beside {out}/")
+    say(f"reproduce: {len(stages)} stages on {max(1, workers)} process(es), building {build.name}/ beside {out}/")
 
     def report(name, s, k, n):
         if s["ok"]:
@@ -229,13 +235,18 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
         stage_seconds = time.perf_counter() - t_all
         results = {s.name: _relative(results[s.name], build) for s in stages}
         failed = {k: v["error"] for k, v in results.items() if not v["ok"]}
-        checks = {k: "a check failed (exit code 1)" for k, v in results.items()
-                  if v.get("ok") and v.get("exit_code", 0) != 0}
+        checks = {
+            k: "a check failed (exit code 1)" for k, v in results.items() if v.get("ok") and v.get("exit_code", 0) != 0
+        }
         say("[report] writing report.html and report.md")
         t_rep = time.perf_counter()
         summary: dict[str, Any] = {
-            "out": str(out), "params": params.as_dict(), "workers": workers,
-            "stages": results, "failed": failed, "checks_failed": checks,
+            "out": str(out),
+            "params": params.as_dict(),
+            "workers": workers,
+            "stages": results,
+            "failed": failed,
+            "checks_failed": checks,
             "findings": findings(results, params, ctx.gains),
         }
         summary["stage_seconds"] = stage_seconds
@@ -244,8 +255,11 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
         summary["seconds"] = time.perf_counter() - t_all
         summary["exit_code"] = 1 if (failed or checks) else 0
         write_text(build / MARKER, "written by gantrylab reproduce\n")
-        all_files = sorted({f for s in results.values() for f in s.get("files", [])}
-                           | {str(Path(f).relative_to(build)) for f in files} | {"summary.json"})
+        all_files = sorted(
+            {f for s in results.values() for f in s.get("files", [])}
+            | {str(Path(f).relative_to(build)) for f in files}
+            | {"summary.json"}
+        )
         summary["files"] = all_files
         write_json(build / "summary.json", summary)
     except BaseException:
@@ -261,11 +275,16 @@ def run_reproduce(params: CraneParams, out: str | Path, *, quiet: bool = False,
         os.replace(build, failed_dir)
         where = failed_dir
     summary["written_to"] = str(where)
-    printed = {"exit_code": summary["exit_code"], "out": str(where), "seconds": summary["seconds"],
-                       "findings": {k: v for k, v in summary["findings"].items() if k != "lines"},
-                       "stage_seconds": {k: v["seconds"] for k, v in summary["stages"].items()},
-                       "failed": summary["failed"], "checks_failed": summary["checks_failed"],
-                       "files": len(summary["files"])}
+    printed = {
+        "exit_code": summary["exit_code"],
+        "out": str(where),
+        "seconds": summary["seconds"],
+        "findings": {k: v for k, v in summary["findings"].items() if k != "lines"},
+        "stage_seconds": {k: v["seconds"] for k, v in summary["stages"].items()},
+        "failed": summary["failed"],
+        "checks_failed": summary["checks_failed"],
+        "files": len(summary["files"]),
+    }
     return JobResult(summary, _text(summary, where), exit_code=summary["exit_code"], json=printed)
 
 
@@ -283,17 +302,21 @@ def _text(summary: dict, where: Path) -> str:
         ext = Path(p).suffix.lstrip(".") or "other"
         counts[ext] = counts.get(ext, 0) + 1
     lines.append("")
-    lines.append(f"Wrote {n_files} files under {where}/: "
-                 + ", ".join(f"{v} {k.upper()}" for k, v in sorted(counts.items())))
-    lines.append(f"  report: {where / 'report.html'} (self-contained) and {where / 'report.md'}; "
-                 f"numbers: {where / 'summary.json'}")
-    lines.append(f"Done in {summary['seconds']:.1f} s (stages {summary['stage_seconds']:.1f} s on "
-                 f"{summary['workers']} process(es), report {summary['report_seconds']:.1f} s)")
+    lines.append(
+        f"Wrote {n_files} files under {where}/: " + ", ".join(f"{v} {k.upper()}" for k, v in sorted(counts.items()))
+    )
+    lines.append(
+        f"  report: {where / 'report.html'} (self-contained) and {where / 'report.md'}; "
+        f"numbers: {where / 'summary.json'}"
+    )
+    lines.append(
+        f"Done in {summary['seconds']:.1f} s (stages {summary['stage_seconds']:.1f} s on "
+        f"{summary['workers']} process(es), report {summary['report_seconds']:.1f} s)"
+    )
     if summary["failed"]:
         lines.append("FAILED stages: " + "; ".join(f"{k}: {v}" for k, v in summary["failed"].items()))
     if summary["checks_failed"]:
         lines.append("Checks that failed: " + ", ".join(summary["checks_failed"]))
     if summary["exit_code"]:
-        lines.append(f"The previous report (if any) is left intact; this run's output is in {where}/ "
-                     "(exit code 1)")
+        lines.append(f"The previous report (if any) is left intact; this run's output is in {where}/ (exit code 1)")
     return "\n".join(lines)

@@ -10,9 +10,9 @@ JSON-ready summary with the list of its files.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
 
 import numpy as np
 
@@ -186,10 +186,10 @@ def crosscheck_closed_loop(ctx: StageContext, deps: dict) -> dict:
 
 def figures(ctx: StageContext, deps: dict) -> dict:
     """Schematic (Figs. 1, 8) with the parameters it is drawn from, the reference path (eq. 50), tables 1-4 as CSV."""
-    from gantrylab.model import paper
     from gantrylab.app.jobs.paper import PAPER_X0
     from gantrylab.control.path import TanhPath
     from gantrylab.io import write_csv, write_table
+    from gantrylab.model import paper
     from gantrylab.params import FIELDS
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.schematic import crane_schematic_plot
@@ -197,23 +197,47 @@ def figures(ctx: StageContext, deps: dict) -> dict:
     out = ctx.root / "figures"
     p = ctx.params
     files = save_figure(crane_schematic_plot(p), out / "schematic")
-    files.append(write_table(out / "schematic.csv", ["name", "description", "unit", "value"],
-                             [[k, FIELDS[k].description, FIELDS[k].unit, getattr(p, k)] for k in FIELDS]))
+    files.append(
+        write_table(
+            out / "schematic.csv",
+            ["name", "description", "unit", "value"],
+            [[k, FIELDS[k].description, FIELDS[k].unit, getattr(p, k)] for k in FIELDS],
+        )
+    )
     # the reference path and its derivatives
     path = TanhPath()
     t = np.linspace(0.0, path.T + 10.0, 2001)
     d = path.derivatives(t)
     files += save_figure(_path_plot(t, d, path), out / "reference_path")
-    files.append(write_csv(out / "reference_path.csv",
-                           ["t [s]", "x_ref [m]", "x_ref_dot [m/s]", "x_ref_ddot [m/s^2]"], [t, d[0], d[1], d[2]]))
+    files.append(
+        write_csv(
+            out / "reference_path.csv",
+            ["t [s]", "x_ref [m]", "x_ref_dot [m/s]", "x_ref_ddot [m/s^2]"],
+            [t, d[0], d[1], d[2]],
+        )
+    )
     # tables
     table_paper = PRESETS["paper"]
     rows1 = [[k, FIELDS[k].description, FIELDS[k].unit, table_paper.get(k), getattr(p, k)] for k in FIELDS]
-    files.append(write_table(out / "table1_parameters.csv",
-                            ["name", "description", "unit", "paper (Table 1 / paper preset)", "this run"], rows1))
-    files.append(write_table(out / "table2_initial_conditions.csv", ["state", "unit", "paper (Table 2)", "this run"],
-                            [["x(0)", "m", paper.INITIAL_X, PAPER_X0], ["x_dot(0)", "m/s", 0, 0.0],
-                             ["theta(0)", "rad", 0, 0.0], ["theta_dot(0)", "rad/s", 0, 0.0]]))
+    files.append(
+        write_table(
+            out / "table1_parameters.csv",
+            ["name", "description", "unit", "paper (Table 1 / paper preset)", "this run"],
+            rows1,
+        )
+    )
+    files.append(
+        write_table(
+            out / "table2_initial_conditions.csv",
+            ["state", "unit", "paper (Table 2)", "this run"],
+            [
+                ["x(0)", "m", paper.INITIAL_X, PAPER_X0],
+                ["x_dot(0)", "m/s", 0, 0.0],
+                ["theta(0)", "rad", 0, 0.0],
+                ["theta_dot(0)", "rad/s", 0, 0.0],
+            ],
+        )
+    )
     rows = []
     for loop, table in (("theta", "Table 3"), ("x", "Table 4")):
         for term in ("kp", "ki", "kd"):
@@ -221,8 +245,12 @@ def figures(ctx: StageContext, deps: dict) -> dict:
             tv = getattr(getattr(tuned, loop), term) if not isinstance(tuned, (str, type(None))) else ""
             rows.append([loop, term, table, paper.GAINS[loop][term], tv])
     files.append(write_table(out / "table3_4_gains.csv", ["loop", "term", "paper table", "paper", "tuned"], rows))
-    return {"path": path.describe(), "path_max_speed_m_s": float(np.max(d[1])),
-            "path_max_acceleration_m_s2": float(np.max(np.abs(d[2]))), "files": [str(f) for f in files]}
+    return {
+        "path": path.describe(),
+        "path_max_speed_m_s": float(np.max(d[1])),
+        "path_max_acceleration_m_s2": float(np.max(np.abs(d[2]))),
+        "files": [str(f) for f in files],
+    }
 
 
 def _path_plot(t, d, path):
@@ -241,8 +269,11 @@ def _path_plot(t, d, path):
     axes[0].legend(loc="lower right", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     axes[-1].set_xlim(t[0], t[-1])
-    fig.suptitle(r"Reference path $x^*(t) = \frac{d}{2}\tanh(\alpha(t - T/2)) + \frac{d}{2}$ (paper eq. 50)"
-                 f"\n{path.describe()}", fontsize=10)
+    fig.suptitle(
+        r"Reference path $x^*(t) = \frac{d}{2}\tanh(\alpha(t - T/2)) + \frac{d}{2}$ (paper eq. 50)"
+        f"\n{path.describe()}",
+        fontsize=10,
+    )
     return fig
 
 
@@ -252,10 +283,22 @@ def animation_free(ctx: StageContext, deps: dict) -> dict:
 
     out = ctx.root / "animation"
     motion = read_run_csv(ctx.root / "free" / "free.csv")
-    files = animate(ctx.params, motion, out / "free", t_max=5.0, speed=0.5, fps=20.0,
-                    title="Free response from Table 2 (spring, no friction)")
-    files += animation_frames(ctx.params, motion, [0.0, 0.25, 2.5], out / "free_frame",
-                              title="Free response from Table 2 (spring, no friction)")
+    files = animate(
+        ctx.params,
+        motion,
+        out / "free",
+        t_max=5.0,
+        speed=0.5,
+        fps=20.0,
+        title="Free response from Table 2 (spring, no friction)",
+    )
+    files += animation_frames(
+        ctx.params,
+        motion,
+        [0.0, 0.25, 2.5],
+        out / "free_frame",
+        title="Free response from Table 2 (spring, no friction)",
+    )
     return {"files": [str(f) for f in files], "t_max_s": 5.0, "speed": 0.5, "fps": 20.0}
 
 
@@ -267,8 +310,9 @@ def animation_closed_loop(ctx: StageContext, deps: dict) -> dict:
     motion = read_run_csv(ctx.root / "closed_loop_tuned" / "closed_loop.csv")
     title = "Closed loop, tuned gains: the cart follows x* (green)"
     files = animate(ctx.params, motion, out / "closed_loop", speed=1.0, fps=10.0, title=title)
-    files += animation_frames(ctx.params, motion, [0.0, 5.0, 6.0, float(motion.t[-1])], out / "closed_loop_frame",
-                              title=title)
+    files += animation_frames(
+        ctx.params, motion, [0.0, 5.0, 6.0, float(motion.t[-1])], out / "closed_loop_frame", title=title
+    )
     return {"files": [str(f) for f in files], "speed": 1.0, "fps": 10.0}
 
 
@@ -282,8 +326,10 @@ def beyond_the_paper(ctx: StageContext, deps: dict) -> dict:
     from gantrylab.app.jobs.compare import run_compare
 
     summary = run_compare(ctx.params, ctx.root / "compare", **COMPARE_SUBSET).summary
-    summary["subset"] = {k: (list(map(list, v)) if k == "perturbations" else (list(v) if isinstance(v, tuple) else v))
-                         for k, v in COMPARE_SUBSET.items()}
+    summary["subset"] = {
+        k: (list(map(list, v)) if k == "perturbations" else (list(v) if isinstance(v, tuple) else v))
+        for k, v in COMPARE_SUBSET.items()
+    }
     return summary
 
 
@@ -306,8 +352,9 @@ STAGES: tuple[Stage, ...] = (
     Stage("stability (tuned gains)", "stability_tuned", stability_tuned, cost=6.6),
     Stage("cross-check closed loop", "crosscheck/closed-loop", crosscheck_closed_loop, cost=9.0),
     Stage("animation (free)", "animation", animation_free, after=("free response",), cost=2.5),
-    Stage("animation (closed loop)", "animation", animation_closed_loop, after=("closed loop (tuned gains)",),
-          cost=3.0),
+    Stage(
+        "animation (closed loop)", "animation", animation_closed_loop, after=("closed loop (tuned gains)",), cost=3.0
+    ),
     Stage("beyond the paper", "compare", beyond_the_paper, cost=40.0),
 )
 

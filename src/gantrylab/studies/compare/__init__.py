@@ -15,5 +15,14 @@ from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY,
 from gantrylab.studies.compare.run import Comparison, Run, compare
 from gantrylab.studies.compare.scenarios import PERTURBATIONS, Scenario, standard_scenarios
 
-__all__ = ["compare", "Comparison", "Run", "standard_scenarios", "Scenario", "PERTURBATIONS",
-           "REGISTRY", "DEFAULT_CONTROLLERS", "resolve_controllers"]
+__all__ = [
+    "compare",
+    "Comparison",
+    "Run",
+    "standard_scenarios",
+    "Scenario",
+    "PERTURBATIONS",
+    "REGISTRY",
+    "DEFAULT_CONTROLLERS",
+    "resolve_controllers",
+]

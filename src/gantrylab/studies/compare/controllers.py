@@ -53,8 +53,18 @@ from gantrylab.studies.compare.designs import (
     tanh_path_for_limit,
 )
 
-__all__ = ["Design", "ControllerSpec", "NotApplicable", "REGISTRY", "DEFAULT_CONTROLLERS",
-           "LQR_Q", "LQR_R", "HEADROOM", "DesignCache", "resolve_controllers"]
+__all__ = [
+    "Design",
+    "ControllerSpec",
+    "NotApplicable",
+    "REGISTRY",
+    "DEFAULT_CONTROLLERS",
+    "LQR_Q",
+    "LQR_R",
+    "HEADROOM",
+    "DesignCache",
+    "resolve_controllers",
+]
 
 #: LQR state weight diag(theta, theta_dot, x, x_dot) and input weight of every LQR-based design.
 LQR_Q = (1e4, 1.0, 1e5, 100.0)
@@ -115,8 +125,9 @@ class DesignCache:
     # the shared designs ---------------------------------------------------------------------------
     def time_optimal(self, model: NumericModel, d: float, force: float):
         """:func:`~gantrylab.control.optimal.time_optimal_move` of ``model``, verified (cached)."""
-        return self.get(("to", model.params, float(d), float(force)),
-                        lambda: _verified_time_optimal(model, float(d), float(force)))
+        return self.get(
+            ("to", model.params, float(d), float(force)), lambda: _verified_time_optimal(model, float(d), float(force))
+        )
 
     def lqr(self, model: NumericModel):
         """:func:`~gantrylab.control.lqr.lqr_gain` with :data:`LQR_Q`, :data:`LQR_R` (cached)."""
@@ -126,8 +137,10 @@ class DesignCache:
 
     def path(self, model: NumericModel, d: float, force_limit: float):
         """The tanh path needing at most ``HEADROOM * force_limit`` on the nominal model (cached)."""
-        return self.get(("path", model.params, float(d), float(force_limit)),
-                        lambda: tanh_path_for_limit(model, float(d), HEADROOM * force_limit))
+        return self.get(
+            ("path", model.params, float(d), float(force_limit)),
+            lambda: tanh_path_for_limit(model, float(d), HEADROOM * force_limit),
+        )
 
 
 def _path_end(path, band=2e-3) -> float:
@@ -142,12 +155,19 @@ def _pid(model, d, force_limit, cache):
     gains = gains_preset("tuned").replace(limit=force_limit)
     rep = cache.get(("pid-stability", model.params), lambda: stability(model, gains))
     if not rep.stable:
-        raise NotApplicable(f"the 'tuned' gains (tuned on the paper's crane) do not stabilise this crane: "
-                            f"linearised loop max Re = {rep.max_real_part:+.3f} 1/s at "
-                            f"{rep.slowest_frequency:.2f} rad/s (re-tune them for it with gantrylab tune)")
+        raise NotApplicable(
+            f"the 'tuned' gains (tuned on the paper's crane) do not stabilise this crane: "
+            f"linearised loop max Re = {rep.max_real_part:+.3f} 1/s at "
+            f"{rep.slowest_frequency:.2f} rad/s (re-tune them for it with gantrylab tune)"
+        )
     path = cache.path(model, d, force_limit)
-    return Design(TwoLoopPID(model, gains, path), _path_end(path), True, path,
-                  {"path": path.describe(), "gains": "tuned", "path_peak_force_N": HEADROOM * force_limit})
+    return Design(
+        TwoLoopPID(model, gains, path),
+        _path_end(path),
+        True,
+        path,
+        {"path": path.describe(), "gains": "tuned", "path_peak_force_N": HEADROOM * force_limit},
+    )
 
 
 def _lqr(model, d, force_limit, cache):
@@ -155,8 +175,13 @@ def _lqr(model, d, force_limit, cache):
 
     path = cache.path(model, d, force_limit)
     des = cache.lqr(model)
-    return Design(LQRTracker(model, des, path, limit=force_limit), _path_end(path), True, path,
-                  {"path": path.describe(), "K": des.K[0].tolist(), "Q_diag": list(LQR_Q), "R": LQR_R})
+    return Design(
+        LQRTracker(model, des, path, limit=force_limit),
+        _path_end(path),
+        True,
+        path,
+        {"path": path.describe(), "K": des.K[0].tolist(), "Q_diag": list(LQR_Q), "R": LQR_R},
+    )
 
 
 def _shaped(kind: str | None, feedback: bool):
@@ -171,26 +196,40 @@ def _shaped(kind: str | None, feedback: bool):
                 from gantrylab.model.linearize import linearize
 
                 ev = np.linalg.eigvals(np.asarray(linearize(model).A))
-                raise NotApplicable("no oscillatory sway mode to shape: the forced crane's poles are real ("
-                                    + ", ".join(f"{e.real:.3g}" for e in sorted(ev, key=lambda e: e.real))
-                                    + " 1/s), the sway is overdamped")
+                raise NotApplicable(
+                    "no oscillatory sway mode to shape: the forced crane's poles are real ("
+                    + ", ".join(f"{e.real:.3g}" for e in sorted(ev, key=lambda e: e.real))
+                    + " 1/s), the sway is overdamped"
+                )
             shaper = design_shaper(kind, *mode)
-            info.update({"shaper": kind, "omega_rad_s": mode[0], "zeta": mode[1],
-                         "impulse_times_s": shaper.times.tolist(), "amplitudes": shaper.amplitudes.tolist()})
+            info.update(
+                {
+                    "shaper": kind,
+                    "omega_rad_s": mode[0],
+                    "zeta": mode[1],
+                    "impulse_times_s": shaper.times.tolist(),
+                    "amplitudes": shaper.amplitudes.tolist(),
+                }
+            )
         force = shaped_force(rigid_bang_bang(rigid_body(model), d, HEADROOM * force_limit), shaper)
         K = cache.lqr(model).K[0] if feedback else None
         if feedback:
             info["K"] = K.tolist()
         return Design(FeedforwardLQR(model, force, K, d), float(force.switch_times[-1]), not feedback, None, info)
+
     return build
 
 
 def _to_lqr(model, d, force_limit, cache):
     mv = cache.time_optimal(model, d, HEADROOM * force_limit)
     K = cache.lqr(model).K[0]
-    return Design(FeedforwardLQR(model, mv.controller(), K, d), mv.T, False, None,
-                  {"feed_forward": f"time-optimal at {HEADROOM:g} x {force_limit:g} N", "T_ff_s": mv.T,
-                   "K": K.tolist()})
+    return Design(
+        FeedforwardLQR(model, mv.controller(), K, d),
+        mv.T,
+        False,
+        None,
+        {"feed_forward": f"time-optimal at {HEADROOM:g} x {force_limit:g} N", "T_ff_s": mv.T, "K": K.tolist()},
+    )
 
 
 def _verified_time_optimal(model: NumericModel, d: float, force: float):
@@ -201,13 +240,23 @@ def _verified_time_optimal(model: NumericModel, d: float, force: float):
 
 def _time_optimal(model, d, force_limit, cache):
     mv = cache.time_optimal(model, d, force_limit)
-    return Design(mv.controller(), mv.T, False, None,
-                  {"T_s": mv.T, "solver": mv.solver, "verification": mv.verification,
-                   "max_profile_force_N": float(np.max(np.abs(mv.force)))})
+    return Design(
+        mv.controller(),
+        mv.T,
+        False,
+        None,
+        {
+            "T_s": mv.T,
+            "solver": mv.solver,
+            "verification": mv.verification,
+            "max_profile_force_N": float(np.max(np.abs(mv.force))),
+        },
+    )
 
 
 def _external(module: str, make: Callable, **options):
     """A builder from a control module's ``make_controller(model, d, force_limit=..., **options)``."""
+
     def build(model, d, force_limit, cache):
         ctl = make(model, d, force_limit=force_limit, **options)
         planned = getattr(ctl, "move_time", None)
@@ -215,8 +264,14 @@ def _external(module: str, make: Callable, **options):
         info = {"module": f"gantrylab.control.{module}", **{k: str(v) for k, v in options.items()}}
         if planned is not None:
             info["move_time_s"] = float(planned)
-        return Design(ctl, None if planned is None else float(planned),
-                      limit is not None and float(limit) <= force_limit, None, info)
+        return Design(
+            ctl,
+            None if planned is None else float(planned),
+            limit is not None and float(limit) <= force_limit,
+            None,
+            info,
+        )
+
     return build
 
 
@@ -234,28 +289,35 @@ class ControllerSpec:
 #: Every compared controller by name: its :class:`ControllerSpec`.
 #:
 #: :meta hide-value:
-REGISTRY: dict[str, ControllerSpec] = {s.name: s for s in (
-    ControllerSpec("pid", "two-PID (tuned), tanh path", _pid, family="path"),
-    ControllerSpec("lqr", "LQR, tanh path", _lqr, family="path"),
-    ControllerSpec("unshaped+lqr", "bang-bang + LQR", _shaped(None, True), family="shaped"),
-    ControllerSpec("zv+lqr", "ZV + LQR", _shaped("ZV", True), family="shaped"),
-    ControllerSpec("zvd+lqr", "ZVD + LQR", _shaped("ZVD", True), family="shaped"),
-    ControllerSpec("ei+lqr", "EI + LQR", _shaped("EI", True), family="shaped"),
-    ControllerSpec("2ei+lqr", "2EI + LQR", _shaped("2EI", True), family="shaped"),
-    ControllerSpec("to+lqr", "time-optimal (90 %) + LQR", _to_lqr, family="feed-forward"),
-    ControllerSpec("flatness", "flatness + feedback", _external("flatness", flatness.make_controller),
-                   family="external"),
-    ControllerSpec("mpc", "MPC", _external("mpc", mpc.make_controller), family="external"),
-    ControllerSpec("mpc+flat", "MPC tracking the flat trajectory",
-                   _external("mpc", mpc.make_controller, reference="flatness"),
-                   family="external"),
-    ControllerSpec("time-optimal", "time-optimal (open loop)", _time_optimal, family="optimal"),
-    ControllerSpec("unshaped", "bang-bang (open loop)", _shaped(None, False), default=False, family="open loop"),
-    ControllerSpec("zv", "ZV (open loop)", _shaped("ZV", False), default=False, family="open loop"),
-    ControllerSpec("zvd", "ZVD (open loop)", _shaped("ZVD", False), default=False, family="open loop"),
-    ControllerSpec("ei", "EI (open loop)", _shaped("EI", False), default=False, family="open loop"),
-    ControllerSpec("2ei", "2EI (open loop)", _shaped("2EI", False), default=False, family="open loop"),
-)}
+REGISTRY: dict[str, ControllerSpec] = {
+    s.name: s
+    for s in (
+        ControllerSpec("pid", "two-PID (tuned), tanh path", _pid, family="path"),
+        ControllerSpec("lqr", "LQR, tanh path", _lqr, family="path"),
+        ControllerSpec("unshaped+lqr", "bang-bang + LQR", _shaped(None, True), family="shaped"),
+        ControllerSpec("zv+lqr", "ZV + LQR", _shaped("ZV", True), family="shaped"),
+        ControllerSpec("zvd+lqr", "ZVD + LQR", _shaped("ZVD", True), family="shaped"),
+        ControllerSpec("ei+lqr", "EI + LQR", _shaped("EI", True), family="shaped"),
+        ControllerSpec("2ei+lqr", "2EI + LQR", _shaped("2EI", True), family="shaped"),
+        ControllerSpec("to+lqr", "time-optimal (90 %) + LQR", _to_lqr, family="feed-forward"),
+        ControllerSpec(
+            "flatness", "flatness + feedback", _external("flatness", flatness.make_controller), family="external"
+        ),
+        ControllerSpec("mpc", "MPC", _external("mpc", mpc.make_controller), family="external"),
+        ControllerSpec(
+            "mpc+flat",
+            "MPC tracking the flat trajectory",
+            _external("mpc", mpc.make_controller, reference="flatness"),
+            family="external",
+        ),
+        ControllerSpec("time-optimal", "time-optimal (open loop)", _time_optimal, family="optimal"),
+        ControllerSpec("unshaped", "bang-bang (open loop)", _shaped(None, False), default=False, family="open loop"),
+        ControllerSpec("zv", "ZV (open loop)", _shaped("ZV", False), default=False, family="open loop"),
+        ControllerSpec("zvd", "ZVD (open loop)", _shaped("ZVD", False), default=False, family="open loop"),
+        ControllerSpec("ei", "EI (open loop)", _shaped("EI", False), default=False, family="open loop"),
+        ControllerSpec("2ei", "2EI (open loop)", _shaped("2EI", False), default=False, family="open loop"),
+    )
+}
 
 #: The controllers compared by default (in table order).
 DEFAULT_CONTROLLERS = tuple(n for n, s in REGISTRY.items() if s.default)

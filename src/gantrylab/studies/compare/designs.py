@@ -37,8 +37,17 @@ from gantrylab.control.shaping import Shaper
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
 
-__all__ = ["RigidBody", "rigid_body", "rigid_bang_bang", "shaped_force", "sway_mode", "FeedforwardLQR",
-           "Saturated", "tanh_path_for_limit", "tanh_force_demand"]
+__all__ = [
+    "RigidBody",
+    "rigid_body",
+    "rigid_bang_bang",
+    "shaped_force",
+    "sway_mode",
+    "FeedforwardLQR",
+    "Saturated",
+    "tanh_path_for_limit",
+    "tanh_force_demand",
+]
 
 
 @dataclass(frozen=True)
@@ -266,8 +275,10 @@ class Saturated(Controller):
     def output(self, t, z, s):
         self.evaluations += 1
         if self.max_evaluations is not None and self.evaluations > self.max_evaluations:
-            raise SimulationError(f"more than {self.max_evaluations} controller evaluations at t = {t:.4g} s "
-                                  "(the loop chatters at the force limit, or is unstable): run stopped")
+            raise SimulationError(
+                f"more than {self.max_evaluations} controller evaluations at t = {t:.4g} s "
+                "(the loop chatters at the force limit, or is unstable): run stopped"
+            )
         F = float(np.squeeze(self.inner.output(t, z, s)))
         return min(max(F, -self.limit), self.limit)
 
@@ -282,8 +293,9 @@ class Saturated(Controller):
         return self.inner.breakpoints()
 
 
-def tanh_force_demand(model: NumericModel, path: TanhPath, t_end: float | None = None,
-                      n: int = 2001) -> tuple[np.ndarray, np.ndarray]:
+def tanh_force_demand(
+    model: NumericModel, path: TanhPath, t_end: float | None = None, n: int = 2001
+) -> tuple[np.ndarray, np.ndarray]:
     r"""The force that makes the nominal crane follow ``path`` exactly, with the sway the path induces.
 
     The sway :math:`\theta^*` solves the pendulum row of :math:`M\ddot q = f` with
@@ -338,6 +350,7 @@ def tanh_path_for_limit(model: NumericModel, d: float, peak_force: float, start_
     start_offset : float
         :math:`x^*(0)` [m] (default 0.1 mm, 5 % of the 2 mm arrival band).
     """
+
     def path_for(alpha):
         T = 2.0 * math.atanh(1 - 2 * start_offset / d) / alpha
         return TanhPath(d=d, T=T, alpha=alpha)

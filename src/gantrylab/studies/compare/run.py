@@ -86,9 +86,18 @@ class Run:
         """A flat, JSON-ready row of the table (inf and NaN as None)."""
         s = self.scenario
         m = self.metrics
-        out = {"crane": s.crane, "distance_m": s.distance, "plant": s.variant, "parameter": s.parameter,
-               "factor": s.factor, "controller": self.controller, "label": REGISTRY[self.controller].label,
-               "status": self.status, "note": self.note, "seconds": self.seconds}
+        out = {
+            "crane": s.crane,
+            "distance_m": s.distance,
+            "plant": s.variant,
+            "parameter": s.parameter,
+            "factor": s.factor,
+            "controller": self.controller,
+            "label": REGISTRY[self.controller].label,
+            "status": self.status,
+            "note": self.note,
+            "seconds": self.seconds,
+        }
         for k in ROW_METRICS:
             v = m.get(k)
             if isinstance(v, bool):
@@ -102,11 +111,25 @@ class Run:
 
 #: Metric columns of a row (in the CSV's order) and their units.
 ROW_METRICS = {
-    "move_time_s": "s", "arrived": "", "optimum_nominal_s": "s", "optimum_own_s": "s",
-    "ratio_nominal": "", "ratio_own": "", "residual_sway_deg": "deg", "residual_from_s": "s",
-    "max_sway_deg": "deg", "peak_force_N": "N", "raw_peak_force_N": "N", "time_at_limit_s": "s",
-    "control_energy_N2s": "N^2 s", "mechanical_work_J": "J", "overshoot_m": "m", "goes_back_m": "m",
-    "final_position_error_m": "m", "rms_tracking_error_m": "m", "max_tracking_error_m": "m",
+    "move_time_s": "s",
+    "arrived": "",
+    "optimum_nominal_s": "s",
+    "optimum_own_s": "s",
+    "ratio_nominal": "",
+    "ratio_own": "",
+    "residual_sway_deg": "deg",
+    "residual_from_s": "s",
+    "max_sway_deg": "deg",
+    "peak_force_N": "N",
+    "raw_peak_force_N": "N",
+    "time_at_limit_s": "s",
+    "control_energy_N2s": "N^2 s",
+    "mechanical_work_J": "J",
+    "overshoot_m": "m",
+    "goes_back_m": "m",
+    "final_position_error_m": "m",
+    "rms_tracking_error_m": "m",
+    "max_tracking_error_m": "m",
     "reference_residual_sway_deg": "deg",
 }
 
@@ -136,11 +159,21 @@ class Comparison:
         return None
 
 
-def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force_limit: float = FORCE_LIMIT,
-            cranes=("paper", "light"), light_b1: float = LIGHT_B1, perturbations=PERTURBATIONS,
-            dt: float = 1e-3, t_end: float = 10.0, own_optimum: bool = True,
-            traces: Callable[[Scenario], bool] | None = None,
-            progress: Callable[[str], None] | None = None) -> Comparison:
+def compare(
+    params: CraneParams,
+    *,
+    distances=DISTANCES,
+    controllers=None,
+    force_limit: float = FORCE_LIMIT,
+    cranes=("paper", "light"),
+    light_b1: float = LIGHT_B1,
+    perturbations=PERTURBATIONS,
+    dt: float = 1e-3,
+    t_end: float = 10.0,
+    own_optimum: bool = True,
+    traces: Callable[[Scenario], bool] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Comparison:
     """Run the comparison (computation only).
 
     Parameters
@@ -185,8 +218,9 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
     fl = check_force_limit(force_limit)
     dt = _checks.number("dt", dt, 0.0, 0.01, high_open=False, allowed="0 < dt <= 0.01 s (the metrics need a fine grid)")
     t_end = _checks.positive("t_end", t_end, unit="s")
-    scenarios = standard_scenarios(params, distances, cranes=cranes, force_limit=fl, perturbations=perturbations,
-                                   light_b1=light_b1)
+    scenarios = standard_scenarios(
+        params, distances, cranes=cranes, force_limit=fl, perturbations=perturbations, light_b1=light_b1
+    )
     say = progress or (lambda line: None)
     keep = traces or (lambda s: s.is_nominal)
     cache = DesignCache()
@@ -207,8 +241,10 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
         t_opt_nom = cache.time_optimal(nom, sc.distance, fl).T
         t_opt_own = cache.time_optimal(plant, sc.distance, fl).T if (own_optimum or sc.is_nominal) else None
         optima[sc.key] = {"nominal_s": t_opt_nom, "own_s": t_opt_own}
-        say(f"compare: {sc.key}: T*_nominal = {t_opt_nom:.3f} s"
-            + (f", T*_own = {t_opt_own:.3f} s" if t_opt_own is not None else ""))
+        say(
+            f"compare: {sc.key}: T*_nominal = {t_opt_nom:.3f} s"
+            + (f", T*_own = {t_opt_own:.3f} s" if t_opt_own is not None else "")
+        )
         for name in names:
             dkey = (sc.crane, sc.distance, name)
             if dkey not in designs:
@@ -225,35 +261,63 @@ def compare(params: CraneParams, *, distances=DISTANCES, controllers=None, force
             if isinstance(design, tuple):
                 runs.append(Run(sc, name, design[0], design[1]))
                 continue
-            runs.append(_one_run(sc, name, design, plant, fl, dt, t_end, t_opt_nom, t_opt_own,
-                                 nominal_move.get(dkey), keep(sc)))
+            runs.append(
+                _one_run(sc, name, design, plant, fl, dt, t_end, t_opt_nom, t_opt_own, nominal_move.get(dkey), keep(sc))
+            )
             if sc.is_nominal:
                 nominal_move[dkey] = runs[-1].metrics.get("move_time_s")
-    comp = Comparison(runs=runs, options={
-        "distances_m": list(dict.fromkeys(s.distance for s in scenarios)), "controllers": list(names),
-        "force_limit_N": fl, "cranes": list(dict.fromkeys(s.crane for s in scenarios)), "light_b1": light_b1,
-        "perturbations": [list(p) for p in perturbations], "dt_s": dt, "t_end_s": t_end,
-        "own_optimum": own_optimum, "x_band_m": X_BAND, "theta_band_deg": math.degrees(THETA_BAND)},
-        optima=optima, designs={f"{k[0]}/d={k[1]:g}/{k[2]}": (v.info if not isinstance(v, tuple) else
-                                                                {"status": v[0], "note": v[1]})
-                                for k, v in designs.items()},
-        conclusions={}, seconds=0.0,
-        cache={"hits": cache.hits, "misses": cache.misses})
+    comp = Comparison(
+        runs=runs,
+        options={
+            "distances_m": list(dict.fromkeys(s.distance for s in scenarios)),
+            "controllers": list(names),
+            "force_limit_N": fl,
+            "cranes": list(dict.fromkeys(s.crane for s in scenarios)),
+            "light_b1": light_b1,
+            "perturbations": [list(p) for p in perturbations],
+            "dt_s": dt,
+            "t_end_s": t_end,
+            "own_optimum": own_optimum,
+            "x_band_m": X_BAND,
+            "theta_band_deg": math.degrees(THETA_BAND),
+        },
+        optima=optima,
+        designs={
+            f"{k[0]}/d={k[1]:g}/{k[2]}": (v.info if not isinstance(v, tuple) else {"status": v[0], "note": v[1]})
+            for k, v in designs.items()
+        },
+        conclusions={},
+        seconds=0.0,
+        cache={"hits": cache.hits, "misses": cache.misses},
+    )
     comp.conclusions = conclusions(comp)
     comp.seconds = time.perf_counter() - t_all
     return comp
 
 
-def _one_run(sc: Scenario, name: str, design, plant, fl: float, dt: float, t_end: float, t_opt_nom: float,
-             t_opt_own: float | None, nominal_move_time, keep: bool) -> Run:
+def _one_run(
+    sc: Scenario,
+    name: str,
+    design,
+    plant,
+    fl: float,
+    dt: float,
+    t_end: float,
+    t_opt_nom: float,
+    t_opt_own: float | None,
+    nominal_move_time,
+    keep: bool,
+) -> Run:
     from gantrylab.sim.metrics import run_metrics
 
     t0 = time.perf_counter()
     ctl = Saturated(design.controller, fl, max_evaluations=MAX_EVALUATIONS)
     planned = design.planned_end
     if planned is not None and planned >= t_end / 2:
-        raise OptionError(f"t_end = {t_end:g} s is too short for {name} (planned end {planned:.3g} s); "
-                          f"allowed: t_end >= {2 * planned:.3g} s")
+        raise OptionError(
+            f"t_end = {t_end:g} s is too short for {name} (planned end {planned:.3g} s); "
+            f"allowed: t_end >= {2 * planned:.3g} s"
+        )
     sim_dt, extra = dt, {}
     if ctl.Ts is not None:  # a sampled controller: outputs at its samples, RK4 steps of about dt in between
         sim_dt = float(ctl.Ts) * max(1, round(dt / float(ctl.Ts)))
@@ -267,8 +331,7 @@ def _one_run(sc: Scenario, name: str, design, plant, fl: float, dt: float, t_end
         # no planned end declared: when the controller arrives on the design (nominal) plant; T* if it does not
         own = arrival_time(res.t, res["x"], res["theta"], sc.distance) if sc.is_nominal else nominal_move_time
         planned = own if (own is not None and math.isfinite(own)) else t_opt_nom
-    m = move_metrics(res.t, res["x"], res["theta"], res["F"], res["x_dot"], sc.distance, planned,
-                     force_limit=fl)
+    m = move_metrics(res.t, res["x"], res["theta"], res["F"], res["x_dot"], sc.distance, planned, force_limit=fl)
     m["optimum_nominal_s"] = t_opt_nom
     m["optimum_own_s"] = t_opt_own
     m["ratio_nominal"] = m["move_time_s"] / t_opt_nom
@@ -292,9 +355,11 @@ def _one_run(sc: Scenario, name: str, design, plant, fl: float, dt: float, t_end
             ref = np.degrees(np.max(np.abs(res["theta_ref"][res.t >= planned])))
             m["reference_residual_sway_deg"] = float(ref)
             if ref >= 0.1:
-                note += ("; " if note else "") + (f"its sway reference itself still swings {ref:.3g}° after the "
-                                                  "planned end (the pendulum driven by the path, with this crane's "
-                                                  "damping)")
+                note += ("; " if note else "") + (
+                    f"its sway reference itself still swings {ref:.3g}° after the "
+                    "planned end (the pendulum driven by the path, with this crane's "
+                    "damping)"
+                )
     trace = None
     if keep:
         trace = {"t": res.t, "x": res["x"], "theta": res["theta"], "F": res["F"]}
@@ -337,24 +402,32 @@ def conclusions(comp: Comparison) -> dict:
             if to is None:  # the claim is about the time-optimal move: not run, nothing to say
                 continue
             best = min(cand, key=lambda r: r.metrics["move_time_s"])
-            second = sorted((r for r in cand if r.controller != "time-optimal"),
-                            key=lambda r: r.metrics["move_time_s"])
-            item = {"crane": crane, "distance_m": d, "fastest": best.controller,
-                    "move_time_s": best.metrics["move_time_s"],
-                    "time_optimal_move_time_s": to.metrics["move_time_s"],
-                    "optimum_s": best.metrics["optimum_nominal_s"],
-                    "runner_up": second[0].controller if second else None,
-                    "runner_up_move_time_s": second[0].metrics["move_time_s"] if second else None,
-                    "holds": all(to.metrics["move_time_s"] <= r.metrics["move_time_s"] for r in cand)}
+            second = sorted((r for r in cand if r.controller != "time-optimal"), key=lambda r: r.metrics["move_time_s"])
+            item = {
+                "crane": crane,
+                "distance_m": d,
+                "fastest": best.controller,
+                "move_time_s": best.metrics["move_time_s"],
+                "time_optimal_move_time_s": to.metrics["move_time_s"],
+                "optimum_s": best.metrics["optimum_nominal_s"],
+                "runner_up": second[0].controller if second else None,
+                "runner_up_move_time_s": second[0].metrics["move_time_s"] if second else None,
+                "holds": all(to.metrics["move_time_s"] <= r.metrics["move_time_s"] for r in cand),
+            }
             fast.append(item)
     out["fastest_nominal"] = fast
     if fast:
         held = [f for f in fast if f["holds"]]
-        lines.append(f"The time-optimal move is the fastest on {len(held)} of {len(fast)} nominal scenarios ("
-                     + "; ".join(f"{f['crane']} {f['distance_m']:g} m: {f['time_optimal_move_time_s']:.3f} s, next "
-                                 f"{f['runner_up']} {f['runner_up_move_time_s']:.3f} s"
-                                 for f in fast if f["runner_up"])
-                     + ").")
+        lines.append(
+            f"The time-optimal move is the fastest on {len(held)} of {len(fast)} nominal scenarios ("
+            + "; ".join(
+                f"{f['crane']} {f['distance_m']:g} m: {f['time_optimal_move_time_s']:.3f} s, next "
+                f"{f['runner_up']} {f['runner_up_move_time_s']:.3f} s"
+                for f in fast
+                if f["runner_up"]
+            )
+            + ")."
+        )
     # 2. ZVD vs ZV under rope-length error (light crane)
     zz = []
     for d in opts["distances_m"]:
@@ -362,15 +435,27 @@ def conclusions(comp: Comparison) -> dict:
             variant = f"l x{fac:g}"
             zv, zvd = (_val(comp.get("light", d, variant, c), "residual_sway_deg") for c in ("zv+lqr", "zvd+lqr"))
             if zv is not None and zvd is not None:
-                zz.append({"distance_m": d, "plant": variant, "zv_residual_deg": zv, "zvd_residual_deg": zvd,
-                           "holds": zvd < zv})
+                zz.append(
+                    {
+                        "distance_m": d,
+                        "plant": variant,
+                        "zv_residual_deg": zv,
+                        "zvd_residual_deg": zvd,
+                        "holds": zvd < zv,
+                    }
+                )
     out["zvd_vs_zv_rope"] = zz
     if zz:
-        lines.append("ZVD is more robust than ZV to rope-length error on the lightly damped crane in "
-                     f"{sum(z['holds'] for z in zz)} "
-                     f"of {len(zz)} cases (residual sway ZVD vs ZV: "
-                     + "; ".join(f"{z['distance_m']:g} m {z['plant']}: {z['zvd_residual_deg']:.3g}° vs "
-                                 f"{z['zv_residual_deg']:.3g}°" for z in zz) + ").")
+        lines.append(
+            "ZVD is more robust than ZV to rope-length error on the lightly damped crane in "
+            f"{sum(z['holds'] for z in zz)} "
+            f"of {len(zz)} cases (residual sway ZVD vs ZV: "
+            + "; ".join(
+                f"{z['distance_m']:g} m {z['plant']}: {z['zvd_residual_deg']:.3g}° vs {z['zv_residual_deg']:.3g}°"
+                for z in zz
+            )
+            + ")."
+        )
     # 3. shaped vs unshaped (light crane, nominal)
     su = []
     for d in opts["distances_m"]:
@@ -380,20 +465,34 @@ def conclusions(comp: Comparison) -> dict:
         for c in ("zv+lqr", "zvd+lqr", "ei+lqr", "2ei+lqr"):
             v = _val(comp.get("light", d, "nominal", c), "residual_sway_deg")
             if v is not None:
-                su.append({"distance_m": d, "controller": c, "residual_deg": v, "unshaped_residual_deg": un,
-                           "fraction": v / un, "below_1_percent": v / un < 0.01})
+                su.append(
+                    {
+                        "distance_m": d,
+                        "controller": c,
+                        "residual_deg": v,
+                        "unshaped_residual_deg": un,
+                        "fraction": v / un,
+                        "below_1_percent": v / un < 0.01,
+                    }
+                )
     out["shaped_vs_unshaped"] = su
     if su:
         per_d = []
         for d in dict.fromkeys(x["distance_m"] for x in su):
             items = [x for x in su if x["distance_m"] == d]
-            per_d.append(f"{d:g} m (unshaped {items[0]['unshaped_residual_deg']:.3g}°): "
-                         + ", ".join(f"{x['controller']} {x['fraction'] * 100:.2g} %" for x in items))
+            per_d.append(
+                f"{d:g} m (unshaped {items[0]['unshaped_residual_deg']:.3g}°): "
+                + ", ".join(f"{x['controller']} {x['fraction'] * 100:.2g} %" for x in items)
+            )
         below = [f"{x['controller']} at {x['distance_m']:g} m" for x in su if not x["below_1_percent"]]
-        lines.append("On the lightly damped crane (nominal plant) the shaped moves leave, of the unshaped move's "
-                     "residual sway: " + "; ".join(per_d) + ". "
-                     + ("All are below 1 %." if not below else "Not below 1 %: " + ", ".join(below) + ".")
-                     + " EI is designed to tolerate 5 % at the design frequency.")
+        lines.append(
+            "On the lightly damped crane (nominal plant) the shaped moves leave, of the unshaped move's "
+            "residual sway: "
+            + "; ".join(per_d)
+            + ". "
+            + ("All are below 1 %." if not below else "Not below 1 %: " + ", ".join(below) + ".")
+            + " EI is designed to tolerate 5 % at the design frequency."
+        )
     # 4. fast and robust
     fr = []
     rope = [f"l x{f:g}" for p, f in opts["perturbations"] if p == "l"]
@@ -407,12 +506,24 @@ def conclusions(comp: Comparison) -> dict:
                 res0 = r.metrics["residual_sway_deg"]
                 worst = [_val(comp.get(crane, d, v, name), "residual_sway_deg") for v in rope]
                 worst_v = max((w for w in worst if w is not None), default=None)
-                fr.append({"crane": crane, "distance_m": d, "controller": name, "ratio": ratio,
-                           "residual_nominal_deg": res0, "worst_rope_residual_deg": worst_v,
-                           "fast": ratio <= 1.3, "clean": res0 < 0.1,
-                           "robust": worst_v is not None and None not in worst and worst_v < 0.5,
-                           "holds": ratio <= 1.3 and res0 < 0.1 and worst_v is not None and None not in worst
-                           and worst_v < 0.5})
+                fr.append(
+                    {
+                        "crane": crane,
+                        "distance_m": d,
+                        "controller": name,
+                        "ratio": ratio,
+                        "residual_nominal_deg": res0,
+                        "worst_rope_residual_deg": worst_v,
+                        "fast": ratio <= 1.3,
+                        "clean": res0 < 0.1,
+                        "robust": worst_v is not None and None not in worst and worst_v < 0.5,
+                        "holds": ratio <= 1.3
+                        and res0 < 0.1
+                        and worst_v is not None
+                        and None not in worst
+                        and worst_v < 0.5,
+                    }
+                )
     out["fast_and_robust"] = fr
     if not rope:
         lines.append("The rope-length scenarios were not run: no claim on speed with robustness.")
@@ -423,18 +534,25 @@ def conclusions(comp: Comparison) -> dict:
                 if not items:
                     continue
                 good = [f["controller"] for f in items if f["holds"]]
-                near = sorted((f for f in items if f["fast"] and f["clean"]), key=lambda f: f["worst_rope_residual_deg"]
-                              if f["worst_rope_residual_deg"] is not None else math.inf)
-                s = (f"{crane} crane, {d:g} m: "
-                     + (f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
-                        f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
-                        if good else "no controller is within 1.3 x T* with residual sway < "
-                                                     "0.1° and below 0.5° with the rope ±20 %"))
+                near = sorted(
+                    (f for f in items if f["fast"] and f["clean"]),
+                    key=lambda f: (
+                        f["worst_rope_residual_deg"] if f["worst_rope_residual_deg"] is not None else math.inf
+                    ),
+                )
+                s = f"{crane} crane, {d:g} m: " + (
+                    f"{', '.join(good)} reach(es) the move within 1.3 x T* with residual "
+                    f"sway < 0.1° and stay below 0.5° with the rope ±20 %"
+                    if good
+                    else "no controller is within 1.3 x T* with residual sway < 0.1° and below 0.5° with the rope ±20 %"
+                )
                 if near and not good:
                     n = near[0]
-                    s += (f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with "
-                          f"{n['residual_nominal_deg']:.2g}° "
-                          f"nominal but {n['worst_rope_residual_deg']:.2g}° with the rope off")
+                    s += (
+                        f"; the closest, {n['controller']}, is at {n['ratio']:.2f} x T* with "
+                        f"{n['residual_nominal_deg']:.2g}° "
+                        f"nominal but {n['worst_rope_residual_deg']:.2g}° with the rope off"
+                    )
                 lines.append(s + ".")
     # 5. the paper's crane hides sway
     hid = []
@@ -445,9 +563,14 @@ def conclusions(comp: Comparison) -> dict:
             hid.append({"distance_m": d, "paper_deg": a, "light_deg": b})
     out["paper_hides_sway"] = hid
     if hid:
-        lines.append("The paper's pivot friction hides the sway: the unshaped bang-bang move leaves "
-                     + "; ".join(f"{h['paper_deg']:.3g}° on the paper's crane vs {h['light_deg']:.3g}° with b1 = "
-                                 f"{opts['light_b1']:g} ({h['distance_m']:g} m)" for h in hid)
-                     + "; on the paper's crane the sway is overdamped, there is no mode to shape, and the orderings "
-                       "of shapers are meaningful only on the lightly damped crane.")
+        lines.append(
+            "The paper's pivot friction hides the sway: the unshaped bang-bang move leaves "
+            + "; ".join(
+                f"{h['paper_deg']:.3g}° on the paper's crane vs {h['light_deg']:.3g}° with b1 = "
+                f"{opts['light_b1']:g} ({h['distance_m']:g} m)"
+                for h in hid
+            )
+            + "; on the paper's crane the sway is overdamped, there is no mode to shape, and the orderings "
+            "of shapers are meaningful only on the lightly damped crane."
+        )
     return out

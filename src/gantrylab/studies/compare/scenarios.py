@@ -28,8 +28,18 @@ from gantrylab import _checks
 from gantrylab.errors import OptionError, ParameterError
 from gantrylab.params import PRESETS, CraneParams
 
-__all__ = ["Scenario", "PERTURBATIONS", "CRANES", "DISTANCES", "FORCE_LIMIT", "LIGHT_B1", "crane_params",
-           "standard_scenarios", "check_distances", "check_force_limit"]
+__all__ = [
+    "Scenario",
+    "PERTURBATIONS",
+    "CRANES",
+    "DISTANCES",
+    "FORCE_LIMIT",
+    "LIGHT_B1",
+    "crane_params",
+    "standard_scenarios",
+    "check_distances",
+    "check_force_limit",
+]
 
 #: The standard distances [m].
 DISTANCES = (0.2, 0.5, 1.0)
@@ -40,8 +50,10 @@ LIGHT_B1 = PRESETS["light"]["b1"]
 #: Perturbations of the plant: (parameter, factor) on its nominal value.
 PERTURBATIONS: tuple[tuple[str, float], ...] = (("l", 0.8), ("l", 1.2), ("m1", 0.5), ("m1", 1.5))
 #: The cranes: name -> description.
-CRANES = {"paper": "the paper's crane (b1 = 0.1 N m s/rad: overdamped sway)",
-          "light": "lightly damped variant (frictionless pivot, b1 = 0: sway rings)"}
+CRANES = {
+    "paper": "the paper's crane (b1 = 0.1 N m s/rad: overdamped sway)",
+    "light": "lightly damped variant (frictionless pivot, b1 = 0: sway rings)",
+}
 
 
 @dataclass(frozen=True)
@@ -132,9 +144,15 @@ def check_force_limit(force_limit) -> float:
     return _checks.positive("force_limit", force_limit, unit="N")
 
 
-def standard_scenarios(params: CraneParams, distances=DISTANCES, *, cranes=("paper", "light"),
-                       force_limit: float = FORCE_LIMIT, perturbations=PERTURBATIONS,
-                       light_b1: float = LIGHT_B1) -> list[Scenario]:
+def standard_scenarios(
+    params: CraneParams,
+    distances=DISTANCES,
+    *,
+    cranes=("paper", "light"),
+    force_limit: float = FORCE_LIMIT,
+    perturbations=PERTURBATIONS,
+    light_b1: float = LIGHT_B1,
+) -> list[Scenario]:
     """The scenario set: for each crane and distance, the nominal plant and each perturbation.
 
     Parameters

@@ -44,19 +44,30 @@ from gantrylab import _checks
 from gantrylab.errors import ParameterError
 from gantrylab.params import CraneParams
 
-__all__ = ["MATERIALS", "Block", "Rod", "Sphere", "CraneParts", "parts_from_params",
-           "params_from_parts", "PAPER_CART_SIZE", "PAPER_ROD_RADIUS"]
+__all__ = [
+    "MATERIALS",
+    "Block",
+    "Rod",
+    "Sphere",
+    "CraneParts",
+    "parts_from_params",
+    "params_from_parts",
+    "PAPER_CART_SIZE",
+    "PAPER_ROD_RADIUS",
+]
 
 #: Densities [kg/m^3] of common materials (read-only).  The paper's sphere
 #: (m1 = 0.0883 kg, r = 0.02 m) has a density of 2636 kg/m^3: aluminium.
-MATERIALS: Mapping[str, float] = MappingProxyType({
-    "aluminium": 2700.0,
-    "steel": 7850.0,
-    "brass": 8500.0,
-    "pla": 1240.0,
-    "abs": 1050.0,
-    "wood": 700.0,
-})
+MATERIALS: Mapping[str, float] = MappingProxyType(
+    {
+        "aluminium": 2700.0,
+        "steel": 7850.0,
+        "brass": 8500.0,
+        "pla": 1240.0,
+        "abs": 1050.0,
+        "wood": 700.0,
+    }
+)
 
 #: Visual size of the paper's cart block (length along the rail, width, height) [m].
 #: The cart only translates, so its size affects nothing but the picture.
@@ -100,8 +111,7 @@ class Block:
     def __post_init__(self) -> None:
         if len(tuple(self.size)) != 3:
             raise ParameterError(f"cart size = {self.size!r} is invalid; allowed: three lengths > 0 [m]")
-        object.__setattr__(self, "size", tuple(_positive(f"cart size[{i}] [m]", s)
-                                               for i, s in enumerate(self.size)))
+        object.__setattr__(self, "size", tuple(_positive(f"cart size[{i}] [m]", s) for i, s in enumerate(self.size)))
         object.__setattr__(self, "density", _density("cart", self.density))
 
     @property
@@ -246,20 +256,29 @@ class CraneParts:
         if not self.sphere.radius < self.rod.length:
             raise ParameterError(
                 f"sphere radius = {self.sphere.radius!r} m is out of range; allowed: "
-                f"< rod length = {self.rod.length!r} m (the sphere must fit on the rod)")
+                f"< rod length = {self.rod.length!r} m (the sphere must fit on the rod)"
+            )
 
     def table(self) -> list[dict[str, object]]:
         """Masses, centres of mass and inertias of the solids, JSON-ready (SI units)."""
         rows = []
         for name, solid in (("cart", self.cart), ("rod", self.rod), ("sphere", self.sphere)):
-            rows.append({"solid": name, "density_kg_m3": float(solid.density),
-                         "volume_m3": solid.volume, "mass_kg": solid.mass,
-                         "com_m": solid.com.tolist(), "inertia_kg_m2": solid.inertia.tolist()})
+            rows.append(
+                {
+                    "solid": name,
+                    "density_kg_m3": float(solid.density),
+                    "volume_m3": solid.volume,
+                    "mass_kg": solid.mass,
+                    "com_m": solid.com.tolist(),
+                    "inertia_kg_m2": solid.inertia.tolist(),
+                }
+            )
         return rows
 
 
-def parts_from_params(params: CraneParams, cart_size: tuple[float, float, float] = PAPER_CART_SIZE,
-                      rod_radius: float = PAPER_ROD_RADIUS) -> CraneParts:
+def parts_from_params(
+    params: CraneParams, cart_size: tuple[float, float, float] = PAPER_CART_SIZE, rod_radius: float = PAPER_ROD_RADIUS
+) -> CraneParts:
     """Solids that carry exactly the masses of ``params`` (density = mass / volume).
 
     Parameters
@@ -294,9 +313,11 @@ def parts_from_params(params: CraneParams, cart_size: tuple[float, float, float]
     box = Block(cart_size, 0.0)
     rod = Rod(params.l, rod_radius, 0.0)
     sph = Sphere(params.r, 0.0)
-    return CraneParts(cart=Block(box.size, params.M / box.volume),
-                      rod=Rod(params.l, rod_radius, params.m2 / rod.volume),
-                      sphere=Sphere(params.r, params.m1 / sph.volume))
+    return CraneParts(
+        cart=Block(box.size, params.M / box.volume),
+        rod=Rod(params.l, rod_radius, params.m2 / rod.volume),
+        sphere=Sphere(params.r, params.m1 / sph.volume),
+    )
 
 
 def params_from_parts(parts: CraneParts, *, g: float, K: float, b1: float, b2: float) -> CraneParams:
@@ -334,5 +355,14 @@ def params_from_parts(parts: CraneParts, *, g: float, K: float, b1: float, b2: f
     >>> round(p.m1, 4)
     0.2631
     """
-    return CraneParams(M=parts.cart.mass, m1=parts.sphere.mass, m2=parts.rod.mass,
-                       l=parts.rod.length, r=parts.sphere.radius, g=g, K=K, b1=b1, b2=b2)
+    return CraneParams(
+        M=parts.cart.mass,
+        m1=parts.sphere.mass,
+        m2=parts.rod.mass,
+        l=parts.rod.length,
+        r=parts.sphere.radius,
+        g=g,
+        K=K,
+        b1=b1,
+        b2=b2,
+    )

@@ -53,25 +53,47 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 
 from gantrylab import _checks
-from gantrylab.model import paper
 from gantrylab.control.base import Controller, PiecewiseConstantForce
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, SimulationError
+from gantrylab.model import paper
 from gantrylab.model.crane import CraneConfig
 from gantrylab.model.numeric import NumericModel, crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
-from gantrylab.studies.crosscheck.mjcf import check_timestep, mujoco_model, resolve_config, state_from_mujoco, state_to_mujoco
+from gantrylab.studies.crosscheck.mjcf import (
+    check_timestep,
+    mujoco_model,
+    resolve_config,
+    state_from_mujoco,
+    state_to_mujoco,
+)
 
-__all__ = ["RUNS", "PAPER_X0", "REFERENCE_RTOL", "REFERENCE_ATOL", "PiecewiseConstantForce",
-           "PAPER_OPEN_LOOP_FORCE", "DemoController", "Trajectory", "Comparison", "CrosscheckRun",
-           "mujoco_response", "reference_response", "compare", "crosscheck", "run_setup", "RunSetup"]
+__all__ = [
+    "RUNS",
+    "PAPER_X0",
+    "REFERENCE_RTOL",
+    "REFERENCE_ATOL",
+    "PiecewiseConstantForce",
+    "PAPER_OPEN_LOOP_FORCE",
+    "DemoController",
+    "Trajectory",
+    "Comparison",
+    "CrosscheckRun",
+    "mujoco_response",
+    "reference_response",
+    "compare",
+    "crosscheck",
+    "run_setup",
+    "RunSetup",
+]
 
 #: The runs of the cross-check.
 RUNS = ("free", "open-loop", "closed-loop")
@@ -127,8 +149,15 @@ class DemoController(Controller):
     state_names = ("integral_error",)
     state_units = {"integral_error": "m*s"}
 
-    def __init__(self, path: TanhPath | None = None, kp: float = 4.0, kd: float = 1.5, ki: float = 1.0,
-                 ktheta: float = 0.2, Ts: float | None = None) -> None:
+    def __init__(
+        self,
+        path: TanhPath | None = None,
+        kp: float = 4.0,
+        kd: float = 1.5,
+        ki: float = 1.0,
+        ktheta: float = 0.2,
+        Ts: float | None = None,
+    ) -> None:
         self.path = path if path is not None else TanhPath(d=0.3, T=6.0, alpha=1.5)
         self.kp, self.kd, self.ki, self.ktheta = float(kp), float(kd), float(ki), float(ktheta)
         self.Ts = None if Ts is None else float(Ts)
@@ -205,8 +234,9 @@ def run_setup(name: str, t_end: float = 10.0, controller: Controller | None = No
     if controller is None:
         controller = DemoController()
     if not isinstance(controller, Controller):
-        raise OptionError(f"controller must be a gantrylab Controller (control/base.py), "
-                          f"got {type(controller).__name__}")
+        raise OptionError(
+            f"controller must be a gantrylab Controller (control/base.py), got {type(controller).__name__}"
+        )
     return RunSetup(name, resolve_config("forced"), np.zeros(4), t_end, controller=controller)
 
 
@@ -251,23 +281,27 @@ class Trajectory:
             return self.energy
         if name == "F" and self.force is not None:
             return self.force
-        raise KeyError(f"no signal {name!r}; known: t, {', '.join(names)}, energy"
-                       + (", F" if self.force is not None else ""))
+        raise KeyError(
+            f"no signal {name!r}; known: t, {', '.join(names)}, energy" + (", F" if self.force is not None else "")
+        )
 
 
 def _grid(t_end: float, h: float) -> tuple[int, np.ndarray]:
     n = _checks.whole_steps(t_end, h, tol=1e-9 * t_end)
     if n is None:
-        raise OptionError(f"timestep = {h!r} s does not divide t_end = {t_end!r} s; "
-                          f"allowed: t_end / timestep a whole number")
+        raise OptionError(
+            f"timestep = {h!r} s does not divide t_end = {t_end!r} s; allowed: t_end / timestep a whole number"
+        )
     return n, h * np.arange(n + 1)
 
 
 def _steps_per(interval: float, h: float, what: str) -> int:
     k = _checks.whole_steps(interval, h, tol=1e-9 * max(interval, h))
     if k is None:
-        raise OptionError(f"{what} = {interval!r} s is not a whole number of MuJoCo steps "
-                          f"h = {h!r} s; allowed: a timestep that divides it")
+        raise OptionError(
+            f"{what} = {interval!r} s is not a whole number of MuJoCo steps "
+            f"h = {h!r} s; allowed: a timestep that divides it"
+        )
     return k
 
 
@@ -347,9 +381,9 @@ def mujoco_response(params: CraneParams, setup: RunSetup, timestep: float) -> Tr
             ss = np.array(d.act[:nc])
             d.ctrl[0] = float(np.squeeze(ctrl.output(d.time, zz, ss)))
             if nc:
-                d.ctrl[1:1 + nc] = np.asarray(ctrl.derivative(d.time, zz, ss), dtype=float).reshape(nc)
-    sample_steps = _steps_per(float(ctrl.Ts), h, "controller Ts") if (ctrl is not None and not continuous) \
-        else 0
+                d.ctrl[1 : 1 + nc] = np.asarray(ctrl.derivative(d.time, zz, ss), dtype=float).reshape(nc)
+
+    sample_steps = _steps_per(float(ctrl.Ts), h, "controller Ts") if (ctrl is not None and not continuous) else 0
     if setup.force is not None:
         for ts in setup.force.switch_times:
             if ts < setup.t_end:
@@ -360,7 +394,7 @@ def mujoco_response(params: CraneParams, setup: RunSetup, timestep: float) -> Tr
             tk = k * h
             data.time = tk
             if setup.force is not None:
-                data.ctrl[0] = setup.force(tk + 0.5 * h)   # the constant value over [t_k, t_k + h)
+                data.ctrl[0] = setup.force(tk + 0.5 * h)  # the constant value over [t_k, t_k + h)
             elif ctrl is not None and not continuous and k % sample_steps == 0:
                 zk = state_from_mujoco(data.qpos, data.qvel)
                 data.ctrl[0] = float(np.squeeze(ctrl.output(tk, zk, s)))
@@ -378,22 +412,28 @@ def mujoco_response(params: CraneParams, setup: RunSetup, timestep: float) -> Tr
                 s = s_next
             if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
                 raise SimulationError(f"MuJoCo state became non-finite at t = {tk + h:.6g} s")
-    mode = ("continuous controller in every RK4 stage (mjcb_control, states in actuator activations)"
-            if continuous else f"sampled controller, Ts = {ctrl.Ts:g} s, zero-order hold"
-            if ctrl is not None else "piecewise-constant force held over each step"
-            if setup.force is not None else "no input")
-    info = {"engine": f"MuJoCo {mujoco.__version__}", "integrator": "RK4", "timestep": h,
-            "steps": n, "input": mode}
-    return Trajectory(t=t, z=Z, energy=E, force=Fr if setup.config.force else None, controller_states=S,
-                      source="mujoco", info=info)
+    mode = (
+        "continuous controller in every RK4 stage (mjcb_control, states in actuator activations)"
+        if continuous
+        else f"sampled controller, Ts = {ctrl.Ts:g} s, zero-order hold"
+        if ctrl is not None
+        else "piecewise-constant force held over each step"
+        if setup.force is not None
+        else "no input"
+    )
+    info = {"engine": f"MuJoCo {mujoco.__version__}", "integrator": "RK4", "timestep": h, "steps": n, "input": mode}
+    return Trajectory(
+        t=t, z=Z, energy=E, force=Fr if setup.config.force else None, controller_states=S, source="mujoco", info=info
+    )
 
 
 def _const(u: float) -> Callable[[float, np.ndarray], float]:
     return lambda t, z: u
 
 
-def reference_response(params: CraneParams, setup: RunSetup, t: np.ndarray, *,
-                       rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL) -> Trajectory:
+def reference_response(
+    params: CraneParams, setup: RunSetup, t: np.ndarray, *, rtol: float = REFERENCE_RTOL, atol: float = REFERENCE_ATOL
+) -> Trajectory:
     """gantrylab's solution of one setup at given times, at tight tolerances.
 
     Parameters
@@ -442,8 +482,7 @@ def reference_response(params: CraneParams, setup: RunSetup, t: np.ndarray, *,
         F = np.zeros(t.size)
         S = np.empty((nc, t.size))
         z = np.asarray(setup.z0, dtype=float)
-        s = (np.asarray(ctrl.initial_state(t[0], z), dtype=float).reshape(nc) if ctrl is not None
-             else np.zeros(0))
+        s = np.asarray(ctrl.initial_state(t[0], z), dtype=float).reshape(nc) if ctrl is not None else np.zeros(0)
         for j, (a, b) in enumerate(zip(edges[:-1], edges[1:])):
             last = j == len(edges) - 2
             sel = np.flatnonzero((t >= a - 1e-12) & ((t <= b + 1e-12) if last else (t < b - 1e-12)))
@@ -460,7 +499,7 @@ def reference_response(params: CraneParams, setup: RunSetup, t: np.ndarray, *,
             res = simulate(model, (a, b), z, controller=None if u is None else _const(u), t_eval=te, **kw)
             nfev += res.stats["nfev"]
             Zs = res.states.T
-            Z[:, sel] = Zs[:, :sel.size]
+            Z[:, sel] = Zs[:, : sel.size]
             F[sel] = 0.0 if u is None else u
             if ctrl is not None:
                 S[:, sel] = s[:, None]
@@ -470,9 +509,15 @@ def reference_response(params: CraneParams, setup: RunSetup, t: np.ndarray, *,
             S[:, -1] = s
             F[-1] = float(np.squeeze(ctrl.output(t[-1], Z[:, -1], s)))
     info = {"solver": "gantrylab.simulate, DOP853", "rtol": rtol, "atol": atol, "nfev": nfev}
-    return Trajectory(t=t, z=Z, energy=np.asarray(model.energy(Z), dtype=float),
-                      force=F if setup.config.force else None, controller_states=S,
-                      source="gantrylab", info=info)
+    return Trajectory(
+        t=t,
+        z=Z,
+        energy=np.asarray(model.energy(Z), dtype=float),
+        force=F if setup.config.force else None,
+        controller_states=S,
+        source="gantrylab",
+        info=info,
+    )
 
 
 @dataclass(frozen=True)
@@ -514,13 +559,23 @@ class Comparison:
 
     def as_dict(self) -> dict[str, float]:
         """The scalar figures, JSON-ready."""
-        return {k: float(getattr(self, k)) for k in
-                ("timestep", "max_abs_theta_diff", "max_abs_x_diff", "rms_theta_diff", "rms_x_diff",
-                 "max_abs_energy_diff", "energy_model_mismatch")}
+        return {
+            k: float(getattr(self, k))
+            for k in (
+                "timestep",
+                "max_abs_theta_diff",
+                "max_abs_x_diff",
+                "rms_theta_diff",
+                "rms_x_diff",
+                "max_abs_energy_diff",
+                "energy_model_mismatch",
+            )
+        }
 
 
-def compare(params: CraneParams, ours: Trajectory, mujoco_traj: Trajectory, config: str | CraneConfig,
-            timestep: float) -> Comparison:
+def compare(
+    params: CraneParams, ours: Trajectory, mujoco_traj: Trajectory, config: str | CraneConfig, timestep: float
+) -> Comparison:
     """Compare two trajectories on the same grid.
 
     Parameters
@@ -553,11 +608,19 @@ def compare(params: CraneParams, ours: Trajectory, mujoco_traj: Trajectory, conf
     de = mujoco_traj.energy - ours.energy
     mism = mujoco_traj.energy - np.asarray(model.energy(mujoco_traj.z), dtype=float)
     rms = lambda v: float(np.sqrt(np.mean(v * v)))  # noqa: E731
-    return Comparison(t=ours.t, theta_diff=dth, x_diff=dx, energy_diff=de,
-                      max_abs_theta_diff=float(np.max(np.abs(dth))), rms_theta_diff=rms(dth),
-                      max_abs_x_diff=float(np.max(np.abs(dx))), rms_x_diff=rms(dx),
-                      max_abs_energy_diff=float(np.max(np.abs(de))),
-                      energy_model_mismatch=float(np.max(np.abs(mism))), timestep=float(timestep))
+    return Comparison(
+        t=ours.t,
+        theta_diff=dth,
+        x_diff=dx,
+        energy_diff=de,
+        max_abs_theta_diff=float(np.max(np.abs(dth))),
+        rms_theta_diff=rms(dth),
+        max_abs_x_diff=float(np.max(np.abs(dx))),
+        rms_x_diff=rms(dx),
+        max_abs_energy_diff=float(np.max(np.abs(de))),
+        energy_model_mismatch=float(np.max(np.abs(mism))),
+        timestep=float(timestep),
+    )
 
 
 @dataclass(frozen=True)
@@ -616,12 +679,16 @@ class CrosscheckRun:
     def summary(self) -> dict[str, Any]:
         """Per-run figures, JSON-ready."""
         c = self.comparison.as_dict()
-        out: dict[str, Any] = {"run": self.name, "model_terms": self.setup.config.name,
-                               "t_end": self.setup.t_end, **c,
-                               "relative_energy_diff": c["max_abs_energy_diff"] / self.energy_scale,
-                               "convergence_ratio": _num(self.convergence_ratio),
-                               "convergence_ratio_x": _num(self.convergence_ratio_x),
-                               "observed_order": _num(self.observed_order)}
+        out: dict[str, Any] = {
+            "run": self.name,
+            "model_terms": self.setup.config.name,
+            "t_end": self.setup.t_end,
+            **c,
+            "relative_energy_diff": c["max_abs_energy_diff"] / self.energy_scale,
+            "convergence_ratio": _num(self.convergence_ratio),
+            "convergence_ratio_x": _num(self.convergence_ratio_x),
+            "observed_order": _num(self.observed_order),
+        }
         if self.comparison_half is not None:
             out["half_step"] = self.comparison_half.as_dict()
         out["mujoco"] = self.mujoco.info
@@ -633,8 +700,15 @@ def _num(v: float) -> float | None:
     return None if not math.isfinite(v) else float(v)
 
 
-def crosscheck(params: CraneParams, run: str, *, timestep: float = 1e-3, t_end: float = 10.0,
-               controller: Controller | None = None, half_step: bool = True) -> CrosscheckRun:
+def crosscheck(
+    params: CraneParams,
+    run: str,
+    *,
+    timestep: float = 1e-3,
+    t_end: float = 10.0,
+    controller: Controller | None = None,
+    half_step: bool = True,
+) -> CrosscheckRun:
     """Run one setup in MuJoCo and in gantrylab and compare, at ``h`` and ``h/2``.
 
     Parameters
@@ -672,11 +746,17 @@ def crosscheck(params: CraneParams, run: str, *, timestep: float = 1e-3, t_end: 
     h = check_timestep(timestep)
     comps = []
     trajs = []
-    for step in ((h, h / 2) if half_step else (h,)):
+    for step in (h, h / 2) if half_step else (h,):
         mj = mujoco_response(params, setup, step)
         ref = reference_response(params, setup, mj.t)
         comps.append(compare(params, ref, mj, setup.config, step))
         trajs.append((ref, mj))
-    return CrosscheckRun(name=run, setup=setup, ours=trajs[0][0], mujoco=trajs[0][1], comparison=comps[0],
-                         comparison_half=comps[1] if half_step else None,
-                         energy_scale=params.energy_scale)
+    return CrosscheckRun(
+        name=run,
+        setup=setup,
+        ours=trajs[0][0],
+        mujoco=trajs[0][1],
+        comparison=comps[0],
+        comparison_half=comps[1] if half_step else None,
+        energy_scale=params.energy_scale,
+    )

@@ -32,5 +32,20 @@ from gantrylab.studies.sweep.spec import (
 from gantrylab.studies.sweep.store import read_manifest, read_rows
 from gantrylab.studies.sweep.summary import KEY_METRICS, summarize
 
-__all__ = ["load_spec", "spec_from_mapping", "SweepSpec", "draw_design", "Design", "Uniform", "LogUniform",
-           "Normal", "Grid", "run_sweep", "SweepResult", "summarize", "KEY_METRICS", "read_manifest", "read_rows"]
+__all__ = [
+    "load_spec",
+    "spec_from_mapping",
+    "SweepSpec",
+    "draw_design",
+    "Design",
+    "Uniform",
+    "LogUniform",
+    "Normal",
+    "Grid",
+    "run_sweep",
+    "SweepResult",
+    "summarize",
+    "KEY_METRICS",
+    "read_manifest",
+    "read_rows",
+]

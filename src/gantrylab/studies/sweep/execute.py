@@ -121,26 +121,55 @@ def compute_chunk(job: _Job, chunk: _Chunk, threads: int = 1) -> dict:
 
     t0 = time.perf_counter()
     n = chunk.stop - chunk.start
-    res = simulate_batch(job.params, job.gains, job.path, (0.0, job.t_end), vary=chunk.vary, n=n, z0=job.z0,
-                         config=job.config, rtol=job.rtol, atol=job.atol, dt=job.dt,
-                         residual_delay=job.residual_delay, settle_band=job.settle_band, threads=threads,
-                         on_failure="nan", progress=False)
-    cols = {"run_index": np.arange(chunk.start, chunk.stop, dtype=np.int64),
-            "grid_point": np.asarray(chunk.grid_point, dtype=np.int64),
-            "sample": np.asarray(chunk.sample, dtype=np.int64),
-            **{k: np.asarray(v, dtype=float) for k, v in res.inputs.items()},
-            **{k: res.metrics[k] for k in METRIC_NAMES},
-            "status": np.asarray(res.status, dtype=np.int64),
-            "n_accepted": np.asarray(res.stats["n_accepted"], dtype=np.int64),
-            "n_rejected": np.asarray(res.stats["n_rejected"], dtype=np.int64)}
+    res = simulate_batch(
+        job.params,
+        job.gains,
+        job.path,
+        (0.0, job.t_end),
+        vary=chunk.vary,
+        n=n,
+        z0=job.z0,
+        config=job.config,
+        rtol=job.rtol,
+        atol=job.atol,
+        dt=job.dt,
+        residual_delay=job.residual_delay,
+        settle_band=job.settle_band,
+        threads=threads,
+        on_failure="nan",
+        progress=False,
+    )
+    cols = {
+        "run_index": np.arange(chunk.start, chunk.stop, dtype=np.int64),
+        "grid_point": np.asarray(chunk.grid_point, dtype=np.int64),
+        "sample": np.asarray(chunk.sample, dtype=np.int64),
+        **{k: np.asarray(v, dtype=float) for k, v in res.inputs.items()},
+        **{k: res.metrics[k] for k in METRIC_NAMES},
+        "status": np.asarray(res.status, dtype=np.int64),
+        "n_accepted": np.asarray(res.stats["n_accepted"], dtype=np.int64),
+        "n_rejected": np.asarray(res.stats["n_rejected"], dtype=np.int64),
+    }
     failures = int(np.count_nonzero(res.status != 1))
     eng = engine(job.config)
-    meta = {"format": store.MANIFEST_FORMAT, "spec_hash": job.spec_hash, "design_sha256": job.design_sha256,
-            "chunk": chunk.index, "start": chunk.start, "rows": n, "failures": failures, "engine": eng,
-            "units": res.units}
+    meta = {
+        "format": store.MANIFEST_FORMAT,
+        "spec_hash": job.spec_hash,
+        "design_sha256": job.design_sha256,
+        "chunk": chunk.index,
+        "start": chunk.start,
+        "rows": n,
+        "failures": failures,
+        "engine": eng,
+        "units": res.units,
+    }
     data = store.chunk_table_bytes(cols, meta)
-    return {"index": chunk.index, "data": data, "failures": failures, "engine": eng,
-            "wall_time_s": time.perf_counter() - t0}
+    return {
+        "index": chunk.index,
+        "data": data,
+        "failures": failures,
+        "engine": eng,
+        "wall_time_s": time.perf_counter() - t0,
+    }
 
 
 @dataclass(frozen=True)
@@ -203,11 +232,13 @@ class SweepResult:
 
         s = self.spec
         rate = f", {self.runs_per_s:.0f} runs/s" if self.runs_per_s else ""
-        lines = [f"Sweep{' ' + repr(s.title) if s.title else ''}: {s.n_runs} runs in {self.chunks_total} chunks of "
-                 f"<= {s.chunk_size} ({self.chunks_computed} computed, {self.chunks_reused} reused) in "
-                 f"{self.wall_time_s:.1f} s [{self.scheduler}{rate}]",
-                 f"  closed loop: {s.config}, gains {s.gains_source!r}, t_end = {s.t_end:g} s, "
-                 f"{s.n_grid} grid point(s) x {s.runs or 1} draw(s)"]
+        lines = [
+            f"Sweep{' ' + repr(s.title) if s.title else ''}: {s.n_runs} runs in {self.chunks_total} chunks of "
+            f"<= {s.chunk_size} ({self.chunks_computed} computed, {self.chunks_reused} reused) in "
+            f"{self.wall_time_s:.1f} s [{self.scheduler}{rate}]",
+            f"  closed loop: {s.config}, gains {s.gains_source!r}, t_end = {s.t_end:g} s, "
+            f"{s.n_grid} grid point(s) x {s.runs or 1} draw(s)",
+        ]
         lines += [f"  varied {d}" for d in s.describe()]
         lines += [f"  note: {n}" for n in self.notes]
         lines.append(summary_text(self.summary))
@@ -228,22 +259,52 @@ def _versions() -> dict:
 def _units() -> dict:
     from gantrylab.fast.batch import _METRIC_UNITS, BATCH_FIELDS
 
-    return {"run_index": "", "grid_point": "", "sample": "", **{k: u for k, (_, u) in BATCH_FIELDS.items()},
-            **_METRIC_UNITS, "status": "", "n_accepted": "", "n_rejected": ""}
+    return {
+        "run_index": "",
+        "grid_point": "",
+        "sample": "",
+        **{k: u for k, (_, u) in BATCH_FIELDS.items()},
+        **_METRIC_UNITS,
+        "status": "",
+        "n_accepted": "",
+        "n_rejected": "",
+    }
 
 
 def _new_manifest(spec: SweepSpec, design: Design) -> dict:
     chunks = []
     for k in range(spec.n_chunks):
         a, b = spec.chunk_bounds(k)
-        chunks.append({"index": k, "file": f"{store.CHUNK_DIR}/chunk-{k:05d}.parquet", "start": a, "rows": b - a,
-                       "status": "pending"})
-    return {"format": store.MANIFEST_FORMAT, "title": spec.title, "config_file": spec.source,
-            "spec_hash": spec.spec_hash, "spec": spec.normalized(), "chunk_size": spec.chunk_size,
-            "n_runs": spec.n_runs, "n_chunks": spec.n_chunks, "n_grid": spec.n_grid,
-            "draws_per_grid_point": spec.runs or 1, "design_sha256": design.sha256(),
-            "varied": dict(zip(spec.vary, spec.describe())), "columns": _units(), "engine": None,
-            "versions": _versions(), "created": _now(), "updated": _now(), "complete": False, "chunks": chunks}
+        chunks.append(
+            {
+                "index": k,
+                "file": f"{store.CHUNK_DIR}/chunk-{k:05d}.parquet",
+                "start": a,
+                "rows": b - a,
+                "status": "pending",
+            }
+        )
+    return {
+        "format": store.MANIFEST_FORMAT,
+        "title": spec.title,
+        "config_file": spec.source,
+        "spec_hash": spec.spec_hash,
+        "spec": spec.normalized(),
+        "chunk_size": spec.chunk_size,
+        "n_runs": spec.n_runs,
+        "n_chunks": spec.n_chunks,
+        "n_grid": spec.n_grid,
+        "draws_per_grid_point": spec.runs or 1,
+        "design_sha256": design.sha256(),
+        "varied": dict(zip(spec.vary, spec.describe())),
+        "columns": _units(),
+        "engine": None,
+        "versions": _versions(),
+        "created": _now(),
+        "updated": _now(),
+        "complete": False,
+        "chunks": chunks,
+    }
 
 
 def _spec_diff(old: dict, new: dict) -> list[str]:
@@ -271,29 +332,40 @@ def _prepare(out: Path, spec: SweepSpec, design: Design, resume: bool):
         write_json(out / store.MANIFEST, manifest, strict=True)
         return manifest, list(range(spec.n_chunks)), 0, notes
     if store.MANIFEST not in entries:
-        raise OutputError(f"--out {str(out)!r} is not empty and holds no sweep ({store.MANIFEST} is missing); "
-                          "use a new or an empty folder")
+        raise OutputError(
+            f"--out {str(out)!r} is not empty and holds no sweep ({store.MANIFEST} is missing); "
+            "use a new or an empty folder"
+        )
     if not resume:
-        raise OutputError(f"--out {str(out)!r} already holds a sweep; continue it with --resume, or choose a new "
-                          "--out (nothing was overwritten)")
+        raise OutputError(
+            f"--out {str(out)!r} already holds a sweep; continue it with --resume, or choose a new "
+            "--out (nothing was overwritten)"
+        )
     manifest = store.read_manifest(out)
     if manifest.get("spec_hash") != spec.spec_hash:
         changed = _spec_diff(manifest.get("spec", {}), spec.normalized())
-        raise ConfigFileError(f"the configuration differs from the sweep in {str(out)!r} (changed: "
-                              f"{', '.join(changed) or 'spec format'}); --resume needs the same configuration "
-                              "(only sway_bound_deg and title may change): restore it, or use a new --out")
+        raise ConfigFileError(
+            f"the configuration differs from the sweep in {str(out)!r} (changed: "
+            f"{', '.join(changed) or 'spec format'}); --resume needs the same configuration "
+            "(only sway_bound_deg and title may change): restore it, or use a new --out"
+        )
     if manifest.get("chunk_size") != spec.chunk_size:
-        raise ConfigFileError(f"chunk_size = {spec.chunk_size} differs from the sweep in {str(out)!r} "
-                              f"(chunk_size = {manifest.get('chunk_size')}); --resume needs the same chunk_size")
+        raise ConfigFileError(
+            f"chunk_size = {spec.chunk_size} differs from the sweep in {str(out)!r} "
+            f"(chunk_size = {manifest.get('chunk_size')}); --resume needs the same chunk_size"
+        )
     if manifest.get("design_sha256") != design.sha256():
-        raise OutputError(f"the design drawn from seed {spec.seed} differs from the one of the sweep in "
-                          f"{str(out)!r} (numpy/scipy versions {manifest.get('versions', {}).get('numpy')}/"
-                          f"{manifest.get('versions', {}).get('scipy')} then); finish it with those versions, or "
-                          "use a new --out")
+        raise OutputError(
+            f"the design drawn from seed {spec.seed} differs from the one of the sweep in "
+            f"{str(out)!r} (numpy/scipy versions {manifest.get('versions', {}).get('numpy')}/"
+            f"{manifest.get('versions', {}).get('scipy')} then); finish it with those versions, or "
+            "use a new --out"
+        )
     chunks = manifest.get("chunks")
     if not isinstance(chunks, list) or len(chunks) != spec.n_chunks:
-        raise OutputError(f"{str(out / store.MANIFEST)!r} lists {len(chunks or [])} chunks, expected "
-                          f"{spec.n_chunks}; use a new --out")
+        raise OutputError(
+            f"{str(out / store.MANIFEST)!r} lists {len(chunks or [])} chunks, expected {spec.n_chunks}; use a new --out"
+        )
     stale = store.remove_stale_temporaries(out)
     if stale:
         notes.append(f"removed {len(stale)} unfinished temporary file(s) of an interrupted run")
@@ -304,14 +376,23 @@ def _prepare(out: Path, spec: SweepSpec, design: Design, resume: bool):
         p = store.chunk_path(out, k)
         done = rec.get("status") == "done"
         if p.exists():
-            new = store.check_chunk(p, k=k, start=a, stop=b, spec_hash=spec.spec_hash,
-                                    design_rows=design.rows(a, b), record=rec if done else None)
+            new = store.check_chunk(
+                p,
+                k=k,
+                start=a,
+                stop=b,
+                spec_hash=spec.spec_hash,
+                design_rows=design.rows(a, b),
+                record=rec if done else None,
+            )
             eng = new.get("engine")
             if manifest.get("engine") is None:
                 manifest["engine"] = eng
             elif eng != manifest["engine"]:
-                raise OutputError(f"chunk file {str(p)!r} was computed by {eng}, the sweep by {manifest['engine']}; "
-                                  "results would mix two versions: use a new --out")
+                raise OutputError(
+                    f"chunk file {str(p)!r} was computed by {eng}, the sweep by {manifest['engine']}; "
+                    "results would mix two versions: use a new --out"
+                )
             if not done:
                 adopted.append(k)
                 rec.update(new)
@@ -325,8 +406,10 @@ def _prepare(out: Path, spec: SweepSpec, design: Design, resume: bool):
                 rec["status"] = "pending"
             pending.append(k)
     if adopted:
-        notes.append(f"adopted {len(adopted)} complete chunk file(s) written just before the interruption "
-                     f"(chunk {', '.join(map(str, adopted[:5]))}{' ...' if len(adopted) > 5 else ''})")
+        notes.append(
+            f"adopted {len(adopted)} complete chunk file(s) written just before the interruption "
+            f"(chunk {', '.join(map(str, adopted[:5]))}{' ...' if len(adopted) > 5 else ''})"
+        )
     manifest["complete"] = False
     manifest["updated"] = _now()
     write_json(out / store.MANIFEST, manifest, strict=True)
@@ -348,8 +431,11 @@ class _Progress:
 
     def start(self, what: str) -> None:
         if self.enabled:
-            print(f"sweep: {self.total - self.done} of {self.total} chunks to compute ({what})", file=sys.stderr,
-                  flush=True)
+            print(
+                f"sweep: {self.total - self.done} of {self.total} chunks to compute ({what})",
+                file=sys.stderr,
+                flush=True,
+            )
         self.t0 = time.perf_counter()
 
     def chunk(self, rows: int) -> None:
@@ -364,16 +450,21 @@ class _Progress:
         rate = self.runs_new / el if el > 0 else math.inf
         left = self.runs_total - self.runs_done
         eta = f", ETA {left / rate:.0f} s" if rate > 0 and left else ""
-        print(f"sweep: {self.done}/{self.total} chunks, {self.runs_done}/{self.runs_total} runs, "
-              f"{rate:.0f} runs/s{eta}", file=sys.stderr, flush=True)
+        print(
+            f"sweep: {self.done}/{self.total} chunks, {self.runs_done}/{self.runs_total} runs, {rate:.0f} runs/s{eta}",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def _scheduler_kind(scheduler: str | None) -> str:
     if scheduler is None or scheduler == SCHEDULER_LOCAL:
         return "local"
     if not isinstance(scheduler, str) or not scheduler.strip():
-        raise OptionError(f"--scheduler {scheduler!r} is invalid; allowed: local, sync, or the address of a running "
-                          "Dask scheduler (e.g. tcp://host:8786)")
+        raise OptionError(
+            f"--scheduler {scheduler!r} is invalid; allowed: local, sync, or the address of a running "
+            "Dask scheduler (e.g. tcp://host:8786)"
+        )
     if scheduler.lower() in SCHEDULER_SYNC:
         return "sync"
     return "address"
@@ -395,8 +486,11 @@ def _warm_kernels(config: str, progress: bool) -> None:
     from gantrylab.fast import warm_up
 
     if progress:
-        print("sweep: compiling the simulation kernels once (about a minute; cached afterwards)", file=sys.stderr,
-              flush=True)
+        print(
+            "sweep: compiling the simulation kernels once (about a minute; cached afterwards)",
+            file=sys.stderr,
+            flush=True,
+        )
     warm_up(config)
 
 
@@ -404,8 +498,10 @@ def _check_execution(scheduler, workers) -> str:
     kind = _scheduler_kind(scheduler)
     _checks.integer("--workers", workers, 1, none=True, allowed="an integer >= 1")
     if kind == "address" and workers is not None:
-        raise OptionError("--workers applies to the local cluster (and to the threads of --scheduler sync); an "
-                          "existing cluster has its own workers: drop --workers")
+        raise OptionError(
+            "--workers applies to the local cluster (and to the threads of --scheduler sync); an "
+            "existing cluster has its own workers: drop --workers"
+        )
     return kind
 
 
@@ -426,14 +522,24 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
         if manifest.get("engine") is None:
             manifest["engine"] = eng
         elif eng != manifest["engine"]:
-            raise OutputError(f"chunk {k} was computed by {eng}, the sweep by {manifest['engine']} (another "
-                              "gantrylab version or kernel); results would mix two versions: use a new --out")
+            raise OutputError(
+                f"chunk {k} was computed by {eng}, the sweep by {manifest['engine']} (another "
+                "gantrylab version or kernel); results would mix two versions: use a new --out"
+            )
         data = result["data"]
         write_bytes(p, data)
         a, b = spec.chunk_bounds(k)
-        manifest["chunks"][k].update({"status": "done", "sha256": hashlib.sha256(data).hexdigest(),
-                                      "bytes": len(data), "failures": result["failures"], "engine": eng,
-                                      "wall_time_s": round(result["wall_time_s"], 4), "finished": _now()})
+        manifest["chunks"][k].update(
+            {
+                "status": "done",
+                "sha256": hashlib.sha256(data).hexdigest(),
+                "bytes": len(data),
+                "failures": result["failures"],
+                "engine": eng,
+                "wall_time_s": round(result["wall_time_s"], 4),
+                "finished": _now(),
+            }
+        )
         manifest["updated"] = _now()
         write_json(out / store.MANIFEST, manifest, strict=True)
         progress.chunk(b - a)
@@ -454,23 +560,32 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
             _warm_kernels(spec.config, progress.enabled)
             desc = f"local cluster, {n} worker(s)"
             progress.start(desc)
-            cluster = stack.enter_context(LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                       dashboard_address=None, scheduler_port=0,
-                                                       silence_logs=logging.ERROR))
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    scheduler_port=0,
+                    silence_logs=logging.ERROR,
+                )
+            )
             client = stack.enter_context(Client(cluster, set_as_default=False))
         else:
             desc = f"scheduler {scheduler}"
             try:
-                client = stack.enter_context(Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s",
-                                                    set_as_default=False))
+                client = stack.enter_context(Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False))
             except (OSError, TimeoutError, ValueError) as exc:
-                raise OptionError(f"--scheduler {scheduler!r}: cannot connect ({type(exc).__name__}: {exc}); "
-                                  "allowed: the address of a running Dask scheduler (e.g. tcp://host:8786), local "
-                                  "or sync") from None
+                raise OptionError(
+                    f"--scheduler {scheduler!r}: cannot connect ({type(exc).__name__}: {exc}); "
+                    "allowed: the address of a running Dask scheduler (e.g. tcp://host:8786), local "
+                    "or sync"
+                ) from None
             progress.start(desc)
         token = uuid.uuid4().hex[:8]
-        futures = [client.submit(compute_chunk, job, t, key=f"gantrylab-sweep-{token}-{t.index:05d}", retries=1)
-                   for t in tasks]
+        futures = [
+            client.submit(compute_chunk, job, t, key=f"gantrylab-sweep-{token}-{t.index:05d}", retries=1) for t in tasks
+        ]
         try:
             for fut in as_completed(futures, loop=client.loop):
                 try:
@@ -478,8 +593,10 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
                 except GantrylabError:
                     raise
                 except Exception as exc:  # a worker died, the cluster went away, gantrylab missing there ...
-                    raise SimulationError(f"a chunk failed on the Dask cluster ({type(exc).__name__}: {exc}); the "
-                                          "finished chunks are kept: continue with --resume") from None
+                    raise SimulationError(
+                        f"a chunk failed on the Dask cluster ({type(exc).__name__}: {exc}); the "
+                        "finished chunks are kept: continue with --resume"
+                    ) from None
                 write(result)
                 fut.release()
         finally:
@@ -488,9 +605,16 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
         return desc, time.perf_counter() - progress.t0
 
 
-def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str | None = None,
-              workers: int | None = None, resume: bool = False, progress: bool = True,
-              figures: FigureWriter | None = None) -> SweepResult:
+def run_sweep(
+    spec: SweepSpec | str | Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    figures: FigureWriter | None = None,
+) -> SweepResult:
     """Run a sweep in chunks, write them to ``out``, and summarise every run.
 
     Parameters
@@ -558,35 +682,62 @@ def run_sweep(spec: SweepSpec | str | Path, out: str | Path, *, scheduler: str |
     _check_execution(scheduler, workers)  # reject bad options before touching the folder
     out = Path(out)
     design = draw_design(spec)
-    job = _Job(spec.params, spec.gains, spec.path, spec.z0, spec.t_end, spec.dt, spec.config, spec.rtol, spec.atol,
-               spec.residual_delay, spec.settle_band, spec.spec_hash, design.sha256())
+    job = _Job(
+        spec.params,
+        spec.gains,
+        spec.path,
+        spec.z0,
+        spec.t_end,
+        spec.dt,
+        spec.config,
+        spec.rtol,
+        spec.atol,
+        spec.residual_delay,
+        spec.settle_band,
+        spec.spec_hash,
+        design.sha256(),
+    )
     with store.sweep_lock(out):
         manifest, pending, reused, notes = _prepare(out, spec, design, resume)
         prog = _Progress(progress, spec, pending, reused)
         desc, t_compute = "nothing to compute", 0.0
         runs_computed = sum(b - a for a, b in map(spec.chunk_bounds, pending))
         if pending:
-            desc, t_compute = _run_chunks(spec, design, out, manifest, pending, scheduler=scheduler,
-                                          workers=workers, progress=prog, job=job)
+            desc, t_compute = _run_chunks(
+                spec, design, out, manifest, pending, scheduler=scheduler, workers=workers, progress=prog, job=job
+            )
         df = store.read_rows(out, spec.n_chunks)
         summary, files = _write_summary(out, df, spec, figures)
         manifest["complete"] = True
         manifest["summary_files"] = [p.name for p in files]
         manifest["updated"] = _now()
         write_json(out / store.MANIFEST, manifest, strict=True)
-    return SweepResult(out=out, spec=spec, data=df, summary=summary, files=[out / store.MANIFEST, *files],
-                       chunks_total=spec.n_chunks, chunks_computed=len(pending), chunks_reused=reused,
-                       runs_computed=runs_computed, compute_time_s=t_compute,
-                       wall_time_s=time.perf_counter() - t_wall, scheduler=desc, notes=notes)
+    return SweepResult(
+        out=out,
+        spec=spec,
+        data=df,
+        summary=summary,
+        files=[out / store.MANIFEST, *files],
+        chunks_total=spec.n_chunks,
+        chunks_computed=len(pending),
+        chunks_reused=reused,
+        runs_computed=runs_computed,
+        compute_time_s=t_compute,
+        wall_time_s=time.perf_counter() - t_wall,
+        scheduler=desc,
+        notes=notes,
+    )
 
 
 def _write_summary(out: Path, df, spec: SweepSpec, figures: FigureWriter | None) -> tuple[dict, list[Path]]:
     from gantrylab.studies.sweep.summary import KEY_METRICS, summarize, summary_csv, summary_markdown
 
     summary = summarize(df, spec)
-    files = [write_json(out / "summary.json", summary, strict=True, fsync=False),
-             write_text(out / "summary.md", summary_markdown(summary), fsync=False),
-             write_text(out / "summary.csv", summary_csv(summary), fsync=False)]
+    files = [
+        write_json(out / "summary.json", summary, strict=True, fsync=False),
+        write_text(out / "summary.md", summary_markdown(summary), fsync=False),
+        write_text(out / "summary.csv", summary_csv(summary), fsync=False),
+    ]
     if figures is not None:
         files += list(figures(df, summary, spec, out, _units(), KEY_METRICS))
     return summary, files

@@ -80,8 +80,20 @@ from gantrylab.control.path import PATH_DEFAULTS, TanhPath
 from gantrylab.errors import ConfigFileError, OptionError, ParameterError
 from gantrylab.params import FIELDS, PRESETS, CraneParams, preset
 
-__all__ = ["SweepSpec", "Design", "Uniform", "LogUniform", "Normal", "Grid", "load_spec", "spec_from_mapping",
-           "draw_design", "MAX_RUNS", "MAX_CHUNKS", "SPEC_FORMAT"]
+__all__ = [
+    "SweepSpec",
+    "Design",
+    "Uniform",
+    "LogUniform",
+    "Normal",
+    "Grid",
+    "load_spec",
+    "spec_from_mapping",
+    "draw_design",
+    "MAX_RUNS",
+    "MAX_CHUNKS",
+    "SPEC_FORMAT",
+]
 
 #: Version of the normalised specification (part of its hash).
 SPEC_FORMAT = 1
@@ -90,14 +102,34 @@ MAX_RUNS = 10_000_000
 #: Largest number of chunks of one sweep (one Parquet file and one manifest entry each).
 MAX_CHUNKS = 10_000
 
-_TOP_KEYS = ("title", "runs", "seed", "sampling", "chunk_size", "t_end", "dt", "config", "rtol", "atol",
-             "residual_delay", "settle_band", "sway_bound_deg", "crane", "gains", "path", "z0", "vary")
+_TOP_KEYS = (
+    "title",
+    "runs",
+    "seed",
+    "sampling",
+    "chunk_size",
+    "t_end",
+    "dt",
+    "config",
+    "rtol",
+    "atol",
+    "residual_delay",
+    "settle_band",
+    "sway_bound_deg",
+    "crane",
+    "gains",
+    "path",
+    "z0",
+    "vary",
+)
 _SAMPLING = ("lhs", "iid")
 _DISTS = ("uniform", "loguniform", "normal", "grid")
-_DIST_KEYS = {"uniform": ("dist", "low", "high", "scale"),
-              "loguniform": ("dist", "low", "high", "scale"),
-              "normal": ("dist", "mean", "std", "rel_std", "low", "high"),
-              "grid": ("dist", "values", "low", "high", "num", "log", "scale")}
+_DIST_KEYS = {
+    "uniform": ("dist", "low", "high", "scale"),
+    "loguniform": ("dist", "low", "high", "scale"),
+    "normal": ("dist", "mean", "std", "rel_std", "low", "high"),
+    "grid": ("dist", "values", "low", "high", "num", "log", "scale"),
+}
 _Z0 = ("theta", "theta_dot", "x", "x_dot")
 
 
@@ -256,9 +288,13 @@ class Normal:
 
     def as_dict(self) -> dict:
         """JSON-ready, fully resolved (part of the spec hash); infinite bounds are ``None``."""
-        return {"dist": self.kind, "mean": self.mean, "std": self.std,
-                "low": None if math.isinf(self.low) else self.low,
-                "high": None if math.isinf(self.high) else self.high}
+        return {
+            "dist": self.kind,
+            "mean": self.mean,
+            "std": self.std,
+            "low": None if math.isinf(self.low) else self.low,
+            "high": None if math.isinf(self.high) else self.high,
+        }
 
     def describe(self) -> str:
         """Short text."""
@@ -300,8 +336,7 @@ Distribution = Uniform | LogUniform | Normal | Grid
 
 
 def _pair(key: str, v) -> tuple[float, float]:
-    if (not isinstance(v, list) or len(v) != 2 or not all(map(_checks.is_finite, v))
-            or not v[0] < v[1]):
+    if not isinstance(v, list) or len(v) != 2 or not all(map(_checks.is_finite, v)) or not v[0] < v[1]:
         raise ConfigFileError(f"{key} = {v!r} is invalid; allowed: two finite numbers [a, b] with a < b")
     return float(v[0]), float(v[1])
 
@@ -309,8 +344,9 @@ def _pair(key: str, v) -> tuple[float, float]:
 def _scaled(key: str, factors, base: float, name: str) -> tuple[float, float]:
     a, b = _pair(f"{key}.scale", factors)
     if not math.isfinite(base) or base == 0:
-        raise ConfigFileError(f"{key}: scale needs a finite nonzero base value, but {name} = {base!r}; "
-                              "allowed: give low and high instead")
+        raise ConfigFileError(
+            f"{key}: scale needs a finite nonzero base value, but {name} = {base!r}; allowed: give low and high instead"
+        )
     lo, hi = sorted((a * base, b * base))
     return lo, hi
 
@@ -323,8 +359,10 @@ def _low_high(key: str, table: dict, base: float, name: str) -> tuple[float, flo
     if has_scale:
         return _scaled(key, table["scale"], base, name)
     if not ("low" in table and "high" in table):
-        raise ConfigFileError(f"{key}: missing {'high' if 'low' in table else 'low'}; allowed: low and high "
-                              "(or scale = [a, b] times the base value)")
+        raise ConfigFileError(
+            f"{key}: missing {'high' if 'low' in table else 'low'}; allowed: low and high "
+            "(or scale = [a, b] times the base value)"
+        )
     lo = _number(f"{key}.low", table["low"])
     hi = _number(f"{key}.high", table["high"])
     if not lo < hi:
@@ -337,8 +375,9 @@ def _parse_dist(key: str, name: str, value, base: float) -> Distribution:
         value = {"dist": "grid", "values": value}
     if not isinstance(value, dict):
         raise ConfigFileError(
-            f"{key} = {value!r} is invalid; allowed: a table such as {{ dist = \"uniform\", low = ..., "
-            f"high = ... }} (dist: {', '.join(_DISTS)}) or a list of grid values")
+            f'{key} = {value!r} is invalid; allowed: a table such as {{ dist = "uniform", low = ..., '
+            f"high = ... }} (dist: {', '.join(_DISTS)}) or a list of grid values"
+        )
     if "dist" not in value:
         raise ConfigFileError(f"{key}: missing dist; allowed: {', '.join(_DISTS)}")
     kind = _choice(f"{key}.dist", value["dist"], _DISTS)
@@ -368,26 +407,29 @@ def _parse_dist(key: str, name: str, value, base: float) -> Distribution:
             raise ConfigFileError(f"{key}: low = {lo!r} must be < high = {hi!r}")
         ok, allowed = _field_rule(name)
         if math.isinf(lo) and not ok(np.array([-1e300]))[0]:  # the field has a lower bound
-            raise ConfigFileError(f"{key}: an untruncated normal can give any value, but {_field_text(name)} must "
-                                  f"be {allowed.removeprefix('a finite number ')}; allowed: add low = ... "
-                                  "(truncation)")
+            raise ConfigFileError(
+                f"{key}: an untruncated normal can give any value, but {_field_text(name)} must "
+                f"be {allowed.removeprefix('a finite number ')}; allowed: add low = ... "
+                "(truncation)"
+            )
         dist = Normal(mean, std, lo, hi)
     else:
         has_values = "values" in value
         if has_values:
             _unknown(f"{key}: with values, ", value, ("dist", "values"))
             vals = value["values"]
-            if (not isinstance(vals, list) or not vals
-                    or not all(map(_checks.is_finite, vals))):
-                raise ConfigFileError(f"{key}.values = {vals!r} is invalid; allowed: a non-empty list of finite "
-                                      "numbers")
+            if not isinstance(vals, list) or not vals or not all(map(_checks.is_finite, vals)):
+                raise ConfigFileError(
+                    f"{key}.values = {vals!r} is invalid; allowed: a non-empty list of finite numbers"
+                )
             if len(set(float(x) for x in vals)) != len(vals):
                 raise ConfigFileError(f"{key}.values = {vals!r} repeats a value; allowed: distinct values")
             grid = tuple(float(x) for x in vals)
         else:
             if "num" not in value:
-                raise ConfigFileError(f"{key}: a grid needs values = [...], or low, high and num "
-                                      "(or scale = [a, b] and num)")
+                raise ConfigFileError(
+                    f"{key}: a grid needs values = [...], or low, high and num (or scale = [a, b] and num)"
+                )
             num = _integer(f"{key}.num", value["num"], 2, 100_000)
             lo, hi = _low_high(key, {k: v for k, v in value.items() if k in ("low", "high", "scale")}, base, name)
             log = value.get("log", False)
@@ -408,12 +450,20 @@ def _parse_dist(key: str, name: str, value, base: float) -> Distribution:
 
 # --------------------------------------------------------------------------- the spec
 def _base_values(params: CraneParams, g: TwoLoopGains, path: TanhPath, z0) -> dict[str, float]:
-    return {**params.as_dict(),
-            "x.kp": g.x.kp, "x.ki": g.x.ki, "x.kd": g.x.kd,
-            "theta.kp": g.theta.kp, "theta.ki": g.theta.ki, "theta.kd": g.theta.kd,
-            "limit": math.inf if g.limit is None else float(g.limit),
-            "path.d": path.d, "path.T": path.T, "path.alpha": path.alpha,
-            **{f"z0.{n}": float(v) for n, v in zip(_Z0, z0)}}
+    return {
+        **params.as_dict(),
+        "x.kp": g.x.kp,
+        "x.ki": g.x.ki,
+        "x.kd": g.x.kd,
+        "theta.kp": g.theta.kp,
+        "theta.ki": g.theta.ki,
+        "theta.kd": g.theta.kd,
+        "limit": math.inf if g.limit is None else float(g.limit),
+        "path.d": path.d,
+        "path.T": path.T,
+        "path.alpha": path.alpha,
+        **{f"z0.{n}": float(v) for n, v in zip(_Z0, z0)},
+    }
 
 
 @dataclass(frozen=True)
@@ -530,15 +580,23 @@ class SweepSpec:
         Excludes ``chunk_size`` (checked on its own), ``sway_bound_deg`` (used by
         the summary only), ``title`` and ``source``.
         """
+
         def pid(p):
             return {k: v for k, v in dataclasses.asdict(p).items()}
 
         g = self.gains
         return {
             "format": SPEC_FORMAT,
-            "runs": self.runs, "seed": self.seed, "sampling": self.sampling,
-            "t_end": self.t_end, "dt": self.dt, "config": self.config, "rtol": self.rtol, "atol": self.atol,
-            "residual_delay": self.residual_delay, "settle_band": self.settle_band,
+            "runs": self.runs,
+            "seed": self.seed,
+            "sampling": self.sampling,
+            "t_end": self.t_end,
+            "dt": self.dt,
+            "config": self.config,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "residual_delay": self.residual_delay,
+            "settle_band": self.settle_band,
             "crane": self.params.as_dict(),
             "gains": {"x": pid(g.x), "theta": pid(g.theta), "limit": g.limit, "Ts": g.Ts},
             "path": {"d": self.path.d, "T": self.path.T, "alpha": self.path.alpha},
@@ -571,8 +629,10 @@ def _crane(where: str, value, base_dir: Path) -> CraneParams:
         path = Path(value)
         return load_params(path if path.is_absolute() else base_dir / path)
     if not isinstance(value, dict):
-        raise ConfigFileError(f"{where} = {value!r} is invalid; allowed: a table [crane] (preset = \"paper\" and "
-                              "overrides, or all nine fields) or a parameter file name")
+        raise ConfigFileError(
+            f'{where} = {value!r} is invalid; allowed: a table [crane] (preset = "paper" and '
+            "overrides, or all nine fields) or a parameter file name"
+        )
     data = dict(value)
     name = data.pop("preset", None)
     for k in data:
@@ -580,7 +640,7 @@ def _crane(where: str, value, base_dir: Path) -> CraneParams:
             raise ConfigFileError(f"{where}: unknown key {k!r}; allowed: preset, {', '.join(FIELDS)}")
     if name is None:
         if not data:
-            raise ConfigFileError(f"{where}: empty; allowed: preset = \"paper\" (and overrides) or all nine fields")
+            raise ConfigFileError(f'{where}: empty; allowed: preset = "paper" (and overrides) or all nine fields')
         return CraneParams.from_mapping(data)
     return preset(_choice(f"{where}.preset", name, PRESETS)).replace(**data)
 
@@ -592,13 +652,16 @@ def _gains(value, base_dir: Path) -> tuple[TwoLoopGains, str]:
         path = Path(value)
         path = path if path.is_absolute() else base_dir / path
         if path.suffix != ".toml" and not path.exists():
-            raise ConfigFileError(f"gains = {value!r} is unknown; allowed: {', '.join(GAIN_PRESETS)} or a gains "
-                                  "TOML file")
+            raise ConfigFileError(
+                f"gains = {value!r} is unknown; allowed: {', '.join(GAIN_PRESETS)} or a gains TOML file"
+            )
         return load_gains(path), str(path)
     if isinstance(value, dict):
         return gains_from_mapping(value, "gains"), "table [gains]"
-    raise ConfigFileError(f"gains = {value!r} is invalid; allowed: {', '.join(GAIN_PRESETS)}, a gains TOML file "
-                          "name, or a table with [gains.x], [gains.theta] and optionally [gains.loop]")
+    raise ConfigFileError(
+        f"gains = {value!r} is invalid; allowed: {', '.join(GAIN_PRESETS)}, a gains TOML file "
+        "name, or a table with [gains.x], [gains.theta] and optionally [gains.loop]"
+    )
 
 
 def _flatten_vary(table: dict, fields) -> dict:
@@ -615,8 +678,9 @@ def _flatten_vary(table: dict, fields) -> dict:
     return out
 
 
-def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = None,
-                      base_dir: str | Path | None = None) -> SweepSpec:
+def spec_from_mapping(
+    data: Mapping[str, Any], *, source: str | Path | None = None, base_dir: str | Path | None = None
+) -> SweepSpec:
     """Validate a sweep specification given as a mapping (the parsed TOML).
 
     Parameters
@@ -657,14 +721,20 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     gains, gains_source = _gains(data.get("gains", "paper"), base_dir)
     for loop in ("x", "theta"):
         if getattr(gains, loop).Tf is not None:
-            raise ConfigFileError(f"gains: {loop}.Tf = {getattr(gains, loop).Tf!r} is not supported by the fast "
-                                  "kernel of sweeps; allowed: no Tf (derivative from measured velocities)")
+            raise ConfigFileError(
+                f"gains: {loop}.Tf = {getattr(gains, loop).Tf!r} is not supported by the fast "
+                "kernel of sweeps; allowed: no Tf (derivative from measured velocities)"
+            )
     ptable = data.get("path", {})
     if not isinstance(ptable, dict):
         raise ConfigFileError(f"path = {ptable!r} is invalid; allowed: a table [path] with d, T, alpha")
     _unknown("path: ", ptable, ("d", "T", "alpha"))
-    path = TanhPath(**{k: _positive(f"path.{k}", ptable.get(k, PATH_DEFAULTS[k]), unit=u)
-                       for k, u in (("d", "m"), ("T", "s"), ("alpha", "1/s"))})
+    path = TanhPath(
+        **{
+            k: _positive(f"path.{k}", ptable.get(k, PATH_DEFAULTS[k]), unit=u)
+            for k, u in (("d", "m"), ("T", "s"), ("alpha", "1/s"))
+        }
+    )
     ztable = data.get("z0", {})
     if not isinstance(ztable, dict):
         raise ConfigFileError(f"z0 = {ztable!r} is invalid; allowed: a table [z0] with {', '.join(_Z0)}")
@@ -678,19 +748,24 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
 
     rtol = _positive("rtol", data.get("rtol", DEFAULT_RTOL))
     atol = _positive("atol", data.get("atol", DEFAULT_ATOL))
-    residual_delay = _checks.nonnegative("residual_delay", data.get("residual_delay", 3.0), unit="s",
-                                         error=ConfigFileError)
+    residual_delay = _checks.nonnegative(
+        "residual_delay", data.get("residual_delay", 3.0), unit="s", error=ConfigFileError
+    )
     settle_band = _positive("settle_band", data.get("settle_band", 0.02))
     if "sway_bound_deg" not in data:
-        raise ConfigFileError("sway_bound_deg is missing; allowed: a finite number > 0 [deg] (the residual-sway "
-                              "requirement the summary counts)")
+        raise ConfigFileError(
+            "sway_bound_deg is missing; allowed: a finite number > 0 [deg] (the residual-sway "
+            "requirement the summary counts)"
+        )
     sway_bound = _positive("sway_bound_deg", data["sway_bound_deg"], unit="deg")
 
     # -- vary
     vtable = data.get("vary")
     if vtable is None:
-        raise ConfigFileError("vary is missing; allowed: a table [vary] of fields and distributions, e.g. "
-                              "l = { dist = \"uniform\", low = 0.15, high = 0.25 }")
+        raise ConfigFileError(
+            "vary is missing; allowed: a table [vary] of fields and distributions, e.g. "
+            'l = { dist = "uniform", low = 0.15, high = 0.25 }'
+        )
     if not isinstance(vtable, dict):
         raise ConfigFileError(f"vary = {vtable!r} is invalid; allowed: a table [vary]")
     vtable = _flatten_vary(vtable, fields)
@@ -703,30 +778,38 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
 
     if has_random:
         if "runs" not in data:
-            raise ConfigFileError(f"runs is missing; allowed: an integer >= 1 (random draws of "
-                                  f"{', '.join(k for k, d in vary.items() if not isinstance(d, Grid))})")
+            raise ConfigFileError(
+                f"runs is missing; allowed: an integer >= 1 (random draws of "
+                f"{', '.join(k for k, d in vary.items() if not isinstance(d, Grid))})"
+            )
         runs = _integer("runs", data["runs"], 1, MAX_RUNS)
         if "seed" not in data:
             raise ConfigFileError("seed is missing; allowed: an integer >= 0 (the design is drawn from it)")
         seed = _integer("seed", data["seed"], 0)
     else:
         if "runs" in data:
-            raise ConfigFileError(f"runs = {data['runs']!r} is not allowed: every field of [vary] is a grid, so "
-                                  "the sweep is the grid; remove runs (or vary a field at random)")
+            raise ConfigFileError(
+                f"runs = {data['runs']!r} is not allowed: every field of [vary] is a grid, so "
+                "the sweep is the grid; remove runs (or vary a field at random)"
+            )
         if "seed" in data:
-            raise ConfigFileError("seed is not allowed: every field of [vary] is a grid (nothing is drawn); "
-                                  "remove seed")
+            raise ConfigFileError(
+                "seed is not allowed: every field of [vary] is a grid (nothing is drawn); remove seed"
+            )
         runs, seed = None, None
 
     n_grid = math.prod(len(d.values) for d in vary.values() if isinstance(d, Grid))
     n_runs = n_grid * (runs or 1)
     if n_runs > MAX_RUNS:
-        raise ConfigFileError(f"the sweep has {n_runs} runs ({n_grid} grid points x {runs or 1}); allowed: at most "
-                              f"{MAX_RUNS}")
+        raise ConfigFileError(
+            f"the sweep has {n_runs} runs ({n_grid} grid points x {runs or 1}); allowed: at most {MAX_RUNS}"
+        )
     chunk_size = _integer("chunk_size", data.get("chunk_size", 1000), 1)
     if -(-n_runs // chunk_size) > MAX_CHUNKS:
-        raise ConfigFileError(f"chunk_size = {chunk_size} gives {-(-n_runs // chunk_size)} chunks for {n_runs} "
-                              f"runs; allowed: at most {MAX_CHUNKS} chunks (raise chunk_size)")
+        raise ConfigFileError(
+            f"chunk_size = {chunk_size} gives {-(-n_runs // chunk_size)} chunks for {n_runs} "
+            f"runs; allowed: at most {MAX_CHUNKS} chunks (raise chunk_size)"
+        )
 
     # -- time span: long enough for the residual sway of every run
     t_max_T = max(path.T, vary["path.T"].support()[1]) if "path.T" in vary else path.T
@@ -735,26 +818,48 @@ def spec_from_mapping(data: Mapping[str, Any], *, source: str | Path | None = No
     elif math.isfinite(t_max_T):
         t_end = t_max_T + 10.0
     else:
-        raise ConfigFileError("t_end is missing; allowed: a finite number > 0 [s] (required when path.T is "
-                              "varied without an upper bound)")
+        raise ConfigFileError(
+            "t_end is missing; allowed: a finite number > 0 [s] (required when path.T is varied without an upper bound)"
+        )
     if not t_end > t_max_T + residual_delay:
-        raise ConfigFileError(f"t_end = {t_end:g} s is too short: the residual sway is measured after path.T + "
-                              f"residual_delay = {t_max_T:g} + {residual_delay:g} s; allowed: t_end > "
-                              f"{t_max_T + residual_delay:g} s")
+        raise ConfigFileError(
+            f"t_end = {t_end:g} s is too short: the residual sway is measured after path.T + "
+            f"residual_delay = {t_max_T:g} + {residual_delay:g} s; allowed: t_end > "
+            f"{t_max_T + residual_delay:g} s"
+        )
     if t_end / dt > 1e7:
         raise ConfigFileError(f"t_end / dt = {t_end / dt:.3g} output samples per run; allowed: at most 1e7")
     if gains.Ts is not None:
         Ts = float(gains.Ts)
         for key, v in (("t_end", t_end), ("dt", dt)):
             if _checks.whole_steps(v, Ts) is None:
-                raise ConfigFileError(f"{key} = {v:g} s is not a whole number of samples of the sampled gains "
-                                      f"(Ts = {Ts:g} s); allowed: a multiple of Ts")
+                raise ConfigFileError(
+                    f"{key} = {v:g} s is not a whole number of samples of the sampled gains "
+                    f"(Ts = {Ts:g} s); allowed: a multiple of Ts"
+                )
 
-    return SweepSpec(params=params, gains=gains, path=path, z0=z0, vary=vary, runs=runs, seed=seed,
-                     sampling=sampling, t_end=t_end, dt=dt, config=config, rtol=rtol, atol=atol,
-                     residual_delay=residual_delay, settle_band=settle_band, chunk_size=chunk_size,
-                     sway_bound_deg=sway_bound, title=title, source=str(source) if source else None,
-                     gains_source=gains_source)
+    return SweepSpec(
+        params=params,
+        gains=gains,
+        path=path,
+        z0=z0,
+        vary=vary,
+        runs=runs,
+        seed=seed,
+        sampling=sampling,
+        t_end=t_end,
+        dt=dt,
+        config=config,
+        rtol=rtol,
+        atol=atol,
+        residual_delay=residual_delay,
+        settle_band=settle_band,
+        chunk_size=chunk_size,
+        sway_bound_deg=sway_bound,
+        title=title,
+        source=str(source) if source else None,
+        gains_source=gains_source,
+    )
 
 
 def load_spec(path: str | Path) -> SweepSpec:
@@ -898,19 +1003,24 @@ def _check_design(spec: SweepSpec, design: Design) -> None:
         good = ok(v)
         if not np.all(good):
             i = int(np.flatnonzero(~good)[0])
-            raise ConfigFileError(f"vary.{name}: run {i} drew {v[i]!r}, out of range of {_field_text(name)}; "
-                                  f"allowed: {allowed}")
+            raise ConfigFileError(
+                f"vary.{name}: run {i} drew {v[i]!r}, out of range of {_field_text(name)}; allowed: {allowed}"
+            )
     if "r" in design.columns or "l" in design.columns:
         r = design.columns.get("r", np.full(design.n, base["r"]))
         l_ = design.columns.get("l", np.full(design.n, base["l"]))
         bad = ~(r < l_)
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
-            raise ConfigFileError(f"vary: run {i} has r = {r[i]!r} >= l = {l_[i]!r}; allowed: r < l (the sphere "
-                                  "must fit on the rod); narrow the ranges of r or l")
+            raise ConfigFileError(
+                f"vary: run {i} has r = {r[i]!r} >= l = {l_[i]!r}; allowed: r < l (the sphere "
+                "must fit on the rod); narrow the ranges of r or l"
+            )
     if "path.T" in design.columns:
         T = design.columns["path.T"]
         i = int(np.argmax(T))
         if not spec.t_end > T[i] + spec.residual_delay:
-            raise ConfigFileError(f"t_end = {spec.t_end:g} s is too short for run {i} (path.T = {T[i]:g} s); "
-                                  f"allowed: t_end > max path.T + residual_delay = {T[i] + spec.residual_delay:g} s")
+            raise ConfigFileError(
+                f"t_end = {spec.t_end:g} s is too short for run {i} (path.T = {T[i]:g} s); "
+                f"allowed: t_end > max path.T + residual_delay = {T[i] + spec.residual_delay:g} s"
+            )

@@ -30,8 +30,17 @@ import numpy as np
 from gantrylab.errors import ConfigFileError, OutputError
 from gantrylab.io import TEMP_NAME
 
-__all__ = ["CHUNK_DIR", "MANIFEST", "MANIFEST_FORMAT", "chunk_path", "sweep_lock", "chunk_table_bytes", "read_chunk",
-           "read_rows", "check_chunk"]
+__all__ = [
+    "CHUNK_DIR",
+    "MANIFEST",
+    "MANIFEST_FORMAT",
+    "chunk_path",
+    "sweep_lock",
+    "chunk_table_bytes",
+    "read_chunk",
+    "read_rows",
+    "check_chunk",
+]
 
 #: The folder of the Parquet chunks inside a sweep folder.
 CHUNK_DIR = "chunks"
@@ -75,8 +84,10 @@ def sweep_lock(out: Path) -> Iterator[None]:
             try:
                 fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:
-                raise OutputError(f"another process is writing the sweep folder {str(out)!r}; wait for it to "
-                                  "finish, or use a new --out") from None
+                raise OutputError(
+                    f"another process is writing the sweep folder {str(out)!r}; wait for it to "
+                    "finish, or use a new --out"
+                ) from None
         yield
     finally:
         fh.close()
@@ -128,8 +139,9 @@ def read_chunk(path: Path):
     try:
         table = pq.read_table(path, page_checksum_verification=True)
     except (OSError, pa.ArrowException) as exc:
-        raise OutputError(f"chunk file {str(path)!r} cannot be read ({exc}); delete it and run again with --resume "
-                          "to recompute it") from None
+        raise OutputError(
+            f"chunk file {str(path)!r} cannot be read ({exc}); delete it and run again with --resume to recompute it"
+        ) from None
     raw = (table.schema.metadata or {}).get(_META_KEY)
     try:
         meta = json.loads(raw) if raw is not None else None
@@ -149,8 +161,16 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def check_chunk(path: Path, *, k: int, start: int, stop: int, spec_hash: str, design_rows: dict[str, np.ndarray],
-                record: dict | None) -> dict:
+def check_chunk(
+    path: Path,
+    *,
+    k: int,
+    start: int,
+    stop: int,
+    spec_hash: str,
+    design_rows: dict[str, np.ndarray],
+    record: dict | None,
+) -> dict:
     """Validate a finished chunk file; return its manifest record.
 
     Checks: the checksum and size of the manifest's record (when there is
@@ -169,26 +189,38 @@ def check_chunk(path: Path, *, k: int, start: int, stop: int, spec_hash: str, de
     size = path.stat().st_size
     digest = sha256_file(path)
     if record is not None and (record.get("sha256") != digest or record.get("bytes") != size):
-        raise OutputError(f"chunk file {name!r} does not match its checksum in {MANIFEST} (changed or corrupted "
-                          f"since it was written); {fix}")
+        raise OutputError(
+            f"chunk file {name!r} does not match its checksum in {MANIFEST} (changed or corrupted "
+            f"since it was written); {fix}"
+        )
     table, meta = read_chunk(path)
     if meta.get("spec_hash") != spec_hash:
-        raise ConfigFileError(f"chunk file {name!r} belongs to another sweep configuration (spec hash "
-                              f"{str(meta.get('spec_hash'))[:12]}, this one {spec_hash[:12]}); use a new --out")
+        raise ConfigFileError(
+            f"chunk file {name!r} belongs to another sweep configuration (spec hash "
+            f"{str(meta.get('spec_hash'))[:12]}, this one {spec_hash[:12]}); use a new --out"
+        )
     n = stop - start
     if meta.get("chunk") != k or meta.get("start") != start or meta.get("rows") != n or table.num_rows != n:
-        raise OutputError(f"chunk file {name!r} holds runs {meta.get('start')} + {table.num_rows} (chunk "
-                          f"{meta.get('chunk')}), expected chunk {k}: runs {start} + {n}; {fix}")
+        raise OutputError(
+            f"chunk file {name!r} holds runs {meta.get('start')} + {table.num_rows} (chunk "
+            f"{meta.get('chunk')}), expected chunk {k}: runs {start} + {n}; {fix}"
+        )
     idx = table.column("run_index").to_numpy()
     if not np.array_equal(idx, np.arange(start, stop)):
         raise OutputError(f"chunk file {name!r} has wrong run indices; {fix}")
     for col, expect in design_rows.items():
         got = table.column(col).to_numpy() if col in table.column_names else None
         if got is None or got.tobytes() != np.ascontiguousarray(expect, dtype=float).tobytes():
-            raise OutputError(f"chunk file {name!r}: column {col!r} differs from the design drawn from the seed "
-                              f"(another numpy/scipy version?); {fix}")
-    return {"status": "done", "sha256": digest, "bytes": size, **{k2: meta[k2] for k2 in ("failures", "engine")
-                                                                      if k2 in meta}}
+            raise OutputError(
+                f"chunk file {name!r}: column {col!r} differs from the design drawn from the seed "
+                f"(another numpy/scipy version?); {fix}"
+            )
+    return {
+        "status": "done",
+        "sha256": digest,
+        "bytes": size,
+        **{k2: meta[k2] for k2 in ("failures", "engine") if k2 in meta},
+    }
 
 
 def read_rows(out: Path, n_chunks: int):
@@ -230,11 +262,13 @@ def read_manifest(out: Path) -> dict:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise OutputError(f"{str(path)!r} cannot be read ({exc}); the folder does not hold a usable sweep, use a "
-                          "new --out") from None
+        raise OutputError(
+            f"{str(path)!r} cannot be read ({exc}); the folder does not hold a usable sweep, use a new --out"
+        ) from None
     if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
-        raise OutputError(f"{str(path)!r} is not a gantrylab sweep manifest (format {MANIFEST_FORMAT}); use a new "
-                          "--out")
+        raise OutputError(
+            f"{str(path)!r} is not a gantrylab sweep manifest (format {MANIFEST_FORMAT}); use a new --out"
+        )
     return data
 
 

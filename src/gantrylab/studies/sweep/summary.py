@@ -27,8 +27,7 @@ import numpy as np
 from gantrylab.fast.batch import STATUS_TEXT  # the meaning of the status column (re-exported)
 from gantrylab.io import table_text
 
-__all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_METRICS", "QUANTILES",
-           "STATUS_TEXT"]
+__all__ = ["summarize", "summary_markdown", "summary_csv", "summary_text", "KEY_METRICS", "QUANTILES", "STATUS_TEXT"]
 
 #: The metrics of the text summary and of the histograms.
 KEY_METRICS = ("residual_sway_deg", "max_sway_deg", "overshoot_percent", "settling_time_s", "max_force_N")
@@ -40,9 +39,9 @@ DEFINITIONS = {
     "n_infinite": "of those, values that are not finite (e.g. never settled: settling_time_s = inf)",
     "mean, std, min, max": "over the finite values; std is the sample standard deviation (ddof = 1)",
     "q05, q50, q95": "over all n values, infinite included: inverted empirical CDF "
-                     "(numpy.quantile method='inverted_cdf'); null when not finite",
+    "(numpy.quantile method='inverted_cdf'); null when not finite",
     "within_sway_bound": "successful runs with residual_sway_deg <= sway_bound_deg, over all runs "
-                         "(failed runs count as outside); ci95: Wilson interval",
+    "(failed runs count as outside); ci95: Wilson interval",
 }
 
 
@@ -85,8 +84,12 @@ def _within(df, bound_deg: float) -> dict:
         inside = ok & (res <= bound_deg)
     k = int(inside.sum())
     ci = binomtest(k, n).proportion_ci(0.95, method="wilson") if n else None
-    return {"count": k, "runs": n, "fraction": k / n if n else None,
-            "ci95": [float(ci.low), float(ci.high)] if ci is not None else None}
+    return {
+        "count": k,
+        "runs": n,
+        "fraction": k / n if n else None,
+        "ci95": [float(ci.low), float(ci.high)] if ci is not None else None,
+    }
 
 
 def summarize(df, spec) -> dict:
@@ -116,17 +119,24 @@ def summarize(df, spec) -> dict:
         raise ValueError(f"summarize needs the {spec.n_runs} rows of the sweep in run order")
     status = df["status"].to_numpy()
     ok = status == 1
-    failures = {f"{int(s)} {STATUS_TEXT.get(int(s), 'unknown')}": int(c)
-                for s, c in zip(*np.unique(status[~ok], return_counts=True))}
+    failures = {
+        f"{int(s)} {STATUS_TEXT.get(int(s), 'unknown')}": int(c)
+        for s, c in zip(*np.unique(status[~ok], return_counts=True))
+    }
     metrics = {}
     for m in METRIC_NAMES:
         metrics[m] = {"unit": _METRIC_UNITS.get(m, ""), **metric_stats(df[m].to_numpy(), ok)}
     varied = {}
     for k, d in spec.vary.items():
         col = df[k].to_numpy()
-        varied[k] = {"distribution": d.describe(), "kind": d.kind, "unit": BATCH_FIELDS[k][1],
-                     "sampling": None if d.kind == "grid" else spec.sampling,
-                     "min": _f(col.min()), "max": _f(col.max())}
+        varied[k] = {
+            "distribution": d.describe(),
+            "kind": d.kind,
+            "unit": BATCH_FIELDS[k][1],
+            "sampling": None if d.kind == "grid" else spec.sampling,
+            "min": _f(col.min()),
+            "max": _f(col.max()),
+        }
     out = {
         "title": spec.title,
         "runs": int(len(df)),
@@ -142,15 +152,23 @@ def summarize(df, spec) -> dict:
         rows = []
         per = spec.runs or 1  # rows are in run order: grid point g holds runs g*per .. (g+1)*per - 1
         for g in range(spec.n_grid):
-            sub = df.iloc[g * per:(g + 1) * per]
+            sub = df.iloc[g * per : (g + 1) * per]
             w = _within(sub, spec.sway_bound_deg)
             sok = sub["status"].to_numpy() == 1
             rs = metric_stats(sub["residual_sway_deg"].to_numpy(), sok)
-            rows.append({"grid_point": g, **{k: float(sub[k].iloc[0]) for k in spec.grid_fields},
-                         "runs": int(len(sub)), "failed": int((~sok).sum()),
-                         "within_fraction": w["fraction"], "within_ci95": w["ci95"],
-                         "residual_sway_deg_q50": rs["q50"], "residual_sway_deg_q95": rs["q95"],
-                         "max_sway_deg_q95": metric_stats(sub["max_sway_deg"].to_numpy(), sok)["q95"]})
+            rows.append(
+                {
+                    "grid_point": g,
+                    **{k: float(sub[k].iloc[0]) for k in spec.grid_fields},
+                    "runs": int(len(sub)),
+                    "failed": int((~sok).sum()),
+                    "within_fraction": w["fraction"],
+                    "within_ci95": w["ci95"],
+                    "residual_sway_deg_q50": rs["q50"],
+                    "residual_sway_deg_q95": rs["q95"],
+                    "max_sway_deg_q95": metric_stats(sub["max_sway_deg"].to_numpy(), sok)["q95"],
+                }
+            )
         out["by_grid_point"] = rows
     out["definitions"] = DEFINITIONS
     return out
@@ -176,53 +194,112 @@ def _rows(summary: dict, names=None):
         if names is not None and m not in names:
             continue
         q = (lambda x: _q(x)) if s["n"] else (lambda x: "-")
-        yield (m, s["unit"], str(s["n"]), str(s["n_infinite"]), _num(s["mean"]), _num(s["std"]), _num(s["min"]),
-               q(s["q05"]), q(s["q50"]), q(s["q95"]), _num(s["max"]))
+        yield (
+            m,
+            s["unit"],
+            str(s["n"]),
+            str(s["n_infinite"]),
+            _num(s["mean"]),
+            _num(s["std"]),
+            _num(s["min"]),
+            q(s["q05"]),
+            q(s["q50"]),
+            q(s["q95"]),
+            _num(s["max"]),
+        )
 
 
 def _within_line(summary: dict) -> str:
     w = summary["within_sway_bound"]
     lo, hi = w["ci95"]
-    return (f"residual sway within {summary['sway_bound_deg']:g} deg: {w['count']}/{w['runs']} runs = "
-            f"{100 * w['fraction']:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %); "
-            f"{summary['failed']} failed run(s)")
+    return (
+        f"residual sway within {summary['sway_bound_deg']:g} deg: {w['count']}/{w['runs']} runs = "
+        f"{100 * w['fraction']:.2f} % (95 % CI {100 * lo:.2f}-{100 * hi:.2f} %); "
+        f"{summary['failed']} failed run(s)"
+    )
 
 
 def summary_markdown(summary: dict) -> str:
     """The summary as Markdown: the sway-bound line, the metric table, the grid table."""
-    lines = [f"# Sweep summary{': ' + summary['title'] if summary.get('title') else ''}", "",
-             f"{summary['runs']} runs; " + _within_line(summary) + ".", "", "## Varied fields", "",
-             "| field | unit | distribution | sampling | min | max |", "|---|---|---|---|---|---|"]
+    lines = [
+        f"# Sweep summary{': ' + summary['title'] if summary.get('title') else ''}",
+        "",
+        f"{summary['runs']} runs; " + _within_line(summary) + ".",
+        "",
+        "## Varied fields",
+        "",
+        "| field | unit | distribution | sampling | min | max |",
+        "|---|---|---|---|---|---|",
+    ]
     for k, v in summary["varied"].items():
-        lines.append(f"| `{k}` | {v['unit']} | {v['distribution']} | {v['sampling'] or '-'} | {_num(v['min'])} | "
-                     f"{_num(v['max'])} |")
+        lines.append(
+            f"| `{k}` | {v['unit']} | {v['distribution']} | {v['sampling'] or '-'} | {_num(v['min'])} | "
+            f"{_num(v['max'])} |"
+        )
     lines += ["", "## Metrics", "", "| " + " | ".join(_COLS) + " |", "|" + "---|" * len(_COLS)]
     for r in _rows(summary):
         lines.append("| `" + r[0] + "` | " + " | ".join(r[1:]) + " |")
     if summary.get("by_grid_point"):
         grid = summary["by_grid_point"]
-        keys = [k for k in grid[0] if k not in ("grid_point", "runs", "failed", "within_fraction", "within_ci95",
-                                                 "residual_sway_deg_q50", "residual_sway_deg_q95",
-                                                 "max_sway_deg_q95")]
-        head = ["grid point", *keys, "runs", "failed", "within bound", "95 % CI", "residual sway q50 [deg]",
-                "residual sway q95 [deg]", "max sway q95 [deg]"]
+        keys = [
+            k
+            for k in grid[0]
+            if k
+            not in (
+                "grid_point",
+                "runs",
+                "failed",
+                "within_fraction",
+                "within_ci95",
+                "residual_sway_deg_q50",
+                "residual_sway_deg_q95",
+                "max_sway_deg_q95",
+            )
+        ]
+        head = [
+            "grid point",
+            *keys,
+            "runs",
+            "failed",
+            "within bound",
+            "95 % CI",
+            "residual sway q50 [deg]",
+            "residual sway q95 [deg]",
+            "max sway q95 [deg]",
+        ]
         lines += ["", "## By grid point", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for g in grid:
             lo, hi = g["within_ci95"]
-            lines.append("| " + " | ".join([str(g["grid_point"]), *(f"{g[k]:.6g}" for k in keys), str(g["runs"]),
-                                            str(g["failed"]), f"{100 * g['within_fraction']:.1f} %",
-                                            f"{100 * lo:.1f}-{100 * hi:.1f} %", _q(g["residual_sway_deg_q50"]),
-                                            _q(g["residual_sway_deg_q95"]), _q(g["max_sway_deg_q95"])]) + " |")
+            lines.append(
+                "| "
+                + " | ".join(
+                    [
+                        str(g["grid_point"]),
+                        *(f"{g[k]:.6g}" for k in keys),
+                        str(g["runs"]),
+                        str(g["failed"]),
+                        f"{100 * g['within_fraction']:.1f} %",
+                        f"{100 * lo:.1f}-{100 * hi:.1f} %",
+                        _q(g["residual_sway_deg_q50"]),
+                        _q(g["residual_sway_deg_q95"]),
+                        _q(g["max_sway_deg_q95"]),
+                    ]
+                )
+                + " |"
+            )
     lines += ["", "## Definitions", ""] + [f"- **{k}**: {v}" for k, v in summary["definitions"].items()]
     return "\n".join(lines) + "\n"
 
 
 def summary_csv(summary: dict) -> str:
     """The metric table as CSV (full precision; empty cell: not finite or no value)."""
-    return table_text(["metric", "unit", "n", "n_infinite", "mean", "std", "min", "q05", "q50", "q95", "max"],
-                      [[m, s["unit"], s["n"], s["n_infinite"],
-                        *(s[k] for k in ("mean", "std", "min", "q05", "q50", "q95", "max"))]
-                       for m, s in summary["metrics"].items()])
+    return table_text(
+        ["metric", "unit", "n", "n_infinite", "mean", "std", "min", "q05", "q50", "q95", "max"],
+        [
+            [m, s["unit"], s["n"], s["n_infinite"], *(s[k] for k in ("mean", "std", "min", "q05", "q50", "q95", "max"))]
+            for m, s in summary["metrics"].items()
+        ],
+    )
 
 
 def summary_text(summary: dict, names=KEY_METRICS) -> str:

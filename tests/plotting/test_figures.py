@@ -23,8 +23,17 @@ class _Run:
         return self._s[name]
 
 
-_UNITS = {"theta": "rad", "theta_dot": "rad/s", "x": "m", "x_dot": "m/s", "F": "N", "x_ref": "m",
-          "theta_ref": "rad", "x_ref_dot": "m/s", "theta_ref_dot": "rad/s"}
+_UNITS = {
+    "theta": "rad",
+    "theta_dot": "rad/s",
+    "x": "m",
+    "x_dot": "m/s",
+    "F": "N",
+    "x_ref": "m",
+    "theta_ref": "rad",
+    "x_ref_dot": "m/s",
+    "theta_ref_dot": "rad/s",
+}
 
 
 @pytest.fixture(scope="module")
@@ -32,8 +41,15 @@ def tracked():
     t = np.linspace(0.0, 20.0, 2001)
     x_ref = 0.25 * np.tanh(1.5 * (t - 5.0)) + 0.25
     theta_ref = -0.03 * np.exp(-((t - 5.0) ** 2))
-    return _Run(t, _UNITS, x=x_ref + 5e-5 * np.sin(t), x_ref=x_ref, theta=theta_ref + 1e-3 * np.sin(3 * t),
-                theta_ref=theta_ref, F=0.4 * np.exp(-((t - 4.6) ** 2)))
+    return _Run(
+        t,
+        _UNITS,
+        x=x_ref + 5e-5 * np.sin(t),
+        x_ref=x_ref,
+        theta=theta_ref + 1e-3 * np.sin(3 * t),
+        theta_ref=theta_ref,
+        F=0.4 * np.exp(-((t - 4.6) ** 2)),
+    )
 
 
 def _drawn(fig):
@@ -60,14 +76,13 @@ def test_axis_label_says_the_conversion_and_rejects_unknown_units():
 def test_tracking_plot_has_error_and_force_axes(tracked):
     from gantrylab.plotting.control import tracking_plot
 
-    fig = tracking_plot(tracked, [("x", "x_ref")], "t", errors=[("x", "x_ref")], signals=["F"],
-                        error_units={"x": "mm"})
+    fig = tracking_plot(tracked, [("x", "x_ref")], "t", errors=[("x", "x_ref")], signals=["F"], error_units={"x": "mm"})
     axes = fig.axes
     assert [a.get_ylabel() for a in axes] == ["$x$ [m]", "$x$ $-$ $x^*$ [mm] (from m)", "$F$ [N]"]
     err = axes[1].get_lines()[0].get_ydata()
     np.testing.assert_allclose(err, (tracked["x"] - tracked["x_ref"]) * 1e3, rtol=1e-13)
     lo, hi = axes[1].get_ylim()
-    assert hi - lo < 0.2      # the 0.05 mm error fills its own axis (in mm)
+    assert hi - lo < 0.2  # the 0.05 mm error fills its own axis (in mm)
     np.testing.assert_array_equal(axes[2].get_lines()[0].get_ydata(), tracked["F"])
 
 
@@ -92,7 +107,7 @@ def test_a_force_limit_far_off_the_data_is_named_not_drawn(tracked):
     from gantrylab.plotting.control import tracking_plot
 
     far = tracking_plot(tracked, [("x", "x_ref")], signals=["F"], limits={"F": 2.0}).axes[1]
-    assert len(far.get_lines()) == 2                      # F and the zero line
+    assert len(far.get_lines()) == 2  # F and the zero line
     assert any("limit ±2 N: off this scale" in t.get_text() for t in far.texts)
     near = tracking_plot(tracked, [("x", "x_ref")], signals=["F"], limits={"F": 0.5}).axes[1]
     limits = [ln for ln in near.get_lines() if ln.get_color() == LIMIT_STYLE["color"]]
@@ -103,14 +118,16 @@ def test_a_force_limit_far_off_the_data_is_named_not_drawn(tracked):
 def _report(physical, name="paper"):
     ev = np.asarray(physical, dtype=complex)
     top = float(ev.real.max())
-    return SimpleNamespace(physical=ev, structural=np.array([0j]), gains_name=name, max_real_part=top,
-                           stable=top < 0)
+    return SimpleNamespace(physical=ev, structural=np.array([0j]), gains_name=name, max_real_part=top, stable=top < 0)
 
 
-@pytest.mark.parametrize("physical", [
-    [-25.1, -2.85 + 0.917j, -2.85 - 0.917j, 0.0544 + 0.829j, 0.0544 - 0.829j],
-    [-46.0, -26.2 + 27.5j, -26.2 - 27.5j, -2.12, -0.235],
-])
+@pytest.mark.parametrize(
+    "physical",
+    [
+        [-25.1, -2.85 + 0.917j, -2.85 - 0.917j, 0.0544 + 0.829j, 0.0544 - 0.829j],
+        [-46.0, -26.2 + 27.5j, -26.2 - 27.5j, -2.12, -0.235],
+    ],
+)
 def test_eigenvalues_on_linear_axes_and_off_the_spines(physical):
     from gantrylab.plotting.control import eigenvalue_plot
 
@@ -136,8 +153,8 @@ def test_block_diagram_minus_where_each_feedback_enters():
     minus = sorted((t.get_position() for t in ax.texts if t.get_text() == "−"), key=lambda p: -p[1])
     assert len(minus) == 2
     (xu, yu), (xl, yl) = minus
-    assert abs(xu - 3.0) < 0.2 and yu > 3.5 + 0.18      # upper junction: the x feedback comes from the top
-    assert abs(xl - 3.0) < 0.2 and yl < 1.9 - 0.18      # lower junction: the theta feedback comes from below
+    assert abs(xu - 3.0) < 0.2 and yu > 3.5 + 0.18  # upper junction: the x feedback comes from the top
+    assert abs(xl - 3.0) < 0.2 and yl < 1.9 - 0.18  # lower junction: the theta feedback comes from below
 
 
 # ----------------------------------------------------------------------------- legends and text placement
@@ -221,18 +238,21 @@ def test_report_tables_never_break_numbers_or_words(tmp_path):
     from gantrylab.app.report.document import _CSS, _breakable, _Doc
 
     doc = _Doc(tmp_path)
-    doc.table(["a", "b", "c"], [["1.60", 0.111279, "Lagrangian"], ["+8.20 %", "not arrived", "m1*x**2 + 1e-06*y"]],
-              col_classes={2: "expr"})
+    doc.table(
+        ["a", "b", "c"],
+        [["1.60", 0.111279, "Lagrangian"], ["+8.20 %", "not arrived", "m1*x**2 + 1e-06*y"]],
+        col_classes={2: "expr"},
+    )
     page = doc.h[-1]
     for num in ("1.60", "0.111279", "+8.20 %"):
         assert f'<td class="num">{num}</td>' in page
     assert "<td>not arrived</td>" in page
     assert "anywhere" not in _CSS and "break-all" not in _CSS
-    num_rule = _CSS[_CSS.index("td.num{"):].split("}", 1)[0]
+    num_rule = _CSS[_CSS.index("td.num{") :].split("}", 1)[0]
     assert "white-space:nowrap" in num_rule
     broken = _breakable("m1*(l**2*theta_dot**2 + 1e-06*x) - 2.5e+03/4")
     assert "<wbr>" in broken
     pieces = broken.split("<wbr>")
     assert "".join(pieces) == "m1*(l**2*theta_dot**2 + 1e-06*x) - 2.5e+03/4"
-    for a, b in itertools.pairwise(pieces):               # never between two digits, nor inside a name
+    for a, b in itertools.pairwise(pieces):  # never between two digits, nor inside a name
         assert not (a[-1:].isalnum() and b[:1].isalnum())
