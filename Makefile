@@ -7,6 +7,8 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 OUT    ?= out
+# test processes (pytest-xdist); the expensive shared runs are computed once whatever the number
+TEST_WORKERS ?= auto
 
 .PHONY: reproduce test bench docs clean venv
 
@@ -23,7 +25,7 @@ reproduce: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/gantrylab reproduce --out $(OUT)
 
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest $(PYTEST_ARGS)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile $(PYTEST_ARGS)
 
 bench: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py

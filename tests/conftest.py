@@ -6,6 +6,7 @@ and the modules that wait for one run after the others, so that the runs compute
 other tests do.
 """
 
+import contextlib
 import os
 
 import pytest
@@ -58,33 +59,61 @@ def pytest_collection_modifyitems(session, config, items):
 
 
 class SharedRuns:
-    """The shared runs of this session, by name; a run the selection did not foresee starts when asked for."""
+    """The shared runs of this session, by name; a run the selection did not foresee starts when asked for.
 
-    def __init__(self, tmp_path_factory):
-        self._factory = tmp_path_factory
-        self.jobs: dict[str, shared_runs.Job] = {}
+    With pytest-xdist, the test processes share one folder per run: the first to ask starts the run's
+    process (under a lock), the others wait for the value it writes, so each run is computed once.
+    """
+
+    def __init__(self, tmp_path_factory, worker: str | None):
+        base = tmp_path_factory.getbasetemp()
+        self._root = (base.parent if worker else base) / "shared_runs"
+        self._root.mkdir(parents=True, exist_ok=True)
+        self.jobs: dict[str, shared_runs.Job | shared_runs.Attached] = {}
 
     def start(self, name: str) -> None:
-        if name not in self.jobs:
-            self.jobs[name] = shared_runs.Job(name, self._factory.mktemp(name))
+        if name in self.jobs:
+            return
+        import fcntl
+
+        folder = self._root / name
+        with open(self._root / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if folder.exists():
+                self.jobs[name] = shared_runs.Attached(name, folder)
+            else:
+                folder.mkdir()
+                self.jobs[name] = shared_runs.Job(name, folder)
 
     def result(self, name: str):
         self.start(name)
         return self.jobs[name].result()
 
-    def stop(self) -> None:
+    def stop(self, wait: bool) -> None:
+        """End the runs this process started; with ``wait``, let them finish first (another process may need them)."""
         for job in self.jobs.values():
+            if wait and isinstance(job, shared_runs.Job):
+                with contextlib.suppress(RuntimeError):
+                    job.result()
             job.stop()
+
+
+_INTERRUPTED = []
+
+
+def pytest_keyboard_interrupt(excinfo):
+    """Ctrl-C: the shared runs are stopped at once, not waited for."""
+    _INTERRUPTED.append(True)
 
 
 @pytest.fixture(scope="session", autouse=True)
 def _shared_runs(request, tmp_path_factory):
     """Start, before the first test, the shared runs the selected tests need."""
-    runs = SharedRuns(tmp_path_factory)
+    runs = SharedRuns(tmp_path_factory, os.environ.get("PYTEST_XDIST_WORKER"))
     for name in sorted(set().union(*map(_runs_of, request.session.items))):
         runs.start(name)
     yield runs
-    runs.stop()
+    runs.stop(wait=bool(os.environ.get("PYTEST_XDIST_WORKER")) and not _INTERRUPTED)
 
 
 @pytest.fixture(scope="session")

@@ -182,11 +182,47 @@ class Job:
         return "\n".join(self.log.read_text(errors="replace").splitlines()[-n:])
 
 
+class Attached:
+    """A shared run another test process started: :meth:`result` waits for the value it pickles."""
+
+    TIMEOUT = Job.TIMEOUT
+
+    def __init__(self, name: str, folder: Path):
+        self.name, self.folder = name, Path(folder)
+        self._value: Any = None
+        self._done = False
+
+    def result(self) -> Any:
+        """The run's value, once its process wrote it; raises RuntimeError if the run failed or took too long."""
+        t0 = time.monotonic()
+        while not self._done:
+            if (self.folder / "result.pickle").exists():
+                with open(self.folder / "result.pickle", "rb") as f:
+                    self._value = pickle.load(f)
+                self._done = True
+            elif (self.folder / "failed").exists():
+                log = self.folder / "run.log"
+                tail = "\n".join(log.read_text(errors="replace").splitlines()[-60:]) if log.exists() else ""
+                raise RuntimeError(f"shared run {self.name} failed:\n{tail}")
+            elif time.monotonic() - t0 > self.TIMEOUT:
+                raise RuntimeError(f"shared run {self.name} took longer than {self.TIMEOUT:g} s")
+            else:
+                time.sleep(0.2)
+        return self._value
+
+    def stop(self) -> None:
+        """Nothing to stop: the process that started the run owns it."""
+
+
 def _main(name: str, folder: str) -> None:
     import resource
 
     t0 = time.perf_counter()
-    value = RUNS[name](Path(folder))
+    try:
+        value = RUNS[name](Path(folder))
+    except BaseException:
+        (Path(folder) / "failed").touch()
+        raise
     use = [resource.getrusage(who) for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
     print(
         f"shared run {name}: {time.perf_counter() - t0:.1f} s, {sum(u.ru_utime + u.ru_stime for u in use):.1f} s CPU "

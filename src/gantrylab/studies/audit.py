@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 import sympy as sp
@@ -238,12 +238,16 @@ def audit(params: CraneParams | None = None) -> AuditReport:
     Returns
     -------
     AuditReport
+        Frozen; the same object for equal parameters within a process (it is computed once).
     """
+    return _audit(CraneParams.preset("paper") if params is None else params)
+
+
+@lru_cache(maxsize=4)
+def _audit(params: CraneParams) -> AuditReport:
     from gantrylab.model.numeric import crane_model
     from gantrylab.sim import simulate
 
-    if params is None:
-        params = CraneParams.preset("paper")
     P = paper.printed()
     S = P["symbols"]
     th, thd, thdd, x, xd, xdd, F = (S[k] for k in ("theta", "theta_dot", "theta_ddot", "x", "x_dot", "x_ddot", "F"))
