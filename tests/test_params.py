@@ -49,7 +49,7 @@ def test_replace_validates(paper):
     assert paper.replace(l=0.3).l == 0.3
     assert paper.l == 0.2
     with pytest.raises(
-        ParameterError, match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number > 0$"
+        ParameterError, match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number in \[0.001, 1000\] \(no crane's"
     ):
         paper.replace(l=-0.3)
 
@@ -57,9 +57,9 @@ def test_replace_validates(paper):
 @pytest.mark.parametrize(
     "name,value,fragment",
     [
-        ("M", -1.0, "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number > 0"),
-        ("m1", 0.0, "m1 (sphere (payload) mass [kg]) = 0.0 is out of range; allowed: a finite number > 0"),
-        ("m2", -0.1, "m2 (rod mass [kg]) = -0.1 is out of range; allowed: a finite number >= 0"),
+        ("M", -1.0, "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number in [1e-6, 1e8] (a milligram"),
+        ("m1", 0.0, "m1 (sphere (payload) mass [kg]) = 0.0 is out of range; allowed: a finite number in [1e-6, 1e8]"),
+        ("m2", -0.1, "m2 (rod mass [kg]) = -0.1 is out of range; allowed: a finite number in [0, 1e8]"),
         ("K", math.nan, "K (spring stiffness [N/m]) = nan is not finite"),
         ("g", math.inf, "g (gravitational acceleration [m/s^2]) = inf is not finite"),
         ("b1", "a", "b1 (viscous friction at the pivot [N*m*s/rad]) = 'a' is not a number"),

@@ -120,6 +120,13 @@ def parse_float(text: str) -> float:
     return float(text)
 
 
+def _g(v: float) -> str:
+    """A bound as a message writes it: ``%g`` with a short exponent (``1e-06`` -> ``1e-6``, ``1e+08`` -> ``1e8``)."""
+    text = f"{v:g}"
+    mantissa, e, exponent = text.partition("e")
+    return f"{mantissa}e{int(exponent)}" if e else text
+
+
 def allowed_text(
     low: float | None = None,
     high: float | None = None,
@@ -147,11 +154,11 @@ def allowed_text(
     """
     kind = "a finite number" if finite else "a number"
     if low is not None and high is not None:
-        text = f"{kind} in {'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+        text = f"{kind} in {'(' if low_open else '['}{_g(low)}, {_g(high)}{')' if high_open else ']'}"
     elif low is not None:
-        text = f"{kind} {'>' if low_open else '>='} {low:g}"
+        text = f"{kind} {'>' if low_open else '>='} {_g(low)}"
     elif high is not None:
-        text = f"{kind} {'<' if high_open else '<='} {high:g}"
+        text = f"{kind} {'<' if high_open else '<='} {_g(high)}"
     else:
         text = kind
     if nonzero:

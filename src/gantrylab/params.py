@@ -37,40 +37,100 @@ __all__ = [
 
 @dataclass(frozen=True)
 class FieldInfo:
-    """Description, unit and admissible range of one parameter."""
+    """Description, unit and admissible range of one parameter, with the reason for the range.
+
+    The range is ``lower <= value <= upper`` (``<`` where a bound is not inclusive); ``why``
+    says where the bounds come from, and the error message of a value outside quotes it.
+    """
 
     name: str
     description: str
     unit: str
     lower: float
     lower_inclusive: bool
+    upper: float
+    why: str = ""
 
     @cached_property
     def bounds(self) -> _checks.Bounds:
-        """The admissible range (:class:`gantrylab._checks.Bounds`)."""
-        return _checks.Bounds(self.lower, low_open=not self.lower_inclusive)
+        """The admissible range (:class:`gantrylab._checks.Bounds`); its text ends with the reason."""
+        text = _checks.allowed_text(self.lower, self.upper, low_open=not self.lower_inclusive, high_open=False)
+        return _checks.Bounds(
+            self.lower,
+            self.upper,
+            low_open=not self.lower_inclusive,
+            high_open=False,
+            allowed=f"{text} ({self.why})" if self.why else text,
+        )
 
     def range_text(self) -> str:
-        """Human-readable admissible range, e.g. ``'a finite number > 0'``."""
+        """Human-readable admissible range, e.g. ``'a finite number in [0.001, 1000] (...)'``."""
         return self.bounds.text
 
 
+_MASS_WHY = "a milligram to five times the heaviest lift ever made, 2e7 kg"
+
 #: The nine parameters by name, in the order of :class:`CraneParams`: each
 #: one's description, unit and admissible range (a :class:`FieldInfo`).
+#:
+#: The ranges are physical: every crane, from a bench model to the largest
+#: ever built, lies well inside them, and beyond them the model's numbers
+#: (products such as ``m l^2 g`` in the mass matrix and the energy) leave
+#: the range where double precision resolves them.
 #:
 #: :meta hide-value:
 FIELDS: dict[str, FieldInfo] = {
     f.name: f
     for f in (
-        FieldInfo("M", "cart mass", "kg", 0.0, False),
-        FieldInfo("m1", "sphere (payload) mass", "kg", 0.0, False),
-        FieldInfo("m2", "rod mass", "kg", 0.0, True),
-        FieldInfo("l", "pendulum length, pivot to sphere centre", "m", 0.0, False),
-        FieldInfo("r", "sphere radius", "m", 0.0, True),
-        FieldInfo("g", "gravitational acceleration", "m/s^2", 0.0, False),
-        FieldInfo("K", "spring stiffness", "N/m", 0.0, True),
-        FieldInfo("b1", "viscous friction at the pivot", "N*m*s/rad", 0.0, True),
-        FieldInfo("b2", "viscous friction of the cart on the rail", "N*s/m", 0.0, True),
+        FieldInfo("M", "cart mass", "kg", 1e-6, True, 1e8, _MASS_WHY),
+        FieldInfo("m1", "sphere (payload) mass", "kg", 1e-6, True, 1e8, _MASS_WHY),
+        FieldInfo("m2", "rod mass", "kg", 0.0, True, 1e8, "0: a massless rope; at most the bound of the other masses"),
+        FieldInfo(
+            "l",
+            "pendulum length, pivot to sphere centre",
+            "m",
+            1e-3,
+            True,
+            1e3,
+            "no crane's hook hangs 1 km below its trolley",
+        ),
+        FieldInfo("r", "sphere radius", "m", 0.0, True, 1e3, "0: a point mass; the sphere must fit on the rod, r < l"),
+        FieldInfo(
+            "g",
+            "gravitational acceleration",
+            "m/s^2",
+            1e-3,
+            True,
+            1e3,
+            "from a small moon's surface, Deimos 3e-3 m/s^2, to 100 times the Earth's",
+        ),
+        FieldInfo(
+            "K",
+            "spring stiffness",
+            "N/m",
+            0.0,
+            True,
+            1e9,
+            "0: no spring; 1e9 N/m is a steel bar 1 m long, 50 cm^2 in section",
+        ),
+        FieldInfo(
+            "b1",
+            "viscous friction at the pivot",
+            "N*m*s/rad",
+            0.0,
+            True,
+            1e9,
+            "at 1e9 a torque of 1 MN*m turns the pivot at 1 mrad/s: it is seized",
+        ),
+        FieldInfo(
+            "b2",
+            "viscous friction of the cart on the rail",
+            "N*s/m",
+            0.0,
+            True,
+            1e9,
+            "at 1e9 a force of 1 MN moves the cart at 1 mm/s: it is seized",
+        ),
     )
 }
 
@@ -89,23 +149,25 @@ class CraneParams:
     Parameters
     ----------
     M : float
-        Cart mass [kg], > 0.
+        Cart mass [kg], in [1e-6, 1e8].
     m1 : float
-        Sphere (payload) mass [kg], > 0.
+        Sphere (payload) mass [kg], in [1e-6, 1e8].
     m2 : float
-        Rod mass [kg], >= 0.
+        Rod mass [kg], in [0, 1e8].
     l : float
-        Pendulum length from the pivot to the sphere centre [m], > 0.
+        Pendulum length from the pivot to the sphere centre [m], in [1e-3, 1e3].
     r : float
         Sphere radius [m], 0 <= r < l.
     g : float
-        Gravitational acceleration [m/s^2], > 0.
+        Gravitational acceleration [m/s^2], in [1e-3, 1e3].
     K : float
-        Spring stiffness [N/m], >= 0 (0: no spring).
+        Spring stiffness [N/m], in [0, 1e9] (0: no spring).
     b1 : float
-        Viscous friction at the pivot [N m s/rad], >= 0.
+        Viscous friction at the pivot [N m s/rad], in [0, 1e9].
     b2 : float
-        Viscous friction of the cart on the rail [N s/m], >= 0.
+        Viscous friction of the cart on the rail [N s/m], in [0, 1e9].
+
+    The ranges, and the reason for each, are in :data:`FIELDS`.
 
     Raises
     ------

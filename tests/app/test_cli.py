@@ -96,7 +96,7 @@ def test_params_file(capsys, tmp_path):
 @pytest.mark.parametrize(
     "argv,fragment",
     [
-        (["derive", "--set", "M=-1"], "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number > 0"),
+        (["derive", "--set", "M=-1"], "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number in [1e-6, 1e8]"),
         (["derive", "--set", "r=0.3"], "r (sphere radius [m]) = 0.3 is out of range; allowed: 0 <= r < l = 0.2"),
         (["derive", "--set", "K=nan"], "K (spring stiffness [N/m]) = nan is not finite"),
         (["derive", "--set", "mass=1"], "unknown parameter 'mass'"),

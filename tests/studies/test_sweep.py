@@ -250,7 +250,7 @@ BAD = [
     (
         {"vary": {"l": {"dist": "uniform", "low": -0.1, "high": 0.2}}},
         ConfigFileError,
-        ["vary.l:", "out of range of l (pendulum length", "allowed: a finite number > 0"],
+        ["vary.l:", "out of range of l (pendulum length", "allowed: a finite number in [0.001, 1000]"],
     ),
     ({"vary": {"l": {"dist": "uniform", "low": 0.1}}}, ConfigFileError, ["vary.l: missing high"]),
     (

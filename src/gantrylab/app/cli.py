@@ -2,8 +2,10 @@
 
 Every command is an entry of :data:`gantrylab.app.commands.COMMANDS`; this
 module holds no command logic.  A user mistake prints one line and exits with
-code 2; a check that ran and failed exits with 1; success is 0; Ctrl-C during a
-sweep exits with 130.
+code 2; a check that ran and failed exits with 1 (also a run the integrator could
+not finish, or whose results it cannot vouch for: a
+:class:`~gantrylab.errors.SimulationError`, one line ``gantrylab: failed: ...``);
+success is 0; Ctrl-C during a sweep exits with 130.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from collections.abc import Sequence
 from gantrylab._version import __version__
 from gantrylab.app.commands import COMMANDS
 from gantrylab.app.options import Parser
-from gantrylab.errors import GantrylabError
+from gantrylab.errors import GantrylabError, SimulationError
 
 __all__ = ["main", "build_parser", "entry_point"]
 
@@ -50,6 +52,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     cmd = next(c for c in COMMANDS if c.name == args.command)
     try:
         result = cmd.run(args)
+    except SimulationError as exc:  # valid input, but the run failed or cannot be trusted
+        print(f"gantrylab: failed: {exc}", file=sys.stderr)
+        return 1
     except GantrylabError as exc:
         print(f"gantrylab: error: {exc}", file=sys.stderr)
         return 2

@@ -4,6 +4,13 @@ The default integrator is scipy's DOP853 at ``rtol=1e-10, atol=1e-12``
 (scipy's own default ``rtol=1e-3`` drifts the energy by percents).  Inputs
 with known discontinuities (a force switched off at 2 s) are integrated in
 segments split at ``breakpoints`` so no step straddles a jump.
+
+A trial stage of the integrator that leaves the floating-point range (a
+non-finite state, or an overflow in the model's arithmetic) gets a NaN
+derivative instead of an exception, so that the integrator rejects the step and
+retries a smaller one; a run that cannot go on raises
+:class:`~gantrylab.errors.SimulationError` with the time and the state where it
+stopped.
 """
 
 from __future__ import annotations
@@ -155,14 +162,56 @@ def simulate(
                 f"s0 = {s0.tolist()} is invalid; allowed: {nc} finite values {tuple(names)} (the controller's states)"
             )
     substeps = _checks.integer("substeps", substeps, 1)
-    if controller is not None and controller.Ts is not None:
-        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps)
-        message = "fixed-step RK4 with a zero-order-hold sampled controller"
-    else:
-        t, Z, S, U, stats, message = _run_continuous(
-            model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints
-        )
+    # a trial step beyond the floating-point range is rejected or raises SimulationError: no warnings
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if controller is not None and controller.Ts is not None:
+            t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps)
+            message = "fixed-step RK4 with a zero-order-hold sampled controller"
+        else:
+            t, Z, S, U, stats, message = _run_continuous(
+                model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints
+            )
     return SimResult.from_arrays(model, controller, t, Z, S, U, stats, message)
+
+
+def _finite(values) -> bool:
+    try:
+        return bool(np.all(np.isfinite(values)))
+    except TypeError:  # not numbers: not ours to judge
+        return True
+
+
+def _guarded(rhs, n: int, last: list):
+    """``rhs(t, z, *u)`` that gives NaN where the floating-point range ends, and records ``(t, z)``.
+
+    An ``OverflowError`` or ``ZeroDivisionError`` of the generated scalar code, or a
+    ``ValueError`` (``math domain error``) at a non-finite state or input, gives a NaN
+    derivative: the integrator then rejects the step.  Any other exception propagates.
+    """
+
+    def fun(t, z, *u):
+        last[0], last[1] = t, z
+        try:
+            return rhs(t, z, *u)
+        except (OverflowError, ZeroDivisionError):
+            return np.full(n, np.nan)
+        except ValueError:
+            if _finite(z) and _finite(u):
+                raise
+            return np.full(n, np.nan)
+
+    return fun
+
+
+def _where(last) -> str:
+    """The integrator's last trial stage, for a failure message (its time and the state's size)."""
+    t, z = last
+    if t is None:
+        return ""
+    z = np.asarray(z, dtype=float)
+    if not np.all(np.isfinite(z)):
+        return f"; its last trial stage, at t = {t:.6g} s, had a non-finite state"
+    return f"; its last trial stage was at t = {t:.6g} s, max |state component| {np.max(np.abs(z)):.3g}"
 
 
 class _Static(Controller):
@@ -184,23 +233,33 @@ def _initial_controller_state(controller, t0, z0, s0) -> np.ndarray:
 
 def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints):
     ns = 2 * model.n
+    probe: list = [None, None]
     if controller is None:
         nc = 0
-
-        def fun(t, y):
-            return model.rhs(t, y)
-
+        fun = _guarded(model.rhs, ns, probe)
         y0 = z0
     else:
         nc = controller.n_states
         s0 = _initial_controller_state(controller, t0, z0, s0)
+        rhs = _guarded(model.rhs, ns, probe)
 
         def fun(t, y):
             z, s = y[:ns], y[ns:]
-            u = controller.output(t, z, s)
-            dz = model.rhs(t, z, u)
+            try:
+                u = controller.output(t, z, s)
+            except Exception:
+                if _finite(y):  # the controller's own exception, at a state it may be given
+                    raise
+                return np.full(ns + nc, np.nan)
+            dz = rhs(t, z, u)
             if nc:
-                return np.concatenate([dz, np.asarray(controller.derivative(t, z, s), dtype=float)])
+                try:
+                    ds = controller.derivative(t, z, s)
+                except Exception:
+                    if _finite(y):
+                        raise
+                    return np.full(ns + nc, np.nan)
+                return np.concatenate([dz, np.asarray(ds, dtype=float)])
             return dz
 
         y0 = np.concatenate([z0, s0])
@@ -229,9 +288,9 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
         message = sol.message
         if not sol.success:
             where = f"after t = {sol.t[-1]:.6g} s" if len(sol.t) else f"in [{a:g}, {b:g}] s"
-            raise SimulationError(f"integration failed {where} ({method}): {sol.message}")
+            raise SimulationError(f"integration failed {where} ({method}): {sol.message.rstrip('.')}{_where(probe)}")
         if not np.all(np.isfinite(sol.y)):
-            raise SimulationError(f"integration produced non-finite values ({method}) in [{a}, {b}] s")
+            raise SimulationError(f"integration produced non-finite values ({method}) in [{a:g}, {b:g}] s")
         ts.append(sol.t[: keep.size])
         ys.append(sol.y[:, : keep.size])
         y = sol.y[:, -1]
@@ -254,7 +313,7 @@ def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
     want = np.zeros(n_samples + 1, dtype=bool)
     want[k_eval] = True
     out_z, out_s, out_u, out_t = [], [], [], []
-    rhs = model.rhs
+    rhs = _guarded(model.rhs, 2 * model.n, [None, None])
     nfev = 0
     for k in range(n_samples + 1):
         tk = t0 + k * Ts
