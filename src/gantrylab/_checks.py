@@ -17,6 +17,11 @@ A *number* is an ``int``, a ``float`` or another real scalar (numpy's included),
 ``bool``.  NaN and infinity are refused unless a validator says otherwise, and an integer
 too large for a float is refused as not finite: the same one-line error as for ``inf``,
 with the integer shortened in the message.
+
+Bounds on what a user gives: a number typed as text has at most :data:`MAX_TEXT`
+characters (:func:`parse_float`), a TOML file's integers at most Python's 4,300 digits
+(:func:`toml_file` names the file otherwise), and a number for which the physics gives
+no range lies within :data:`MAGNITUDE` (:data:`USER_NUMBER`).
 """
 
 from __future__ import annotations
@@ -36,7 +41,11 @@ from gantrylab.errors import ConfigFileError, OptionError
 __all__ = [
     "DETAILED",
     "INVALID",
+    "MAGNITUDE",
+    "MAX_TEXT",
     "RANGE",
+    "USER_NUMBER",
+    "USER_POSITIVE",
     "Bounds",
     "allowed_text",
     "choice",
@@ -65,13 +74,28 @@ RANGE = ("is invalid", "is invalid", "is out of range")
 DETAILED = ("is not a number", "is not finite", "is out of range")
 
 _LONG_INT = 30  # an integer of more digits is shortened in messages
+_LONG_TEXT = 40  # a string of more characters is shortened in messages
+
+#: Most characters of a number typed as text: 17 significant digits, a sign, a point and
+#: an exponent take 24; room for leading zeros and spaces, none for a page of digits.
+MAX_TEXT = 64
+
+#: Largest magnitude of a number for which the physics gives no range (a gain, a force
+#: limit, a level): 1e12 is far above any crane's figure in SI units (drive forces below
+#: 1e7 N, gains below 1e9), and products of a few such numbers, as the generated code
+#: forms them (a gain times an error times a lever), stay below 1e48, far from the
+#: float limit 1.8e308.
+MAGNITUDE = 1e12
 
 
 def show(value: Any) -> str:
     """The value as a message shows it: its ``repr``, a numpy scalar as the Python value it
-    holds, an integer of more than 30 digits shortened (``99999...99999 (401 digits)``)."""
+    holds, an integer of more than 30 digits shortened (``99999...99999 (401 digits)``), a
+    string of more than 40 characters too (``'111111111111'...'11111111' (5000 characters)``)."""
     if isinstance(value, np.generic):
         value = value.item()
+    if isinstance(value, str) and len(value) > _LONG_TEXT:
+        return f"{value[:12]!r}...{value[-8:]!r} ({len(value)} characters)"
     if type(value) in (tuple, list):  # the items shown as above
         inner = ", ".join(map(show, value))
         return f"({inner}{',' if len(value) == 1 else ''})" if type(value) is tuple else f"[{inner}]"
@@ -113,9 +137,9 @@ def parse_float(text: str) -> float:
     Raises
     ------
     ValueError
-        If the text is not a number.
+        If the text is not a number or is longer than :data:`MAX_TEXT` characters.
     """
-    if "_" in text:
+    if "_" in text or len(text) > MAX_TEXT:
         raise ValueError(text)
     return float(text)
 
@@ -252,19 +276,23 @@ def number(
     raise _fail(error, name, show(value) if shown is None else shown, words[reason], allowed)
 
 
+def _parsed(text: str) -> Any:
+    """:func:`parse_float` of the text, or the text itself if it is not a number (for :func:`number`)."""
+    try:
+        return parse_float(text)
+    except ValueError:
+        return text
+
+
 def number_text(
     name: str | None, text: str, low: float | None = None, high: float | None = None, **options: Any
 ) -> float:
     """A number typed as text (:func:`parse_float`), checked as :func:`number` does.
 
-    The message shows the text as typed, e.g. ``'-1' is invalid; allowed: a finite number > 0``.
-    ``options`` are those of :func:`number`.
+    The message shows the text as typed (shortened as :func:`show` does), e.g.
+    ``'-1' is invalid; allowed: a finite number > 0``.  ``options`` are those of :func:`number`.
     """
-    try:
-        value: Any = parse_float(text)
-    except ValueError:
-        value = text
-    return number(name, value, low, high, shown=repr(text), **options)
+    return number(name, _parsed(text), low, high, shown=show(text), **options)
 
 
 def positive(name: str | None, value: Any, **options: Any) -> float | None:
@@ -500,7 +528,8 @@ def toml_file(path: str | Path, what: str) -> dict[str, Any]:
     Raises
     ------
     ConfigFileError
-        If the file does not exist, is a directory, cannot be read, or is not valid TOML.
+        If the file does not exist, is a directory, cannot be read, is not valid TOML, or
+        holds an integer of more digits than Python converts (4,300 by default).
     """
     p = Path(path)
     try:
@@ -515,6 +544,11 @@ def toml_file(path: str | Path, what: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigFileError(f"{what} file {str(p)!r} is not valid TOML: {exc}") from None
+    except ValueError:  # an integer beyond Python's digits (sys.get_int_max_str_digits)
+        raise ConfigFileError(
+            f"{what} file {str(p)!r} holds an integer of more than {sys.get_int_max_str_digits()} digits; "
+            "allowed: numbers a float holds"
+        ) from None
 
 
 class Bounds:
@@ -579,5 +613,15 @@ class Bounds:
             **options,
         )
 
+    def check_text(self, name: str | None, text: str, **options: Any) -> float:
+        """:func:`number_text` with this range: a number typed as text, shown as typed."""
+        return self.check(name, _parsed(text), shown=show(text), **options)
+
     def __repr__(self) -> str:
         return f"Bounds({self.text!r})"
+
+
+#: A number for which the physics gives no range (a gain, a level): within :data:`MAGNITUDE`.
+USER_NUMBER = Bounds(-MAGNITUDE, MAGNITUDE, low_open=False, high_open=False)
+#: A positive number for which the physics gives no range (a force limit, a steepness).
+USER_POSITIVE = Bounds(0.0, MAGNITUDE, high_open=False)

@@ -14,6 +14,7 @@ preset (:func:`preset`, e.g. ``"paper"``), from a TOML file
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -32,6 +33,9 @@ __all__ = [
     "load_params",
     "parse_override",
     "apply_overrides",
+    "STATE_BOUNDS",
+    "DURATION",
+    "DISTANCE",
 ]
 
 
@@ -254,6 +258,48 @@ class CraneParams:
     def energy_scale(self) -> float:
         """``(m1 + m2) g l`` [J], the scale used for relative energy errors."""
         return self.pendulum_mass * self.g * self.l
+
+    def force_bounds(self) -> _checks.Bounds:
+        """The range of a force on the cart [N]: ``|F| <= 100 (M + m1 + m2) g``.
+
+        That is a cart acceleration of 100 g, a hundred times what any crane drive
+        reaches; beyond it the pendulum, pressed down by the apparent gravity, swings
+        so fast that no integrator step resolves it.
+        """
+        top = 100.0 * (self.M + self.pendulum_mass) * self.g
+        return _checks.Bounds(
+            -top,
+            top,
+            low_open=False,
+            high_open=False,
+            allowed=f"|F| <= 100 (M + m1 + m2) g = {top:.4g} N (a cart acceleration of 100 g)",
+        )
+
+
+def _range(low: float, high: float, unit: str, why: str, low_open: bool = False, text: str = "") -> _checks.Bounds:
+    text = text or _checks.allowed_text(low, high, low_open=low_open, high_open=False, unit=unit)
+    return _checks.Bounds(low, high, low_open=low_open, high_open=False, allowed=f"{text} ({why})")
+
+
+#: Ranges of the initial state a user gives (the CLI's ``--theta0`` and ``--x0``, a sweep's
+#: ``z0.*``), each with its reason.  An angle beyond a turn is the same position as one
+#: within it, and a large one loses its resolution (at 1e12 rad a float steps by 1e-4 rad).
+STATE_BOUNDS: dict[str, _checks.Bounds] = {
+    "theta": _range(
+        -2 * math.pi,
+        2 * math.pi,
+        "rad",
+        "one turn either way: every position of the pendulum has an angle in [-pi, pi]",
+        text="a finite number in [-2 pi, 2 pi] [rad]",
+    ),
+    "theta_dot": _range(-1e3, 1e3, "rad/s", "160 turns a second"),
+    "x": _range(-1e3, 1e3, "m", "a kilometre either way of the rest position, farther than a crane's move"),
+    "x_dot": _range(-1e3, 1e3, "m/s", "three times the speed of sound"),
+}
+#: The range of a length of time a user gives [s]: a run's end, a move's time scale.
+DURATION = _range(0.0, 1e6, "s", "11.6 days of crane motion", low_open=True)
+#: The range of a distance the cart is asked to travel [m].
+DISTANCE = _range(0.0, 1e3, "m", "a kilometre, farther than a crane's move", low_open=True)
 
 
 _PAPER = {

@@ -159,8 +159,9 @@ def one_line_exit_2(capsys, argv, fragment):
 
 
 def test_cli_extreme_parameters(capsys, tmp_path):
-    assert main(["derive", "--set", "K=1e30", "--out", str(tmp_path)]) == 0
+    assert main(["derive", "--set", "K=1e9", "--out", str(tmp_path)]) == 0  # the stiffest spring allowed
     capsys.readouterr()
+    one_line_exit_2(capsys, ["derive", "--set", "K=1e30", "--out", str(tmp_path)], "is out of range")
     big = tmp_path / "big.toml"
     big.write_text('preset = "paper"\nl = ' + "9" * 401 + "\n")
     one_line_exit_2(capsys, ["derive", "--params", str(big), "--out", str(tmp_path)], "is not finite")
@@ -182,7 +183,7 @@ def test_cli_levels(capsys, tmp_path):
 
 
 def test_sample_cap(capsys, tmp_path):
-    one_line_exit_2(capsys, ["simulate", "free", "--t-end", "1e300", "--out", str(tmp_path)], "output samples")
+    one_line_exit_2(capsys, ["simulate", "free", "--t-end", "1e6", "--dt", "1e-3", "--out", str(tmp_path)], "output samples")
     one_line_exit_2(
         capsys, ["simulate", "free", "--dt", "1e-9", "--t-end", "1", "--out", str(tmp_path)], "output samples"
     )

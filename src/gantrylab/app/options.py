@@ -7,12 +7,16 @@ import math
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
-from gantrylab.params import CraneParams, apply_overrides, load_params, preset
+from gantrylab.params import DISTANCE, DURATION, STATE_BOUNDS, CraneParams, apply_overrides, load_params, preset
 
 __all__ = [
     "Parser",
     "finite",
     "positive",
+    "angle",
+    "position",
+    "duration",
+    "distance",
     "integer_at_least",
     "add_common",
     "add_integration",
@@ -32,13 +36,33 @@ class Parser(argparse.ArgumentParser):
 
 
 def finite(text: str) -> float:
-    """argparse type: a finite number."""
-    return _checks.number_text(None, text, error=argparse.ArgumentTypeError)
+    """argparse type: a finite number within ``gantrylab._checks.MAGNITUDE`` (1e12)."""
+    return _checks.USER_NUMBER.check_text(None, text, error=argparse.ArgumentTypeError)
 
 
 def positive(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    return _checks.number_text(None, text, 0.0, error=argparse.ArgumentTypeError)
+    """argparse type: a finite number > 0, at most ``gantrylab._checks.MAGNITUDE`` (1e12)."""
+    return _checks.USER_POSITIVE.check_text(None, text, error=argparse.ArgumentTypeError)
+
+
+def angle(text: str) -> float:
+    """argparse type: an initial angle [rad] (:data:`gantrylab.params.STATE_BOUNDS`)."""
+    return STATE_BOUNDS["theta"].check_text(None, text, error=argparse.ArgumentTypeError)
+
+
+def position(text: str) -> float:
+    """argparse type: an initial cart position [m] (:data:`gantrylab.params.STATE_BOUNDS`)."""
+    return STATE_BOUNDS["x"].check_text(None, text, error=argparse.ArgumentTypeError)
+
+
+def duration(text: str) -> float:
+    """argparse type: a length of time [s] (:data:`gantrylab.params.DURATION`)."""
+    return DURATION.check_text(None, text, error=argparse.ArgumentTypeError)
+
+
+def distance(text: str) -> float:
+    """argparse type: a distance to travel [m] (:data:`gantrylab.params.DISTANCE`)."""
+    return DISTANCE.check_text(None, text, error=argparse.ArgumentTypeError)
 
 
 def integer_at_least(low: int):
@@ -78,7 +102,7 @@ def add_common(p: argparse.ArgumentParser, out_default: str, crane: bool = True)
 def add_integration(p: argparse.ArgumentParser) -> None:
     """End time, output period, integrator, tolerances and the initial state."""
     g = p.add_argument_group("integration")
-    g.add_argument("--t-end", type=positive, default=None, help="end time [s] (default 10; closed loop: T + 10)")
+    g.add_argument("--t-end", type=duration, default=None, help="end time [s] (default 10; closed loop: T + 10)")
     g.add_argument("--dt", type=positive, default=0.01, help="output sampling period [s] (default 0.01)")
     g.add_argument(
         "--method",
@@ -88,8 +112,10 @@ def add_integration(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--rtol", type=positive, default=1e-10, help="relative tolerance (default 1e-10)")
     g.add_argument("--atol", type=positive, default=1e-12, help="absolute tolerance (default 1e-12)")
-    g.add_argument("--x0", type=finite, default=None, help="initial cart position [m] (default: the paper's 0.0624)")
-    g.add_argument("--theta0", type=finite, default=0.0, help="initial angle [rad] (default 0)")
+    g.add_argument(
+        "--x0", type=position, default=None, help="initial cart position [m], |x0| <= 1000 (default: the paper's 0.0624)"
+    )
+    g.add_argument("--theta0", type=angle, default=0.0, help="initial angle [rad], |theta0| <= 2 pi (default 0)")
     g.add_argument(
         "--on-level",
         type=finite,
@@ -111,8 +137,8 @@ def add_closed_loop(p: argparse.ArgumentParser, path: bool = True) -> None:
     g.add_argument("--Ts", type=positive, default=None, help="sampling period [s] (default: continuous)")
     g.add_argument("--limit", type=positive, default=None, help="force limit |F| [N] (default: the gains')")
     if path:
-        g.add_argument("--distance", type=positive, default=0.5, help="path distance d [m] (default 0.5)")
-        g.add_argument("--duration", type=positive, default=10.0, help="path time scale T [s] (default 10)")
+        g.add_argument("--distance", type=distance, default=0.5, help="path distance d [m] (default 0.5)")
+        g.add_argument("--duration", type=duration, default=10.0, help="path time scale T [s] (default 10)")
         g.add_argument("--alpha", type=positive, default=1.5, help="path steepness alpha [1/s] (default 1.5)")
 
 

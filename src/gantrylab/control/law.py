@@ -54,9 +54,9 @@ class TwoLoopGains:
     x, theta : PID
         The cart-position and the sway loops.
     limit : float or None
-        Force limit [N]: ``|F| <= limit`` with anti-windup on both integrators.
+        Force limit [N], in (0, 1e12]: ``|F| <= limit`` with anti-windup on both integrators.
     Ts : float or None
-        Sampling period [s] (zero-order hold); ``None``: continuous.
+        Sampling period [s] (zero-order hold), in (0, 1e12]; ``None``: continuous.
     name : str
         Where the gains come from (``paper``, ``tuned``, a file name).
     info : dict
@@ -71,8 +71,8 @@ class TwoLoopGains:
     info: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        _checks.positive("limit", self.limit, unit="N", none=True)
-        _checks.positive("Ts", self.Ts, unit="s", none=True)
+        _checks.number("limit", self.limit, 0.0, _checks.MAGNITUDE, high_open=False, unit="N", none=True)
+        _checks.number("Ts", self.Ts, 0.0, _checks.MAGNITUDE, high_open=False, unit="s", none=True)
 
     def replace(self, **changes) -> TwoLoopGains:
         """A copy with some fields changed."""

@@ -21,6 +21,7 @@ import sympy as sp
 
 from gantrylab import _checks
 from gantrylab.model.codegen import generate_function
+from gantrylab.params import DISTANCE, DURATION
 
 __all__ = ["TanhPath", "PATH_DEFAULTS", "path_expression"]
 
@@ -67,11 +68,11 @@ class TanhPath:
     Parameters
     ----------
     d : float, default 0.5
-        Distance to travel [m], > 0.
+        Distance to travel [m], in (0, 1e3] (:data:`gantrylab.params.DISTANCE`).
     T : float, default 10
-        Time scale [s] (the path is centred at T/2), > 0.
+        Time scale [s] (the path is centred at T/2), in (0, 1e6] (:data:`gantrylab.params.DURATION`).
     alpha : float, default 1.5
-        Steepness [1/s], > 0.
+        Steepness [1/s], in (0, 1e12].
 
     Examples
     --------
@@ -85,8 +86,8 @@ class TanhPath:
     alpha: float = PATH_DEFAULTS["alpha"]
 
     def __post_init__(self) -> None:
-        for name, unit in (("d", "m"), ("T", "s"), ("alpha", "1/s")):
-            object.__setattr__(self, name, _checks.positive(f"path option {name} [{unit}]", getattr(self, name)))
+        for name, unit, bounds in (("d", "m", DISTANCE), ("T", "s", DURATION), ("alpha", "1/s", _checks.USER_POSITIVE)):
+            object.__setattr__(self, name, bounds.check(f"path option {name} [{unit}]", getattr(self, name)))
 
     def derivatives(self, t) -> np.ndarray:
         """``(x*, x*', x*'', x*''')`` at times ``t``, shape ``(4,) + shape(t)``.

@@ -41,10 +41,11 @@ class PID:
     Parameters
     ----------
     kp, ki, kd : float
-        Proportional [u/e], integral [u/(e s)] and derivative [u s/e] gains.
+        Proportional [u/e], integral [u/(e s)] and derivative [u s/e] gains, each of
+        magnitude at most 1e12 (:data:`gantrylab._checks.MAGNITUDE`).
     Tf : float or None, default None
-        Derivative filter time constant [s]; ``None``: use the error derivative
-        given by the caller (e.g. from measured velocities), unfiltered.
+        Derivative filter time constant [s], in (0, 1e12]; ``None``: use the error
+        derivative given by the caller (e.g. from measured velocities), unfiltered.
     limits : (float, float) or None
         Output limits ``(low, high)``; ``None`` for none.
     anti_windup : {"clamp", "back-calculation", "none"}
@@ -74,9 +75,9 @@ class PID:
 
     def __post_init__(self) -> None:
         for name in ("kp", "ki", "kd"):
-            object.__setattr__(self, name, _checks.number(name, getattr(self, name)))
-        object.__setattr__(self, "Tf", _checks.positive("Tf", self.Tf, none=True))
-        object.__setattr__(self, "Tt", _checks.positive("Tt", self.Tt, none=True))
+            object.__setattr__(self, name, _checks.USER_NUMBER.check(name, getattr(self, name)))
+        object.__setattr__(self, "Tf", _checks.USER_POSITIVE.check("Tf", self.Tf, none=True))
+        object.__setattr__(self, "Tt", _checks.USER_POSITIVE.check("Tt", self.Tt, none=True))
         if self.limits is not None:
             object.__setattr__(self, "limits", _checks.pair("limits", self.limits, finite=False))
         _checks.choice("anti_windup", self.anti_windup, _ANTI_WINDUP)
@@ -97,9 +98,9 @@ class PID:
         **kwargs
             ``Tf``, ``limits``, ``anti_windup``, ``Tt`` as for :class:`PID`.
         """
-        K = _checks.number("K", K)
-        Ti = _checks.positive("Ti", Ti, none=True)
-        Td = _checks.number("Td", Td)
+        K = _checks.USER_NUMBER.check("K", K)
+        Ti = _checks.USER_POSITIVE.check("Ti", Ti, none=True)
+        Td = _checks.USER_NUMBER.check("Td", Td)
         return cls(kp=K, ki=0.0 if Ti is None else K / Ti, kd=K * Td, form="ideal", **kwargs)
 
     def replace(self, **changes) -> PID:

@@ -33,7 +33,7 @@ from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, ParameterError, SimulationError
 from gantrylab.fast.cache import CONFIGS, load_kernels
 from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
-from gantrylab.params import FIELDS, CraneParams
+from gantrylab.params import DISTANCE, DURATION, FIELDS, STATE_BOUNDS, CraneParams
 from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
 
 __all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "field_rule", "warm_up"]
@@ -213,10 +213,16 @@ def _as_runs(name: str, value, n: int | None):
     return arr
 
 
-# the ranges of the fields that are not crane parameters (those have FIELDS[name].bounds)
+# the ranges of the fields that are not crane parameters (those have FIELDS[name].bounds):
+# the initial state and the path as the CLI takes them, the gains within _checks.MAGNITUDE
 _INF_LIMIT = _checks.Bounds(0.0, finite=False, allowed="a number > 0 (inf: no limit)")
-_POSITIVE = _checks.Bounds(0.0)
-_FINITE = _checks.Bounds()
+_RULES = {
+    "limit": _checks.USER_POSITIVE,
+    "path.d": DISTANCE,
+    "path.T": DURATION,
+    "path.alpha": _checks.USER_POSITIVE,
+    **{f"z0.{n}": b for n, b in STATE_BOUNDS.items()},
+}
 
 
 def field_rule(name: str, *, finite_limit: bool = False):
@@ -240,10 +246,10 @@ def field_rule(name: str, *, finite_limit: bool = False):
         rule = FIELDS[name].bounds
     elif name == "limit" and not finite_limit:
         rule = _INF_LIMIT
-    elif name == "limit" or name in _PATH_FIELDS:
-        rule = _POSITIVE
+    elif name in _RULES:
+        rule = _RULES[name]
     elif name in BATCH_FIELDS:
-        rule = _FINITE
+        rule = _checks.USER_NUMBER
     else:
         raise KeyError(name)
     return rule.admits, rule.text

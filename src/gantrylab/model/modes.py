@@ -36,6 +36,7 @@ __all__ = [
     "small_oscillation_matrices",
     "normal_modes",
     "normal_coordinates",
+    "frequency_difference",
     "mode_motion",
     "mode_initial_state",
     "measure_frequencies",
@@ -216,6 +217,43 @@ def closed_form_omega(params: CraneParams) -> np.ndarray:
     """The closed forms of :func:`symbolic_modes` evaluated at ``params`` [rad/s]."""
     values = {SYMBOLS[k]: sp.Float(v, 30) for k, v in params.as_dict().items()}
     return np.array([float(sp.sqrt(w2.xreplace(values)).evalf(30)) for w2 in symbolic_modes().omega_squared])
+
+
+#: A frequency below this fraction of the highest is not resolved by the eigenproblem
+#: (its omega**2 is below 1e-12 of the largest, a few thousand round-offs of it).
+UNRESOLVED = 1e-6
+
+
+def frequency_difference(omega_a, omega_b) -> tuple[float, list[int]]:
+    """The largest relative difference between two sets of frequencies, mode by mode.
+
+    A mode whose frequency is below :data:`UNRESOLVED` times the highest in both sets
+    (``K = 0``: the cart's free translation, a zero frequency) has no relative
+    difference to speak of: both are zero to round-off.  It is left out and listed.
+
+    Parameters
+    ----------
+    omega_a, omega_b : array_like, shape (n,)
+        Frequencies of the same modes [rad/s], e.g. closed forms and the eigenproblem's.
+
+    Returns
+    -------
+    max_rel : float
+        ``max |a_k - b_k| / b_k`` over the resolved modes (0.0 if there are none).
+    unresolved : list of int
+        The modes left out, numbered from 1.
+
+    Examples
+    --------
+    >>> frequency_difference([2e-15, 7.0], [0.0, 7.0])
+    (0.0, [1])
+    """
+    a = np.asarray(omega_a, dtype=float)
+    b = np.asarray(omega_b, dtype=float)
+    top = max(float(np.max(np.abs(a))), float(np.max(np.abs(b))))
+    low = np.maximum(np.abs(a), np.abs(b)) <= UNRESOLVED * top
+    rel = np.abs(a - b)[~low] / np.abs(b)[~low]
+    return (float(np.max(rel)) if rel.size else 0.0), [int(k) + 1 for k in np.flatnonzero(low)]
 
 
 def normal_coordinates(modes: Modes, eta) -> np.ndarray:

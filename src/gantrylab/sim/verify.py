@@ -1,13 +1,144 @@
-"""Verification of a planned open-loop move on the nonlinear crane."""
+r"""Checks of a finished run: whether its results can be trusted, and how a planned move ends.
+
+The trust check of a conservative run (the ``free`` crane: no friction, no force) is
+its energy drift on the pendulum's energy scale,
+
+.. math::
+
+    \delta_E = \max_t |E(t) - E(0)| \,/\, \big((m_1 + m_2)\,g\,l\big),
+
+against the bound :data:`ENERGY_DRIFT_FACTOR` :math:`\times\max(\mathrm{rtol}, \mathrm{atol})`,
+never above :data:`ENERGY_DRIFT_CAP` (:func:`energy_drift_bound`).  Within the tolerance
+an integrator drifts by a few tolerances: the paper's free response with DOP853 at
+rtol 1e-10, atol 1e-12 drifts by 2.8e-10 over 10 s and 3.9e-10 over 100 s; RK45,
+LSODA and RK23 by 20 to 40 rtol, BDF (of order at most 5) by 370 rtol over 10 s and
+3,700 over 100 s; a loose atol shows up as about 8 atol (atol 1e-6: 8.6e-6).  The
+factor 1e4 leaves room for all of them, and a drift beyond it is not the tolerance's:
+the run left the range where the integrator's results hold (a spring so stiff that the
+cart whips the pendulum round, ``K = 1e7`` N/m: 1e-4 after 0.05 s; a state beyond the
+floating-point resolution of its angle, ``theta0 = 1e308`` rad: 4.9 after 1 s).  The
+cap 1e-3 holds whatever the tolerances: a thousandth of :math:`(m_1+m_2) g l` is
+about the whole energy of a sway of 0.05 rad (3 degrees), so scipy's default
+``rtol=1e-3`` (a drift of 3.4e-2 over 10 s) is refused too.
+
+A run that cannot go on at all (a non-finite state, the step size below the
+floating-point spacing) raises :class:`~gantrylab.errors.SimulationError` in
+:func:`~gantrylab.sim.simulate.simulate` itself.
+"""
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from gantrylab.model.numeric import NumericModel
+from gantrylab.sim.result import SimResult
 from gantrylab.sim.simulate import simulate
 
-__all__ = ["verify_move"]
+__all__ = ["ENERGY_DRIFT_CAP", "ENERGY_DRIFT_FACTOR", "EnergyCheck", "check_energy", "energy_drift_bound", "verify_move"]
+
+#: The energy drift a conservative run may show, in tolerances: ``max(rtol, atol)`` times this.
+ENERGY_DRIFT_FACTOR = 1e4
+#: The largest energy drift any run may show, whatever its tolerances [of (m1 + m2) g l].
+ENERGY_DRIFT_CAP = 1e-3
+#: The smallest relative tolerance scipy's integrators honour (they raise a smaller rtol to it).
+_RTOL_FLOOR = 100 * np.finfo(float).eps
+
+
+def energy_drift_bound(rtol: float, atol: float) -> float:
+    """The largest energy drift a conservative run at these tolerances may show.
+
+    Parameters
+    ----------
+    rtol, atol : float
+        The integrator's tolerances (an rtol below 100 machine epsilons counts as that,
+        as scipy uses it).
+
+    Returns
+    -------
+    float
+        ``min(ENERGY_DRIFT_FACTOR * max(rtol, atol), ENERGY_DRIFT_CAP)``, on the scale
+        ``(m1 + m2) g l``.
+
+    Examples
+    --------
+    >>> energy_drift_bound(1e-10, 1e-12)
+    1e-06
+    >>> energy_drift_bound(1e-3, 1e-6)
+    0.001
+    """
+    return min(ENERGY_DRIFT_FACTOR * max(rtol, _RTOL_FLOOR, atol), ENERGY_DRIFT_CAP)
+
+
+@dataclass(frozen=True)
+class EnergyCheck:
+    """The verdict on a conservative run's energy drift.
+
+    Attributes
+    ----------
+    drift : float
+        ``max |E(t) - E(0)|`` over the energy scale.
+    bound : float
+        The largest drift allowed (:func:`energy_drift_bound`).
+    ok : bool
+        Whether ``drift <= bound`` (a non-finite drift is never ok).
+    """
+
+    drift: float
+    bound: float
+    ok: bool
+
+    @property
+    def text(self) -> str:
+        """One line: the drift, the bound, and (when it fails) what it means."""
+        line = f"energy drift max |E(t)-E(0)| / ((m1+m2) g l) = {self.drift:.3e}, bound {self.bound:.1e}"
+        if self.ok:
+            return line
+        return (
+            f"{line}: the run left the range where the integrator's results can be trusted "
+            "(tighten rtol and atol, shorten the run, or move the extreme value back)"
+        )
+
+    def as_dict(self) -> dict:
+        """JSON-ready (a non-finite drift as None, with ok false)."""
+        return {
+            "relative_energy_drift": self.drift if math.isfinite(self.drift) else None,
+            "bound": self.bound,
+            "ok": self.ok,
+        }
+
+
+def check_energy(res: SimResult, scale: float, rtol: float, atol: float) -> EnergyCheck:
+    """Judge a conservative run by its energy drift (see the module's notes for the bound).
+
+    Parameters
+    ----------
+    res : SimResult
+        A run of a crane without friction and force (the ``free`` configuration).
+    scale : float
+        The energy scale [J], :attr:`gantrylab.params.CraneParams.energy_scale`.
+    rtol, atol : float
+        The tolerances the run was made with.
+
+    Returns
+    -------
+    EnergyCheck
+        The drift, the bound and the verdict.
+
+    Examples
+    --------
+    >>> from gantrylab import CraneParams, crane_model, simulate
+    >>> p = CraneParams.preset("paper")
+    >>> m = crane_model(p, "free")
+    >>> res = simulate(m, (0.0, 1.0), m.state(x=0.0624))
+    >>> check_energy(res, p.energy_scale, 1e-10, 1e-12).ok
+    True
+    """
+    drift = res.energy_drift(scale)
+    bound = energy_drift_bound(rtol, atol)
+    return EnergyCheck(drift=drift, bound=bound, ok=bool(drift <= bound))
 
 
 def verify_move(model: NumericModel, move, tail: float = 5.0) -> dict:

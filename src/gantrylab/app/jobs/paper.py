@@ -7,6 +7,7 @@ report can run the same jobs.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -20,6 +21,8 @@ from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, po
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
+from gantrylab.sim.verify import EnergyCheck, check_energy
 
 __all__ = [
     "run_derive",
@@ -160,6 +163,7 @@ def run_simulate_free(
     res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt)
     elapsed = time.perf_counter() - t0
     drift = res.energy_drift(params.energy_scale)
+    trust = check_energy(res, params.energy_scale, rtol, atol)
     files = [res.to_csv(out / "free.csv")]
     files += save_figure(
         response_plot(res, "theta", title=r"Free response: $\theta(t)$ (paper Fig. 5)"), out / "free_theta"
@@ -180,6 +184,7 @@ def run_simulate_free(
         "success": res.success,
         "message": res.message,
         "wall_time_s": elapsed,
+        "energy_check": trust.as_dict(),
     }
     files.append(write_json(out / "free.json", summary))
     summary["files"] = _rel(files)
@@ -191,9 +196,11 @@ def run_simulate_free(
         f"x={fs['x']:.9f} m, x_dot={fs['x_dot']:.9f} m/s\n"
         f"  max |E(t)-E(0)| / ((m1+m2) g l) = {drift:.3e}   ({res.stats['nfev']} rhs evaluations, "
         f"{elapsed:.2f} s)\n"
-        "Wrote: " + ", ".join(summary["files"])
+        + ("" if trust.ok else f"  NOT TRUSTED: {trust.text}\n")
+        + "Wrote: "
+        + ", ".join(summary["files"])
     )
-    return JobResult(summary, text)
+    return JobResult(summary, text, exit_code=0 if trust.ok else 1)
 
 
 def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float = 30.0, dt: float = 1e-3) -> dict:
@@ -225,6 +232,7 @@ def modal_check(params: CraneParams, theta_amplitude: float = 1e-3, t_end: float
                 "relative_error": m["relative_error"][k],
                 "crossings": m["crossings"][k],
                 "leakage": m["xi_max"][other] / m["xi_max"][k],
+                "energy_check": check_energy(res, params.energy_scale, 1e-12, 1e-15).as_dict(),
             }
         )
     return {
@@ -298,7 +306,7 @@ def _write_decomposition_csv(path: Path, runs, modes) -> Path:
 
 def run_modes(params: CraneParams, out: Path, check: bool = True):
     """Natural frequencies, modes, figures, and the nonlinear check."""
-    from gantrylab.model.modes import closed_form_omega, normal_modes
+    from gantrylab.model.modes import closed_form_omega, frequency_difference, normal_modes
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.modes import modal_decomposition_plot, mode_shapes_plot
 
@@ -308,9 +316,8 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     e1, e2 = modes.orthogonality_errors()
     summary = modes.as_dict()
     summary["closed_form_omega_rad_s"] = closed.tolist()
-    summary["closed_form_vs_eigh_max_rel"] = float(
-        np.max(np.abs(closed - modes.omega) / np.maximum(modes.omega, 1e-300))
-    )
+    summary["closed_form_vs_eigh_max_rel"], unresolved = frequency_difference(closed, modes.omega)
+    summary["closed_form_vs_eigh_unresolved_modes"] = unresolved
     summary["AtTA_minus_I_max"] = e1
     summary["AtUA_minus_diag_max"] = e2
     files = save_figure(
@@ -319,6 +326,10 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     files.append(write_modes_csv(out / "mode_shapes.csv", modes))
     small = simulate(model, (0.0, 10.0), model.state(x=1e-3), dt=0.002)
     large = simulate(model, (0.0, 10.0), model.state(x=PAPER_X0), dt=0.002)
+    trust = [
+        (f"free run from {name}", check_energy(r, params.energy_scale, DEFAULT_RTOL, DEFAULT_ATOL))
+        for name, r in (("x(0) = 1 mm", small), (f"x(0) = {PAPER_X0} m", large))
+    ]
     runs = [
         ("small amplitude: x(0) = 1 mm (linear regime)", small),
         (f"the paper's start: x(0) = {PAPER_X0} m (nonlinear)", large),
@@ -327,6 +338,12 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
     files.append(_write_decomposition_csv(out / "modal_decomposition.csv", [small, large], modes))
     if check:
         summary["nonlinear_check"] = modal_check(params)
+        for run in summary["nonlinear_check"]["runs"]:
+            c = run.get("energy_check")
+            if c is not None:
+                drift = math.inf if c["relative_energy_drift"] is None else c["relative_energy_drift"]
+                trust.append((f"nonlinear run on mode {run['mode']}", EnergyCheck(drift, c["bound"], c["ok"])))
+    summary["energy_checks"] = {name: c.as_dict() for name, c in trust}
     files.append(write_json(out / "modes.json", summary))
     summary["files"] = _rel(files)
     lines = ["Natural frequencies (small oscillations about theta = 0, x = 0), lowest first:"]
@@ -335,8 +352,14 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
             f"  mode {k + 1}: omega = {modes.omega[k]:.10f} rad/s, f = {modes.frequency_hz[k]:.8f} Hz, "
             f"T = {modes.period_s[k]:.8f} s; shape (theta, x) = ({modes.A[0, k]:.6g}, {modes.A[1, k]:.6g})"
         )
+    zero = "".join(
+        f"; mode {k}: zero to round-off in both (closed form {closed[k - 1]:.1e} rad/s, "
+        f"eigenproblem {modes.omega[k - 1]:.1e} rad/s)"
+        for k in unresolved
+    )
     lines.append(
-        f"  closed forms vs generalised eigenproblem: max rel. difference {summary['closed_form_vs_eigh_max_rel']:.1e}"
+        "  closed forms vs generalised eigenproblem: max rel. difference "
+        f"{summary['closed_form_vs_eigh_max_rel']:.1e}" + (f" (over the other modes){zero}" if zero else "")
     )
     lines.append(f"  |A^T T A - I| = {e1:.1e}, |A^T U A - diag(w^2)| = {e2:.1e}")
     if check:
@@ -349,8 +372,12 @@ def run_modes(params: CraneParams, out: Path, check: bool = True):
                 f"omega = {run['omega_measured']:.10f} rad/s, rel. error {run['relative_error']:.1e}, "
                 f"leakage into the other mode {run['leakage']:.1e}"
             )
+    for name, c in trust:
+        if not c.ok:
+            lines.append(f"  NOT TRUSTED: {name}: {c.text}")
     lines.append("Wrote: " + ", ".join(summary["files"]))
-    return JobResult(summary, "\n".join(lines))
+    failed = not all(c.ok for _, c in trust)
+    return JobResult(summary, "\n".join(lines), exit_code=1 if failed else 0)
 
 
 def run_audit(params: CraneParams, out: Path, markdown: bool = False):
@@ -398,6 +425,7 @@ def run_open_loop(
 
     if not duration < t_end:
         raise OptionError(f"--force-duration {duration:g} s must be shorter than --t-end {t_end:g} s")
+    force = params.force_bounds().check("--force", force, error=OptionError)
     model = crane_model(params, "forced")
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
     res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)

@@ -78,7 +78,7 @@ from gantrylab import _checks
 from gantrylab.control.law import GAIN_PRESETS, TwoLoopGains, gains_from_mapping, gains_preset, load_gains
 from gantrylab.control.path import PATH_DEFAULTS, TanhPath
 from gantrylab.errors import ConfigFileError, OptionError, ParameterError
-from gantrylab.params import FIELDS, PRESETS, CraneParams, preset
+from gantrylab.params import DISTANCE, DURATION, FIELDS, PRESETS, STATE_BOUNDS, CraneParams, preset
 
 __all__ = [
     "SweepSpec",
@@ -731,15 +731,15 @@ def spec_from_mapping(
     _unknown("path: ", ptable, ("d", "T", "alpha"))
     path = TanhPath(
         **{
-            k: _positive(f"path.{k}", ptable.get(k, PATH_DEFAULTS[k]), unit=u)
-            for k, u in (("d", "m"), ("T", "s"), ("alpha", "1/s"))
+            k: bounds.check(f"path.{k}", ptable.get(k, PATH_DEFAULTS[k]), error=ConfigFileError)
+            for k, bounds in (("d", DISTANCE), ("T", DURATION), ("alpha", _checks.USER_POSITIVE))
         }
     )
     ztable = data.get("z0", {})
     if not isinstance(ztable, dict):
         raise ConfigFileError(f"z0 = {ztable!r} is invalid; allowed: a table [z0] with {', '.join(_Z0)}")
     _unknown("z0: ", ztable, _Z0)
-    z0 = tuple(_number(f"z0.{k}", ztable.get(k, 0.0)) for k in _Z0)
+    z0 = tuple(STATE_BOUNDS[k].check(f"z0.{k}", ztable.get(k, 0.0), error=ConfigFileError) for k in _Z0)
 
     config = _choice("config", data.get("config", "forced"), ("forced", "full"))
     sampling = _choice("sampling", data.get("sampling", "lhs"), _SAMPLING)
@@ -814,7 +814,7 @@ def spec_from_mapping(
     # -- time span: long enough for the residual sway of every run
     t_max_T = max(path.T, vary["path.T"].support()[1]) if "path.T" in vary else path.T
     if "t_end" in data:
-        t_end = _positive("t_end", data["t_end"], unit="s")
+        t_end = DURATION.check("t_end", data["t_end"], error=ConfigFileError)
     elif math.isfinite(t_max_T):
         t_end = t_max_T + 10.0
     else:
