@@ -324,7 +324,7 @@ def test_sampled_law_that_diverges_gives_nan_after_it_stops():
         (
             {"vary": {"path.T": [0.0]}},
             OptionError,
-            r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number > 0",
+            r"path.T \(path time scale \[s\]\) = 0.0 \(run 0\) is out of range; allowed: a finite number in \(0, 1e6\]",
         ),
         ({"rtol": -1.0}, OptionError, "rtol = -1.0 is invalid; allowed: a finite number > 0"),
         ({"config": "free"}, OptionError, "config = 'free' is unknown; allowed: forced, full"),

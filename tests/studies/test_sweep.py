@@ -292,7 +292,7 @@ BAD = [
     ({"vary": {"l": [0.15, 0.2]}}, ConfigFileError, ["runs = 48 is not allowed", "every field of [vary] is a grid"]),
     ({"sampling": "sobol"}, ConfigFileError, ["sampling = 'sobol' is unknown; allowed: lhs, iid"]),
     ({"t_end": 4.0}, ConfigFileError, ["t_end = 4 s is too short", "allowed: t_end > 5 s"]),
-    ({"t_end": -1}, ConfigFileError, ["t_end = -1 is invalid; allowed: a finite number > 0 [s]"]),
+    ({"t_end": -1}, ConfigFileError, ["t_end = -1 is invalid; allowed: a finite number in (0, 1e6] [s] (11.6 days"]),
     ({"chunk_size": 0}, ConfigFileError, ["chunk_size = 0 is invalid; allowed: an integer >= 1"]),
     ({"chunk_size": 1, "runs": 6000}, ConfigFileError, ["chunk_size = 1 gives 12000 chunks", "at most 10000"]),
     ({"sway_bound_deg": None}, ConfigFileError, ["sway_bound_deg is missing", "[deg]"]),
@@ -302,7 +302,7 @@ BAD = [
     ({"crane": {"preset": "paper", "mass": 1.0}}, ConfigFileError, ["crane: unknown key 'mass'"]),
     ({"crane": {"preset": "paper", "l": -1.0}}, ConfigFileError, ["crane:", "l (pendulum length"]),
     ({"config": "half"}, ConfigFileError, ["config = 'half' is unknown; allowed: forced, full"]),
-    ({"path": {"T": -1}}, ConfigFileError, ["path.T = -1 is invalid; allowed: a finite number > 0 [s]"]),
+    ({"path": {"T": -1}}, ConfigFileError, ["path.T = -1 is invalid; allowed: a finite number in (0, 1e6] [s] (11.6 days"]),
     ({"path": {"speed": 1}}, ConfigFileError, ["path: unknown key 'speed'; allowed: d, T, alpha"]),
     ({"z0": {"y": 1}}, ConfigFileError, ["z0: unknown key 'y'; allowed: theta, theta_dot, x, x_dot"]),
 ]

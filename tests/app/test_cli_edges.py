@@ -1,0 +1,147 @@
+"""The command line at the edges of its inputs: huge numbers, extreme but valid values, runs that cannot be trusted.
+
+Every test is one case the hardening review found: a traceback, a crash inside the generated
+code, or an exit 0 with nonsense.  Now a value outside its range is one line on stderr with the
+range and its reason (exit 2), and a valid run whose results cannot be trusted exits 1 with the
+figure that failed.
+"""
+
+import json
+
+import pytest
+
+import gantrylab.plotting
+from gantrylab.app.cli import main
+
+DIGITS_4301 = "1" * 4301
+DIGITS_400 = "9" * 400
+
+
+@pytest.fixture
+def no_figures(monkeypatch):
+    """The commands' figures are not what these tests check: skip drawing them (the slow part)."""
+    monkeypatch.setattr(gantrylab.plotting, "save_figure", lambda fig, path: [])
+
+
+def one_line(capsys, argv, code):
+    """Run the CLI; check the exit code and that stderr is one line; return (stdout, stderr)."""
+    try:
+        got = main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        got = exc.code
+    out, err = capsys.readouterr()
+    assert got == code, (got, err)
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return out, err
+
+
+# ------------------------------------------------------------------ tracebacks
+def test_params_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(f'preset = "paper"\nl = {DIGITS_4301}\n')
+    _, err = one_line(capsys, ["derive", "--params", str(f), "--out", str(tmp_path)], 2)
+    assert f"parameter file {str(f)!r} holds an integer of more than 4300 digits" in err
+
+
+def test_gains_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text(f"[x]\nkp = {DIGITS_4301}\n[theta]\nkp = 1\n")
+    _, err = one_line(capsys, ["stability", "--gains", str(f), "--out", str(tmp_path)], 2)
+    assert f"gains file {str(f)!r} holds an integer of more than 4300 digits" in err
+
+
+@pytest.mark.parametrize(
+    "table, fragment",
+    [
+        (f"[x]\nkp = {DIGITS_400}\n[theta]\nkp = 1\n", "kp = 99999...99999 (400 digits) is invalid; allowed: a finite number in [-1e12, 1e12]"),
+        (
+            f"[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nlimit = {DIGITS_400}\n",
+            "limit = 99999...99999 (400 digits) is invalid; allowed: a finite number in (0, 1e12] [N]",
+        ),
+        ("[x]\nkp = 1e300\n[theta]\nkp = 1\n", "kp = 1e+300 is invalid; allowed: a finite number in [-1e12, 1e12]"),
+    ],
+    ids=["kp-400-digits", "limit-400-digits", "kp-1e300"],
+)
+def test_gains_file_huge_gain_or_limit_names_the_range(capsys, tmp_path, table, fragment):
+    f = tmp_path / "g.toml"
+    f.write_text(table)
+    _, err = one_line(capsys, ["simulate", "closed-loop", "--gains", str(f), "--out", str(tmp_path)], 2)
+    assert fragment in err
+
+
+# ------------------------------------------------------------------ valid-looking values that crashed
+def test_set_l_1e308_is_out_of_range_with_the_reason(capsys, tmp_path):
+    _, err = one_line(capsys, ["simulate", "free", "--set", "l=1e308", "--out", str(tmp_path)], 2)
+    assert "l (pendulum length, pivot to sphere centre [m]) = 1e+308 is out of range" in err
+    assert "[0.001, 1000] (no crane's hook hangs 1 km below its trolley)" in err
+
+
+def test_x0_1e308_is_out_of_range_with_the_reason(capsys, tmp_path):
+    _, err = one_line(capsys, ["simulate", "free", "--x0", "1e308", "--out", str(tmp_path)], 2)
+    assert "argument --x0: '1e308' is invalid; allowed: a finite number in [-1000, 1000] [m] (a kilometre" in err
+
+
+@pytest.mark.parametrize(
+    "force, fragment",
+    [
+        ("1e308", "argument --force: '1e308' is invalid; allowed: a finite number in [-1e12, 1e12]"),
+        ("1e3", "--force 1000.0 is invalid; allowed: |F| <= 100 (M + m1 + m2) g = 646.1 N (a cart acceleration of 100 g)"),
+    ],
+)
+def test_open_loop_force_beyond_the_crane_is_refused(capsys, tmp_path, force, fragment):
+    _, err = one_line(capsys, ["simulate", "open-loop", "--force", force, "--out", str(tmp_path)], 2)
+    assert fragment in err
+
+
+def test_a_long_text_number_is_shown_shortened(capsys, tmp_path):
+    _, err = one_line(capsys, ["simulate", "free", "--t-end", "1" * 5000, "--out", str(tmp_path)], 2)
+    assert "'111111111111'...'11111111' (5000 characters) is invalid" in err and len(err) < 300
+
+
+# ------------------------------------------------------------------ silent nonsense
+def test_theta0_1e308_is_out_of_range_not_an_energy_error_of_5e3(capsys, tmp_path):
+    _, err = one_line(capsys, ["simulate", "free", "--theta0", "1e308", "--out", str(tmp_path)], 2)
+    assert "argument --theta0: '1e308' is invalid; allowed: a finite number in [-2 pi, 2 pi] [rad]" in err
+
+
+def test_spring_k_1e7_exits_1_with_the_energy_drift(capsys, tmp_path, no_figures):
+    code = main(["simulate", "free", "--set", "K=1e7", "--t-end", "0.05", "--json", "--out", str(tmp_path)])
+    data = json.loads(capsys.readouterr().out)
+    check = data["energy_check"]
+    assert code == 1 and check["ok"] is False
+    assert check["bound"] == pytest.approx(1e-6) and check["relative_energy_drift"] > 100 * check["bound"]
+    assert main(["simulate", "free", "--set", "K=1e7", "--t-end", "0.05", "--out", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert f"NOT TRUSTED: energy drift max |E(t)-E(0)| / ((m1+m2) g l) = {check['relative_energy_drift']:.3e}" in out
+
+
+def test_paper_free_response_is_trusted(capsys, tmp_path, no_figures):
+    assert main(["simulate", "free", "--json", "--out", str(tmp_path)]) == 0
+    check = json.loads(capsys.readouterr().out)["energy_check"]
+    assert check["ok"] is True and check["relative_energy_drift"] < check["bound"] / 100
+
+
+def test_modes_without_spring_reports_the_zero_mode_truly(capsys, tmp_path, no_figures):
+    assert main(["modes", "--set", "K=0", "--no-check", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    line = next(s for s in out.splitlines() if "closed forms vs generalised eigenproblem" in s)
+    assert "e+2" not in line and "mode 1: zero to round-off in both" in line
+    data = json.loads((tmp_path / "modes.json").read_text())
+    assert data["closed_form_vs_eigh_unresolved_modes"] == [1]
+    assert data["closed_form_vs_eigh_max_rel"] < 1e-12
+
+
+def test_a_run_the_integrator_cannot_finish_exits_1(capsys, tmp_path):
+    """A valid gains file whose derivative filter is too fast for any step: a failed run, not a user mistake."""
+    f = tmp_path / "g.toml"
+    f.write_text("[x]\nkp = 1\nTf = 1e-300\n[theta]\nkp = 1\n")
+    _, err = one_line(capsys, ["simulate", "closed-loop", "--gains", str(f), "--t-end", "13", "--out", str(tmp_path)], 1)
+    assert err.startswith("gantrylab: failed: integration failed") and "step size" in err
+
+
+def test_sweep_with_l_up_to_2e307_is_refused(capsys, tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('sway_bound_deg = 0.1\nruns = 20\nseed = 1\n[vary]\nl = { dist = "uniform", low = 0.1, high = 2e307 }\n')
+    _, err = one_line(capsys, ["sweep", str(f), "--out", str(tmp_path / "out"), "--quiet"], 2)
+    assert "vary.l:" in err and "out of range of l (pendulum length" in err and "no crane's hook" in err
+    assert not (tmp_path / "out").exists()
