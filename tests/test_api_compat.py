@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -335,3 +337,18 @@ def test_the_package_imports_no_alias():
     with warnings.catch_warnings():
         warnings.simplefilter("error", DeprecationWarning)
         importlib.import_module("gantrylab.app.cli")
+
+
+#: Every public name each module of the previous release defined (``tests/old_public_names.json``,
+#: written from its sources; names imported there from elsewhere are not listed, and the compare
+#: registry's ``NotAvailable``/``availability`` are removed, see CHANGELOG.md).
+OLD_NAMES = json.loads((Path(__file__).with_name("old_public_names.json")).read_text())
+
+
+@pytest.mark.parametrize("old", sorted(OLD_NAMES))
+def test_every_name_of_the_previous_release_is_still_there(old):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        mod = importlib.import_module(old)
+    missing = [n for n in OLD_NAMES[old] if not hasattr(mod, n)]
+    assert not missing, f"{old} lost {missing}"

@@ -6,3 +6,4 @@ warn_moved(__name__, "gantrylab.model.paper")
 
 from gantrylab.model.paper import *  # noqa: E402,F401,F403
 from gantrylab.model.paper import __all__  # noqa: E402,F401
+from gantrylab.model.paper import GAINS, energies, printed  # noqa: E402,F401
