@@ -352,3 +352,36 @@ def test_every_name_of_the_previous_release_is_still_there(old):
         mod = importlib.import_module(old)
     missing = [n for n in OLD_NAMES[old] if not hasattr(mod, n)]
     assert not missing, f"{old} lost {missing}"
+
+
+def test_time_optimal_move_keeps_its_fields_and_verify_keyword():
+    import dataclasses
+
+    from gantrylab.control.optimal import TimeOptimalMove, time_optimal_move
+
+    assert [f.name for f in dataclasses.fields(TimeOptimalMove)] == [
+        "d",
+        "T",
+        "force",
+        "h",
+        "states",
+        "verification",
+        "solver",
+    ]
+    from gantrylab.model.numeric import crane_model
+    from gantrylab.params import preset
+
+    with pytest.warns(DeprecationWarning, match="verify_move"):
+        with pytest.raises(Exception, match="forced crane"):  # the warning comes before any work
+            time_optimal_move(crane_model(preset("paper"), "free"), 0.5, verify=True)
+
+
+def test_python_m_gantrylab_sweep_still_runs_and_says_it_is_deprecated():
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "gantrylab.sweep", "--help"], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0 and "--scheduler" in proc.stdout
+    assert "deprecated; use 'gantrylab sweep'" in proc.stderr and "Traceback" not in proc.stderr

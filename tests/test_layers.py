@@ -42,6 +42,10 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
 #: Layers a layer may import beyond the rule "itself and those before it" allows, as a narrower set.
 ONLY = {"plotting": ("base", "model", "control", "sim", "plotting")}
 RANK = {name: i for i, (name, _) in enumerate(LAYERS)}
+#: The package's front (``gantrylab/__init__.py``) re-exports the layers up to this one.
+FRONT = "sim"
+#: Modules that may execute code they generated themselves (the model's numeric functions, the kernels).
+EXECUTES_GENERATED_CODE = {"gantrylab.model.codegen", "gantrylab.fast.cache"}
 
 
 def module_name(path: Path) -> str:
@@ -104,9 +108,9 @@ def upward_imports(modules: dict[str, Path]) -> list[str]:
     """Every import that breaks the layer rule, as ``module:line -> target (why)``."""
     bad = []
     for mod, path in modules.items():
-        if mod in ALIASES or mod == "gantrylab":
+        if mod in ALIASES:
             continue
-        layer = layer_of(mod)
+        layer = FRONT if mod == "gantrylab" else layer_of(mod)
         if layer is None:
             bad.append(f"{mod}: in no layer")
             continue
@@ -167,9 +171,33 @@ def test_aliases_hold_only_imports(mod):
         assert ok, f"{mod}:{node.lineno}: an alias module holds only imports, warn_moved() and __all__"
 
 
+def dynamic_imports(mod: str, path: Path) -> list[str]:
+    """Every mention of a dynamic import (also one not called at once) or of exec/eval, as ``module:line: name``."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        name = node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name) else None
+        if name in ("import_module", "__import__", "find_spec"):
+            found.append(f"{mod}:{node.lineno}: {name}")
+        elif name in ("exec", "eval", "spec_from_file_location") and mod not in EXECUTES_GENERATED_CODE:
+            found.append(f"{mod}:{node.lineno}: {name}")
+    return found
+
+
 def test_no_dynamic_import_of_gantrylab_modules():
-    for mod, path in MODULES.items():
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-            if isinstance(node, ast.Call):
-                name = getattr(node.func, "attr", None) or getattr(node.func, "id", None)
-                assert name not in ("import_module", "__import__"), f"{mod}:{node.lineno}: {name}()"
+    assert [f for mod, path in MODULES.items() for f in dynamic_imports(mod, path)] == []
+
+
+def test_a_hidden_dynamic_import_is_caught(tmp_path):
+    probe = tmp_path / "probe.py"
+    probe.write_text("import importlib\nim = importlib.import_module\n\ndef f():\n    return im('gantrylab.app')\n")
+    assert dynamic_imports("gantrylab.sim.probe", probe) == ["gantrylab.sim.probe:2: import_module"]
+
+
+def test_the_package_front_imports_nothing_after_sim(tmp_path, monkeypatch):
+    front = (ROOT / "__init__.py").read_text(encoding="utf-8")
+    monkeypatch.setattr(f"{__name__}.ROOT", tmp_path / "gantrylab")
+    fake = tmp_path / "gantrylab" / "__init__.py"
+    fake.parent.mkdir()
+    fake.write_text(front + "\nfrom gantrylab.app.cli import main\n")
+    bad = upward_imports({"gantrylab": fake})
+    assert any("(sim may not import app)" in b for b in bad), bad

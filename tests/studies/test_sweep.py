@@ -572,7 +572,8 @@ def test_a_killed_sweep_resumes_to_the_uninterrupted_result(warm, tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "gantrylab.sweep",
+        "gantrylab",
+        "sweep",
         str(cfg),
         "--out",
         str(out),

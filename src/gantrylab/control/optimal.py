@@ -17,6 +17,7 @@ profile on the nonlinear model (adaptive DOP853, restarts at every switch).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,11 +47,11 @@ class TimeOptimalMove:
         Interval length T/N [s].
     states : ndarray, shape (4, N+1)
         The optimiser's states at the interval boundaries.
-    solver : dict
-        IPOPT's status and iteration count.
     verification : dict
         Empty, or :func:`gantrylab.sim.verify.verify_move` of the move (the nonlinear
         simulation of its force profile: final position error, residual sway, max ``|F|``).
+    solver : dict
+        IPOPT's status and iteration count.
     """
 
     d: float
@@ -58,8 +59,8 @@ class TimeOptimalMove:
     force: np.ndarray
     h: float
     states: np.ndarray
-    solver: dict
     verification: dict = field(default_factory=dict)
+    solver: dict = field(default_factory=dict)
 
     def controller(self) -> PiecewiseConstantForce:
         """The force profile as a controller (for :func:`gantrylab.simulate`): 0 after T."""
@@ -101,7 +102,13 @@ def _casadi_rhs(model: NumericModel):
 
 
 def time_optimal_move(
-    model: NumericModel, d: float, force_limit: float = 2.0, rail=(-0.1, None), N: int = 80, substeps: int = 4
+    model: NumericModel,
+    d: float,
+    force_limit: float = 2.0,
+    rail=(-0.1, None),
+    N: int = 80,
+    substeps: int = 4,
+    verify: bool | None = None,
 ) -> TimeOptimalMove:
     """Solve the time-optimal rest-to-rest move of distance ``d`` (see the module notes).
 
@@ -119,6 +126,9 @@ def time_optimal_move(
         Control intervals.
     substeps : int
         RK4 steps per interval.
+    verify : bool, optional
+        Deprecated and ignored (a ``DeprecationWarning``): the control layer does
+        not simulate; verify a move with :func:`gantrylab.sim.verify.verify_move`.
 
     Raises
     ------
@@ -129,6 +139,13 @@ def time_optimal_move(
     """
     import casadi as ca
 
+    if verify is not None:
+        warnings.warn(
+            "time_optimal_move(verify=...) is deprecated and ignored: "
+            "verify the move with gantrylab.sim.verify.verify_move(model, move)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
     if model.n_inputs != 1 or model.config.spring:
         raise OptionError("time_optimal_move needs the forced crane (config 'forced')")
     _checks.positive("d", d)

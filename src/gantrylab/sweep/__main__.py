@@ -1,8 +1,9 @@
-"""``python -m gantrylab.sweep CONFIG.toml --out DIR [--resume] [--scheduler ADDRESS|local|sync]``."""
+"""``python -m gantrylab.sweep``: the deprecated spelling of ``gantrylab sweep`` (it says so on stderr)."""
 
 import sys
 
 from gantrylab.app.commands.sweep import main
 
 if __name__ == "__main__":
+    print("gantrylab: note: 'python -m gantrylab.sweep' is deprecated; use 'gantrylab sweep'", file=sys.stderr)
     sys.exit(main())
