@@ -1,4 +1,4 @@
-"""Flatness-based feed-forward with feedback, and the constrained MPC (issue 8)."""
+"""Flatness-based feed-forward with feedback, and the constrained MPC."""
 
 import math
 import time
@@ -164,7 +164,7 @@ def test_sampled_flatness_controller(paper_model):
     assert move_time(res, 0.5) <= ctl.move_time  # the zero-order hold costs little at 10 ms
 
 
-def test_the_issue_target_on_the_paper_crane(paper_model, flat_half):
+def test_the_target_on_the_paper_crane(paper_model, flat_half):
     """0.5 m within 1.3x the time-optimal move with < 0.1 deg; < 0.5 deg with the rope 20 % off."""
     res = simulate(paper_model, (0.0, 5.0), paper_model.state(), controller=flat_half, dt=0.001)
     tm = move_time(res, 0.5)

@@ -66,7 +66,7 @@ def test_axis_label_says_the_conversion_and_rejects_unknown_units():
     from gantrylab.plotting import axis_label, shown
 
     assert axis_label("theta", "rad") == r"$\theta$ [rad]"
-    assert axis_label("theta", "rad", units={"theta": "deg"}) == r"$\theta$ [°] (from rad)"
+    assert axis_label("theta", "rad", units={"theta": "deg"}) == r"$\theta$ [°]"
     assert axis_label("pos", "m", labels={"pos": "trolley"}) == "trolley [m]"
     np.testing.assert_allclose(shown([0.5], "theta", "rad", {"theta": "deg"}), [math.degrees(0.5)], rtol=1e-15)
     with pytest.raises(ValueError, match="unit = 'furlong' for data in 'm' is unknown"):
@@ -78,7 +78,7 @@ def test_tracking_plot_has_error_and_force_axes(tracked):
 
     fig = tracking_plot(tracked, [("x", "x_ref")], "t", errors=[("x", "x_ref")], signals=["F"], error_units={"x": "mm"})
     axes = fig.axes
-    assert [a.get_ylabel() for a in axes] == ["$x$ [m]", "$x$ $-$ $x^*$ [mm] (from m)", "$F$ [N]"]
+    assert [a.get_ylabel() for a in axes] == ["$x$ [m]", "$x$ $-$ $x^*$ [mm]", "$F$ [N]"]
     err = axes[1].get_lines()[0].get_ydata()
     np.testing.assert_allclose(err, (tracked["x"] - tracked["x_ref"]) * 1e3, rtol=1e-13)
     lo, hi = axes[1].get_ylim()
@@ -92,7 +92,7 @@ def test_sway_is_drawn_in_the_degrees_its_axis_says(tracked):
 
     fig = tracking_plot(tracked, [("theta", "theta_ref")], errors=[("theta", "theta_ref")], units={"theta": "deg"})
     ax = fig.axes[0]
-    assert ax.get_ylabel() == r"$\theta$ [°] (from rad)"
+    assert ax.get_ylabel() == r"$\theta$ [°]"
     crane, ref = ax.get_lines()[:2]
     np.testing.assert_allclose(crane.get_ydata(), np.degrees(tracked["theta"]), rtol=1e-14)
     np.testing.assert_allclose(ref.get_ydata(), np.degrees(tracked["theta_ref"]), rtol=1e-14)

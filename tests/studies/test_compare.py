@@ -1,4 +1,4 @@
-"""gantrylab compare (issue 8): scenarios, metrics on hand-built signals, the ordering claims computed in a run,
+"""gantrylab compare: scenarios, metrics on hand-built signals, the ordering claims computed in a run,
 the output files, the options and their errors."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The MuJoCo cross-check: parts, MJCF, runs and their agreement (issue 5)."""
+"""The MuJoCo cross-check: parts, MJCF, runs and their agreement."""
 
 import csv
 import json
@@ -135,7 +135,7 @@ def test_write_mjcf_is_loadable(paper, tmp_path):
 
 # ----------------------------------------------------------------------------- runs
 def test_free_response_10s_at_h_1e4(paper):
-    """The issue's claim: over 10 s at h = 1e-4 s, max|dtheta| < 1e-6 rad and max|dx| < 1e-7 m."""
+    """The claim: over 10 s at h = 1e-4 s, max|dtheta| < 1e-6 rad and max|dx| < 1e-7 m."""
     setup = run_setup("free", 10.0)
     mj = mujoco_response(paper, setup, 1e-4)
     ref = reference_response(paper, setup, mj.t)

@@ -71,7 +71,8 @@ def add_common(p: argparse.ArgumentParser, out_default: str, crane: bool = True)
             metavar="NAME=VALUE",
             help="override one parameter, SI units (repeatable), e.g. --set l=0.3",
         )
-    g.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {out_default})")
+    shown = out_default or "beside the input"
+    g.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {shown})")
     g.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
 
 

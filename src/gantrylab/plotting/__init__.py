@@ -109,13 +109,12 @@ def axis_label(
         Symbol (or whole description) of a signal, by name; default :data:`SYMBOLS`, else the name.
     units : mapping, optional
         Unit to show a signal in, by name (one of :data:`CONVERSIONS`); default: ``unit``.
-        A converted axis says so: ``θ [°] (from rad)``.
+        The data (and the CSV beside a figure) stay in SI; only the axis is scaled.
     """
     symbol = (labels or {}).get(name, SYMBOLS.get(name, name))
     show = (units or {}).get(name, unit)
     _factor(unit, show)
-    text = f"{symbol} [{_UNIT_TEXT.get(show, show)}]"
-    return text + (f" (from {unit})" if show != unit else "")
+    return f"{symbol} [{_UNIT_TEXT.get(show, show)}]"
 
 
 def shown(values, name: str, unit: str, units: Mapping[str, str] | None = None) -> np.ndarray:
