@@ -12,50 +12,47 @@ new file, never a stale kernel.
 The cache folder is ``$GANTRYLAB_CACHE_DIR/fast`` if that variable is set,
 else ``$XDG_CACHE_HOME/gantrylab/fast`` (default ``~/.cache/gantrylab/fast``).
 
-Trust
------
-Loading a kernel runs the cached source and unpickles numba's files, so
-whoever can write into the cache can run code with the user's rights.  The
-cache is therefore used only when nobody else can write into it, and nothing
-in it runs unless it is exactly what a gantrylab process of this user wrote:
+**Trust.** Loading a kernel runs the cached source and unpickles numba's
+files, so whoever can write into the cache can run code with the user's
+rights.  The cache is therefore used only where nobody else can write, and
+nothing in it runs unless it is exactly what a gantrylab process of this user
+wrote there:
 
 - The folder and its ``__pycache__`` are created owner-only (``0700``).  A
   folder owned by another user, or writable by its group or by others, is
   refused with a :class:`KernelCacheWarning` (one line: the folder, the reason,
   the folder used instead); the process then keeps its kernels in a fresh
-  private folder (:func:`tempfile.mkdtemp`, removed at exit), and compiles them
+  private folder (:func:`tempfile.mkdtemp`, removed at exit) and compiles them
   there.
-- Every file of an entry (the source and numba's index and data files) is
-  written owner-only (``0600``), and the writing process records its SHA-256
-  in the entry's index, ``kernels_<config>_<key>.index.json`` (owner-only,
-  updated under a file lock, so processes compiling side by side do not lose
-  each other's records).  Before a file is used, its bytes are read once
-  (refusing a symbolic link and a file that is not the user's or that others
-  may write), hashed and compared with the record, and those same bytes are
-  what is compiled or unpickled: no second read that could differ.  The
-  source is compiled from memory, so Python's bytecode cache (``.pyc``) is
-  never read either.
-- A source that is missing from the index or differs from its record
-  (changed, truncated) deletes the whole entry (source, index and numba's
-  files) and generates it again; a numba file that differs (garbage, a
-  planted pickle) is deleted with its function's other files, and numba
-  compiles that function again.  A corrupt entry costs a rebuild, never a
-  traceback and never the execution of its content.  A file that differs from
-  a record it has gives a :class:`KernelCacheWarning`; files without a record
-  (an entry written before the index existed, a write cut short) are replaced
-  silently.
+- Every file of an entry (the source, its bytecode, numba's index and data
+  files) is written owner-only (``0600``), and the writing process records its
+  SHA-256 in the entry's index, ``kernels_<config>_<key>.index.json``
+  (owner-only, updated under a file lock, so that processes compiling side by
+  side keep each other's records).  Before a file is used, its bytes are read
+  once (a symbolic link, a file of another user and a file others may write
+  are refused), hashed and compared with the record, and those same bytes are
+  what is compiled, unmarshalled or unpickled: there is no second read that
+  could differ.  Python's own bytecode cache (``.pyc``) is never read.
+- A source that has no record or differs from it (changed, truncated)
+  deletes the whole entry (source, index, bytecode and numba's files), which
+  is then generated again; a numba file that differs (garbage, a planted
+  pickle) is deleted (an index file with its data files) and numba compiles
+  that function again.  A corrupt entry costs a rebuild, never a traceback and
+  never the execution of its content.  A file that differs from its record
+  gives a :class:`KernelCacheWarning`; files without a record (written by an
+  older gantrylab, or a write cut short) are replaced silently.
 
-The hashes are recorded rather than recomputed: recomputing the source would
-need sympy and the whole derivation in every process, which is what the cache
-is there to avoid, and numba's compiled files cannot be recomputed short of
-compiling them.  The record is as trustworthy as the folder, which is why the
-folder is checked.  numba's own cache locations (``NUMBA_CACHE_DIR``, the
-user-wide numba cache) are not used for the kernels: each kernel's numba
-cache is the ``__pycache__`` of the checked folder, through a cache object
-that checks every file before numba unpickles it; where numba cannot be made
-to use it, the kernel is compiled in every process instead of being cached.
-On systems without POSIX ownership (Windows) the owner and mode checks are
-skipped; the hashes are still checked.
+The hashes are recorded by the writer rather than recomputed before use:
+recomputing the source needs sympy and the whole derivation in every process,
+which is what the cache is there to avoid, and numba's compiled files cannot be
+recomputed short of compiling them.  The record is as trustworthy as the
+folder, which is why the folder is checked.  numba's own cache locations
+(``NUMBA_CACHE_DIR``, its user-wide folder) are not used for the kernels: their
+numba cache is the checked ``__pycache__``, through a cache object that checks
+every file before numba unpickles it; where numba cannot be made to use it, the
+kernels are compiled in every process instead of being cached.  Where there is
+no POSIX ownership (Windows) the owner and mode checks are skipped; the hashes
+are still checked.
 """
 
 from __future__ import annotations
@@ -192,7 +189,7 @@ def _private_folder() -> Path:
 
 def _kernel_folder() -> Path:
     """The folder the kernels are kept in: :func:`cache_dir` if it passes the checks, else a private one."""
-    root = cache_dir()
+    root = Path(os.path.abspath(cache_dir()))
     for folder in (root, root / "__pycache__"):  # the folder is checked before anything is made inside it
         try:
             _make_folder(folder)
