@@ -1,7 +1,8 @@
 # gantrylab: the two quickstart commands, and docs and bench.  Each target
 # creates the virtual environment when it is missing (or when pyproject.toml
 # changed) and installs the package into it, with its test and docs extras
-# (the test suite builds the documentation).
+# (the test suite builds the documentation).  --no-compile: Python compiles a
+# module when it is first imported, not the thousands no one imports.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -18,7 +19,7 @@ $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "gantrylab needs Python >= 3.11, found " + sys.version.split()[0])'
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,docs]'
+	$(BIN)/python -m pip install --quiet --no-compile -e '.[test,docs]'
 	touch $(STAMP)
 
 reproduce: $(STAMP)

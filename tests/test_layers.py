@@ -44,7 +44,8 @@ ONLY = {"plotting": ("base", "model", "control", "sim", "plotting")}
 RANK = {name: i for i, (name, _) in enumerate(LAYERS)}
 #: The package's front (``gantrylab/__init__.py``) re-exports the layers up to this one.
 FRONT = "sim"
-#: Modules that may execute code they generated themselves (the model's numeric functions, the kernels).
+#: Modules that may execute code they generated themselves (the model's numeric functions, the kernels),
+#: and give that code its builtins.
 EXECUTES_GENERATED_CODE = {"gantrylab.model.codegen", "gantrylab.fast.cache"}
 
 
@@ -176,9 +177,9 @@ def dynamic_imports(mod: str, path: Path) -> list[str]:
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         name = node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name) else None
-        if name in ("import_module", "__import__", "find_spec"):
+        if name in ("import_module", "find_spec"):
             found.append(f"{mod}:{node.lineno}: {name}")
-        elif name in ("exec", "eval", "spec_from_file_location") and mod not in EXECUTES_GENERATED_CODE:
+        elif name in ("__import__", "exec", "eval", "spec_from_file_location") and mod not in EXECUTES_GENERATED_CODE:
             found.append(f"{mod}:{node.lineno}: {name}")
     return found
 
