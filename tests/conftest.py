@@ -1,7 +1,8 @@
 """Session fixtures the tests share: the paper's crane and its models, and the expensive shared runs.
 
-The shared runs (:mod:`shared_runs`: the compiled kernels of gantrylab.fast, a full reproduce, two
-comparison runs) start in processes of their own when the tests start, for the tests selected,
+The shared runs (:mod:`shared_runs`: the compiled kernels of gantrylab.fast, a full reproduce at
+the paper's parameters, whose comparison stage the tests of ``compare`` read, and the stages of a
+reproduce at another rope length) start in processes of their own when the tests start, for the tests selected,
 and the modules that wait for one run after the others, so that the runs compute while the
 other tests do.
 """
@@ -133,19 +134,20 @@ def fast_kernels(_shared_runs):
 
 
 @pytest.fixture(scope="session")
+def reproduce_paper(_shared_runs):
+    """One full ``gantrylab reproduce`` at the paper's parameters: (params, out, summary, text, progress lines)."""
+    return _shared_runs.result("reproduce_paper")
+
+
+@pytest.fixture(scope="session")
 def reproduce_short_rope(_shared_runs):
-    """One full ``gantrylab reproduce`` with ``--set l=0.3``: (params, out, summary, text, progress lines)."""
+    """``gantrylab reproduce --set l=0.3`` with the stages whose numbers depend on the rope length."""
     return _shared_runs.result("reproduce_short_rope")
 
 
 @pytest.fixture(scope="session")
-def compare_light(_shared_runs):
-    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures: (out, summary,
-    text)."""
-    return _shared_runs.result("compare_light")
-
-
-@pytest.fixture(scope="session")
-def compare_paper(_shared_runs):
-    """The 0.5 m move on the paper's crane, nominal and rope +-20 % (computation only): the Comparison."""
-    return _shared_runs.result("compare_paper")
+def compare_run(_shared_runs):
+    """The comparison of the paper's reproduce (its "beyond the paper" stage): every controller on the 0.5 m move,
+    both cranes, nominal and rope +-20 %, written with figures: (out folder, summary)."""
+    _, out, summary, _, _ = _shared_runs.result("reproduce_paper")
+    return out / "compare", summary["stages"]["beyond the paper"]

@@ -28,12 +28,6 @@ from typing import Any
 HERE = Path(__file__).resolve()
 
 # ------------------------------------------------------------------ the arguments of the shared runs
-#: The comparison runs of tests/studies/test_compare.py: rope length -20 % and +20 %.
-ROPE = (("l", 0.8), ("l", 1.2))
-#: The controllers compared on the lightly damped crane.
-LIGHT_SET = ["unshaped+lqr", "zv+lqr", "zvd+lqr", "ei+lqr", "2ei+lqr", "to+lqr", "flatness", "time-optimal"]
-#: The controllers compared on the paper's crane.
-PAPER_SET = ["pid", "lqr", "unshaped+lqr", "to+lqr", "flatness", "mpc", "time-optimal"]
 #: The kernels of gantrylab.fast the tests call, by configuration: (sampled law, runs); one run takes the
 #: one-lane kernel, two or more the kernel of a batch of lanes.
 KERNELS = {"forced": ((False, 1), (False, 2), (True, 2)), "full": ((False, 2),)}
@@ -67,64 +61,49 @@ def kernels_full(folder: Path) -> dict[str, float]:
     return _compile("full")
 
 
-def reproduce_short_rope(folder: Path):
-    """One full ``gantrylab reproduce`` with ``--set l=0.3``: (params, out folder, summary, text, progress lines)."""
+def reproduce_paper(folder: Path):
+    """One full ``gantrylab reproduce`` at the paper's parameters: (params, out folder, summary, text, progress
+    lines).  Its "beyond the paper" stage is also the comparison the tests of ``compare`` read."""
     from gantrylab.app.report.pipeline import run_reproduce
-    from gantrylab.params import apply_overrides, preset
+    from gantrylab.params import preset
 
-    params = apply_overrides(preset("paper"), ["l=0.3"])
+    params = preset("paper")
     out = folder / "out"
     lines: list[str] = []
     summary, text = run_reproduce(params, out, progress=lines.append)
     return params, out, summary, text, lines
 
 
-def compare_light(folder: Path):
-    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures: (out, summary,
-    text)."""
-    from gantrylab import CraneParams
-    from gantrylab.app.jobs.compare import run_compare
-
-    out = folder / "compare"
-    out.mkdir()
-    summary, text = run_compare(
-        CraneParams.preset("paper"),
-        out,
-        distances=(0.5,),
-        cranes="light",
-        controllers=LIGHT_SET,
-        perturbations=ROPE,
-        own_optimum=False,
-    )
-    return out, summary, text
+#: The stages of the short-rope reproduce: those whose numbers depend on the rope length.
+SHORT_ROPE_STAGES = ("energy", "modes", "audit")
 
 
-def compare_paper(folder: Path):
-    """The 0.5 m move on the paper's crane, nominal and rope +-20 % (computation only): the Comparison."""
-    from gantrylab import CraneParams
-    from gantrylab.studies.compare import compare
+def reproduce_short_rope(folder: Path):
+    """``gantrylab reproduce --set l=0.3`` with the stages of :data:`SHORT_ROPE_STAGES`: (params, out folder,
+    summary, text, progress lines)."""
+    from gantrylab.app.report.pipeline import run_reproduce
+    from gantrylab.app.report.stages import STAGES
+    from gantrylab.params import apply_overrides, preset
 
-    return compare(
-        CraneParams.preset("paper"),
-        distances=(0.5,),
-        cranes=("paper",),
-        controllers=PAPER_SET,
-        perturbations=ROPE,
-        own_optimum=False,
-    )
+    params = apply_overrides(preset("paper"), ["l=0.3"])
+    out = folder / "out"
+    lines: list[str] = []
+    stages = tuple(s for s in STAGES if s.name in SHORT_ROPE_STAGES)
+    summary, text = run_reproduce(params, out, progress=lines.append, stages=stages, workers=1)
+    return params, out, summary, text, lines
 
 
 #: Every shared run, by name, the quicker first (the order the modules that wait for them run in).
 RUNS: dict[str, Callable[[Path], Any]] = {
-    f.__name__: f for f in (compare_light, compare_paper, kernels_full, kernels_forced, reproduce_short_rope)
+    f.__name__: f for f in (reproduce_short_rope, kernels_full, kernels_forced, reproduce_paper)
 }
 #: The session fixtures of tests/conftest.py and the runs each waits for: one process per kernel
 #: configuration (two configurations share no compiled code, two processes of one would compile it twice).
 FIXTURES: dict[str, tuple[str, ...]] = {
     "fast_kernels": ("kernels_forced", "kernels_full"),
+    "reproduce_paper": ("reproduce_paper",),
     "reproduce_short_rope": ("reproduce_short_rope",),
-    "compare_light": ("compare_light",),
-    "compare_paper": ("compare_paper",),
+    "compare_run": ("reproduce_paper",),
 }
 
 

@@ -30,14 +30,20 @@ FLAGS = [
 
 
 @pytest.fixture(scope="module")
-def short_rope(reproduce_short_rope):
-    """One full reproduce run with --set l=0.3, shared by the tests of this module (a shared run of the
+def full(reproduce_paper):
+    """One full reproduce at the paper's parameters, shared by the tests of this module (a shared run of the
     session: tests/shared_runs.py)."""
+    return reproduce_paper
+
+
+@pytest.fixture(scope="module")
+def short_rope(reproduce_short_rope):
+    """``reproduce --set l=0.3`` with the stages whose numbers depend on the rope length (a shared run)."""
     return reproduce_short_rope
 
 
-def test_reproduce_completes_with_every_stage(short_rope):
-    _, out, summary, text, lines = short_rope
+def test_reproduce_completes_with_every_stage(full):
+    _, out, summary, text, lines = full
     assert summary["exit_code"] == 0, summary["failed"]
     assert all(s["ok"] for s in summary["stages"].values())
     assert (out / "report.html").exists() and (out / "report.md").exists()
@@ -61,8 +67,8 @@ def _csv_of(out: Path, figure: str) -> Path | None:
     return None
 
 
-def test_every_figure_has_its_data_beside_it(short_rope):
-    _, out, summary, _, _ = short_rope
+def test_every_figure_has_its_data_beside_it(full):
+    _, out, summary, _, _ = full
     pngs = [f for f in summary["files"] if f.endswith(".png") and "_frame_" not in f]
     assert len(pngs) >= 30
     missing = [f for f in pngs if _csv_of(out, f) is None]
@@ -111,8 +117,8 @@ def test_numbers_follow_the_parameters(short_rope):
     assert f"{x0:.6f}" in page
 
 
-def test_summary_states_the_paper_gains_plainly(short_rope):
-    _, out, summary, _, _ = short_rope
+def test_summary_states_the_paper_gains_plainly(full):
+    _, out, summary, _, _ = full
     pg = summary["findings"]["paper_gains"]
     st = summary["stages"]["stability (paper gains)"]
     assert pg["max_real_part_1_s"] == st["max_real_part"]
@@ -122,9 +128,9 @@ def test_summary_states_the_paper_gains_plainly(short_rope):
     assert summary["findings"]["tuned_gains"]["stable"]
 
 
-def test_beyond_the_paper_section_is_computed_in_the_run(short_rope):
+def test_beyond_the_paper_section_is_computed_in_the_run(full):
     """Section 8: the comparison's table, figures and conclusions come from the stage's own summary."""
-    _, out, summary, _, _ = short_rope
+    _, out, summary, _, _ = full
     bp = summary["stages"]["beyond the paper"]
     page = (out / "report.html").read_text()
     md = (out / "report.md").read_text()
@@ -145,8 +151,8 @@ def test_beyond_the_paper_section_is_computed_in_the_run(short_rope):
     assert summary["findings"]["beyond_the_paper"]["fastest_nominal"]
 
 
-def test_html_is_self_contained(short_rope):
-    _, out, _, _, _ = short_rope
+def test_html_is_self_contained(full):
+    _, out, _, _, _ = full
     page = (out / "report.html").read_text()
     assert "<script" not in page
     assert not re.search(r'(src|href)="(https?:)?//', page)
@@ -187,8 +193,8 @@ def _console(stderr: str) -> list[str]:
     reason="chromium is not installed: apt-get install -y chromium "
     "(Debian/Ubuntu), then rerun to check the report in a browser",
 )
-def test_report_in_headless_chromium(short_rope, tmp_path):
-    _, out, _, _, _ = short_rope
+def test_report_in_headless_chromium(full, tmp_path):
+    _, out, _, _, _ = full
     # the checks catch a bad page: a console error and a network request
     bad = tmp_path / "bad.html"
     bad.write_text(

@@ -19,8 +19,6 @@ from gantrylab.studies.compare import compare, standard_scenarios
 from gantrylab.studies.compare.controllers import REGISTRY, resolve_controllers
 from gantrylab.studies.compare.designs import rigid_bang_bang, rigid_body, shaped_force, sway_mode
 
-from shared_runs import LIGHT_SET
-
 
 # ------------------------------------------------------------------------------------------ scenarios
 def test_standard_scenario_set(paper):
@@ -76,17 +74,27 @@ def test_rigid_bang_bang_and_its_shaped_versions_move_the_rigid_body_rest_to_res
 
 
 # ------------------------------------------------------------------------------------------ the comparison
-@pytest.fixture(scope="module")
-def light(compare_light):
-    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures (a shared run:
-    tests/shared_runs.py)."""
-    return compare_light
+def _of_crane(summary: dict, crane: str) -> dict:
+    """The comparison's summary restricted to one crane: its rows, and the claims about it."""
+    conclusions = {
+        k: ([c for c in v if c.get("crane", crane) == crane] if isinstance(v, list) and k != "lines" else v)
+        for k, v in summary["conclusions"].items()
+    }
+    return {**summary, "rows": [r for r in summary["rows"] if r["crane"] == crane], "conclusions": conclusions}
 
 
 @pytest.fixture(scope="module")
-def paper_cmp(compare_paper):
-    """The 0.5 m move on the paper's crane, nominal and rope +-20 % (computation only; a shared run)."""
-    return compare_paper
+def light(compare_run):
+    """The 0.5 m move on the lightly damped crane, nominal and rope +-20 %, written with figures: the comparison of
+    the paper's reproduce (a shared run: tests/shared_runs.py), restricted to the light crane: (out, summary)."""
+    out, summary = compare_run
+    return out, _of_crane(summary, "light")
+
+
+@pytest.fixture(scope="module")
+def paper_cmp(compare_run):
+    """The same comparison restricted to the paper's crane: its summary."""
+    return _of_crane(compare_run[1], "paper")
 
 
 def _rows(summary, **match):
@@ -100,8 +108,8 @@ def _one(summary, **match):
 
 
 def test_every_controller_sees_the_force_limit(light, paper_cmp):
-    _, summary, _ = light
-    rows = summary["rows"] + paper_cmp.rows()
+    _, summary = light
+    rows = summary["rows"] + paper_cmp["rows"]
     ok = [r for r in rows if r["status"] == "ok"]
     assert len(ok) >= 30
     assert all(r["peak_force_N"] <= 2.0 for r in ok)
@@ -111,22 +119,22 @@ def test_every_controller_sees_the_force_limit(light, paper_cmp):
 
 
 def test_time_optimal_is_the_fastest_on_the_nominal_scenarios(light, paper_cmp):
-    _, summary, _ = light
+    _, summary = light
     for rows in (
         _rows(summary, plant="nominal", status="ok"),
-        [r for r in paper_cmp.rows() if r["plant"] == "nominal" and r["status"] == "ok"],
+        [r for r in paper_cmp["rows"] if r["plant"] == "nominal" and r["status"] == "ok"],
     ):
         to = next(r for r in rows if r["controller"] == "time-optimal")
         others = [r["move_time_s"] for r in rows if r["controller"] != "time-optimal" and r["move_time_s"]]
         assert others and to["move_time_s"] < min(others)
         assert to["move_time_s"] <= to["optimum_nominal_s"] + 1e-3  # the band is reached no later than T*
         assert to["residual_sway_deg"] < 0.05
-    items = summary["conclusions"]["fastest_nominal"] + paper_cmp.conclusions["fastest_nominal"]
+    items = summary["conclusions"]["fastest_nominal"] + paper_cmp["conclusions"]["fastest_nominal"]
     assert items and all(f["holds"] and f["fastest"] == "time-optimal" for f in items)
 
 
 def test_zvd_is_more_robust_than_zv_to_rope_length_error(light):
-    _, summary, _ = light
+    _, summary = light
     for plant in ("l x0.8", "l x1.2"):
         zv = _one(summary, plant=plant, controller="zv+lqr")["residual_sway_deg"]
         zvd = _one(summary, plant=plant, controller="zvd+lqr")["residual_sway_deg"]
@@ -136,7 +144,7 @@ def test_zvd_is_more_robust_than_zv_to_rope_length_error(light):
 
 
 def test_shaped_moves_leave_far_less_residual_sway_than_the_unshaped_move(light):
-    _, summary, _ = light
+    _, summary = light
     un = _one(summary, plant="nominal", controller="unshaped+lqr")["residual_sway_deg"]
     assert un > 10.0  # the light crane keeps swinging
     for name in ("zv+lqr", "zvd+lqr", "2ei+lqr"):
@@ -147,15 +155,15 @@ def test_shaped_moves_leave_far_less_residual_sway_than_the_unshaped_move(light)
 
 
 def test_the_paper_crane_hides_the_sway(light, paper_cmp):
-    _, summary, _ = light
+    _, summary = light
     un_light = _one(summary, plant="nominal", controller="unshaped+lqr")["residual_sway_deg"]
-    un_paper = next(r for r in paper_cmp.rows() if r["plant"] == "nominal" and r["controller"] == "unshaped+lqr")
+    un_paper = next(r for r in paper_cmp["rows"] if r["plant"] == "nominal" and r["controller"] == "unshaped+lqr")
     assert un_paper["residual_sway_deg"] < 0.2 * un_light
 
 
 def test_a_controller_is_fast_clean_and_robust(light, paper_cmp):
     """Within 1.3 T* on the nominal 0.5 m move with residual sway < 0.1 deg, < 0.5 deg with the rope +-20 %."""
-    for fr in (light[1]["conclusions"]["fast_and_robust"], paper_cmp.conclusions["fast_and_robust"]):
+    for fr in (light[1]["conclusions"]["fast_and_robust"], paper_cmp["conclusions"]["fast_and_robust"]):
         good = [f for f in fr if f["holds"]]
         assert good, fr
         for f in good:
@@ -171,7 +179,7 @@ def test_shapers_do_not_exist_on_the_overdamped_crane():
 
 
 def test_output_files_are_well_formed_and_agree(light):
-    out, summary, text = light
+    out, summary = light
     for name in (
         "compare.md",
         "compare.csv",
@@ -208,7 +216,8 @@ def test_output_files_are_well_formed_and_agree(light):
     with open(out / "compare.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [h for _, h in CSV_COLUMNS] == list(rows[0])
-    assert len(rows) == len(data["rows"]) == len(LIGHT_SET) * 3
+    assert len(rows) == len(data["rows"]) > len(summary["rows"])  # both cranes; the summary here: the light one
+    assert len(summary["rows"]) == 3 * len({r["controller"] for r in summary["rows"]})  # nominal, rope -20 %, +20 %
     for c, j in zip(rows, data["rows"]):
         for key, header in CSV_COLUMNS:
             v, cell = j[key], c[header]
@@ -224,7 +233,6 @@ def test_output_files_are_well_formed_and_agree(light):
     assert "| ZVD + LQR |" in md and "Conclusions (computed in this run)" in md
     for line in summary["conclusions"]["lines"]:
         assert line in md
-    assert "Conclusions:" in text
 
 
 # ------------------------------------------------------------------------------------------ options
