@@ -28,6 +28,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "gantrylab.errors",
             "gantrylab._checks",
             "gantrylab.io",
+            "gantrylab._procs",
             "gantrylab.params",
         ),
     ),

@@ -1,8 +1,6 @@
 """``python -m gantrylab``: the ``gantrylab`` command line."""
 
-import sys
-
-from gantrylab.app.cli import main
+from gantrylab.app.cli import exit_with, main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_with(main())

@@ -1,10 +1,16 @@
-"""Atomic file output: every file gantrylab writes goes through here.
+"""Atomic file output: every file and output folder gantrylab writes goes through here.
 
 A file is written to a temporary file in its target's folder
 (``.NAME.XXXXXXXX.tmp.EXT``), given the usual mode, flushed to disk and renamed
 onto its name (``os.replace``), so a file under its final name is always
 complete and a previous version stays intact when writing fails.  A process
 killed mid-write leaves only a temporary file, which :data:`TEMP_NAME` matches.
+
+An output folder is created by :func:`make_folder`, which names the folder and
+the reason in one line when it cannot be (a read-only parent, a file in the
+way, a dangling symbolic link).  A folder built whole before it takes its
+name (``gantrylab reproduce``) is built in :func:`build_folder` beside it;
+:func:`remove_stale_builds` deletes those whose process has died.
 """
 
 from __future__ import annotations
@@ -20,9 +26,14 @@ from typing import Any
 
 import numpy as np
 
+from gantrylab._procs import pid_alive
 from gantrylab.errors import OutputError
 
 __all__ = [
+    "make_folder",
+    "build_folder",
+    "remove_stale_builds",
+    "BUILD_NAME",
     "atomic_path",
     "write_bytes",
     "write_text",
@@ -41,6 +52,130 @@ os.umask(_UMASK)
 FILE_MODE = 0o666 & ~_UMASK
 #: The name of a temporary file :func:`atomic_path` makes (group ``target``: the file it is for).
 TEMP_NAME = re.compile(r"^\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp(\.[A-Za-z0-9]+)?$")
+#: The name of a folder built beside its target (:func:`build_folder`: ``partial``; the previous
+#: version while the new one takes its place: ``old``), with the pid of the process that owns it.
+BUILD_NAME = re.compile(r"^\.(?P<target>.+)\.(?P<kind>partial|old)-(?P<pid>[0-9]+)$")
+
+
+def _label(path: Path, option: str | None) -> str:
+    return f"cannot write in {option} {str(path)!r}" if option else f"cannot write in the folder {str(path)!r}"
+
+
+def make_folder(path: str | Path, *, option: str | None = "--out") -> Path:
+    """Create the folder ``path`` and its parents unless it exists; return it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str, optional
+        The option that named it, for the message (default ``"--out"``;
+        ``None``: "the folder ...").
+
+    Returns
+    -------
+    Path
+        ``path``, an existing folder.
+
+    Raises
+    ------
+    OutputError
+        One line naming the folder and the reason: it or one of its parents is
+        a dangling symbolic link (with its target), or a file, or a parent
+        cannot be written (with the parent), or another ``OSError``.
+    """
+    path = Path(path)
+    label = _label(path, option)
+    for p in (path, *path.parents):
+        if p.is_symlink() and not p.exists():
+            try:
+                target = os.readlink(p)
+            except OSError:  # pragma: no cover - removed meanwhile
+                target = "?"
+            which = "it" if p == path else repr(str(p))
+            raise OutputError(
+                f"{label}: {which} is a dangling symbolic link (to {target!r}, which does not exist); "
+                "remove the link or create its target"
+            )
+    if path.is_dir():
+        return path
+    for p in (path, *path.parents):
+        if p.exists() and not p.is_dir():
+            which = "it" if p == path else repr(str(p))
+            raise OutputError(f"{label}: {which} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parent = next((p for p in path.parents if p.exists()), None)
+        if isinstance(exc, PermissionError) and parent is not None:
+            raise OutputError(
+                f"{label}: cannot create it, {str(parent)!r} is not writable ({exc.strerror or exc})"
+            ) from None
+        raise OutputError(f"{label}: cannot create it ({exc.strerror or exc})") from None
+    return path
+
+
+def build_folder(target: str | Path, *, option: str | None = "--out") -> Path:
+    """A new, empty folder beside ``target`` to build it in: ``.NAME.partial-PID`` (see :data:`BUILD_NAME`).
+
+    The parent of ``target`` is created if needed (:func:`make_folder`), and
+    the stale build folders of ``target`` are removed first
+    (:func:`remove_stale_builds`).  The caller renames the folder onto
+    ``target`` when it is complete, or removes it.
+
+    Raises
+    ------
+    OutputError
+        If the parent cannot be created or written (one line naming it).
+    """
+    target = Path(target)
+    make_folder(target.parent, option=None)
+    remove_stale_builds(target)
+    build = target.with_name(f".{target.name}.partial-{os.getpid()}")
+    try:
+        if build.is_dir() and not build.is_symlink():
+            import shutil
+
+            shutil.rmtree(build)
+        build.mkdir()
+    except OSError as exc:
+        raise OutputError(
+            f"{_label(target, option)}: cannot create {build.name!r} in {str(target.parent)!r} ({exc.strerror or exc})"
+        ) from None
+    return build
+
+
+def remove_stale_builds(target: str | Path) -> list[Path]:
+    """Delete the build folders of ``target`` whose process has died; return what was removed.
+
+    A ``.NAME.partial-PID`` folder of a dead process is deleted.  A
+    ``.NAME.old-PID`` one (the previous version, moved aside while the new one
+    took its place) is put back as ``target`` when ``target`` is missing (the
+    process died between the two renames), and deleted otherwise.  The
+    folders of a live process are left alone.
+    """
+    import shutil
+
+    target = Path(target)
+    removed: list[Path] = []
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return removed
+    for p in sorted(entries):
+        m = BUILD_NAME.match(p.name)
+        if not m or m["target"] != target.name or p.is_symlink() or not p.is_dir():
+            continue
+        if int(m["pid"]) == os.getpid() or pid_alive(int(m["pid"])):
+            continue
+        if m["kind"] == "old" and not os.path.lexists(target):
+            with contextlib.suppress(OSError):
+                os.replace(p, target)
+                continue
+        shutil.rmtree(p, ignore_errors=True)
+        if not os.path.lexists(p):
+            removed.append(p)
+    return removed
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -83,8 +218,8 @@ def atomic_path(path: str | Path, suffix: str | None = None, *, fsync: bool = Tr
     """
     target = Path(path)
     ext = suffix if suffix is not None else target.suffix
+    make_folder(target.parent, option=None)
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=f".tmp{ext}")
     except OSError as exc:
         raise OutputError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None

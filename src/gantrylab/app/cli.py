@@ -2,13 +2,17 @@
 
 Every command is an entry of :data:`gantrylab.app.commands.COMMANDS`; this
 module holds no command logic.  A user mistake prints one line and exits with
-code 2; a check that ran and failed exits with 1; success is 0; Ctrl-C during a
-sweep exits with 130.
+code 2; a check that ran and failed exits with 1; success is 0; Ctrl-C stops
+any command with one line on stderr (the command's own, or what it left in
+``--out``) and exit code 130.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import json
+import os
 import sys
 from collections.abc import Sequence
 
@@ -17,7 +21,10 @@ from gantrylab.app.commands import COMMANDS
 from gantrylab.app.options import Parser
 from gantrylab.errors import GantrylabError
 
-__all__ = ["main", "build_parser", "entry_point"]
+__all__ = ["main", "build_parser", "entry_point", "exit_with", "interrupted_line", "INTERRUPTED"]
+
+#: Exit code after Ctrl-C (128 + SIGINT, as a shell reports it).
+INTERRUPTED = 130
 
 
 def build_parser() -> Parser:
@@ -34,6 +41,13 @@ def build_parser() -> Parser:
     return parser
 
 
+def interrupted_line(name: str, args: argparse.Namespace | None) -> str:
+    """The line printed when the command ``name`` is stopped with Ctrl-C and says nothing itself."""
+    out = getattr(args, "out", None)
+    where = f"; the files already in {str(out)!r} are complete, the others were not written" if out else ""
+    return f"gantrylab{' ' + name if name else ''}: interrupted{where}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code.
 
@@ -42,22 +56,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv : sequence of str, optional
         The arguments (default: ``sys.argv[1:]``).
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 2
-    cmd = next(c for c in COMMANDS if c.name == args.command)
+    name, args = "", None
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 2
+        cmd = next(c for c in COMMANDS if c.name == args.command)
+        name = cmd.name
         result = cmd.run(args)
     except GantrylabError as exc:
         print(f"gantrylab: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        if cmd.interrupted is None:
-            raise
-        print(cmd.interrupted(args), file=sys.stderr)
-        return 130
+        custom = next((c.interrupted for c in COMMANDS if c.name == name), None)
+        line = custom(args) if custom is not None else interrupted_line(name or "", args)
+        print(line, file=sys.stderr, flush=True)
+        return INTERRUPTED
     if args.json:
         print(json.dumps(result.printed_json, indent=2))
     else:
@@ -65,9 +81,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     return result.exit_code
 
 
+def exit_with(code: int) -> None:
+    """End the process with ``code``; after Ctrl-C at once, without the interpreter's slow tear-down.
+
+    After :data:`INTERRUPTED` the output streams are flushed and the process
+    ends with ``os._exit``: every file was already written whole (or not at
+    all) and the worker processes are stopped, and freeing every object of a
+    large run can take seconds.
+    """
+    if code == INTERRUPTED:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 def entry_point() -> None:  # pragma: no cover - console script
-    """Console-script entry: ``sys.exit(main())``."""
-    sys.exit(main())
+    """Console-script entry: :func:`exit_with` of :func:`main`."""
+    exit_with(main())
 
 
 if __name__ == "__main__":  # pragma: no cover

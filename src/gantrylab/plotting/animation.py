@@ -21,6 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
+from gantrylab._procs import popen_options
 from gantrylab.errors import OptionError
 from gantrylab.io import atomic_path
 from gantrylab.plotting.schematic import COLORS
@@ -293,7 +294,8 @@ def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) ->
         "mp4",
         str(path),
     ]
-    proc = subprocess.run(cmd, input=b"".join(f.tobytes() for f in frames), capture_output=True)
+    frames_in = b"".join(f.tobytes() for f in frames)
+    proc = subprocess.run(cmd, input=frames_in, capture_output=True, **popen_options())  # ffmpeg dies with us
     if proc.returncode != 0:
         raise OSError(f"ffmpeg failed: {proc.stderr.decode(errors='replace').strip()[:300]}")
 

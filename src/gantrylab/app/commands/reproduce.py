@@ -17,7 +17,7 @@ def _options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers", type=int, default=2, choices=(1, 2, 3, 4), help="processes for the independent stages (default 2)"
     )
-    add_common(p, "out")
+    add_common(p, "out/report")
 
 
 def _run(args) -> JobResult:
@@ -26,4 +26,14 @@ def _run(args) -> JobResult:
     return run_reproduce(crane_params(args), Path(args.out), quiet=args.quiet or args.json, workers=args.workers)
 
 
-COMMAND = Command("reproduce", "the whole paper: every stage, report.html + report.md, summary.json", _options, _run)
+def _interrupted(args) -> str:
+    return f"gantrylab reproduce: interrupted; nothing was replaced, {args.out!r} is as it was"
+
+
+COMMAND = Command(
+    "reproduce",
+    "the whole paper: every stage, report.html + report.md, summary.json",
+    _options,
+    _run,
+    interrupted=_interrupted,
+)

@@ -2,35 +2,52 @@
 
 The stages (:data:`gantrylab.app.report.stages.STAGES`) run on up to ``workers``
 processes, longest first as soon as their inputs exist, into a temporary
-folder beside the output; the report (``report.html``, ``report.md``) and
-``summary.json`` are written last, and only then is the folder swapped into
-place.  A failed run leaves the previous output as it was and keeps what it
-made in ``<out>.failed`` for inspection.
+folder beside the output (``.NAME.partial-PID``); the report (``report.html``,
+``report.md``) and ``summary.json`` are written last, and only then is the
+folder swapped into place.  A failed run leaves the previous output as it was
+and keeps what it made in ``<out>.failed`` for inspection.
+
+The output folder is reproduce's own: the run writes :data:`MARKER` into it,
+listing every file and folder it made, and replaces an existing folder only
+when it holds that marker and nothing the marker does not list (a file another
+command or the user put there stops the run before it starts).  The worker
+processes die with the process that started them, also when it is killed
+(:func:`gantrylab._procs.worker_init`); Ctrl-C stops them and removes the
+temporary folder; a temporary folder left by a killed run is removed by the
+next run (:func:`gantrylab.io.remove_stale_builds`).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import json
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from gantrylab._procs import stop_processes, worker_init
 from gantrylab.app.report.stages import STAGES, Stage, StageContext
 from gantrylab.app.result import JobResult
 from gantrylab.errors import OutputError
-from gantrylab.io import write_json, write_text
+from gantrylab.io import build_folder, make_folder, write_json
 from gantrylab.params import CraneParams
 
-__all__ = ["run_reproduce", "MARKER"]
+__all__ = ["run_reproduce", "MARKER", "foreign_entries"]
 
-#: File that marks a folder as written by ``gantrylab reproduce`` (only such folders are replaced).
+#: File that marks a folder as written by ``gantrylab reproduce``: JSON with ``"entries"``, the
+#: relative path of every file and folder the run made (only such folders are replaced).
 MARKER = ".gantrylab-reproduce"
+#: The ``written_by`` of :data:`MARKER`.
+_WRITTEN_BY = "gantrylab reproduce"
 
 
 def _stderr(line: str) -> None:
@@ -66,20 +83,92 @@ def _resolve_gains(tuned) -> dict:
     return out
 
 
-def _check_target(out: Path) -> None:
+def _entries(folder: Path) -> list[str]:
+    """Every file and folder under ``folder``, as relative POSIX paths (symbolic links not followed)."""
+    found = []
+    for root, dirs, files in os.walk(folder):
+        rel = Path(root).relative_to(folder)
+        found += [(rel / d).as_posix() for d in dirs] + [(rel / f).as_posix() for f in files]
+    return sorted(found)
+
+
+def _owned(folder: Path) -> set[str] | None:
+    """What the :data:`MARKER` of ``folder`` lists, or None if it has none (or an unreadable one)."""
+    try:
+        text = (folder / MARKER).read_text(encoding="utf-8")
+    except OSError:
+        return None
+    try:
+        data = json.loads(text)
+        if isinstance(data, dict) and data.get("written_by") == _WRITTEN_BY:
+            return {str(e) for e in data.get("entries", [])} | {MARKER}
+    except ValueError:
+        pass
+    # a marker without its list: what the folder's summary.json lists, and their folders
+    try:
+        files = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    owned = {MARKER, "summary.json"}
+    for f in files:
+        p = Path(str(f))
+        owned |= {p.as_posix()} | {q.as_posix() for q in p.parents if q != Path(".")}
+    return owned
+
+
+def foreign_entries(folder: str | Path) -> list[str] | None:
+    """What in ``folder`` was not written by ``gantrylab reproduce``: relative paths, sorted.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A folder (missing or empty: nothing foreign).
+
+    Returns
+    -------
+    list of str or None
+        ``None`` if ``folder`` holds something but no :data:`MARKER` (it is not
+        reproduce's); otherwise the files and folders the marker does not list
+        (empty: reproduce may replace the folder).
+    """
+    folder = Path(folder)
+    if not folder.is_dir() or not any(folder.iterdir()):
+        return []
+    owned = _owned(folder)
+    if owned is None:
+        return None
+    return [e for e in _entries(folder) if e not in owned]
+
+
+def _check_target(out: Path, option: str = "--out") -> None:
+    """Refuse (OutputError, one line) an ``out`` that reproduce may not replace."""
+    if out.is_symlink() and not out.exists():
+        make_folder(out, option=option)  # raises: a dangling link, named with its target
     if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {str(out)!r} is a file; give a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).exists():
+        raise OutputError(f"{option} {str(out)!r} is a file; give a folder")
+    foreign = foreign_entries(out)
+    if foreign is None:
         raise OutputError(
-            f"--out {str(out)!r} exists and was not written by gantrylab reproduce "
+            f"{option} {str(out)!r} exists and was not written by gantrylab reproduce "
             f"(no {MARKER} file); refusing to replace it: choose another folder"
         )
+    if foreign:
+        more = f" (and {len(foreign) - 1} more)" if len(foreign) > 1 else ""
+        raise OutputError(
+            f"{option} {str(out)!r} holds {foreign[0]!r}{more}, which gantrylab reproduce did not write; "
+            "refusing to replace it: move it out or choose another folder"
+        )
+
+
+def _write_marker(build: Path) -> None:
+    entries = [e for e in _entries(build) if e != MARKER]
+    write_json(build / MARKER, {"written_by": _WRITTEN_BY, "entries": entries})
 
 
 def _swap(build: Path, out: Path) -> None:
     """Put ``build`` in place of ``out`` (the old folder is removed only after the rename)."""
     old = None
-    if out.exists():
+    if os.path.lexists(out):
         old = out.with_name(f".{out.name}.old-{os.getpid()}")
         os.replace(out, old)
     try:
@@ -89,7 +178,23 @@ def _swap(build: Path, out: Path) -> None:
             os.replace(old, out)
         raise
     if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        if old.is_symlink():
+            old.unlink()
+        else:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _no_sigint():
+    """Hold Ctrl-C off while a clean-up runs (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _schedule(
@@ -124,7 +229,8 @@ def _schedule(
         return done
     methods = multiprocessing.get_all_start_methods()
     mp = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp) as pool:
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp, initializer=worker_init, initargs=(os.getpid(),))
+    try:
         running: dict[cf.Future, Stage] = {}
         while pending or running:
             skip_failed_deps()
@@ -143,7 +249,21 @@ def _schedule(
                 except Exception as exc:  # the worker process died
                     done[s.name] = {"ok": False, "error": f"worker failed: {type(exc).__name__}: {exc}", "seconds": 0.0}
                 report(s.name, done[s.name], len(done), n)
+    except BaseException:  # Ctrl-C, or an error here: the workers stop now, not after their stage
+        with _no_sigint():
+            stop_processes(list((getattr(pool, "_processes", None) or {}).values()))
+            pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     return done
+
+
+def _aside(out: Path, kind: str) -> Path:
+    """``<out>.KIND`` if it is free or reproduce's own, else ``<out>.KIND-PID``."""
+    p = out.with_name(f"{out.name}.{kind}")
+    if not os.path.lexists(p) or (p.is_dir() and not p.is_symlink() and foreign_entries(p) == []):
+        return p
+    return out.with_name(f"{out.name}.{kind}-{os.getpid()}")
 
 
 def _relative(obj, build: Path):
@@ -176,7 +296,8 @@ def run_reproduce(
         The crane (the paper's Table 1 is ``CraneParams.preset("paper")``).
     out : str or Path
         Output folder.  It is replaced only after a successful run, and only if
-        it is empty or was written by this function (it holds :data:`MARKER`).
+        it is empty or was written by this function and holds nothing else (its
+        :data:`MARKER` lists every file the run made).
     quiet : bool, default False
         No progress lines.
     progress : callable, optional
@@ -200,12 +321,15 @@ def run_reproduce(
     Raises
     ------
     OutputError
-        If ``out`` is a file, or a non-empty folder not written by reproduce.
+        If ``out`` is a file, a dangling symbolic link, a folder that cannot be
+        created, or a non-empty folder not written by reproduce or holding
+        something it did not write (checked again before the swap: then the
+        run's folder is kept as ``<out>.new``).
 
     Examples
     --------
     >>> from gantrylab import CraneParams
-    >>> summary, text = run_reproduce(CraneParams.preset("paper"), "out")   # doctest: +SKIP
+    >>> summary, text = run_reproduce(CraneParams.preset("paper"), "out/report")  # doctest: +SKIP
     >>> summary["findings"]["modes"]["omega_rad_s"]                          # doctest: +SKIP
     [6.884735953812407, 13.882035011861904]
     """
@@ -216,13 +340,7 @@ def run_reproduce(
     _check_target(out)
     stages = STAGES if stages is None else stages
     t_all = time.perf_counter()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    build = out.with_name(f".{out.name}.partial-{os.getpid()}")
-    if build.exists():
-        shutil.rmtree(build)
-    build.mkdir()
-    ctx = StageContext(params=params, root=build, gains=_resolve_gains(tuned_gains))
-    say(f"reproduce: {len(stages)} stages on {max(1, workers)} process(es), building {build.name}/ beside {out}/")
+    build = build_folder(out)  # also removes the temporary folders of killed runs
 
     def report(name, s, k, n):
         if s["ok"]:
@@ -231,6 +349,8 @@ def run_reproduce(
             say(f"[{k:2d}/{n}] {name}: FAILED ({s['seconds']:.1f} s): {s['error']}")
 
     try:
+        ctx = StageContext(params=params, root=build, gains=_resolve_gains(tuned_gains))
+        say(f"reproduce: {len(stages)} stages on {max(1, workers)} process(es), building {build.name}/ beside {out}/")
         results = _schedule(stages, ctx, workers, report)
         stage_seconds = time.perf_counter() - t_all
         results = {s.name: _relative(results[s.name], build) for s in stages}
@@ -254,7 +374,6 @@ def run_reproduce(
         summary["report_seconds"] = time.perf_counter() - t_rep
         summary["seconds"] = time.perf_counter() - t_all
         summary["exit_code"] = 1 if (failed or checks) else 0
-        write_text(build / MARKER, "written by gantrylab reproduce\n")
         all_files = sorted(
             {f for s in results.values() for f in s.get("files", [])}
             | {str(Path(f).relative_to(build)) for f in files}
@@ -262,18 +381,25 @@ def run_reproduce(
         )
         summary["files"] = all_files
         write_json(build / "summary.json", summary)
+        _write_marker(build)
     except BaseException:
-        shutil.rmtree(build, ignore_errors=True)
+        with _no_sigint():
+            shutil.rmtree(build, ignore_errors=True)
         raise
     if summary["exit_code"] == 0:
+        try:
+            _check_target(out)  # again: something may have been written into it during the run
+        except OutputError as exc:
+            kept = _aside(out, "new")
+            os.replace(build, kept)
+            raise OutputError(f"{exc}; this run's report is in {str(kept)!r}") from None
         _swap(build, out)
         where = out
     else:
-        failed_dir = out.with_name(f"{out.name}.failed")
-        if failed_dir.exists():
-            shutil.rmtree(failed_dir)
-        os.replace(build, failed_dir)
-        where = failed_dir
+        where = _aside(out, "failed")
+        if os.path.lexists(where):
+            shutil.rmtree(where)
+        os.replace(build, where)
     summary["written_to"] = str(where)
     printed = {
         "exit_code": summary["exit_code"],
