@@ -17,6 +17,10 @@ runs no clean-up code in the parent):
 
 A parent that has died already when the child asks for the signal is caught by
 comparing the parent's pid after the request: the child exits at once.
+
+A C extension that catches Ctrl-C itself (CasADi's solvers turn it into a
+failed solve) runs inside :func:`ctrl_c_seen`, which tells the caller that the
+failure was the user's Ctrl-C, to be raised again as ``KeyboardInterrupt``.
 """
 
 from __future__ import annotations
@@ -28,10 +32,10 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import Any
 
-__all__ = ["worker_init", "popen_options", "pid_alive", "stop_processes", "POLL_S"]
+__all__ = ["worker_init", "popen_options", "pid_alive", "stop_processes", "ctrl_c_seen", "POLL_S"]
 
 #: Period [s] at which a worker without ``prctl`` checks that its parent is alive.
 POLL_S = 0.2
@@ -164,3 +168,35 @@ def stop_processes(procs: Iterable, timeout: float = 1.0) -> None:
             if p.is_alive():
                 p.kill()
                 p.join(1.0)
+
+
+@contextlib.contextmanager
+def ctrl_c_seen() -> Iterator[list[int]]:
+    """Record a Ctrl-C (``SIGINT``) during the block; yields the list the signals are appended to.
+
+    The signal still raises ``KeyboardInterrupt`` wherever Python code runs
+    (also inside a C extension that calls back into Python); the list tells
+    the caller that an extension which swallowed it was stopped by the user.
+    Outside the main thread, or where ``SIGINT`` is ignored (a worker), the
+    block runs unchanged and the list stays empty.
+    """
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN or previous is None:
+        yield seen
+        return
+
+    def handler(signum, frame):
+        seen.append(signum)
+        if callable(previous):
+            previous(signum, frame)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, previous)

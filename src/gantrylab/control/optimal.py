@@ -16,13 +16,17 @@ profile on the nonlinear model (adaptive DOP853, restarts at every switch).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
 
 from gantrylab import _checks
+from gantrylab._procs import ctrl_c_seen
 from gantrylab.control.base import PiecewiseConstantForce
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
@@ -169,10 +173,17 @@ def time_optimal_move(
     opti.set_initial(U, np.where(np.arange(N) < N / 2, force_limit * 0.5, -force_limit * 0.5))
     opti.minimize(T)
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "tol": 1e-10, "sb": "yes"})
-    try:
-        sol = opti.solve()
-    except RuntimeError as exc:
-        raise SimulationError(f"time-optimal move for d = {d:g} m did not converge: {exc}") from None
+    failure, said = None, io.StringIO()
+    with ctrl_c_seen() as ctrl_c, contextlib.redirect_stderr(said):  # CasADi writes through sys.stderr
+        try:
+            sol = opti.solve()
+        except RuntimeError as exc:
+            failure = exc
+    if ctrl_c:  # CasADi turns Ctrl-C into a failed solve (and a warning line): it was the user's stop
+        raise KeyboardInterrupt
+    sys.stderr.write(said.getvalue())
+    if failure is not None:
+        raise SimulationError(f"time-optimal move for d = {d:g} m did not converge: {failure}") from None
     Tv = float(sol.value(T))
     Uv = np.atleast_1d(np.asarray(sol.value(U), dtype=float)).ravel()
     Zv = np.asarray(sol.value(Z), dtype=float)

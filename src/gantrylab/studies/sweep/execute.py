@@ -570,6 +570,7 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
                     silence_logs=logging.ERROR,
                 )
             )
+            stack.push(lambda kind, exc, tb: _stop_local_workers(cluster, kind))
             client = stack.enter_context(Client(cluster, set_as_default=False))
         else:
             desc = f"scheduler {scheduler}"
@@ -603,6 +604,19 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
             for f in futures:
                 f.cancel()
         return desc, time.perf_counter() - progress.t0
+
+
+def _stop_local_workers(cluster, kind) -> None:
+    """After Ctrl-C (or another stop), kill the local cluster's workers now: a graceful close waits for their chunks."""
+    if kind is None or issubclass(kind, Exception):
+        return
+    import signal
+
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        pid = getattr(nanny, "pid", None)
+        if pid:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def run_sweep(
