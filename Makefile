@@ -6,7 +6,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-OUT    ?= out
+OUT    ?= out/report
 # test processes (pytest-xdist); the expensive shared runs are computed once whatever the number
 TEST_WORKERS ?= auto
 

@@ -30,6 +30,7 @@ from gantrylab._procs import pid_alive
 from gantrylab.errors import OutputError
 
 __all__ = [
+    "check_folder",
     "make_folder",
     "build_folder",
     "remove_stale_builds",
@@ -61,6 +62,56 @@ def _label(path: Path, option: str | None) -> str:
     return f"cannot write in {option} {str(path)!r}" if option else f"cannot write in the folder {str(path)!r}"
 
 
+def _obstacle(path: Path, label: str) -> None:
+    """Raise if a dangling symbolic link or a file stands where ``path`` or one of its parents goes."""
+    for p in (path, *path.parents):
+        if p.is_symlink() and not p.exists():
+            try:
+                target = os.readlink(p)
+            except OSError:  # pragma: no cover - removed meanwhile
+                target = "?"
+            which = "it" if p == path else repr(str(p))
+            raise OutputError(
+                f"{label}: {which} is a dangling symbolic link (to {target!r}, which does not exist); "
+                "remove the link or create its target"
+            )
+    for p in (path, *path.parents):
+        if p.exists() and not p.is_dir():
+            which = "it" if p == path else repr(str(p))
+            raise OutputError(f"{label}: {which} is a file, not a folder")
+
+
+def check_folder(path: str | Path, *, option: str | None = "--out") -> Path:
+    """Check, without creating anything, that :func:`make_folder` can make ``path`` and files can go in it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str, optional
+        As :func:`make_folder`.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        What :func:`make_folder` would raise, and if ``path`` (or the
+        nearest of its parents that exists) is not writable by this user.
+    """
+    path = Path(path)
+    label = _label(path, option)
+    _obstacle(path, label)
+    nearest = next((p for p in (path, *path.parents) if p.exists()), None)
+    if nearest is not None and not os.access(nearest, os.W_OK | os.X_OK):
+        which = "it is not writable" if nearest == path else f"{str(nearest)!r} is not writable"
+        raise OutputError(f"{label}: {which} (permission denied)")
+    return path
+
+
 def make_folder(path: str | Path, *, option: str | None = "--out") -> Path:
     """Create the folder ``path`` and its parents unless it exists; return it.
 
@@ -86,23 +137,9 @@ def make_folder(path: str | Path, *, option: str | None = "--out") -> Path:
     """
     path = Path(path)
     label = _label(path, option)
-    for p in (path, *path.parents):
-        if p.is_symlink() and not p.exists():
-            try:
-                target = os.readlink(p)
-            except OSError:  # pragma: no cover - removed meanwhile
-                target = "?"
-            which = "it" if p == path else repr(str(p))
-            raise OutputError(
-                f"{label}: {which} is a dangling symbolic link (to {target!r}, which does not exist); "
-                "remove the link or create its target"
-            )
+    _obstacle(path, label)
     if path.is_dir():
         return path
-    for p in (path, *path.parents):
-        if p.exists() and not p.is_dir():
-            which = "it" if p == path else repr(str(p))
-            raise OutputError(f"{label}: {which} is a file, not a folder")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -20,6 +20,7 @@ from gantrylab._version import __version__
 from gantrylab.app.commands import COMMANDS
 from gantrylab.app.options import Parser
 from gantrylab.errors import GantrylabError
+from gantrylab.io import check_folder
 
 __all__ = ["main", "build_parser", "entry_point", "exit_with", "interrupted_line", "INTERRUPTED"]
 
@@ -65,6 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         cmd = next(c for c in COMMANDS if c.name == args.command)
         name = cmd.name
+        if getattr(args, "out", None):
+            check_folder(args.out)  # before the work: a folder that cannot be written fails now
         result = cmd.run(args)
     except GantrylabError as exc:
         print(f"gantrylab: error: {exc}", file=sys.stderr)

@@ -128,8 +128,9 @@ def foreign_entries(folder: str | Path) -> list[str] | None:
     -------
     list of str or None
         ``None`` if ``folder`` holds something but no :data:`MARKER` (it is not
-        reproduce's); otherwise the files and folders the marker does not list
-        (empty: reproduce may replace the folder).
+        reproduce's); otherwise the files and folders the marker does not list,
+        a folder standing for what it holds (empty: reproduce may replace the
+        folder).
     """
     folder = Path(folder)
     if not folder.is_dir() or not any(folder.iterdir()):
@@ -137,7 +138,11 @@ def foreign_entries(folder: str | Path) -> list[str] | None:
     owned = _owned(folder)
     if owned is None:
         return None
-    return [e for e in _entries(folder) if e not in owned]
+    foreign: list[str] = []
+    for e in _entries(folder):
+        if e not in owned and not any(e.startswith(f + "/") for f in foreign):
+            foreign.append(e)
+    return foreign
 
 
 def _check_target(out: Path, option: str = "--out") -> None:

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from gantrylab.errors import ConfigFileError, OutputError
-from gantrylab.io import TEMP_NAME
+from gantrylab.io import TEMP_NAME, make_folder
 
 __all__ = [
     "CHUNK_DIR",
@@ -70,8 +70,8 @@ def sweep_lock(out: Path) -> Iterator[None]:
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {str(out)!r} is a file, not a folder")
+    make_folder(out)  # one line for a dangling link or a read-only parent
     try:
-        out.mkdir(parents=True, exist_ok=True)
         fh = open(out / ".lock", "a+b")
     except OSError as exc:
         raise OutputError(f"cannot write the sweep folder {str(out)!r}: {exc.strerror or exc}") from None
