@@ -137,6 +137,15 @@ def test_a_marker_without_its_list_owns_what_summary_lists(tiny_reproduce, tmp_p
     assert pipeline.foreign_entries(out) == ["notes.txt", "simulate"]
 
 
+def test_a_marker_that_lists_nothing_is_refused(tiny_reproduce, tmp_path, capsys):
+    out = tmp_path / "report"
+    write_text(out / pipeline.MARKER, "x")
+    write_text(out / "report.html", "is it reproduce's?")
+    code, err = reproduce(capsys, "--out", str(out))
+    assert code == 2 and err.count("\n") == 1 and "file does not say what gantrylab reproduce wrote" in err, err
+    assert (out / "report.html").read_text() == "is it reproduce's?"
+
+
 def test_a_file_written_during_the_run_stops_the_swap(tmp_path, monkeypatch):
     """Something another process writes into --out while reproduce runs is not deleted."""
     out = tmp_path / "report"

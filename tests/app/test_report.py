@@ -212,7 +212,7 @@ def test_failed_stage_leaves_the_previous_report(tmp_path):
 
     out = tmp_path / "out"
     out.mkdir()
-    (out / MARKER).write_text("x")
+    (out / MARKER).write_text('{"written_by": "gantrylab reproduce", "entries": ["report.html"]}')
     (out / "report.html").write_text("previous")
 
     def broken(ctx, deps):

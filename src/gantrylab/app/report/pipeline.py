@@ -152,6 +152,11 @@ def _check_target(out: Path, option: str = "--out") -> None:
     if out.exists() and not out.is_dir():
         raise OutputError(f"{option} {str(out)!r} is a file; give a folder")
     foreign = foreign_entries(out)
+    if foreign is None and (out / MARKER).exists():
+        raise OutputError(
+            f"{option} {str(out)!r}: its {MARKER} file does not say what gantrylab reproduce wrote there "
+            "(and there is no summary.json that does); refusing to replace it: choose another folder"
+        )
     if foreign is None:
         raise OutputError(
             f"{option} {str(out)!r} exists and was not written by gantrylab reproduce "
