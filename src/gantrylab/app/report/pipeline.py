@@ -195,16 +195,23 @@ def _swap(build: Path, out: Path) -> None:
 
 
 @contextlib.contextmanager
-def _no_sigint():
-    """Hold Ctrl-C off while a clean-up runs (main thread only; elsewhere a no-op)."""
+def _no_sigint(defer: bool = True):
+    """Hold Ctrl-C off while a clean-up or the final renames run (main thread only).
+
+    With ``defer``, a Ctrl-C that came meanwhile is raised after the block (if
+    it ended normally); without, it is dropped: the run is complete.
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    held: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
     try:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+    if held and defer and previous is not signal.SIG_IGN:
+        raise KeyboardInterrupt
 
 
 def _schedule(
@@ -396,20 +403,21 @@ def run_reproduce(
         with _no_sigint():
             shutil.rmtree(build, ignore_errors=True)
         raise
-    if summary["exit_code"] == 0:
-        try:
-            _check_target(out)  # again: something may have been written into it during the run
-        except OutputError as exc:
-            kept = _aside(out, "new")
-            os.replace(build, kept)
-            raise OutputError(f"{exc}; this run's report is in {str(kept)!r}") from None
-        _swap(build, out)
-        where = out
-    else:
-        where = _aside(out, "failed")
-        if os.path.lexists(where):
-            shutil.rmtree(where)
-        os.replace(build, where)
+    with _no_sigint(defer=False):  # the renames are not cut in the middle; the run is done
+        if summary["exit_code"] == 0:
+            try:
+                _check_target(out)  # again: something may have been written into it during the run
+            except OutputError as exc:
+                kept = _aside(out, "new")
+                os.replace(build, kept)
+                raise OutputError(f"{exc}; this run's report is in {str(kept)!r}") from None
+            _swap(build, out)
+            where = out
+        else:
+            where = _aside(out, "failed")
+            if os.path.lexists(where):
+                shutil.rmtree(where)
+            os.replace(build, where)
     summary["written_to"] = str(where)
     printed = {
         "exit_code": summary["exit_code"],
