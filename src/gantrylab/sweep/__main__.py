@@ -2,8 +2,9 @@
 
 import sys
 
+from gantrylab.app.cli import exit_with
 from gantrylab.app.commands.sweep import main
 
 if __name__ == "__main__":
     print("gantrylab: note: 'python -m gantrylab.sweep' is deprecated; use 'gantrylab sweep'", file=sys.stderr)
-    sys.exit(main())
+    exit_with(main())
