@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import re
 import tempfile
@@ -28,6 +29,8 @@ __all__ = [
     "write_text",
     "write_json",
     "json_text",
+    "finite_json",
+    "note_key",
     "write_csv",
     "write_table",
     "table_text",
@@ -155,30 +158,114 @@ def _json_default(o):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def json_text(data: Any, *, strict: bool = False) -> str:
-    """Indented JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+#: Unit suffixes a key of a JSON record may end in (``settling_time_s``): its note drops them.
+_UNIT_SUFFIX = re.compile(r"_(s|m|deg|rad|rad_s|1_s|m_s|hz|N|J|N2s|percent)$")
+
+
+def note_key(key: str) -> str:
+    """The key of the note beside ``key`` in a JSON record: the key without its unit, plus ``_note``.
+
+    Examples
+    --------
+    >>> note_key("settling_time_s"), note_key("relative_difference")
+    ('settling_time_note', 'relative_difference_note')
+    """
+    return _UNIT_SUFFIX.sub("", key) + "_note"
+
+
+def _not_finite(v) -> bool:
+    return isinstance(v, (float, np.floating)) and not math.isfinite(float(v))
+
+
+def finite_json(data: Any) -> Any:
+    """``data`` with every NaN and infinity replaced by ``None`` and the reason beside it.
+
+    A non-finite value of a dict's key ``k`` becomes ``None`` with a note
+    ``note_key(k)`` (:func:`note_key`) beside it, unless the record already
+    has one (the producer's own reason); a non-finite item of a list under
+    ``k`` becomes ``None`` and the note names the items.  Numpy scalars and
+    arrays, tuples and paths become their JSON counterparts.  Producers put
+    their own reasons in (e.g. ``settling_time_note``: "never settles within
+    the run"); this is the rule for any value that reaches a writer without one.
+
+    Parameters
+    ----------
+    data : object
+        A record (dicts, lists, numbers, strings, ``None``).
+
+    Returns
+    -------
+    object
+        The record, with only finite numbers: strict JSON.
+    """
+
+    def item(v):
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        if isinstance(v, np.generic):
+            v = v.item()
+        return v
+
+    def walk(v):
+        v = item(v)
+        if isinstance(v, dict):
+            out = {}
+            for k, w in v.items():
+                w = item(w)
+                note = None
+                if _not_finite(w):
+                    note = f"not a finite number ({float(w)!r})"
+                elif isinstance(w, (list, tuple)) and any(_not_finite(item(x)) for x in w):
+                    bad = [f"{i} ({float(item(x))!r})" for i, x in enumerate(w) if _not_finite(item(x))]
+                    note = "not a finite number: item " + ", ".join(bad)
+                out[k] = walk(w)
+                nk = note_key(str(k))
+                if note is not None and nk not in v:  # the producer's own reason, when it gave one, stays
+                    out[nk] = note
+            return out
+        if isinstance(v, (list, tuple)):
+            return [walk(w) for w in v]
+        if _not_finite(v):
+            return None
+        return v
+
+    return walk(data)
+
+
+def json_text(data: Any, *, strict: bool = True) -> str:
+    """Indented strict JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+
+    Every JSON gantrylab writes or prints is strict (RFC 8259: no ``NaN``,
+    no ``Infinity``): a non-finite number becomes ``null`` with the reason
+    beside it (:func:`finite_json`).
 
     Parameters
     ----------
     data : object
         Anything :func:`json.dumps` takes, plus numpy scalars, arrays and paths.
-    strict : bool, default False
-        Refuse NaN and infinities (``ValueError``) instead of writing the
-        non-standard ``NaN`` and ``Infinity``.
+    strict : bool, default True
+        Must be true: there is no other kind of JSON output.
+
+    Raises
+    ------
+    ValueError
+        If ``strict`` is false.
     """
-    return json.dumps(data, indent=2, default=_json_default, allow_nan=not strict) + "\n"
+    if strict is not True:
+        raise ValueError("json_text writes strict JSON only; strict must be True")
+    return json.dumps(finite_json(data), indent=2, default=_json_default, allow_nan=False) + "\n"
 
 
-def write_json(path: str | Path, data: Any, *, strict: bool = False, fsync: bool = True) -> Path:
-    """Write JSON atomically (indented, UTF-8) and return the path.
+def write_json(path: str | Path, data: Any, *, strict: bool = True, fsync: bool = True) -> Path:
+    """Write strict JSON atomically (indented, UTF-8) and return the path.
 
     Parameters
     ----------
     path : str or Path
         The target.
     data : object
-        As :func:`json_text`.
-    strict : bool, default False
+        As :func:`json_text` (a non-finite number is written as ``null`` with its reason).
+    strict : bool, default True
         As :func:`json_text`.
     fsync : bool, default True
         As :func:`atomic_path`.

@@ -8,7 +8,6 @@ sweep exits with 130.
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Sequence
 
@@ -16,6 +15,7 @@ from gantrylab._version import __version__
 from gantrylab.app.commands import COMMANDS
 from gantrylab.app.options import Parser
 from gantrylab.errors import GantrylabError
+from gantrylab.io import json_text
 
 __all__ = ["main", "build_parser", "entry_point"]
 
@@ -59,7 +59,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(cmd.interrupted(args), file=sys.stderr)
         return 130
     if args.json:
-        print(json.dumps(result.printed_json, indent=2))
+        print(json_text(result.printed_json), end="")
     else:
         print(result.text)
     return result.exit_code

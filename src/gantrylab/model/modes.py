@@ -171,12 +171,19 @@ class Modes:
         return float(e1), float(e2)
 
     def as_dict(self) -> dict:
-        """JSON-ready summary."""
+        """JSON-ready summary; the period of a zero frequency is ``inf``, with ``period_note`` saying why."""
+        zero = [k + 1 for k, w in enumerate(self.omega) if w == 0.0]
+        note = (
+            {"period_note": f"mode {', '.join(map(str, zero))}: zero frequency (a free translation), no period"}
+            if zero
+            else {}
+        )
         return {
             "coordinates": list(self.coordinates),
             "omega_rad_s": self.omega.tolist(),
             "frequency_hz": self.frequency_hz.tolist(),
             "period_s": self.period_s.tolist(),
+            **note,
             "mode_shapes": self.mode_shapes.T.tolist(),
             "modal_matrix": self.A.tolist(),
             "T": self.T.tolist(),

@@ -119,6 +119,9 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
         ``residual_sway_rad``/``_deg`` (max ``|theta|`` after T + residual_delay),
         ``final_position_error_m``, ``max_force_N``, ``control_energy_N2s``
         (:math:`\int F^2 dt`) and ``mechanical_work_J`` (:math:`\int |F\dot x| dt`).
+        When the run never settles, ``settling_time_s`` and ``settling_after_T_s``
+        are ``inf`` and ``settling_time_note`` and ``settling_after_T_note`` say
+        why (written to JSON as ``null`` with that note beside it).
     """
     t = result.t
     x = result["x"]
@@ -135,6 +138,13 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
             f"the run ends at {t[-1]:g} s, before T + residual_delay = {T + residual_delay:g} s; "
             "run longer to measure the residual sway"
         )
+    notes = {}
+    if math.isinf(settle):
+        why = (
+            f"never settles within the run: x is still farther than {settle_band * 100:g} % of d from d "
+            f"at its last sample (t = {t[-1]:g} s)"
+        )
+        notes = {"settling_time_note": why, "settling_after_T_note": why}
     return {
         "path": {"d_m": d, "T_s": T, "alpha_1_s": path.alpha},
         "rms_tracking_error_m": float(np.sqrt(np.mean(err**2))),
@@ -144,6 +154,7 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
         "goes_back_m": q["goes_back_m"],
         "settling_time_s": settle,
         "settling_after_T_s": settle - T,
+        **notes,
         "max_sway_rad": q["max_sway_rad"],
         "max_sway_deg": float(np.degrees(q["max_sway_rad"])),
         "residual_sway_rad": float(np.max(np.abs(th[tail]))),

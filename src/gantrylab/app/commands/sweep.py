@@ -7,7 +7,6 @@ share :func:`add_arguments` and :func:`run_command`.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 
@@ -15,6 +14,7 @@ from gantrylab.app.commands.base import Command
 from gantrylab.app.options import Parser, integer_at_least
 from gantrylab.app.result import JobResult
 from gantrylab.errors import GantrylabError
+from gantrylab.io import json_text
 
 __all__ = ["COMMAND", "add_arguments", "run_command", "main", "interrupted"]
 
@@ -128,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(interrupted(args), file=sys.stderr)
         return 130
     if args.json:
-        print(json.dumps(result.printed_json, indent=2, allow_nan=False))
+        print(json_text(result.printed_json), end="")
     else:
         print(result.text)
     return result.exit_code

@@ -7,6 +7,7 @@ report can run the same jobs.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -561,8 +562,12 @@ def run_closed_loop(
         f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
         f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
         f"overshoot {m['overshoot_percent']:.3f} % of d; goes back {m['goes_back_m']:.3e} m\n"
-        f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
-        f"final error {m['final_position_error_m']:+.3e} m\n"
+        + (
+            f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
+            if math.isfinite(m["settling_time_s"])
+            else "  2 % settling: never within the run; "
+        )
+        + f"final error {m['final_position_error_m']:+.3e} m\n"
         f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
         f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
         f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"])
@@ -656,8 +661,6 @@ def write_gains_csv(path: Path, gains) -> Path:
 
 def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
     """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
-    import math
-
     from gantrylab.control.path import TanhPath
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
