@@ -185,7 +185,7 @@ def test_gains_file(tmp_path):
         ("[x]\nkp = 1\n", "missing table [theta]"),
         ("[x]\nkp = 1\nkq = 2\n[theta]\nkp = 1\n", "unknown key 'kq'"),
         ("[x]\nkp = 'a'\n[theta]\nkp = 1\n", "is not a number"),
-        ("[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nTs = -1\n", "Ts = -1 is invalid"),
+        ("[x]\nkp = 1\nki = 0\nkd = 0\n[theta]\nkp = 1\nki = 0\nkd = 0\n[loop]\nTs = -1\n", "Ts = -1 is invalid"),
         ("x = = 1", "is not valid TOML"),
         ("info = 5\n[x]\nkp = 1\n[theta]\nkp = 1\n", "info must be a table"),
         ("[x]\nkp = 1\nform = 'weird'\n[theta]\nkp = 1\n", "form = 'weird' is unknown"),

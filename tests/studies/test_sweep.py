@@ -338,7 +338,7 @@ def test_spec_files_errors(tmp_path):
         load_spec(bad)
     # nested tables [vary.x] kp = ... are the dotted names; a gains file is relative to the spec
     (tmp_path / "g.toml").write_text(
-        "[x]\nkp = 1500.0\nki = 300.0\nkd = 25.0\n[theta]\nkp = -5.0\nkd = -2.5\n[loop]\nlimit = 2.0\n"
+        "[x]\nkp = 1500.0\nki = 300.0\nkd = 25.0\n[theta]\nkp = -5.0\nki = 0.0\nkd = -2.5\n[loop]\nlimit = 2.0\n"
     )
     good = tmp_path / "good.toml"
     good.write_text(

@@ -24,6 +24,7 @@ model's own generated functions (nothing is retyped).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -100,6 +101,12 @@ class TwoLoopGains:
 
 
 _PID_KEYS = {"kp", "ki", "kd", "Tf", "K", "Ti", "Td", "form", "anti_windup", "Tt"}
+#: The gains a table of each form must give (none has a default: a missing one is an error).
+_GAINS = {"parallel": ("kp", "ki", "kd"), "ideal": ("K", "Ti", "Td")}
+_SAY_ZERO = {
+    "parallel": "kp, ki and kd (write ki = 0 or kd = 0 for a loop without that action)",
+    "ideal": "K, Ti and Td (write Ti = inf for no integral action, Td = 0 for no derivative action)",
+}
 _LOOP_KEYS = {"limit", "Ts"}
 
 
@@ -116,42 +123,69 @@ def _pid_from_table(table: Any, where: str) -> PID:
     if form not in ("ideal", "parallel"):
         raise ConfigFileError(f"{where}: form = {form!r} is unknown; allowed: parallel, ideal")
     extra = {k: table[k] for k in ("Tf", "anti_windup", "Tt") if k in table}
+    gains = _GAINS[form]
+    other = sorted(set(table) & set(_GAINS["parallel" if form == "ideal" else "ideal"]))
+    if other:
+        raise ConfigFileError(
+            f"{where}: {other[0]} is a gain of the {'parallel' if form == 'ideal' else 'ideal'} form; "
+            f"the {form} form takes {', '.join(gains)}"
+        )
+    missing = [k for k in gains if k not in table]
+    if missing:
+        raise ConfigFileError(f"{where} has no {missing[0]}; allowed: every gain of the {form} form, {_SAY_ZERO[form]}")
     try:
         if form == "ideal":
-            if not {"K"} <= set(table) or set(table) & {"kp", "ki", "kd"}:
-                raise ConfigFileError(f"{where}: the ideal form takes K, Ti, Td (not kp, ki, kd)")
-            return PID.ideal(table["K"], table.get("Ti"), table.get("Td", 0.0), **extra)
-        if "kp" not in table or set(table) & {"K", "Ti", "Td"}:
-            raise ConfigFileError(f"{where}: the parallel form takes kp (required), ki, kd")
-        return PID(kp=table["kp"], ki=table.get("ki", 0.0), kd=table.get("kd", 0.0), **extra)
+            Ti = table["Ti"]
+            Ti = None if _checks.real(Ti) == math.inf else Ti
+            return PID.ideal(table["K"], Ti, table["Td"], **extra)
+        return PID(kp=table["kp"], ki=table["ki"], kd=table["kd"], **extra)
     except OptionError as exc:
         raise ConfigFileError(f"{where}: {exc}") from None
 
 
-def gains_from_mapping(data: dict, name: str) -> TwoLoopGains:
-    """Gains from a mapping ``{"x": {...}, "theta": {...}, "loop": {...}}``."""
+def gains_from_mapping(data: dict, name: str, *, where: str | None = None) -> TwoLoopGains:
+    """Gains from a mapping ``{"x": {...}, "theta": {...}, "loop": {...}}``.
+
+    Parameters
+    ----------
+    data : dict
+        Tables ``x`` and ``theta``, each with every gain of its form (parallel:
+        ``kp, ki, kd``; ideal: ``K, Ti, Td``; none has a default), optionally
+        ``loop`` (``limit`` [N], ``Ts`` [s]) and ``info``.
+    name : str
+        The gains' name (:attr:`TwoLoopGains.name`).
+    where : str, optional
+        Where the mapping comes from, as messages name it (default ``gains 'NAME'``).
+
+    Raises
+    ------
+    ConfigFileError
+        On a missing table or gain, an unknown key or a bad value (one line naming
+        the source, the table and the key).
+    """
+    src = where if where is not None else f"gains {name!r}"
     unknown = sorted(set(data) - {"x", "theta", "loop", "info"})
     if unknown:
-        raise ConfigFileError(f"gains {name!r}: unknown table {unknown[0]!r}; known: x, theta, loop")
+        raise ConfigFileError(f"{src}: unknown table {unknown[0]!r}; known: x, theta, loop")
     for loop in ("x", "theta"):
         if loop not in data:
-            raise ConfigFileError(f"gains {name!r}: missing table [{loop}]")
+            raise ConfigFileError(f"{src}: missing table [{loop}]")
     if not isinstance(data.get("info", {}), dict):
-        raise ConfigFileError(f"gains {name!r}: info must be a table")
+        raise ConfigFileError(f"{src}: info must be a table")
     loop = data.get("loop", {})
     if not isinstance(loop, dict) or set(loop) - _LOOP_KEYS:
-        raise ConfigFileError(f"gains {name!r}: [loop] takes only {', '.join(sorted(_LOOP_KEYS))}")
+        raise ConfigFileError(f"{src}: [loop] takes only {', '.join(sorted(_LOOP_KEYS))}")
     try:
         return TwoLoopGains(
-            x=_pid_from_table(data["x"], f"{name} [x]"),
-            theta=_pid_from_table(data["theta"], f"{name} [theta]"),
+            x=_pid_from_table(data["x"], f"{src} [x]" if where is not None else f"{name} [x]"),
+            theta=_pid_from_table(data["theta"], f"{src} [theta]" if where is not None else f"{name} [theta]"),
             limit=loop.get("limit"),
             Ts=loop.get("Ts"),
             name=name,
             info=dict(data.get("info", {})),
         )
     except OptionError as exc:
-        raise ConfigFileError(f"gains {name!r}: {exc}") from None
+        raise ConfigFileError(f"{src}: {exc}") from None
 
 
 def load_gains(path: str | Path) -> TwoLoopGains:
@@ -160,18 +194,21 @@ def load_gains(path: str | Path) -> TwoLoopGains:
     Parameters
     ----------
     path : str or Path
-        A file with tables ``[x]`` and ``[theta]`` (``kp, ki, kd`` and optional
-        ``Tf``; or ``K, Ti, Td`` for the ideal form) and optionally ``[loop]``
-        (``limit`` [N], ``Ts`` [s]).
+        A file with tables ``[x]`` and ``[theta]``, each giving every gain of
+        its form: ``kp, ki, kd`` (parallel), or ``K, Ti, Td`` (ideal; ``Ti = inf``
+        for no integral action), and optional ``Tf``; optionally ``[loop]``
+        (``limit`` [N], ``Ts`` [s]).  No gain has a default: a loop without
+        derivative action says ``kd = 0``.
 
     Raises
     ------
     ConfigFileError
-        If the file is missing, not TOML, or malformed.
+        If the file is missing, not TOML, or malformed, or a gain is missing
+        (one line naming the file, the table and the key).
     """
     p = Path(path)
     data = _checks.toml_file(p, "gains")
-    return gains_from_mapping(data, p.name)
+    return gains_from_mapping(data, p.name, where=f"gains file {str(p)!r}")
 
 
 def gains_preset(name: str) -> TwoLoopGains:
