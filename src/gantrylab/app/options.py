@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
@@ -11,6 +14,10 @@ from gantrylab.params import CraneParams, apply_overrides, load_params, preset
 
 __all__ = [
     "Parser",
+    "ModeOptions",
+    "OPTION_DEFAULTS",
+    "option_dest",
+    "option_value",
     "finite",
     "positive",
     "integer_at_least",
@@ -57,6 +64,115 @@ def integer_at_least(low: int):
     return parse
 
 
+#: The value an option takes when the user does not give it.  These options default to ``None`` in
+#: argparse, so that a value the user gave can be told from no value (see :class:`ModeOptions`).
+OPTION_DEFAULTS: dict[str, Any] = {
+    "--dt": 0.01,
+    "--method": "DOP853",
+    "--rtol": 1e-10,
+    "--atol": 1e-12,
+    "--theta0": 0.0,
+    "--gains": "paper",
+    "--distance": 0.5,
+    "--duration": 10.0,
+    "--alpha": 1.5,
+}
+
+
+def option_dest(option: str) -> str:
+    """The attribute argparse stores an option in: ``--force-duration`` -> ``force_duration``."""
+    return option.lstrip("-").replace("-", "_")
+
+
+def option_value(args: argparse.Namespace, option: str) -> Any:
+    """The option's value: what the user gave, else its :data:`OPTION_DEFAULTS` entry (else None)."""
+    v = getattr(args, option_dest(option), None)
+    return OPTION_DEFAULTS.get(option) if v is None else v
+
+
+@dataclass(frozen=True)
+class ModeOptions:
+    """Which options each mode of a command uses; any other of them, given, is an error.
+
+    An option the chosen mode does not use is never ignored: :meth:`check`
+    refuses it with one line naming the option, the mode and the modes that
+    use it.  The options listed default to ``None`` in argparse, so that a
+    value the user typed (even the default value) is told from none.
+
+    Parameters
+    ----------
+    command : str
+        The command, as messages name it (``"simulate"``).
+    uses : mapping of str to tuple of str
+        Mode (as messages name it, e.g. ``"closed-loop --engine fast"``) to the
+        options it uses (as typed, ``"--x0"``).  Options of no mode's list are
+        not checked (``--out``, ``--json``, the crane options).
+    defaults : mapping of str to object, optional
+        Values of options the user did not give, put into the namespace by
+        :meth:`check` (default: :data:`OPTION_DEFAULTS`).
+
+    Examples
+    --------
+    >>> table = ModeOptions("simulate", {"free": ("--x0",), "open-loop": ("--force",)})
+    >>> table.check(argparse.Namespace(x0=None, force=0.2), "free")
+    Traceback (most recent call last):
+    ...
+    gantrylab.errors.OptionError: --force does not apply to simulate free; it applies to: simulate open-loop
+    """
+
+    command: str
+    uses: Mapping[str, tuple[str, ...]]
+    defaults: Mapping[str, Any] | None = None
+
+    @property
+    def options(self) -> tuple[str, ...]:
+        """Every option some mode uses, in the order of first use."""
+        seen: dict[str, None] = {}
+        for opts in self.uses.values():
+            seen.update(dict.fromkeys(opts))
+        return tuple(seen)
+
+    def check(self, args: argparse.Namespace, mode: str) -> None:
+        """Refuse the options given that ``mode`` does not use; then fill in the defaults of the others.
+
+        Raises
+        ------
+        OptionError
+            ``--force does not apply to simulate free; it applies to: simulate open-loop`` (and
+            the other options given that ``mode`` does not use, named after it).
+        """
+        used = self.uses[mode]
+        given = [o for o in self.options if getattr(args, option_dest(o), None) is not None and o not in used]
+        if given:
+            opt = given[0]
+            users = [m for m, o in self.uses.items() if opt in o]
+            raise OptionError(
+                f"{opt} does not apply to {self.command} {mode}; it applies to: "
+                + ", ".join(f"{self.command} {m}" for m in users)
+                + (f" (nor do {', '.join(given[1:])})" if len(given) > 1 else "")
+            )
+        defaults = OPTION_DEFAULTS if self.defaults is None else self.defaults
+        for opt in self.options:
+            if getattr(args, option_dest(opt), None) is None and opt in defaults:
+                setattr(args, option_dest(opt), defaults[opt])
+
+    def help(self) -> str:
+        """The rule in words, for the command's ``--help`` epilog (lines of at most 79 characters)."""
+        import textwrap
+
+        width = max(len(m) for m in self.uses) + 2
+        lines = [
+            f"Options by {self.command} mode: an option of this list that the mode does not",
+            "use is refused (exit 2), never ignored.",
+        ]
+        for m, opts in self.uses.items():
+            body = " ".join(opts) if opts else "(none of them)"
+            wrapped = textwrap.wrap(body, 79 - width - 2) or [""]
+            lines.append(f"  {m:<{width}}{wrapped[0]}")
+            lines += [" " * (width + 2) + w for w in wrapped[1:]]
+        return "\n".join(lines)
+
+
 def add_common(p: argparse.ArgumentParser, out_default: str, crane: bool = True) -> None:
     """``--params``, ``--preset``, ``--set`` (when ``crane``), ``--out`` and ``--json``."""
     g = p.add_argument_group("parameters and output")
@@ -79,17 +195,22 @@ def add_integration(p: argparse.ArgumentParser) -> None:
     """End time, output period, integrator, tolerances and the initial state."""
     g = p.add_argument_group("integration")
     g.add_argument("--t-end", type=positive, default=None, help="end time [s] (default 10; closed loop: T + 10)")
-    g.add_argument("--dt", type=positive, default=0.01, help="output sampling period [s] (default 0.01)")
+    g.add_argument("--dt", type=positive, default=None, help="output sampling period [s] (default 0.01)")
     g.add_argument(
         "--method",
-        default="DOP853",
+        default=None,
         choices=("DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"),
         help="integrator (default DOP853)",
     )
-    g.add_argument("--rtol", type=positive, default=1e-10, help="relative tolerance (default 1e-10)")
-    g.add_argument("--atol", type=positive, default=1e-12, help="absolute tolerance (default 1e-12)")
-    g.add_argument("--x0", type=finite, default=None, help="initial cart position [m] (default: the paper's 0.0624)")
-    g.add_argument("--theta0", type=finite, default=0.0, help="initial angle [rad] (default 0)")
+    g.add_argument("--rtol", type=positive, default=None, help="relative tolerance (default 1e-10)")
+    g.add_argument("--atol", type=positive, default=None, help="absolute tolerance (default 1e-12)")
+    g.add_argument(
+        "--x0",
+        type=finite,
+        default=None,
+        help="initial cart position [m] (default: free, the paper's 0.0624; otherwise 0)",
+    )
+    g.add_argument("--theta0", type=finite, default=None, help="initial angle [rad] (default 0)")
     g.add_argument(
         "--on-level",
         type=finite,
@@ -104,16 +225,16 @@ def add_closed_loop(p: argparse.ArgumentParser, path: bool = True) -> None:
     g = p.add_argument_group("closed loop")
     g.add_argument(
         "--gains",
-        default="paper",
+        default=None,
         metavar="paper|tuned|FILE",
         help="gain preset or TOML file (default paper: Tables 3 and 4)",
     )
     g.add_argument("--Ts", type=positive, default=None, help="sampling period [s] (default: continuous)")
     g.add_argument("--limit", type=positive, default=None, help="force limit |F| [N] (default: the gains')")
     if path:
-        g.add_argument("--distance", type=positive, default=0.5, help="path distance d [m] (default 0.5)")
-        g.add_argument("--duration", type=positive, default=10.0, help="path time scale T [s] (default 10)")
-        g.add_argument("--alpha", type=positive, default=1.5, help="path steepness alpha [1/s] (default 1.5)")
+        g.add_argument("--distance", type=positive, default=None, help="path distance d [m] (default 0.5)")
+        g.add_argument("--duration", type=positive, default=None, help="path time scale T [s] (default 10)")
+        g.add_argument("--alpha", type=positive, default=None, help="path steepness alpha [1/s] (default 1.5)")
 
 
 def crane_params(args: argparse.Namespace) -> CraneParams:
@@ -128,7 +249,7 @@ def gains_from(args: argparse.Namespace):
     """The two-PID gains the options name (``--gains``, with ``--Ts`` and ``--limit`` applied)."""
     from gantrylab.control.law import resolve_gains
 
-    g = resolve_gains(args.gains)
+    g = resolve_gains(option_value(args, "--gains"))
     if args.Ts is not None:
         g = g.replace(Ts=args.Ts)
     if args.limit is not None:
@@ -140,7 +261,9 @@ def tanh_path_from(args: argparse.Namespace):
     """The tanh path of ``--distance``, ``--duration`` and ``--alpha``."""
     from gantrylab.control.path import TanhPath
 
-    return TanhPath(d=args.distance, T=args.duration, alpha=args.alpha)
+    return TanhPath(
+        d=option_value(args, "--distance"), T=option_value(args, "--duration"), alpha=option_value(args, "--alpha")
+    )
 
 
 def parse_numbers(option: str, text: str, unit: str, positive_only: bool = False) -> tuple[float, ...]:

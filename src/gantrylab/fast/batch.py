@@ -658,6 +658,7 @@ def simulate_one(
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
     substeps: int = 1,
+    z0=None,
 ):
     """One closed-loop run with the compiled kernel, as the :class:`~gantrylab.SimResult` of :func:`gantrylab.simulate`.
 
@@ -667,8 +668,8 @@ def simulate_one(
 
     Parameters
     ----------
-    params, gains, path, t_span, config, dt, rtol, atol, substeps
-        As in :func:`simulate_batch`.
+    params, gains, path, t_span, config, dt, rtol, atol, substeps, z0
+        As in :func:`simulate_batch` (``z0``: the initial plant state, default the rest at 0).
 
     Returns
     -------
@@ -692,6 +693,7 @@ def simulate_one(
         rtol=rtol,
         atol=atol,
         substeps=substeps,
+        z0=z0,
         trajectories=True,
     )
     model = crane_model(params, config)

@@ -7,10 +7,22 @@ from pathlib import Path
 
 from gantrylab.app.commands.base import Command
 from gantrylab.app.jobs.crosscheck import run_crosscheck
-from gantrylab.app.options import add_closed_loop, add_common, crane_params, finite, gains_from, tanh_path_from
+from gantrylab.app.options import (
+    ModeOptions,
+    add_closed_loop,
+    add_common,
+    crane_params,
+    finite,
+    gains_from,
+    tanh_path_from,
+)
 from gantrylab.app.result import JobResult
 
 __all__ = ["COMMAND"]
+
+_LOOP = ("--gains", "--Ts", "--limit", "--distance", "--duration", "--alpha")
+#: The options each run of ``crosscheck`` uses; any other of them, given, is an error.
+CROSSCHECK_OPTIONS = ModeOptions("crosscheck", {"free": (), "open-loop": (), "closed-loop": _LOOP, "all": _LOOP})
 
 
 def _options(p: argparse.ArgumentParser) -> None:
@@ -36,12 +48,15 @@ def _options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--t-end", type=finite, default=10.0, help="duration of each run [s] (default 10)")
     add_closed_loop(p)
     add_common(p, "out/crosscheck")
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = CROSSCHECK_OPTIONS.help()
 
 
 def _run(args) -> JobResult:
     from gantrylab.control.law import TwoLoopPID
     from gantrylab.model.numeric import crane_model
 
+    CROSSCHECK_OPTIONS.check(args, args.run)
     params = crane_params(args)
     controller = TwoLoopPID(crane_model(params, "forced"), gains_from(args), tanh_path_from(args))
     return run_crosscheck(

@@ -8,6 +8,8 @@ from pathlib import Path
 from gantrylab.app.commands.base import Command
 from gantrylab.app.jobs import paper as jobs
 from gantrylab.app.options import (
+    OPTION_DEFAULTS,
+    ModeOptions,
     add_closed_loop,
     add_common,
     add_integration,
@@ -53,6 +55,33 @@ def _energy(args) -> JobResult:
     return jobs.run_energy(crane_params(args), Path(args.out), levels, args.level, args.theta)
 
 
+_START = ("--t-end", "--dt", "--x0", "--theta0")
+_INTEGRATOR = ("--method", "--rtol", "--atol")
+_LOOP = ("--engine", "--gains", "--Ts", "--limit", "--distance", "--duration", "--alpha")
+#: The options each run of ``simulate`` uses; any other of them, given, is an error.
+SIMULATE_OPTIONS = ModeOptions(
+    "simulate",
+    {
+        "free": (*_START, *_INTEGRATOR, "--on-level"),
+        "open-loop": (*_START, *_INTEGRATOR, "--force", "--force-duration"),
+        "closed-loop --engine scipy": (*_START, *_INTEGRATOR, *_LOOP),
+        "closed-loop --engine fast": (*_START, *_LOOP),
+    },
+    defaults={
+        **OPTION_DEFAULTS,
+        "--force": 0.1,
+        "--force-duration": 2.0,
+        "--engine": "scipy",
+    },
+)
+
+
+def _simulate_mode(args) -> str:
+    if args.run != "closed-loop":
+        return args.run
+    return f"closed-loop --engine {args.engine or SIMULATE_OPTIONS.defaults['--engine']}"
+
+
 def _simulate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "run",
@@ -62,41 +91,60 @@ def _simulate_options(p: argparse.ArgumentParser) -> None:
     )
     add_integration(p)
     g = p.add_argument_group("open loop")
-    g.add_argument("--force", type=finite, default=0.1, help="open-loop force [N] (default 0.1)")
-    g.add_argument("--force-duration", type=positive, default=2.0, help="how long it is held [s] (default 2)")
+    g.add_argument("--force", type=finite, default=None, help="open-loop force [N] (default 0.1)")
+    g.add_argument("--force-duration", type=positive, default=None, help="how long it is held [s] (default 2)")
     g = p.add_argument_group("closed loop")
     g.add_argument(
         "--engine",
         choices=jobs.ENGINES,
-        default="scipy",
+        default=None,
         help="scipy: gantrylab.simulate; fast: the compiled kernel (gantrylab.fast; first use compiles "
-        "for about a minute, later runs load the cache) (default scipy)",
+        "for about a minute, later runs load the cache; its own integrator: no --method, --rtol, "
+        "--atol) (default scipy)",
     )
     add_closed_loop(p)
     add_common(p, "out/simulate")
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = SIMULATE_OPTIONS.help() + "\nEvery run starts at rest (velocities 0) from --x0, --theta0."
 
 
 def _simulate(args) -> JobResult:
+    SIMULATE_OPTIONS.check(args, _simulate_mode(args))
     params, out = crane_params(args), Path(args.out)
+    solver = {"method": args.method, "rtol": args.rtol, "atol": args.atol}
     if args.run == "free":
         return jobs.run_simulate_free(
             params,
             out,
             t_end=args.t_end or 10.0,
             dt=args.dt,
-            method=args.method,
-            rtol=args.rtol,
-            atol=args.atol,
+            **solver,
             x0=args.x0,
             theta0=args.theta0,
             on_level=args.on_level,
         )
+    start = {"x0": args.x0 or 0.0, "theta0": args.theta0}
     if args.run == "open-loop":
         return jobs.run_open_loop(
-            params, out, force=args.force, duration=args.force_duration, t_end=args.t_end or 10.0, dt=args.dt
+            params,
+            out,
+            force=args.force,
+            duration=args.force_duration,
+            t_end=args.t_end or 10.0,
+            dt=args.dt,
+            **start,
+            **solver,
         )
     return jobs.run_closed_loop(
-        params, out, gains_from(args), tanh_path_from(args), t_end=args.t_end, dt=args.dt, engine=args.engine
+        params,
+        out,
+        gains_from(args),
+        tanh_path_from(args),
+        t_end=args.t_end,
+        dt=args.dt,
+        engine=args.engine,
+        **start,
+        **({} if args.engine == "fast" else solver),
     )
 
 

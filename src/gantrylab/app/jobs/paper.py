@@ -21,6 +21,7 @@ from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, po
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
 
 __all__ = [
     "run_derive",
@@ -390,9 +391,25 @@ def _path_note(path) -> str:
 
 
 def run_open_loop(
-    params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0, t_end: float = 10.0, dt: float = 0.01
+    params: CraneParams,
+    out: Path,
+    force: float = 0.1,
+    duration: float = 2.0,
+    t_end: float = 10.0,
+    dt: float = 0.01,
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
 ):
-    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
+    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10).
+
+    The run starts from ``x0`` [m], ``theta0`` [rad] at rest (default: the
+    hanging rest at x = 0), with :func:`gantrylab.simulate`'s ``method``,
+    ``rtol`` and ``atol``.
+    """
     from gantrylab.control.base import PiecewiseConstantForce
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
@@ -401,7 +418,8 @@ def run_open_loop(
         raise OptionError(f"--force-duration {duration:g} s must be shorter than --t-end {t_end:g} s")
     model = crane_model(params, "forced")
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
-    res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
+    z0 = model.state(theta=theta0, x=x0)
+    res = simulate(model, (0.0, t_end), z0, controller=ctl, dt=dt, method=method, rtol=rtol, atol=atol)
     files = [res.to_csv(out / "open_loop.csv")]
     from gantrylab.params import FIELDS
 
@@ -417,6 +435,7 @@ def run_open_loop(
     )
     summary = {
         "run": "open-loop",
+        "initial_state": dict(zip(model.state_names, z0.tolist())),
         "force_N": force,
         "duration_s": duration,
         "t_end_s": t_end,
@@ -440,9 +459,23 @@ ENGINES = ("scipy", "fast")
 
 
 def closed_loop_run(
-    params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01, engine: str = "scipy"
+    params: CraneParams,
+    gains,
+    path,
+    t_end: float | None = None,
+    dt: float = 0.01,
+    engine: str = "scipy",
+    *,
+    z0=None,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
 ):
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
+
+    The run starts from the plant state ``z0`` (default: the hanging rest at
+    x = 0); ``method``, ``rtol`` and ``atol`` are :func:`gantrylab.simulate`'s
+    (the scipy engine only: the fast engine has its own integrator).
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
     (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults,
@@ -460,8 +493,20 @@ def closed_loop_run(
     if engine == "fast":
         from gantrylab.fast import simulate_one
 
-        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13)
-    res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
+        if (method, rtol, atol) != ("DOP853", DEFAULT_RTOL, DEFAULT_ATOL):
+            raise OptionError("the fast engine has its own integrator and tolerances: give no method, rtol, atol")
+        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13, z0=z0)
+    z0 = model.state() if z0 is None else z0
+    res = simulate(
+        model,
+        (0.0, t_end),
+        z0,
+        controller=TwoLoopPID(model, gains, path),
+        dt=dt,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+    )
     return model, res
 
 
@@ -496,8 +541,19 @@ def run_closed_loop(
     dt: float = 0.01,
     stem: str = "closed_loop",
     engine: str = "scipy",
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
 ):
-    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
+    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics.
+
+    The run starts from ``x0`` [m], ``theta0`` [rad] at rest (default: the
+    hanging rest at x = 0); ``method``, ``rtol``, ``atol`` as
+    :func:`closed_loop_run`.
+    """
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import tracking_plot
@@ -509,7 +565,10 @@ def run_closed_loop(
             f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
             "samples; allowed: dt <= 0.05 s"
         )
-    model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine)
+    z0 = crane_model(params, "forced").state(theta=theta0, x=x0)
+    model, res = closed_loop_run(
+        params, gains, path, t_end, dt, engine=engine, z0=z0, method=method, rtol=rtol, atol=atol
+    )
     metrics = run_metrics(res, path)
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"
@@ -546,6 +605,7 @@ def run_closed_loop(
     )
     summary = {
         "run": "closed-loop",
+        "initial_state": dict(zip(model.state_names, z0.tolist())),
         "gains": gains.as_dict(),
         "path": metrics["path"],
         "t_end_s": float(res.t[-1]),
