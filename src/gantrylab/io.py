@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from gantrylab.errors import OutputError
+from gantrylab.errors import ConfigFileError, OutputError
 
 __all__ = [
     "atomic_path",
@@ -31,6 +31,9 @@ __all__ = [
     "json_text",
     "finite_json",
     "note_key",
+    "sidecar_path",
+    "write_sidecar",
+    "read_sidecar",
     "write_csv",
     "write_table",
     "table_text",
@@ -348,3 +351,82 @@ def write_table(path: str | Path, header: Sequence[str], rows: Sequence[Sequence
         As :func:`atomic_path`.
     """
     return write_text(path, table_text(header, rows), fsync=fsync)
+
+
+def sidecar_path(path: str | Path, kind: str) -> Path:
+    """The sidecar of a file: ``run.csv`` with ``kind="params"`` -> ``run.params.json`` beside it."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.{kind}.json")
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_sidecar(path: str | Path, kind: str, data: dict, *, fsync: bool = True) -> Path:
+    """Write what describes a finished file as JSON beside it (:func:`sidecar_path`), atomically.
+
+    The sidecar holds ``data`` with the file's name (``file``) and SHA-256
+    (``sha256``), so that :func:`read_sidecar` tells a sidecar of this very
+    file from one left by an earlier version of it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file described (already written).
+    kind : str
+        What the sidecar holds, part of its name (``"params"``).
+    data : dict
+        JSON-ready content.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+
+    Returns
+    -------
+    Path
+        The sidecar.
+    """
+    target = Path(path)
+    record = {"file": target.name, "sha256": _sha256(target), **data}
+    return write_json(sidecar_path(target, kind), record, fsync=fsync)
+
+
+def read_sidecar(path: str | Path, kind: str) -> dict | None:
+    """The sidecar :func:`write_sidecar` wrote for ``path``, or None if there is none.
+
+    Raises
+    ------
+    ConfigFileError
+        If the sidecar is not JSON, or was written for another version of the
+        file (its SHA-256 differs): one line naming both files.
+    """
+    target = Path(path)
+    side = sidecar_path(target, kind)
+    try:
+        text = side.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigFileError(f"sidecar {str(side)!r} cannot be read: {exc}") from None
+    try:
+        record = json.loads(text)
+    except ValueError as exc:
+        raise ConfigFileError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from None
+    if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
+        raise ConfigFileError(f"sidecar {str(side)!r} is not a gantrylab sidecar (no sha256)")
+    try:
+        digest = _sha256(target)
+    except OSError as exc:
+        raise ConfigFileError(f"{str(target)!r} cannot be read: {exc.strerror or exc}") from None
+    if record["sha256"] != digest:
+        raise ConfigFileError(
+            f"sidecar {str(side)!r} was written for another version of {str(target)!r} (SHA-256 differs); "
+            "remove it, or write the run again"
+        )
+    return record

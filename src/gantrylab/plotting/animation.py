@@ -5,7 +5,7 @@ written with matplotlib's :class:`~matplotlib.animation.PillowWriter` as an
 animated GIF, and with :class:`~matplotlib.animation.FFMpegWriter` as MP4 when
 ffmpeg is available.  :func:`animate_csv` animates any run a gantrylab command
 wrote (columns ``t [s]``, ``theta [rad]``, ``x [m]`` and optionally
-``x_ref [m]``).
+``x_ref [m]``), drawing the crane of the run's sidecar ``NAME.params.json``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,15 @@ from gantrylab.errors import OptionError
 from gantrylab.io import atomic_path
 from gantrylab.plotting.schematic import COLORS
 
-__all__ = ["CraneMotion", "read_run_csv", "animation_frames", "animate", "animate_csv", "ffmpeg_available"]
+__all__ = [
+    "CraneMotion",
+    "read_run_csv",
+    "run_params",
+    "animation_frames",
+    "animate",
+    "animate_csv",
+    "ffmpeg_available",
+]
 
 
 @dataclass(frozen=True)
@@ -392,15 +400,50 @@ def animate(
     return paths
 
 
-def animate_csv(csv_path: str | Path, params, out: str | Path | None = None, **options) -> list[Path]:
+def run_params(csv_path: str | Path):
+    """The crane a run was made with, from its sidecar ``NAME.params.json``; None without one.
+
+    Parameters
+    ----------
+    csv_path : str or Path
+        The run's CSV (its sidecar was written with it by
+        :meth:`gantrylab.SimResult.to_csv`).
+
+    Returns
+    -------
+    CraneParams or None
+
+    Raises
+    ------
+    ConfigFileError
+        If the sidecar is damaged, holds bad parameters, or belongs to another
+        version of the CSV.
+    """
+    from gantrylab.errors import ConfigFileError, ParameterError
+    from gantrylab.io import read_sidecar, sidecar_path
+    from gantrylab.params import CraneParams
+    from gantrylab.sim.result import PARAMS_SIDECAR
+
+    record = read_sidecar(csv_path, PARAMS_SIDECAR)
+    if record is None:
+        return None
+    try:
+        return CraneParams.from_mapping(record["params"])
+    except (KeyError, TypeError, ParameterError) as exc:
+        side = sidecar_path(csv_path, PARAMS_SIDECAR)
+        raise ConfigFileError(f"sidecar {str(side)!r}: bad crane parameters ({exc})") from None
+
+
+def animate_csv(csv_path: str | Path, params=None, out: str | Path | None = None, **options) -> list[Path]:
     """Animate a run a gantrylab command wrote (the job behind ``gantrylab animate RUN.csv``).
 
     Parameters
     ----------
     csv_path : str or Path
         The run: ``t [s]``, ``theta [rad]``, ``x [m]``, optional ``x_ref [m]``.
-    params : CraneParams
-        The crane the run was made with (the geometry is not in the CSV).
+    params : CraneParams, optional
+        The crane to draw (default: the run's own, from its sidecar
+        ``NAME.params.json``, see :func:`run_params`).
     out : str or Path, optional
         Output stem (default: the CSV's path without ``.csv``).
     **options
@@ -411,14 +454,28 @@ def animate_csv(csv_path: str | Path, params, out: str | Path | None = None, **o
     list of Path
         ``stem.gif`` and, where ffmpeg exists, ``stem.mp4``.
 
+    Raises
+    ------
+    OptionError
+        If ``params`` is not given and the run has no sidecar.
+
     Examples
     --------
-    >>> from gantrylab import CraneParams
-    >>> animate_csv("out/free/free.csv", CraneParams.preset("paper"))  # doctest: +SKIP
+    >>> animate_csv("out/free/free.csv")  # doctest: +SKIP
     [PosixPath('out/free/free.gif')]
     """
     p = Path(csv_path)
     motion = read_run_csv(p)
+    if params is None:
+        params = run_params(p)
+        if params is None:
+            from gantrylab.io import sidecar_path
+            from gantrylab.sim.result import PARAMS_SIDECAR
+
+            raise OptionError(
+                f"run file {str(p)!r} has no {sidecar_path(p, PARAMS_SIDECAR).name} beside it (the crane it "
+                "was made with); give the crane: --params FILE or --preset NAME, and --set NAME=VALUE"
+            )
     stem = Path(out) if out is not None else p.with_suffix("")
-    options.setdefault("title", f"{p.name}: {len(motion.t)} samples, 0-{motion.t[-1]:g} s")
+    options.setdefault("title", f"{p.name}: {len(motion.t)} samples, 0-{motion.t[-1]:g} s; rod l = {params.l:g} m")
     return animate(params, motion, stem, **options)

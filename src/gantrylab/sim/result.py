@@ -9,9 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from gantrylab.io import write_csv
+from gantrylab.io import write_csv, write_sidecar
 
-__all__ = ["SimResult"]
+__all__ = ["SimResult", "PARAMS_SIDECAR"]
+
+#: The kind of the sidecar that carries a run's crane: ``run.csv`` -> ``run.params.json``.
+PARAMS_SIDECAR = "params"
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,7 @@ class SimResult:
         names = self.names if columns is None else tuple(columns)
         return ["t [s]"] + [f"{n} [{self.units[n]}]" for n in names]
 
-    def to_csv(self, path: str | Path, columns: Sequence[str] | None = None) -> Path:
+    def to_csv(self, path: str | Path, columns: Sequence[str] | None = None, *, params=None) -> Path:
         """Write the signals to a CSV file (atomically), units in the header.
 
         Parameters
@@ -93,9 +96,27 @@ class SimResult:
             The file to write (its folder is created).
         columns : sequence of str, optional
             The signals to write, in this order (default: all); time comes first.
+        params : CraneParams, optional
+            The crane of the run: also write it beside the CSV as
+            ``NAME.params.json`` (:func:`gantrylab.io.write_sidecar`, with the
+            CSV's SHA-256), which ``gantrylab animate`` reads.
+
+        Returns
+        -------
+        Path
+            The CSV (the sidecar is :func:`gantrylab.io.sidecar_path` ``(path, "params")``).
         """
         names = self.names if columns is None else tuple(columns)
-        return write_csv(path, self.header(names), [self.t] + [self[n] for n in names])
+        csv = write_csv(path, self.header(names), [self.t] + [self[n] for n in names])
+        if params is not None:
+            from gantrylab.params import FIELDS
+
+            write_sidecar(
+                csv,
+                PARAMS_SIDECAR,
+                {"params": params.as_dict(), "units": {k: f.unit for k, f in FIELDS.items()}},
+            )
+        return csv
 
     def to_dataframe(self):
         """The signals as a ``pandas.DataFrame`` indexed by time (needs pandas)."""

@@ -14,13 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from gantrylab.app.result import JobResult
-from gantrylab.io import write_csv, write_json, write_table, write_text
+from gantrylab.io import sidecar_path, write_csv, write_json, write_table, write_text
 from gantrylab.model import paper
 from gantrylab.model.derivation import derive
 from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
+from gantrylab.sim.result import PARAMS_SIDECAR
 from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
 
 __all__ = [
@@ -42,6 +43,11 @@ PAPER_X0 = float(paper.INITIAL_X)
 
 def _rel(paths) -> list[str]:
     return [str(p) for p in paths]
+
+
+def _run_csv(res, path: Path, params: CraneParams) -> list[Path]:
+    """Write a run's CSV and, beside it, its crane (``NAME.params.json``); return both paths."""
+    return [res.to_csv(path, params=params), sidecar_path(path, PARAMS_SIDECAR)]
 
 
 def _unit_text(unit: str) -> str:
@@ -162,7 +168,7 @@ def run_simulate_free(
     res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt)
     elapsed = time.perf_counter() - t0
     drift = res.energy_drift(params.energy_scale)
-    files = [res.to_csv(out / "free.csv")]
+    files = _run_csv(res, out / "free.csv", params)
     files += save_figure(
         response_plot(res, "theta", title=r"Free response: $\theta(t)$ (paper Fig. 5)"), out / "free_theta"
     )
@@ -420,7 +426,7 @@ def run_open_loop(
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
     z0 = model.state(theta=theta0, x=x0)
     res = simulate(model, (0.0, t_end), z0, controller=ctl, dt=dt, method=method, rtol=rtol, atol=atol)
-    files = [res.to_csv(out / "open_loop.csv")]
+    files = _run_csv(res, out / "open_loop.csv", params)
     from gantrylab.params import FIELDS
 
     note = (
@@ -527,9 +533,13 @@ CLOSED_LOOP_COLUMNS = (
 )
 
 
-def write_closed_loop_csv(res, path: Path) -> Path:
-    """CSV with the columns of free.csv plus the references and F (units in the header)."""
-    return res.to_csv(path, CLOSED_LOOP_COLUMNS)
+def write_closed_loop_csv(res, path: Path, params: CraneParams | None = None) -> Path:
+    """CSV with the columns of free.csv plus the references and F (units in the header).
+
+    With ``params``, the crane is written beside it as ``NAME.params.json``
+    (see :meth:`gantrylab.SimResult.to_csv`).
+    """
+    return res.to_csv(path, CLOSED_LOOP_COLUMNS, params=params)
 
 
 def run_closed_loop(
@@ -572,7 +582,8 @@ def run_closed_loop(
     metrics = run_metrics(res, path)
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"
-    files = [write_closed_loop_csv(res, out / f"{stem}.csv")]
+    csv = out / f"{stem}.csv"
+    files = [write_closed_loop_csv(res, csv, params), sidecar_path(csv, PARAMS_SIDECAR)]
     m = metrics
     limits = {"F": gains.limit} if gains.limit else None
     files += save_figure(
@@ -779,7 +790,8 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
         ),
         out / "long_run",
     )
-    files.append(write_closed_loop_csv(res, out / "long_run.csv"))
+    files.append(write_closed_loop_csv(res, out / "long_run.csv", params))
+    files.append(sidecar_path(out / "long_run.csv", PARAMS_SIDECAR))
     files.append(write_json(out / "stability.json", summary))
     summary["files"] = _rel(files)
     lr = summary["long_run"]
