@@ -31,7 +31,7 @@ from gantrylab.model.crane import SYMBOLS, crane_coefficients, crane_system
 from gantrylab.model.modes import normal_coordinates, normal_modes, small_oscillation_matrices, symbolic_modes
 from gantrylab.params import CraneParams
 
-__all__ = ["AuditItem", "AuditReport", "audit", "VERDICTS"]
+__all__ = ["AuditItem", "AuditReport", "audit", "paper_frequencies", "VERDICTS"]
 
 #: The verdicts an audit item can have.
 VERDICTS = ("agrees", "typo without numeric effect", "wrong")
@@ -190,6 +190,33 @@ def _jsonable(v):
     if isinstance(v, (list, tuple)):
         return [_jsonable(x) for x in v]
     return v
+
+
+def paper_frequencies(params: CraneParams) -> tuple[float | None, float | None]:
+    """The paper's closed forms of the natural frequencies, eqs. (32) and (31), at ``params`` [rad/s].
+
+    The printed formulas (:func:`gantrylab.model.paper.printed`) evaluated at the
+    given parameters, lowest first, as the audit evaluates them at Table 1: at
+    the ``paper`` preset they are the audit's values of items ``eq32`` and ``eq31``.
+
+    Parameters
+    ----------
+    params : CraneParams
+        The crane.
+
+    Returns
+    -------
+    (float or None, float or None)
+        eq. (32) (the - root) and eq. (31) (the + root); None where the printed
+        formula gives no real number.
+    """
+    P = paper.printed()
+    values = {SYMBOLS[k]: v for k, v in params.as_dict().items()}
+    out = []
+    for key in ("omega_2", "omega_1"):
+        v = _val(P[key], values)
+        out.append(v if isinstance(v, float) and math.isfinite(v) else None)
+    return out[0], out[1]
 
 
 # ------------------------------------------------------------------ the model in plain symbols

@@ -30,10 +30,8 @@ def _options(p: argparse.ArgumentParser) -> None:
 
 
 def _run(args) -> JobResult:
-    from gantrylab.plotting.animation import animate_csv
-
     from gantrylab.io import sidecar_path
-    from gantrylab.plotting.animation import read_run_csv, run_params
+    from gantrylab.plotting.animation import animate_csv, read_run_csv, run_params
     from gantrylab.sim.result import PARAMS_SIDECAR
 
     read_run_csv(args.csv)  # a missing or bad run file first

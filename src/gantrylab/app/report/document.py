@@ -62,20 +62,20 @@ def _ok(results: dict, name: str) -> dict | None:
     return s if s and s.get("ok") else None
 
 
-def _audit_item(results: dict, key: str) -> dict | None:
-    a = _ok(results, "audit")
-    for it in (a or {}).get("items", []):
-        if it["key"] == key:
-            return it
-    return None
-
-
 def _num(v) -> float | None:
     try:
         f = float(v)
     except (TypeError, ValueError):
         return None
     return f if math.isfinite(f) else None
+
+
+def _parameters_text(params) -> str:
+    """Which parameters a number is evaluated at: ``Table 1`` or ``this run's parameters (l = 0.3 m)``."""
+    changed = [(k, v) for k, v in params.as_dict().items() if PRESETS["paper"].get(k) != v]
+    if not changed:
+        return "Table 1 (the paper's parameters)"
+    return "this run's parameters (" + ", ".join(f"{k} = {v:g} {_unit(k)}" for k, v in changed) + ")"
 
 
 def findings(results: dict, params, gains: dict) -> dict:
@@ -103,18 +103,23 @@ def findings(results: dict, params, gains: dict) -> dict:
     if m:
         w = m["omega_rad_s"]
         f["modes"] = {"omega_rad_s": w, "frequency_hz": m["frequency_hz"], "period_s": m["period_s"]}
-        p31, p32 = _audit_item(results, "eq31"), _audit_item(results, "eq32")
+        from gantrylab.studies.audit import paper_frequencies
+
         s = (
             f"Natural frequencies (small oscillations about the hanging rest): ω1 = {w[0]:.5f} rad/s "
             f"({m['frequency_hz'][0]:.4f} Hz) and ω2 = {w[1]:.5f} rad/s ({m['frequency_hz'][1]:.4f} Hz)"
         )
-        if p31 and p32 and _num(p31["paper_value"]) and _num(p32["paper_value"]):
-            pl, ph = float(p32["paper_value"]), float(p31["paper_value"])
+        pl, ph = paper_frequencies(params)
+        at = _parameters_text(params)
+        f["modes"]["paper_closed_forms_parameters"] = at
+        if pl is not None and ph is not None:
             f["modes"]["paper_closed_forms_rad_s"] = [pl, ph]
             s += (
-                f"; the paper's closed forms (eqs. 31-32) give {pl:.5f} and {ph:.5f} rad/s "
+                f"; the paper's closed forms (eqs. 31-32) at {at} give {pl:.5f} and {ph:.5f} rad/s "
                 f"({(pl / w[0] - 1) * 100:+.1f} %, {(ph / w[1] - 1) * 100:+.1f} %)"
             )
+        else:
+            s += f"; the paper's closed forms (eqs. 31-32) give no real frequency at {at}"
         nc = _get(m, "nonlinear_check", "runs")
         if nc:
             worst = max(r["relative_error"] for r in nc)
@@ -805,13 +810,16 @@ def build_report(summary: dict, root: Path) -> list[Path]:
             ["", "ω [rad/s]", "f [Hz]", "T [s]", "paper eqs. (31)-(32) [rad/s]", "paper vs ours", "shape (θ, x)"],
             rows,
             caption="Natural frequencies: ours (generalised eigenproblem of the derived T and U matrices, "
-            "equal to our closed forms) against the paper's closed forms",
+            "equal to our closed forms) against the paper's closed forms, both at "
+            + F.get("modes", {}).get("paper_closed_forms_parameters", "Table 1 (the paper's parameters)"),
         )
         it26 = a_items.get("eq26")
+        at = F.get("modes", {}).get("paper_closed_forms_parameters", "")
+        at_table_1 = "" if at.startswith("Table 1") else " (at Table 1, as the audit)"
         doc.para(
             f"Closed forms vs eigenproblem: max rel. difference {m['closed_form_vs_eigh_max_rel']:.1e}; "
             f"|AᵀTA - I| = {m['AtTA_minus_I_max']:.1e}, |AᵀUA - diag(ω²)| = {m['AtUA_minus_diag_max']:.1e}."
-            + (f" Why the paper differs: {it26['consequence']}." if it26 else "")
+            + (f" Why the paper differs: {it26['consequence']}{at_table_1}." if it26 else "")
         )
         doc.figure(
             "Mode shapes",
