@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from gantrylab.app.commands.base import Command
 from gantrylab.app.options import Parser, integer_at_least
 from gantrylab.app.result import JobResult
-from gantrylab.errors import GantrylabError
+from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.io import json_text
 
 __all__ = ["COMMAND", "add_arguments", "run_command", "main", "interrupted"]
@@ -44,7 +44,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="ADDRESS|local|sync",
         default=None,
         help="local: a new Dask LocalCluster (default); sync: in this process, no Dask; or the "
-        "address of a running Dask scheduler, e.g. tcp://host:8786",
+        "address of a running Dask scheduler: tls://host:8786 with --security FILE, or "
+        "tcp://host:8786 (unencrypted, unauthenticated: a trusted network only; see below)",
+    )
+    parser.add_argument(
+        "--security",
+        metavar="FILE",
+        default=None,
+        help="TOML file naming the PEM files this process authenticates with to a tls:// scheduler: "
+        "ca_file, cert_file and key_file, relative to the file (distributed.security.Security, "
+        "encryption required); needed with tls://, refused otherwise",
     )
     parser.add_argument(
         "--workers",
@@ -59,9 +68,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="continue the sweep in --out: keep its finished chunks, compute the missing ones",
     )
+    g = parser.add_argument_group("base crane (instead of, or applied to, the file's [crane])")
+    g.add_argument("--params", metavar="FILE", default=None, help="TOML parameter file: the base crane the spec varies")
+    g.add_argument("--preset", default=None, help="named parameter preset as the base crane")
+    g.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one parameter of the base crane, SI units (repeatable), e.g. --set l=0.3; "
+        "relative ranges (scale = [a, b]) follow it",
+    )
     parser.add_argument("--no-figures", action="store_true", help="skip the histogram and scatter figures")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.epilog = SECURITY_NOTE
+
+
+#: What ``sweep --help`` says about remote schedulers.
+SECURITY_NOTE = (
+    "Security: Dask sends tasks and results as pickles. Whoever can reach a scheduler can run "
+    "code on its workers, and a hostile scheduler or worker can run code in the sweeping process. "
+    "A tcp:// address is neither encrypted nor authenticated: use it only inside a network you "
+    "trust. Across networks, run the cluster with TLS and connect with --scheduler "
+    "tls://HOST:PORT --security FILE (the CA, this client's certificate and key, "
+    "distributed.security.Security). The local cluster (the default) listens on this machine only."
+)
 
 
 def run_command(args: argparse.Namespace) -> JobResult:
@@ -84,15 +117,17 @@ def run_command(args: argparse.Namespace) -> JobResult:
         On any user mistake (one line; the CLI exits 2).
     """
     from gantrylab.app.jobs.sweep import run_sweep
+    from gantrylab.studies.sweep import load_spec
 
     res = run_sweep(
-        args.config,
+        load_spec(args.config, crane=_base_crane(args), overrides=args.overrides, crane_source=_crane_source(args)),
         args.out,
         scheduler=args.scheduler,
         workers=args.workers,
         resume=args.resume,
         progress=not (args.quiet or args.json),
         figures=not args.no_figures,
+        security=args.security,
     )
     summary = {
         **res.summary,
@@ -108,6 +143,25 @@ def run_command(args: argparse.Namespace) -> JobResult:
         "files": [str(f) for f in res.files],
     }
     return JobResult(summary, res.text())
+
+
+def _base_crane(args: argparse.Namespace):
+    """The crane of ``--params`` or ``--preset`` (None: the file's [crane])."""
+    from gantrylab.params import load_params, preset
+
+    if args.params and args.preset:
+        raise OptionError("give either --params FILE or --preset NAME, not both")
+    if args.params:
+        return load_params(args.params)
+    return preset(args.preset) if args.preset else None
+
+
+def _crane_source(args: argparse.Namespace) -> str:
+    where = f"--params {args.params}" if args.params else (f"--preset {args.preset}" if args.preset else "")
+    sets = " ".join(f"--set {o}" for o in args.overrides)
+    if where and sets:
+        return f"{where} {sets}"
+    return where or (f"the file's [crane] with {sets}" if sets else "")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -44,12 +44,13 @@ def run_sweep(
     resume: bool = False,
     progress: bool = True,
     figures: bool = True,
+    security: str | Path | None = None,
 ) -> SweepResult:
     """Run a sweep (:func:`gantrylab.studies.sweep.run_sweep`) and draw its figures.
 
     Parameters
     ----------
-    spec, out, scheduler, workers, resume, progress
+    spec, out, scheduler, workers, resume, progress, security
         As :func:`gantrylab.studies.sweep.run_sweep`.
     figures : bool, default True
         Write the histogram and one scatter figure per varied field (PNG).
@@ -66,4 +67,5 @@ def run_sweep(
         resume=resume,
         progress=progress,
         figures=sweep_figures if figures else None,
+        security=security,
     )

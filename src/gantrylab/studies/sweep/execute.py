@@ -36,7 +36,17 @@ from gantrylab.io import write_bytes, write_json, write_text
 from gantrylab.studies.sweep import store
 from gantrylab.studies.sweep.spec import Design, SweepSpec, draw_design, load_spec
 
-__all__ = ["run_sweep", "SweepResult", "compute_chunk", "SCHEDULER_SYNC", "SCHEDULER_LOCAL"]
+__all__ = [
+    "run_sweep",
+    "SweepResult",
+    "compute_chunk",
+    "load_security",
+    "scheduler_address",
+    "SCHEDULER_SYNC",
+    "SCHEDULER_LOCAL",
+    "SCHEDULER_SCHEMES",
+    "SECURITY_KEYS",
+]
 
 #: Draws a finished sweep's figures: ``(data, summary, spec, out, units, metrics) -> paths``.
 FigureWriter = Callable[..., list]
@@ -47,6 +57,13 @@ SCHEDULER_SYNC = ("sync", "none", "synchronous")
 SCHEDULER_LOCAL = "local"
 #: Seconds to wait for an existing Dask scheduler to answer.
 CONNECT_TIMEOUT_S = 10.0
+#: Protocols of a scheduler address: ``tcp`` (no encryption, no authentication) and ``tls``.
+SCHEDULER_SCHEMES = ("tcp", "tls")
+#: Keys of a security file (TOML), with the :class:`distributed.security.Security` argument of each.
+SECURITY_KEYS = {"ca_file": "tls_ca_file", "cert_file": "tls_client_cert", "key_file": "tls_client_key"}
+_SCHEDULER_ALLOWED = (
+    "local, sync, or the address of a running Dask scheduler: tls://HOST:PORT (with --security FILE) or tcp://HOST:PORT"
+)
 
 
 def _now() -> str:
@@ -239,6 +256,8 @@ class SweepResult:
             f"  closed loop: {s.config}, gains {s.gains_source!r}, t_end = {s.t_end:g} s, "
             f"{s.n_grid} grid point(s) x {s.runs or 1} draw(s)",
         ]
+        if s.crane_source:
+            lines.append(f"  base crane: {s.crane_source}")
         lines += [f"  varied {d}" for d in s.describe()]
         lines += [f"  note: {n}" for n in self.notes]
         lines.append(summary_text(self.summary))
@@ -457,17 +476,106 @@ class _Progress:
         )
 
 
+def scheduler_address(text: str) -> tuple[str, str, int]:
+    """The protocol, host and port of a Dask scheduler address, checked without connecting.
+
+    Parameters
+    ----------
+    text : str
+        ``tls://HOST:PORT`` or ``tcp://HOST:PORT`` (``HOST:PORT`` is ``tcp``); an
+        IPv6 host in brackets, ``tls://[::1]:8786``.
+
+    Returns
+    -------
+    (str, str, int)
+        Protocol (one of :data:`SCHEDULER_SCHEMES`), host, port.
+
+    Raises
+    ------
+    OptionError
+        ``--scheduler 'bogus' is invalid; allowed: local, sync, or ...``.
+    """
+
+    def bad(why: str = "") -> OptionError:
+        return OptionError(f"--scheduler {_checks.show(text)} is invalid{why}; allowed: {_SCHEDULER_ALLOWED}")
+
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme.lower() not in SCHEDULER_SCHEMES:
+        raise bad(f" (protocol {scheme!r})")
+    if rest.startswith("["):
+        host, close, tail = rest[1:].partition("]")
+        if not close or not tail.startswith(":"):
+            raise bad()
+        port_text = tail[1:]
+    else:
+        host, colon, port_text = rest.rpartition(":")
+        if not colon:
+            raise bad(" (no port)")
+    if not host or any(c in host for c in "/?#@ \t") or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise bad()
+    return scheme.lower(), host, int(port_text)
+
+
 def _scheduler_kind(scheduler: str | None) -> str:
     if scheduler is None or scheduler == SCHEDULER_LOCAL:
         return "local"
     if not isinstance(scheduler, str) or not scheduler.strip():
-        raise OptionError(
-            f"--scheduler {scheduler!r} is invalid; allowed: local, sync, or the address of a running "
-            "Dask scheduler (e.g. tcp://host:8786)"
-        )
+        raise OptionError(f"--scheduler {scheduler!r} is invalid; allowed: {_SCHEDULER_ALLOWED}")
     if scheduler.lower() in SCHEDULER_SYNC:
         return "sync"
+    scheduler_address(scheduler)
     return "address"
+
+
+def load_security(path: str | Path) -> dict[str, str]:
+    """Read a security file: the TLS files that authenticate this process to a Dask scheduler.
+
+    The file (TOML) names PEM files, relative to its folder::
+
+        ca_file = "ca.pem"            # the certificate authority that signed the cluster's certificates
+        cert_file = "client.pem"      # this client's certificate
+        key_file = "client-key.pem"   # its private key (omit when appended to cert_file)
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    dict
+        The keyword arguments of :class:`distributed.security.Security`
+        (``tls_ca_file``, ``tls_client_cert``, ``tls_client_key``, and
+        ``require_encryption=True``), with absolute paths.
+
+    Raises
+    ------
+    ConfigFileError
+        If the file is missing or not TOML, has an unknown key, lacks ``ca_file``
+        or ``cert_file``, or names a file that does not exist.
+    """
+    p = Path(path)
+    data = _checks.toml_file(p, "security")
+    where = f"security file {str(p)!r}"
+    unknown = [k for k in data if k not in SECURITY_KEYS]
+    if unknown:
+        raise ConfigFileError(f"{where}: unknown key {unknown[0]!r}; allowed: {', '.join(SECURITY_KEYS)}")
+    out: dict[str, Any] = {"require_encryption": True}
+    for key, arg in SECURITY_KEYS.items():
+        if key not in data:
+            if key == "key_file":
+                continue
+            raise ConfigFileError(f"{where}: {key} is missing; allowed: the path of a PEM file")
+        value = data[key]
+        if not isinstance(value, str) or not value:
+            raise ConfigFileError(f"{where}: {key} = {_checks.show(value)} is invalid; allowed: the path of a PEM file")
+        f = Path(value) if Path(value).is_absolute() else p.parent / value
+        if not f.is_file():
+            raise ConfigFileError(f"{where}: {key} = {value!r}: {str(f)!r} does not exist or is not a file")
+        out[arg] = str(f.resolve())
+    return out
 
 
 def _cpu_count() -> int:
@@ -494,7 +602,8 @@ def _warm_kernels(config: str, progress: bool) -> None:
     warm_up(config)
 
 
-def _check_execution(scheduler, workers) -> str:
+def _check_execution(scheduler, workers, security=None) -> tuple[str, dict | None]:
+    """The scheduler's kind and the security settings, checked before anything is written."""
     kind = _scheduler_kind(scheduler)
     _checks.integer("--workers", workers, 1, none=True, allowed="an integer >= 1")
     if kind == "address" and workers is not None:
@@ -502,12 +611,27 @@ def _check_execution(scheduler, workers) -> str:
             "--workers applies to the local cluster (and to the threads of --scheduler sync); an "
             "existing cluster has its own workers: drop --workers"
         )
-    return kind
+    if kind != "address":
+        if security is not None:
+            raise OptionError(
+                f"--security applies to a remote scheduler (tls://HOST:PORT), not to --scheduler {scheduler or 'local'}"
+            )
+        return kind, None
+    scheme = scheduler_address(scheduler)[0]
+    if scheme == "tls" and security is None:
+        raise OptionError(
+            f"--scheduler {scheduler!r} needs --security FILE (the CA, certificate and key of this client)"
+        )
+    if scheme == "tcp" and security is not None:
+        raise OptionError(
+            f"--security needs a tls:// address; --scheduler {scheduler!r} is unencrypted tcp: use tls://HOST:PORT"
+        )
+    return kind, (load_security(security) if security is not None else None)
 
 
-def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, progress: _Progress, job):
+def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, progress: _Progress, job, tls=None):
     """Compute the pending chunks and write each as it arrives; returns ``(scheduler text, compute time)``."""
-    kind = _check_execution(scheduler, workers)
+    kind = _scheduler_kind(scheduler)
     tasks = []
     for k in pending:
         a, b = spec.chunk_bounds(k)
@@ -573,13 +697,19 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
             client = stack.enter_context(Client(cluster, set_as_default=False))
         else:
             desc = f"scheduler {scheduler}"
+            options: dict[str, Any] = {}
+            if tls is not None:
+                from distributed.security import Security
+
+                options["security"] = Security(**tls)
             try:
-                client = stack.enter_context(Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False))
-            except (OSError, TimeoutError, ValueError) as exc:
+                client = stack.enter_context(
+                    Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False, **options)
+                )
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
                 raise OptionError(
                     f"--scheduler {scheduler!r}: cannot connect ({type(exc).__name__}: {exc}); "
-                    "allowed: the address of a running Dask scheduler (e.g. tcp://host:8786), local "
-                    "or sync"
+                    f"allowed: {_SCHEDULER_ALLOWED}"
                 ) from None
             progress.start(desc)
         token = uuid.uuid4().hex[:8]
@@ -614,6 +744,7 @@ def run_sweep(
     resume: bool = False,
     progress: bool = True,
     figures: FigureWriter | None = None,
+    security: str | Path | None = None,
 ) -> SweepResult:
     """Run a sweep in chunks, write them to ``out``, and summarise every run.
 
@@ -627,8 +758,13 @@ def run_sweep(
     scheduler : str, optional
         ``None`` or ``"local"``: a new ``distributed.LocalCluster`` (processes,
         one thread each); ``"sync"``: every chunk in this process, in order, no
-        Dask; otherwise the address of a running Dask scheduler
-        (``tcp://host:8786``), whose workers must have gantrylab installed.
+        Dask; otherwise the address of a running Dask scheduler, whose workers
+        must have gantrylab installed: ``tls://host:8786`` (with ``security``)
+        or ``tcp://host:8786``.  The address is checked (:func:`scheduler_address`)
+        before anything is written.  Dask sends tasks and results as pickles:
+        whoever can reach the scheduler runs code on its workers, and a hostile
+        cluster runs code in this process; over ``tcp://`` nothing is encrypted or
+        authenticated, so use it only inside a trusted network.
     workers : int, optional
         Worker processes of the local cluster (default: the cores available,
         at most one per chunk), or threads of the kernel with ``"sync"``
@@ -646,6 +782,11 @@ def run_sweep(
         listed in the manifest); ``None`` draws none.  The job
         :func:`gantrylab.app.jobs.sweep.run_sweep` passes
         :func:`gantrylab.plotting.sweep.save_sweep_figures`.
+    security : str or Path, optional
+        A security file (:func:`load_security`) for a ``tls://`` scheduler:
+        the CA, certificate and key this process authenticates with
+        (:class:`distributed.security.Security`, encryption required).
+        Required with ``tls://``, refused otherwise.
 
     Returns
     -------
@@ -657,7 +798,7 @@ def run_sweep(
         On a bad spec file, or a spec that differs from the one of ``out`` on
         resume.
     OptionError
-        On a bad scheduler or workers option, or an unreachable scheduler.
+        On a bad scheduler, workers or security option, or an unreachable scheduler.
     OutputError
         If ``out`` holds something else, or a sweep without ``resume``, is locked
         by another process, or holds a damaged chunk (named).
@@ -679,7 +820,7 @@ def run_sweep(
     t_wall = time.perf_counter()
     if not isinstance(spec, SweepSpec):
         spec = load_spec(spec)
-    _check_execution(scheduler, workers)  # reject bad options before touching the folder
+    _, tls = _check_execution(scheduler, workers, security)  # reject bad options before touching the folder
     out = Path(out)
     design = draw_design(spec)
     job = _Job(
@@ -704,7 +845,16 @@ def run_sweep(
         runs_computed = sum(b - a for a, b in map(spec.chunk_bounds, pending))
         if pending:
             desc, t_compute = _run_chunks(
-                spec, design, out, manifest, pending, scheduler=scheduler, workers=workers, progress=prog, job=job
+                spec,
+                design,
+                out,
+                manifest,
+                pending,
+                scheduler=scheduler,
+                workers=workers,
+                progress=prog,
+                job=job,
+                tls=tls,
             )
         df = store.read_rows(out, spec.n_chunks)
         summary, files = _write_summary(out, df, spec, figures)

@@ -67,7 +67,7 @@ import hashlib
 import json
 import math
 import zlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -174,7 +174,9 @@ def _check_field_values(key: str, name: str, values, what: str) -> None:
     good = ok(v)
     if not np.all(good):
         i = int(np.flatnonzero(~good)[0])
-        raise ConfigFileError(f"{key}: {what} {v[i]!r} is out of range of {_field_text(name)}; allowed: {allowed}")
+        raise ConfigFileError(
+            f"{key}: {what} {_checks.show(v[i])} is out of range of {_field_text(name)}; allowed: {allowed}"
+        )
 
 
 # --------------------------------------------------------------------------- distributions
@@ -508,6 +510,9 @@ class SweepSpec:
         The file the spec was read from.
     gains_source : str
         Where the gains came from (preset name, file, table).
+    crane_source : str
+        Where the base crane came from when not from the spec's ``crane``
+        (e.g. ``--set l=0.3``; empty: the spec's).
     """
 
     params: CraneParams
@@ -530,6 +535,7 @@ class SweepSpec:
     title: str = ""
     source: str | None = None
     gains_source: str = ""
+    crane_source: str = ""
     _hash: str = field(default="", init=False, repr=False, compare=False)
 
     # -- derived sizes
@@ -679,7 +685,12 @@ def _flatten_vary(table: dict, fields) -> dict:
 
 
 def spec_from_mapping(
-    data: Mapping[str, Any], *, source: str | Path | None = None, base_dir: str | Path | None = None
+    data: Mapping[str, Any],
+    *,
+    source: str | Path | None = None,
+    base_dir: str | Path | None = None,
+    crane: CraneParams | None = None,
+    crane_source: str = "",
 ) -> SweepSpec:
     """Validate a sweep specification given as a mapping (the parsed TOML).
 
@@ -692,6 +703,12 @@ def spec_from_mapping(
     base_dir : str or Path, optional
         Folder that relative file names (gains, crane) are resolved against
         (default: the folder of ``source``, else the current folder).
+    crane : CraneParams, optional
+        The base crane, instead of the mapping's ``crane`` (which is then not
+        read): relative ranges (``scale``) and means follow it, and it is part
+        of :attr:`SweepSpec.spec_hash`.
+    crane_source : str, optional
+        Where ``crane`` comes from, for the sweep's text (e.g. ``--set l=0.3``).
 
     Returns
     -------
@@ -714,10 +731,15 @@ def spec_from_mapping(
     title = data.get("title", "")
     if not isinstance(title, str):
         raise ConfigFileError(f"title = {title!r} is invalid; allowed: a string")
-    try:
-        params = _crane("crane", data.get("crane", {"preset": "paper"}), base_dir)
-    except ParameterError as exc:
-        raise ConfigFileError(f"crane: {exc}") from None
+    if crane is not None:
+        if not isinstance(crane, CraneParams):
+            raise OptionError(f"crane = {crane!r} is invalid; allowed: a CraneParams")
+        params = crane
+    else:
+        try:
+            params = _crane("crane", data.get("crane", {"preset": "paper"}), base_dir)
+        except ParameterError as exc:
+            raise ConfigFileError(f"crane: {exc}") from None
     gains, gains_source = _gains(data.get("gains", "paper"), base_dir)
     for loop in ("x", "theta"):
         if getattr(gains, loop).Tf is not None:
@@ -859,10 +881,17 @@ def spec_from_mapping(
         title=title,
         source=str(source) if source else None,
         gains_source=gains_source,
+        crane_source=crane_source if crane is not None else "",
     )
 
 
-def load_spec(path: str | Path) -> SweepSpec:
+def load_spec(
+    path: str | Path,
+    *,
+    crane: CraneParams | None = None,
+    overrides: Sequence[str] = (),
+    crane_source: str = "",
+) -> SweepSpec:
     """Read and validate a sweep specification from a TOML file.
 
     Parameters
@@ -870,6 +899,14 @@ def load_spec(path: str | Path) -> SweepSpec:
     path : str or Path
         The file (format: see :mod:`gantrylab.studies.sweep.spec`).  Relative file
         names inside it are resolved against its folder.
+    crane : CraneParams, optional
+        The base crane instead of the file's ``[crane]`` (``gantrylab sweep
+        --params FILE`` or ``--preset NAME``).
+    overrides : sequence of str, optional
+        ``NAME=VALUE`` items applied to the base crane (the file's or ``crane``),
+        before the ranges of ``[vary]`` are resolved (``gantrylab sweep --set``).
+    crane_source : str, optional
+        Where the base crane comes from, for the sweep's text.
 
     Returns
     -------
@@ -885,10 +922,20 @@ def load_spec(path: str | Path) -> SweepSpec:
     >>> spec = load_spec("examples/sweep_example.toml")  # doctest: +SKIP
     >>> spec.n_runs, spec.n_chunks  # doctest: +SKIP
     """
+    from gantrylab.params import apply_overrides
+
     p = Path(path)
     data = _checks.toml_file(p, "sweep")
+    base = crane
+    if overrides:
+        if base is None:
+            try:
+                base = _crane("crane", data.get("crane", {"preset": "paper"}), p.parent)
+            except (ConfigFileError, OptionError, ParameterError) as exc:
+                raise type(exc)(f"sweep file {str(p)!r}: crane: {exc}") from None
+        base = apply_overrides(base, overrides)  # a mistake names --set's item, not the file
     try:
-        return spec_from_mapping(data, source=p, base_dir=p.parent)
+        return spec_from_mapping(data, source=p, base_dir=p.parent, crane=base, crane_source=crane_source)
     except (ConfigFileError, OptionError, ParameterError) as exc:
         raise type(exc)(f"sweep file {str(p)!r}: {exc}") from None
 
@@ -1004,7 +1051,8 @@ def _check_design(spec: SweepSpec, design: Design) -> None:
         if not np.all(good):
             i = int(np.flatnonzero(~good)[0])
             raise ConfigFileError(
-                f"vary.{name}: run {i} drew {v[i]!r}, out of range of {_field_text(name)}; allowed: {allowed}"
+                f"vary.{name}: run {i} drew {_checks.show(v[i])}, out of range of {_field_text(name)}; "
+                f"allowed: {allowed}"
             )
     if "r" in design.columns or "l" in design.columns:
         r = design.columns.get("r", np.full(design.n, base["r"]))
@@ -1013,7 +1061,7 @@ def _check_design(spec: SweepSpec, design: Design) -> None:
         if np.any(bad):
             i = int(np.flatnonzero(bad)[0])
             raise ConfigFileError(
-                f"vary: run {i} has r = {r[i]!r} >= l = {l_[i]!r}; allowed: r < l (the sphere "
+                f"vary: run {i} has r = {_checks.show(r[i])} >= l = {_checks.show(l_[i])}; allowed: r < l (the sphere "
                 "must fit on the rod); narrow the ranges of r or l"
             )
     if "path.T" in design.columns:
