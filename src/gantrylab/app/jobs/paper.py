@@ -472,16 +472,18 @@ def closed_loop_run(
     dt: float = 0.01,
     engine: str = "scipy",
     *,
-    z0=None,
+    x0: float = 0.0,
+    theta0: float = 0.0,
     method: str = "DOP853",
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
 ):
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
 
-    The run starts from the plant state ``z0`` (default: the hanging rest at
-    x = 0); ``method``, ``rtol`` and ``atol`` are :func:`gantrylab.simulate`'s
-    (the scipy engine only: the fast engine has its own integrator).
+    The run starts at rest from ``x0`` [m], ``theta0`` [rad] (default: the
+    hanging rest at x = 0); ``method``, ``rtol`` and ``atol`` are
+    :func:`gantrylab.simulate`'s (the scipy engine only: the fast engine has its
+    own integrator).
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
     (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults,
@@ -495,6 +497,7 @@ def closed_loop_run(
     if engine not in ENGINES:
         raise OptionError(f"engine = {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     model = crane_model(params, "forced")
+    z0 = model.state(theta=theta0, x=x0)
     t_end = path.T + 10.0 if t_end is None else t_end
     if engine == "fast":
         from gantrylab.fast import simulate_one
@@ -502,7 +505,6 @@ def closed_loop_run(
         if (method, rtol, atol) != ("DOP853", DEFAULT_RTOL, DEFAULT_ATOL):
             raise OptionError("the fast engine has its own integrator and tolerances: give no method, rtol, atol")
         return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13, z0=z0)
-    z0 = model.state() if z0 is None else z0
     res = simulate(
         model,
         (0.0, t_end),
@@ -575,9 +577,8 @@ def run_closed_loop(
             f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
             "samples; allowed: dt <= 0.05 s"
         )
-    z0 = crane_model(params, "forced").state(theta=theta0, x=x0)
     model, res = closed_loop_run(
-        params, gains, path, t_end, dt, engine=engine, z0=z0, method=method, rtol=rtol, atol=atol
+        params, gains, path, t_end, dt, engine=engine, x0=x0, theta0=theta0, method=method, rtol=rtol, atol=atol
     )
     metrics = run_metrics(res, path)
     st = stability(model, gains)
@@ -616,7 +617,7 @@ def run_closed_loop(
     )
     summary = {
         "run": "closed-loop",
-        "initial_state": dict(zip(model.state_names, z0.tolist())),
+        "initial_state": dict(zip(model.state_names, model.state(theta=theta0, x=x0).tolist())),
         "gains": gains.as_dict(),
         "path": metrics["path"],
         "t_end_s": float(res.t[-1]),
