@@ -59,10 +59,10 @@ def test_open_loop_starts_from_the_given_state(capsys, tmp_path):
         tmp_path,
     )
     assert code == 0, err
-    summary = strict_json(out)
-    assert summary["initial_state"] == {"theta": 0.5, "theta_dot": 0.0, "x": 0.3, "x_dot": 0.0}
     row = first_row(tmp_path / "open_loop.csv")
     assert (row["t"], row["theta"], row["x"], row["theta_dot"], row["x_dot"]) == (0.0, 0.5, 0.3, 0.0, 0.0)
+    summary = strict_json(out)
+    assert summary["initial_state"] == {"theta": 0.5, "theta_dot": 0.0, "x": 0.3, "x_dot": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -84,10 +84,10 @@ def test_closed_loop_starts_from_the_given_state(closed_loop_from_a_state):
     """`simulate closed-loop --theta0 0.2 --x0 0.1` started from zero."""
     code, out, err, folder = closed_loop_from_a_state
     assert code == 0, err
-    summary = strict_json(out)
-    assert summary["initial_state"] == {"theta": 0.2, "theta_dot": 0.0, "x": 0.1, "x_dot": 0.0}
     row = first_row(folder / "closed_loop.csv")
     assert (row["theta"], row["x"], row["theta_dot"], row["x_dot"]) == (0.2, 0.1, 0.0, 0.0)
+    summary = strict_json(out)
+    assert summary["initial_state"] == {"theta": 0.2, "theta_dot": 0.0, "x": 0.1, "x_dot": 0.0}
 
 
 def test_free_refuses_the_options_of_the_other_runs(capsys, tmp_path):
