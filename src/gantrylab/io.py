@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import re
 import tempfile
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from gantrylab._procs import pid_alive
-from gantrylab.errors import OutputError
+from gantrylab.errors import ConfigFileError, OutputError
 
 __all__ = [
     "check_folder",
@@ -40,6 +41,11 @@ __all__ = [
     "write_text",
     "write_json",
     "json_text",
+    "finite_json",
+    "note_key",
+    "sidecar_path",
+    "write_sidecar",
+    "read_sidecar",
     "write_csv",
     "write_table",
     "table_text",
@@ -327,30 +333,114 @@ def _json_default(o):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def json_text(data: Any, *, strict: bool = False) -> str:
-    """Indented JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+#: Unit suffixes a key of a JSON record may end in (``settling_time_s``): its note drops them.
+_UNIT_SUFFIX = re.compile(r"_(s|m|deg|rad|rad_s|1_s|m_s|hz|N|J|N2s|percent)$")
+
+
+def note_key(key: str) -> str:
+    """The key of the note beside ``key`` in a JSON record: the key without its unit, plus ``_note``.
+
+    Examples
+    --------
+    >>> note_key("settling_time_s"), note_key("relative_difference")
+    ('settling_time_note', 'relative_difference_note')
+    """
+    return _UNIT_SUFFIX.sub("", key) + "_note"
+
+
+def _not_finite(v) -> bool:
+    return isinstance(v, (float, np.floating)) and not math.isfinite(float(v))
+
+
+def finite_json(data: Any) -> Any:
+    """``data`` with every NaN and infinity replaced by ``None`` and the reason beside it.
+
+    A non-finite value of a dict's key ``k`` becomes ``None`` with a note
+    ``note_key(k)`` (:func:`note_key`) beside it, unless the record already
+    has one (the producer's own reason); a non-finite item of a list under
+    ``k`` becomes ``None`` and the note names the items.  Numpy scalars and
+    arrays, tuples and paths become their JSON counterparts.  Producers put
+    their own reasons in (e.g. ``settling_time_note``: "never settles within
+    the run"); this is the rule for any value that reaches a writer without one.
+
+    Parameters
+    ----------
+    data : object
+        A record (dicts, lists, numbers, strings, ``None``).
+
+    Returns
+    -------
+    object
+        The record, with only finite numbers: strict JSON.
+    """
+
+    def item(v):
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        if isinstance(v, np.generic):
+            v = v.item()
+        return v
+
+    def walk(v):
+        v = item(v)
+        if isinstance(v, dict):
+            out = {}
+            for k, w in v.items():
+                w = item(w)
+                note = None
+                if _not_finite(w):
+                    note = f"not a finite number ({float(w)!r})"
+                elif isinstance(w, (list, tuple)) and any(_not_finite(item(x)) for x in w):
+                    bad = [f"{i} ({float(item(x))!r})" for i, x in enumerate(w) if _not_finite(item(x))]
+                    note = "not a finite number: item " + ", ".join(bad)
+                out[k] = walk(w)
+                nk = note_key(str(k))
+                if note is not None and nk not in v:  # the producer's own reason, when it gave one, stays
+                    out[nk] = note
+            return out
+        if isinstance(v, (list, tuple)):
+            return [walk(w) for w in v]
+        if _not_finite(v):
+            return None
+        return v
+
+    return walk(data)
+
+
+def json_text(data: Any, *, strict: bool = True) -> str:
+    """Indented strict JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+
+    Every JSON gantrylab writes or prints is strict (RFC 8259: no ``NaN``,
+    no ``Infinity``): a non-finite number becomes ``null`` with the reason
+    beside it (:func:`finite_json`).
 
     Parameters
     ----------
     data : object
         Anything :func:`json.dumps` takes, plus numpy scalars, arrays and paths.
-    strict : bool, default False
-        Refuse NaN and infinities (``ValueError``) instead of writing the
-        non-standard ``NaN`` and ``Infinity``.
+    strict : bool, default True
+        Must be true: there is no other kind of JSON output.
+
+    Raises
+    ------
+    ValueError
+        If ``strict`` is false.
     """
-    return json.dumps(data, indent=2, default=_json_default, allow_nan=not strict) + "\n"
+    if strict is not True:
+        raise ValueError("json_text writes strict JSON only; strict must be True")
+    return json.dumps(finite_json(data), indent=2, default=_json_default, allow_nan=False) + "\n"
 
 
-def write_json(path: str | Path, data: Any, *, strict: bool = False, fsync: bool = True) -> Path:
-    """Write JSON atomically (indented, UTF-8) and return the path.
+def write_json(path: str | Path, data: Any, *, strict: bool = True, fsync: bool = True) -> Path:
+    """Write strict JSON atomically (indented, UTF-8) and return the path.
 
     Parameters
     ----------
     path : str or Path
         The target.
     data : object
-        As :func:`json_text`.
-    strict : bool, default False
+        As :func:`json_text` (a non-finite number is written as ``null`` with its reason).
+    strict : bool, default True
         As :func:`json_text`.
     fsync : bool, default True
         As :func:`atomic_path`.
@@ -433,3 +523,82 @@ def write_table(path: str | Path, header: Sequence[str], rows: Sequence[Sequence
         As :func:`atomic_path`.
     """
     return write_text(path, table_text(header, rows), fsync=fsync)
+
+
+def sidecar_path(path: str | Path, kind: str) -> Path:
+    """The sidecar of a file: ``run.csv`` with ``kind="params"`` -> ``run.params.json`` beside it."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.{kind}.json")
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_sidecar(path: str | Path, kind: str, data: dict, *, fsync: bool = True) -> Path:
+    """Write what describes a finished file as JSON beside it (:func:`sidecar_path`), atomically.
+
+    The sidecar holds ``data`` with the file's name (``file``) and SHA-256
+    (``sha256``), so that :func:`read_sidecar` tells a sidecar of this very
+    file from one left by an earlier version of it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file described (already written).
+    kind : str
+        What the sidecar holds, part of its name (``"params"``).
+    data : dict
+        JSON-ready content.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+
+    Returns
+    -------
+    Path
+        The sidecar.
+    """
+    target = Path(path)
+    record = {"file": target.name, "sha256": _sha256(target), **data}
+    return write_json(sidecar_path(target, kind), record, fsync=fsync)
+
+
+def read_sidecar(path: str | Path, kind: str) -> dict | None:
+    """The sidecar :func:`write_sidecar` wrote for ``path``, or None if there is none.
+
+    Raises
+    ------
+    ConfigFileError
+        If the sidecar is not JSON, or was written for another version of the
+        file (its SHA-256 differs): one line naming both files.
+    """
+    target = Path(path)
+    side = sidecar_path(target, kind)
+    try:
+        text = side.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigFileError(f"sidecar {str(side)!r} cannot be read: {exc}") from None
+    try:
+        record = json.loads(text)
+    except ValueError as exc:
+        raise ConfigFileError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from None
+    if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
+        raise ConfigFileError(f"sidecar {str(side)!r} is not a gantrylab sidecar (no sha256)")
+    try:
+        digest = _sha256(target)
+    except OSError as exc:
+        raise ConfigFileError(f"{str(target)!r} cannot be read: {exc.strerror or exc}") from None
+    if record["sha256"] != digest:
+        raise ConfigFileError(
+            f"sidecar {str(side)!r} was written for another version of {str(target)!r} (SHA-256 differs); "
+            "remove it, or write the run again"
+        )
+    return record

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 import sys
 from collections.abc import Sequence
@@ -20,7 +19,7 @@ from gantrylab._version import __version__
 from gantrylab.app.commands import COMMANDS
 from gantrylab.app.options import Parser
 from gantrylab.errors import GantrylabError
-from gantrylab.io import check_folder
+from gantrylab.io import check_folder, json_text
 
 __all__ = ["main", "build_parser", "entry_point", "exit_with", "interrupted_line", "INTERRUPTED"]
 
@@ -78,7 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(line, file=sys.stderr, flush=True)
         return INTERRUPTED
     if args.json:
-        print(json.dumps(result.printed_json, indent=2))
+        print(json_text(result.printed_json), end="")
     else:
         print(result.text)
     return result.exit_code

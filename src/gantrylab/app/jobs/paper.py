@@ -7,19 +7,22 @@ report can run the same jobs.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
 import numpy as np
 
 from gantrylab.app.result import JobResult
-from gantrylab.io import write_csv, write_json, write_table, write_text
+from gantrylab.io import sidecar_path, write_csv, write_json, write_table, write_text
 from gantrylab.model import paper
 from gantrylab.model.derivation import derive
 from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
+from gantrylab.sim.result import PARAMS_SIDECAR
+from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
 
 __all__ = [
     "run_derive",
@@ -40,6 +43,11 @@ PAPER_X0 = float(paper.INITIAL_X)
 
 def _rel(paths) -> list[str]:
     return [str(p) for p in paths]
+
+
+def _run_csv(res, path: Path, params: CraneParams) -> list[Path]:
+    """Write a run's CSV and, beside it, its crane (``NAME.params.json``); return both paths."""
+    return [res.to_csv(path, params=params), sidecar_path(path, PARAMS_SIDECAR)]
 
 
 def _unit_text(unit: str) -> str:
@@ -160,7 +168,7 @@ def run_simulate_free(
     res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt)
     elapsed = time.perf_counter() - t0
     drift = res.energy_drift(params.energy_scale)
-    files = [res.to_csv(out / "free.csv")]
+    files = _run_csv(res, out / "free.csv", params)
     files += save_figure(
         response_plot(res, "theta", title=r"Free response: $\theta(t)$ (paper Fig. 5)"), out / "free_theta"
     )
@@ -389,9 +397,25 @@ def _path_note(path) -> str:
 
 
 def run_open_loop(
-    params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0, t_end: float = 10.0, dt: float = 0.01
+    params: CraneParams,
+    out: Path,
+    force: float = 0.1,
+    duration: float = 2.0,
+    t_end: float = 10.0,
+    dt: float = 0.01,
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
 ):
-    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
+    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10).
+
+    The run starts from ``x0`` [m], ``theta0`` [rad] at rest (default: the
+    hanging rest at x = 0), with :func:`gantrylab.simulate`'s ``method``,
+    ``rtol`` and ``atol``.
+    """
     from gantrylab.control.base import PiecewiseConstantForce
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
@@ -400,8 +424,9 @@ def run_open_loop(
         raise OptionError(f"--force-duration {duration:g} s must be shorter than --t-end {t_end:g} s")
     model = crane_model(params, "forced")
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
-    res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
-    files = [res.to_csv(out / "open_loop.csv")]
+    z0 = model.state(theta=theta0, x=x0)
+    res = simulate(model, (0.0, t_end), z0, controller=ctl, dt=dt, method=method, rtol=rtol, atol=atol)
+    files = _run_csv(res, out / "open_loop.csv", params)
     from gantrylab.params import FIELDS
 
     note = (
@@ -416,6 +441,7 @@ def run_open_loop(
     )
     summary = {
         "run": "open-loop",
+        "initial_state": dict(zip(model.state_names, z0.tolist())),
         "force_N": force,
         "duration_s": duration,
         "t_end_s": t_end,
@@ -439,9 +465,25 @@ ENGINES = ("scipy", "fast")
 
 
 def closed_loop_run(
-    params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01, engine: str = "scipy"
+    params: CraneParams,
+    gains,
+    path,
+    t_end: float | None = None,
+    dt: float = 0.01,
+    engine: str = "scipy",
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
 ):
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
+
+    The run starts at rest from ``x0`` [m], ``theta0`` [rad] (default: the
+    hanging rest at x = 0); ``method``, ``rtol`` and ``atol`` are
+    :func:`gantrylab.simulate`'s (the scipy engine only: the fast engine has its
+    own integrator).
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
     (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults,
@@ -455,12 +497,24 @@ def closed_loop_run(
     if engine not in ENGINES:
         raise OptionError(f"engine = {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     model = crane_model(params, "forced")
+    z0 = model.state(theta=theta0, x=x0)
     t_end = path.T + 10.0 if t_end is None else t_end
     if engine == "fast":
         from gantrylab.fast import simulate_one
 
-        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13)
-    res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
+        if (method, rtol, atol) != ("DOP853", DEFAULT_RTOL, DEFAULT_ATOL):
+            raise OptionError("the fast engine has its own integrator and tolerances: give no method, rtol, atol")
+        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13, z0=z0)
+    res = simulate(
+        model,
+        (0.0, t_end),
+        z0,
+        controller=TwoLoopPID(model, gains, path),
+        dt=dt,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+    )
     return model, res
 
 
@@ -481,9 +535,13 @@ CLOSED_LOOP_COLUMNS = (
 )
 
 
-def write_closed_loop_csv(res, path: Path) -> Path:
-    """CSV with the columns of free.csv plus the references and F (units in the header)."""
-    return res.to_csv(path, CLOSED_LOOP_COLUMNS)
+def write_closed_loop_csv(res, path: Path, params: CraneParams | None = None) -> Path:
+    """CSV with the columns of free.csv plus the references and F (units in the header).
+
+    With ``params``, the crane is written beside it as ``NAME.params.json``
+    (see :meth:`gantrylab.SimResult.to_csv`).
+    """
+    return res.to_csv(path, CLOSED_LOOP_COLUMNS, params=params)
 
 
 def run_closed_loop(
@@ -495,8 +553,19 @@ def run_closed_loop(
     dt: float = 0.01,
     stem: str = "closed_loop",
     engine: str = "scipy",
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
 ):
-    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
+    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics.
+
+    The run starts from ``x0`` [m], ``theta0`` [rad] at rest (default: the
+    hanging rest at x = 0); ``method``, ``rtol``, ``atol`` as
+    :func:`closed_loop_run`.
+    """
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import tracking_plot
@@ -508,11 +577,14 @@ def run_closed_loop(
             f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
             "samples; allowed: dt <= 0.05 s"
         )
-    model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine)
+    model, res = closed_loop_run(
+        params, gains, path, t_end, dt, engine=engine, x0=x0, theta0=theta0, method=method, rtol=rtol, atol=atol
+    )
     metrics = run_metrics(res, path)
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"
-    files = [write_closed_loop_csv(res, out / f"{stem}.csv")]
+    csv = out / f"{stem}.csv"
+    files = [write_closed_loop_csv(res, csv, params), sidecar_path(csv, PARAMS_SIDECAR)]
     m = metrics
     limits = {"F": gains.limit} if gains.limit else None
     files += save_figure(
@@ -545,6 +617,7 @@ def run_closed_loop(
     )
     summary = {
         "run": "closed-loop",
+        "initial_state": dict(zip(model.state_names, model.state(theta=theta0, x=x0).tolist())),
         "gains": gains.as_dict(),
         "path": metrics["path"],
         "t_end_s": float(res.t[-1]),
@@ -561,8 +634,12 @@ def run_closed_loop(
         f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
         f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
         f"overshoot {m['overshoot_percent']:.3f} % of d; goes back {m['goes_back_m']:.3e} m\n"
-        f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
-        f"final error {m['final_position_error_m']:+.3e} m\n"
+        + (
+            f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
+            if math.isfinite(m["settling_time_s"])
+            else "  2 % settling: never within the run; "
+        )
+        + f"final error {m['final_position_error_m']:+.3e} m\n"
         f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
         f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
         f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"])
@@ -656,8 +733,6 @@ def write_gains_csv(path: Path, gains) -> Path:
 
 def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
     """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
-    import math
-
     from gantrylab.control.path import TanhPath
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
@@ -716,7 +791,8 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
         ),
         out / "long_run",
     )
-    files.append(write_closed_loop_csv(res, out / "long_run.csv"))
+    files.append(write_closed_loop_csv(res, out / "long_run.csv", params))
+    files.append(sidecar_path(out / "long_run.csv", PARAMS_SIDECAR))
     files.append(write_json(out / "stability.json", summary))
     summary["files"] = _rel(files)
     lr = summary["long_run"]
