@@ -269,9 +269,9 @@ def test_report_gives_the_paper_s_formulas_at_the_run_s_parameters(reproduce_sho
     assert line in (out / "report.md").read_text()
 
 
-def test_every_json_of_the_report_is_strict(reproduce_short_rope):
+def test_every_json_of_the_report_is_strict(reproduce_paper):
     """summary.json and closed_loop.json of reproduce held "settling_time_s": Infinity."""
-    _, out, _, _, _ = reproduce_short_rope
+    _, out, _, _, _ = reproduce_paper
     files = sorted(out.rglob("*.json"))
     assert out / "summary.json" in files and out / "closed_loop_paper" / "closed_loop.json" in files
     for f in files:
