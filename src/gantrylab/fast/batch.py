@@ -18,6 +18,7 @@ started, or on the number of threads (bit-identical).
 from __future__ import annotations
 
 import math
+import os
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -31,9 +32,10 @@ from gantrylab import _checks
 from gantrylab.control.law import TwoLoopGains, gains_preset
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, ParameterError, SimulationError
-from gantrylab.fast.cache import CONFIGS, load_kernels
+from gantrylab.fast.cache import CONFIGS, cache_dir, kernel_key, load_kernels
 from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 from gantrylab.params import FIELDS, CraneParams
+from gantrylab.sim.progress import say
 from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL, MAX_SAMPLES
 
 __all__ = ["simulate_batch", "simulate_one", "BatchResult", "BATCH_FIELDS", "STATUS_TEXT", "field_rule", "warm_up"]
@@ -257,6 +259,72 @@ def _check_range(name, arr, ok, allowed, error=OptionError):
         where = f" (run {i})" if arr.ndim else ""
         desc, unit = BATCH_FIELDS[name]
         raise error(f"{name} ({desc} [{unit}]) = {v!r}{where} is out of range; allowed: {allowed}")
+
+
+#: Kernels called in this process, as ``(config, kernel name)``: their machine code is in memory.
+_READY: set[tuple[str, str]] = set()
+#: Seconds to generate the source of a configuration's kernels, and to compile one kernel (2 cores, no other load).
+SOURCE_SECONDS, COMPILE_SECONDS = 10.0, 40.0
+
+
+def _machine_code_cached(dispatcher) -> bool:
+    """Whether calling a numba ``dispatcher`` loads machine code (in memory or in numba's cache) rather than compiles.
+
+    Reads numba's cache index path; a numba without it counts as cached (nothing is announced).
+    """
+    if dispatcher.signatures:
+        return True
+    try:
+        index = dispatcher._cache._cache_file._index_path
+    except AttributeError:
+        return True
+    return os.path.exists(index)
+
+
+def build_seconds(config: str, kernel: str) -> float:
+    """The estimated seconds the next call of a kernel spends building it before it runs.
+
+    Parameters
+    ----------
+    config : {"forced", "full"}
+        The crane configuration.
+    kernel : str
+        The kernel's name in the generated module (``run_dop853_serial_w1``, ...).
+
+    Returns
+    -------
+    float
+        0 when its machine code is in memory or in numba's cache; :data:`COMPILE_SECONDS`
+        when it must be compiled; plus :data:`SOURCE_SECONDS` when the source must be
+        generated first.
+    """
+    if (config, kernel) in _READY:
+        return 0.0
+    if not (cache_dir() / f"kernels_{config}_{kernel_key(config)}.py").exists():
+        return SOURCE_SECONDS + COMPILE_SECONDS
+    dispatcher = getattr(load_kernels(config), kernel, None)
+    return 0.0 if dispatcher is None or _machine_code_cached(dispatcher) else COMPILE_SECONDS
+
+
+def announce_build(config: str, kernel: str, stream=None) -> bool:
+    """Print one line on stderr when the next call of a kernel will compile it (not load it); returns whether.
+
+    Parameters
+    ----------
+    config : {"forced", "full"}
+        The crane configuration.
+    kernel : str
+        The kernel's name in the generated module.
+    stream : file, optional
+        Default ``sys.stderr``.
+    """
+    seconds = build_seconds(config, kernel)
+    if seconds:
+        say(
+            f"compiling the fast engine's kernels (first run of this configuration, about {seconds:.0f} s)...",
+            stream,
+        )
+    return bool(seconds)
 
 
 def warm_up(config: str = "forced") -> float:
@@ -522,6 +590,8 @@ def simulate_batch(
     # every stored time is written: by the run, or NaN by the kernel after a failed run stopped
     TR = np.empty((n_runs, n_keep, len(SIGNAL_NAMES)) if trajectories else (1, 1, len(SIGNAL_NAMES)))
 
+    kernel = f"run_{'rk4' if sampled else 'dop853'}{'_serial' if width == 1 else ''}_w{width}"
+    announce_build(config, kernel)
     kern = load_kernels(config)
     import numba
 
@@ -538,7 +608,7 @@ def simulate_batch(
             n_q = max(1, min(n_threads, (c1 - c0) // width))
             used_threads = max(used_threads, n_q)
             # the kernels have a serial entry for one lane, a parallel one for lanes
-            run = getattr(kern, f"run_{'rk4' if sampled else 'dop853'}{'_serial' if one_lane else ''}_w{width}")
+            run = getattr(kern, kernel)
             bounds = (
                 _ONE_QUEUE
                 if (n_q == 1 and c1 - c0 == 1)
@@ -597,6 +667,7 @@ def simulate_batch(
                 )
             elif callable(progress):
                 progress(c1, n_runs)
+        _READY.add((config, kernel))
     finally:
         if threads is not None and not one_lane:
             numba.set_num_threads(old_threads)

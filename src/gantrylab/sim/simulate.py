@@ -19,6 +19,7 @@ from gantrylab._checks import time_span as check_t_span  # noqa: F401 - importab
 from gantrylab.control.base import Controller
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
+from gantrylab.sim.progress import Progress, format_duration
 from gantrylab.sim.result import SimResult
 
 __all__ = ["simulate", "METHODS", "DEFAULT_RTOL", "DEFAULT_ATOL"]
@@ -48,6 +49,7 @@ def simulate(
     breakpoints: Sequence[float] = (),
     max_step: float = math.inf,
     substeps: int = 1,
+    progress: bool | Progress = False,
 ) -> SimResult:
     r"""Simulate the crane from ``z0`` over ``t_span``.
 
@@ -82,6 +84,14 @@ def simulate(
         Largest integrator step [s].
     substeps : int, default 1
         RK4 steps per sample period for a sampled controller.
+    progress : bool or Progress, default False
+        Follow the integration on stderr (:mod:`gantrylab.sim.progress`): a run
+        estimated, after a short probe, to take longer than a few seconds says
+        so (its estimated cost and time), then shows a bar (terminal) or a line
+        every few seconds (log).  ``True`` labels it ``simulate``; a
+        :class:`~gantrylab.sim.progress.Progress` gives the label and the
+        stream (its total is set here, in simulated seconds).  The result is
+        the same, bit for bit, with or without it.
 
     Returns
     -------
@@ -155,14 +165,64 @@ def simulate(
                 f"s0 = {s0.tolist()} is invalid; allowed: {nc} finite values {tuple(names)} (the controller's states)"
             )
     substeps = _checks.integer("substeps", substeps, 1)
-    if controller is not None and controller.Ts is not None:
-        t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps)
-        message = "fixed-step RK4 with a zero-order-hold sampled controller"
-    else:
-        t, Z, S, U, stats, message = _run_continuous(
-            model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints
-        )
+    if progress is True:
+        progress = Progress("simulate")
+    elif not (progress is False or progress is None or isinstance(progress, Progress)):
+        raise OptionError(f"progress = {progress!r} is invalid; allowed: True, False or a Progress")
+    meter = progress or None
+    if meter is not None:
+        meter.start(t1 - t0, "s")
+    try:
+        if controller is not None and controller.Ts is not None:
+            t, Z, S, U, stats = _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps, meter)
+            message = "fixed-step RK4 with a zero-order-hold sampled controller"
+        else:
+            t, Z, S, U, stats, message = _run_continuous(
+                model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints, meter
+            )
+    except BaseException:
+        if meter is not None:
+            meter.abandon()
+        raise
+    if meter is not None:
+        meter.close(f"done, 0-{t1 - t0:g} s in {format_duration(meter.elapsed)} ({stats['nfev']} rhs evaluations)")
     return SimResult.from_arrays(model, controller, t, Z, S, U, stats, message)
+
+
+class _Watch:
+    """Counts the right-hand-side evaluations of an integration and reports the time reached.
+
+    It only observes: the wrapped function is called with the same arguments and
+    returns the same value, so the integrator takes the same steps.
+    """
+
+    def __init__(self, meter: Progress, t0: float, what: str):
+        self.meter = meter
+        self.t0 = t0
+        self.nfev = 0
+        self.reached = 0.0
+        meter.headline = self.headline
+        self.what = what
+
+    def wrap(self, fun):
+        meter, t0 = self.meter, self.t0
+
+        def watched(t, y):
+            self.nfev += 1
+            if t - t0 > self.reached:
+                self.reached = t - t0
+            if not self.nfev & 7:
+                meter.update(self.reached)
+            return fun(t, y)
+
+        return watched
+
+    def headline(self, seconds: float | None, fraction: float) -> str:
+        """The line printed when the run turns out long: its estimated cost and time."""
+        m = self.meter
+        cost = f", about {_approx(self.nfev / fraction)} rhs evaluations" if fraction > 0 else ""
+        when = f", about {format_duration(seconds)} (from the first {format_duration(m.elapsed)})" if seconds else ""
+        return f"{m.label}: 0-{m.total:g} s with {self.what}{cost}{when}"
 
 
 class _Static(Controller):
@@ -182,7 +242,14 @@ def _initial_controller_state(controller, t0, z0, s0) -> np.ndarray:
     return np.asarray(controller.initial_state(t0, z0), dtype=float).reshape(nc)
 
 
-def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints):
+def _approx(n: float) -> str:
+    """``35312.7`` -> ``35,000``: a count to two significant digits."""
+    if not n >= 1:
+        return f"{n:.2g}"
+    return f"{round(n, 1 - int(math.floor(math.log10(n)))):,.0f}"
+
+
+def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, atol, max_step, breakpoints, meter=None):
     ns = 2 * model.n
     if controller is None:
         nc = 0
@@ -211,6 +278,8 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
         # the generated analytic Jacobian (with a controller: finite differences)
         options["jac"] = lambda t, z: model.jacobian(z)[0]
 
+    if meter is not None:
+        fun = _Watch(meter, t0, f"{method} (rtol {rtol:g})").wrap(fun)
     cuts = sorted({float(b) for b in breakpoints if t0 < float(b) < t1})
     edges = [t0, *cuts, t1]
     ts, ys = [], []
@@ -245,7 +314,7 @@ def _run_continuous(model, controller, t0, t1, z0, s0, t_eval, method, rtol, ato
     return t, Z, S, U, stats, message
 
 
-def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
+def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps, meter=None):
     Ts, n_samples, k_eval = _checks.sampled_grid(t0, t1, controller.Ts, t_eval, max_samples=MAX_SAMPLES)
     nc = controller.n_states
     h = Ts / substeps
@@ -256,8 +325,18 @@ def _run_sampled(model, controller, t0, t1, z0, s0, t_eval, substeps):
     out_z, out_s, out_u, out_t = [], [], [], []
     rhs = model.rhs
     nfev = 0
+    if meter is not None:
+        steps = n_samples * substeps
+
+        def headline(seconds, fraction):
+            when = f", about {format_duration(seconds)} (from the first {format_duration(meter.elapsed)})"
+            return f"{meter.label}: 0-{t1 - t0:g} s, {steps} RK4 steps" + (when if seconds else "")
+
+        meter.headline = headline
     for k in range(n_samples + 1):
         tk = t0 + k * Ts
+        if meter is not None:
+            meter.update(k * Ts)
         u = float(np.squeeze(controller.output(tk, z, s)))
         if want[k]:
             out_t.append(tk)

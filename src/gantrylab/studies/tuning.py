@@ -37,6 +37,7 @@ from gantrylab.errors import OptionError
 from gantrylab.model.numeric import NumericModel
 from gantrylab.sim import simulate
 from gantrylab.sim.metrics import run_metrics
+from gantrylab.sim.progress import Progress
 
 __all__ = ["TuningSpec", "TuningResult", "tune", "evaluate", "lqi_start", "gains_from_vector"]
 
@@ -248,8 +249,12 @@ def tune(
         Initial gains (default :func:`lqi_start`).
     maxiter : int
         Nelder-Mead iterations.
-    progress : callable, optional
-        Called as ``progress(n_evaluations, cost)``.
+    progress : callable or Progress, optional
+        A callable is called as ``progress(n_evaluations, cost)`` after each
+        evaluation.  A :class:`~gantrylab.sim.progress.Progress` is shown at
+        once and follows the Nelder-Mead iterations against ``maxiter`` (a budget
+        the search may stop short of) with the best cost so far, the number of
+        evaluations and the estimated time left.
 
     Returns
     -------
@@ -261,26 +266,55 @@ def tune(
     if len(x0) != 6:
         raise OptionError("start must hold 6 gains: kp_x, ki_x, kd_x, kp_theta, ki_theta, kd_theta")
     scale = np.array([max(abs(v), 0.05) for v in x0])
-    count = {"n": 0}
+    count = {"n": 0, "iterations": 0, "best": math.inf}
     t0 = time.perf_counter()
+    meter = progress if isinstance(progress, Progress) else None
+    report = None if meter is not None else progress
+
+    def status() -> str:
+        return f"best cost {count['best']:.6g}, {count['n']} evaluation{'s' if count['n'] != 1 else ''}"
 
     def f(u):
         g = gains_from_vector(u * scale, spec.force_limit)
         c = evaluate(model, g, spec)["cost"]
         count["n"] += 1
-        if progress is not None:
-            progress(count["n"], c)
+        count["best"] = min(count["best"], c)
+        if report is not None:
+            report(count["n"], c)
+        if meter is not None:
+            meter.update(count["iterations"], status())
         return c
 
-    res = minimize(
-        f,
-        np.array(x0) / scale,
-        method="Nelder-Mead",
-        options={"maxiter": maxiter, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": None},
-    )
-    best = res.x * scale
-    gains = gains_from_vector(best, spec.force_limit)
-    ev = evaluate(model, gains, spec, rtol=1e-10, atol=1e-12)
+    def iteration(xk):  # observes only: returns None, so the search goes on unchanged
+        count["iterations"] += 1
+        meter.update(count["iterations"], status())
+
+    if meter is not None:
+        meter.start(maxiter, "iterations")
+        meter.upper_bound = True
+        meter.headline = lambda seconds, fraction: (
+            f"{meter.label}: Nelder-Mead over 6 gains, at most {maxiter} iterations; each evaluation "
+            f"simulates {len(spec.distances)} moves"
+        )
+        meter.reveal()
+    try:
+        res = minimize(
+            f,
+            np.array(x0) / scale,
+            method="Nelder-Mead",
+            callback=iteration if meter is not None else None,
+            options={"maxiter": maxiter, "xatol": 1e-4, "fatol": 1e-7, "initial_simplex": None},
+        )
+        best = res.x * scale
+        gains = gains_from_vector(best, spec.force_limit)
+        if meter is not None:
+            meter.close(f"{count['iterations']} iterations, {status()}")
+            meter.write(f"{meter.label}: checking the best gains at rtol 1e-10")
+        ev = evaluate(model, gains, spec, rtol=1e-10, atol=1e-12)
+    except BaseException:
+        if meter is not None:
+            meter.abandon()
+        raise
     return TuningResult(
         gains=gains,
         cost=float(ev["cost"]),

@@ -11,6 +11,7 @@ from gantrylab.app.jobs.compare import run_compare
 from gantrylab.app.options import add_common, crane_params, parse_numbers
 from gantrylab.app.result import JobResult
 from gantrylab.params import CraneParams
+from gantrylab.sim.progress import Progress
 from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
 from gantrylab.studies.compare.run import CRANE_CHOICES
 from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, LIGHT_B1, check_distances, check_force_limit
@@ -119,6 +120,7 @@ def run_command(args: argparse.Namespace, params: CraneParams | None = None) -> 
         t_end=args.t_end,
         own_optimum=not args.no_own_optimum,
         figures=not args.no_figures,
+        progress=Progress("compare"),
     )
 
 

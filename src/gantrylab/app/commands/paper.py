@@ -90,13 +90,27 @@ def _simulate(args) -> JobResult:
             x0=args.x0,
             theta0=args.theta0,
             on_level=args.on_level,
+            progress=True,
         )
     if args.run == "open-loop":
         return jobs.run_open_loop(
-            params, out, force=args.force, duration=args.force_duration, t_end=args.t_end or 10.0, dt=args.dt
+            params,
+            out,
+            force=args.force,
+            duration=args.force_duration,
+            t_end=args.t_end or 10.0,
+            dt=args.dt,
+            progress=True,
         )
     return jobs.run_closed_loop(
-        params, out, gains_from(args), tanh_path_from(args), t_end=args.t_end, dt=args.dt, engine=args.engine
+        params,
+        out,
+        gains_from(args),
+        tanh_path_from(args),
+        t_end=args.t_end,
+        dt=args.dt,
+        engine=args.engine,
+        progress=True,
     )
 
 
@@ -107,7 +121,9 @@ def _stability_options(p: argparse.ArgumentParser) -> None:
 
 
 def _stability(args) -> JobResult:
-    return jobs.run_stability(crane_params(args), Path(args.out), gains_from(args), long_run=args.long_run)
+    return jobs.run_stability(
+        crane_params(args), Path(args.out), gains_from(args), long_run=args.long_run, progress=True
+    )
 
 
 def _tune_options(p: argparse.ArgumentParser) -> None:
@@ -129,7 +145,6 @@ def _tune(args) -> JobResult:
         maxiter=args.maxiter,
         force_limit=args.force_limit,
         install=args.install,
-        progress=not args.json,
     )
 
 

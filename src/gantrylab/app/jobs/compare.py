@@ -8,6 +8,7 @@ Nothing here computes a result: it formats a
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable
@@ -19,6 +20,7 @@ from gantrylab.app.result import JobResult
 from gantrylab.errors import OptionError
 from gantrylab.io import table_text, write_json, write_table, write_text
 from gantrylab.params import CraneParams
+from gantrylab.sim.progress import Progress
 from gantrylab.studies.compare.controllers import REGISTRY
 from gantrylab.studies.compare.run import CRANE_CHOICES, compare
 from gantrylab.studies.compare.scenarios import CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS
@@ -379,8 +381,10 @@ def run_compare(
         As :func:`compare`; ``cranes`` may also be ``"paper"``, ``"light"`` or ``"both"``.
     figures : bool
         Draw the overlaid x, θ, F figures (nominal plants) and the robustness charts.
-    progress : callable, optional
-        Receives progress lines.
+    progress : callable or Progress, optional
+        Receives progress lines, or (a :class:`~gantrylab.sim.progress.Progress`)
+        follows the closed loops as :func:`compare` says, then names the writing
+        of the files.
 
     Returns
     -------
@@ -399,19 +403,22 @@ def run_compare(
         if cranes not in CRANE_CHOICES:
             raise OptionError(f"crane = {cranes!r} is unknown; allowed: {', '.join(CRANE_CHOICES)}")
         cranes = CRANE_CHOICES[cranes]
-    comp = compare(
-        params,
-        distances=distances,
-        controllers=controllers,
-        force_limit=force_limit,
-        cranes=cranes,
-        light_b1=light_b1,
-        perturbations=perturbations,
-        dt=dt,
-        t_end=t_end,
-        own_optimum=own_optimum,
-        progress=progress,
-    )
+    with progress if isinstance(progress, Progress) else contextlib.nullcontext():
+        comp = compare(
+            params,
+            distances=distances,
+            controllers=controllers,
+            force_limit=force_limit,
+            cranes=cranes,
+            light_b1=light_b1,
+            perturbations=perturbations,
+            dt=dt,
+            t_end=t_end,
+            own_optimum=own_optimum,
+            progress=progress,
+        )
+    if isinstance(progress, Progress) and progress.visible:
+        progress.write(f"{progress.label}: writing the tables" + (" and figures" if figures else ""))
     t0 = time.perf_counter()
     result = write_outputs(comp, Path(out), figures=figures)
     result.summary["output_seconds"] = time.perf_counter() - t0

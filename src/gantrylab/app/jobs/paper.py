@@ -143,8 +143,13 @@ def run_simulate_free(
     x0: float | None = None,
     theta0: float = 0.0,
     on_level: float | None = None,
+    progress: bool = False,
 ):
-    """Free response of the conservative crane (Section 3); paper Figs. 5 and 6."""
+    """Free response of the conservative crane (Section 3); paper Figs. 5 and 6.
+
+    With ``progress``, a long integration says so up front (its estimated cost and time) and shows
+    its progress on stderr (:mod:`gantrylab.sim.progress`).
+    """
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
 
@@ -157,7 +162,7 @@ def run_simulate_free(
         x0 = PAPER_X0
     z0 = model.state(theta=theta0, x=x0)
     t0 = time.perf_counter()
-    res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt)
+    res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt, progress=progress)
     elapsed = time.perf_counter() - t0
     drift = res.energy_drift(params.energy_scale)
     files = [res.to_csv(out / "free.csv")]
@@ -389,9 +394,18 @@ def _path_note(path) -> str:
 
 
 def run_open_loop(
-    params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0, t_end: float = 10.0, dt: float = 0.01
+    params: CraneParams,
+    out: Path,
+    force: float = 0.1,
+    duration: float = 2.0,
+    t_end: float = 10.0,
+    dt: float = 0.01,
+    progress: bool = False,
 ):
-    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
+    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10).
+
+    With ``progress``, a long integration shows its progress on stderr (:mod:`gantrylab.sim.progress`).
+    """
     from gantrylab.control.base import PiecewiseConstantForce
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
@@ -400,7 +414,7 @@ def run_open_loop(
         raise OptionError(f"--force-duration {duration:g} s must be shorter than --t-end {t_end:g} s")
     model = crane_model(params, "forced")
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
-    res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
+    res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt, progress=progress)
     files = [res.to_csv(out / "open_loop.csv")]
     from gantrylab.params import FIELDS
 
@@ -439,9 +453,17 @@ ENGINES = ("scipy", "fast")
 
 
 def closed_loop_run(
-    params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01, engine: str = "scipy"
+    params: CraneParams,
+    gains,
+    path,
+    t_end: float | None = None,
+    dt: float = 0.01,
+    engine: str = "scipy",
+    progress=False,
 ):
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
+
+    ``progress`` (scipy engine) is passed to :func:`gantrylab.simulate`: a long run shows its progress.
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
     (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults,
@@ -460,7 +482,9 @@ def closed_loop_run(
         from gantrylab.fast import simulate_one
 
         return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13)
-    res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
+    res = simulate(
+        model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt, progress=progress
+    )
     return model, res
 
 
@@ -495,8 +519,12 @@ def run_closed_loop(
     dt: float = 0.01,
     stem: str = "closed_loop",
     engine: str = "scipy",
+    progress: bool = False,
 ):
-    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
+    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics.
+
+    With ``progress``, a long integration shows its progress on stderr (:mod:`gantrylab.sim.progress`).
+    """
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import tracking_plot
@@ -508,7 +536,7 @@ def run_closed_loop(
             f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
             "samples; allowed: dt <= 0.05 s"
         )
-    model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine)
+    model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine, progress=progress)
     metrics = run_metrics(res, path)
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"
@@ -570,8 +598,12 @@ def run_closed_loop(
     return JobResult(summary, text)
 
 
-def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t_end: float | None = None):
+def measured_slowest_rate(
+    params: CraneParams, gains, amplitude: float = 1e-4, t_end: float | None = None, progress=False
+):
     """Start the nonlinear loop on its slowest mode at a small amplitude and measure its rate.
+
+    ``progress`` is passed to :func:`gantrylab.simulate` (a long run shows its progress).
 
     Returns ``(predicted_rate, measured_rate)`` [1/s]: the real part of the
     slowest physical eigenvalue, and the slope of log|w^H y(t)| with w its left
@@ -600,7 +632,9 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
         s0[list(ctl.state_names).index(nm.replace("pid_", ""))] = y0[i]
     rate = abs(st.slowest_rate)
     t_end = t_end if t_end is not None else min(60.0, 4.0 / max(rate, 1e-3))
-    model_res = simulate(model, (0.0, t_end), z0, controller=ctl, s0=s0, dt=0.01, rtol=1e-12, atol=1e-16)
+    model_res = simulate(
+        model, (0.0, t_end), z0, controller=ctl, s0=s0, dt=0.01, rtol=1e-12, atol=1e-16, progress=progress
+    )
     Y = np.vstack(
         [model_res["theta"], model_res["theta_dot"], model_res["x"], model_res["x_dot"]]
         + [model_res[nm.replace("pid_", "")] for nm in names[4:]]
@@ -654,15 +688,25 @@ def write_gains_csv(path: Path, gains) -> Path:
     return write_table(path, ["loop", "term", "value", "unit"], rows)
 
 
-def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
-    """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
+def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0, progress: bool = False):
+    """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram.
+
+    With ``progress``, each stage prints one line on stderr as it starts, and a long
+    integration shows its progress (:mod:`gantrylab.sim.progress`).
+    """
     import math
 
     from gantrylab.control.path import TanhPath
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import block_diagram_plot, eigenvalue_plot
+    from gantrylab.sim.progress import Progress, say
     from gantrylab.studies.stability import stability
+
+    def stage(what: str, short: str):
+        if progress:
+            say(f"stability: {what}")
+        return Progress(f"stability: {short}") if progress else False
 
     model = crane_model(params, "forced")
     st = stability(model, gains)
@@ -674,12 +718,15 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
     if marginal:  # a line of equilibria: there is no rate to measure
         predicted, measured = 0.0, None
     else:
-        predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None))
+        meter = stage("slowest-mode rate check (the nonlinear loop started on its slowest mode)", "rate check")
+        predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None), progress=meter)
     dt = 0.05
     if gains.Ts is not None:  # output and end times on the sampling grid
         dt = gains.Ts * max(1, round(0.05 / gains.Ts))
         long_run = dt * math.ceil(long_run / dt)
-    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=dt)
+    meter = stage(f"long run (0-{long_run:g} s along the default path, samples every {dt:g} s)", "long run")
+    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=dt, progress=meter)
+    stage(f"figures and tables ({res.t.size} samples)", "figures")
     summary = st.as_dict()
     summary["nonlinear_check"] = {
         "method": "nonlinear loop started on the slowest mode at amplitude 1e-4 (regulation); rate = slope of "
@@ -751,22 +798,16 @@ def run_tune(
     configuration folder (:func:`gantrylab.app.config.config_dir`); they are used
     with ``--gains PATH``.  The package's own ``tuned`` preset is never changed.
     """
-    import sys
-
     from gantrylab.app.config import config_dir
     from gantrylab.errors import OptionError
+    from gantrylab.sim.progress import Progress
     from gantrylab.studies.tuning import TuningSpec, tune
 
     if maxiter < 1:
         raise OptionError(f"--maxiter {maxiter} is invalid; allowed: an integer >= 1")
     model = crane_model(params, "forced")
     spec = TuningSpec(force_limit=force_limit)
-
-    def report(n, c):
-        if progress and n % 10 == 0:
-            print(f"  evaluation {n}: cost {c:.6g}", file=sys.stderr, flush=True)
-
-    res = tune(model, spec, maxiter=maxiter, progress=report)
+    res = tune(model, spec, maxiter=maxiter, progress=Progress("tune") if progress else None)
     files = [write_text(out / "tuned_gains.toml", res.toml())]
     if install:
         files.append(write_text(config_dir() / "gains" / "tuned.toml", res.toml()))

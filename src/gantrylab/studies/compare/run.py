@@ -34,6 +34,7 @@ from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
 from gantrylab.sim.metrics import THETA_BAND, X_BAND, arrival_time, move_metrics
+from gantrylab.sim.progress import Progress
 from gantrylab.studies.compare.controllers import REGISTRY, DesignCache, NotApplicable, resolve_controllers
 from gantrylab.studies.compare.designs import Saturated
 from gantrylab.studies.compare.scenarios import (
@@ -201,8 +202,10 @@ def compare(
     traces : callable, optional
         ``traces(scenario) -> bool``: keep the signals of that scenario's runs (default: the
         nominal ones).
-    progress : callable, optional
-        Receives one line per design and scenario.
+    progress : callable or Progress, optional
+        A callable receives one line per scenario.  A
+        :class:`~gantrylab.sim.progress.Progress` counts the closed loops (every
+        controller on every scenario) with the scenario at hand and the time left.
 
     Returns
     -------
@@ -221,7 +224,10 @@ def compare(
     scenarios = standard_scenarios(
         params, distances, cranes=cranes, force_limit=fl, perturbations=perturbations, light_b1=light_b1
     )
-    say = progress or (lambda line: None)
+    meter = progress if isinstance(progress, Progress) else None
+    say = (lambda line: None) if (progress is None or meter is not None) else progress
+    if meter is not None:
+        meter.start(len(scenarios) * len(names), "closed loops")
     keep = traces or (lambda s: s.is_nominal)
     cache = DesignCache()
     models: dict = {}
@@ -246,6 +252,8 @@ def compare(
             + (f", T*_own = {t_opt_own:.3f} s" if t_opt_own is not None else "")
         )
         for name in names:
+            if meter is not None:
+                meter.update(len(runs), f"{sc.key}: {name}")
             dkey = (sc.crane, sc.distance, name)
             if dkey not in designs:
                 t0 = time.perf_counter()
@@ -266,6 +274,9 @@ def compare(
             )
             if sc.is_nominal:
                 nominal_move[dkey] = runs[-1].metrics.get("move_time_s")
+    if meter is not None:
+        meter.update(len(runs), "")
+        meter.close()
     comp = Comparison(
         runs=runs,
         options={

@@ -33,6 +33,7 @@ import numpy as np
 from gantrylab import _checks
 from gantrylab.errors import ConfigFileError, GantrylabError, OptionError, OutputError, SimulationError
 from gantrylab.io import write_bytes, write_json, write_text
+from gantrylab.sim.progress import format_duration, format_rate
 from gantrylab.studies.sweep import store
 from gantrylab.studies.sweep.spec import Design, SweepSpec, draw_design, load_spec
 
@@ -231,7 +232,7 @@ class SweepResult:
         from gantrylab.studies.sweep.summary import summary_text
 
         s = self.spec
-        rate = f", {self.runs_per_s:.0f} runs/s" if self.runs_per_s else ""
+        rate = f", {format_rate(self.runs_computed, self.compute_time_s, 'runs')}" if self.runs_per_s else ""
         lines = [
             f"Sweep{' ' + repr(s.title) if s.title else ''}: {s.n_runs} runs in {self.chunks_total} chunks of "
             f"<= {s.chunk_size} ({self.chunks_computed} computed, {self.chunks_reused} reused) in "
@@ -447,11 +448,11 @@ class _Progress:
             return
         self.last = now
         el = now - self.t0
-        rate = self.runs_new / el if el > 0 else math.inf
         left = self.runs_total - self.runs_done
-        eta = f", ETA {left / rate:.0f} s" if rate > 0 and left else ""
+        eta = f", about {format_duration(el * left / self.runs_new)} left" if el > 0 and left else ""
         print(
-            f"sweep: {self.done}/{self.total} chunks, {self.runs_done}/{self.runs_total} runs, {rate:.0f} runs/s{eta}",
+            f"sweep: {self.done}/{self.total} chunks, {self.runs_done}/{self.runs_total} runs, "
+            f"{format_rate(self.runs_new, el, 'runs')}{eta}",
             file=sys.stderr,
             flush=True,
         )
@@ -477,7 +478,7 @@ def _cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def _warm_kernels(config: str, progress: bool) -> None:
+def _warm_kernels(config: str) -> None:
     """Compile the kernels once here before local workers start, so they do not all compile at once."""
     from gantrylab.fast.cache import cache_dir, kernel_key
 
@@ -485,13 +486,7 @@ def _warm_kernels(config: str, progress: bool) -> None:
         return
     from gantrylab.fast import warm_up
 
-    if progress:
-        print(
-            "sweep: compiling the simulation kernels once (about a minute; cached afterwards)",
-            file=sys.stderr,
-            flush=True,
-        )
-    warm_up(config)
+    warm_up(config)  # it says so on stderr when it compiles
 
 
 def _check_execution(scheduler, workers) -> str:
@@ -557,7 +552,7 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
     with contextlib.ExitStack() as stack:
         if kind == "local":
             n = min(workers or _cpu_count(), len(tasks))
-            _warm_kernels(spec.config, progress.enabled)
+            _warm_kernels(spec.config)
             desc = f"local cluster, {n} worker(s)"
             progress.start(desc)
             cluster = stack.enter_context(
