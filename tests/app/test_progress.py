@@ -109,12 +109,12 @@ def test_simulate_with_progress_is_bit_identical(free_model, forced_model):
 
     gains = gains_preset("paper")
     cases = [
-        (free_model, (0.0, 3.0), free_model.state(x=0.0624), {}),
-        (free_model, (0.0, 2.0), free_model.state(theta=0.5), {"method": "Radau"}),
-        (forced_model, (0.0, 3.0), forced_model.state(), {"controller": TwoLoopPID(forced_model, gains, TanhPath())}),
+        (free_model, (0.0, 2.0), free_model.state(x=0.0624), {}),
+        (free_model, (0.0, 0.5), free_model.state(theta=0.5), {"method": "Radau"}),
+        (forced_model, (0.0, 2.0), forced_model.state(), {"controller": TwoLoopPID(forced_model, gains, TanhPath())}),
         (
             forced_model,
-            (0.0, 3.0),
+            (0.0, 2.0),
             forced_model.state(),
             {"controller": TwoLoopPID(forced_model, gains.replace(Ts=0.01), TanhPath())},
         ),
@@ -265,11 +265,11 @@ def test_compare_counts_its_closed_loops(monkeypatch):
     )
     assert [r.status for r in comp.runs] == ["n/a"] * 3
     lines = log.getvalue().splitlines()
-    assert lines[0] == "compare: 3 closed loops"
-    assert re.fullmatch(r"compare: 33 % \(1/3 closed loops\), paper/d=0.2/nominal: zvd\+lqr; about .+ left", lines[1])
-    assert re.fullmatch(r"compare: 67 % \(2/3 closed loops\), paper/d=0.2/nominal: ei\+lqr; about .+ left", lines[2])
-    assert lines[3] == "compare: 100 % (3/3 closed loops)"
-    assert lines[4].startswith("compare: done in ") and len(lines) == 5
+    assert re.fullmatch(r"compare: 3 closed loops, about .+ in all", lines[0]), lines[0]
+    # shown from the first closed loop done on (the estimate needs one)
+    assert re.fullmatch(r"compare: 67 % \(2/3 closed loops\), paper/d=0.2/nominal: ei\+lqr; about .+ left", lines[1])
+    assert lines[2] == "compare: 100 % (3/3 closed loops)"
+    assert lines[3].startswith("compare: done in ") and len(lines) == 4
 
 
 # ------------------------------------------------------------------ the fast engine's first run

@@ -59,7 +59,7 @@ def is_terminal(stream) -> bool:
 
 
 def format_duration(seconds: float) -> str:
-    """A duration for people: ``0.4 s``, ``12 s``, ``3 min 5 s``, ``42 min``, ``2 h 10 min``.
+    """A duration for people: ``0.4 s``, ``12 s``, ``3 min 5 s``, ``42 min``, ``2 h 10 min``, ``3 days``.
 
     Parameters
     ----------
@@ -79,8 +79,10 @@ def format_duration(seconds: float) -> str:
     m = round(seconds / 60)
     if m < 60:
         return f"{m} min"
-    h, m = divmod(m, 60)
-    return f"{h} h {m} min" if m else f"{h} h"
+    if m < 48 * 60:
+        h, m = divmod(m, 60)
+        return f"{h} h {m} min" if m else f"{h} h"
+    return f"{seconds / 86400:.0f} days"
 
 
 def format_rate(count: float, seconds: float, unit: str) -> str:
@@ -231,6 +233,7 @@ class Progress:
         self._tqdm = None
         self._next_check = -math.inf
         self._next_line = math.inf
+        self._first: tuple[float, float] | None = None
         if show:
             self.reveal()
 
@@ -240,18 +243,30 @@ class Progress:
         """Time since the work started [s]."""
         return self.clock() - self.t0
 
-    def estimate(self) -> float | None:
-        """The estimated time of the whole work [s] at the rate so far (``None`` before any)."""
-        if self.total is None:
+    def estimate(self, now: float | None = None) -> float | None:
+        """The estimated time of the whole work [s], ``None`` before any work is done.
+
+        The rate is measured from the first :meth:`update` on, so that what came
+        before it (setting the work up) does not count as work.
+
+        Parameters
+        ----------
+        now : float, optional
+            The clock's time (default: read it).
+        """
+        if self.total is None or self._first is None:
             return None
-        return estimate_total(self.elapsed, self.done, self.total)
+        now = self.clock() if now is None else now
+        t1, d1 = self._first
+        rest = estimate_total(now - t1, self.done - d1, self.total - d1)
+        return None if rest is None else (t1 - self.t0) + rest
 
     def _left_text(self) -> str:
-        if self.total is None:
+        now = self.clock()
+        est = self.estimate(now)
+        if est is None or self.done >= self.total:
             return ""
-        left = remaining_seconds(self.elapsed, self.done, self.total)
-        if left is None or self.done >= self.total:
-            return ""
+        left = max(0.0, est - (now - self.t0))
         return f"; {'at most ' if self.upper_bound else ''}about {format_duration(left)} left"
 
     def _position(self) -> str:
@@ -287,6 +302,7 @@ class Progress:
         if not self.visible:
             self.t0 = self.clock()
             self.done = 0.0
+            self._first = None
         if self._tqdm is not None and self.total is not None:
             self._tqdm.total = self.total
         return self
@@ -305,13 +321,16 @@ class Progress:
         if note is not None:
             self.note = note
         now = self.clock()
+        if self._first is None:
+            self._first = (now, done)
         if now < self._next_check and not (self.total is not None and done >= self.total):
             return
         self._next_check = now + _CHECK_EVERY
         if not self.visible:
-            el = now - self.t0
-            est = estimate_total(el, done, self.total) if self.total is not None else None
-            if el >= self.probe_seconds and ((est is not None and est >= self.long_seconds) or el >= self.long_seconds):
+            est = self.estimate(now)
+            if now - self._first[0] >= self.probe_seconds and (
+                (est is not None and est >= self.long_seconds) or now - self.t0 >= self.long_seconds
+            ):
                 self.reveal()
             return
         if self._tqdm is not None:
@@ -359,7 +378,7 @@ class Progress:
         if self.visible or self.closed:
             return
         self.visible = True
-        est = self.estimate() if self.done else None
+        est = self.estimate()
         frac = self.done / self.total if self.total else 0.0
         self._print((self.headline or self._default_headline)(est, frac))
         now = self.clock()
