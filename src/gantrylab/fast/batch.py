@@ -32,7 +32,7 @@ from gantrylab import _checks
 from gantrylab.control.law import TwoLoopGains, gains_preset
 from gantrylab.control.path import TanhPath
 from gantrylab.errors import OptionError, ParameterError, SimulationError
-from gantrylab.fast.cache import CONFIGS, cache_dir, kernel_key, load_kernels
+from gantrylab.fast.cache import CONFIGS, _kernel_folder, kernel_key, load_kernels
 from gantrylab.fast.codegen import GAIN_NAMES, LANES, METRIC_NAMES, SIGNAL_NAMES, STATE_NAMES
 from gantrylab.params import FIELDS, CraneParams
 from gantrylab.sim.progress import say
@@ -263,7 +263,7 @@ def _check_range(name, arr, ok, allowed, error=OptionError):
 
 #: Kernels called in this process, as ``(config, kernel name)``: their machine code is in memory.
 _READY: set[tuple[str, str]] = set()
-#: Seconds to generate the source of a configuration's kernels, and to compile one kernel (2 cores, no other load).
+#: Estimated seconds to generate the source of a configuration's kernels, and to compile one kernel.
 SOURCE_SECONDS, COMPILE_SECONDS = 10.0, 40.0
 
 
@@ -300,7 +300,8 @@ def build_seconds(config: str, kernel: str) -> float:
     """
     if (config, kernel) in _READY:
         return 0.0
-    if not (cache_dir() / f"kernels_{config}_{kernel_key(config)}.py").exists():
+    # the folder load_kernels uses (the configured one, or this process's private one if it was refused)
+    if not (_kernel_folder() / f"kernels_{config}_{kernel_key(config)}.py").exists():
         return SOURCE_SECONDS + COMPILE_SECONDS
     dispatcher = getattr(load_kernels(config), kernel, None)
     return 0.0 if dispatcher is None or _machine_code_cached(dispatcher) else COMPILE_SECONDS
