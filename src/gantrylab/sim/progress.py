@@ -46,6 +46,8 @@ PROBE_SECONDS = 0.5
 LINE_INTERVAL = 5.0
 #: A progress line waits at least this fraction of the time elapsed after the previous one.
 LINE_GROWTH = 1.0 / 6.0
+#: Smallest gap between two redraws of a bar [s].
+_BAR_INTERVAL = 0.2
 #: Smallest gap between two looks at the clock's verdict (the cost of ``update`` in a tight loop) [s].
 _CHECK_EVERY = 0.05
 
@@ -334,10 +336,8 @@ class Progress:
                 self.reveal()
             return
         if self._tqdm is not None:
-            self._tqdm.n = done
-            if note is not None:
-                self._tqdm.set_postfix_str(self._bar_postfix(), refresh=False)
-            self._tqdm.refresh()
+            if now >= self._next_line or (self.total is not None and done >= self.total):
+                self._draw(now)
         elif now >= self._next_line:
             self._print(self._line())
             self._schedule(now)
@@ -357,8 +357,18 @@ class Progress:
     def _schedule(self, now: float) -> None:
         self._next_line = now + max(self.interval, LINE_GROWTH * (now - self.t0))
 
-    def _bar_postfix(self) -> str:
-        return f"{self._position()}{', ' + self.note if self.note else ''}"
+    def _bar_format(self, now: float) -> str:
+        """tqdm's format of the bar: the count, the note, the time elapsed and the estimate of the time left."""
+        status = f"{self._position()}{', ' + self.note if self.note else ''} [{format_duration(now - self.t0)}"
+        status += f"{self._left_text().replace(';', ',')}]"
+        head = "{desc}: {percentage:3.0f}%|{bar}| " if self.total else "{desc}: "
+        return head + status.replace("{", "{{").replace("}", "}}")
+
+    def _draw(self, now: float) -> None:
+        self._tqdm.n = self.done
+        self._tqdm.bar_format = self._bar_format(now)
+        self._tqdm.refresh()
+        self._next_line = now + _BAR_INTERVAL
 
     def _default_headline(self, est: float | None, frac: float) -> str:
         what = f"{self.label}: {self._total_text()}"
@@ -392,13 +402,9 @@ class Progress:
                 file=self.stream,
                 dynamic_ncols=True,
                 leave=True,
-                mininterval=0.5,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}<{remaining}]"
-                if self.total
-                else "{desc}: {postfix} [{elapsed}]",
-                postfix=self._bar_postfix(),
+                bar_format=self._bar_format(now),
             )
-            self._tqdm.start_t -= now - self.t0  # the bar's clock starts with the work, not with the bar
+            self._next_line = now + _BAR_INTERVAL
         else:
             self._schedule(now)
 
@@ -437,9 +443,7 @@ class Progress:
             return
         text = summary or f"done in {format_duration(self.elapsed)}"
         if self._tqdm is not None:
-            if self.total is not None:
-                self._tqdm.n = self.done
-            self._tqdm.set_postfix_str(self._bar_postfix(), refresh=False)
+            self._draw(self.clock())
             self._tqdm.close()
             self._tqdm = None
             if summary:

@@ -185,6 +185,7 @@ def simulate(
             meter.abandon()
         raise
     if meter is not None:
+        meter.update(t1 - t0)
         meter.close(f"done, 0-{t1 - t0:g} s in {format_duration(meter.elapsed)} ({stats['nfev']} rhs evaluations)")
     return SimResult.from_arrays(model, controller, t, Z, S, U, stats, message)
 
@@ -199,28 +200,30 @@ class _Watch:
     def __init__(self, meter: Progress, t0: float, what: str):
         self.meter = meter
         self.t0 = t0
-        self.nfev = 0
-        self.reached = 0.0
-        meter.headline = self.headline
         self.what = what
+        self.count = lambda: 0
+        meter.headline = self.headline
 
     def wrap(self, fun):
         meter, t0 = self.meter, self.t0
+        n, reached = 0, t0
 
         def watched(t, y):
-            self.nfev += 1
-            if t - t0 > self.reached:
-                self.reached = t - t0
-            if not self.nfev & 7:
-                meter.update(self.reached)
+            nonlocal n, reached
+            n += 1
+            if t > reached:
+                reached = t
+            if not n & 31:
+                meter.update(reached - t0)
             return fun(t, y)
 
+        self.count = lambda: n
         return watched
 
     def headline(self, seconds: float | None, fraction: float) -> str:
         """The line printed when the run turns out long: its estimated cost and time."""
         m = self.meter
-        cost = f", about {_approx(self.nfev / fraction)} rhs evaluations" if fraction > 0 else ""
+        cost = f", about {_approx(self.count() / fraction)} rhs evaluations" if fraction > 0 else ""
         when = f", about {format_duration(seconds)} (from the first {format_duration(m.elapsed)})" if seconds else ""
         return f"{m.label}: 0-{m.total:g} s with {self.what}{cost}{when}"
 

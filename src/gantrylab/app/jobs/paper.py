@@ -797,6 +797,8 @@ def run_tune(
     With ``install``, the gains are also saved as ``gains/tuned.toml`` in the user's
     configuration folder (:func:`gantrylab.app.config.config_dir`); they are used
     with ``--gains PATH``.  The package's own ``tuned`` preset is never changed.
+    With ``progress``, stderr shows the iterations against ``maxiter``, the best
+    cost so far, the evaluations and the time left (:mod:`gantrylab.sim.progress`).
     """
     from gantrylab.app.config import config_dir
     from gantrylab.errors import OptionError
