@@ -122,6 +122,7 @@ def _simulate(args) -> JobResult:
             x0=args.x0,
             theta0=args.theta0,
             on_level=args.on_level,
+            progress=True,
         )
     start = {"x0": args.x0 or 0.0, "theta0": args.theta0}
     if args.run == "open-loop":
@@ -134,6 +135,7 @@ def _simulate(args) -> JobResult:
             dt=args.dt,
             **start,
             **solver,
+            progress=True,
         )
     return jobs.run_closed_loop(
         params,
@@ -145,6 +147,7 @@ def _simulate(args) -> JobResult:
         engine=args.engine,
         **start,
         **({} if args.engine == "fast" else solver),
+        progress=True,
     )
 
 
@@ -155,7 +158,9 @@ def _stability_options(p: argparse.ArgumentParser) -> None:
 
 
 def _stability(args) -> JobResult:
-    return jobs.run_stability(crane_params(args), Path(args.out), gains_from(args), long_run=args.long_run)
+    return jobs.run_stability(
+        crane_params(args), Path(args.out), gains_from(args), long_run=args.long_run, progress=True
+    )
 
 
 def _tune_options(p: argparse.ArgumentParser) -> None:
@@ -177,7 +182,6 @@ def _tune(args) -> JobResult:
         maxiter=args.maxiter,
         force_limit=args.force_limit,
         install=args.install,
-        progress=not args.json,
     )
 
 
