@@ -14,6 +14,7 @@ preset (:func:`preset`, e.g. ``"paper"``), from a TOML file
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -32,45 +33,108 @@ __all__ = [
     "load_params",
     "parse_override",
     "apply_overrides",
+    "STATE_BOUNDS",
+    "DURATION",
+    "DISTANCE",
 ]
 
 
 @dataclass(frozen=True)
 class FieldInfo:
-    """Description, unit and admissible range of one parameter."""
+    """Description, unit and admissible range of one parameter, with the reason for the range.
+
+    The range is ``lower <= value <= upper`` (``<`` where a bound is not inclusive); ``why``
+    says where the bounds come from, and the error message of a value outside quotes it.
+    """
 
     name: str
     description: str
     unit: str
     lower: float
     lower_inclusive: bool
+    upper: float
+    why: str = ""
 
     @cached_property
     def bounds(self) -> _checks.Bounds:
-        """The admissible range (:class:`gantrylab._checks.Bounds`)."""
-        return _checks.Bounds(self.lower, low_open=not self.lower_inclusive)
+        """The admissible range (:class:`gantrylab._checks.Bounds`); its text ends with the reason."""
+        text = _checks.allowed_text(self.lower, self.upper, low_open=not self.lower_inclusive, high_open=False)
+        return _checks.Bounds(
+            self.lower,
+            self.upper,
+            low_open=not self.lower_inclusive,
+            high_open=False,
+            allowed=f"{text} ({self.why})" if self.why else text,
+        )
 
     def range_text(self) -> str:
-        """Human-readable admissible range, e.g. ``'a finite number > 0'``."""
+        """Human-readable admissible range, e.g. ``'a finite number in [0.001, 1000] (...)'``."""
         return self.bounds.text
 
 
+_MASS_WHY = "a milligram to five times the heaviest lift ever made, 2e7 kg"
+
 #: The nine parameters by name, in the order of :class:`CraneParams`: each
 #: one's description, unit and admissible range (a :class:`FieldInfo`).
+#:
+#: The ranges are physical: every crane, from a bench model to the largest
+#: ever built, lies well inside them, and beyond them the model's numbers
+#: (products such as ``m l^2 g`` in the mass matrix and the energy) leave
+#: the range where double precision resolves them.
 #:
 #: :meta hide-value:
 FIELDS: dict[str, FieldInfo] = {
     f.name: f
     for f in (
-        FieldInfo("M", "cart mass", "kg", 0.0, False),
-        FieldInfo("m1", "sphere (payload) mass", "kg", 0.0, False),
-        FieldInfo("m2", "rod mass", "kg", 0.0, True),
-        FieldInfo("l", "pendulum length, pivot to sphere centre", "m", 0.0, False),
-        FieldInfo("r", "sphere radius", "m", 0.0, True),
-        FieldInfo("g", "gravitational acceleration", "m/s^2", 0.0, False),
-        FieldInfo("K", "spring stiffness", "N/m", 0.0, True),
-        FieldInfo("b1", "viscous friction at the pivot", "N*m*s/rad", 0.0, True),
-        FieldInfo("b2", "viscous friction of the cart on the rail", "N*s/m", 0.0, True),
+        FieldInfo("M", "cart mass", "kg", 1e-6, True, 1e8, _MASS_WHY),
+        FieldInfo("m1", "sphere (payload) mass", "kg", 1e-6, True, 1e8, _MASS_WHY),
+        FieldInfo("m2", "rod mass", "kg", 0.0, True, 1e8, "0: a massless rope; at most the bound of the other masses"),
+        FieldInfo(
+            "l",
+            "pendulum length, pivot to sphere centre",
+            "m",
+            1e-3,
+            True,
+            1e3,
+            "no crane's hook hangs 1 km below its trolley",
+        ),
+        FieldInfo("r", "sphere radius", "m", 0.0, True, 1e3, "0: a point mass; the sphere must fit on the rod, r < l"),
+        FieldInfo(
+            "g",
+            "gravitational acceleration",
+            "m/s^2",
+            1e-3,
+            True,
+            1e3,
+            "from a small moon's surface, Deimos 3e-3 m/s^2, to 100 times the Earth's",
+        ),
+        FieldInfo(
+            "K",
+            "spring stiffness",
+            "N/m",
+            0.0,
+            True,
+            1e9,
+            "0: no spring; 1e9 N/m is a steel bar 1 m long, 50 cm^2 in section",
+        ),
+        FieldInfo(
+            "b1",
+            "viscous friction at the pivot",
+            "N*m*s/rad",
+            0.0,
+            True,
+            1e9,
+            "at 1e9 a torque of 1 MN*m turns the pivot at 1 mrad/s: it is seized",
+        ),
+        FieldInfo(
+            "b2",
+            "viscous friction of the cart on the rail",
+            "N*s/m",
+            0.0,
+            True,
+            1e9,
+            "at 1e9 a force of 1 MN moves the cart at 1 mm/s: it is seized",
+        ),
     )
 }
 
@@ -89,23 +153,25 @@ class CraneParams:
     Parameters
     ----------
     M : float
-        Cart mass [kg], > 0.
+        Cart mass [kg], in [1e-6, 1e8].
     m1 : float
-        Sphere (payload) mass [kg], > 0.
+        Sphere (payload) mass [kg], in [1e-6, 1e8].
     m2 : float
-        Rod mass [kg], >= 0.
+        Rod mass [kg], in [0, 1e8].
     l : float
-        Pendulum length from the pivot to the sphere centre [m], > 0.
+        Pendulum length from the pivot to the sphere centre [m], in [1e-3, 1e3].
     r : float
         Sphere radius [m], 0 <= r < l.
     g : float
-        Gravitational acceleration [m/s^2], > 0.
+        Gravitational acceleration [m/s^2], in [1e-3, 1e3].
     K : float
-        Spring stiffness [N/m], >= 0 (0: no spring).
+        Spring stiffness [N/m], in [0, 1e9] (0: no spring).
     b1 : float
-        Viscous friction at the pivot [N m s/rad], >= 0.
+        Viscous friction at the pivot [N m s/rad], in [0, 1e9].
     b2 : float
-        Viscous friction of the cart on the rail [N s/m], >= 0.
+        Viscous friction of the cart on the rail [N s/m], in [0, 1e9].
+
+    The ranges, and the reason for each, are in :data:`FIELDS`.
 
     Raises
     ------
@@ -192,6 +258,48 @@ class CraneParams:
     def energy_scale(self) -> float:
         """``(m1 + m2) g l`` [J], the scale used for relative energy errors."""
         return self.pendulum_mass * self.g * self.l
+
+    def force_bounds(self) -> _checks.Bounds:
+        """The range of a force on the cart [N]: ``|F| <= 100 (M + m1 + m2) g``.
+
+        That is a cart acceleration of 100 g, a hundred times what any crane drive
+        reaches; beyond it the pendulum, pressed down by the apparent gravity, swings
+        so fast that no integrator step resolves it.
+        """
+        top = 100.0 * (self.M + self.pendulum_mass) * self.g
+        return _checks.Bounds(
+            -top,
+            top,
+            low_open=False,
+            high_open=False,
+            allowed=f"|F| <= 100 (M + m1 + m2) g = {top:.4g} N (a cart acceleration of 100 g)",
+        )
+
+
+def _range(low: float, high: float, unit: str, why: str, low_open: bool = False, text: str = "") -> _checks.Bounds:
+    text = text or _checks.allowed_text(low, high, low_open=low_open, high_open=False, unit=unit)
+    return _checks.Bounds(low, high, low_open=low_open, high_open=False, allowed=f"{text} ({why})")
+
+
+#: Ranges of the initial state a user gives (the CLI's ``--theta0`` and ``--x0``, a sweep's
+#: ``z0.*``), each with its reason.  An angle beyond a turn is the same position as one
+#: within it, and a large one loses its resolution (at 1e12 rad a float steps by 1e-4 rad).
+STATE_BOUNDS: dict[str, _checks.Bounds] = {
+    "theta": _range(
+        -2 * math.pi,
+        2 * math.pi,
+        "rad",
+        "one turn either way: every position of the pendulum has an angle in [-pi, pi]",
+        text="a finite number in [-2 pi, 2 pi] [rad]",
+    ),
+    "theta_dot": _range(-1e3, 1e3, "rad/s", "160 turns a second"),
+    "x": _range(-1e3, 1e3, "m", "a kilometre either way of the rest position, farther than a crane's move"),
+    "x_dot": _range(-1e3, 1e3, "m/s", "three times the speed of sound"),
+}
+#: The range of a length of time a user gives [s]: a run's end, a move's time scale.
+DURATION = _range(0.0, 1e6, "s", "11.6 days of crane motion", low_open=True)
+#: The range of a distance the cart is asked to travel [m].
+DISTANCE = _range(0.0, 1e3, "m", "a kilometre, farther than a crane's move", low_open=True)
 
 
 _PAPER = {

@@ -2,9 +2,11 @@
 
 Every command is an entry of :data:`gantrylab.app.commands.COMMANDS`; this
 module holds no command logic.  A user mistake prints one line and exits with
-code 2; a check that ran and failed exits with 1; success is 0; Ctrl-C stops
-any command with one line on stderr (the command's own, or what it left in
-``--out``) and exit code 130.
+code 2; a check that ran and failed exits with 1 (also a run the integrator could
+not finish, or whose results it cannot vouch for: a
+:class:`~gantrylab.errors.SimulationError`, one line ``gantrylab: failed: ...``);
+success is 0; Ctrl-C stops any command with one line on stderr (the command's
+own, or what it left in ``--out``) and exit code 130.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from collections.abc import Sequence
 from gantrylab._version import __version__
 from gantrylab.app.commands import COMMANDS
 from gantrylab.app.options import Parser
-from gantrylab.errors import GantrylabError
+from gantrylab.errors import GantrylabError, SimulationError
 from gantrylab.io import check_folder, json_text
 
 __all__ = ["main", "build_parser", "entry_point", "exit_with", "interrupted_line", "INTERRUPTED"]
@@ -68,6 +70,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, "out", None):
             check_folder(args.out)  # before the work: a folder that cannot be written fails now
         result = cmd.run(args)
+    except SimulationError as exc:  # valid input, but the run failed or cannot be trusted
+        print(f"gantrylab: failed: {exc}", file=sys.stderr)
+        return 1
     except GantrylabError as exc:
         print(f"gantrylab: error: {exc}", file=sys.stderr)
         return 2
