@@ -50,7 +50,8 @@ def test_replace_validates(paper):
     assert paper.l == 0.2
     with pytest.raises(
         ParameterError,
-        match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number in \[0.001, 1000\] \(no crane's",
+        match=r"^l \(pendulum length.*\) = -0.3 is out of range; "
+        r"allowed: a finite number in \[0.001, 1000\] \(no crane's",
     ):
         paper.replace(l=-0.3)
 
