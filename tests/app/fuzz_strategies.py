@@ -337,8 +337,8 @@ def _mutated(draw, base: dict, tables: dict[str, tuple[str, ...]], max_changes: 
         elif op == "del":
             table.pop(key, None)
         elif op == "unknown":
-            table[draw(st.sampled_from(("bogus", "L", "Kp", "kp ", "", "ü")) | st.text(min_size=1, max_size=5))] = (
-                draw(toml_values(0))
+            table[draw(st.sampled_from(("bogus", "L", "Kp", "kp ", "", "ü")) | st.text(min_size=1, max_size=5))] = draw(
+                toml_values(0)
             )
         elif where == "":
             doc[key] = draw(toml_values(0))  # a table replaced by a scalar, or a scalar by a table
@@ -405,7 +405,9 @@ def _distribution(draw) -> Any:
     if kind == "list":
         return draw(st.lists(toml_values(0), min_size=0, max_size=3))
     table: dict[str, Any] = {"dist": kind}
-    for key in draw(st.sets(st.sampled_from(("low", "high", "scale", "std", "rel_std", "mean", "values", "num", "log")))):
+    for key in draw(
+        st.sets(st.sampled_from(("low", "high", "scale", "std", "rel_std", "mean", "values", "num", "log")))
+    ):
         if key in ("scale", "values"):
             table[key] = draw(st.lists(toml_values(0), max_size=3))
         else:
@@ -603,8 +605,30 @@ class Case:
 SCHEMA = {
     "params": (*PARAM_NAMES, "preset", "crane"),
     "gains": (*_PID, "x", "theta", "loop", "info", "limit", "Ts"),
-    "spec": (*_TOP, *_FIELDS, *PARAM_NAMES, *_PID, "d", "T", "alpha", "dist", "low", "high", "scale", "std", "rel_std",
-             "mean", "values", "num", "log", "x", "theta", "loop", "limit", "Ts"),
+    "spec": (
+        *_TOP,
+        *_FIELDS,
+        *PARAM_NAMES,
+        *_PID,
+        "d",
+        "T",
+        "alpha",
+        "dist",
+        "low",
+        "high",
+        "scale",
+        "std",
+        "rel_std",
+        "mean",
+        "values",
+        "num",
+        "log",
+        "x",
+        "theta",
+        "loop",
+        "limit",
+        "Ts",
+    ),
     "csv": ("t", "theta", "x", "x_ref"),
 }
 
@@ -783,8 +807,9 @@ def _add_poison(draw, case: Case, name: str, opts: list[Option], fuzzed: set[str
 def top_level_cases(draw) -> Case:
     """``gantrylab`` without a command, with an unknown one, or with top-level options."""
     argv = draw(
-        st.lists(st.sampled_from(("--bogus", "nocommand", "--json", "--version", "-h", "SIMULATE", "")) | texts,
-                 max_size=2)
+        st.lists(
+            st.sampled_from(("--bogus", "nocommand", "--json", "--version", "-h", "SIMULATE", "")) | texts, max_size=2
+        )
     )
     return Case(argv, fields={*argv, "COMMAND", "command"})
 

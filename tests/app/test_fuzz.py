@@ -50,11 +50,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from app import fuzz_strategies as fs  # tests/ is on the path (pyproject's pythonpath)
 from hypothesis import HealthCheck, Phase, event, given, settings
-from hypothesis import strategies as st
 from hypothesis.database import DirectoryBasedExampleDatabase
 
-from app import fuzz_strategies as fs  # tests/ is on the path (pyproject's pythonpath)
 from gantrylab.app.cli import build_parser, main
 
 # ------------------------------------------------------------------ profiles
@@ -415,7 +414,9 @@ def _compare(o: Outcome, before: dict, after: dict, root: Path, config: Path) ->
     ok = _allowed(o.args, root, config)
     for rel in sorted(set(before) | set(after)):
         if before.get(rel) != after.get(rel) and not ok(rel, (after.get(rel) or ("gone",))[0]):
-            o.written.append(f"{rel}: {'created' if rel not in before else 'removed' if rel not in after else 'changed'}")
+            o.written.append(
+                f"{rel}: {'created' if rel not in before else 'removed' if rel not in after else 'changed'}"
+            )
     for name, (kind, _) in fs.FURNITURE.items():  # what another program wrote stays, --out or not
         if kind == "file" and before.get(name) != after.get(name):
             o.written.append(f"{name}: another program's file {'removed' if name not in after else 'changed'}")
@@ -508,10 +509,19 @@ def check(test: str, case: fs.Case, o: Outcome) -> None:
     if SURVEY:
         with open(SURVEY, "a") as f:
             for category, detail in found:
-                f.write(json.dumps({"test": test, "cause": cause(category, detail), "detail": detail,
-                                    "argv": case.argv, "files": {k: v.decode("utf-8", "replace")[:300]
-                                                                 for k, v in case.files.items()},
-                                    "stderr": o.err[-400:]}) + "\n")
+                f.write(
+                    json.dumps(
+                        {
+                            "test": test,
+                            "cause": cause(category, detail),
+                            "detail": detail,
+                            "argv": case.argv,
+                            "files": {k: v.decode("utf-8", "replace")[:300] for k, v in case.files.items()},
+                            "stderr": o.err[-400:],
+                        }
+                    )
+                    + "\n"
+                )
         return
     category, detail = found[0]
     report = f"{category}: {detail}\nargv: {case.argv!r}\nstderr: {o.err[-800:]}"
@@ -559,8 +569,23 @@ def test_every_command_is_fuzzed():
     parser = build_parser()
     for name, sub in fs.subparsers(parser).items():
         for o in fs.options_of(sub):
-            assert o.kind in {"flag", "number", "integer", "choice", "text", "out", "params", "gains", "spec", "csv",
-                              "set", "preset", "scheduler", "list", "controllers"}, (name, o)
+            assert o.kind in {
+                "flag",
+                "number",
+                "integer",
+                "choice",
+                "text",
+                "out",
+                "params",
+                "gains",
+                "spec",
+                "csv",
+                "set",
+                "preset",
+                "scheduler",
+                "list",
+                "controllers",
+            }, (name, o)
 
 
 @pytest.mark.parametrize("name", fs.command_names())
@@ -613,8 +638,9 @@ def _loader_case(load, content: bytes, keys: set[str], name: str, root: Path):
         o.exc, o.tb = exc, "".join(traceback.format_exception(exc))
     o.cut = limits.fired
     if o.code == 2:
-        o.err = "".join(warnings.formatwarning(w.message, w.category, w.filename, w.lineno, w.line)
-                        for w in caught) + o.err
+        o.err = (
+            "".join(warnings.formatwarning(w.message, w.category, w.filename, w.lineno, w.line) for w in caught) + o.err
+        )
     o.written = [f"{k}: created or changed" for k, v in _snapshot(root).items() if before.get(k) != v]
     path.unlink()
     return fs.Case([name], {name: content}, keys | {name, str(path)}), o
@@ -784,11 +810,14 @@ def _all(*expects):
 
 
 def _gains_400(key: str, text: str) -> Corpus:
-    return Corpus(("simulate", "closed-loop", "--gains", "g.toml", *_CLOSED), (("g.toml", text),), (key, "g.toml"),
-                  must_fail=True)
+    return Corpus(
+        ("simulate", "closed-loop", "--gains", "g.toml", *_CLOSED), (("g.toml", text),), (key, "g.toml"), must_fail=True
+    )
 
 
 CORPUS = {
+    # The command line without a command: help on stdout, exit 2, and (now) the one line on stderr.
+    "no-command": Corpus((), fields=("COMMAND",), expect=_exit2_naming("COMMAND")),
     # Tracebacks: an integer of more than 4,300 digits in any TOML file (tomllib raises ValueError).
     "toml-int-4301-digits-params": Corpus(
         ("simulate", "free", "--params", "p.toml", "--t-end", "0.05"),
@@ -812,8 +841,12 @@ CORPUS = {
     "gains-kp-400-digits": _gains_400("kp", _GAINS.replace("kp = 2.0", f"kp = {'9' * 400}")),
     "gains-loop-limit-400-digits": _gains_400("limit", _GAINS + f"[loop]\nlimit = {'9' * 400}\n"),
     "gains-loop-Ts-400-digits": _gains_400("Ts", _GAINS + f"[loop]\nTs = {'9' * 400}\n"),
-    "gains-ideal-K-400-digits": _gains_400("K", _GAINS.replace("kp = 2.0\nki = 0.1\nkd = 1.0", f"K = {'9' * 400}\nTi = 1\nTd = 1")),
-    "gains-ideal-Td-400-digits": _gains_400("Td", _GAINS.replace("kp = 2.0\nki = 0.1\nkd = 1.0", f"K = 2\nTi = 1\nTd = {'9' * 400}")),
+    "gains-ideal-K-400-digits": _gains_400(
+        "K", _GAINS.replace("kp = 2.0\nki = 0.1\nkd = 1.0", f"K = {'9' * 400}\nTi = 1\nTd = 1")
+    ),
+    "gains-ideal-Td-400-digits": _gains_400(
+        "Td", _GAINS.replace("kp = 2.0\nki = 0.1\nkd = 1.0", f"K = 2\nTi = 1\nTd = {'9' * 400}")
+    ),
     # ... reproduce --out ro/sub under a read-only folder (PermissionError).
     "reproduce-out-under-read-only-folder": Corpus(
         ("reproduce", "--out", RO_OUT, "--workers", "1", "--quiet"), expect=_exit2_naming("--out", RO_OUT)
@@ -844,7 +877,9 @@ CORPUS = {
     "free-theta0-1e308": Corpus(("simulate", "free", "--theta0", "1e308", "--t-end", "1", "--json"), must_fail=True),
     "modes-K-0": Corpus(("modes", "--set", "K=0"), fields=("K",), expect=_no_absurd_figure),
     "free-K-1e7": Corpus(
-        ("simulate", "free", "--set", "K=1e7", "--t-end", "0.2", "--json"), fields=("K",), expect=_energy_trusted_or_warned
+        ("simulate", "free", "--set", "K=1e7", "--t-end", "0.2", "--json"),
+        fields=("K",),
+        expect=_energy_trusted_or_warned,
     ),
     # Files left behind: a dangling-symlink --out is reported as "File exists".
     "out-dangling-symlink": Corpus(("simulate", "free", "--t-end", "0.05", "--out", "dangling"), expect=_dangling),

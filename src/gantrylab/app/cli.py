@@ -46,6 +46,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
+        names = ", ".join(c.name for c in COMMANDS)
+        print(f"gantrylab: error: a COMMAND is required; allowed: {names}", file=sys.stderr)
         return 2
     cmd = next(c for c in COMMANDS if c.name == args.command)
     try:
