@@ -516,10 +516,10 @@ _ROLE |= {"controllers": "controllers"}
 def _kind(action: argparse.Action) -> str:
     if action.nargs == 0:
         return "flag"
-    if action.dest in _ROLE:
-        return _ROLE[action.dest]
     if action.choices:
         return "choice"
+    if action.dest in _ROLE:
+        return _ROLE[action.dest]
     if action.type is None:
         return "text"
     for text, kind in (("0.5", "number"), ("2", "integer")):

@@ -561,31 +561,21 @@ def _timed(test: str, fuzz) -> None:
 
 
 def test_every_command_is_fuzzed():
-    """The fuzzed commands are the parser's, and each argument of each has a kind of value."""
+    """The fuzzed commands are the parser's, and each argument has a kind of value of its own: an
+    option that would be fuzzed as mere text (a new file option, say) fails here until
+    :mod:`fuzz_strategies` gives it a kind."""
     from gantrylab.app.commands import COMMANDS
 
-    names = fs.command_names()
-    assert names == [c.name for c in COMMANDS]
-    parser = build_parser()
-    for name, sub in fs.subparsers(parser).items():
-        for o in fs.options_of(sub):
-            assert o.kind in {
-                "flag",
-                "number",
-                "integer",
-                "choice",
-                "text",
-                "out",
-                "params",
-                "gains",
-                "spec",
-                "csv",
-                "set",
-                "preset",
-                "scheduler",
-                "list",
-                "controllers",
-            }, (name, o)
+    assert fs.command_names() == [c.name for c in COMMANDS]
+    text = [
+        (name, o.flag or o.dest)
+        for name, sub in fs.subparsers(build_parser()).items()
+        for o in fs.options_of(sub)
+        if o.kind == "text"
+    ]
+    assert not text, f"options fuzzed as plain text: {text}; give them a kind in fuzz_strategies._ROLE"
+    kinds = {o.kind for sub in fs.subparsers(build_parser()).values() for o in fs.options_of(sub)}
+    assert {"out", "params", "gains", "spec", "csv", "set", "number", "choice"} <= kinds
 
 
 @pytest.mark.parametrize("name", fs.command_names())
