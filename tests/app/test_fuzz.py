@@ -287,8 +287,7 @@ def _allowed(args, root: Path, config: Path):
         stems.append((csv.parent, csv.stem))
     if getattr(args, "install", False):
         outs.append(config)
-    if getattr(args, "command", None) == "sweep" and out:
-        parents |= {str(q) for q in Path(os.path.normpath(root / out)).parents}
+        parents |= {str(q) for q in config.parents}
 
     def ok(rel: str, kind: str) -> bool:
         p = root / rel
@@ -601,6 +600,80 @@ def test_top_level(warm, workspace):
         check("top level", case, run_case(case, workspace))
 
     _timed("top level", fuzz)
+
+
+def _fake_commands():
+    """Stand-ins for ``main`` that break one property each, and what the harness must say of them."""
+
+    def writes_beside(argv):
+        Path("beside.txt").write_text("x")
+        return 0
+
+    def writes_inside(argv):
+        Path("o").mkdir()
+        Path("o/run.csv").write_text("x")
+        return 0
+
+    def deletes_foreign(argv):
+        Path(fs.FOREIGN_OUT, "keep.txt").unlink()
+        return 0
+
+    def crashes(argv):
+        return 1 / 0
+
+    def two_lines(argv):
+        print("a warning\ngantrylab: error: --out 'o' is bad", file=sys.stderr)
+        return 2
+
+    def names_nothing(argv):
+        print("gantrylab: error: something is wrong", file=sys.stderr)
+        return 2
+
+    def warns(argv):
+        warnings.warn("overflow encountered", RuntimeWarning, stacklevel=1)
+        print("gantrylab: error: --out 'o' is bad", file=sys.stderr)
+        return 2
+
+    def not_json(argv):
+        print('{"settling_time_s": Infinity}')
+        return 0
+
+    def spins(argv):
+        while True:
+            pass
+
+    def exits_3(argv):
+        raise SystemExit(3)
+
+    def prints_bytes(argv):
+        print("\udcff")
+        return 0
+
+    return {
+        "writes outside --out": (writes_beside, "written outside --out"),
+        "writes inside --out": (writes_inside, None),
+        "deletes another program's file": (deletes_foreign, "written outside --out"),
+        "raises": (crashes, "traceback"),
+        "two lines on exit 2": (two_lines, "exit 2 without exactly one line"),
+        "names no field": (names_nothing, "exit 2 names no field"),
+        "a warning on exit 2": (warns, "exit 2 without exactly one line"),
+        "Infinity in --json": (not_json, "--json not strict JSON"),
+        "runs past the guard": (spins, None),
+        "exit code 3": (exits_3, "exit code"),
+        "prints what UTF-8 cannot encode": (prints_bytes, "traceback"),
+    }
+
+
+@pytest.mark.parametrize("fake", list(_fake_commands()))
+def test_harness_sees_each_property(fake, monkeypatch, workspace):
+    """The harness tells each broken property (and nothing for a command that writes under --out)."""
+    command, expected = _fake_commands()[fake]
+    monkeypatch.setattr(sys.modules[__name__], "main", command)
+    case = fs.Case(["derive", "--out", "o", *(["--json"] if "json" in fake else [])], fields={"--out"})
+    o = run_case(case, workspace, cpu=0.2)
+    assert bool(o.cut) == (fake == "runs past the guard")
+    categories = [c for c, _ in violations(case, o)]
+    assert categories[:1] == ([expected] if expected else []), (categories, o.err)
 
 
 # ------------------------------------------------------------------ the loaders, called directly
