@@ -720,7 +720,6 @@ def command_cases(draw, name: str, max_options: int = 4) -> Case:
     could start processes or wait on the network."""
     opts = _command_options(name)
     case = Case([name])
-    case.fields |= {name}
     positionals = [o for o in opts if o.flag is None]
     optionals = [o for o in opts if o.flag is not None]
     mode = ""
