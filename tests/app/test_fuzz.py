@@ -881,6 +881,8 @@ def _gains_400(key: str, text: str) -> Corpus:
 CORPUS = {
     # The command line without a command: help on stdout, exit 2, and (now) the one line on stderr.
     "no-command": Corpus((), fields=("COMMAND",), expect=_exit2_naming("COMMAND")),
+    # A contour level outside the surface was "level 1.0 J ...", which names no option (--levels, or --level?).
+    "energy-levels-outside-the-surface": Corpus(("energy", "--levels", "1"), expect=_exit2_naming("levels")),
     # Tracebacks: an integer of more than 4,300 digits in any TOML file (tomllib raises ValueError).
     "toml-int-4301-digits-params": Corpus(
         ("simulate", "free", "--params", "p.toml", "--t-end", "0.05"),
@@ -991,7 +993,9 @@ def test_corpus(case_id, warm, request, workspace):
     if c.kernels:
         request.getfixturevalue("fast_kernels")
     argv = list(c.argv)
-    case = fs.Case(argv, {k: v.encode() for k, v in c.files}, set(c.fields) | {t for t in argv if t[:2] == "--"})
+    flags = {t.split("=")[0] for t in argv if t[:2] == "--"}
+    names = flags | {f[2:] for f in flags} | {f[2:].replace("-", "_") for f in flags}
+    case = fs.Case(argv, {k: v.encode() for k, v in c.files}, set(c.fields) | names)
     if c.process:
         o = run_process(case, workspace, wall=c.wall)
     else:

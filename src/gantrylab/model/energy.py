@@ -100,7 +100,8 @@ def potential_surface(
     for v in levels:
         if not (math.isfinite(v) and U.min() < v < U.max()):
             raise OptionError(
-                f"level {v!r} J is outside the surface; allowed: between {U.min():.6g} and {U.max():.6g} J on this grid"
+                f"levels: {v!r} J is outside the surface; allowed: between {U.min():.6g} and "
+                f"{U.max():.6g} J on this grid"
             )
     return EnergySurface(theta=th, x=xs, U=U, levels=levels)
 
