@@ -317,15 +317,12 @@ def _dask_clients() -> set:
     return {c for c in list(Client._instances) if c.status not in ("closed", "closing")}
 
 
-def run_case(
-    case: fs.Case, ws: Workspace, *, cpu: float = CPU_GUARD, wall: float = WALL_GUARD, collect=False, keep=False
-) -> Outcome:
+def run_case(case: fs.Case, ws: Workspace, *, cpu: float = CPU_GUARD, wall: float = WALL_GUARD, keep=False) -> Outcome:
     """Run ``gantrylab`` on a case in the folder of ``ws``, as the command line would.
 
     stdout is strict UTF-8 and stderr UTF-8 with backslash escapes (as Python's own streams in a
     UTF-8 locale); warnings, unraisable exceptions and exceptions of threads print on stderr as
-    they would there.  ``collect`` runs the garbage collector before the capture ends (objects
-    whose ``__del__`` prints); ``keep`` leaves the folder as the case left it (for a look inside).
+    they would there.  ``keep`` leaves the folder as the case left it (for a look inside).
     """
     root = ws.enter(case.files)
     config = root / ".config" / "gantrylab"
@@ -367,8 +364,6 @@ def run_case(
             try:
                 with limits:
                     o.code = main(list(case.argv))
-                    if collect:
-                        gc.collect()
             except SystemExit as exc:
                 o.code = exc.code if isinstance(exc.code, int) or exc.code is None else 1
                 o.code = o.code or 0
