@@ -32,6 +32,8 @@ from typing import Any
 
 from hypothesis import strategies as st
 
+from gantrylab.studies.sweep.spec import _TOP_KEYS
+
 __all__ = [
     "BigInt",
     "Case",
@@ -377,26 +379,7 @@ def gains_docs() -> st.SearchStrategy[dict]:
 
 
 _FIELDS = ("l", "m1", "M", "b1", "b2", "K", "r", "limit", "x.kp", "theta.kd", "path.T", "path.d", "z0.theta")
-_TOP = (
-    "title",
-    "runs",
-    "seed",
-    "sampling",
-    "chunk_size",
-    "t_end",
-    "dt",
-    "config",
-    "rtol",
-    "atol",
-    "residual_delay",
-    "settle_band",
-    "sway_bound_deg",
-    "crane",
-    "gains",
-    "path",
-    "z0",
-    "vary",
-)
+_TOP = _TOP_KEYS  # every key a sweep file may have
 
 
 @st.composite
