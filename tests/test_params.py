@@ -49,7 +49,9 @@ def test_replace_validates(paper):
     assert paper.replace(l=0.3).l == 0.3
     assert paper.l == 0.2
     with pytest.raises(
-        ParameterError, match=r"^l \(pendulum length.*\) = -0.3 is out of range; allowed: a finite number in \[0.001, 1000\] \(no crane's"
+        ParameterError,
+        match=r"^l \(pendulum length.*\) = -0.3 is out of range; "
+        r"allowed: a finite number in \[0.001, 1000\] \(no crane's",
     ):
         paper.replace(l=-0.3)
 

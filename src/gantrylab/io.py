@@ -1,16 +1,23 @@
-"""Atomic file output: every file gantrylab writes goes through here.
+"""Atomic file output: every file and output folder gantrylab writes goes through here.
 
 A file is written to a temporary file in its target's folder
 (``.NAME.XXXXXXXX.tmp.EXT``), given the usual mode, flushed to disk and renamed
 onto its name (``os.replace``), so a file under its final name is always
 complete and a previous version stays intact when writing fails.  A process
 killed mid-write leaves only a temporary file, which :data:`TEMP_NAME` matches.
+
+An output folder is created by :func:`make_folder`, which names the folder and
+the reason in one line when it cannot be (a read-only parent, a file in the
+way, a dangling symbolic link).  A folder built whole before it takes its
+name (``gantrylab reproduce``) is built in :func:`build_folder` beside it;
+:func:`remove_stale_builds` deletes those whose process has died.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import re
 import tempfile
@@ -20,14 +27,25 @@ from typing import Any
 
 import numpy as np
 
-from gantrylab.errors import OutputError
+from gantrylab._procs import pid_alive
+from gantrylab.errors import ConfigFileError, OutputError
 
 __all__ = [
+    "check_folder",
+    "make_folder",
+    "build_folder",
+    "remove_stale_builds",
+    "BUILD_NAME",
     "atomic_path",
     "write_bytes",
     "write_text",
     "write_json",
     "json_text",
+    "finite_json",
+    "note_key",
+    "sidecar_path",
+    "write_sidecar",
+    "read_sidecar",
     "write_csv",
     "write_table",
     "table_text",
@@ -41,6 +59,166 @@ os.umask(_UMASK)
 FILE_MODE = 0o666 & ~_UMASK
 #: The name of a temporary file :func:`atomic_path` makes (group ``target``: the file it is for).
 TEMP_NAME = re.compile(r"^\.(?P<target>.+)\.[A-Za-z0-9_]+\.tmp(\.[A-Za-z0-9]+)?$")
+#: The name of a folder built beside its target (:func:`build_folder`: ``partial``; the previous
+#: version while the new one takes its place: ``old``), with the pid of the process that owns it.
+BUILD_NAME = re.compile(r"^\.(?P<target>.+)\.(?P<kind>partial|old)-(?P<pid>[0-9]+)$")
+
+
+def _label(path: Path, option: str | None) -> str:
+    return f"cannot write in {option} {str(path)!r}" if option else f"cannot write in the folder {str(path)!r}"
+
+
+def _obstacle(path: Path, label: str) -> None:
+    """Raise if a dangling symbolic link or a file stands where ``path`` or one of its parents goes."""
+    for p in (path, *path.parents):
+        if p.is_symlink() and not p.exists():
+            try:
+                target = os.readlink(p)
+            except OSError:  # pragma: no cover - removed meanwhile
+                target = "?"
+            which = "it" if p == path else repr(str(p))
+            raise OutputError(
+                f"{label}: {which} is a dangling symbolic link (to {target!r}, which does not exist); "
+                "remove the link or create its target"
+            )
+    for p in (path, *path.parents):
+        if p.exists() and not p.is_dir():
+            which = "it" if p == path else repr(str(p))
+            raise OutputError(f"{label}: {which} is a file, not a folder")
+
+
+def check_folder(path: str | Path, *, option: str | None = "--out") -> Path:
+    """Check, without creating anything, that :func:`make_folder` can make ``path`` and files can go in it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str, optional
+        As :func:`make_folder`.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OutputError
+        What :func:`make_folder` would raise, and if ``path`` (or the
+        nearest of its parents that exists) is not writable by this user.
+    """
+    path = Path(path)
+    label = _label(path, option)
+    _obstacle(path, label)
+    nearest = next((p for p in (path, *path.parents) if p.exists()), None)
+    if nearest is not None and not os.access(nearest, os.W_OK | os.X_OK):
+        which = "it is not writable" if nearest == path else f"{str(nearest)!r} is not writable"
+        raise OutputError(f"{label}: {which} (permission denied)")
+    return path
+
+
+def make_folder(path: str | Path, *, option: str | None = "--out") -> Path:
+    """Create the folder ``path`` and its parents unless it exists; return it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str, optional
+        The option that named it, for the message (default ``"--out"``;
+        ``None``: "the folder ...").
+
+    Returns
+    -------
+    Path
+        ``path``, an existing folder.
+
+    Raises
+    ------
+    OutputError
+        One line naming the folder and the reason: it or one of its parents is
+        a dangling symbolic link (with its target), or a file, or a parent
+        cannot be written (with the parent), or another ``OSError``.
+    """
+    path = Path(path)
+    label = _label(path, option)
+    _obstacle(path, label)
+    if path.is_dir():
+        return path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        parent = next((p for p in path.parents if p.exists()), None)
+        if isinstance(exc, PermissionError) and parent is not None:
+            raise OutputError(
+                f"{label}: cannot create it, {str(parent)!r} is not writable ({exc.strerror or exc})"
+            ) from None
+        raise OutputError(f"{label}: cannot create it ({exc.strerror or exc})") from None
+    return path
+
+
+def build_folder(target: str | Path, *, option: str | None = "--out") -> Path:
+    """A new, empty folder beside ``target`` to build it in: ``.NAME.partial-PID`` (see :data:`BUILD_NAME`).
+
+    The parent of ``target`` is created if needed (:func:`make_folder`), and
+    the stale build folders of ``target`` are removed first
+    (:func:`remove_stale_builds`).  The caller renames the folder onto
+    ``target`` when it is complete, or removes it.
+
+    Raises
+    ------
+    OutputError
+        If the parent cannot be created or written (one line naming it).
+    """
+    target = Path(target)
+    make_folder(target.parent, option=None)
+    remove_stale_builds(target)
+    build = target.with_name(f".{target.name}.partial-{os.getpid()}")
+    try:
+        if build.is_dir() and not build.is_symlink():
+            import shutil
+
+            shutil.rmtree(build)
+        build.mkdir()
+    except OSError as exc:
+        raise OutputError(
+            f"{_label(target, option)}: cannot create {build.name!r} in {str(target.parent)!r} ({exc.strerror or exc})"
+        ) from None
+    return build
+
+
+def remove_stale_builds(target: str | Path) -> list[Path]:
+    """Delete the build folders of ``target`` whose process has died; return what was removed.
+
+    A ``.NAME.partial-PID`` folder of a dead process is deleted.  A
+    ``.NAME.old-PID`` one (the previous version, moved aside while the new one
+    took its place) is put back as ``target`` when ``target`` is missing (the
+    process died between the two renames), and deleted otherwise.  The
+    folders of a live process are left alone.
+    """
+    import shutil
+
+    target = Path(target)
+    removed: list[Path] = []
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return removed
+    for p in sorted(entries):
+        m = BUILD_NAME.match(p.name)
+        if not m or m["target"] != target.name or p.is_symlink() or not p.is_dir():
+            continue
+        if int(m["pid"]) == os.getpid() or pid_alive(int(m["pid"])):
+            continue
+        if m["kind"] == "old" and not os.path.lexists(target):
+            with contextlib.suppress(OSError):
+                os.replace(p, target)
+                continue
+        shutil.rmtree(p, ignore_errors=True)
+        if not os.path.lexists(p):
+            removed.append(p)
+    return removed
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -83,8 +261,8 @@ def atomic_path(path: str | Path, suffix: str | None = None, *, fsync: bool = Tr
     """
     target = Path(path)
     ext = suffix if suffix is not None else target.suffix
+    make_folder(target.parent, option=None)
     try:
-        target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=f".tmp{ext}")
     except OSError as exc:
         raise OutputError(f"cannot write {str(target)!r}: {exc.strerror or exc}") from None
@@ -155,30 +333,114 @@ def _json_default(o):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def json_text(data: Any, *, strict: bool = False) -> str:
-    """Indented JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+#: Unit suffixes a key of a JSON record may end in (``settling_time_s``): its note drops them.
+_UNIT_SUFFIX = re.compile(r"_(s|m|deg|rad|rad_s|1_s|m_s|hz|N|J|N2s|percent)$")
+
+
+def note_key(key: str) -> str:
+    """The key of the note beside ``key`` in a JSON record: the key without its unit, plus ``_note``.
+
+    Examples
+    --------
+    >>> note_key("settling_time_s"), note_key("relative_difference")
+    ('settling_time_note', 'relative_difference_note')
+    """
+    return _UNIT_SUFFIX.sub("", key) + "_note"
+
+
+def _not_finite(v) -> bool:
+    return isinstance(v, (float, np.floating)) and not math.isfinite(float(v))
+
+
+def finite_json(data: Any) -> Any:
+    """``data`` with every NaN and infinity replaced by ``None`` and the reason beside it.
+
+    A non-finite value of a dict's key ``k`` becomes ``None`` with a note
+    ``note_key(k)`` (:func:`note_key`) beside it, unless the record already
+    has one (the producer's own reason); a non-finite item of a list under
+    ``k`` becomes ``None`` and the note names the items.  Numpy scalars and
+    arrays, tuples and paths become their JSON counterparts.  Producers put
+    their own reasons in (e.g. ``settling_time_note``: "never settles within
+    the run"); this is the rule for any value that reaches a writer without one.
+
+    Parameters
+    ----------
+    data : object
+        A record (dicts, lists, numbers, strings, ``None``).
+
+    Returns
+    -------
+    object
+        The record, with only finite numbers: strict JSON.
+    """
+
+    def item(v):
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        if isinstance(v, np.generic):
+            v = v.item()
+        return v
+
+    def walk(v):
+        v = item(v)
+        if isinstance(v, dict):
+            out = {}
+            for k, w in v.items():
+                w = item(w)
+                note = None
+                if _not_finite(w):
+                    note = f"not a finite number ({float(w)!r})"
+                elif isinstance(w, (list, tuple)) and any(_not_finite(item(x)) for x in w):
+                    bad = [f"{i} ({float(item(x))!r})" for i, x in enumerate(w) if _not_finite(item(x))]
+                    note = "not a finite number: item " + ", ".join(bad)
+                out[k] = walk(w)
+                nk = note_key(str(k))
+                if note is not None and nk not in v:  # the producer's own reason, when it gave one, stays
+                    out[nk] = note
+            return out
+        if isinstance(v, (list, tuple)):
+            return [walk(w) for w in v]
+        if _not_finite(v):
+            return None
+        return v
+
+    return walk(data)
+
+
+def json_text(data: Any, *, strict: bool = True) -> str:
+    """Indented strict JSON of ``data`` (numpy numbers and arrays and paths converted), with a final newline.
+
+    Every JSON gantrylab writes or prints is strict (RFC 8259: no ``NaN``,
+    no ``Infinity``): a non-finite number becomes ``null`` with the reason
+    beside it (:func:`finite_json`).
 
     Parameters
     ----------
     data : object
         Anything :func:`json.dumps` takes, plus numpy scalars, arrays and paths.
-    strict : bool, default False
-        Refuse NaN and infinities (``ValueError``) instead of writing the
-        non-standard ``NaN`` and ``Infinity``.
+    strict : bool, default True
+        Must be true: there is no other kind of JSON output.
+
+    Raises
+    ------
+    ValueError
+        If ``strict`` is false.
     """
-    return json.dumps(data, indent=2, default=_json_default, allow_nan=not strict) + "\n"
+    if strict is not True:
+        raise ValueError("json_text writes strict JSON only; strict must be True")
+    return json.dumps(finite_json(data), indent=2, default=_json_default, allow_nan=False) + "\n"
 
 
-def write_json(path: str | Path, data: Any, *, strict: bool = False, fsync: bool = True) -> Path:
-    """Write JSON atomically (indented, UTF-8) and return the path.
+def write_json(path: str | Path, data: Any, *, strict: bool = True, fsync: bool = True) -> Path:
+    """Write strict JSON atomically (indented, UTF-8) and return the path.
 
     Parameters
     ----------
     path : str or Path
         The target.
     data : object
-        As :func:`json_text`.
-    strict : bool, default False
+        As :func:`json_text` (a non-finite number is written as ``null`` with its reason).
+    strict : bool, default True
         As :func:`json_text`.
     fsync : bool, default True
         As :func:`atomic_path`.
@@ -261,3 +523,82 @@ def write_table(path: str | Path, header: Sequence[str], rows: Sequence[Sequence
         As :func:`atomic_path`.
     """
     return write_text(path, table_text(header, rows), fsync=fsync)
+
+
+def sidecar_path(path: str | Path, kind: str) -> Path:
+    """The sidecar of a file: ``run.csv`` with ``kind="params"`` -> ``run.params.json`` beside it."""
+    p = Path(path)
+    return p.with_name(f"{p.stem}.{kind}.json")
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_sidecar(path: str | Path, kind: str, data: dict, *, fsync: bool = True) -> Path:
+    """Write what describes a finished file as JSON beside it (:func:`sidecar_path`), atomically.
+
+    The sidecar holds ``data`` with the file's name (``file``) and SHA-256
+    (``sha256``), so that :func:`read_sidecar` tells a sidecar of this very
+    file from one left by an earlier version of it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file described (already written).
+    kind : str
+        What the sidecar holds, part of its name (``"params"``).
+    data : dict
+        JSON-ready content.
+    fsync : bool, default True
+        As :func:`atomic_path`.
+
+    Returns
+    -------
+    Path
+        The sidecar.
+    """
+    target = Path(path)
+    record = {"file": target.name, "sha256": _sha256(target), **data}
+    return write_json(sidecar_path(target, kind), record, fsync=fsync)
+
+
+def read_sidecar(path: str | Path, kind: str) -> dict | None:
+    """The sidecar :func:`write_sidecar` wrote for ``path``, or None if there is none.
+
+    Raises
+    ------
+    ConfigFileError
+        If the sidecar is not JSON, or was written for another version of the
+        file (its SHA-256 differs): one line naming both files.
+    """
+    target = Path(path)
+    side = sidecar_path(target, kind)
+    try:
+        text = side.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigFileError(f"sidecar {str(side)!r} cannot be read: {exc}") from None
+    try:
+        record = json.loads(text)
+    except ValueError as exc:
+        raise ConfigFileError(f"sidecar {str(side)!r} is not valid JSON: {exc}") from None
+    if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
+        raise ConfigFileError(f"sidecar {str(side)!r} is not a gantrylab sidecar (no sha256)")
+    try:
+        digest = _sha256(target)
+    except OSError as exc:
+        raise ConfigFileError(f"{str(target)!r} cannot be read: {exc.strerror or exc}") from None
+    if record["sha256"] != digest:
+        raise ConfigFileError(
+            f"sidecar {str(side)!r} was written for another version of {str(target)!r} (SHA-256 differs); "
+            "remove it, or write the run again"
+        )
+    return record

@@ -96,7 +96,10 @@ def test_params_file(capsys, tmp_path):
 @pytest.mark.parametrize(
     "argv,fragment",
     [
-        (["derive", "--set", "M=-1"], "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number in [1e-6, 1e8]"),
+        (
+            ["derive", "--set", "M=-1"],
+            "M (cart mass [kg]) = -1.0 is out of range; allowed: a finite number in [1e-6, 1e8]",
+        ),
         (["derive", "--set", "r=0.3"], "r (sphere radius [m]) = 0.3 is out of range; allowed: 0 <= r < l = 0.2"),
         (["derive", "--set", "K=nan"], "K (spring stiffness [N/m]) = nan is not finite"),
         (["derive", "--set", "mass=1"], "unknown parameter 'mass'"),
@@ -183,7 +186,9 @@ def test_cli_levels(capsys, tmp_path):
 
 
 def test_sample_cap(capsys, tmp_path):
-    one_line_exit_2(capsys, ["simulate", "free", "--t-end", "1e6", "--dt", "1e-3", "--out", str(tmp_path)], "output samples")
+    one_line_exit_2(
+        capsys, ["simulate", "free", "--t-end", "1e6", "--dt", "1e-3", "--out", str(tmp_path)], "output samples"
+    )
     one_line_exit_2(
         capsys, ["simulate", "free", "--dt", "1e-9", "--t-end", "1", "--out", str(tmp_path)], "output samples"
     )

@@ -16,13 +16,18 @@ profile on the nonlinear model (adaptive DOP853, restarts at every switch).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
+import sys
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import sympy as sp
 
 from gantrylab import _checks
+from gantrylab._procs import ctrl_c_seen
 from gantrylab.control.base import PiecewiseConstantForce
 from gantrylab.errors import OptionError, SimulationError
 from gantrylab.model.numeric import NumericModel
@@ -46,11 +51,11 @@ class TimeOptimalMove:
         Interval length T/N [s].
     states : ndarray, shape (4, N+1)
         The optimiser's states at the interval boundaries.
-    solver : dict
-        IPOPT's status and iteration count.
     verification : dict
         Empty, or :func:`gantrylab.sim.verify.verify_move` of the move (the nonlinear
         simulation of its force profile: final position error, residual sway, max ``|F|``).
+    solver : dict
+        IPOPT's status and iteration count.
     """
 
     d: float
@@ -58,8 +63,8 @@ class TimeOptimalMove:
     force: np.ndarray
     h: float
     states: np.ndarray
-    solver: dict
     verification: dict = field(default_factory=dict)
+    solver: dict = field(default_factory=dict)
 
     def controller(self) -> PiecewiseConstantForce:
         """The force profile as a controller (for :func:`gantrylab.simulate`): 0 after T."""
@@ -101,7 +106,13 @@ def _casadi_rhs(model: NumericModel):
 
 
 def time_optimal_move(
-    model: NumericModel, d: float, force_limit: float = 2.0, rail=(-0.1, None), N: int = 80, substeps: int = 4
+    model: NumericModel,
+    d: float,
+    force_limit: float = 2.0,
+    rail=(-0.1, None),
+    N: int = 80,
+    substeps: int = 4,
+    verify: bool | None = None,
 ) -> TimeOptimalMove:
     """Solve the time-optimal rest-to-rest move of distance ``d`` (see the module notes).
 
@@ -119,6 +130,9 @@ def time_optimal_move(
         Control intervals.
     substeps : int
         RK4 steps per interval.
+    verify : bool, optional
+        Deprecated and ignored (a ``DeprecationWarning``): the control layer does
+        not simulate; verify a move with :func:`gantrylab.sim.verify.verify_move`.
 
     Raises
     ------
@@ -129,6 +143,13 @@ def time_optimal_move(
     """
     import casadi as ca
 
+    if verify is not None:
+        warnings.warn(
+            "time_optimal_move(verify=...) is deprecated and ignored: "
+            "verify the move with gantrylab.sim.verify.verify_move(model, move)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
     if model.n_inputs != 1 or model.config.spring:
         raise OptionError("time_optimal_move needs the forced crane (config 'forced')")
     _checks.positive("d", d)
@@ -169,10 +190,17 @@ def time_optimal_move(
     opti.set_initial(U, np.where(np.arange(N) < N / 2, force_limit * 0.5, -force_limit * 0.5))
     opti.minimize(T)
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "tol": 1e-10, "sb": "yes"})
-    try:
-        sol = opti.solve()
-    except RuntimeError as exc:
-        raise SimulationError(f"time-optimal move for d = {d:g} m did not converge: {exc}") from None
+    failure, said = None, io.StringIO()
+    with ctrl_c_seen() as ctrl_c, contextlib.redirect_stderr(said):  # CasADi writes through sys.stderr
+        try:
+            sol = opti.solve()
+        except RuntimeError as exc:
+            failure = exc
+    if ctrl_c:  # CasADi turns Ctrl-C into a failed solve (and a warning line): it was the user's stop
+        raise KeyboardInterrupt
+    sys.stderr.write(said.getvalue())
+    if failure is not None:
+        raise SimulationError(f"time-optimal move for d = {d:g} m did not converge: {failure}") from None
     Tv = float(sol.value(T))
     Uv = np.atleast_1d(np.asarray(sol.value(U), dtype=float)).ravel()
     Zv = np.asarray(sol.value(Z), dtype=float)

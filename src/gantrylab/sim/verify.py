@@ -37,7 +37,14 @@ from gantrylab.model.numeric import NumericModel
 from gantrylab.sim.result import SimResult
 from gantrylab.sim.simulate import simulate
 
-__all__ = ["ENERGY_DRIFT_CAP", "ENERGY_DRIFT_FACTOR", "EnergyCheck", "check_energy", "energy_drift_bound", "verify_move"]
+__all__ = [
+    "ENERGY_DRIFT_CAP",
+    "ENERGY_DRIFT_FACTOR",
+    "EnergyCheck",
+    "check_energy",
+    "energy_drift_bound",
+    "verify_move",
+]
 
 #: The energy drift a conservative run may show, in tolerances: ``max(rtol, atol)`` times this.
 ENERGY_DRIFT_FACTOR = 1e4

@@ -14,13 +14,14 @@ from pathlib import Path
 import numpy as np
 
 from gantrylab.app.result import JobResult
-from gantrylab.io import write_csv, write_json, write_table, write_text
+from gantrylab.io import sidecar_path, write_csv, write_json, write_table, write_text
 from gantrylab.model import paper
 from gantrylab.model.derivation import derive
 from gantrylab.model.energy import PAPER_LEVELS, level_x, level_x_expression, potential_surface
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import CraneParams
 from gantrylab.sim import simulate
+from gantrylab.sim.result import PARAMS_SIDECAR
 from gantrylab.sim.simulate import DEFAULT_ATOL, DEFAULT_RTOL
 from gantrylab.sim.verify import EnergyCheck, check_energy
 
@@ -43,6 +44,11 @@ PAPER_X0 = float(paper.INITIAL_X)
 
 def _rel(paths) -> list[str]:
     return [str(p) for p in paths]
+
+
+def _run_csv(res, path: Path, params: CraneParams) -> list[Path]:
+    """Write a run's CSV and, beside it, its crane (``NAME.params.json``); return both paths."""
+    return [res.to_csv(path, params=params), sidecar_path(path, PARAMS_SIDECAR)]
 
 
 def _unit_text(unit: str) -> str:
@@ -146,8 +152,13 @@ def run_simulate_free(
     x0: float | None = None,
     theta0: float = 0.0,
     on_level: float | None = None,
+    progress: bool = False,
 ):
-    """Free response of the conservative crane (Section 3); paper Figs. 5 and 6."""
+    """Free response of the conservative crane (Section 3); paper Figs. 5 and 6.
+
+    With ``progress``, a long integration says so up front (its estimated cost and time) and shows
+    its progress on stderr (:mod:`gantrylab.sim.progress`).
+    """
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
 
@@ -160,11 +171,11 @@ def run_simulate_free(
         x0 = PAPER_X0
     z0 = model.state(theta=theta0, x=x0)
     t0 = time.perf_counter()
-    res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt)
+    res = simulate(model, (0.0, t_end), z0, method=method, rtol=rtol, atol=atol, dt=dt, progress=progress)
     elapsed = time.perf_counter() - t0
     drift = res.energy_drift(params.energy_scale)
     trust = check_energy(res, params.energy_scale, rtol, atol)
-    files = [res.to_csv(out / "free.csv")]
+    files = _run_csv(res, out / "free.csv", params)
     files += save_figure(
         response_plot(res, "theta", title=r"Free response: $\theta(t)$ (paper Fig. 5)"), out / "free_theta"
     )
@@ -416,9 +427,28 @@ def _path_note(path) -> str:
 
 
 def run_open_loop(
-    params: CraneParams, out: Path, force: float = 0.1, duration: float = 2.0, t_end: float = 10.0, dt: float = 0.01
+    params: CraneParams,
+    out: Path,
+    force: float = 0.1,
+    duration: float = 2.0,
+    t_end: float = 10.0,
+    dt: float = 0.01,
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    progress: bool = False,
 ):
-    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10)."""
+    """Open-loop response to F = force for ``duration`` s, then 0 (paper Figs. 9, 10).
+
+    The run starts from ``x0`` [m], ``theta0`` [rad] at rest (default: the
+    hanging rest at x = 0), with :func:`gantrylab.simulate`'s ``method``,
+    ``rtol`` and ``atol``.
+
+    With ``progress``, a long integration shows its progress on stderr (:mod:`gantrylab.sim.progress`).
+    """
     from gantrylab.control.base import PiecewiseConstantForce
     from gantrylab.errors import OptionError
     from gantrylab.plotting import response_plot, save_figure
@@ -428,8 +458,11 @@ def run_open_loop(
     force = params.force_bounds().check("--force", force, error=OptionError)
     model = crane_model(params, "forced")
     ctl = PiecewiseConstantForce((duration,), (force, 0.0))
-    res = simulate(model, (0.0, t_end), model.state(), controller=ctl, dt=dt)
-    files = [res.to_csv(out / "open_loop.csv")]
+    z0 = model.state(theta=theta0, x=x0)
+    res = simulate(
+        model, (0.0, t_end), z0, controller=ctl, dt=dt, method=method, rtol=rtol, atol=atol, progress=progress
+    )
+    files = _run_csv(res, out / "open_loop.csv", params)
     from gantrylab.params import FIELDS
 
     note = (
@@ -444,6 +477,7 @@ def run_open_loop(
     )
     summary = {
         "run": "open-loop",
+        "initial_state": dict(zip(model.state_names, z0.tolist())),
         "force_N": force,
         "duration_s": duration,
         "t_end_s": t_end,
@@ -467,9 +501,27 @@ ENGINES = ("scipy", "fast")
 
 
 def closed_loop_run(
-    params: CraneParams, gains, path, t_end: float | None = None, dt: float = 0.01, engine: str = "scipy"
+    params: CraneParams,
+    gains,
+    path,
+    t_end: float | None = None,
+    dt: float = 0.01,
+    engine: str = "scipy",
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    progress=False,
 ):
     """Simulate the paper's two-PID loop on the nonlinear crane; returns (model, result).
+
+    The run starts at rest from ``x0`` [m], ``theta0`` [rad] (default: the
+    hanging rest at x = 0); ``method``, ``rtol`` and ``atol`` are
+    :func:`gantrylab.simulate`'s (the scipy engine only: the fast engine has its
+    own integrator).
+    ``progress`` (scipy engine) is passed to :func:`gantrylab.simulate`: a long run shows its progress.
 
     ``engine="scipy"``: :func:`gantrylab.simulate`; ``"fast"``: the compiled kernel
     (:func:`gantrylab.fast.simulate_one`) at tolerances a decade tighter than simulate's defaults,
@@ -483,12 +535,25 @@ def closed_loop_run(
     if engine not in ENGINES:
         raise OptionError(f"engine = {engine!r} is unknown; allowed: {', '.join(ENGINES)}")
     model = crane_model(params, "forced")
+    z0 = model.state(theta=theta0, x=x0)
     t_end = path.T + 10.0 if t_end is None else t_end
     if engine == "fast":
         from gantrylab.fast import simulate_one
 
-        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13)
-    res = simulate(model, (0.0, t_end), model.state(), controller=TwoLoopPID(model, gains, path), dt=dt)
+        if (method, rtol, atol) != ("DOP853", DEFAULT_RTOL, DEFAULT_ATOL):
+            raise OptionError("the fast engine has its own integrator and tolerances: give no method, rtol, atol")
+        return model, simulate_one(params, gains, path, (0.0, t_end), dt=dt, rtol=1e-11, atol=1e-13, z0=z0)
+    res = simulate(
+        model,
+        (0.0, t_end),
+        z0,
+        controller=TwoLoopPID(model, gains, path),
+        dt=dt,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        progress=progress,
+    )
     return model, res
 
 
@@ -509,9 +574,13 @@ CLOSED_LOOP_COLUMNS = (
 )
 
 
-def write_closed_loop_csv(res, path: Path) -> Path:
-    """CSV with the columns of free.csv plus the references and F (units in the header)."""
-    return res.to_csv(path, CLOSED_LOOP_COLUMNS)
+def write_closed_loop_csv(res, path: Path, params: CraneParams | None = None) -> Path:
+    """CSV with the columns of free.csv plus the references and F (units in the header).
+
+    With ``params``, the crane is written beside it as ``NAME.params.json``
+    (see :meth:`gantrylab.SimResult.to_csv`).
+    """
+    return res.to_csv(path, CLOSED_LOOP_COLUMNS, params=params)
 
 
 def run_closed_loop(
@@ -523,8 +592,22 @@ def run_closed_loop(
     dt: float = 0.01,
     stem: str = "closed_loop",
     engine: str = "scipy",
+    *,
+    x0: float = 0.0,
+    theta0: float = 0.0,
+    method: str = "DOP853",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    progress: bool = False,
 ):
-    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics."""
+    """The paper's two-PID loop along the tanh path (paper Figs. 12, 13), with metrics.
+
+    The run starts from ``x0`` [m], ``theta0`` [rad] at rest (default: the
+    hanging rest at x = 0); ``method``, ``rtol``, ``atol`` as
+    :func:`closed_loop_run`.
+
+    With ``progress``, a long integration shows its progress on stderr (:mod:`gantrylab.sim.progress`).
+    """
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import tracking_plot
@@ -536,11 +619,25 @@ def run_closed_loop(
             f"--dt {dt:g} s is too coarse for the metrics, which are computed on the output "
             "samples; allowed: dt <= 0.05 s"
         )
-    model, res = closed_loop_run(params, gains, path, t_end, dt, engine=engine)
+    model, res = closed_loop_run(
+        params,
+        gains,
+        path,
+        t_end,
+        dt,
+        engine=engine,
+        x0=x0,
+        theta0=theta0,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        progress=progress,
+    )
     metrics = run_metrics(res, path)
     st = stability(model, gains)
     note = f"{_path_note(path)}; gains '{gains.name}'"
-    files = [write_closed_loop_csv(res, out / f"{stem}.csv")]
+    csv = out / f"{stem}.csv"
+    files = [write_closed_loop_csv(res, csv, params), sidecar_path(csv, PARAMS_SIDECAR)]
     m = metrics
     limits = {"F": gains.limit} if gains.limit else None
     files += save_figure(
@@ -573,6 +670,7 @@ def run_closed_loop(
     )
     summary = {
         "run": "closed-loop",
+        "initial_state": dict(zip(model.state_names, model.state(theta=theta0, x=x0).tolist())),
         "gains": gains.as_dict(),
         "path": metrics["path"],
         "t_end_s": float(res.t[-1]),
@@ -589,8 +687,12 @@ def run_closed_loop(
         f"  linearised loop: {'stable' if st.stable else 'UNSTABLE'} (max Re = {st.max_real_part:+.4f} 1/s)\n"
         f"  tracking error RMS {m['rms_tracking_error_m']:.3e} m, max {m['max_tracking_error_m']:.3e} m; "
         f"overshoot {m['overshoot_percent']:.3f} % of d; goes back {m['goes_back_m']:.3e} m\n"
-        f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
-        f"final error {m['final_position_error_m']:+.3e} m\n"
+        + (
+            f"  2 % settling at {m['settling_time_s']:.3f} s ({m['settling_after_T_s']:+.3f} s after T); "
+            if math.isfinite(m["settling_time_s"])
+            else "  2 % settling: never within the run; "
+        )
+        + f"final error {m['final_position_error_m']:+.3e} m\n"
         f"  max sway {m['max_sway_deg']:.4f} deg, residual sway {m['residual_sway_deg']:.2e} deg "
         f"(t >= {m['residual_window_s'][0]:g} s); max |F| {m['max_force_N']:.4f} N, "
         f"int F^2 dt {m['control_energy_N2s']:.4f} N^2 s\nWrote: " + ", ".join(summary["files"])
@@ -598,8 +700,12 @@ def run_closed_loop(
     return JobResult(summary, text)
 
 
-def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t_end: float | None = None):
+def measured_slowest_rate(
+    params: CraneParams, gains, amplitude: float = 1e-4, t_end: float | None = None, progress=False
+):
     """Start the nonlinear loop on its slowest mode at a small amplitude and measure its rate.
+
+    ``progress`` is passed to :func:`gantrylab.simulate` (a long run shows its progress).
 
     Returns ``(predicted_rate, measured_rate)`` [1/s]: the real part of the
     slowest physical eigenvalue, and the slope of log|w^H y(t)| with w its left
@@ -628,7 +734,9 @@ def measured_slowest_rate(params: CraneParams, gains, amplitude: float = 1e-4, t
         s0[list(ctl.state_names).index(nm.replace("pid_", ""))] = y0[i]
     rate = abs(st.slowest_rate)
     t_end = t_end if t_end is not None else min(60.0, 4.0 / max(rate, 1e-3))
-    model_res = simulate(model, (0.0, t_end), z0, controller=ctl, s0=s0, dt=0.01, rtol=1e-12, atol=1e-16)
+    model_res = simulate(
+        model, (0.0, t_end), z0, controller=ctl, s0=s0, dt=0.01, rtol=1e-12, atol=1e-16, progress=progress
+    )
     Y = np.vstack(
         [model_res["theta"], model_res["theta_dot"], model_res["x"], model_res["x_dot"]]
         + [model_res[nm.replace("pid_", "")] for nm in names[4:]]
@@ -682,15 +790,25 @@ def write_gains_csv(path: Path, gains) -> Path:
     return write_table(path, ["loop", "term", "value", "unit"], rows)
 
 
-def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0):
-    """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram."""
+def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0, progress: bool = False):
+    """Eigenvalues, structure, margins; a long nonlinear run as evidence; block diagram.
+
+    With ``progress``, each stage prints one line on stderr as it starts, and a long
+    integration shows its progress (:mod:`gantrylab.sim.progress`).
+    """
     import math
 
     from gantrylab.control.path import TanhPath
     from gantrylab.errors import OptionError
     from gantrylab.plotting import save_figure
     from gantrylab.plotting.control import block_diagram_plot, eigenvalue_plot
+    from gantrylab.sim.progress import Progress, say
     from gantrylab.studies.stability import stability
+
+    def stage(what: str, short: str):
+        if progress:
+            say(f"stability: {what}")
+        return Progress(f"stability: {short}") if progress else False
 
     model = crane_model(params, "forced")
     st = stability(model, gains)
@@ -702,12 +820,15 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
     if marginal:  # a line of equilibria: there is no rate to measure
         predicted, measured = 0.0, None
     else:
-        predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None))
+        meter = stage("slowest-mode rate check (the nonlinear loop started on its slowest mode)", "rate check")
+        predicted, measured = measured_slowest_rate(params, gains.replace(Ts=None), progress=meter)
     dt = 0.05
     if gains.Ts is not None:  # output and end times on the sampling grid
         dt = gains.Ts * max(1, round(0.05 / gains.Ts))
         long_run = dt * math.ceil(long_run / dt)
-    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=dt)
+    meter = stage(f"long run (0-{long_run:g} s along the default path, samples every {dt:g} s)", "long run")
+    _, res = closed_loop_run(params, gains, path, t_end=long_run, dt=dt, progress=meter)
+    stage(f"figures and tables ({res.t.size} samples)", "figures")
     summary = st.as_dict()
     summary["nonlinear_check"] = {
         "method": "nonlinear loop started on the slowest mode at amplitude 1e-4 (regulation); rate = slope of "
@@ -744,7 +865,8 @@ def run_stability(params: CraneParams, out: Path, gains, long_run: float = 120.0
         ),
         out / "long_run",
     )
-    files.append(write_closed_loop_csv(res, out / "long_run.csv"))
+    files.append(write_closed_loop_csv(res, out / "long_run.csv", params))
+    files.append(sidecar_path(out / "long_run.csv", PARAMS_SIDECAR))
     files.append(write_json(out / "stability.json", summary))
     summary["files"] = _rel(files)
     lr = summary["long_run"]
@@ -778,23 +900,19 @@ def run_tune(
     With ``install``, the gains are also saved as ``gains/tuned.toml`` in the user's
     configuration folder (:func:`gantrylab.app.config.config_dir`); they are used
     with ``--gains PATH``.  The package's own ``tuned`` preset is never changed.
+    With ``progress``, stderr shows the iterations against ``maxiter``, the best
+    cost so far, the evaluations and the time left (:mod:`gantrylab.sim.progress`).
     """
-    import sys
-
     from gantrylab.app.config import config_dir
     from gantrylab.errors import OptionError
+    from gantrylab.sim.progress import Progress
     from gantrylab.studies.tuning import TuningSpec, tune
 
     if maxiter < 1:
         raise OptionError(f"--maxiter {maxiter} is invalid; allowed: an integer >= 1")
     model = crane_model(params, "forced")
     spec = TuningSpec(force_limit=force_limit)
-
-    def report(n, c):
-        if progress and n % 10 == 0:
-            print(f"  evaluation {n}: cost {c:.6g}", file=sys.stderr, flush=True)
-
-    res = tune(model, spec, maxiter=maxiter, progress=report)
+    res = tune(model, spec, maxiter=maxiter, progress=Progress("tune") if progress else None)
     files = [write_text(out / "tuned_gains.toml", res.toml())]
     if install:
         files.append(write_text(config_dir() / "gains" / "tuned.toml", res.toml()))
