@@ -17,6 +17,20 @@ DIGITS_4301 = "1" * 4301
 DIGITS_400 = "9" * 400
 
 
+def gains(x: str = "kp = 1", theta: str = "kp = 1", loop: str = "") -> str:
+    """A gains file with every gain: those ``key = value`` lines of ``x`` and ``theta`` give, 0 for the others."""
+
+    def table(name, line):
+        given = dict(kv.split(" = ", 1) for kv in line.splitlines())
+        return (
+            f"[{name}]\n"
+            + "".join(f"{k} = {given.get(k, '0')}\n" for k in ("kp", "ki", "kd"))
+            + "".join(f"{k} = {v}\n" for k, v in given.items() if k not in ("kp", "ki", "kd"))
+        )
+
+    return table("x", x) + table("theta", theta) + (f"[loop]\n{loop}\n" if loop else "")
+
+
 @pytest.fixture
 def no_figures(monkeypatch):
     """The commands' figures are not what these tests check: skip drawing them (the slow part)."""
@@ -45,7 +59,7 @@ def test_params_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path
 
 def test_gains_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path):
     f = tmp_path / "g.toml"
-    f.write_text(f"[x]\nkp = {DIGITS_4301}\n[theta]\nkp = 1\n")
+    f.write_text(gains(x=f"kp = {DIGITS_4301}"))
     _, err = one_line(capsys, ["stability", "--gains", str(f), "--out", str(tmp_path)], 2)
     assert f"gains file {str(f)!r} holds an integer of more than 4300 digits" in err
 
@@ -53,12 +67,15 @@ def test_gains_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path)
 @pytest.mark.parametrize(
     "table, fragment",
     [
-        (f"[x]\nkp = {DIGITS_400}\n[theta]\nkp = 1\n", "kp = 99999...99999 (400 digits) is invalid; allowed: a finite number in [-1e12, 1e12]"),
         (
-            f"[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nlimit = {DIGITS_400}\n",
+            gains(x=f"kp = {DIGITS_400}"),
+            "kp = 99999...99999 (400 digits) is invalid; allowed: a finite number in [-1e12, 1e12]",
+        ),
+        (
+            gains(loop=f"limit = {DIGITS_400}"),
             "limit = 99999...99999 (400 digits) is invalid; allowed: a finite number in (0, 1e12] [N]",
         ),
-        ("[x]\nkp = 1e300\n[theta]\nkp = 1\n", "kp = 1e+300 is invalid; allowed: a finite number in [-1e12, 1e12]"),
+        (gains(x="kp = 1e300"), "kp = 1e+300 is invalid; allowed: a finite number in [-1e12, 1e12]"),
     ],
     ids=["kp-400-digits", "limit-400-digits", "kp-1e300"],
 )
@@ -85,7 +102,10 @@ def test_x0_1e308_is_out_of_range_with_the_reason(capsys, tmp_path):
     "force, fragment",
     [
         ("1e308", "argument --force: '1e308' is invalid; allowed: a finite number in [-1e12, 1e12]"),
-        ("1e3", "--force 1000.0 is invalid; allowed: |F| <= 100 (M + m1 + m2) g = 646.1 N (a cart acceleration of 100 g)"),
+        (
+            "1e3",
+            "--force 1000.0 is invalid; allowed: |F| <= 100 (M + m1 + m2) g = 646.1 N (a cart acceleration of 100 g)",
+        ),
     ],
 )
 def test_open_loop_force_beyond_the_crane_is_refused(capsys, tmp_path, force, fragment):
@@ -134,14 +154,18 @@ def test_modes_without_spring_reports_the_zero_mode_truly(capsys, tmp_path, no_f
 def test_a_run_the_integrator_cannot_finish_exits_1(capsys, tmp_path):
     """A valid gains file whose derivative filter is too fast for any step: a failed run, not a user mistake."""
     f = tmp_path / "g.toml"
-    f.write_text("[x]\nkp = 1\nTf = 1e-300\n[theta]\nkp = 1\n")
-    _, err = one_line(capsys, ["simulate", "closed-loop", "--gains", str(f), "--t-end", "13", "--out", str(tmp_path)], 1)
+    f.write_text(gains(x="kp = 1\nTf = 1e-300"))
+    _, err = one_line(
+        capsys, ["simulate", "closed-loop", "--gains", str(f), "--t-end", "13", "--out", str(tmp_path)], 1
+    )
     assert err.startswith("gantrylab: failed: integration failed") and "step size" in err
 
 
 def test_sweep_with_l_up_to_2e307_is_refused(capsys, tmp_path):
     f = tmp_path / "s.toml"
-    f.write_text('sway_bound_deg = 0.1\nruns = 20\nseed = 1\n[vary]\nl = { dist = "uniform", low = 0.1, high = 2e307 }\n')
+    f.write_text(
+        'sway_bound_deg = 0.1\nruns = 20\nseed = 1\n[vary]\nl = { dist = "uniform", low = 0.1, high = 2e307 }\n'
+    )
     _, err = one_line(capsys, ["sweep", str(f), "--out", str(tmp_path / "out"), "--quiet"], 2)
     assert "vary.l:" in err and "out of range of l (pendulum length" in err and "no crane's hook" in err
     assert not (tmp_path / "out").exists()
