@@ -140,7 +140,7 @@ def test_simulate_help_states_the_rule(capsys):
     text = capsys.readouterr().out
     assert "is refused (exit 2), never ignored" in text
     for mode in SIMULATE_OPTIONS.uses:
-        assert f"\n  {mode} " in text
+        assert f"\n  {mode}\n      --t-end " in text
 
 
 def test_crosscheck_free_refuses_the_closed_loop_options(capsys, tmp_path):

@@ -157,19 +157,18 @@ class ModeOptions:
                 setattr(args, option_dest(opt), defaults[opt])
 
     def help(self) -> str:
-        """The rule in words, for the command's ``--help`` epilog (lines of at most 79 characters)."""
+        """The rule in words, for the command's ``--help`` epilog (plain text that is also valid reST)."""
         import textwrap
 
-        width = max(len(m) for m in self.uses) + 2
         lines = [
             f"Options by {self.command} mode: an option of this list that the mode does not",
             "use is refused (exit 2), never ignored.",
+            "",
         ]
         for m, opts in self.uses.items():
+            lines.append(f"  {m}")
             body = " ".join(opts) if opts else "(none of them)"
-            wrapped = textwrap.wrap(body, 79 - width - 2) or [""]
-            lines.append(f"  {m:<{width}}{wrapped[0]}")
-            lines += [" " * (width + 2) + w for w in wrapped[1:]]
+            lines += ["      " + w for w in textwrap.wrap(body, 72, break_on_hyphens=False, break_long_words=False)]
         return "\n".join(lines)
 
 

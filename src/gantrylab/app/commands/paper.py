@@ -105,7 +105,7 @@ def _simulate_options(p: argparse.ArgumentParser) -> None:
     add_closed_loop(p)
     add_common(p, "out/simulate")
     p.formatter_class = argparse.RawDescriptionHelpFormatter
-    p.epilog = SIMULATE_OPTIONS.help() + "\nEvery run starts at rest (velocities 0) from --x0, --theta0."
+    p.epilog = SIMULATE_OPTIONS.help() + "\n\nEvery run starts at rest (velocities 0) from --x0, --theta0."
 
 
 def _simulate(args) -> JobResult:
