@@ -265,11 +265,13 @@ def test_compare_counts_its_closed_loops(monkeypatch):
     )
     assert [r.status for r in comp.runs] == ["n/a"] * 3
     lines = log.getvalue().splitlines()
-    assert re.fullmatch(r"compare: 3 closed loops, about .+ in all", lines[0]), lines[0]
-    # shown from the first closed loop done on (the estimate needs one)
-    assert re.fullmatch(r"compare: 67 % \(2/3 closed loops\), paper/d=0.2/nominal: ei\+lqr; about .+ left", lines[1])
-    assert lines[2] == "compare: 100 % (3/3 closed loops)"
-    assert lines[3].startswith("compare: done in ") and len(lines) == 4
+    assert lines[0] == "compare: 3 controller(s) on 1 scenario(s), 3 closed loops"
+    assert lines[1] == "compare: 0 % (0/3 closed loops), paper/d=0.2/nominal: time-optimal moves"
+    assert lines[2] == "compare: 0 % (0/3 closed loops), paper/d=0.2/nominal: zv+lqr"
+    assert re.fullmatch(r"compare: 33 % \(1/3 closed loops\), paper/d=0.2/nominal: zvd\+lqr; about .+ left", lines[3])
+    assert re.fullmatch(r"compare: 67 % \(2/3 closed loops\), paper/d=0.2/nominal: ei\+lqr; about .+ left", lines[4])
+    assert lines[5] == "compare: 100 % (3/3 closed loops)"
+    assert lines[6].startswith("compare: done in ") and len(lines) == 7
 
 
 # ------------------------------------------------------------------ the fast engine's first run

@@ -248,8 +248,8 @@ class Progress:
     def estimate(self, now: float | None = None) -> float | None:
         """The estimated time of the whole work [s], ``None`` before any work is done.
 
-        The rate is measured from the first :meth:`update` on, so that what came
-        before it (setting the work up) does not count as work.
+        The rate is measured from the last :meth:`update` that found no work done
+        yet, so that setting the work up does not count as work.
 
         Parameters
         ----------
@@ -323,7 +323,7 @@ class Progress:
         if note is not None:
             self.note = note
         now = self.clock()
-        if self._first is None:
+        if self._first is None or done <= self._first[1]:  # the rate counts from the last update without progress
             self._first = (now, done)
         if now < self._next_check and not (self.total is not None and done >= self.total):
             return

@@ -204,8 +204,9 @@ def compare(
         nominal ones).
     progress : callable or Progress, optional
         A callable receives one line per scenario.  A
-        :class:`~gantrylab.sim.progress.Progress` counts the closed loops (every
-        controller on every scenario) with the scenario at hand and the time left.
+        :class:`~gantrylab.sim.progress.Progress` is shown at once and counts the
+        closed loops (every controller on every scenario) with the scenario at
+        hand and the time left.
 
     Returns
     -------
@@ -226,8 +227,13 @@ def compare(
     )
     meter = progress if isinstance(progress, Progress) else None
     say = (lambda line: None) if (progress is None or meter is not None) else progress
-    if meter is not None:
+    if meter is not None:  # shown at once: the first time-optimal move alone takes seconds
         meter.start(len(scenarios) * len(names), "closed loops")
+        meter.headline = lambda seconds, fraction: (
+            f"{meter.label}: {len(names)} controller(s) on {len(scenarios)} scenario(s), "
+            f"{len(scenarios) * len(names)} closed loops"
+        )
+        meter.reveal()
     keep = traces or (lambda s: s.is_nominal)
     cache = DesignCache()
     models: dict = {}
@@ -242,6 +248,8 @@ def compare(
     optima: dict = {}
     nominal_move: dict = {}
     for sc in scenarios:
+        if meter is not None:
+            meter.update(len(runs), f"{sc.key}: time-optimal moves")
         nom = model(sc.nominal)
         plant = model(sc.plant)
         t_opt_nom = cache.time_optimal(nom, sc.distance, fl).T
