@@ -139,7 +139,7 @@ def remaining_seconds(elapsed: float, done: float, total: float) -> float | None
 
 
 def say(line: str, stream=None) -> None:
-    """Print one line on stderr (or ``stream``), flushed.
+    """Print one line on stderr (or ``stream``), flushed; nothing if there is no such stream or it is closed.
 
     Parameters
     ----------
@@ -149,7 +149,12 @@ def say(line: str, stream=None) -> None:
         Default ``sys.stderr``.
     """
     stream = sys.stderr if stream is None else stream
-    print(line, file=stream, flush=True)
+    if stream is None:  # no stderr at all (a closed descriptor 2): print would write to stdout
+        return
+    try:
+        print(line, file=stream, flush=True)
+    except (OSError, ValueError):  # a closed or broken stream: progress never stops the work
+        pass
 
 
 def _number(v: float) -> str:
@@ -219,7 +224,7 @@ class Progress:
         self.total = total
         self.unit = unit
         self.stream = sys.stderr if stream is None else stream
-        self.bar = is_terminal(self.stream) if bar is None else bool(bar)
+        self.bar = (is_terminal(self.stream) if bar is None else bool(bar)) and self.stream is not None
         self.upper_bound = upper_bound
         self.headline = headline
         self.long_seconds = LONG_SECONDS if long_seconds is None else long_seconds
@@ -367,7 +372,10 @@ class Progress:
     def _draw(self, now: float) -> None:
         self._tqdm.n = self.done
         self._tqdm.bar_format = self._bar_format(now)
-        self._tqdm.refresh()
+        try:
+            self._tqdm.refresh()
+        except (OSError, ValueError):  # a closed or broken stream: progress never stops the work
+            self._tqdm.disable = True
         self._next_line = now + _BAR_INTERVAL
 
     def _default_headline(self, est: float | None, frac: float) -> str:
@@ -423,8 +431,11 @@ class Progress:
     def _print(self, line: str) -> None:
         self.lines += 1
         if self._tqdm is not None:
-            self._tqdm.write(line, file=self.stream)
-            self.stream.flush()
+            try:
+                self._tqdm.write(line, file=self.stream)
+                self.stream.flush()
+            except (OSError, ValueError):
+                pass
         else:
             say(line, self.stream)
 
