@@ -53,7 +53,10 @@ def test_gains_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path)
 @pytest.mark.parametrize(
     "table, fragment",
     [
-        (f"[x]\nkp = {DIGITS_400}\n[theta]\nkp = 1\n", "kp = 99999...99999 (400 digits) is invalid; allowed: a finite number in [-1e12, 1e12]"),
+        (
+            f"[x]\nkp = {DIGITS_400}\n[theta]\nkp = 1\n",
+            "kp = 99999...99999 (400 digits) is invalid; allowed: a finite number in [-1e12, 1e12]",
+        ),
         (
             f"[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nlimit = {DIGITS_400}\n",
             "limit = 99999...99999 (400 digits) is invalid; allowed: a finite number in (0, 1e12] [N]",
@@ -85,7 +88,10 @@ def test_x0_1e308_is_out_of_range_with_the_reason(capsys, tmp_path):
     "force, fragment",
     [
         ("1e308", "argument --force: '1e308' is invalid; allowed: a finite number in [-1e12, 1e12]"),
-        ("1e3", "--force 1000.0 is invalid; allowed: |F| <= 100 (M + m1 + m2) g = 646.1 N (a cart acceleration of 100 g)"),
+        (
+            "1e3",
+            "--force 1000.0 is invalid; allowed: |F| <= 100 (M + m1 + m2) g = 646.1 N (a cart acceleration of 100 g)",
+        ),
     ],
 )
 def test_open_loop_force_beyond_the_crane_is_refused(capsys, tmp_path, force, fragment):
@@ -135,13 +141,17 @@ def test_a_run_the_integrator_cannot_finish_exits_1(capsys, tmp_path):
     """A valid gains file whose derivative filter is too fast for any step: a failed run, not a user mistake."""
     f = tmp_path / "g.toml"
     f.write_text("[x]\nkp = 1\nTf = 1e-300\n[theta]\nkp = 1\n")
-    _, err = one_line(capsys, ["simulate", "closed-loop", "--gains", str(f), "--t-end", "13", "--out", str(tmp_path)], 1)
+    _, err = one_line(
+        capsys, ["simulate", "closed-loop", "--gains", str(f), "--t-end", "13", "--out", str(tmp_path)], 1
+    )
     assert err.startswith("gantrylab: failed: integration failed") and "step size" in err
 
 
 def test_sweep_with_l_up_to_2e307_is_refused(capsys, tmp_path):
     f = tmp_path / "s.toml"
-    f.write_text('sway_bound_deg = 0.1\nruns = 20\nseed = 1\n[vary]\nl = { dist = "uniform", low = 0.1, high = 2e307 }\n')
+    f.write_text(
+        'sway_bound_deg = 0.1\nruns = 20\nseed = 1\n[vary]\nl = { dist = "uniform", low = 0.1, high = 2e307 }\n'
+    )
     _, err = one_line(capsys, ["sweep", str(f), "--out", str(tmp_path / "out"), "--quiet"], 2)
     assert "vary.l:" in err and "out of range of l (pendulum length" in err and "no crane's hook" in err
     assert not (tmp_path / "out").exists()

@@ -302,7 +302,11 @@ BAD = [
     ({"crane": {"preset": "paper", "mass": 1.0}}, ConfigFileError, ["crane: unknown key 'mass'"]),
     ({"crane": {"preset": "paper", "l": -1.0}}, ConfigFileError, ["crane:", "l (pendulum length"]),
     ({"config": "half"}, ConfigFileError, ["config = 'half' is unknown; allowed: forced, full"]),
-    ({"path": {"T": -1}}, ConfigFileError, ["path.T = -1 is invalid; allowed: a finite number in (0, 1e6] [s] (11.6 days"]),
+    (
+        {"path": {"T": -1}},
+        ConfigFileError,
+        ["path.T = -1 is invalid; allowed: a finite number in (0, 1e6] [s] (11.6 days"],
+    ),
     ({"path": {"speed": 1}}, ConfigFileError, ["path: unknown key 'speed'; allowed: d, T, alpha"]),
     ({"z0": {"y": 1}}, ConfigFileError, ["z0: unknown key 'y'; allowed: theta, theta_dot, x, x_dot"]),
 ]
