@@ -169,3 +169,18 @@ def test_sweep_with_l_up_to_2e307_is_refused(capsys, tmp_path):
     _, err = one_line(capsys, ["sweep", str(f), "--out", str(tmp_path / "out"), "--quiet"], 2)
     assert "vary.l:" in err and "out of range of l (pendulum length" in err and "no crane's hook" in err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["energy", "--levels", "1" * 5000], "--levels '111111111111'...'11111111' (5000 characters) is invalid"),
+        (
+            ["energy", "--levels", "0,1e13"],
+            "--levels '0,1e13' is invalid; allowed: comma-separated finite numbers within 1e12",
+        ),
+    ],
+)
+def test_number_lists_are_bounded_in_length_and_magnitude(capsys, tmp_path, argv, fragment):
+    _, err = one_line(capsys, [*argv, "--out", str(tmp_path)], 2)
+    assert fragment in err and len(err) < 300

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -77,11 +76,11 @@ def integer_at_least(low: int):
 
     def parse(text: str) -> int:
         try:
-            value = int(text)
+            value = int(text) if len(text) <= _checks.MAX_TEXT else None
         except ValueError:
             value = None
         if value is None or value < low:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer >= {low}")
+            raise argparse.ArgumentTypeError(f"{_checks.show(text)} is not an integer >= {low}")
         return value
 
     parse.__name__ = f"integer >= {low}"
@@ -293,16 +292,20 @@ def tanh_path_from(args: argparse.Namespace):
 def parse_numbers(option: str, text: str, unit: str, positive_only: bool = False) -> tuple[float, ...]:
     """A comma-separated list of finite numbers (``"0,0.1,0.2"``), for an option named ``option``.
 
+    Each number is parsed as :func:`gantrylab._checks.parse_float` does (at most 64 characters) and
+    lies within :data:`gantrylab._checks.MAGNITUDE`.
+
     Raises
     ------
     OptionError
-        Unless the text is a non-empty list of finite numbers (> 0 with ``positive_only``).
+        Unless the text is a non-empty list of such numbers (> 0 with ``positive_only``).
     """
     kind = "numbers > 0" if positive_only else "numbers"
+    shown = _checks.show(str(text))
     try:
-        values = tuple(float(v) for v in str(text).split(",") if v.strip())
+        values = tuple(_checks.parse_float(v.strip()) for v in str(text).split(",") if v.strip())
     except ValueError:
-        raise OptionError(f"{option} {text!r} is invalid; allowed: comma-separated {kind} [{unit}]") from None
-    if not values or not all(math.isfinite(v) and (v > 0 or not positive_only) for v in values):
-        raise OptionError(f"{option} {text!r} is invalid; allowed: comma-separated finite {kind} [{unit}]")
+        raise OptionError(f"{option} {shown} is invalid; allowed: comma-separated {kind} [{unit}]") from None
+    if not values or not all(abs(v) <= _checks.MAGNITUDE and (v > 0 or not positive_only) for v in values):
+        raise OptionError(f"{option} {shown} is invalid; allowed: comma-separated finite {kind} within 1e12 [{unit}]")
     return values
