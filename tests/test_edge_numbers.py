@@ -165,3 +165,15 @@ def test_zero_frequency_mode_is_not_a_relative_difference(paper):
     assert unresolved == [1] and rel < 1e-12
     rel, unresolved = frequency_difference(closed_form_omega(paper), normal_modes(paper).omega)
     assert unresolved == [] and rel < 1e-12
+
+
+def test_an_untruncated_normal_needs_a_bound_only_within_reach():
+    spec = {"sway_bound_deg": 0.1, "runs": 4, "seed": 1}
+    spec_from_mapping({**spec, "vary": {"z0.x": {"dist": "normal", "mean": 0.0, "std": 0.01}}})
+    spec_from_mapping({**spec, "vary": {"x.kp": {"dist": "normal", "rel_std": 0.1}}})
+    for vary, side in (
+        ({"m1": {"dist": "normal", "std": 0.01}}, "low"),  # m1 >= 1e-6 lies 8.8 std below the mean 0.088
+        ({"l": {"dist": "normal", "mean": 500.0, "std": 100.0, "low": 100.0}}, "high"),  # l <= 1000: 5 std
+    ):
+        with pytest.raises(ConfigFileError, match=f"an untruncated normal can give any value, .*add {side} = "):
+            spec_from_mapping({**spec, "vary": vary})

@@ -372,6 +372,11 @@ def _low_high(key: str, table: dict, base: float, name: str) -> tuple[float, flo
     return lo, hi
 
 
+#: How far from its mean an untruncated normal draws, in standard deviations: a float64
+#: probability in (0, 1) reaches 8.2 (2**-53); a field's bound beyond mean +- 9 std needs no truncation.
+NORMAL_REACH = 9.0
+
+
 def _parse_dist(key: str, name: str, value, base: float) -> Distribution:
     if isinstance(value, list):
         value = {"dist": "grid", "values": value}
@@ -408,12 +413,13 @@ def _parse_dist(key: str, name: str, value, base: float) -> Distribution:
         if not lo < hi:
             raise ConfigFileError(f"{key}: low = {lo!r} must be < high = {hi!r}")
         ok, allowed = _field_rule(name)
-        if math.isinf(lo) and not ok(np.array([-1e300]))[0]:  # the field has a lower bound
-            raise ConfigFileError(
-                f"{key}: an untruncated normal can give any value, but {_field_text(name)} must "
-                f"be {allowed.removeprefix('a finite number ')}; allowed: add low = ... "
-                "(truncation)"
-            )
+        for side, bound, reach in (("low", lo, mean - NORMAL_REACH * std), ("high", hi, mean + NORMAL_REACH * std)):
+            if math.isinf(bound) and not ok(np.array([reach]))[0]:  # a bound of the field within reach
+                raise ConfigFileError(
+                    f"{key}: an untruncated normal can give any value, but {_field_text(name)} must "
+                    f"be {allowed.removeprefix('a finite number ')}; allowed: add {side} = ... "
+                    "(truncation)"
+                )
         dist = Normal(mean, std, lo, hi)
     else:
         has_values = "values" in value
