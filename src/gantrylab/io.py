@@ -110,8 +110,11 @@ def check_folder(path: str | Path, *, option: str | None = "--out") -> Path:
     """
     path = Path(path)
     label = _label(path, option)
-    _obstacle(path, label)
-    nearest = next((p for p in (path, *path.parents) if p.exists()), None)
+    try:
+        _obstacle(path, label)
+        nearest = next((p for p in (path, *path.parents) if p.exists()), None)
+    except OSError as exc:  # a name too long, a loop of links, ...
+        raise OutputError(f"{label}: {exc.strerror or exc}") from None
     if nearest is not None and not os.access(nearest, os.W_OK | os.X_OK):
         which = "it is not writable" if nearest == path else f"{str(nearest)!r} is not writable"
         raise OutputError(f"{label}: {which} (permission denied)")
@@ -172,7 +175,12 @@ def build_folder(target: str | Path, *, option: str | None = "--out") -> Path:
         If the parent cannot be created or written (one line naming it).
     """
     target = Path(target)
-    make_folder(target.parent, option=None)
+    try:
+        make_folder(target.parent, option=None)
+    except OutputError as exc:
+        if option is None:
+            raise
+        raise OutputError(f"{option} {str(target)!r}: {exc}") from None
     remove_stale_builds(target)
     build = target.with_name(f".{target.name}.partial-{os.getpid()}")
     try:
@@ -261,7 +269,12 @@ def atomic_path(path: str | Path, suffix: str | None = None, *, fsync: bool = Tr
     """
     target = Path(path)
     ext = suffix if suffix is not None else target.suffix
-    make_folder(target.parent, option=None)
+    try:
+        make_folder(target.parent, option=None)
+    except OutputError as exc:
+        if option is None:
+            raise
+        raise OutputError(f"{option} {str(target)!r}: {exc}") from None
     try:
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=f".tmp{ext}")
     except OSError as exc:

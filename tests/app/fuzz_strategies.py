@@ -493,7 +493,7 @@ class Option:
 
 _ROLE = {"out": "out", "params": "params", "gains": "gains", "config": "spec", "csv": "csv", "overrides": "set"}
 _ROLE |= {"preset": "preset", "scheduler": "scheduler", "levels": "list", "distances": "list"}
-_ROLE |= {"controllers": "controllers"}
+_ROLE |= {"controllers": "controllers", "security": "params"}
 
 
 def _kind(action: argparse.Action) -> str:

@@ -117,7 +117,7 @@ def test_lhs_one_sample_per_stratum_in_every_dimension():
             "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
             "b2": {"dist": "loguniform", "low": 0.1, "high": 10.0},
             "m1": {"dist": "normal", "mean": 0.09, "std": 0.01, "low": 0.06},
-            "z0.x": {"dist": "normal", "mean": 0.0, "std": 0.01},
+            "z0.x": {"dist": "normal", "mean": 0.0, "std": 0.01, "low": -1.0, "high": 1.0},
         },
     )
     d = draw_design(spec)
@@ -144,7 +144,7 @@ def test_distributions_stay_in_range_and_have_the_right_moments():
         vary={
             "l": {"dist": "uniform", "low": 0.15, "high": 0.25},
             "b2": {"dist": "loguniform", "low": 0.1, "high": 10.0},
-            "z0.x": {"dist": "normal", "mean": 0.01, "std": 0.002},
+            "z0.x": {"dist": "normal", "mean": 0.01, "std": 0.002, "low": -1.0, "high": 1.0},
             "m1": {"dist": "normal", "mean": 0.09, "std": 0.02, "low": 0.07, "high": 0.12},
         },
     )

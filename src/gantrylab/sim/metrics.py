@@ -135,7 +135,7 @@ def run_metrics(result, path, residual_delay: float = 3.0, settle_band: float = 
     tail = t >= T + residual_delay
     if not tail.any():
         raise OptionError(
-            f"the run ends at {t[-1]:g} s, before T + residual_delay = {T + residual_delay:g} s; "
+            f"t_end: the run ends at {t[-1]:g} s, before T + residual_delay = {T + residual_delay:g} s; "
             "run longer to measure the residual sway"
         )
     notes = {}
