@@ -269,12 +269,7 @@ def atomic_path(path: str | Path, suffix: str | None = None, *, fsync: bool = Tr
     """
     target = Path(path)
     ext = suffix if suffix is not None else target.suffix
-    try:
-        make_folder(target.parent, option=None)
-    except OutputError as exc:
-        if option is None:
-            raise
-        raise OutputError(f"{option} {str(target)!r}: {exc}") from None
+    make_folder(target.parent, option=None)
     try:
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=f".tmp{ext}")
     except OSError as exc:

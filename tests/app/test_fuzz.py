@@ -925,7 +925,9 @@ CORPUS = {
     "set-l-1e308": Corpus(("simulate", "free", "--set", "l=1e308", "--t-end", "0.05"), fields=("l",), must_fail=True),
     "x0-1e308": Corpus(("simulate", "free", "--x0", "1e308", "--t-end", "0.05"), must_fail=True),
     "open-loop-force-1e308": Corpus(("simulate", "open-loop", "--force", "1e308"), must_fail=True),
-    "closed-loop-tuned-duration-1e4": Corpus(("simulate", "closed-loop", "--gains", "tuned", "--duration", "1e4", "--t-end", "30")),
+    "closed-loop-tuned-duration-1e4": Corpus(
+        ("simulate", "closed-loop", "--gains", "tuned", "--duration", "1e4", "--t-end", "30")
+    ),
     # Silent nonsense.
     "sweep-l-up-to-2e307": Corpus(
         ("sweep", "s.toml", "--scheduler", "sync", "--no-figures", "--quiet", "--json"),
