@@ -94,15 +94,22 @@ SURVEY = os.environ.get("GANTRYLAB_FUZZ_SURVEY")
 STATS: dict[str, Counter] = defaultdict(Counter)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _stats():
-    """Write the counts of cases (``GANTRYLAB_FUZZ_STATS``) when the module is done."""
-    t0 = time.process_time()
-    yield
+_T0 = []
+
+
+def _write_stats() -> None:
     path = os.environ.get("GANTRYLAB_FUZZ_STATS")
     if path:
-        data = {"profile": PROFILE, "cpu_s": round(time.process_time() - t0, 1), "tests": STATS}
+        data = {"profile": PROFILE, "cpu_s": round(time.process_time() - _T0[0], 1), "tests": STATS}
         Path(path).write_text(json.dumps(data, indent=1, sort_keys=True))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _stats():
+    """Write the counts of cases (``GANTRYLAB_FUZZ_STATS``) after each test, and when the module is done."""
+    _T0.append(time.process_time())
+    yield
+    _write_stats()
 
 
 # ------------------------------------------------------------------ one case, run in a fresh folder
@@ -110,43 +117,64 @@ class Guard(BaseException):
     """Raised inside a case that ran past the guard."""
 
 
+_ARMED: list = []  # the guard of the case that runs, if any
+
+
+def _on_timer(signum, frame) -> None:
+    """The timers' handler: raise :class:`Guard` in the case, unless it is leaving the guard already
+    or inside an import (a half-imported module would break the next cases)."""
+    if not _ARMED:
+        return
+    f = frame
+    while f is not None:
+        if f.f_code in _GUARD_CODE or f.f_code.co_filename.startswith("<frozen importlib"):
+            return
+        f = f.f_back
+    limits = _ARMED[-1]
+    limits.fired = limits.fired or ("cpu" if signum == signal.SIGPROF else "wall")
+    raise Guard(f"the {limits.fired} guard ({limits.cpu if signum == signal.SIGPROF else limits.wall} s)")
+
+
 class _Limits:
-    """The guard (CPU and wall-clock timers that raise :class:`Guard`) and the memory room of one case."""
+    """The guard (CPU and wall-clock timers that raise :class:`Guard`) and the memory room of one case.
+
+    The handler stays installed after the case (a no-op then): a timer signal still in flight
+    would otherwise meet the default action of SIGPROF and SIGALRM, which ends the process.
+    """
 
     def __init__(self, cpu: float, wall: float) -> None:
-        self.cpu, self.wall, self.fired, self.armed = cpu, wall, None, False
-
-    def _fire(self, signum, frame) -> None:
-        if not self.armed:
-            return
-        f = frame
-        while f is not None:  # never inside an import: a half-imported module would break the next cases
-            if f.f_code.co_filename.startswith("<frozen importlib"):
-                return
-            f = f.f_back
-        self.fired = self.fired or ("cpu" if signum == signal.SIGPROF else "wall")
-        raise Guard(f"the {self.fired} guard ({self.cpu if signum == signal.SIGPROF else self.wall} s)")
+        self.cpu, self.wall, self.fired = cpu, wall, None
 
     def __enter__(self):
-        self._old = {s: signal.signal(s, self._fire) for s in (signal.SIGPROF, signal.SIGALRM)}
+        for s in (signal.SIGPROF, signal.SIGALRM):
+            if signal.getsignal(s) is not _on_timer:
+                signal.signal(s, _on_timer)
+        self._hook = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
         self._as = resource.getrlimit(resource.RLIMIT_AS)
         with open("/proc/self/statm") as f:
             used = int(f.read().split()[0]) * resource.getpagesize()
         room = used + MEMORY_ROOM
         if self._as[1] == resource.RLIM_INFINITY or room < self._as[1]:
             resource.setrlimit(resource.RLIMIT_AS, (room, self._as[1]))
-        self.armed = True
+        _ARMED.append(self)
         signal.setitimer(signal.ITIMER_PROF, self.cpu, 0.05)  # again every 50 ms: a broad except cannot hold it
         signal.setitimer(signal.ITIMER_REAL, self.wall, 0.25)
         return self
 
+    def _unraisable(self, u) -> None:
+        if not isinstance(u.exc_value, Guard):  # the guard, fired inside a finaliser or a gc callback
+            self._hook(u)
+
     def __exit__(self, *exc) -> None:
-        self.armed = False
+        _ARMED.clear()
         signal.setitimer(signal.ITIMER_PROF, 0)
         signal.setitimer(signal.ITIMER_REAL, 0)
-        for s, h in self._old.items():
-            signal.signal(s, h)
+        sys.unraisablehook = self._hook
         resource.setrlimit(resource.RLIMIT_AS, self._as)
+
+
+_GUARD_CODE = (_Limits.__enter__.__code__, _Limits.__exit__.__code__)
 
 
 def _make_furniture(root: Path) -> None:
@@ -336,8 +364,6 @@ def run_case(case: fs.Case, ws: Workspace, *, cpu: float = CPU_GUARD, wall: floa
     err = tempfile.TemporaryFile("w+", encoding="utf-8", errors="backslashreplace")
 
     def unraisable(u):
-        if isinstance(u.exc_value, Guard):  # the guard, fired inside a finaliser or a gc callback
-            return
         err.write(f"{u.err_msg or 'Exception ignored in'}: {u.object!r}\n")
         err.write("".join(traceback.format_exception(u.exc_type, u.exc_value, u.exc_traceback)))
 
@@ -552,6 +578,7 @@ def _timed(test: str, fuzz) -> None:
         fuzz()
     finally:
         STATS[test]["cpu_ms"] += round(1000 * (time.process_time() - t0))
+        _write_stats()
 
 
 def test_every_command_is_fuzzed():
