@@ -17,6 +17,20 @@ DIGITS_4301 = "1" * 4301
 DIGITS_400 = "9" * 400
 
 
+def gains(x: str = "kp = 1", theta: str = "kp = 1", loop: str = "") -> str:
+    """A gains file with every gain: those ``key = value`` lines of ``x`` and ``theta`` give, 0 for the others."""
+
+    def table(name, line):
+        given = dict(kv.split(" = ", 1) for kv in line.splitlines())
+        return (
+            f"[{name}]\n"
+            + "".join(f"{k} = {given.get(k, '0')}\n" for k in ("kp", "ki", "kd"))
+            + "".join(f"{k} = {v}\n" for k, v in given.items() if k not in ("kp", "ki", "kd"))
+        )
+
+    return table("x", x) + table("theta", theta) + (f"[loop]\n{loop}\n" if loop else "")
+
+
 @pytest.fixture
 def no_figures(monkeypatch):
     """The commands' figures are not what these tests check: skip drawing them (the slow part)."""
@@ -45,7 +59,7 @@ def test_params_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path
 
 def test_gains_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path):
     f = tmp_path / "g.toml"
-    f.write_text(f"[x]\nkp = {DIGITS_4301}\n[theta]\nkp = 1\n")
+    f.write_text(gains(x=f"kp = {DIGITS_4301}"))
     _, err = one_line(capsys, ["stability", "--gains", str(f), "--out", str(tmp_path)], 2)
     assert f"gains file {str(f)!r} holds an integer of more than 4300 digits" in err
 
@@ -54,14 +68,14 @@ def test_gains_file_with_an_integer_of_4301_digits_is_one_line(capsys, tmp_path)
     "table, fragment",
     [
         (
-            f"[x]\nkp = {DIGITS_400}\n[theta]\nkp = 1\n",
+            gains(x=f"kp = {DIGITS_400}"),
             "kp = 99999...99999 (400 digits) is invalid; allowed: a finite number in [-1e12, 1e12]",
         ),
         (
-            f"[x]\nkp = 1\n[theta]\nkp = 1\n[loop]\nlimit = {DIGITS_400}\n",
+            gains(loop=f"limit = {DIGITS_400}"),
             "limit = 99999...99999 (400 digits) is invalid; allowed: a finite number in (0, 1e12] [N]",
         ),
-        ("[x]\nkp = 1e300\n[theta]\nkp = 1\n", "kp = 1e+300 is invalid; allowed: a finite number in [-1e12, 1e12]"),
+        (gains(x="kp = 1e300"), "kp = 1e+300 is invalid; allowed: a finite number in [-1e12, 1e12]"),
     ],
     ids=["kp-400-digits", "limit-400-digits", "kp-1e300"],
 )
@@ -140,7 +154,7 @@ def test_modes_without_spring_reports_the_zero_mode_truly(capsys, tmp_path, no_f
 def test_a_run_the_integrator_cannot_finish_exits_1(capsys, tmp_path):
     """A valid gains file whose derivative filter is too fast for any step: a failed run, not a user mistake."""
     f = tmp_path / "g.toml"
-    f.write_text("[x]\nkp = 1\nTf = 1e-300\n[theta]\nkp = 1\n")
+    f.write_text(gains(x="kp = 1\nTf = 1e-300"))
     _, err = one_line(
         capsys, ["simulate", "closed-loop", "--gains", str(f), "--t-end", "13", "--out", str(tmp_path)], 1
     )
