@@ -416,6 +416,8 @@ def run_case(case: fs.Case, ws: Workspace, *, cpu: float = CPU_GUARD, wall: floa
     if not keep:
         ws.leave(case.files, unchanged=after == before)
     if o.cut:
+        if "matplotlib.pyplot" in sys.modules:  # as the process would at its exit: no figure half drawn stays
+            sys.modules["matplotlib.pyplot"].close("all")
         return o
     _compare(o, before, after, root, config)
     new_clients = _dask_clients() - clients
@@ -465,8 +467,14 @@ def _strict_json(text: str):
 
 
 def violations(case: fs.Case, o: Outcome) -> list[tuple[str, str]]:
-    """The properties a case broke: ``(category, detail)``, the category first."""
+    """The properties a case broke: ``(category, detail)``, the category first.
+
+    A case the guard cut breaks none: what it did after the guard fired (an exception a C
+    extension made of the guard's, a warning about an interrupt) is the guard's doing.
+    """
     found = []
+    if o.cut:
+        return found
     printed = o.out + o.err
     if "Traceback (most recent call last)" in printed:
         i = printed.index("Traceback (most recent call last)")
@@ -474,7 +482,7 @@ def violations(case: fs.Case, o: Outcome) -> list[tuple[str, str]]:
         found.append(("traceback printed", next((x for x in reversed(tail) if x and not x[0].isspace()), tail[-1])))
     if o.exc is not None:
         found.append(("traceback", o.last_line))
-    if o.cut or o.exc is not None:
+    if o.exc is not None:
         return found
     if o.code not in (0, 1, 2):
         found.append(("exit code", f"exit code {o.code!r}; allowed: 0, 1, 2"))
@@ -504,6 +512,14 @@ def cause(category: str, detail: str) -> str:
     blurred = re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", detail)
     blurred = re.sub(r"\d+(\.\d+)?(e[+-]?\d+)?", "N", blurred)
     return f"{category}: {blurred[:160]}"
+
+
+def _where(exc: BaseException | None) -> str:
+    """The innermost frame of a traceback, as ``file:line in function``."""
+    if exc is None or exc.__traceback__ is None:
+        return ""
+    f = traceback.extract_tb(exc.__traceback__)[-1]
+    return f"{f.filename}:{f.lineno} in {f.name}"
 
 
 _CATEGORY_ERRORS: dict[str, type] = {}
@@ -538,6 +554,7 @@ def check(test: str, case: fs.Case, o: Outcome) -> None:
                             "argv": case.argv,
                             "files": {k: v.decode("utf-8", "replace")[:300] for k, v in case.files.items()},
                             "stderr": o.err[-400:],
+                            "where": _where(o.exc),
                         }
                     )
                     + "\n"
