@@ -920,6 +920,25 @@ def _gains_400(key: str, text: str) -> Corpus:
 CORPUS = {
     # The command line without a command: help on stdout, exit 2, and (now) the one line on stderr.
     "no-command": Corpus((), fields=("COMMAND",), expect=_exit2_naming("COMMAND")),
+    # A time-optimal solve that fails printed CasADi's warnings and its three-line exception text.
+    "compare-time-optimal-fails-in-one-line": Corpus(
+        (
+            "compare",
+            "--force-limit",
+            "1e-301",
+            "--distances",
+            "0.1",
+            "--controllers",
+            "pid",
+            "--crane",
+            "paper",
+            "--no-own-optimum",
+            "--no-figures",
+            "--t-end",
+            "1.5",
+        ),
+        expect=_exit2_naming("--force-limit", "force_limit"),
+    ),
     # A contour level outside the surface was "level 1.0 J ...", which names no option (--levels, or --level?).
     "energy-levels-outside-the-surface": Corpus(("energy", "--levels", "1"), expect=_exit2_naming("levels")),
     # Tracebacks: an integer of more than 4,300 digits in any TOML file (tomllib raises ValueError).

@@ -168,11 +168,18 @@ def time_optimal_move(
     opti.set_initial(Z[2, :], d * (3 * s**2 - 2 * s**3))
     opti.set_initial(U, np.where(np.arange(N) < N / 2, force_limit * 0.5, -force_limit * 0.5))
     opti.minimize(T)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 3000, "tol": 1e-10, "sb": "yes"})
+    opti.solver(
+        "ipopt",
+        {"print_time": False, "show_eval_warnings": False},
+        {"print_level": 0, "max_iter": 3000, "tol": 1e-10, "sb": "yes"},
+    )
     try:
         sol = opti.solve()
-    except RuntimeError as exc:
-        raise SimulationError(f"time-optimal move for d = {d:g} m did not converge: {exc}") from None
+    except RuntimeError:
+        status = opti.stats().get("return_status", "failed")
+        raise SimulationError(
+            f"time-optimal move for d = {d:g} m with force_limit = {force_limit:g} N did not converge (IPOPT: {status})"
+        ) from None
     Tv = float(sol.value(T))
     Uv = np.atleast_1d(np.asarray(sol.value(U), dtype=float)).ravel()
     Zv = np.asarray(sol.value(Z), dtype=float)
