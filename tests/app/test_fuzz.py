@@ -851,6 +851,17 @@ def _exit2_naming(*names):
     return expect
 
 
+def _fails_in_one_line_naming(*names):
+    """Exit 1 (a valid input whose run failed): its last stderr line says so and names the field."""
+
+    def expect(o, root):
+        last = o.err.strip().splitlines()[-1] if o.err.strip() else ""
+        assert o.code == 1, f"exit {o.code}; expected 1 with a line naming one of {names}"
+        assert last.startswith("gantrylab: failed:") and any(n in last for n in names), last
+
+    return expect
+
+
 def _no_absurd_figure(o, root):
     absurd = [int(m) for m in re.findall(r"\de\+(\d+)", o.out + o.err) if int(m) >= 100]
     assert o.code != 0 or not absurd, f"exit 0 with a figure of 1e+{max(absurd)}: {o.out[-400:]!r}"
@@ -920,6 +931,25 @@ def _gains_400(key: str, text: str) -> Corpus:
 CORPUS = {
     # The command line without a command: help on stdout, exit 2, and (now) the one line on stderr.
     "no-command": Corpus((), fields=("COMMAND",), expect=_exit2_naming("COMMAND")),
+    # A time-optimal solve that fails printed CasADi's warnings and its three-line exception text.
+    "compare-time-optimal-fails-in-one-line": Corpus(
+        (
+            "compare",
+            "--force-limit",
+            "1e-301",
+            "--distances",
+            "0.1",
+            "--controllers",
+            "pid",
+            "--crane",
+            "paper",
+            "--no-own-optimum",
+            "--no-figures",
+            "--t-end",
+            "1.5",
+        ),
+        expect=_fails_in_one_line_naming("--force-limit", "force_limit"),
+    ),
     # A contour level outside the surface was "level 1.0 J ...", which names no option (--levels, or --level?).
     "energy-levels-outside-the-surface": Corpus(("energy", "--levels", "1"), expect=_exit2_naming("levels")),
     # Tracebacks: an integer of more than 4,300 digits in any TOML file (tomllib raises ValueError).
