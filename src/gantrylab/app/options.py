@@ -24,6 +24,7 @@ __all__ = [
     "duration",
     "distance",
     "integer_at_least",
+    "add_crane_options",
     "add_common",
     "add_integration",
     "add_closed_loop",
@@ -195,19 +196,22 @@ class ModeOptions:
         return "\n".join(lines)
 
 
+def add_crane_options(g, params_help: str, preset_help: str, set_help: str) -> None:
+    """``--params FILE``, ``--preset NAME`` and the repeatable ``--set NAME=VALUE`` on ``g``, with their help."""
+    g.add_argument("--params", metavar="FILE", default=None, help=params_help)
+    g.add_argument("--preset", default=None, help=preset_help)
+    g.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME=VALUE", help=set_help)
+
+
 def add_common(p: argparse.ArgumentParser, out_default: str, crane: bool = True) -> None:
     """``--params``, ``--preset``, ``--set`` (when ``crane``), ``--out`` and ``--json``."""
     g = p.add_argument_group("parameters and output")
     if crane:
-        g.add_argument("--params", metavar="FILE", help="TOML parameter file (default: the 'paper' preset)")
-        g.add_argument("--preset", default=None, help="named parameter preset (default: paper)")
-        g.add_argument(
-            "--set",
-            dest="overrides",
-            action="append",
-            default=[],
-            metavar="NAME=VALUE",
-            help="override one parameter, SI units (repeatable), e.g. --set l=0.3",
+        add_crane_options(
+            g,
+            "TOML parameter file (default: the 'paper' preset)",
+            "named parameter preset (default: paper)",
+            "override one parameter, SI units (repeatable), e.g. --set l=0.3",
         )
     shown = out_default or "beside the input"
     g.add_argument("--out", metavar="DIR", default=out_default, help=f"output folder (default: {shown})")

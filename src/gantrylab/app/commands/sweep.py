@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from gantrylab.app.commands.base import Command
-from gantrylab.app.options import Parser, integer_at_least
+from gantrylab.app.options import Parser, add_crane_options, integer_at_least
 from gantrylab.app.result import JobResult
 from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.io import json_text
@@ -69,15 +69,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="continue the sweep in --out: keep its finished chunks, compute the missing ones",
     )
     g = parser.add_argument_group("base crane (instead of, or applied to, the file's [crane])")
-    g.add_argument("--params", metavar="FILE", default=None, help="TOML parameter file: the base crane the spec varies")
-    g.add_argument("--preset", default=None, help="named parameter preset as the base crane")
-    g.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override one parameter of the base crane, SI units (repeatable), e.g. --set l=0.3; "
+    add_crane_options(
+        g,
+        "TOML parameter file: the base crane the spec varies",
+        "named parameter preset as the base crane",
+        "override one parameter of the base crane, SI units (repeatable), e.g. --set l=0.3; "
         "relative ranges (scale = [a, b]) follow it",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the histogram and scatter figures")
