@@ -87,7 +87,7 @@ try:  # pragma: no cover - always there on POSIX
 except ImportError:  # pragma: no cover - Windows: no lock between processes
     fcntl = None
 
-__all__ = ["cache_dir", "kernel_key", "load_kernels", "CONFIGS", "KernelCacheWarning"]
+__all__ = ["cache_dir", "kernel_key", "load_kernels", "load_module", "source_key", "CONFIGS", "KernelCacheWarning"]
 
 #: Configurations the kernel is generated for.
 CONFIGS = ("forced", "full")
@@ -98,7 +98,7 @@ _POSIX = hasattr(os, "geteuid")
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 _INDEX_FORMAT = "gantrylab kernel cache index 1"
 
-_LOADED: dict[tuple[str, str, str], ModuleType] = {}
+_LOADED: dict[tuple[str, str], ModuleType] = {}
 _LOAD_LOCK = threading.RLock()
 _PRIVATE: list[Path] = []  # this process's private folder, once made
 _WARNED: set[str] = set()
@@ -528,21 +528,59 @@ def load_kernels(config: str = "forced") -> ModuleType:
         cached file differs from what was recorded (it is rebuilt).
     """
     _checks.choice("config", config, CONFIGS)
+
+    def generate() -> bytes:
+        from gantrylab.fast.codegen import kernel_source
+
+        return kernel_source(config).encode("utf-8")
+
+    key = kernel_key(config)
+    return load_module(f"kernels_{config}_{key}", generate, module_name=f"_gantrylab_fast_{config}_{key}")
+
+
+def source_key(*parts: str) -> str:
+    """Hash of the engine's and the model's source files, the library versions and ``parts``.
+
+    Every file that a generated module's text or its compiled code depends on is
+    in it: the modules of :mod:`gantrylab.model`, :mod:`gantrylab.control` and
+    :mod:`gantrylab.fast`, and :mod:`gantrylab.params`.
+    """
+    import numba
+    import numpy
+    import scipy
+    import sympy
+
+    pkg = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    files = [pkg / "params.py"]
+    for sub in ("model", "control", "fast"):
+        files += sorted((pkg / sub).rglob("*.py")) + sorted((pkg / sub).rglob("*.toml"))
+    for f in files:
+        h.update(f.relative_to(pkg).as_posix().encode())
+        h.update(f.read_bytes())
+    h.update(f"{sympy.__version__}|{scipy.__version__}|{numba.__version__}|{numpy.__version__}".encode())
+    for part in parts:
+        h.update(b"|" + part.encode())
+    return h.hexdigest()[:16]
+
+
+def load_module(stem: str, generate, module_name: str | None = None) -> ModuleType:
+    """The generated module ``<cache dir>/<stem>.py``, from the checked cache or from ``generate()``.
+
+    ``stem`` must name everything the source depends on (a key of
+    :func:`source_key`); ``generate`` returns the source's bytes and runs only
+    when the entry is missing or refused (see the module docstring).  The module
+    is registered as ``module_name`` (default ``_gantrylab_fast_<stem>``): numba's
+    cached files name it.
+    """
     with _LOAD_LOCK:
         root = _kernel_folder()
-        key = kernel_key(config)
-        slot = (config, key, str(root))
+        slot = (stem, str(root))
         if slot in _LOADED:
             return _LOADED[slot]
-        entry = _Entry(root, f"kernels_{config}_{key}")
-
-        def generate() -> bytes:
-            from gantrylab.fast.codegen import kernel_source
-
-            return kernel_source(config).encode("utf-8")
-
+        entry = _Entry(root, stem)
         source = entry.source_bytes(generate)
-        name = f"_gantrylab_fast_{config}_{key}"
+        name = module_name or f"_gantrylab_fast_{stem}"
         module = ModuleType(name)
         module.__file__ = str(entry.source)
         module.__builtins__ = entry.builtins()

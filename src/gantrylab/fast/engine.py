@@ -1,0 +1,223 @@
+"""The compiled engine: any crane of the family with any law in expression form, many runs at once.
+
+:func:`compile_loop` gives the :class:`CompiledLoop` of a plant and a law: its
+generated module (:mod:`gantrylab.fast.generate`) is written once to the
+checked kernel cache (:mod:`gantrylab.fast.cache`) under a key of its plant,
+its law's structure and every source file it depends on, and numba caches its
+machine code beside it, so a later process neither derives nor compiles it
+again (nor imports sympy).  :meth:`CompiledLoop.run` integrates a batch of runs
+(a row of plant parameters, of gains and of initial plant state per run) on
+the output grid, in threads that each take a share of the runs; every run is
+integrated alone (:mod:`gantrylab.fast.dop853`), so its result does not depend
+on the batch.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from gantrylab import _checks
+from gantrylab.errors import OptionError
+
+__all__ = ["compile_loop", "CompiledLoop", "EngineResult"]
+
+_LOOPS: dict[str, CompiledLoop] = {}
+_LOCK = threading.RLock()
+
+
+@dataclass(frozen=True)
+class EngineResult:
+    """The runs of one :meth:`CompiledLoop.run`.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        The output grid (every ``decimate``-th point in ``trajectories``).
+    metrics : numpy.ndarray or None
+        ``(n, 15)``: the path metrics (:data:`gantrylab.fast.metrics.METRIC_NAMES`), NaN for a failed run.
+    trajectories : numpy.ndarray or None
+        ``(n, len(t), len(columns))``: the states then the signals.
+    columns : tuple of str
+    status : numpy.ndarray
+        ``(n, 5)`` int: status (1 success), accepted and rejected steps, right-hand-side evaluations, switches.
+    """
+
+    t: np.ndarray
+    metrics: np.ndarray | None
+    trajectories: np.ndarray | None
+    columns: tuple
+    status: np.ndarray
+
+
+class CompiledLoop:
+    """A plant and a law compiled together (see :func:`compile_loop`).
+
+    Attributes
+    ----------
+    state_names, param_names, gain_names, signal_names : tuple of str
+        The loop's state (the plant's coordinates, their rates, the law's
+        states), the plant's parameters, the law's gains and its signals.
+    """
+
+    def __init__(self, module, key: str):
+        self._m = module
+        self.key = key
+        self.state_names = module.STATE_NAMES
+        self.param_names = module.PARAM_NAMES
+        self.gain_names = module.GAIN_NAMES
+        self.signal_names = module.SIGNAL_NAMES
+        self.plant_states = module.PLANT_STATES
+        self.columns = self.state_names + self.signal_names
+
+    def __repr__(self) -> str:
+        return f"CompiledLoop({self.key}, states {self.state_names})"
+
+    def column(self, name: str) -> int:
+        """The index of a state or signal in the trajectories."""
+        if name not in self.columns:
+            raise OptionError(
+                f"column {name!r}: not a state or signal of this loop; allowed: {', '.join(self.columns)}"
+            )
+        return self.columns.index(name)
+
+    def run(
+        self,
+        P,
+        G,
+        Y0,
+        t_span=(0.0, 10.0),
+        *,
+        dt: float = 0.01,
+        rtol: float = 1e-8,
+        atol: float = 1e-10,
+        metrics: dict | None = None,
+        trajectories: bool = False,
+        decimate: int = 1,
+        max_steps: int = 1_000_000,
+        threads: int | None = None,
+        chunk: int = 256,
+    ) -> EngineResult:
+        """Integrate a batch of runs.
+
+        Parameters
+        ----------
+        P, G, Y0 : array_like
+            ``(n, len(param_names))`` plant parameters, ``(n, len(gain_names))``
+            gains and ``(n, plant_states)`` initial plant states (one row each
+            run; a single row is used for every run).
+        t_span : (float, float)
+            Start and end [s]; the grid is ``t0, t0 + dt, ...`` up to the end.
+        dt : float
+            Output period [s].
+        rtol, atol : float
+            DOP853 tolerances.
+        metrics : dict, optional
+            ``{"x": ..., "x_dot": ..., "theta": ..., "F": ..., "x_ref": ..., "d": ..., "T": ...,
+            "delay": ..., "band": ...}``: column names of the path metrics' signals,
+            gain names of the path's distance and time scale, and the residual delay
+            and settling band; None: no metrics.
+        trajectories : bool
+            Return the grid trajectories (every ``decimate``-th point).
+        max_steps : int
+            Largest number of step attempts of a run.
+        threads : int, optional
+            Threads (default: the machine's cores).
+        chunk : int
+            Runs a thread takes at a time.
+        """
+        P = self._rows("P", P, len(self.param_names))
+        G = self._rows("G", G, len(self.gain_names))
+        Y0 = self._rows("Y0", Y0, self.plant_states)
+        n = max(P.shape[0], G.shape[0], Y0.shape[0])
+        P, G, Y0 = (np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))) for a in (P, G, Y0))
+        t0, t1 = (float(v) for v in t_span)
+        dt = _checks.positive("dt", dt)
+        if not t1 > t0:
+            raise OptionError(f"t_span = {t_span!r}: the end must be after the start")
+        TG = t0 + dt * np.arange(int(np.floor((t1 - t0) / dt + 1e-9)) + 1)
+        dec = int(decimate)
+        if dec < 1:
+            raise OptionError(f"decimate = {decimate!r}; allowed: an integer >= 1")
+        MC = np.full(7, -1, dtype=np.int64)
+        delay = band = 0.0
+        if metrics is not None:
+            cols = [self.column(metrics[k]) if metrics.get(k) else -1 for k in ("x", "x_dot", "theta", "F", "x_ref")]
+            consts = self._m.__dict__.get("CONST_NAMES") or ()
+            gi = [self.gain_names.index(metrics[k]) for k in ("d", "T")]
+            base = len(self.param_names)
+            MC[:] = cols + [base + gi[0], base + gi[1]]
+            delay, band = float(metrics.get("delay", 3.0)), float(metrics.get("band", 0.02))
+            del consts
+        Mout = np.zeros((n, 15)) if metrics is not None else np.zeros((1, 15))
+        ncol = len(self.columns)
+        TR = np.zeros((n, (TG.shape[0] - 1) // dec + 1, ncol)) if trajectories else np.zeros((1, 1, 1))
+        ST = np.zeros((n, 5), dtype=np.int64)
+        TAB = np.zeros((1, 1))
+        q = self._m.queue
+        args = (float(rtol), float(atol), int(max_steps), P, G, Y0)
+        tail = (TAB, delay, band, MC, bool(trajectories), dec, Mout, TR, ST)
+        nthreads = threads or os.cpu_count() or 1
+        if nthreads <= 1 or n <= chunk:
+            q(TG, *args, 0, n, *tail)
+        else:
+            bounds = list(range(0, n, chunk)) + [n]
+            with ThreadPoolExecutor(max_workers=nthreads) as pool:
+                futures = [pool.submit(q, TG, *args, a, b, *tail) for a, b in zip(bounds[:-1], bounds[1:])]
+                for f in futures:
+                    f.result()
+        return EngineResult(
+            t=TG[::dec],
+            metrics=Mout if metrics is not None else None,
+            trajectories=TR if trajectories else None,
+            columns=self.columns,
+            status=ST,
+        )
+
+    @staticmethod
+    def _rows(name, a, width):
+        a = np.asarray(a, dtype=float)
+        if a.ndim == 1:
+            a = a[None, :]
+        if a.ndim != 2 or a.shape[1] != width:
+            raise OptionError(f"{name}: shape {a.shape}; allowed: ({width},) or (n, {width})")
+        return a
+
+
+def compile_loop(plant_key: str, law_key: str, build: Callable) -> CompiledLoop:
+    """The compiled loop of a plant and a law, generated and compiled on first use.
+
+    Parameters
+    ----------
+    plant_key, law_key : str
+        Name the plant (its equations: the configuration or the description's
+        structure) and the law's structure (:attr:`LawForm.key`); together with
+        the source files (:func:`gantrylab.fast.cache.source_key`) they key the cache.
+    build : callable
+        ``build() -> (system, law, title)``; called only when the generated module
+        is not in the cache.
+    """
+    from gantrylab.fast.cache import load_module, source_key
+
+    key = source_key(plant_key, law_key)
+    with _LOCK:
+        if key in _LOOPS:
+            return _LOOPS[key]
+
+        def generate() -> bytes:
+            from gantrylab.fast.generate import loop_source
+
+            system, law, title = build()
+            if law.key != law_key:
+                raise OptionError(f"law key {law_key!r} does not name the law built ({law.key!r})")
+            return loop_source(system, law, title)[0].encode("utf-8")
+
+        module = load_module(f"loop_{key}", generate)
+        loop = CompiledLoop(module, f"{plant_key} / {law_key}")
+        _LOOPS[key] = loop
+        return loop

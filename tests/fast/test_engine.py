@@ -1,0 +1,144 @@
+"""The compiled engine: the paper's loop against the special kernel and scipy, a family member with
+state feedback against an independent Python law, bit identity of a run alone and in a batch, and the
+located saturation."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from gantrylab import CraneParams, simulate
+from gantrylab.control.law import TwoLoopPID, gains_preset
+from gantrylab.control.path import TanhPath
+from gantrylab.fast import vmath
+from gantrylab.fast.dop853 import USED_A, USED_B, _dop
+from gantrylab.fast.loops import PATH_METRICS, two_pid_loop, two_pid_rows
+from gantrylab.model.numeric import crane_model
+
+PLANT = ("theta", "theta_dot", "x", "x_dot")
+
+
+@pytest.fixture(scope="module")
+def paper():
+    p = CraneParams.preset("paper")
+    return p, crane_model(p, "forced"), TanhPath(), two_pid_loop("forced", ("clamp", "clamp"), True)
+
+
+def test_the_stage_sums_skip_only_zero_entries():
+    for st in range(1, _dop.N_STAGES):
+        for k in range(st):
+            assert (_dop.A[st, k] != 0.0) == (k in USED_A[st]), (st, k)
+    assert [k for k in range(_dop.N_STAGES) if _dop.B[k] != 0.0] == list(USED_B)
+    for E in (_dop.E3, _dop.E5):
+        assert {k for k in range(13) if E[k] != 0.0} <= set(USED_B)
+
+
+def test_vector_functions_match_the_c_library():
+    x = np.concatenate([np.linspace(-7.0, 7.0, 20001), [0.0, 1e-300, -1e-12, math.pi / 4, 3 * math.pi / 2]])
+    for f, ref in ((vmath.sin, math.sin), (vmath.cos, math.cos)):
+        got = np.array([f(v) for v in x])
+        want = np.array([ref(v) for v in x])
+        assert np.max(np.abs(got - want)) <= 2.3e-16
+        assert np.array_equal(np.array([f.py_func(v) for v in x[::97]]), got[::97])
+    u = np.linspace(-30.0, 30.0, 6001)
+    got = np.array([vmath.tanh(v) for v in u])
+    assert np.max(np.abs(got - np.tanh(u))) <= 1e-14
+    assert vmath.tanh(40.0) == 1.0 and vmath.tanh(-40.0) == -1.0
+
+
+def _reference(model, gains, path, t_end=10.0):
+    ref = simulate(model, (0.0, t_end), [0, 0, 0, 0], controller=TwoLoopPID(model, gains, path), rtol=1e-12, atol=1e-14)
+    return ref, np.column_stack([ref[c] for c in PLANT])
+
+
+@pytest.mark.parametrize("name", ["paper", "tuned"])
+def test_two_pid_loop_follows_the_reference_and_the_special_kernel(paper, name):
+    from gantrylab.fast import simulate_batch
+
+    p, model, path, loop = paper
+    gains = gains_preset(name)
+    ref, R = _reference(model, gains.replace(limit=None), path, 14.0)
+    P, G = two_pid_rows(loop, p, gains, path, limit=math.inf)
+    res = loop.run(P, G, [0, 0, 0, 0], (0.0, 14.0), rtol=5e-6, atol=2e-10, trajectories=True, metrics=PATH_METRICS)
+    E = res.trajectories[0][:, [loop.column(c) for c in PLANT]]
+    assert res.status[0, 0] == 1
+    assert np.max(np.abs(E - R)) < 2e-7
+    old = simulate_batch(p, gains.replace(limit=None), path, (0.0, 14.0), n=1, rtol=5e-6, atol=2e-10, trajectories=True)
+    O = old.trajectories[0].T
+    # no less accurate than the special kernel at the same tolerances
+    assert np.max(np.abs(E - R)) <= 1.05 * np.max(np.abs(O[:, :4] - R))
+    # the metrics are those of gantrylab.sim.metrics on the same grid
+    from gantrylab.sim.metrics import run_metrics
+    from gantrylab.sim.result import SimResult
+
+    cols = {c: res.trajectories[0][:, loop.column(c)] for c in PLANT + ("F",)}
+    mine = SimResult(res.t, cols, {}, PLANT, True, "")
+    want = run_metrics(mine, path)
+    from gantrylab.fast.metrics import METRIC_NAMES
+
+    for k, nm in enumerate(METRIC_NAMES):
+        assert res.metrics[0, k] == pytest.approx(want[nm], rel=1e-12, abs=1e-15), nm
+
+
+@pytest.mark.parametrize("name", ["paper", "tuned"])
+def test_a_limit_reached_at_half_the_peak_is_located(paper, name):
+    p, model, path, loop = paper
+    gains = gains_preset(name).replace(limit=None)
+    free, _ = _reference(model, gains, path)
+    limited = gains.replace(limit=0.5 * np.max(np.abs(free["F"])))
+    ref, R = _reference(model, limited, path)
+    P, G = two_pid_rows(loop, p, limited, path)
+    res = loop.run(P, G, [0, 0, 0, 0], (0.0, 10.0), rtol=3e-7, atol=3e-11, trajectories=True)
+    E = res.trajectories[0][:, [loop.column(c) for c in PLANT]]
+    assert res.status[0, 4] >= 1  # it switched
+    assert np.max(np.abs(E - R)) < 2e-7
+    F = res.trajectories[0][:, loop.column("F")]
+    assert np.max(np.abs(F)) <= limited.limit * (1 + 1e-15)
+
+
+def test_a_run_has_the_same_bits_alone_and_in_a_batch(paper):
+    p, _, path, loop = paper
+    P, G = two_pid_rows(loop, p, gains_preset("tuned"), path, limit=0.3)
+    rng = np.random.default_rng(3)
+    Pn = np.tile(P, (37, 1))
+    Pn[:, loop.param_names.index("l")] *= rng.uniform(0.8, 1.25, 37)
+    batch = loop.run(Pn, G, [0, 0, 0, 0], (0.0, 6.0), rtol=5e-6, atol=2e-10, trajectories=True, threads=2, chunk=8)
+    for r in (0, 17, 36):
+        alone = loop.run(Pn[r], G, [0, 0, 0, 0], (0.0, 6.0), rtol=5e-6, atol=2e-10, trajectories=True, threads=1)
+        assert np.array_equal(alone.trajectories[0], batch.trajectories[r])
+        assert np.array_equal(alone.status[0], batch.status[r])
+
+
+def test_member_state_feedback_matches_a_python_law():
+    import scipy.linalg as sla
+
+    from gantrylab.fast.loops import member_feedback_loop, member_feedback_rows
+    from gantrylab.model.family.linear import equilibrium, linearize
+    from gantrylab.model.family.numeric import member_model
+    from gantrylab.model.family.presets import member_preset
+
+    desc = member_preset("inteco-3dcrane")
+    m = member_model(desc)
+    z_eq, u_eq = equilibrium(m)
+    A, B = linearize(m, z_eq, u_eq)
+    Q = np.diag([1e3, 1e3, 1e3, 1e2, 1e2, 1, 1, 1, 1, 1])
+    K = B.T @ sla.solve_continuous_are(A, B, Q, np.eye(B.shape[1]))
+    path = TanhPath()
+    loop = member_feedback_loop(desc, axis="x")
+    P, G = member_feedback_rows(loop, desc, K, path, u0=u_eq, z_ref={"l": z_eq[2]})
+    res = loop.run(P, G, z_eq, (0.0, 6.0), rtol=1e-6, atol=1e-8, trajectories=True)
+
+    def law(t, z):
+        zr = z_eq.copy()
+        zr[0] += float(path.position(t))
+        zr[5] = float(path.velocity(t))
+        return u_eq - K @ (z - zr)
+
+    ref = solve_ivp(
+        lambda t, z: m.rhs(t, z, law(t, z)), (0.0, 6.0), z_eq, method="DOP853", rtol=1e-12, atol=1e-14, t_eval=res.t
+    )
+    assert res.status[0, 0] == 1
+    assert np.max(np.abs(res.trajectories[0][:, :10] - ref.y.T)) < 1e-6
+    u = res.trajectories[0][:, [loop.column(n) for n in m.input_names]]
+    assert np.max(np.abs(u - np.array([law(t, z) for t, z in zip(res.t, ref.y.T)]))) < 1e-4
