@@ -79,6 +79,9 @@ class LawForm:
         The law's own switching functions and the symbols of their held signs.
     signals : tuple of (str, sympy.Expr)
         Named outputs of the law at each output time.
+    tables : tuple of (sympy.Symbol, sympy.Symbol)
+        Piecewise-constant functions of time (:mod:`gantrylab.fast.tables`): the
+        symbol of the value and the gain that names the run's table.
     """
 
     key: str
@@ -94,8 +97,12 @@ class LawForm:
     switches: tuple = ()
     signs: tuple = ()
     signals: tuple = ()
+    tables: tuple = ()
 
     def __post_init__(self) -> None:
+        for value, row in self.tables:
+            if row not in self.gains:
+                raise OptionError(f"law {self.key}: the table {value} names its row by {row}, which is not a gain")
         if len(self.gains) != len(self.gain_names):
             raise OptionError(f"law {self.key}: {len(self.gains)} gains but {len(self.gain_names)} gain names")
         if not (len(self.states) == len(self.state_names) == len(self.initial) == len(self.rates)):

@@ -44,6 +44,7 @@ from numba import njit
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from gantrylab.fast.metrics import fill_nan, path_metrics
+from gantrylab.fast.tables import next_breakpoint, table_index, table_value
 
 __all__ = ["make_queue", "QUEUE_ARGS", "STATUS_TEXT", "LANES", "MAX_SWITCHES"]
 
@@ -182,21 +183,27 @@ def _push(NT, NY, NF, nn, t, y, f, j):
     return nn + 1
 
 
-def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
+def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig, tab_rows=()):
     """The queue function of one closed loop (arguments :data:`QUEUE_ARGS`), around its generated functions.
 
     Parameters
     ----------
     prep, init, rhs, switches, signals : numba functions
         In the lane layout: ``prep(P, G, TAB, r, C, j)`` fills lane j's constants
-        for run r; ``init(Y0, r, C, y, j)`` its initial state; ``rhs(t, y, C, s, dy)``
+        for run r; ``init(Y0, r, C, y, j)`` its initial state; ``rhs(t, y, C, s, TV, dy)``
         the derivative of every lane with the switching signs ``s`` held;
-        ``switches(j, t, y, C, s, g)`` lane j's switching functions (``nsw``);
-        ``signals(j, TG, YG, k0, k1, C)`` its ``nsig`` output signals at the grid points
+        ``switches(j, t, y, C, s, TV, g)`` lane j's switching functions (``nsw``);
+        ``signals(j, TG, YG, k0, k1, C, TAB)`` its ``nsig`` output signals at the grid points
         ``k0 .. k1-1`` from the states there.
     ny, nc : int
         Sizes of the loop's state and of its constants.
+    tab_rows : tuple of int
+        For each table of the law (:mod:`gantrylab.fast.tables`), the constant
+        holding the run's row of ``TAB``; the rhs and the switching functions
+        read the tables' values held in ``TV`` (lane layout).
     """
+    ntab = len(tab_rows)
+    TROWS = np.array(tuple(tab_rows) or (0,), dtype=np.int64)
     ncol = ny + nsig
     nswb = max(nsw, 1)
 
@@ -276,7 +283,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
         return k1
 
     @njit(**_OPTS)
-    def attempt(t, y, f, h, H, C, s, K, yt, ynew, tt):
+    def attempt(t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
         """One DOP853 attempt of every lane: ynew, and K[12] = rhs(t + h, ynew) (H: h of each element)."""
         n = y.shape[0]
         for i in range(0, n, W):
@@ -289,33 +296,33 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
         for q in range(n):
             yt[q] = y[q] + H[q] * (_A[1][0] * K0[q])
         _times(tt, t, h, _C[1])
-        rhs(tt, yt, C, s, K1)
+        rhs(tt, yt, C, s, TV, K1)
         for q in range(n):
             yt[q] = y[q] + H[q] * (_A[2][0] * K0[q] + _A[2][1] * K1[q])
         _times(tt, t, h, _C[2])
-        rhs(tt, yt, C, s, K2)
+        rhs(tt, yt, C, s, TV, K2)
         for q in range(n):
             yt[q] = y[q] + H[q] * (_A[3][0] * K0[q] + _A[3][2] * K2[q])
         _times(tt, t, h, _C[3])
-        rhs(tt, yt, C, s, K3)
+        rhs(tt, yt, C, s, TV, K3)
         for q in range(n):
             yt[q] = y[q] + H[q] * (_A[4][0] * K0[q] + _A[4][2] * K2[q] + _A[4][3] * K3[q])
         _times(tt, t, h, _C[4])
-        rhs(tt, yt, C, s, K4)
+        rhs(tt, yt, C, s, TV, K4)
         for q in range(n):
             yt[q] = y[q] + H[q] * (_A[5][0] * K0[q] + _A[5][3] * K3[q] + _A[5][4] * K4[q])
         _times(tt, t, h, _C[5])
-        rhs(tt, yt, C, s, K5)
+        rhs(tt, yt, C, s, TV, K5)
         for q in range(n):
             yt[q] = y[q] + H[q] * (_A[6][0] * K0[q] + _A[6][3] * K3[q] + _A[6][4] * K4[q] + _A[6][5] * K5[q])
         _times(tt, t, h, _C[6])
-        rhs(tt, yt, C, s, K6)
+        rhs(tt, yt, C, s, TV, K6)
         for q in range(n):
             yt[q] = y[q] + H[q] * (
                 _A[7][0] * K0[q] + _A[7][3] * K3[q] + _A[7][4] * K4[q] + _A[7][5] * K5[q] + _A[7][6] * K6[q]
             )
         _times(tt, t, h, _C[7])
-        rhs(tt, yt, C, s, K7)
+        rhs(tt, yt, C, s, TV, K7)
         for q in range(n):
             yt[q] = y[q] + H[q] * (
                 _A[8][0] * K0[q]
@@ -326,7 +333,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 + _A[8][7] * K7[q]
             )
         _times(tt, t, h, _C[8])
-        rhs(tt, yt, C, s, K8)
+        rhs(tt, yt, C, s, TV, K8)
         for q in range(n):
             yt[q] = y[q] + H[q] * (
                 _A[9][0] * K0[q]
@@ -338,7 +345,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 + _A[9][8] * K8[q]
             )
         _times(tt, t, h, _C[9])
-        rhs(tt, yt, C, s, K9)
+        rhs(tt, yt, C, s, TV, K9)
         for q in range(n):
             yt[q] = y[q] + H[q] * (
                 _A[10][0] * K0[q]
@@ -351,7 +358,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 + _A[10][9] * K9[q]
             )
         _times(tt, t, h, _C[10])
-        rhs(tt, yt, C, s, K10)
+        rhs(tt, yt, C, s, TV, K10)
         for q in range(n):
             yt[q] = y[q] + H[q] * (
                 _A[11][0] * K0[q]
@@ -365,7 +372,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 + _A[11][10] * K10[q]
             )
         _times(tt, t, h, _C[11])
-        rhs(tt, yt, C, s, K11)
+        rhs(tt, yt, C, s, TV, K11)
         for q in range(n):
             ynew[q] = y[q] + H[q] * (
                 _B[0] * K0[q]
@@ -378,7 +385,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 + _B[11] * K11[q]
             )
         _times(tt, t, h, 1.0)
-        rhs(tt, ynew, C, s, K12)
+        rhs(tt, ynew, C, s, TV, K12)
 
     @njit(nogil=True, error_model="numpy")
     def queue(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, TAB, delay, band, MC, want, dec, Mout, TR, ST):
@@ -400,6 +407,11 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
         hatt = np.zeros(W)
         dense = np.zeros(W, dtype=np.bool_)
         lstat = np.zeros(W, dtype=np.int64)
+        ntb = max(ntab, 1) * W
+        TV = np.zeros(ntb)  # the tables' held values, their breakpoint counts, each lane's next breakpoint
+        TVold = np.zeros(ntb)
+        ti = np.zeros(ntb, dtype=np.int64)
+        nbp = np.full(W, np.inf)
         s = np.ones(nswb * W)
         t = np.zeros(W)
         tt = np.zeros(W)
@@ -455,15 +467,21 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 prep(P, G, TAB, r, C, j)
                 init(Y0, r, C, y, j)
                 t[j] = t0
+                nbp[j] = np.inf
+                for k in range(ntab):
+                    row = int(C[TROWS[k] * W + j])
+                    ti[k * W + j] = table_index(TAB, row, t0)
+                    TV[k * W + j] = table_value(TAB, row, ti[k * W + j])
+                    nbp[j] = min(nbp[j], next_breakpoint(TAB, row, ti[k * W + j]))
                 for i in range(nsw):
                     s[i * W + j] = 1.0
                 if nsw > 0:
-                    switches(j, t0, y, C, s, g)
+                    switches(j, t0, y, C, s, TV, g)
                     for i in range(nsw):
                         s[i * W + j] = -1.0 if g[i] < 0.0 else 1.0
                 for jj in range(W):
                     tt[jj] = t[jj]
-                rhs(tt, y, C, s, tmp)
+                rhs(tt, y, C, s, TV, tmp)
                 for i in range(ny):
                     f[i * W + j] = tmp[i * W + j]
                 # scipy's initial step (order 7)
@@ -477,7 +495,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 for i in range(ny):
                     yt[i * W + j] = y[i * W + j] + h0 * f[i * W + j]
                 tt[j] = t0 + h0
-                rhs(tt, yt, C, s, tmp)
+                rhs(tt, yt, C, s, TV, tmp)
                 for i in range(ny):
                     tmp[i * W + j] = (tmp[i * W + j] - f[i * W + j]) / h0
                 d2 = _rms_scaled(tmp, y, atol, rtol, j)
@@ -509,13 +527,17 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                     tn = t[j] + habs[j]
                     if tn > t1:
                         tn = t1
+                    if tn > nbp[j]:
+                        tn = nbp[j]  # land on the tables' next breakpoint
                     h[j] = tn - t[j]
-            attempt(t, y, f, h, H, C, s, K, yt, ynew, tt)
+            attempt(t, y, f, h, H, C, s, TV, K, yt, ynew, tt)
             _error_norms(K, h, y, ynew, atol, rtol, e5, e3, en)
             for q in range(NYW):
                 yold[q] = y[q]
             for q in range(nswb * W):
                 sold[q] = s[q]
+            for q in range(ntb):
+                TVold[q] = TV[q]
             for j in range(W):
                 told[j] = t[j]
                 hatt[j] = h[j]
@@ -534,7 +556,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                 if steps[j] > max_steps:
                     status = 4
                 elif loc[j]:
-                    switches(j, t[j] + h[j], ynew, C, s, g)
+                    switches(j, t[j] + h[j], ynew, C, s, TV, g)
                     cross = crossed(s, g, j)
                     if cross:
                         hi[j] = h[j]
@@ -565,7 +587,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                         hnext[j] = habs[j] * fac
                         accept = True
                         if nsw > 0:
-                            switches(j, t[j] + h[j], ynew, C, s, g)
+                            switches(j, t[j] + h[j], ynew, C, s, TV, g)
                             if crossed(s, g, j):
                                 accept = False
                                 loc[j] = True
@@ -577,7 +599,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                                 side[j] = 0
                                 for i in range(nsw):
                                     ghi[j, i] = g[i]
-                                switches(j, t[j], y, C, s, g2)
+                                switches(j, t[j], y, C, s, TV, g2)
                                 for i in range(nsw):
                                     glo[j, i] = g2[i]
                                 if hi[j] <= 1e-9 * hi[j] + 1e-13:
@@ -612,6 +634,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                     nacc[j] += 1
                     tnew = t[j] + h[j]
                     last = tnew >= t1
+                    landed = (not last) and tnew >= nbp[j]
                     for i in range(ny):
                         y[i * W + j] = ynew[i * W + j]
                         f[i * W + j] = K[_NST][i * W + j]
@@ -619,7 +642,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                     nn[j] = _push(NT[j], NY[j], NF[j], nn[j], tnew, y, f, j)
                     if short:
                         dense[j] = True
-                    elif switched:
+                    elif switched or landed:
                         # up to the step's start from the ring (its middle), the step itself from its dense output
                         tm = NT[j, nn[j] - 2]
                         gi[j] = emit(TG, gi[j], tm, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
@@ -634,26 +657,48 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                     rejected[j] = False
                     loc[j] = False
                     final[j] = False
+                    if landed:  # the tables' new values
+                        nbp[j] = np.inf
+                        for k in range(ntab):
+                            row = int(C[TROWS[k] * W + j])
+                            while next_breakpoint(TAB, row, ti[k * W + j]) <= tnew:
+                                ti[k * W + j] += 1
+                            TV[k * W + j] = table_value(TAB, row, ti[k * W + j])
+                            nbp[j] = min(nbp[j], next_breakpoint(TAB, row, ti[k * W + j]))
                     if last:
                         status = 1
+                    elif landed and not switched:
+                        # the switching signs in the new mode, a fresh ring
+                        if nsw > 0:
+                            switches(j, tnew, y, C, s, TV, g2)
+                            for i in range(nsw):
+                                if g2[i] != 0.0:
+                                    s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
+                        for jj in range(W):
+                            tt[jj] = t[jj]
+                        rhs(tt, y, C, s, TV, tmp)
+                        nfev[j] += 1
+                        for i in range(ny):
+                            f[i * W + j] = tmp[i * W + j]
+                        nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
                     elif switched:
                         nswitch[j] += 1
                         if nswitch[j] > MAX_SWITCHES:
                             status = 5
                         else:
-                            switches(j, tnew, y, C, s, g)
+                            switches(j, tnew, y, C, s, TV, g)
                             for i in range(nsw):
                                 if s[i * W + j] * g[i] < 0.0:
                                     s[i * W + j] = -s[i * W + j]
                                     g[i] = 0.0
                             # the others may depend on the new signs: their signs in the new mode
-                            switches(j, tnew, y, C, s, g2)
+                            switches(j, tnew, y, C, s, TV, g2)
                             for i in range(nsw):
                                 if g[i] != 0.0 and g2[i] != 0.0:
                                     s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
                             for jj in range(W):
                                 tt[jj] = t[jj]
-                            rhs(tt, y, C, s, tmp)
+                            rhs(tt, y, C, s, TV, tmp)
                             nfev[j] += 1
                             for i in range(ny):
                                 f[i * W + j] = tmp[i * W + j]
@@ -675,7 +720,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                         yt[q] = yold[q] + H[q] * a
                     for jj in range(W):
                         tt[jj] = told[jj] + _CX[st] * hatt[jj]
-                    rhs(tt, yt, C, sold, K[st])
+                    rhs(tt, yt, C, sold, TVold, K[st])
                 for j in range(W):
                     if dense[j]:
                         nfev[j] += 3
@@ -691,7 +736,7 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig):
                     ST[r, 3] = nfev[j]
                     ST[r, 4] = nswitch[j]
                     if status == 1 and nsig > 0:
-                        signals(j, TG, YG[j], 0, ngrid, C)
+                        signals(j, TG, YG[j], 0, ngrid, C, TAB)
                     if MC[0] >= 0:
                         if status == 1:
                             d = C[MC[5] * W + j]

@@ -261,8 +261,12 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     def load(arr, names, ind, lane=True):
         return [f"{ind}{nm} = {arr}[{k} * W + j]" if lane else f"{ind}{nm} = {arr}[{k}]" for k, nm in enumerate(names)]
 
+    tab_syms = [str(v) for v, _ in law.tables]
+    tab_rows = [cnames.index(str(rg)) for _, rg in law.tables]
+
     def commands(ind, vector=False):
-        lines = _cse_lines(aux_names, aux_exprs, "_x", ind, vector)
+        lines = [f"{ind}{v} = TV[{k} * W + j]" for k, v in enumerate(tab_syms)]
+        lines += _cse_lines(aux_names, aux_exprs, "_x", ind, vector)
         lines += _cse_lines([str(raw(k)) for k in range(len(law.commands))], groups["raw"], "_w", ind, vector)
         j = 0
         for k, lim in enumerate(law.limits):
@@ -312,7 +316,11 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
 
     # signals: one lane, at every grid point (a loop over the points, no branch: vectorised)
     def grid_commands(ind):
-        lines = _cse_lines(aux_names, aux_exprs, "_x", ind)
+        lines = [
+            f"{ind}{v} = table_value(TAB, int({cnames[c]}), table_index(TAB, int({cnames[c]}), t))"
+            for v, c in zip(tab_syms, tab_rows)
+        ]
+        lines += _cse_lines(aux_names, aux_exprs, "_x", ind)
         lines += _cse_lines([str(raw(k)) for k in range(len(law.commands))], groups["raw"], "_w", ind)
         for k, lim in enumerate(law.limits):
             u, r_ = applied(k), raw(k)
@@ -339,6 +347,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         "",
         "from gantrylab.fast.dop853 import LANES as W",
         "from gantrylab.fast.dop853 import make_queue",
+        "from gantrylab.fast.tables import table_index, table_value",
         "from gantrylab.fast.vmath import cos as vcos",
         "from gantrylab.fast.vmath import sin as vsin",
         "from gantrylab.fast.vmath import tanh as vtanh",
@@ -349,14 +358,15 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         f"GAIN_NAMES = {L.gain_names!r}",
         f"SIGNAL_NAMES = {L.signal_names!r}",
         f"PLANT_STATES = {2 * n}",
+        f"TABLE_ROWS = {tuple(tab_rows)!r}",
         "",
         "",
         _function("prep", "P, G, TAB, r, C, j", prep, "Lane j's constants for run r."),
         _function("init", "Y0, r, C, y, j", ini, "Lane j's initial state for run r."),
-        _function("rhs", "tv, y, C, s, dy", body, "Every lane's derivative, switching signs held."),
-        _function("switches", "j, t, y, C, s, g", sw, "Lane j's switching functions."),
-        _function("signals", "j, TG, YG, k0, k1, C", sig, "Lane j's output signals at the grid points k0 .. k1-1."),
-        "_queue = make_queue(prep, init, rhs, switches, signals, NY, NC, NSW, NSIG)",
+        _function("rhs", "tv, y, C, s, TV, dy", body, "Every lane's derivative, switching signs held."),
+        _function("switches", "j, t, y, C, s, TV, g", sw, "Lane j's switching functions."),
+        _function("signals", "j, TG, YG, k0, k1, C, TAB", sig, "Lane j's signals at the grid points k0 .. k1-1."),
+        "_queue = make_queue(prep, init, rhs, switches, signals, NY, NC, NSW, NSIG, TABLE_ROWS)",
         "",
         "",
         "\n".join(
