@@ -413,12 +413,20 @@ class _Entry:
             def deco(*args, **kwargs):
                 if not kwargs.pop("cache", False):
                     return decorator(*args, **kwargs)
+                # a signature given to the decorator compiles at once: seal first, then compile
+                sigs = args[0] if args and not callable(args[0]) else None
+                if sigs is not None:
+                    args = args[1:]
                 inner = decorator(*args, **kwargs)
 
                 def wrap(func):
                     disp = inner(func)
                     if hasattr(disp, "_cache"):
                         entry.seal(disp)
+                    if sigs is not None:
+                        for sig in sigs if isinstance(sigs, (list, tuple)) else [sigs]:
+                            disp.compile(sig)
+                        disp.disable_compile()
                     return disp
 
                 return wrap

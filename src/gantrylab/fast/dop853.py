@@ -1,8 +1,10 @@
 r"""The engine's integrator: DOP853 on lanes of runs, with switching events and an output grid.
 
-:func:`make_queue` builds, around the generated functions of one closed loop
-(:mod:`gantrylab.fast.generate`), a numba function that integrates the runs
-``r0 .. r1-1`` of a batch on :data:`LANES` lanes: flat arrays in which state
+:func:`queue` integrates the runs ``r0 .. r1-1`` of a batch of one closed loop,
+whose generated functions (:mod:`gantrylab.fast.generate`) it takes as
+first-class functions of the types :data:`FUNCTION_TYPES`: it is compiled once,
+for every loop, with :data:`QUEUE_SIGNATURE` (by :mod:`gantrylab.fast.engine`,
+from the checked kernel cache).  The runs go on :data:`LANES` lanes: flat arrays in which state
 ``i`` of lane ``j`` is element ``i * LANES + j``.  Each iteration every busy
 lane takes one step attempt of its own length; the stages and the error norm
 are loops over the lanes with no branch (vectorised: SIMD over the runs), the
@@ -40,13 +42,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from gantrylab.fast.metrics import fill_nan, path_metrics
 from gantrylab.fast.tables import next_breakpoint, table_index, table_value
 
-__all__ = ["make_queue", "QUEUE_ARGS", "STATUS_TEXT", "LANES", "MAX_SWITCHES"]
+__all__ = ["queue", "QUEUE_ARGS", "FUNCTION_TYPES", "STATUS_TEXT", "LANES", "MAX_SWITCHES"]
 
 #: Runs integrated side by side (LLVM vectorises a loop of at least 16 iterations: four AVX2 vectors).
 LANES = 16
@@ -183,497 +185,532 @@ def _push(NT, NY, NF, nn, t, y, f, j):
     return nn + 1
 
 
-def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig, tab_rows=()):
-    """The queue function of one closed loop (arguments :data:`QUEUE_ARGS`), around its generated functions.
+_f8 = types.float64
+_i8 = types.int64
+_v1 = types.float64[::1]
+_m2 = types.float64[:, ::1]
+#: The types of a loop's generated functions (see :mod:`gantrylab.fast.generate`): the queue takes
+#: them as first-class functions, so it is compiled once for every loop and cached.
+FUNCTION_TYPES = {
+    "prep": types.void(_m2, _m2, _m2, _i8, _v1, _i8),
+    "init": types.void(_m2, _i8, _v1, _v1, _i8),
+    "rhs": types.void(_v1, _v1, _v1, _v1, _v1, _v1),
+    "switches": types.void(_i8, _f8, _v1, _v1, _v1, _v1, _v1),
+    "signals": types.void(_i8, _v1, _m2, _i8, _i8, _v1, _m2),
+}
+QUEUE_SIGNATURE = _i8(
+    _v1, _f8, _f8, _i8, _m2, _m2, _m2, _i8, _i8, _m2, _f8, _f8, types.int64[::1], types.boolean, _i8,
+    _m2, types.float64[:, :, ::1], types.int64[:, ::1],
+    _i8, _i8, _i8, _i8, types.int64[::1],
+    *(types.FunctionType(FUNCTION_TYPES[k]) for k in ("prep", "init", "rhs", "switches", "signals")),
+)  # fmt: skip
 
-    Parameters
-    ----------
-    prep, init, rhs, switches, signals : numba functions
-        In the lane layout: ``prep(P, G, TAB, r, C, j)`` fills lane j's constants
-        for run r; ``init(Y0, r, C, y, j)`` its initial state; ``rhs(t, y, C, s, TV, dy)``
-        the derivative of every lane with the switching signs ``s`` held;
-        ``switches(j, t, y, C, s, TV, g)`` lane j's switching functions (``nsw``);
-        ``signals(j, TG, YG, k0, k1, C, TAB)`` its ``nsig`` output signals at the grid points
-        ``k0 .. k1-1`` from the states there.
-    ny, nc : int
-        Sizes of the loop's state and of its constants.
-    tab_rows : tuple of int
-        For each table of the law (:mod:`gantrylab.fast.tables`), the constant
-        holding the run's row of ``TAB``; the rhs and the switching functions
-        read the tables' values held in ``TV`` (lane layout).
+
+@njit(nogil=True, error_model="numpy")
+def _crossed(s, g, j, nsw):
+    for i in range(nsw):
+        if s[i * W + j] * g[i] < 0.0:
+            return True
+    return False
+
+
+@njit(nogil=True, error_model="numpy")
+def _emit(TG, gi, tmax, inclusive, NT, NY, NF, nn, CF, Z, RI, acc, YG):
+    ny = NY.shape[1]
+    """Lane j's grid points gi, ... with time < tmax (<= if inclusive) from its ring into YG."""
+    ngrid = TG.shape[0]
+    k1 = gi
+    while k1 < ngrid and (TG[k1] < tmax or (inclusive and TG[k1] <= tmax)):
+        k1 += 1
+    if k1 == gi:
+        return gi
+    if nn == 1:
+        for k in range(gi, k1):
+            for i in range(ny):
+                YG[k, i] = NY[0, i]
+        return k1
+    _hermite(NT, NY, NF, nn, CF, Z, RI)
+    m = 2 * nn
+    for k in range(gi, k1):
+        tq = TG[k]
+        for i in range(ny):
+            acc[i] = CF[(m - 1) * ny + i]
+        for q in range(m - 2, -1, -1):
+            w = tq - Z[q]
+            for i in range(ny):
+                acc[i] = acc[i] * w + CF[q * ny + i]
+        for i in range(ny):
+            YG[k, i] = acc[i]
+    return k1
+
+
+@njit(nogil=True, error_model="numpy")
+def _emit_dense(TG, gi, t0, h, yold, ynew, K, YG, j, ny):
+    """Lane j's grid points in (t0, t0 + h] from DOP853's dense output of its step (scipy's polynomial)."""
+    ngrid = TG.shape[0]
+    tend = t0 + h
+    k1 = gi
+    while k1 < ngrid and TG[k1] <= tend:
+        k1 += 1
+    for i in range(ny):
+        q = i * W + j
+        dy = ynew[q] - yold[q]
+        f0 = K[0, q]
+        F0 = dy
+        F1 = h * f0 - dy
+        F2 = 2.0 * dy - h * (K[_NST, q] + f0)
+        F3 = 0.0
+        F4 = 0.0
+        F5 = 0.0
+        F6 = 0.0
+        for k in range(16):
+            F3 += _D[0][k] * K[k, q]
+            F4 += _D[1][k] * K[k, q]
+            F5 += _D[2][k] * K[k, q]
+            F6 += _D[3][k] * K[k, q]
+        F3 *= h
+        F4 *= h
+        F5 *= h
+        F6 *= h
+        for k in range(gi, k1):
+            x = (TG[k] - t0) / h
+            v = F6 * x
+            v = (v + F5) * (1.0 - x)
+            v = (v + F4) * x
+            v = (v + F3) * (1.0 - x)
+            v = (v + F2) * x
+            v = (v + F1) * (1.0 - x)
+            v = (v + F0) * x
+            YG[k, i] = v + yold[q]
+    return k1
+
+
+@njit(**_OPTS)
+def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
+    """One DOP853 attempt of every lane: ynew, and K[12] = rhs(t + h, ynew) (H: h of each element)."""
+    n = y.shape[0]
+    for i in range(0, n, W):
+        for j in range(W):
+            H[i + j] = h[j]
+    K0, K1, K2, K3, K4, K5, K6 = K[0], K[1], K[2], K[3], K[4], K[5], K[6]
+    K7, K8, K9, K10, K11, K12 = K[7], K[8], K[9], K[10], K[11], K[12]
+    for q in range(n):
+        K0[q] = f[q]
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (_A[1][0] * K0[q])
+    _times(tt, t, h, _C[1])
+    rhs(tt, yt, C, s, TV, K1)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (_A[2][0] * K0[q] + _A[2][1] * K1[q])
+    _times(tt, t, h, _C[2])
+    rhs(tt, yt, C, s, TV, K2)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (_A[3][0] * K0[q] + _A[3][2] * K2[q])
+    _times(tt, t, h, _C[3])
+    rhs(tt, yt, C, s, TV, K3)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (_A[4][0] * K0[q] + _A[4][2] * K2[q] + _A[4][3] * K3[q])
+    _times(tt, t, h, _C[4])
+    rhs(tt, yt, C, s, TV, K4)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (_A[5][0] * K0[q] + _A[5][3] * K3[q] + _A[5][4] * K4[q])
+    _times(tt, t, h, _C[5])
+    rhs(tt, yt, C, s, TV, K5)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (_A[6][0] * K0[q] + _A[6][3] * K3[q] + _A[6][4] * K4[q] + _A[6][5] * K5[q])
+    _times(tt, t, h, _C[6])
+    rhs(tt, yt, C, s, TV, K6)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (
+            _A[7][0] * K0[q] + _A[7][3] * K3[q] + _A[7][4] * K4[q] + _A[7][5] * K5[q] + _A[7][6] * K6[q]
+        )
+    _times(tt, t, h, _C[7])
+    rhs(tt, yt, C, s, TV, K7)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (
+            _A[8][0] * K0[q]
+            + _A[8][3] * K3[q]
+            + _A[8][4] * K4[q]
+            + _A[8][5] * K5[q]
+            + _A[8][6] * K6[q]
+            + _A[8][7] * K7[q]
+        )
+    _times(tt, t, h, _C[8])
+    rhs(tt, yt, C, s, TV, K8)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (
+            _A[9][0] * K0[q]
+            + _A[9][3] * K3[q]
+            + _A[9][4] * K4[q]
+            + _A[9][5] * K5[q]
+            + _A[9][6] * K6[q]
+            + _A[9][7] * K7[q]
+            + _A[9][8] * K8[q]
+        )
+    _times(tt, t, h, _C[9])
+    rhs(tt, yt, C, s, TV, K9)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (
+            _A[10][0] * K0[q]
+            + _A[10][3] * K3[q]
+            + _A[10][4] * K4[q]
+            + _A[10][5] * K5[q]
+            + _A[10][6] * K6[q]
+            + _A[10][7] * K7[q]
+            + _A[10][8] * K8[q]
+            + _A[10][9] * K9[q]
+        )
+    _times(tt, t, h, _C[10])
+    rhs(tt, yt, C, s, TV, K10)
+    for q in range(n):
+        yt[q] = y[q] + H[q] * (
+            _A[11][0] * K0[q]
+            + _A[11][3] * K3[q]
+            + _A[11][4] * K4[q]
+            + _A[11][5] * K5[q]
+            + _A[11][6] * K6[q]
+            + _A[11][7] * K7[q]
+            + _A[11][8] * K8[q]
+            + _A[11][9] * K9[q]
+            + _A[11][10] * K10[q]
+        )
+    _times(tt, t, h, _C[11])
+    rhs(tt, yt, C, s, TV, K11)
+    for q in range(n):
+        ynew[q] = y[q] + H[q] * (
+            _B[0] * K0[q]
+            + _B[5] * K5[q]
+            + _B[6] * K6[q]
+            + _B[7] * K7[q]
+            + _B[8] * K8[q]
+            + _B[9] * K9[q]
+            + _B[10] * K10[q]
+            + _B[11] * K11[q]
+        )
+    _times(tt, t, h, 1.0)
+    rhs(tt, ynew, C, s, TV, K12)
+
+
+@njit(nogil=True, error_model="numpy", cache=True)
+def queue(
+    TG, rtol, atol, max_steps, P, G, Y0, r0, r1, TAB, delay, band, MC, want, dec, Mout, TR, ST,
+    ny, nc, nsw, nsig, TROWS, prep, init, rhs, switches, signals,
+):  # fmt: skip
+    """Runs r0 .. r1-1 of a loop on the lanes: metrics into Mout (when MC[0] >= 0), trajectories into TR (when want).
+
+    ``ny, nc, nsw, nsig`` are the sizes of the loop's state, constants, switching
+    functions and signals, ``TROWS`` the constants that name each table's row, and
+    ``prep .. signals`` its generated functions (see :data:`FUNCTION_TYPES`).
     """
-    ntab = len(tab_rows)
-    TROWS = np.array(tuple(tab_rows) or (0,), dtype=np.int64)
+    ntab = TROWS.shape[0] if TROWS.shape[0] > 0 and TROWS[0] >= 0 else 0
     ncol = ny + nsig
     nswb = max(nsw, 1)
-
-    @njit(nogil=True, error_model="numpy")
-    def crossed(s, g, j):
-        for i in range(nsw):
-            if s[i * W + j] * g[i] < 0.0:
-                return True
-        return False
-
-    @njit(nogil=True, error_model="numpy")
-    def emit(TG, gi, tmax, inclusive, NT, NY, NF, nn, CF, Z, RI, acc, YG):
-        """Lane j's grid points gi, ... with time < tmax (<= if inclusive) from its ring into YG."""
-        ngrid = TG.shape[0]
-        k1 = gi
-        while k1 < ngrid and (TG[k1] < tmax or (inclusive and TG[k1] <= tmax)):
-            k1 += 1
-        if k1 == gi:
-            return gi
-        if nn == 1:
-            for k in range(gi, k1):
-                for i in range(ny):
-                    YG[k, i] = NY[0, i]
-            return k1
-        _hermite(NT, NY, NF, nn, CF, Z, RI)
-        m = 2 * nn
-        for k in range(gi, k1):
-            tq = TG[k]
-            for i in range(ny):
-                acc[i] = CF[(m - 1) * ny + i]
-            for q in range(m - 2, -1, -1):
-                w = tq - Z[q]
-                for i in range(ny):
-                    acc[i] = acc[i] * w + CF[q * ny + i]
-            for i in range(ny):
-                YG[k, i] = acc[i]
-        return k1
-
-    @njit(nogil=True, error_model="numpy")
-    def emit_dense(TG, gi, t0, h, yold, ynew, K, YG, j):
-        """Lane j's grid points in (t0, t0 + h] from DOP853's dense output of its step (scipy's polynomial)."""
-        ngrid = TG.shape[0]
-        tend = t0 + h
-        k1 = gi
-        while k1 < ngrid and TG[k1] <= tend:
-            k1 += 1
-        for i in range(ny):
-            q = i * W + j
-            dy = ynew[q] - yold[q]
-            f0 = K[0, q]
-            F0 = dy
-            F1 = h * f0 - dy
-            F2 = 2.0 * dy - h * (K[_NST, q] + f0)
-            F3 = 0.0
-            F4 = 0.0
-            F5 = 0.0
-            F6 = 0.0
-            for k in range(16):
-                F3 += _D[0][k] * K[k, q]
-                F4 += _D[1][k] * K[k, q]
-                F5 += _D[2][k] * K[k, q]
-                F6 += _D[3][k] * K[k, q]
-            F3 *= h
-            F4 *= h
-            F5 *= h
-            F6 *= h
-            for k in range(gi, k1):
-                x = (TG[k] - t0) / h
-                v = F6 * x
-                v = (v + F5) * (1.0 - x)
-                v = (v + F4) * x
-                v = (v + F3) * (1.0 - x)
-                v = (v + F2) * x
-                v = (v + F1) * (1.0 - x)
-                v = (v + F0) * x
-                YG[k, i] = v + yold[q]
-        return k1
-
-    @njit(**_OPTS)
-    def attempt(t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
-        """One DOP853 attempt of every lane: ynew, and K[12] = rhs(t + h, ynew) (H: h of each element)."""
-        n = y.shape[0]
-        for i in range(0, n, W):
-            for j in range(W):
-                H[i + j] = h[j]
-        K0, K1, K2, K3, K4, K5, K6 = K[0], K[1], K[2], K[3], K[4], K[5], K[6]
-        K7, K8, K9, K10, K11, K12 = K[7], K[8], K[9], K[10], K[11], K[12]
-        for q in range(n):
-            K0[q] = f[q]
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (_A[1][0] * K0[q])
-        _times(tt, t, h, _C[1])
-        rhs(tt, yt, C, s, TV, K1)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (_A[2][0] * K0[q] + _A[2][1] * K1[q])
-        _times(tt, t, h, _C[2])
-        rhs(tt, yt, C, s, TV, K2)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (_A[3][0] * K0[q] + _A[3][2] * K2[q])
-        _times(tt, t, h, _C[3])
-        rhs(tt, yt, C, s, TV, K3)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (_A[4][0] * K0[q] + _A[4][2] * K2[q] + _A[4][3] * K3[q])
-        _times(tt, t, h, _C[4])
-        rhs(tt, yt, C, s, TV, K4)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (_A[5][0] * K0[q] + _A[5][3] * K3[q] + _A[5][4] * K4[q])
-        _times(tt, t, h, _C[5])
-        rhs(tt, yt, C, s, TV, K5)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (_A[6][0] * K0[q] + _A[6][3] * K3[q] + _A[6][4] * K4[q] + _A[6][5] * K5[q])
-        _times(tt, t, h, _C[6])
-        rhs(tt, yt, C, s, TV, K6)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (
-                _A[7][0] * K0[q] + _A[7][3] * K3[q] + _A[7][4] * K4[q] + _A[7][5] * K5[q] + _A[7][6] * K6[q]
-            )
-        _times(tt, t, h, _C[7])
-        rhs(tt, yt, C, s, TV, K7)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (
-                _A[8][0] * K0[q]
-                + _A[8][3] * K3[q]
-                + _A[8][4] * K4[q]
-                + _A[8][5] * K5[q]
-                + _A[8][6] * K6[q]
-                + _A[8][7] * K7[q]
-            )
-        _times(tt, t, h, _C[8])
-        rhs(tt, yt, C, s, TV, K8)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (
-                _A[9][0] * K0[q]
-                + _A[9][3] * K3[q]
-                + _A[9][4] * K4[q]
-                + _A[9][5] * K5[q]
-                + _A[9][6] * K6[q]
-                + _A[9][7] * K7[q]
-                + _A[9][8] * K8[q]
-            )
-        _times(tt, t, h, _C[9])
-        rhs(tt, yt, C, s, TV, K9)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (
-                _A[10][0] * K0[q]
-                + _A[10][3] * K3[q]
-                + _A[10][4] * K4[q]
-                + _A[10][5] * K5[q]
-                + _A[10][6] * K6[q]
-                + _A[10][7] * K7[q]
-                + _A[10][8] * K8[q]
-                + _A[10][9] * K9[q]
-            )
-        _times(tt, t, h, _C[10])
-        rhs(tt, yt, C, s, TV, K10)
-        for q in range(n):
-            yt[q] = y[q] + H[q] * (
-                _A[11][0] * K0[q]
-                + _A[11][3] * K3[q]
-                + _A[11][4] * K4[q]
-                + _A[11][5] * K5[q]
-                + _A[11][6] * K6[q]
-                + _A[11][7] * K7[q]
-                + _A[11][8] * K8[q]
-                + _A[11][9] * K9[q]
-                + _A[11][10] * K10[q]
-            )
-        _times(tt, t, h, _C[11])
-        rhs(tt, yt, C, s, TV, K11)
-        for q in range(n):
-            ynew[q] = y[q] + H[q] * (
-                _B[0] * K0[q]
-                + _B[5] * K5[q]
-                + _B[6] * K6[q]
-                + _B[7] * K7[q]
-                + _B[8] * K8[q]
-                + _B[9] * K9[q]
-                + _B[10] * K10[q]
-                + _B[11] * K11[q]
-            )
-        _times(tt, t, h, 1.0)
-        rhs(tt, ynew, C, s, TV, K12)
-
-    @njit(nogil=True, error_model="numpy")
-    def queue(TG, rtol, atol, max_steps, P, G, Y0, r0, r1, TAB, delay, band, MC, want, dec, Mout, TR, ST):
-        """Runs r0 .. r1-1 on the lanes: metrics into Mout (when MC[0] >= 0), trajectories into TR (when want)."""
-        ngrid = TG.shape[0]
-        t0 = TG[0]
-        t1 = TG[ngrid - 1]
-        NYW = ny * W
-        C = np.zeros(max(nc, 1) * W)
-        y = np.zeros(NYW)
-        f = np.zeros(NYW)
-        yt = np.zeros(NYW)
-        ynew = np.zeros(NYW)
-        tmp = np.zeros(NYW)
-        K = np.zeros((16, NYW))  # the 13 stages of a step and the dense output's 3
-        yold = np.zeros(NYW)
-        sold = np.ones(nswb * W)
-        told = np.zeros(W)
-        hatt = np.zeros(W)
-        dense = np.zeros(W, dtype=np.bool_)
-        lstat = np.zeros(W, dtype=np.int64)
-        ntb = max(ntab, 1) * W
-        TV = np.zeros(ntb)  # the tables' held values, their breakpoint counts, each lane's next breakpoint
-        TVold = np.zeros(ntb)
-        ti = np.zeros(ntb, dtype=np.int64)
-        nbp = np.full(W, np.inf)
-        s = np.ones(nswb * W)
-        t = np.zeros(W)
-        tt = np.zeros(W)
-        h = np.zeros(W)
-        H = np.zeros(NYW)
-        e5 = np.zeros(W)
-        e3 = np.zeros(W)
-        en = np.zeros(W)
-        run = np.full(W, -1, dtype=np.int64)
-        habs = np.zeros(W)
-        hnext = np.zeros(W)
-        rejected = np.zeros(W, dtype=np.bool_)
-        nn = np.zeros(W, dtype=np.int64)
-        gi = np.zeros(W, dtype=np.int64)
-        nacc = np.zeros(W, dtype=np.int64)
-        nrej = np.zeros(W, dtype=np.int64)
-        nfev = np.zeros(W, dtype=np.int64)
-        nswitch = np.zeros(W, dtype=np.int64)
-        steps = np.zeros(W, dtype=np.int64)
-        # locating a crossing: the bracket [lo, hi] of step lengths, Illinois weights, the last side
-        loc = np.zeros(W, dtype=np.bool_)
-        final = np.zeros(W, dtype=np.bool_)
-        lo = np.zeros(W)
-        hi = np.zeros(W)
-        wlo = np.ones(W)
-        whi = np.ones(W)
-        side = np.zeros(W, dtype=np.int64)
-        glo = np.zeros((W, nswb))
-        ghi = np.zeros((W, nswb))
-        g = np.zeros(nswb)
-        g2 = np.zeros(nswb)
-        NT = np.zeros((W, 4))
-        NY = np.zeros((W, 4, ny))
-        NF = np.zeros((W, 4, ny))
-        CF = np.zeros(8 * ny)
-        Z = np.zeros(8)
-        RI = np.zeros(64)
-        acc = np.zeros(ny)
-        YG = np.zeros((W, ngrid, ncol))
-        nxt = r0
-        busy = 0
+    ngrid = TG.shape[0]
+    t0 = TG[0]
+    t1 = TG[ngrid - 1]
+    NYW = ny * W
+    C = np.zeros(max(nc, 1) * W)
+    y = np.zeros(NYW)
+    f = np.zeros(NYW)
+    yt = np.zeros(NYW)
+    ynew = np.zeros(NYW)
+    tmp = np.zeros(NYW)
+    K = np.zeros((16, NYW))  # the 13 stages of a step and the dense output's 3
+    yold = np.zeros(NYW)
+    sold = np.ones(nswb * W)
+    told = np.zeros(W)
+    hatt = np.zeros(W)
+    dense = np.zeros(W, dtype=np.bool_)
+    lstat = np.zeros(W, dtype=np.int64)
+    ntb = max(ntab, 1) * W
+    TV = np.zeros(ntb)  # the tables' held values, their breakpoint counts, each lane's next breakpoint
+    TVold = np.zeros(ntb)
+    ti = np.zeros(ntb, dtype=np.int64)
+    nbp = np.full(W, np.inf)
+    s = np.ones(nswb * W)
+    t = np.zeros(W)
+    tt = np.zeros(W)
+    h = np.zeros(W)
+    H = np.zeros(NYW)
+    e5 = np.zeros(W)
+    e3 = np.zeros(W)
+    en = np.zeros(W)
+    run = np.full(W, -1, dtype=np.int64)
+    habs = np.zeros(W)
+    hnext = np.zeros(W)
+    rejected = np.zeros(W, dtype=np.bool_)
+    nn = np.zeros(W, dtype=np.int64)
+    gi = np.zeros(W, dtype=np.int64)
+    nacc = np.zeros(W, dtype=np.int64)
+    nrej = np.zeros(W, dtype=np.int64)
+    nfev = np.zeros(W, dtype=np.int64)
+    nswitch = np.zeros(W, dtype=np.int64)
+    steps = np.zeros(W, dtype=np.int64)
+    # locating a crossing: the bracket [lo, hi] of step lengths, Illinois weights, the last side
+    loc = np.zeros(W, dtype=np.bool_)
+    final = np.zeros(W, dtype=np.bool_)
+    lo = np.zeros(W)
+    hi = np.zeros(W)
+    wlo = np.ones(W)
+    whi = np.ones(W)
+    side = np.zeros(W, dtype=np.int64)
+    glo = np.zeros((W, nswb))
+    ghi = np.zeros((W, nswb))
+    g = np.zeros(nswb)
+    g2 = np.zeros(nswb)
+    NT = np.zeros((W, 4))
+    NY = np.zeros((W, 4, ny))
+    NF = np.zeros((W, 4, ny))
+    CF = np.zeros(8 * ny)
+    Z = np.zeros(8)
+    RI = np.zeros(64)
+    acc = np.zeros(ny)
+    YG = np.zeros((W, ngrid, ncol))
+    nxt = r0
+    busy = 0
+    for j in range(W):
+        t[j] = t0
+    while True:
+        # ---- lanes without a run take the next of the queue
         for j in range(W):
+            if run[j] >= 0 or nxt >= r1:
+                continue
+            r = nxt
+            nxt += 1
+            run[j] = r
+            busy += 1
+            prep(P, G, TAB, r, C, j)
+            init(Y0, r, C, y, j)
             t[j] = t0
-        while True:
-            # ---- lanes without a run take the next of the queue
-            for j in range(W):
-                if run[j] >= 0 or nxt >= r1:
-                    continue
-                r = nxt
-                nxt += 1
-                run[j] = r
-                busy += 1
-                prep(P, G, TAB, r, C, j)
-                init(Y0, r, C, y, j)
-                t[j] = t0
-                nbp[j] = np.inf
-                for k in range(ntab):
-                    row = int(C[TROWS[k] * W + j])
-                    ti[k * W + j] = table_index(TAB, row, t0)
-                    TV[k * W + j] = table_value(TAB, row, ti[k * W + j])
-                    nbp[j] = min(nbp[j], next_breakpoint(TAB, row, ti[k * W + j]))
+            nbp[j] = np.inf
+            for k in range(ntab):
+                row = int(C[TROWS[k] * W + j])
+                ti[k * W + j] = table_index(TAB, row, t0)
+                TV[k * W + j] = table_value(TAB, row, ti[k * W + j])
+                nbp[j] = min(nbp[j], next_breakpoint(TAB, row, ti[k * W + j]))
+            for i in range(nsw):
+                s[i * W + j] = 1.0
+            if nsw > 0:
+                switches(j, t0, y, C, s, TV, g)
                 for i in range(nsw):
-                    s[i * W + j] = 1.0
-                if nsw > 0:
-                    switches(j, t0, y, C, s, TV, g)
+                    s[i * W + j] = -1.0 if g[i] < 0.0 else 1.0
+            for jj in range(W):
+                tt[jj] = t[jj]
+            rhs(tt, y, C, s, TV, tmp)
+            for i in range(ny):
+                f[i * W + j] = tmp[i * W + j]
+            # scipy's initial step (order 7)
+            span = t1 - t0
+            d0 = _rms_scaled(y, y, atol, rtol, j)
+            d1 = _rms_scaled(f, y, atol, rtol, j)
+            h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+            h0 = min(h0, span)
+            for q in range(NYW):
+                yt[q] = y[q]
+            for i in range(ny):
+                yt[i * W + j] = y[i * W + j] + h0 * f[i * W + j]
+            tt[j] = t0 + h0
+            rhs(tt, yt, C, s, TV, tmp)
+            for i in range(ny):
+                tmp[i * W + j] = (tmp[i * W + j] - f[i * W + j]) / h0
+            d2 = _rms_scaled(tmp, y, atol, rtol, j)
+            if d1 <= 1e-15 and d2 <= 1e-15:
+                h1 = max(1e-6, h0 * 1e-3)
+            else:
+                h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+            habs[j] = min(100.0 * h0, h1, span)
+            rejected[j] = False
+            loc[j] = False
+            final[j] = False
+            nn[j] = _push(NT[j], NY[j], NF[j], 0, t0, y, f, j)
+            gi[j] = 0
+            nacc[j] = 0
+            nrej[j] = 0
+            nfev[j] = 2
+            nswitch[j] = 0
+            steps[j] = 0
+        if busy == 0:
+            break
+        # ---- the attempts' lengths
+        for j in range(W):
+            if run[j] < 0:
+                h[j] = 0.0
+            elif not loc[j]:
+                min_step = 10.0 * abs(np.nextafter(t[j], np.inf) - t[j])
+                if habs[j] < min_step:
+                    habs[j] = min_step
+                tn = t[j] + habs[j]
+                if tn > t1:
+                    tn = t1
+                if tn > nbp[j]:
+                    tn = nbp[j]  # land on the tables' next breakpoint
+                h[j] = tn - t[j]
+        _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt)
+        _error_norms(K, h, y, ynew, atol, rtol, e5, e3, en)
+        for q in range(NYW):
+            yold[q] = y[q]
+        for q in range(nswb * W):
+            sold[q] = s[q]
+        for q in range(ntb):
+            TVold[q] = TV[q]
+        for j in range(W):
+            told[j] = t[j]
+            hatt[j] = h[j]
+            dense[j] = False
+            lstat[j] = 0
+        # ---- each lane's decision
+        for j in range(W):
+            r = run[j]
+            if r < 0:
+                continue
+            nfev[j] += _NST
+            steps[j] += 1
+            status = 0
+            accept = False
+            switched = False
+            if steps[j] > max_steps:
+                status = 4
+            elif loc[j]:
+                switches(j, t[j] + h[j], ynew, C, s, TV, g)
+                cross = _crossed(s, g, j, nsw)
+                if cross:
+                    hi[j] = h[j]
                     for i in range(nsw):
-                        s[i * W + j] = -1.0 if g[i] < 0.0 else 1.0
-                for jj in range(W):
-                    tt[jj] = t[jj]
-                rhs(tt, y, C, s, TV, tmp)
-                for i in range(ny):
-                    f[i * W + j] = tmp[i * W + j]
-                # scipy's initial step (order 7)
-                span = t1 - t0
-                d0 = _rms_scaled(y, y, atol, rtol, j)
-                d1 = _rms_scaled(f, y, atol, rtol, j)
-                h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-                h0 = min(h0, span)
-                for q in range(NYW):
-                    yt[q] = y[q]
-                for i in range(ny):
-                    yt[i * W + j] = y[i * W + j] + h0 * f[i * W + j]
-                tt[j] = t0 + h0
-                rhs(tt, yt, C, s, TV, tmp)
-                for i in range(ny):
-                    tmp[i * W + j] = (tmp[i * W + j] - f[i * W + j]) / h0
-                d2 = _rms_scaled(tmp, y, atol, rtol, j)
-                if d1 <= 1e-15 and d2 <= 1e-15:
-                    h1 = max(1e-6, h0 * 1e-3)
+                        ghi[j, i] = g[i]
+                    whi[j] = 1.0
+                    wlo[j] = 0.5 * wlo[j] if side[j] == 1 else 1.0
+                    side[j] = 1
                 else:
-                    h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-                habs[j] = min(100.0 * h0, h1, span)
+                    lo[j] = h[j]
+                    for i in range(nsw):
+                        glo[j, i] = g[i]
+                    wlo[j] = 1.0
+                    whi[j] = 0.5 * whi[j] if side[j] == -1 else 1.0
+                    side[j] = -1
+                if final[j] or (cross and hi[j] - lo[j] <= 1e-9 * hi[j] + 1e-13):
+                    accept = True
+                    switched = cross
+                elif hi[j] - lo[j] <= 1e-9 * hi[j] + 1e-13:
+                    final[j] = True
+                    h[j] = hi[j]
+            else:
+                e = en[j] if math.isfinite(en[j]) else math.inf
+                if e < 1.0:
+                    fac = 10.0 if e == 0.0 else min(10.0, 0.9 * e ** (-1.0 / 8.0))
+                    if rejected[j]:
+                        fac = min(1.0, fac)
+                    hnext[j] = habs[j] * fac
+                    accept = True
+                    if nsw > 0:
+                        switches(j, t[j] + h[j], ynew, C, s, TV, g)
+                        if _crossed(s, g, j, nsw):
+                            accept = False
+                            loc[j] = True
+                            final[j] = False
+                            lo[j] = 0.0
+                            hi[j] = h[j]
+                            wlo[j] = 1.0
+                            whi[j] = 1.0
+                            side[j] = 0
+                            for i in range(nsw):
+                                ghi[j, i] = g[i]
+                            switches(j, t[j], y, C, s, TV, g2)
+                            for i in range(nsw):
+                                glo[j, i] = g2[i]
+                            if hi[j] <= 1e-9 * hi[j] + 1e-13:
+                                accept = True
+                                switched = True
+                else:
+                    habs[j] *= max(0.2, 0.9 * e ** (-1.0 / 8.0))
+                    rejected[j] = True
+                    nrej[j] += 1
+                    if habs[j] < 10.0 * abs(np.nextafter(t[j], np.inf) - t[j]):
+                        status = 2
+            if loc[j] and not accept and status == 0 and not final[j]:
+                # the next trial: the earliest estimated crossing, safeguarded by bisection
+                a0 = lo[j]
+                b0 = hi[j]
+                tau = b0
+                for i in range(nsw):
+                    if s[i * W + j] * ghi[j, i] < 0.0:
+                        ga = wlo[j] * glo[j, i]
+                        gb = whi[j] * ghi[j, i]
+                        est = a0 + (b0 - a0) * ga / (ga - gb)
+                        if est < tau:
+                            tau = est
+                if not (tau > a0 + 0.01 * (b0 - a0) and tau < b0 - 0.01 * (b0 - a0)):
+                    tau = 0.5 * (a0 + b0)
+                h[j] = tau
+            if accept:
+                for i in range(ny):
+                    if not math.isfinite(ynew[i * W + j]):
+                        status = 3
+            if accept and status == 0:
+                nacc[j] += 1
+                tnew = t[j] + h[j]
+                last = tnew >= t1
+                landed = (not last) and tnew >= nbp[j]
+                for i in range(ny):
+                    y[i * W + j] = ynew[i * W + j]
+                    f[i * W + j] = K[_NST][i * W + j]
+                short = nn[j] < 3  # the first steps of a run or after a switch: DOP853's dense output
+                nn[j] = _push(NT[j], NY[j], NF[j], nn[j], tnew, y, f, j)
+                if short:
+                    dense[j] = True
+                elif switched or landed:
+                    # up to the step's start from the ring (its middle), the step itself from its dense output
+                    tm = NT[j, nn[j] - 2]
+                    gi[j] = _emit(TG, gi[j], tm, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
+                    dense[j] = True
+                elif last:
+                    gi[j] = _emit(TG, gi[j], tnew, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
+                elif nn[j] == 4:
+                    tm = NT[j, nn[j] - 2]
+                    gi[j] = _emit(TG, gi[j], tm, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
+                t[j] = tnew
+                habs[j] = hnext[j]
                 rejected[j] = False
                 loc[j] = False
                 final[j] = False
-                nn[j] = _push(NT[j], NY[j], NF[j], 0, t0, y, f, j)
-                gi[j] = 0
-                nacc[j] = 0
-                nrej[j] = 0
-                nfev[j] = 2
-                nswitch[j] = 0
-                steps[j] = 0
-            if busy == 0:
-                break
-            # ---- the attempts' lengths
-            for j in range(W):
-                if run[j] < 0:
-                    h[j] = 0.0
-                elif not loc[j]:
-                    min_step = 10.0 * abs(np.nextafter(t[j], np.inf) - t[j])
-                    if habs[j] < min_step:
-                        habs[j] = min_step
-                    tn = t[j] + habs[j]
-                    if tn > t1:
-                        tn = t1
-                    if tn > nbp[j]:
-                        tn = nbp[j]  # land on the tables' next breakpoint
-                    h[j] = tn - t[j]
-            attempt(t, y, f, h, H, C, s, TV, K, yt, ynew, tt)
-            _error_norms(K, h, y, ynew, atol, rtol, e5, e3, en)
-            for q in range(NYW):
-                yold[q] = y[q]
-            for q in range(nswb * W):
-                sold[q] = s[q]
-            for q in range(ntb):
-                TVold[q] = TV[q]
-            for j in range(W):
-                told[j] = t[j]
-                hatt[j] = h[j]
-                dense[j] = False
-                lstat[j] = 0
-            # ---- each lane's decision
-            for j in range(W):
-                r = run[j]
-                if r < 0:
-                    continue
-                nfev[j] += _NST
-                steps[j] += 1
-                status = 0
-                accept = False
-                switched = False
-                if steps[j] > max_steps:
-                    status = 4
-                elif loc[j]:
-                    switches(j, t[j] + h[j], ynew, C, s, TV, g)
-                    cross = crossed(s, g, j)
-                    if cross:
-                        hi[j] = h[j]
+                if landed:  # the tables' new values
+                    nbp[j] = np.inf
+                    for k in range(ntab):
+                        row = int(C[TROWS[k] * W + j])
+                        while next_breakpoint(TAB, row, ti[k * W + j]) <= tnew:
+                            ti[k * W + j] += 1
+                        TV[k * W + j] = table_value(TAB, row, ti[k * W + j])
+                        nbp[j] = min(nbp[j], next_breakpoint(TAB, row, ti[k * W + j]))
+                if last:
+                    status = 1
+                elif landed and not switched:
+                    # the switching signs in the new mode, a fresh ring
+                    if nsw > 0:
+                        switches(j, tnew, y, C, s, TV, g2)
                         for i in range(nsw):
-                            ghi[j, i] = g[i]
-                        whi[j] = 1.0
-                        wlo[j] = 0.5 * wlo[j] if side[j] == 1 else 1.0
-                        side[j] = 1
+                            if g2[i] != 0.0:
+                                s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
+                    for jj in range(W):
+                        tt[jj] = t[jj]
+                    rhs(tt, y, C, s, TV, tmp)
+                    nfev[j] += 1
+                    for i in range(ny):
+                        f[i * W + j] = tmp[i * W + j]
+                    nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
+                elif switched:
+                    nswitch[j] += 1
+                    if nswitch[j] > MAX_SWITCHES:
+                        status = 5
                     else:
-                        lo[j] = h[j]
+                        switches(j, tnew, y, C, s, TV, g)
                         for i in range(nsw):
-                            glo[j, i] = g[i]
-                        wlo[j] = 1.0
-                        whi[j] = 0.5 * whi[j] if side[j] == -1 else 1.0
-                        side[j] = -1
-                    if final[j] or (cross and hi[j] - lo[j] <= 1e-9 * hi[j] + 1e-13):
-                        accept = True
-                        switched = cross
-                    elif hi[j] - lo[j] <= 1e-9 * hi[j] + 1e-13:
-                        final[j] = True
-                        h[j] = hi[j]
-                else:
-                    e = en[j] if math.isfinite(en[j]) else math.inf
-                    if e < 1.0:
-                        fac = 10.0 if e == 0.0 else min(10.0, 0.9 * e ** (-1.0 / 8.0))
-                        if rejected[j]:
-                            fac = min(1.0, fac)
-                        hnext[j] = habs[j] * fac
-                        accept = True
-                        if nsw > 0:
-                            switches(j, t[j] + h[j], ynew, C, s, TV, g)
-                            if crossed(s, g, j):
-                                accept = False
-                                loc[j] = True
-                                final[j] = False
-                                lo[j] = 0.0
-                                hi[j] = h[j]
-                                wlo[j] = 1.0
-                                whi[j] = 1.0
-                                side[j] = 0
-                                for i in range(nsw):
-                                    ghi[j, i] = g[i]
-                                switches(j, t[j], y, C, s, TV, g2)
-                                for i in range(nsw):
-                                    glo[j, i] = g2[i]
-                                if hi[j] <= 1e-9 * hi[j] + 1e-13:
-                                    accept = True
-                                    switched = True
-                    else:
-                        habs[j] *= max(0.2, 0.9 * e ** (-1.0 / 8.0))
-                        rejected[j] = True
-                        nrej[j] += 1
-                        if habs[j] < 10.0 * abs(np.nextafter(t[j], np.inf) - t[j]):
-                            status = 2
-                if loc[j] and not accept and status == 0 and not final[j]:
-                    # the next trial: the earliest estimated crossing, safeguarded by bisection
-                    a0 = lo[j]
-                    b0 = hi[j]
-                    tau = b0
-                    for i in range(nsw):
-                        if s[i * W + j] * ghi[j, i] < 0.0:
-                            ga = wlo[j] * glo[j, i]
-                            gb = whi[j] * ghi[j, i]
-                            est = a0 + (b0 - a0) * ga / (ga - gb)
-                            if est < tau:
-                                tau = est
-                    if not (tau > a0 + 0.01 * (b0 - a0) and tau < b0 - 0.01 * (b0 - a0)):
-                        tau = 0.5 * (a0 + b0)
-                    h[j] = tau
-                if accept:
-                    for i in range(ny):
-                        if not math.isfinite(ynew[i * W + j]):
-                            status = 3
-                if accept and status == 0:
-                    nacc[j] += 1
-                    tnew = t[j] + h[j]
-                    last = tnew >= t1
-                    landed = (not last) and tnew >= nbp[j]
-                    for i in range(ny):
-                        y[i * W + j] = ynew[i * W + j]
-                        f[i * W + j] = K[_NST][i * W + j]
-                    short = nn[j] < 3  # the first steps of a run or after a switch: DOP853's dense output
-                    nn[j] = _push(NT[j], NY[j], NF[j], nn[j], tnew, y, f, j)
-                    if short:
-                        dense[j] = True
-                    elif switched or landed:
-                        # up to the step's start from the ring (its middle), the step itself from its dense output
-                        tm = NT[j, nn[j] - 2]
-                        gi[j] = emit(TG, gi[j], tm, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
-                        dense[j] = True
-                    elif last:
-                        gi[j] = emit(TG, gi[j], tnew, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
-                    elif nn[j] == 4:
-                        tm = NT[j, nn[j] - 2]
-                        gi[j] = emit(TG, gi[j], tm, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
-                    t[j] = tnew
-                    habs[j] = hnext[j]
-                    rejected[j] = False
-                    loc[j] = False
-                    final[j] = False
-                    if landed:  # the tables' new values
-                        nbp[j] = np.inf
-                        for k in range(ntab):
-                            row = int(C[TROWS[k] * W + j])
-                            while next_breakpoint(TAB, row, ti[k * W + j]) <= tnew:
-                                ti[k * W + j] += 1
-                            TV[k * W + j] = table_value(TAB, row, ti[k * W + j])
-                            nbp[j] = min(nbp[j], next_breakpoint(TAB, row, ti[k * W + j]))
-                    if last:
-                        status = 1
-                    elif landed and not switched:
-                        # the switching signs in the new mode, a fresh ring
-                        if nsw > 0:
-                            switches(j, tnew, y, C, s, TV, g2)
-                            for i in range(nsw):
-                                if g2[i] != 0.0:
-                                    s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
+                            if s[i * W + j] * g[i] < 0.0:
+                                s[i * W + j] = -s[i * W + j]
+                                g[i] = 0.0
+                        # the others may depend on the new signs: their signs in the new mode
+                        switches(j, tnew, y, C, s, TV, g2)
+                        for i in range(nsw):
+                            if g[i] != 0.0 and g2[i] != 0.0:
+                                s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
                         for jj in range(W):
                             tt[jj] = t[jj]
                         rhs(tt, y, C, s, TV, tmp)
@@ -681,77 +718,53 @@ def make_queue(prep, init, rhs, switches, signals, ny, nc, nsw, nsig, tab_rows=(
                         for i in range(ny):
                             f[i * W + j] = tmp[i * W + j]
                         nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
-                    elif switched:
-                        nswitch[j] += 1
-                        if nswitch[j] > MAX_SWITCHES:
-                            status = 5
-                        else:
-                            switches(j, tnew, y, C, s, TV, g)
-                            for i in range(nsw):
-                                if s[i * W + j] * g[i] < 0.0:
-                                    s[i * W + j] = -s[i * W + j]
-                                    g[i] = 0.0
-                            # the others may depend on the new signs: their signs in the new mode
-                            switches(j, tnew, y, C, s, TV, g2)
-                            for i in range(nsw):
-                                if g[i] != 0.0 and g2[i] != 0.0:
-                                    s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
-                            for jj in range(W):
-                                tt[jj] = t[jj]
-                            rhs(tt, y, C, s, TV, tmp)
-                            nfev[j] += 1
-                            for i in range(ny):
-                                f[i * W + j] = tmp[i * W + j]
-                            nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
-                lstat[j] = status
-            # ---- the dense output of the steps just taken by the lanes that need it
-            anyd = False
-            for j in range(W):
-                anyd = anyd or dense[j]
-            if anyd:
+            lstat[j] = status
+        # ---- the dense output of the steps just taken by the lanes that need it
+        anyd = False
+        for j in range(W):
+            anyd = anyd or dense[j]
+        if anyd:
+            for q in range(NYW):
+                H[q] = hatt[q % W]
+            for st in range(_NST + 1, 16):
+                row = _AX[st]
                 for q in range(NYW):
-                    H[q] = hatt[q % W]
-                for st in range(_NST + 1, 16):
-                    row = _AX[st]
-                    for q in range(NYW):
-                        a = 0.0
-                        for k in range(st):
-                            a += row[k] * K[k, q]
-                        yt[q] = yold[q] + H[q] * a
-                    for jj in range(W):
-                        tt[jj] = told[jj] + _CX[st] * hatt[jj]
-                    rhs(tt, yt, C, sold, TVold, K[st])
-                for j in range(W):
-                    if dense[j]:
-                        nfev[j] += 3
-                        gi[j] = emit_dense(TG, gi[j], told[j], hatt[j], yold, y, K, YG[j], j)
-            # ---- the lanes whose run ended
+                    a = 0.0
+                    for k in range(st):
+                        a += row[k] * K[k, q]
+                    yt[q] = yold[q] + H[q] * a
+                for jj in range(W):
+                    tt[jj] = told[jj] + _CX[st] * hatt[jj]
+                rhs(tt, yt, C, sold, TVold, K[st])
             for j in range(W):
-                status = lstat[j]
-                r = run[j]
-                if status != 0:
-                    ST[r, 0] = status
-                    ST[r, 1] = nacc[j]
-                    ST[r, 2] = nrej[j]
-                    ST[r, 3] = nfev[j]
-                    ST[r, 4] = nswitch[j]
-                    if status == 1 and nsig > 0:
-                        signals(j, TG, YG[j], 0, ngrid, C, TAB)
-                    if MC[0] >= 0:
-                        if status == 1:
-                            d = C[MC[5] * W + j]
-                            T = C[MC[6] * W + j]
-                            path_metrics(TG, YG[j], MC[0], MC[1], MC[2], MC[3], MC[4], d, T, delay, band, Mout[r])
-                        else:
-                            fill_nan(Mout[r])
-                    if want:
-                        rr = r - r0 if TR.shape[0] == r1 - r0 else r
-                        for k in range(0, ngrid, dec):
-                            c = k // dec
-                            for i in range(ncol):
-                                TR[rr, c, i] = YG[j, k, i] if status == 1 else np.nan
-                    run[j] = -1
-                    busy -= 1
-        return 0
-
-    return queue
+                if dense[j]:
+                    nfev[j] += 3
+                    gi[j] = _emit_dense(TG, gi[j], told[j], hatt[j], yold, y, K, YG[j], j, ny)
+        # ---- the lanes whose run ended
+        for j in range(W):
+            status = lstat[j]
+            r = run[j]
+            if status != 0:
+                ST[r, 0] = status
+                ST[r, 1] = nacc[j]
+                ST[r, 2] = nrej[j]
+                ST[r, 3] = nfev[j]
+                ST[r, 4] = nswitch[j]
+                if status == 1 and nsig > 0:
+                    signals(j, TG, YG[j], 0, ngrid, C, TAB)
+                if MC[0] >= 0:
+                    if status == 1:
+                        d = C[MC[5] * W + j]
+                        T = C[MC[6] * W + j]
+                        path_metrics(TG, YG[j], MC[0], MC[1], MC[2], MC[3], MC[4], d, T, delay, band, Mout[r])
+                    else:
+                        fill_nan(Mout[r])
+                if want:
+                    rr = r - r0 if TR.shape[0] == r1 - r0 else r
+                    for k in range(0, ngrid, dec):
+                        c = k // dec
+                        for i in range(ncol):
+                            TR[rr, c, i] = YG[j, k, i] if status == 1 else np.nan
+                run[j] = -1
+                busy -= 1
+    return 0

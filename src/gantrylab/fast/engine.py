@@ -74,6 +74,9 @@ class CompiledLoop:
         self.signal_names = module.SIGNAL_NAMES
         self.plant_states = module.PLANT_STATES
         self.columns = self.state_names + self.signal_names
+        self._dims = (module.NY, module.NC, module.NSW, module.NSIG)
+        self._rows_c = np.array(module.TABLE_ROWS or (-1,), dtype=np.int64)
+        self._fns = (module.prep, module.init, module.rhs, module.switches, module.signals)
 
     def __repr__(self) -> str:
         return f"CompiledLoop({self.key}, states {self.state_names})"
@@ -135,7 +138,7 @@ class CompiledLoop:
         G = self._rows("G", G, len(self.gain_names))
         Y0 = self._rows("Y0", Y0, self.plant_states)
         n = max(P.shape[0], G.shape[0], Y0.shape[0])
-        P, G, Y0 = (np.ascontiguousarray(np.broadcast_to(a, (n, a.shape[1]))) for a in (P, G, Y0))
+        P, G, Y0 = (np.array(np.broadcast_to(a, (n, a.shape[1])), dtype=np.float64, order="C") for a in (P, G, Y0))
         t0, t1 = (float(v) for v in t_span)
         dt = _checks.positive("dt", dt)
         if not t1 > t0:
@@ -159,9 +162,9 @@ class CompiledLoop:
         TR = np.zeros((n, (TG.shape[0] - 1) // dec + 1, ncol)) if trajectories else np.zeros((1, 1, 1))
         ST = np.zeros((n, 5), dtype=np.int64)
         TAB = np.zeros((1, 1))
-        q = self._m.queue
+        q = integrator()
         args = (float(rtol), float(atol), int(max_steps), P, G, Y0)
-        tail = (TAB, delay, band, MC, bool(trajectories), dec, Mout, TR, ST)
+        tail = (TAB, delay, band, MC, bool(trajectories), dec, Mout, TR, ST, *self._dims, self._rows_c, *self._fns)
         nthreads = threads or os.cpu_count() or 1
         if nthreads <= 1 or n <= chunk:
             q(TG, *args, 0, n, *tail)
@@ -187,6 +190,36 @@ class CompiledLoop:
         if a.ndim != 2 or a.shape[1] != width:
             raise OptionError(f"{name}: shape {a.shape}; allowed: ({width},) or (n, {width})")
         return a
+
+
+def integrator():
+    """The engine's integrator (:func:`gantrylab.fast.dop853.queue`), compiled once for every loop.
+
+    Its module is loaded from the checked kernel cache (a copy of
+    :mod:`gantrylab.fast.dop853`'s source, keyed by the engine's files), so that
+    numba caches its machine code there; it is compiled for
+    :data:`~gantrylab.fast.dop853.QUEUE_SIGNATURE`, which takes a loop's
+    generated functions as first-class functions.
+    """
+    global _QUEUE
+    with _LOCK:
+        if _QUEUE is None:
+            from pathlib import Path
+
+            from gantrylab.fast import dop853
+            from gantrylab.fast.cache import load_module, source_key
+
+            source = Path(dop853.__file__).read_bytes()
+            module = load_module(f"engine_{source_key('integrator')}", lambda: source)
+            q = module.queue
+            if not q.signatures:
+                q.compile(module.QUEUE_SIGNATURE)
+            q.disable_compile()  # one signature for every loop: a mismatch is an error, not a new compile
+            _QUEUE = q
+        return _QUEUE
+
+
+_QUEUE = None
 
 
 def compile_loop(plant_key: str, law_key: str, build: Callable) -> CompiledLoop:
