@@ -320,8 +320,8 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
             f"{ind}{v} = table_value(TAB, int({cnames[c]}), table_index(TAB, int({cnames[c]}), t))"
             for v, c in zip(tab_syms, tab_rows)
         ]
-        lines += _cse_lines(aux_names, aux_exprs, "_x", ind)
-        lines += _cse_lines([str(raw(k)) for k in range(len(law.commands))], groups["raw"], "_w", ind)
+        lines += _cse_lines(aux_names, aux_exprs, "_x", ind, vector=True)
+        lines += _cse_lines([str(raw(k)) for k in range(len(law.commands))], groups["raw"], "_w", ind, vector=True)
         for k, lim in enumerate(law.limits):
             u, r_ = applied(k), raw(k)
             lines.append(f"{ind}{u} = {r_}" if lim is None else f"{ind}{u} = min(max({r_}, -{lim}), {lim})")
@@ -330,7 +330,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     sig = load("C", cnames, "    ") + ["    for k in range(k0, k1):", "        t = TG[k]"]
     sig += [f"        {nm} = YG[k, {i}]" for i, nm in enumerate(state_syms)]
     sig += grid_commands("        ")
-    sig += _cse_lines([f"YG[k, {L.ny + i}]" for i in range(len(groups["sig"]))], groups["sig"], "_o", "        ")
+    sig += _cse_lines([f"YG[k, {L.ny + i}]" for i in range(len(groups["sig"]))], groups["sig"], "_o", "        ", True)
     # init: one lane
     ini = [f"    {state_syms[k]} = Y0[r, {k}]" for k in range(2 * n)] + load("C", cnames, "    ")
     ini += [f"    y[{k} * W + j] = Y0[r, {k}]" for k in range(2 * n)]
