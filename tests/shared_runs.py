@@ -7,7 +7,8 @@ that they compute beside the tests that need none of them; the session fixture o
 its process and loads the value it pickled to ``FOLDER/result.pickle``.  The value is what the
 tests would build themselves: the same calls with the same arguments.
 
-The compiled kernels of :mod:`gantrylab.fast` are two such runs, one per configuration: each
+The compiled kernels of :mod:`gantrylab.fast` are two such runs, one per configuration (the spring's
+on the general engine, with the engine's other loops the tests run): each
 compiles the kernels the tests call into the kernel cache (``$GANTRYLAB_CACHE_DIR`` or
 ``~/.cache/gantrylab``), once, and the tests and the processes they start (the examples, a sweep's
 Dask workers, a killed sweep) load the compiled code from there instead of compiling it again.
@@ -57,8 +58,16 @@ def kernels_forced(folder: Path) -> dict[str, float]:
 
 
 def kernels_full(folder: Path) -> dict[str, float]:
-    """The kernels of the configuration with the spring."""
-    return _compile("full")
+    """The configuration with the spring (on the general engine), and the engine's other loops the tests run."""
+    seconds = _compile("full")
+    from gantrylab.fast.loops import member_feedback_loop, two_pid_loop
+    from gantrylab.model.family.presets import member_preset
+
+    t0 = time.perf_counter()
+    two_pid_loop("forced", ("clamp", "clamp"), True)
+    member_feedback_loop(member_preset("inteco-3dcrane"), axis="x")
+    seconds["engine: the two-PID loop with a limit, the 3-D crane with state feedback"] = time.perf_counter() - t0
+    return seconds
 
 
 def reproduce_paper(folder: Path):

@@ -20,7 +20,7 @@ PLANT = ("theta", "theta_dot", "x", "x_dot")
 
 
 @pytest.fixture(scope="module")
-def paper():
+def paper(fast_kernels):
     p = CraneParams.preset("paper")
     return p, crane_model(p, "forced"), TanhPath(), two_pid_loop("forced", ("clamp", "clamp"), True)
 
@@ -110,7 +110,7 @@ def test_a_run_has_the_same_bits_alone_and_in_a_batch(paper):
         assert np.array_equal(alone.status[0], batch.status[r])
 
 
-def test_member_state_feedback_matches_a_python_law():
+def test_member_state_feedback_matches_a_python_law(fast_kernels):
     import scipy.linalg as sla
 
     from gantrylab.fast.loops import member_feedback_loop, member_feedback_rows

@@ -597,6 +597,12 @@ def simulate_batch(
     # every stored time is written: by the run, or NaN by the kernel after a failed run stopped
     TR = np.empty((n_runs, n_keep, len(SIGNAL_NAMES)) if trajectories else (1, 1, len(SIGNAL_NAMES)))
 
+    if config == "full" and not sampled:
+        # the spring configuration's continuous loop runs on the general engine
+        return _on_engine(
+            config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
+            residual_delay, settle_band, threads, on_failure, t_wall, progress,
+        )  # fmt: skip
     kernel = f"run_{'rk4' if sampled else 'dop853'}{'_serial' if width == 1 else ''}_w{width}"
     announce_build(config, kernel)
     kern = load_kernels(config)
@@ -717,6 +723,67 @@ def simulate_batch(
         n=n_runs,
         metrics=metrics,
         inputs=inputs,
+        status=status,
+        t=t_out,
+        trajectories=traj,
+        units=dict(_UNITS),
+        stats=stats,
+    )
+
+
+def _on_engine(config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
+               residual_delay, settle_band, threads, on_failure, t_wall, progress):  # fmt: skip
+    """:func:`simulate_batch`'s continuous runs on :mod:`gantrylab.fast.engine` (rows in the kernel's layout)."""
+    from gantrylab.fast.loops import PATH_METRICS, two_pid_loop
+
+    limited = bool(np.any(np.isfinite(G[:, GAIN_NAMES.index("limit")])))
+    loop = two_pid_loop(config, (gains.x.anti_windup, gains.theta.anti_windup), limited)
+    Ge = np.column_stack([G[:, GAIN_NAMES.index(name)] for name in loop.gain_names])
+    metrics = dict(PATH_METRICS, delay=residual_delay, band=settle_band)
+    if tuple(loop.param_names) != tuple(FIELDS):
+        raise RuntimeError(f"the engine's parameters {loop.param_names} are not FIELDS")
+    # the kernel's initial state is (theta, theta_dot, x, x_dot); the engine's (q, q_dot)
+    Y0e = Y0[:, [STATE_NAMES.index(name) for name in loop.state_names[: loop.plant_states]]]
+    res = loop.run(
+        P, Ge, Y0e, (float(TG[0]), float(TG[-1])), dt=float(TG[1] - TG[0]) if TG.size > 1 else 1.0, rtol=rtol,
+        atol=atol, metrics=metrics, trajectories=trajectories, decimate=decimate, max_steps=max_steps,
+        threads=threads,
+    )  # fmt: skip
+    if progress is True:
+        print(f"simulate_batch: {n_runs}/{n_runs} runs (100 %), {time.perf_counter() - t_wall:.1f} s", file=sys.stderr)
+    elif callable(progress):
+        progress(n_runs, n_runs)
+    status = res.status[:, 0].copy()
+    if on_failure == "raise" and (status != 1).any():
+        failed = np.flatnonzero(status != 1)
+        i = int(failed[0])
+        shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
+        raise SimulationError(
+            f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
+            f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)"
+        )
+    traj = t_out = None
+    if trajectories:
+        order = [loop.column(name) for name in SIGNAL_NAMES]
+        traj = res.trajectories[:, :, order].transpose(0, 2, 1)
+        t_out = res.t.copy()
+    stats = {
+        "method": "DOP853 (general engine: Hermite interpolant through 4 step points, dense output at restarts)",
+        "rtol": rtol,
+        "atol": atol,
+        "n_accepted": res.status[:, 1].copy(),
+        "n_rejected": res.status[:, 2].copy(),
+        "nfev": res.status[:, 3].copy(),
+        "n_switches": res.status[:, 4].copy(),
+        "wall_time_s": time.perf_counter() - t_wall,
+        "threads": threads or 1,
+        "lanes": 16,
+        "config": config,
+    }
+    return BatchResult(
+        n=n_runs,
+        metrics=dict(zip(METRIC_NAMES, np.ascontiguousarray(res.metrics.T))),
+        inputs=_Inputs(values, n_runs),
         status=status,
         t=t_out,
         trajectories=traj,
