@@ -67,7 +67,8 @@ def test_single_run_kernel_matches_and_metrics():
     for gname in ("paper", "tuned"):
         gains = gains_preset(gname)
         res = simulate_batch(PAPER, gains, PATH, (0.0, 20.0), n=1, trajectories=True)
-        assert res.stats["lanes"] == 1
+        # a force limit sends the run to the general engine (16 lanes, one of them busy)
+        assert res.stats["lanes"] == (1 if gains.limit is None else 16)
         ref = _reference(PAPER, gains, PATH, t_end=20.0)
         assert np.abs(res.trajectories[0, :8].T - _states(ref)).max() < 1e-7
         rm = run_metrics(ref, PATH)
@@ -182,8 +183,8 @@ def test_a_batch_on_many_paths_gives_the_one_lane_bits():
 
 
 def test_a_limit_never_reached_gives_the_bits_of_no_limit():
-    """Without a force limit in any lane the batch's right-hand side skips the saturation selects;
-    one lane with a limit it never reaches sends the batch through them: the same bits."""
+    """A batch with a force limit runs on the general engine, where a limit never reached gives the
+    bits of no limit (inf); it agrees with the special kernel's run without a limit."""
     ls = np.linspace(0.15, 0.3, 17)
     free = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls}, threads=1, trajectories=True)
     lims = np.full(17, np.inf)
@@ -191,10 +192,15 @@ def test_a_limit_never_reached_gives_the_bits_of_no_limit():
     mixed = simulate_batch(
         PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": lims}, threads=1, trajectories=True
     )
+    high = simulate_batch(
+        PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": 1e3}, threads=1, trajectories=True
+    )
     assert free.metrics["max_force_N"].max() < 10.0
-    np.testing.assert_array_equal(free.trajectories, mixed.trajectories)
+    assert "engine" in mixed.stats["method"] and "engine" not in free.stats["method"]
+    np.testing.assert_array_equal(high.trajectories, mixed.trajectories)
     for k in free.metrics:
-        np.testing.assert_array_equal(free.metrics[k], mixed.metrics[k])
+        np.testing.assert_array_equal(high.metrics[k], mixed.metrics[k])
+    assert np.max(np.abs(free.trajectories - mixed.trajectories)) < 1e-8
 
 
 def test_force_limit_and_spring_and_gains_vary():

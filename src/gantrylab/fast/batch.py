@@ -597,11 +597,13 @@ def simulate_batch(
     # every stored time is written: by the run, or NaN by the kernel after a failed run stopped
     TR = np.empty((n_runs, n_keep, len(SIGNAL_NAMES)) if trajectories else (1, 1, len(SIGNAL_NAMES)))
 
-    if config == "full" and not sampled:
-        # the spring configuration's continuous loop runs on the general engine
+    limited = bool(np.isfinite(G[:, GAIN_NAMES.index("limit")]).any())
+    if (config == "full" or limited) and not sampled:
+        # the general engine: the spring configuration, and any batch with a force limit (located as
+        # events there, where the special kernel's steps straddle the kinks of the clipped force)
         return _on_engine(
             config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
-            residual_delay, settle_band, threads, on_failure, t_wall, progress,
+            residual_delay, settle_band, threads, on_failure, t_wall, progress, chunk_size,
         )  # fmt: skip
     kernel = f"run_{'rk4' if sampled else 'dop853'}{'_serial' if width == 1 else ''}_w{width}"
     announce_build(config, kernel)
@@ -732,7 +734,7 @@ def simulate_batch(
 
 
 def _on_engine(config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
-               residual_delay, settle_band, threads, on_failure, t_wall, progress):  # fmt: skip
+               residual_delay, settle_band, threads, on_failure, t_wall, progress, chunk_size):  # fmt: skip
     """:func:`simulate_batch`'s continuous runs on :mod:`gantrylab.fast.engine` (rows in the kernel's layout)."""
     from gantrylab.fast.loops import PATH_METRICS, two_pid_loop
 
@@ -744,15 +746,27 @@ def _on_engine(config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, ma
         raise RuntimeError(f"the engine's parameters {loop.param_names} are not FIELDS")
     # the kernel's initial state is (theta, theta_dot, x, x_dot); the engine's (q, q_dot)
     Y0e = Y0[:, [STATE_NAMES.index(name) for name in loop.state_names[: loop.plant_states]]]
-    res = loop.run(
-        P, Ge, Y0e, (float(TG[0]), float(TG[-1])), dt=float(TG[1] - TG[0]) if TG.size > 1 else 1.0, rtol=rtol,
-        atol=atol, metrics=metrics, trajectories=trajectories, decimate=decimate, max_steps=max_steps,
-        threads=threads,
-    )  # fmt: skip
-    if progress is True:
-        print(f"simulate_batch: {n_runs}/{n_runs} runs (100 %), {time.perf_counter() - t_wall:.1f} s", file=sys.stderr)
-    elif callable(progress):
-        progress(n_runs, n_runs)
+    parts = []
+    for c0 in range(0, n_runs, chunk_size):
+        c1 = min(n_runs, c0 + chunk_size)
+        parts.append(loop.run(
+            P[c0:c1], Ge[c0:c1], Y0e[c0:c1], (float(TG[0]), float(TG[-1])),
+            dt=float(TG[1] - TG[0]) if TG.size > 1 else 1.0, rtol=rtol, atol=atol, metrics=metrics,
+            trajectories=trajectories, decimate=decimate, max_steps=max_steps, threads=threads,
+        ))  # fmt: skip
+        if progress is True:
+            el = time.perf_counter() - t_wall
+            print(f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s", file=sys.stderr)
+        elif callable(progress):
+            progress(c1, n_runs)
+    res = parts[0]
+    if len(parts) > 1:
+        cat = np.concatenate
+        res = type(res)(
+            t=res.t, metrics=cat([r.metrics for r in parts]), columns=res.columns,
+            status=cat([r.status for r in parts]),
+            trajectories=cat([r.trajectories for r in parts]) if trajectories else None,
+        )  # fmt: skip
     status = res.status[:, 0].copy()
     if on_failure == "raise" and (status != 1).any():
         failed = np.flatnonzero(status != 1)
