@@ -654,9 +654,20 @@ def queue(
                     y[i * W + j] = ynew[i * W + j]
                     f[i * W + j] = K[_NST][i * W + j]
                 short = nn[j] < 3  # the first steps of a run or after a switch: DOP853's dense output
+                tiny = False
+                if (switched or landed) and not short:
+                    # a step cut short at a crossing or a breakpoint: its point replaces the step's start in
+                    # the ring, whose nodes would otherwise nearly coincide (the polynomial's high differences
+                    # would amplify the steps' errors); the ring then covers the step itself
+                    prev = NT[j, nn[j] - 1]
+                    tiny = tnew - prev < 0.25 * (prev - NT[j, nn[j] - 2])
+                    if tiny:
+                        nn[j] -= 1
                 nn[j] = _push(NT[j], NY[j], NF[j], nn[j], tnew, y, f, j)
                 if short:
                     dense[j] = True
+                elif tiny:
+                    gi[j] = _emit(TG, gi[j], tnew, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
                 elif switched or landed:
                     # up to the step's start from the ring (its middle), the step itself from its dense output
                     tm = NT[j, nn[j] - 2]

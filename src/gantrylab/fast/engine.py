@@ -24,6 +24,7 @@ import numpy as np
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
+from gantrylab.sim.simulate import MAX_SAMPLES
 
 __all__ = ["compile_loop", "CompiledLoop", "EngineResult"]
 
@@ -143,7 +144,7 @@ class CompiledLoop:
         dt = _checks.positive("dt", dt)
         if not t1 > t0:
             raise OptionError(f"t_span = {t_span!r}: the end must be after the start")
-        TG = t0 + dt * np.arange(int(np.floor((t1 - t0) / dt + 1e-9)) + 1)
+        TG = _checks.output_grid(t0, t1, dt, max_samples=MAX_SAMPLES)  # the output times of gantrylab.simulate
         dec = int(decimate)
         if dec < 1:
             raise OptionError(f"decimate = {decimate!r}; allowed: an integer >= 1")
