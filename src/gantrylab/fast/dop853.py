@@ -194,7 +194,7 @@ _m2 = types.float64[:, ::1]
 FUNCTION_TYPES = {
     "prep": types.void(_m2, _m2, _m2, _i8, _v1, _i8),
     "init": types.void(_m2, _i8, _v1, _v1, _i8),
-    "rhs": types.void(_v1, _v1, _v1, _v1, _v1, _v1),
+    "rhs": types.void(_v1, _v1, _v1, _v1, _v1, _v1, _v1),
     "switches": types.void(_i8, _f8, _v1, _v1, _v1, _v1, _v1),
     "signals": types.void(_i8, _v1, _m2, _i8, _i8, _v1, _m2),
 }
@@ -286,7 +286,7 @@ def _emit_dense(TG, gi, t0, h, yold, ynew, K, YG, j, ny):
 
 
 @njit(**_OPTS)
-def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
+def _attempt(rhs, t, y, f, h, H, C, s, TV, V, K, yt, ynew, tt):
     """One DOP853 attempt of every lane: ynew, and K[12] = rhs(t + h, ynew) (H: h of each element)."""
     n = y.shape[0]
     for i in range(0, n, W):
@@ -299,33 +299,33 @@ def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
     for q in range(n):
         yt[q] = y[q] + H[q] * (_A[1][0] * K0[q])
     _times(tt, t, h, _C[1])
-    rhs(tt, yt, C, s, TV, K1)
+    rhs(tt, yt, C, s, TV, V, K1)
     for q in range(n):
         yt[q] = y[q] + H[q] * (_A[2][0] * K0[q] + _A[2][1] * K1[q])
     _times(tt, t, h, _C[2])
-    rhs(tt, yt, C, s, TV, K2)
+    rhs(tt, yt, C, s, TV, V, K2)
     for q in range(n):
         yt[q] = y[q] + H[q] * (_A[3][0] * K0[q] + _A[3][2] * K2[q])
     _times(tt, t, h, _C[3])
-    rhs(tt, yt, C, s, TV, K3)
+    rhs(tt, yt, C, s, TV, V, K3)
     for q in range(n):
         yt[q] = y[q] + H[q] * (_A[4][0] * K0[q] + _A[4][2] * K2[q] + _A[4][3] * K3[q])
     _times(tt, t, h, _C[4])
-    rhs(tt, yt, C, s, TV, K4)
+    rhs(tt, yt, C, s, TV, V, K4)
     for q in range(n):
         yt[q] = y[q] + H[q] * (_A[5][0] * K0[q] + _A[5][3] * K3[q] + _A[5][4] * K4[q])
     _times(tt, t, h, _C[5])
-    rhs(tt, yt, C, s, TV, K5)
+    rhs(tt, yt, C, s, TV, V, K5)
     for q in range(n):
         yt[q] = y[q] + H[q] * (_A[6][0] * K0[q] + _A[6][3] * K3[q] + _A[6][4] * K4[q] + _A[6][5] * K5[q])
     _times(tt, t, h, _C[6])
-    rhs(tt, yt, C, s, TV, K6)
+    rhs(tt, yt, C, s, TV, V, K6)
     for q in range(n):
         yt[q] = y[q] + H[q] * (
             _A[7][0] * K0[q] + _A[7][3] * K3[q] + _A[7][4] * K4[q] + _A[7][5] * K5[q] + _A[7][6] * K6[q]
         )
     _times(tt, t, h, _C[7])
-    rhs(tt, yt, C, s, TV, K7)
+    rhs(tt, yt, C, s, TV, V, K7)
     for q in range(n):
         yt[q] = y[q] + H[q] * (
             _A[8][0] * K0[q]
@@ -336,7 +336,7 @@ def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
             + _A[8][7] * K7[q]
         )
     _times(tt, t, h, _C[8])
-    rhs(tt, yt, C, s, TV, K8)
+    rhs(tt, yt, C, s, TV, V, K8)
     for q in range(n):
         yt[q] = y[q] + H[q] * (
             _A[9][0] * K0[q]
@@ -348,7 +348,7 @@ def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
             + _A[9][8] * K8[q]
         )
     _times(tt, t, h, _C[9])
-    rhs(tt, yt, C, s, TV, K9)
+    rhs(tt, yt, C, s, TV, V, K9)
     for q in range(n):
         yt[q] = y[q] + H[q] * (
             _A[10][0] * K0[q]
@@ -361,7 +361,7 @@ def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
             + _A[10][9] * K9[q]
         )
     _times(tt, t, h, _C[10])
-    rhs(tt, yt, C, s, TV, K10)
+    rhs(tt, yt, C, s, TV, V, K10)
     for q in range(n):
         yt[q] = y[q] + H[q] * (
             _A[11][0] * K0[q]
@@ -375,7 +375,7 @@ def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
             + _A[11][10] * K10[q]
         )
     _times(tt, t, h, _C[11])
-    rhs(tt, yt, C, s, TV, K11)
+    rhs(tt, yt, C, s, TV, V, K11)
     for q in range(n):
         ynew[q] = y[q] + H[q] * (
             _B[0] * K0[q]
@@ -388,7 +388,7 @@ def _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt):
             + _B[11] * K11[q]
         )
     _times(tt, t, h, 1.0)
-    rhs(tt, ynew, C, s, TV, K12)
+    rhs(tt, ynew, C, s, TV, V, K12)
 
 
 @njit(nogil=True, error_model="numpy", cache=True)
@@ -427,6 +427,21 @@ def queue(
     TVold = np.zeros(ntb)
     ti = np.zeros(ntb, dtype=np.int64)
     nbp = np.full(W, np.inf)
+    V = np.full(W, np.inf)  # the lowest held sign x switching function over an attempt's stages
+    Vx = np.full(W, np.inf)  # the same for the evaluations outside an attempt (not read)
+    # each lane's previous accepted step (its stages, start, length): its dense output on demand
+    Kp = np.zeros((W, _NST + 1, ny))
+    yp = np.zeros((W, ny))
+    tp = np.zeros(W)
+    hp = np.zeros(W)
+    havep = np.zeros(W, dtype=np.bool_)
+    dprev = np.zeros(W, dtype=np.bool_)
+    accepted = np.zeros(W, dtype=np.bool_)
+    restarted = np.zeros(W, dtype=np.bool_)
+    KP = np.zeros((16, NYW))
+    yP = np.zeros(NYW)
+    HP = np.zeros(NYW)
+    tP = np.zeros(W)
     s = np.ones(nswb * W)
     t = np.zeros(W)
     tt = np.zeros(W)
@@ -496,7 +511,7 @@ def queue(
                     s[i * W + j] = -1.0 if g[i] < 0.0 else 1.0
             for jj in range(W):
                 tt[jj] = t[jj]
-            rhs(tt, y, C, s, TV, tmp)
+            rhs(tt, y, C, s, TV, Vx, tmp)
             for i in range(ny):
                 f[i * W + j] = tmp[i * W + j]
             # scipy's initial step (order 7)
@@ -510,7 +525,7 @@ def queue(
             for i in range(ny):
                 yt[i * W + j] = y[i * W + j] + h0 * f[i * W + j]
             tt[j] = t0 + h0
-            rhs(tt, yt, C, s, TV, tmp)
+            rhs(tt, yt, C, s, TV, Vx, tmp)
             for i in range(ny):
                 tmp[i * W + j] = (tmp[i * W + j] - f[i * W + j]) / h0
             d2 = _rms_scaled(tmp, y, atol, rtol, j)
@@ -523,6 +538,7 @@ def queue(
             loc[j] = False
             final[j] = False
             nn[j] = _push(NT[j], NY[j], NF[j], 0, t0, y, f, j)
+            havep[j] = False
             gi[j] = 0
             nacc[j] = 0
             nrej[j] = 0
@@ -545,7 +561,9 @@ def queue(
                 if tn > nbp[j]:
                     tn = nbp[j]  # land on the tables' next breakpoint
                 h[j] = tn - t[j]
-        _attempt(rhs, t, y, f, h, H, C, s, TV, K, yt, ynew, tt)
+        for jj in range(W):
+            V[jj] = np.inf
+        _attempt(rhs, t, y, f, h, H, C, s, TV, V, K, yt, ynew, tt)
         _error_norms(K, h, y, ynew, atol, rtol, e5, e3, en)
         for q in range(NYW):
             yold[q] = y[q]
@@ -557,6 +575,8 @@ def queue(
             told[j] = t[j]
             hatt[j] = h[j]
             dense[j] = False
+            dprev[j] = False
+            accepted[j] = False
             lstat[j] = 0
         # ---- each lane's decision
         for j in range(W):
@@ -603,7 +623,13 @@ def queue(
                     accept = True
                     if nsw > 0:
                         switches(j, t[j] + h[j], ynew, C, s, TV, g)
-                        if _crossed(s, g, j, nsw):
+                        if not _crossed(s, g, j, nsw) and V[j] < 0.0 and h[j] > 1e-7 * (t1 - t0):
+                            # a stage lies across a switching surface that the step's end is not: the trajectory
+                            # may cross it and come back within the step; halve the step
+                            accept = False
+                            habs[j] = 0.5 * h[j]
+                            nrej[j] += 1
+                        elif _crossed(s, g, j, nsw):
                             accept = False
                             loc[j] = True
                             final[j] = False
@@ -653,18 +679,23 @@ def queue(
                 for i in range(ny):
                     y[i * W + j] = ynew[i * W + j]
                     f[i * W + j] = K[_NST][i * W + j]
+                accepted[j] = True
+                restarted[j] = switched or landed
                 short = nn[j] < 3  # the first steps of a run or after a switch: DOP853's dense output
                 tiny = False
                 if (switched or landed) and not short:
-                    # a step cut short at a crossing or a breakpoint: its point replaces the step's start in
-                    # the ring, whose nodes would otherwise nearly coincide (the polynomial's high differences
-                    # would amplify the steps' errors); the ring then covers the step itself
+                    # a step cut short at a crossing or a breakpoint: with its point the ring's nodes would
+                    # nearly coincide (the polynomial's high differences would amplify the steps' errors)
                     prev = NT[j, nn[j] - 1]
                     tiny = tnew - prev < 0.25 * (prev - NT[j, nn[j] - 2])
-                    if tiny:
-                        nn[j] -= 1
+                    if tiny and not havep[j]:
+                        nn[j] -= 1  # no previous step at hand: its point replaces the step's start
                 nn[j] = _push(NT[j], NY[j], NF[j], nn[j], tnew, y, f, j)
                 if short:
+                    dense[j] = True
+                elif tiny and havep[j]:
+                    # the previous step and this one from their own dense outputs
+                    dprev[j] = True
                     dense[j] = True
                 elif tiny:
                     gi[j] = _emit(TG, gi[j], tnew, True, NT[j], NY[j], NF[j], nn[j], CF, Z, RI, acc, YG[j])
@@ -702,7 +733,7 @@ def queue(
                                 s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
                     for jj in range(W):
                         tt[jj] = t[jj]
-                    rhs(tt, y, C, s, TV, tmp)
+                    rhs(tt, y, C, s, TV, Vx, tmp)
                     nfev[j] += 1
                     for i in range(ny):
                         f[i * W + j] = tmp[i * W + j]
@@ -724,12 +755,39 @@ def queue(
                                 s[i * W + j] = -1.0 if g2[i] < 0.0 else 1.0
                         for jj in range(W):
                             tt[jj] = t[jj]
-                        rhs(tt, y, C, s, TV, tmp)
+                        rhs(tt, y, C, s, TV, Vx, tmp)
                         nfev[j] += 1
                         for i in range(ny):
                             f[i * W + j] = tmp[i * W + j]
                         nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
             lstat[j] = status
+        # ---- the dense output of the previous steps of the lanes that need it (their K kept in Kp)
+        anyp = False
+        for j in range(W):
+            anyp = anyp or dprev[j]
+        if anyp:
+            for j in range(W):
+                for k in range(_NST + 1):
+                    for i in range(ny):
+                        KP[k, i * W + j] = Kp[j, k, i] if dprev[j] else 0.0
+                for i in range(ny):
+                    yP[i * W + j] = yp[j, i] if dprev[j] else yold[i * W + j]
+                    HP[i * W + j] = hp[j] if dprev[j] else 0.0
+                tP[j] = tp[j] if dprev[j] else told[j]
+            for st in range(_NST + 1, 16):
+                row = _AX[st]
+                for q in range(NYW):
+                    a = 0.0
+                    for k in range(st):
+                        a += row[k] * KP[k, q]
+                    yt[q] = yP[q] + HP[q] * a
+                for jj in range(W):
+                    tt[jj] = tP[jj] + _CX[st] * HP[jj]
+                rhs(tt, yt, C, sold, TVold, Vx, KP[st])
+            for j in range(W):
+                if dprev[j]:
+                    nfev[j] += 3
+                    gi[j] = _emit_dense(TG, gi[j], tp[j], hp[j], yP, yold, KP, YG[j], j, ny)
         # ---- the dense output of the steps just taken by the lanes that need it
         anyd = False
         for j in range(W):
@@ -746,11 +804,22 @@ def queue(
                     yt[q] = yold[q] + H[q] * a
                 for jj in range(W):
                     tt[jj] = told[jj] + _CX[st] * hatt[jj]
-                rhs(tt, yt, C, sold, TVold, K[st])
+                rhs(tt, yt, C, sold, TVold, Vx, K[st])
             for j in range(W):
                 if dense[j]:
                     nfev[j] += 3
                     gi[j] = _emit_dense(TG, gi[j], told[j], hatt[j], yold, y, K, YG[j], j, ny)
+        # ---- each accepted step's K, for its dense output if the next step is cut short
+        for j in range(W):
+            if accepted[j]:
+                for k in range(_NST + 1):
+                    for i in range(ny):
+                        Kp[j, k, i] = K[k, i * W + j]
+                for i in range(ny):
+                    yp[j, i] = yold[i * W + j]
+                tp[j] = told[j]
+                hp[j] = hatt[j]
+                havep[j] = not restarted[j]  # a step in the mode that holds from here on
         # ---- the lanes whose run ended
         for j in range(W):
             status = lstat[j]

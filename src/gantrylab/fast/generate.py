@@ -13,8 +13,10 @@ five straight-line functions of it, the only generated code of the engine:
     once per run instead of at every evaluation.
 ``init(y0, C, y)``
     The loop's initial state from the plant's.
-``rhs(t, y, C, s, dy)``
-    The derivative, with the switching signs ``s`` held: the raw commands, the
+``rhs(t, y, C, s, TV, V, dy)``
+    The derivative, with the switching signs ``s`` and the tables ``TV`` held
+    (and in ``V`` the lowest product of a held sign and its switching function,
+    negative where a stage lies across a switching surface): the raw commands, the
     applied commands (each at its limit where its signs say so), :math:`M` and
     :math:`f`, the accelerations by Gaussian elimination of the symmetric
     positive-definite :math:`M` (unrolled, no pivoting: never inverted
@@ -292,6 +294,18 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     i8 = "        "
     body = ["    for j in range(W):", f"{i8}t = tv[j]"] + load("y", state_syms, i8) + load("C", cnames, i8)
     body += commands(i8, vector=True)
+    # the lowest held sign times its switching function at this stage: negative if a stage is across
+    viol = []
+    j = 0
+    for k in L.limited:
+        lim = law.limits[k]
+        viol += [f"s[{j} * W + j] * ({lim} - {raw(k)})", f"s[{j + 1} * W + j] * ({raw(k)} + {lim})"]
+        j += 2
+    if groups["sw"]:
+        body += _cse_lines([f"_g{k}" for k in range(len(groups["sw"]))], groups["sw"], "_sv", i8, vector=True)
+        viol += [f"s[{j + k} * W + j] * _g{k}" for k in range(len(groups["sw"]))]
+    if viol:
+        body.append(f"{i8}V[j] = min(V[j], {', '.join(viol)})" if len(viol) > 1 else f"{i8}V[j] = min(V[j], {viol[0]})")
     nr = len(groups["rates"])
     targets = mnames + fnames + [f"_rate{k}" for k in range(nr)]
     body += _cse_lines(targets, groups["plant"] + groups["rates"], "_p", i8, vector=True)
@@ -360,7 +374,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         "",
         _function("prep", "P, G, TAB, r, C, j", prep, "Lane j's constants for run r."),
         _function("init", "Y0, r, C, y, j", ini, "Lane j's initial state for run r."),
-        _function("rhs", "tv, y, C, s, TV, dy", body, "Every lane's derivative, switching signs held."),
+        _function("rhs", "tv, y, C, s, TV, V, dy", body, "Every lane's derivative, switching signs held."),
         _function("switches", "j, t, y, C, s, TV, g", sw, "Lane j's switching functions."),
         _function("signals", "j, TG, YG, k0, k1, C, TAB", sig, "Lane j's signals at the grid points k0 .. k1-1."),
     ]
