@@ -36,7 +36,8 @@ in-process rows use the user's kernel cache (a first run compiles there once).
 
 Environment: ``BENCH_ENGINE_N`` (batch of row 1, default 20000), ``BENCH_ENGINE_LQR_N`` (row 2,
 default 4000), ``BENCH_ENGINE_REPEATS`` (rounds, default 2), ``BENCH_ENGINE_SAMPLE`` (runs whose
-error is measured, default 6), ``BENCH_ENGINE_COLD=0`` skips row 4.
+error is measured, default 6), ``BENCH_ENGINE_COLD=0`` skips row 4.  The default run takes about
+2 minutes on the 2-core machine with its cores free, 3 with both busy.
 """
 
 from __future__ import annotations
