@@ -102,6 +102,7 @@ STATUS_TEXT = {
     2: "step size became too small",
     3: "diverged (non-finite state)",
     4: "too many steps (max_steps)",
+    5: "too many switches (chattering between modes)",
 }
 _AW = {"none": 0.0, "clamp": 1.0, "back-calculation": 2.0}
 _ONE_QUEUE = np.array([0, 1], dtype=np.int64)  # the queue bounds of a single run (the kernels only read it)
@@ -376,6 +377,11 @@ def simulate_batch(
 ) -> BatchResult:
     r"""Simulate many closed-loop runs of the two-PID law with the compiled kernel.
 
+    A continuous batch with a finite force limit in any run, or of the spring
+    configuration, runs on the general engine (:mod:`gantrylab.fast.engine`),
+    which locates the limit's switching times; the others on the special kernel
+    of the forced crane (:mod:`gantrylab.fast.codegen`).
+
     Parameters
     ----------
     params : CraneParams
@@ -602,7 +608,7 @@ def simulate_batch(
         # the general engine: the spring configuration, and any batch with a force limit (located as
         # events there, where the special kernel's steps straddle the kinks of the clipped force)
         return _on_engine(
-            config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
+            config, gains, P, G, Y0, TG, dt, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
             residual_delay, settle_band, threads, on_failure, t_wall, progress, chunk_size,
         )  # fmt: skip
     kernel = f"run_{'rk4' if sampled else 'dop853'}{'_serial' if width == 1 else ''}_w{width}"
@@ -733,7 +739,7 @@ def simulate_batch(
     )
 
 
-def _on_engine(config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
+def _on_engine(config, gains, P, G, Y0, TG, dt, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
                residual_delay, settle_band, threads, on_failure, t_wall, progress, chunk_size):  # fmt: skip
     """:func:`simulate_batch`'s continuous runs on :mod:`gantrylab.fast.engine` (rows in the kernel's layout)."""
     from gantrylab.fast.loops import PATH_METRICS, two_pid_loop
@@ -751,12 +757,13 @@ def _on_engine(config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, ma
         c1 = min(n_runs, c0 + chunk_size)
         parts.append(loop.run(
             P[c0:c1], Ge[c0:c1], Y0e[c0:c1], (float(TG[0]), float(TG[-1])),
-            dt=float(TG[1] - TG[0]) if TG.size > 1 else 1.0, rtol=rtol, atol=atol, metrics=metrics,
+            dt=dt, rtol=rtol, atol=atol, metrics=metrics,
             trajectories=trajectories, decimate=decimate, max_steps=max_steps, threads=threads,
         ))  # fmt: skip
         if progress is True:
             el = time.perf_counter() - t_wall
-            print(f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s", file=sys.stderr)
+            line = f"simulate_batch: {c1}/{n_runs} runs ({100 * c1 / n_runs:.0f} %), {el:.1f} s"
+            print(line, file=sys.stderr, flush=True)
         elif callable(progress):
             progress(c1, n_runs)
     res = parts[0]
@@ -790,7 +797,7 @@ def _on_engine(config, gains, P, G, Y0, TG, values, vary, n_runs, rtol, atol, ma
         "nfev": res.status[:, 3].copy(),
         "n_switches": res.status[:, 4].copy(),
         "wall_time_s": time.perf_counter() - t_wall,
-        "threads": threads or 1,
+        "threads": threads or os.cpu_count() or 1,
         "lanes": 16,
         "config": config,
     }

@@ -423,7 +423,7 @@ class _Entry:
                     disp = inner(func)
                     if hasattr(disp, "_cache"):
                         entry.seal(disp)
-                    if sigs is not None:
+                    if sigs is not None and hasattr(disp, "compile"):  # (not under NUMBA_DISABLE_JIT)
                         for sig in sigs if isinstance(sigs, (list, tuple)) else [sigs]:
                             disp.compile(sig)
                         disp.disable_compile()

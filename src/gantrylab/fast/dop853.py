@@ -62,6 +62,11 @@ STATUS_TEXT = {
 }
 #: Largest number of switching events of one run.
 MAX_SWITCHES = 100_000
+#: Switches in a row, each at the end of a step shorter than CHATTER_STEP of the run's span, that
+#: make a lane go on without events (the loop chatters: it slides along a switching surface).
+CHATTER_SWITCHES = 20
+#: See :data:`CHATTER_SWITCHES`.
+CHATTER_STEP = 1e-4
 #: Arguments of the queue function, in order.
 QUEUE_ARGS = (
     "TG", "rtol", "atol", "max_steps", "P", "G", "Y0", "r0", "r1", "TAB", "delay", "band", "MC", "want", "dec",
@@ -438,6 +443,8 @@ def queue(
     dprev = np.zeros(W, dtype=np.bool_)
     accepted = np.zeros(W, dtype=np.bool_)
     restarted = np.zeros(W, dtype=np.bool_)
+    free = np.zeros(W, dtype=np.bool_)  # a lane integrating without events (after chattering)
+    chat = np.zeros(W, dtype=np.int64)  # its run of switches in tiny steps
     KP = np.zeros((16, NYW))
     yP = np.zeros(NYW)
     HP = np.zeros(NYW)
@@ -539,6 +546,8 @@ def queue(
             final[j] = False
             nn[j] = _push(NT[j], NY[j], NF[j], 0, t0, y, f, j)
             havep[j] = False
+            free[j] = False
+            chat[j] = 0
             gi[j] = 0
             nacc[j] = 0
             nrej[j] = 0
@@ -553,7 +562,7 @@ def queue(
                 h[j] = 0.0
             elif not loc[j]:
                 min_step = 10.0 * abs(np.nextafter(t[j], np.inf) - t[j])
-                if habs[j] < min_step:
+                if not habs[j] >= min_step:  # (NaN too)
                     habs[j] = min_step
                 tn = t[j] + habs[j]
                 if tn > t1:
@@ -650,7 +659,7 @@ def queue(
                     habs[j] *= max(0.2, 0.9 * e ** (-1.0 / 8.0))
                     rejected[j] = True
                     nrej[j] += 1
-                    if habs[j] < 10.0 * abs(np.nextafter(t[j], np.inf) - t[j]):
+                    if not habs[j] >= 10.0 * abs(np.nextafter(t[j], np.inf) - t[j]):
                         status = 2
             if loc[j] and not accept and status == 0 and not final[j]:
                 # the next trial: the earliest estimated crossing, safeguarded by bisection
@@ -726,7 +735,7 @@ def queue(
                     status = 1
                 elif landed and not switched:
                     # the switching signs in the new mode, a fresh ring
-                    if nsw > 0:
+                    if nsw > 0 and not free[j]:
                         switches(j, tnew, y, C, s, TV, g2)
                         for i in range(nsw):
                             if g2[i] != 0.0:
@@ -738,10 +747,28 @@ def queue(
                     for i in range(ny):
                         f[i * W + j] = tmp[i * W + j]
                     nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
+                elif switched and free[j]:
+                    pass
                 elif switched:
                     nswitch[j] += 1
+                    # a run of switches each a tiny step after the last: the loop slides along a switching
+                    # surface (chattering between modes); the lane goes on without events, each switching
+                    # function's sign taken where it is evaluated (the steps' error control then sees the
+                    # kinks, as in an integration without events)
+                    chat[j] = chat[j] + 1 if h[j] < CHATTER_STEP * (t1 - t0) else 0
                     if nswitch[j] > MAX_SWITCHES:
                         status = 5
+                    elif chat[j] >= CHATTER_SWITCHES:
+                        free[j] = True
+                        for i in range(nsw):
+                            s[i * W + j] = 0.0
+                        for jj in range(W):
+                            tt[jj] = t[jj]
+                        rhs(tt, y, C, s, TV, Vx, tmp)
+                        nfev[j] += 1
+                        for i in range(ny):
+                            f[i * W + j] = tmp[i * W + j]
+                        nn[j] = _push(NT[j], NY[j], NF[j], 0, tnew, y, f, j)
                     else:
                         switches(j, tnew, y, C, s, TV, g)
                         for i in range(nsw):

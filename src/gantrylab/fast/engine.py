@@ -24,6 +24,7 @@ import numpy as np
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
+from gantrylab.sim.progress import say
 from gantrylab.sim.simulate import MAX_SAMPLES
 
 __all__ = ["compile_loop", "CompiledLoop", "EngineResult"]
@@ -138,26 +139,49 @@ class CompiledLoop:
         P = self._rows("P", P, len(self.param_names))
         G = self._rows("G", G, len(self.gain_names))
         Y0 = self._rows("Y0", Y0, self.plant_states)
-        n = max(P.shape[0], G.shape[0], Y0.shape[0])
+        sizes = {a.shape[0] for a in (P, G, Y0)} - {1}
+        if len(sizes) > 1:
+            raise OptionError(f"P, G and Y0 have {P.shape[0]}, {G.shape[0]} and {Y0.shape[0]} rows; allowed: one "
+                              "number of runs (or 1 row, used for every run)")  # fmt: skip
+        n = sizes.pop() if sizes else 1
         P, G, Y0 = (np.array(np.broadcast_to(a, (n, a.shape[1])), dtype=np.float64, order="C") for a in (P, G, Y0))
-        t0, t1 = (float(v) for v in t_span)
+        for name, a, names in (("P", P, self.param_names), ("Y0", Y0, self.state_names)):
+            bad = np.argwhere(~np.isfinite(a))
+            if bad.size:
+                r, c = bad[0]
+                raise OptionError(f"{name}[{r}, {c}] ({names[c]}) = {a[r, c]!r}; allowed: a finite number")
+        bad = np.argwhere(np.isnan(G))
+        if bad.size:
+            r, c = bad[0]
+            raise OptionError(f"G[{r}, {c}] ({self.gain_names[c]}) = nan; allowed: a number (inf for no limit)")
+        t0, t1 = _checks.time_span(t_span)
         dt = _checks.positive("dt", dt)
-        if not t1 > t0:
-            raise OptionError(f"t_span = {t_span!r}: the end must be after the start")
+        rtol = _checks.number("rtol", rtol, 0.0, 1.0, low_open=True)
+        atol = _checks.positive("atol", atol)
+        max_steps = _checks.integer("max_steps", max_steps, 1)
+        dec = _checks.integer("decimate", decimate, 1)
+        chunk = _checks.integer("chunk", chunk, 1)
+        threads = _checks.integer("threads", threads, 1, none=True)
         TG = _checks.output_grid(t0, t1, dt, max_samples=MAX_SAMPLES)  # the output times of gantrylab.simulate
-        dec = int(decimate)
-        if dec < 1:
-            raise OptionError(f"decimate = {decimate!r}; allowed: an integer >= 1")
         MC = np.full(7, -1, dtype=np.int64)
         delay = band = 0.0
         if metrics is not None:
+            if not isinstance(metrics, dict) or not {"x", "x_dot", "theta", "d", "T"} <= set(metrics):
+                raise OptionError("metrics: a dict with the columns x, x_dot, theta (F, x_ref optional) and the "
+                                  "gains d and T of the path")  # fmt: skip
             cols = [self.column(metrics[k]) if metrics.get(k) else -1 for k in ("x", "x_dot", "theta", "F", "x_ref")]
-            consts = self._m.__dict__.get("CONST_NAMES") or ()
+            if cols[4] < 0:
+                raise OptionError("metrics: x_ref (the column of the reference) is needed")
+            for k in ("d", "T"):
+                if metrics[k] not in self.gain_names:
+                    raise OptionError(
+                        f"metrics {k} = {metrics[k]!r}: not a gain; allowed: {', '.join(self.gain_names)}"
+                    )
             gi = [self.gain_names.index(metrics[k]) for k in ("d", "T")]
             base = len(self.param_names)
             MC[:] = cols + [base + gi[0], base + gi[1]]
-            delay, band = float(metrics.get("delay", 3.0)), float(metrics.get("band", 0.02))
-            del consts
+            delay = _checks.nonnegative("delay", metrics.get("delay", 3.0))
+            band = _checks.positive("band", metrics.get("band", 0.02))
         Mout = np.zeros((n, 15)) if metrics is not None else np.zeros((1, 15))
         ncol = len(self.columns)
         TR = np.zeros((n, (TG.shape[0] - 1) // dec + 1, ncol)) if trajectories else np.zeros((1, 1, 1))
@@ -196,7 +220,9 @@ class CompiledLoop:
 def integrator():
     """The engine's integrator (:func:`gantrylab.fast.dop853.queue`), compiled once for every loop.
 
-    Its module is loaded from the checked kernel cache (a copy of
+    Under ``NUMBA_DISABLE_JIT=1`` it is :func:`gantrylab.fast.dop853.queue` itself,
+    run as Python (to measure the coverage of the engine's files).  Otherwise its
+    module is loaded from the checked kernel cache (a copy of
     :mod:`gantrylab.fast.dop853`'s source, keyed by the engine's files), so that
     numba caches its machine code there; it is compiled for
     :data:`~gantrylab.fast.dop853.QUEUE_SIGNATURE`, which takes a loop's
@@ -207,13 +233,23 @@ def integrator():
         if _QUEUE is None:
             from pathlib import Path
 
+            import numba
+
             from gantrylab.fast import dop853
+
+            if numba.config.DISABLE_JIT:  # plain Python (coverage): the package's own module
+                _QUEUE = dop853.queue
+                return _QUEUE
             from gantrylab.fast.cache import load_module, source_key
 
             source = Path(dop853.__file__).read_bytes()
-            module = load_module(f"engine_{source_key('integrator')}", lambda: source)
+            stem = f"engine_{source_key('integrator')}"
+            fresh = not _cached(stem)
+            module = load_module(stem, lambda: source)
             q = module.queue
             if not q.signatures:
+                if fresh:
+                    say("compiling the general engine's integrator (once for every loop, about 20 s)...")
                 q.compile(module.QUEUE_SIGNATURE)
             q.disable_compile()  # one signature for every loop: a mismatch is an error, not a new compile
             _QUEUE = q
@@ -221,6 +257,13 @@ def integrator():
 
 
 _QUEUE = None
+
+
+def _cached(stem: str) -> bool:
+    """Whether the kernel cache holds the generated module ``stem`` (its machine code may still be missing)."""
+    from gantrylab.fast.cache import cache_dir
+
+    return (cache_dir() / f"{stem}.py").exists()
 
 
 def compile_loop(plant_key: str, law_key: str, build: Callable) -> CompiledLoop:
@@ -251,6 +294,8 @@ def compile_loop(plant_key: str, law_key: str, build: Callable) -> CompiledLoop:
                 raise OptionError(f"law key {law_key!r} does not name the law built ({law.key!r})")
             return loop_source(system, law, title)[0].encode("utf-8")
 
+        if not _cached(f"loop_{key}"):
+            say(f"compiling the loop {plant_key.split('|')[0]} / {law_key} (first use, a few seconds)...")
         module = load_module(f"loop_{key}", generate)
         loop = CompiledLoop(module, f"{plant_key} / {law_key}")
         _LOOPS[key] = loop

@@ -226,8 +226,15 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     # parameters under names that cannot clash with the functions' arguments (g, s, t, y, C)
     rename = {p: sp.Symbol(f"_P_{p}", real=True) for p in L.params}
     rename.update({z: sp.Symbol(f"_z_{z}", real=True) for z in L.states})
+    # the law's own symbols too (a gain named k, j, t or s would shadow a local), and its time as t
+    rename.update({g: sp.Symbol(f"_G{k}", real=True) for k, g in enumerate(law.gains)})
+    rename.update({v: sp.Symbol(f"_T{k}", real=True) for k, (v, _) in enumerate(law.tables)})
+    rename.update({v: sp.Symbol(f"_S{k}", real=True) for k, v in enumerate(law.signs)})
+    rename[law.t] = sp.Symbol("t", real=True)
     params = tuple(rename[p] for p in L.params)
-    G = tuple(law.gains)
+    G = tuple(rename[g] for g in law.gains)
+    limits = [None if lim is None else rename[lim] for lim in law.limits]
+    signs = [rename[v] for v in law.signs]
     consts = set(params) | set(G)
 
     def own(e):
@@ -263,24 +270,30 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     def load(arr, names, ind, lane=True):
         return [f"{ind}{nm} = {arr}[{k} * W + j]" if lane else f"{ind}{nm} = {arr}[{k}]" for k, nm in enumerate(names)]
 
-    tab_syms = [str(v) for v, _ in law.tables]
-    tab_rows = [cnames.index(str(rg)) for _, rg in law.tables]
+    tab_syms = [str(rename[v]) for v, _ in law.tables]
+    tab_rows = [cnames.index(str(rename[rg])) for _, rg in law.tables]
 
     def commands(ind, vector=False):
         lines = [f"{ind}{v} = TV[{k} * W + j]" for k, v in enumerate(tab_syms)]
         lines += _cse_lines(aux_names, aux_exprs, "_x", ind, vector)
         lines += _cse_lines([str(raw(k)) for k in range(len(law.commands))], groups["raw"], "_w", ind, vector)
         j = 0
-        for k, lim in enumerate(law.limits):
+        for k, lim in enumerate(limits):
             u, r_, sat = applied(k), raw(k), saturation(k)
             if lim is None:
                 lines += [f"{ind}{sat} = 0.0", f"{ind}{u} = {r_}"]
                 continue
-            lines.append(f"{ind}{sat} = 1.0 if s[{j} * W + j] < 0.0 else (-1.0 if s[{j + 1} * W + j] < 0.0 else 0.0)")
+            # a held sign of 0: the switching function's own sign (a lane freed from the events)
+            hi_, lo_ = f"s[{j} * W + j]", f"s[{j + 1} * W + j]"
+            lines.append(f"{ind}_e{j} = {hi_} if {hi_} != 0.0 else (1.0 if {lim} - {r_} >= 0.0 else -1.0)")
+            lines.append(f"{ind}_e{j + 1} = {lo_} if {lo_} != 0.0 else (1.0 if {r_} + {lim} >= 0.0 else -1.0)")
+            lines.append(f"{ind}{sat} = 1.0 if _e{j} < 0.0 else (-1.0 if _e{j + 1} < 0.0 else 0.0)")
             lines.append(f"{ind}{u} = {lim} if {sat} > 0.0 else (-{lim} if {sat} < 0.0 else {r_})")
             j += 2
-        for k, sgn in enumerate(law.signs):
-            lines.append(f"{ind}{sgn} = s[{j + k} * W + j]")
+        for k, sgn in enumerate(signs):
+            held = f"s[{j + k} * W + j]"
+            live = _pr(groups["sw"][k], vector)
+            lines.append(f"{ind}{sgn} = {held} if {held} != 0.0 else (1.0 if {live} >= 0.0 else -1.0)")
         return lines
 
     state_syms = [str(rename[v]) for v in L.states]
@@ -298,7 +311,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     viol = []
     j = 0
     for k in L.limited:
-        lim = law.limits[k]
+        lim = limits[k]
         viol += [f"s[{j} * W + j] * ({lim} - {raw(k)})", f"s[{j + 1} * W + j] * ({raw(k)} + {lim})"]
         j += 2
     if groups["sw"]:
@@ -323,7 +336,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
     sw = load("y", state_syms, "    ") + load("C", cnames, "    ") + commands("    ")
     j = 0
     for k in L.limited:
-        lim = law.limits[k]
+        lim = limits[k]
         sw += [f"    g[{j}] = {lim} - {raw(k)}", f"    g[{j + 1}] = {raw(k)} + {lim}"]
         j += 2
     sw += _cse_lines([f"g[{j + k}]" for k in range(len(groups["sw"]))], groups["sw"], "_v")
@@ -336,7 +349,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         ]
         lines += _cse_lines(aux_names, aux_exprs, "_x", ind, vector=True)
         lines += _cse_lines([str(raw(k)) for k in range(len(law.commands))], groups["raw"], "_w", ind, vector=True)
-        for k, lim in enumerate(law.limits):
+        for k, lim in enumerate(limits):
             u, r_ = applied(k), raw(k)
             lines.append(f"{ind}{u} = {r_}" if lim is None else f"{ind}{u} = min(max({r_}, -{lim}), {lim})")
         return lines

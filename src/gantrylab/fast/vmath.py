@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 __all__ = ["sin", "cos", "tanh"]
@@ -46,9 +47,9 @@ _OPTS = {"nogil": True, "error_model": "numpy", "inline": "always"}
 
 @njit(**_OPTS)
 def _reduce(x):
-    k = math.floor(x * _TWO_OVER_PI + 0.5)
+    k = np.floor(x * _TWO_OVER_PI + 0.5)
     r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_3
-    q = int(k) & 3
+    q = (int(k) & 3) if abs(k) < 1e18 else 0  # (NaN, inf: no exception when run as Python)
     return r, q
 
 

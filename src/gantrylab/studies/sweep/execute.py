@@ -586,11 +586,23 @@ def _cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def _warm_kernels(config: str) -> None:
-    """Compile the kernels once here before local workers start, so they do not all compile at once."""
+def _warm_kernels(spec) -> None:
+    """Compile the kernels once here before local workers start, so they do not all compile at once.
+
+    A sweep with a force limit (or of the spring configuration) runs on the general engine: its
+    integrator and the loop are compiled here too (each says so on stderr when it compiles).
+    """
     from gantrylab.fast.cache import cache_dir, kernel_key
 
-    if (cache_dir() / f"kernels_{config}_{kernel_key(config)}.py").exists():
+    config = spec.config
+    limit = spec.gains.limit is not None or "limit" in spec.vary
+    if limit or config == "full":
+        from gantrylab.fast.engine import integrator
+        from gantrylab.fast.loops import two_pid_loop
+
+        integrator()
+        two_pid_loop(config, (spec.gains.x.anti_windup, spec.gains.theta.anti_windup), limit)
+    if config == "full" or (cache_dir() / f"kernels_{config}_{kernel_key(config)}.py").exists():
         return
     from gantrylab.fast import warm_up
 
@@ -678,7 +690,7 @@ def _run_chunks(spec, design, out, manifest, pending, *, scheduler, workers, pro
     with contextlib.ExitStack() as stack:
         if kind == "local":
             n = min(workers or _cpu_count(), len(tasks))
-            _warm_kernels(spec.config)
+            _warm_kernels(spec)
             desc = f"local cluster, {n} worker(s)"
             progress.start(desc)
             cluster = stack.enter_context(
