@@ -142,3 +142,45 @@ def test_member_state_feedback_matches_a_python_law(fast_kernels):
     assert np.max(np.abs(res.trajectories[0][:, :10] - ref.y.T)) < 1e-6
     u = res.trajectories[0][:, [loop.column(n) for n in m.input_names]]
     assert np.max(np.abs(u - np.array([law(t, z) for t, z in zip(res.t, ref.y.T)]))) < 1e-4
+
+
+def test_bad_input_gets_one_line_errors(paper):
+    from gantrylab.errors import OptionError
+
+    p, _, path, loop = paper
+    P, G = two_pid_rows(loop, p, gains_preset("tuned"), path, limit=0.3)
+    cases = [
+        (dict(Y0=[math.nan, 0, 0, 0]), "Y0[0, 0] (theta) = nan"),
+        (dict(rtol=0.0), "rtol"),
+        (dict(rtol=2.0), "rtol"),
+        (dict(max_steps=0), "max_steps"),
+        (dict(threads=0), "threads"),
+        (dict(decimate=1.5), "decimate"),
+        (dict(metrics={"x": "x"}), "metrics"),
+        (dict(metrics=dict(PATH_METRICS, d="nope")), "not a gain"),
+        (dict(P=np.tile(P, (2, 1)), G=np.tile(G, (3, 1))), "rows"),
+    ]
+    for changes, words in cases:
+        args = {"P": P, "G": G, "Y0": [0, 0, 0, 0], **changes}
+        with pytest.raises(OptionError, match=words.replace("[", r"\[").replace("(", r"\(").replace(")", r"\)")):
+            loop.run(args.pop("P"), args.pop("G"), args.pop("Y0"), (0.0, 1.0), **args)
+
+
+def test_a_law_with_names_of_the_generated_code_still_compiles():
+    """Gains named like the generated code's locals (k, j, t, s) are renamed in the printed module."""
+    import sympy as sp
+
+    from gantrylab.control.form import LawForm, applied
+    from gantrylab.fast.generate import loop_source
+    from gantrylab.model.crane import crane_system
+
+    system = crane_system(spring=False, friction=True, force=True)
+    k, j, s_, tau = sp.symbols("k j s tau", real=True)
+    theta, x = system.plain_symbols["q"]
+    law = LawForm(key="clash", t=tau, gains=(k, j, s_), gain_names=("k", "j", "s"), states=(), state_names=(),
+                  initial=(), rates=(), commands=(-k * x - j * theta + s_ * sp.sin(tau),), limits=(None,),
+                  signals=(("gain_k", k), ("F", applied(0))))  # fmt: skip
+    source, layout = loop_source(system, law, "names")
+    compile(source, "<loop>", "exec")
+    for line in source.splitlines():
+        assert not line.strip().startswith(("k = ", "j = ", "s = ")), line

@@ -149,7 +149,7 @@ class CompiledLoop:
             bad = np.argwhere(~np.isfinite(a))
             if bad.size:
                 r, c = bad[0]
-                raise OptionError(f"{name}[{r}, {c}] ({names[c]}) = {a[r, c]!r}; allowed: a finite number")
+                raise OptionError(f"{name}[{r}, {c}] ({names[c]}) = {float(a[r, c])!r}; allowed: a finite number")
         bad = np.argwhere(np.isnan(G))
         if bad.size:
             r, c = bad[0]
