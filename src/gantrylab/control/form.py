@@ -22,7 +22,9 @@ engine holds their signs fixed (the symbols in ``signs``, each +1 or -1), and
 a sign change ends the step the same way.
 
 ``key`` names the structure of the expressions (what changes the generated
-code); the values in ``gains`` do not enter it.
+code); the values in ``gains`` do not enter it.  The engine's cache is keyed by
+it (and gantrylab's source files): a law of one's own must change its key
+whenever its expressions change.
 """
 
 from __future__ import annotations

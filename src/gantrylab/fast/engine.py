@@ -274,7 +274,10 @@ def compile_loop(plant_key: str, law_key: str, build: Callable) -> CompiledLoop:
     plant_key, law_key : str
         Name the plant (its equations: the configuration or the description's
         structure) and the law's structure (:attr:`LawForm.key`); together with
-        the source files (:func:`gantrylab.fast.cache.source_key`) they key the cache.
+        gantrylab's source files (:func:`gantrylab.fast.cache.source_key`) they
+        key the cache.  ``build`` is not called when the key is cached, so a law
+        whose expressions are not gantrylab's (a user's own) must change its key
+        whenever its expressions change, or the old compiled loop runs.
     build : callable
         ``build() -> (system, law, title)``; called only when the generated module
         is not in the cache.
