@@ -63,6 +63,8 @@ class CompiledLoop:
     state_names, param_names, gain_names, signal_names : tuple of str
         The loop's state (the plant's coordinates, their rates, the law's
         states), the plant's parameters, the law's gains and its signals.
+    table_gains : tuple of str
+        The gains that name each run's row of the tables (:meth:`run`'s ``tables``).
     """
 
     def __init__(self, module, key: str):
@@ -74,6 +76,7 @@ class CompiledLoop:
         self.signal_names = module.SIGNAL_NAMES
         self.plant_states = module.PLANT_STATES
         self.columns = self.state_names + self.signal_names
+        self.table_gains = tuple(self.gain_names[i - len(self.param_names)] for i in module.TABLE_ROWS)
 
     def __repr__(self) -> str:
         return f"CompiledLoop({self.key}, states {self.state_names})"
@@ -102,6 +105,7 @@ class CompiledLoop:
         max_steps: int = 1_000_000,
         threads: int | None = None,
         chunk: int = 256,
+        tables=None,
     ) -> EngineResult:
         """Integrate a batch of runs.
 
@@ -130,6 +134,10 @@ class CompiledLoop:
             Threads (default: the machine's cores).
         chunk : int
             Runs a thread takes at a time.
+        tables : numpy.ndarray, optional
+            The tables of the batch, from :func:`gantrylab.fast.tables.table_array`;
+            each run's gains :attr:`table_gains` hold its row numbers (default: one
+            table without breakpoints, valued 0, row 0).
         """
         P = self._rows("P", P, len(self.param_names))
         G = self._rows("G", G, len(self.gain_names))
@@ -158,7 +166,7 @@ class CompiledLoop:
         ncol = len(self.columns)
         TR = np.zeros((n, (TG.shape[0] - 1) // dec + 1, ncol)) if trajectories else np.zeros((1, 1, 1))
         ST = np.zeros((n, 5), dtype=np.int64)
-        TAB = np.zeros((1, 1))
+        TAB = self._tables(tables, G)
         q = self._m.queue
         args = (float(rtol), float(atol), int(max_steps), P, G, Y0)
         tail = (TAB, delay, band, MC, bool(trajectories), dec, Mout, TR, ST)
@@ -178,6 +186,26 @@ class CompiledLoop:
             columns=self.columns,
             status=ST,
         )
+
+    def _tables(self, tables, G):
+        """The table array, checked against the table gains' row numbers in ``G``."""
+        from gantrylab.fast.tables import table_array
+
+        TAB = table_array(()) if tables is None else np.ascontiguousarray(np.asarray(tables, dtype=float))
+        if TAB.ndim != 2 or TAB.shape[0] < 1 or TAB.shape[1] < 2 or TAB.shape[1] % 2:
+            raise OptionError(f"tables: shape {TAB.shape}; allowed: an array from gantrylab.fast.tables.table_array")
+        width = (TAB.shape[1] - 2) // 2
+        counts = TAB[:, 0]
+        if not np.all((counts >= 0) & (counts <= width) & (counts == np.floor(counts))):
+            raise OptionError("tables: a row's breakpoint count is not an integer in [0, its width]")
+        for name in self.table_gains:
+            rows = G[:, self.gain_names.index(name)]
+            bad = ~((rows >= 0) & (rows < TAB.shape[0]) & (rows == np.floor(rows)))
+            if np.any(bad):
+                raise OptionError(
+                    f"gain {name} = {rows[bad][0]!r}: not a row of the tables; allowed: 0 .. {TAB.shape[0] - 1}"
+                )
+        return TAB
 
     @staticmethod
     def _rows(name, a, width):

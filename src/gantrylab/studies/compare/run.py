@@ -243,13 +243,13 @@ def compare(
             models[p] = crane_model(p, "forced")
         return models[p]
 
-    runs: list[Run] = []
+    runs: list = []  # a Run, or the pending closed loop of one (run after the designs)
     designs: dict = {}
     optima: dict = {}
-    nominal_move: dict = {}
+    done = 0
     for sc in scenarios:
         if meter is not None:
-            meter.update(len(runs), f"{sc.key}: time-optimal moves")
+            meter.update(done, f"{sc.key}: time-optimal moves")
         nom = model(sc.nominal)
         plant = model(sc.plant)
         t_opt_nom = cache.time_optimal(nom, sc.distance, fl).T
@@ -261,7 +261,7 @@ def compare(
         )
         for name in names:
             if meter is not None:
-                meter.update(len(runs), f"{sc.key}: {name}")
+                meter.update(done, f"{sc.key}: {name}")
             dkey = (sc.crane, sc.distance, name)
             if dkey not in designs:
                 t0 = time.perf_counter()
@@ -276,12 +276,11 @@ def compare(
             design = designs[dkey]
             if isinstance(design, tuple):
                 runs.append(Run(sc, name, design[0], design[1]))
+                done += 1
                 continue
-            runs.append(
-                _one_run(sc, name, design, plant, fl, dt, t_end, t_opt_nom, t_opt_own, nominal_move.get(dkey), keep(sc))
-            )
-            if sc.is_nominal:
-                nominal_move[dkey] = runs[-1].metrics.get("move_time_s")
+            _check_length(name, design, t_end)
+            runs.append(_Pending(sc, name, design, plant, t_opt_nom, t_opt_own, keep(sc)))
+    runs = _run_pending(runs, fl, dt, t_end, meter, done)
     if meter is not None:
         meter.update(len(runs), "")
         meter.close()
@@ -314,52 +313,110 @@ def compare(
     return comp
 
 
-def _one_run(
-    sc: Scenario,
-    name: str,
-    design,
-    plant,
-    fl: float,
-    dt: float,
-    t_end: float,
-    t_opt_nom: float,
-    t_opt_own: float | None,
-    nominal_move_time,
-    keep: bool,
-) -> Run:
-    from gantrylab.sim.metrics import run_metrics
+@dataclass
+class _Pending:
+    """A closed loop to run: the scenario, the controller's name and design, the plant and the optima."""
 
-    t0 = time.perf_counter()
-    ctl = Saturated(design.controller, fl, max_evaluations=MAX_EVALUATIONS)
+    scenario: Scenario
+    name: str
+    design: object
+    plant: object
+    t_opt_nom: float
+    t_opt_own: float | None
+    keep: bool
+
+
+#: Tolerances of the compiled engine's runs: tighter than simulate's defaults, at next to no cost.
+ENGINE_RTOL, ENGINE_ATOL = 1e-12, 1e-14
+#: Closed loops the engine runs at a time (their grid trajectories are held until measured).
+ENGINE_BATCH = 64
+
+
+def _check_length(name: str, design, t_end: float) -> None:
     planned = design.planned_end
     if planned is not None and planned >= t_end / 2:
         raise OptionError(
             f"t_end = {t_end:g} s is too short for {name} (planned end {planned:.3g} s); "
             f"allowed: t_end >= {2 * planned:.3g} s"
         )
-    sim_dt, extra = dt, {}
-    if ctl.Ts is not None:  # a sampled controller: outputs at its samples, RK4 steps of about dt in between
-        sim_dt = float(ctl.Ts) * max(1, round(dt / float(ctl.Ts)))
-        extra = {"substeps": max(1, int(round(float(ctl.Ts) / dt)))}
-    try:
-        res = simulate(plant, (0.0, t_end), np.zeros(4), controller=ctl, dt=sim_dt, **extra)
-        ctl.max_evaluations = None  # the raw-output check below evaluates it again
-    except GantrylabError as exc:
-        return Run(sc, name, "failed", f"simulation failed: {exc}", seconds=time.perf_counter() - t0)
+
+
+def _run_pending(runs: list, fl: float, dt: float, t_end: float, meter, done: int) -> list[Run]:
+    """Every pending closed loop run and measured, in order: on the compiled engine where the design runs there.
+
+    A design the engine does not run (a sampled controller, MPC), and an engine run
+    that does not succeed, go through :func:`~gantrylab.sim.simulate`.  The runs are
+    measured in the order of the scenarios, so that a perturbed plant's run finds the
+    move time of its nominal run.
+    """
+    from gantrylab.studies.compare.engine import engine_rows, run_batch
+
+    pending = [(k, r) for k, r in enumerate(runs) if isinstance(r, _Pending)]
+    if not pending:
+        return runs
+    loop, rows = engine_rows([r for _, r in pending], fl)
+    nominal_move: dict = {}
+    out = list(runs)
+    for a in range(0, len(pending), ENGINE_BATCH):
+        part = pending[a : a + ENGINE_BATCH]
+        part_rows = rows[a : a + ENGINE_BATCH]
+        if meter is not None:
+            meter.update(done, f"{part[0][1].scenario.key}: {len(part)} closed loops")
+        t0 = time.perf_counter()
+        traces = run_batch(loop, part_rows, dt, t_end, ENGINE_RTOL, ENGINE_ATOL)
+        share = (time.perf_counter() - t0) / max(1, sum(tr is not None for tr in traces))
+        for (k, job), tr in zip(part, traces):
+            if meter is not None:
+                meter.update(done, f"{job.scenario.key}: {job.name}")
+            out[k] = _one_run(job, fl, dt, t_end, nominal_move, tr, share)
+            done += 1
+    if meter is not None:
+        meter.update(done, "")
+    return out
+
+
+def _one_run(job: _Pending, fl: float, dt: float, t_end: float, nominal_move: dict, trace, share: float) -> Run:
+    """One closed loop measured: from the engine's ``trace`` (a run of :func:`run_batch`), else simulated."""
+    from gantrylab.sim.metrics import run_metrics
+
+    sc, name, design = job.scenario, job.name, job.design
+    t0 = time.perf_counter()
+    ctl = Saturated(design.controller, fl, max_evaluations=MAX_EVALUATIONS)
+    planned = design.planned_end
+    dkey = (sc.crane, sc.distance, name)
+    if trace is not None:
+        res, raw_force = trace
+    else:
+        sim_dt, extra = dt, {}
+        if ctl.Ts is not None:  # a sampled controller: outputs at its samples, RK4 steps of about dt in between
+            sim_dt = float(ctl.Ts) * max(1, round(dt / float(ctl.Ts)))
+            extra = {"substeps": max(1, int(round(float(ctl.Ts) / dt)))}
+        try:
+            res = simulate(job.plant, (0.0, t_end), np.zeros(4), controller=ctl, dt=sim_dt, **extra)
+            ctl.max_evaluations = None  # the raw-output check below evaluates it again
+        except GantrylabError as exc:
+            return Run(sc, name, "failed", f"simulation failed: {exc}", seconds=time.perf_counter() - t0)
+
+        def raw_force():
+            S = np.array([res[n] for n in ctl.state_names]) if ctl.state_names else np.zeros((0, res.t.size))
+            Z = np.array([res[n] for n in res.state_names])
+            return max(abs(ctl.raw_output(res.t[j], Z[:, j], S[:, j])) for j in range(res.t.size))
+
+        share = 0.0
     if planned is None:
         # no planned end declared: when the controller arrives on the design (nominal) plant; T* if it does not
-        own = arrival_time(res.t, res["x"], res["theta"], sc.distance) if sc.is_nominal else nominal_move_time
-        planned = own if (own is not None and math.isfinite(own)) else t_opt_nom
+        own = arrival_time(res.t, res["x"], res["theta"], sc.distance) if sc.is_nominal else nominal_move.get(dkey)
+        planned = own if (own is not None and math.isfinite(own)) else job.t_opt_nom
     m = move_metrics(res.t, res["x"], res["theta"], res["F"], res["x_dot"], sc.distance, planned, force_limit=fl)
-    m["optimum_nominal_s"] = t_opt_nom
-    m["optimum_own_s"] = t_opt_own
-    m["ratio_nominal"] = m["move_time_s"] / t_opt_nom
-    m["ratio_own"] = m["move_time_s"] / t_opt_own if t_opt_own else None
+    if sc.is_nominal:
+        nominal_move[dkey] = m.get("move_time_s")
+    m["optimum_nominal_s"] = job.t_opt_nom
+    m["optimum_own_s"] = job.t_opt_own
+    m["ratio_nominal"] = m["move_time_s"] / job.t_opt_nom
+    m["ratio_own"] = m["move_time_s"] / job.t_opt_own if job.t_opt_own else None
     note = f"sampled every {ctl.Ts * 1e3:g} ms: metrics on its samples" if ctl.Ts is not None else ""
     if m["peak_force_N"] >= fl * (1 - 1e-9) and not design.saturates_itself:  # only the wrapper can clip
-        S = np.array([res[n] for n in ctl.state_names]) if ctl.state_names else np.zeros((0, res.t.size))
-        Z = np.array([res[n] for n in res.state_names])
-        raw = max(abs(ctl.raw_output(res.t[j], Z[:, j], S[:, j])) for j in range(res.t.size))
+        raw = raw_force()
         m["raw_peak_force_N"] = raw
         if raw > fl * (1 + 1e-12):
             note += "; " if note else ""
@@ -379,10 +436,10 @@ def _one_run(
                     "planned end (the pendulum driven by the path, with this crane's "
                     "damping)"
                 )
-    trace = None
-    if keep:
-        trace = {"t": res.t, "x": res["x"], "theta": res["theta"], "F": res["F"]}
-    return Run(sc, name, "ok", note, m, trace, seconds=time.perf_counter() - t0)
+    kept = None
+    if job.keep:
+        kept = {"t": res.t, "x": res["x"], "theta": res["theta"], "F": res["F"]}
+    return Run(sc, name, "ok", note, m, kept, seconds=share + time.perf_counter() - t0)
 
 
 # ----------------------------------------------------------------------------------------- conclusions
