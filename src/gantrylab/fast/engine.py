@@ -203,7 +203,7 @@ class CompiledLoop:
             bad = ~((rows >= 0) & (rows < TAB.shape[0]) & (rows == np.floor(rows)))
             if np.any(bad):
                 raise OptionError(
-                    f"gain {name} = {rows[bad][0]!r}: not a row of the tables; allowed: 0 .. {TAB.shape[0] - 1}"
+                    f"gain {name} = {float(rows[bad][0])!r}: not a row of the tables; allowed: 0 .. {TAB.shape[0] - 1}"
                 )
         return TAB
 

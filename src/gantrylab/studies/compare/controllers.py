@@ -43,7 +43,6 @@ from gantrylab.control.base import Controller
 from gantrylab.control.optimal import time_optimal_move
 from gantrylab.errors import GantrylabError, OptionError
 from gantrylab.model.numeric import NumericModel
-from gantrylab.sim.verify import verify_move
 from gantrylab.studies.compare.designs import (
     FeedforwardLQR,
     rigid_bang_bang,
@@ -233,7 +232,9 @@ def _to_lqr(model, d, force_limit, cache):
 
 
 def _verified_time_optimal(model: NumericModel, d: float, force: float):
-    """The time-optimal move with its verification on the nonlinear model."""
+    """The time-optimal move with its verification on the nonlinear model (on the compiled engine)."""
+    from gantrylab.studies.compare.engine import verify_move
+
     mv = time_optimal_move(model, d, force_limit=force)
     return replace(mv, verification=verify_move(model, mv))
 

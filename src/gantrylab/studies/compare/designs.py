@@ -28,7 +28,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from gantrylab.control.base import Controller, PiecewiseConstantForce
@@ -47,6 +46,7 @@ __all__ = [
     "Saturated",
     "tanh_path_for_limit",
     "tanh_force_demand",
+    "sway_reference",
 ]
 
 
@@ -300,7 +300,8 @@ def tanh_force_demand(
 
     The sway :math:`\theta^*` solves the pendulum row of :math:`M\ddot q = f` with
     :math:`\ddot x = \ddot x^*` (as the paper's sway reference); the force is the x row solved
-    for F (it enters :math:`f` linearly).
+    for F (it enters :math:`f` linearly).  The sway is integrated on the compiled engine
+    (:func:`sway_reference`).
 
     Returns
     -------
@@ -309,20 +310,11 @@ def tanh_force_demand(
     """
     fn, p = model.functions, model.p
     t_end = path.T + 3.0 / path.alpha if t_end is None else t_end
-
-    pf = tuple(float(v) for v in p)
-
-    def rhs(t, y):  # the pendulum row with x'' = x*'' (scalar generated code)
-        x, v, a, _ = path.at(t)
-        m00, m01, _, _ = fn.mass_matrix_scalar((y[0], x), pf)
-        f0, _ = fn.forcing_scalar((y[0], x), (y[1], v), (0.0,), pf)
-        return [y[1], (f0 - m01 * a) / m00]
-
     t = np.linspace(0.0, t_end, n)
-    sol = solve_ivp(rhs, (0.0, t_end), [0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-12, method="DOP853")
+    theta, theta_dot = sway_reference(model, path, t_end, n)
     D = path.derivatives(t)
-    q = np.array([sol.y[0], D[0]])
-    qd = np.array([sol.y[1], D[1]])
+    q = np.array([theta, D[0]])
+    qd = np.array([theta_dot, D[1]])
     u0 = np.zeros((1, n))
     Mm = np.asarray(fn.mass_matrix(q, p))
     f0 = np.asarray(fn.forcing(q, qd, u0, p))
@@ -330,6 +322,29 @@ def tanh_force_demand(
     thdd = (f0[0] - Mm[0, 1] * D[2]) / Mm[0, 0]
     F = (Mm[1, 0] * thdd + Mm[1, 1] * D[2] - f0[1]) / B[1, 0]
     return t, F
+
+
+def sway_reference(model: NumericModel, path: TanhPath, t_end: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    r"""The paper's sway reference :math:`\theta^*, \dot\theta^*` of ``model`` along ``path`` at n points of [0, t_end].
+
+    The two-PID law's reference states (:func:`gantrylab.control.form.two_pid_form`)
+    on the compiled engine (:func:`gantrylab.fast.loops.design_loop`), with every gain
+    0 (the crane stays at rest), at rtol 1e-12.
+    """
+    from gantrylab.control.law import TwoLoopGains, TwoLoopPID
+    from gantrylab.control.pid import PID
+    from gantrylab.fast.loops import design_loop, pid_rows, stack_rows
+
+    loop = design_loop()
+    zero = PID(kp=0.0, ki=0.0, kd=0.0)
+    still = TwoLoopPID(model, TwoLoopGains(x=zero, theta=zero), path)
+    P, G, TAB = stack_rows(loop, [pid_rows(loop, model.params, still)])
+    res = loop.run(P, G, np.zeros(loop.plant_states), (0.0, t_end), dt=t_end / (n - 1), rtol=1e-12, atol=1e-14,
+                   trajectories=True, tables=TAB, threads=1)  # fmt: skip
+    Y = res.trajectories[0]
+    if res.status[0, 0] != 1 or Y.shape[0] != n:
+        raise OptionError(f"the sway reference of the path {path.describe()} could not be integrated")
+    return Y[:, loop.column("pid.theta_ref")].copy(), Y[:, loop.column("pid.theta_ref_dot")].copy()
 
 
 def tanh_path_for_limit(model: NumericModel, d: float, peak_force: float, start_offset: float = 1e-4) -> TanhPath:

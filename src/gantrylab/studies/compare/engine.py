@@ -23,7 +23,7 @@ from gantrylab.errors import OptionError
 from gantrylab.sim.result import SimResult
 from gantrylab.studies.compare.designs import FeedforwardLQR
 
-__all__ = ["design_rows", "engine_rows", "run_batch", "PLANT_COLUMNS"]
+__all__ = ["design_rows", "engine_rows", "run_batch", "verify_move", "PLANT_COLUMNS"]
 
 #: The plant's signals of a run, as :func:`gantrylab.simulate` names them.
 PLANT_COLUMNS = ("theta", "theta_dot", "x", "x_dot")
@@ -129,3 +129,42 @@ def run_batch(loop, rows, dt: float, t_end: float, rtol: float, atol: float):
         result = SimResult(res.t, signals, {}, PLANT_COLUMNS, True, "the compiled engine (DOP853, events)")
         out[k] = (result, lambda raw=raw: raw)
     return out
+
+
+def verify_move(model, move, tail: float = 5.0, rtol: float = 1e-12, atol: float = 1e-14) -> dict:
+    """:func:`gantrylab.sim.verify.verify_move` on the compiled engine: the profile simulated on ``model``.
+
+    The same samples (``4 N + 1`` over the move, then 500 over the ``tail``) and
+    the same figures; the move and its tail are two runs, the tail's from the
+    state the move ends in, with no force.
+
+    Returns
+    -------
+    dict
+        ``position_error_at_T_m``, ``max_position_error_after_T_m``,
+        ``residual_sway_deg`` (max ``|theta|`` after T) and ``max_force_N``.
+    """
+    from gantrylab.fast.loops import design_loop, feedforward_rows, stack_rows
+
+    loop = design_loop()
+    n = len(move.force)
+    ix, ith = loop.column("x"), loop.column("theta")
+    P, G, TAB = stack_rows(loop, [feedforward_rows(loop, model.params, move.controller())])
+    first = loop.run(P, G, np.zeros(loop.plant_states), (0.0, move.T), dt=move.T / (4 * n), rtol=rtol, atol=atol,
+                     trajectories=True, tables=TAB, threads=1)  # fmt: skip
+    P, G, TAB = stack_rows(loop, [feedforward_rows(loop, model.params, PiecewiseConstantForce((), (0.0,)))])
+    end = first.trajectories[0, -1, : loop.plant_states]
+    t_end = float(first.t[-1])
+    rest = loop.run(P, G, end, (t_end, t_end + tail), dt=tail / 500, rtol=rtol, atol=atol, trajectories=True,
+                    tables=TAB, threads=1)  # fmt: skip
+    if first.status[0, 0] != 1 or rest.status[0, 0] != 1:
+        from gantrylab.sim.verify import verify_move as simulated
+
+        return simulated(model, move, tail)
+    after = rest.trajectories[0]
+    return {
+        "position_error_at_T_m": float(end[ix] - move.d),
+        "max_position_error_after_T_m": float(np.max(np.abs(after[:, ix] - move.d))),
+        "residual_sway_deg": float(np.degrees(np.max(np.abs(after[:, ith])))),
+        "max_force_N": float(np.max(np.abs(move.force))),
+    }
