@@ -329,7 +329,7 @@ class _Pending:
 #: Tolerances of the compiled engine's runs: tighter than simulate's defaults, at next to no cost.
 ENGINE_RTOL, ENGINE_ATOL = 1e-12, 1e-14
 #: Closed loops the engine runs at a time (their grid trajectories are held until measured).
-ENGINE_BATCH = 64
+ENGINE_BATCH = 32
 
 
 def _check_length(name: str, design, t_end: float) -> None:
