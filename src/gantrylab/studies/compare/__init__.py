@@ -4,6 +4,7 @@
   sphere mass ±50 %; the paper's crane and the lightly damped ``light`` crane).
 - :mod:`.controllers`: the registry of controllers, each designed on the nominal crane.
 - :mod:`.designs`: the designs the registry builds on (rigid-body moves, shaped forces, LQR tracking).
+- :mod:`.engine`: the designs' closed loops on the compiled engine (:func:`gantrylab.fast.loops.design_loop`).
 - :mod:`.run`: :func:`compare`, the computation, and its conclusions.
 
 The move metrics are :func:`gantrylab.sim.metrics.move_metrics`; the job that

@@ -7,7 +7,10 @@ r"""The comparison: every controller on every scenario, and the conclusions.
 Each controller is designed once per crane and distance on the nominal crane
 (:mod:`gantrylab.studies.compare.controllers`) and run, unchanged and clipped at the
 force limit, on the nominal and on every perturbed plant, from rest at x = 0,
-for ``t_end`` seconds, sampled every ``dt``.
+for ``t_end`` seconds, sampled every ``dt``.  The closed loops run after the
+designs, together, on the compiled engine (:mod:`.engine`: DOP853 at
+:data:`ENGINE_RTOL`, the limit located as an event); a design the engine does
+not run (MPC) goes through :func:`~gantrylab.sim.simulate`.
 
 Time-optimal reference.  :math:`T^*_{nom}` is the time-optimal move of the
 nominal crane (the design model); :math:`T^*_{own}` is the time-optimal move of
