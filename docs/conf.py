@@ -75,8 +75,7 @@ html_theme_options = {
 html_context = {"default_mode": "light"}
 html_show_sourcelink = False
 # pages without sub-pages have no section navigation: no left sidebar there
-html_sidebars = {page: [] for page in ("index", "getting-started", "cli", "performance", "development",
-                                       "changelog")}
+html_sidebars = {page: [] for page in ("index", "getting-started", "cli", "performance", "development", "changelog")}
 
 
 # ---------------------------------------------------------------------------
@@ -116,6 +115,7 @@ sphinxarg.ext.parse_parser = _parse_parser_plain
 # Re-exported names: a reference to ``gantrylab.simulate`` or
 # ``gantrylab.fast.simulate_batch`` links to the page of the module that
 # defines the object (the API pages document every object there once).
+
 
 def _resolve_alias(app, env, node, contnode):
     import importlib

@@ -192,9 +192,7 @@ def test_a_limit_never_reached_gives_the_bits_of_no_limit():
     mixed = simulate_batch(
         PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": lims}, threads=1, trajectories=True
     )
-    high = simulate_batch(
-        PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": 1e3}, threads=1, trajectories=True
-    )
+    high = simulate_batch(PAPER, "paper", PATH, (0.0, 10.0), vary={"l": ls, "limit": 1e3}, threads=1, trajectories=True)
     assert free.metrics["max_force_N"].max() < 10.0
     assert "engine" in mixed.stats["method"] and "engine" not in free.stats["method"]
     np.testing.assert_array_equal(high.trajectories, mixed.trajectories)
