@@ -67,6 +67,11 @@ def kernels_full(folder: Path) -> dict[str, float]:
     two_pid_loop("forced", ("clamp", "clamp"), True)
     member_feedback_loop(member_preset("inteco-3dcrane"), axis="x")
     seconds["engine: the two-PID loop with a limit, the 3-D crane with state feedback"] = time.perf_counter() - t0
+    from gantrylab.fast.loops import design_loop
+
+    t0 = time.perf_counter()
+    design_loop()  # compare's loop (the reproduce run's compare loads it, if this one is done first)
+    seconds["engine: compare's design loop"] = time.perf_counter() - t0
     return seconds
 
 

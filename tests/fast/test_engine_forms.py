@@ -42,8 +42,9 @@ def _lqr(model):
 
 
 @pytest.fixture(scope="module")
-def setup():
-    """The loop, the nominal crane, a plant with a 20 % longer rope and one design of each law on it."""
+def setup(fast_kernels):
+    """The loop (compiled by the shared run of the engine's kernels), the nominal crane, a plant with a
+    20 % longer rope and one design of each law on it."""
     nominal = CraneParams.preset("paper")
     plant = nominal.replace(l=1.2 * nominal.l)
     nom = crane_model(nominal, "forced")

@@ -23,7 +23,7 @@ def _numbers(comp) -> dict:
     return out
 
 
-def test_compare_on_the_engine_gives_the_numbers_of_the_simulate_path(monkeypatch):
+def test_compare_on_the_engine_gives_the_numbers_of_the_simulate_path(monkeypatch, fast_kernels):
     # the time-optimal moves (seconds each) only scale the ratios: a stand-in
     monkeypatch.setattr(controllers.DesignCache, "time_optimal", lambda self, model, d, fl: SimpleNamespace(T=3.0))
     options = dict(
@@ -52,7 +52,7 @@ def test_compare_on_the_engine_gives_the_numbers_of_the_simulate_path(monkeypatc
     assert all(r.metrics["raw_peak_force_N"] > 2.0 for r in clipped)
 
 
-def test_designs_the_engine_does_not_run_are_left_to_simulate():
+def test_designs_the_engine_does_not_run_are_left_to_simulate(fast_kernels):
     from gantrylab.control import mpc
     from gantrylab.fast.loops import design_loop
 
