@@ -546,12 +546,13 @@ def load_kernels(config: str = "forced") -> ModuleType:
     return load_module(f"kernels_{config}_{key}", generate, module_name=f"_gantrylab_fast_{config}_{key}")
 
 
-def source_key(*parts: str) -> str:
+def source_key(*parts: str, files=None) -> str:
     """Hash of the engine's and the model's source files, the library versions and ``parts``.
 
-    Every file that a generated module's text or its compiled code depends on is
-    in it: the modules of :mod:`gantrylab.model`, :mod:`gantrylab.control` and
-    :mod:`gantrylab.fast`, and :mod:`gantrylab.params`.
+    By default every file that a generated module's text or its compiled code
+    depends on is in it: the modules of :mod:`gantrylab.model`,
+    :mod:`gantrylab.control` and :mod:`gantrylab.fast`, and :mod:`gantrylab.params`;
+    ``files`` (paths relative to the package) narrows it to those files.
     """
     import numba
     import numpy
@@ -560,9 +561,12 @@ def source_key(*parts: str) -> str:
 
     pkg = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
-    files = [pkg / "params.py"]
-    for sub in ("model", "control", "fast"):
-        files += sorted((pkg / sub).rglob("*.py")) + sorted((pkg / sub).rglob("*.toml"))
+    if files is not None:
+        files = [pkg / f for f in files]
+    else:
+        files = [pkg / "params.py"]
+        for sub in ("model", "control", "fast"):
+            files += sorted((pkg / sub).rglob("*.py")) + sorted((pkg / sub).rglob("*.toml"))
     for f in files:
         h.update(f.relative_to(pkg).as_posix().encode())
         h.update(f.read_bytes())

@@ -271,7 +271,9 @@ def integrator():
             from gantrylab.fast.cache import load_module, source_key
 
             source = Path(dop853.__file__).read_bytes()
-            stem = f"engine_{source_key('integrator')}"
+            # the integrator's own files (and the cache's sealing): a model or law edit does not recompile it
+            own = [f"fast/{n}.py" for n in ("dop853", "metrics", "tables", "vmath", "cache")]
+            stem = f"engine_{source_key('integrator', files=own)}"
             fresh = not _cached(stem)
             module = load_module(stem, lambda: source)
             q = module.queue
