@@ -742,6 +742,8 @@ def simulate_batch(
 def _on_engine(config, gains, P, G, Y0, TG, dt, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
                residual_delay, settle_band, threads, on_failure, t_wall, progress, chunk_size):  # fmt: skip
     """:func:`simulate_batch`'s continuous runs on :mod:`gantrylab.fast.engine` (rows in the kernel's layout)."""
+    import numba
+
     from gantrylab.fast.loops import PATH_METRICS, two_pid_loop
 
     limited = bool(np.any(np.isfinite(G[:, GAIN_NAMES.index("limit")])))
@@ -797,7 +799,7 @@ def _on_engine(config, gains, P, G, Y0, TG, dt, values, vary, n_runs, rtol, atol
         "nfev": res.status[:, 3].copy(),
         "n_switches": res.status[:, 4].copy(),
         "wall_time_s": time.perf_counter() - t_wall,
-        "threads": threads or os.cpu_count() or 1,
+        "threads": min(threads or numba.get_num_threads(), numba.config.NUMBA_NUM_THREADS),
         "lanes": 16,
         "config": config,
     }

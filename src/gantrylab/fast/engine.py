@@ -14,7 +14,6 @@ on the batch.
 
 from __future__ import annotations
 
-import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
@@ -136,7 +135,7 @@ class CompiledLoop:
         max_steps : int
             Largest number of step attempts of a run.
         threads : int, optional
-            Threads (default: the machine's cores).
+            Threads (default: numba's, at most ``NUMBA_NUM_THREADS``).
         chunk : int
             Runs a thread takes at a time.
         tables : numpy.ndarray, optional
@@ -198,7 +197,9 @@ class CompiledLoop:
         q = integrator()
         args = (float(rtol), float(atol), int(max_steps), P, G, Y0)
         tail = (TAB, delay, band, MC, bool(trajectories), dec, Mout, TR, ST, *self._dims, self._rows_c, *self._fns)
-        nthreads = threads or os.cpu_count() or 1
+        import numba
+
+        nthreads = min(threads or numba.get_num_threads(), numba.config.NUMBA_NUM_THREADS)  # as simulate_batch
         if nthreads <= 1 or n <= chunk:
             q(TG, *args, 0, n, *tail)
         else:
