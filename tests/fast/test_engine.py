@@ -94,7 +94,7 @@ def test_a_limit_reached_at_half_the_peak_is_located(paper, name):
     assert res.status[0, 4] >= 1  # it switched
     assert np.max(np.abs(E - R)) < 2e-7
     F = res.trajectories[0][:, loop.column("F")]
-    assert np.max(np.abs(F)) <= limited.limit * (1 + 1e-15)
+    assert np.max(np.abs(F)) == limited.limit  # it reaches the limit (and the signal is clipped to it)
 
 
 def test_a_run_has_the_same_bits_alone_and_in_a_batch(paper):

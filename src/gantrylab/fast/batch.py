@@ -696,14 +696,8 @@ def simulate_batch(
     M = np.ascontiguousarray(Mout.T)  # a row per metric
     S = np.ascontiguousarray(ST.T)
     status = S[0]
-    if on_failure == "raise" and (status != 1).any():
-        failed = np.flatnonzero(status != 1)
-        i = int(failed[0])
-        shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
-        raise SimulationError(
-            f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
-            f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)"
-        )
+    if on_failure == "raise":
+        _raise_on_failure(status, values, vary, n_runs)
     traj = None
     t_out = None
     if trajectories:
@@ -737,6 +731,18 @@ def simulate_batch(
         units=dict(_UNITS),
         stats=stats,
     )
+
+
+def _raise_on_failure(status, values, vary, n_runs) -> None:
+    """Raise SimulationError naming the first failed run (its varied values), if any run failed."""
+    if (status != 1).any():
+        failed = np.flatnonzero(status != 1)
+        i = int(failed[0])
+        shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
+        raise SimulationError(
+            f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
+            f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)"
+        )
 
 
 def _on_engine(config, gains, P, G, Y0, TG, dt, values, vary, n_runs, rtol, atol, max_steps, trajectories, decimate,
@@ -777,14 +783,8 @@ def _on_engine(config, gains, P, G, Y0, TG, dt, values, vary, n_runs, rtol, atol
             trajectories=cat([r.trajectories for r in parts]) if trajectories else None,
         )  # fmt: skip
     status = res.status[:, 0].copy()
-    if on_failure == "raise" and (status != 1).any():
-        failed = np.flatnonzero(status != 1)
-        i = int(failed[0])
-        shown = ", ".join(f"{k}={values[k][i]:.6g}" for k in vary) or "the base values"
-        raise SimulationError(
-            f"run {i} of {n_runs} failed: {STATUS_TEXT.get(int(status[i]), 'unknown')} "
-            f"({shown}); {failed.size} run(s) failed in all (use on_failure='nan' to keep them)"
-        )
+    if on_failure == "raise":
+        _raise_on_failure(status, values, vary, n_runs)
     traj = t_out = None
     if trajectories:
         order = [loop.column(name) for name in SIGNAL_NAMES]

@@ -104,25 +104,8 @@ GAIN_NAMES = (
 PATH_NAMES = ("path.d", "path.T", "path.alpha")
 #: Signals of a trajectory (states, then the force and the cart reference).
 SIGNAL_NAMES = STATE_NAMES + ("F", "x_ref")
-#: Per-run metrics computed by the kernel, in the order of its output array.
-METRIC_NAMES = (
-    "rms_tracking_error_m",
-    "max_tracking_error_m",
-    "overshoot_m",
-    "overshoot_percent",
-    "goes_back_m",
-    "settling_time_s",
-    "settling_after_T_s",
-    "max_sway_rad",
-    "max_sway_deg",
-    "residual_sway_rad",
-    "residual_sway_deg",
-    "final_position_error_m",
-    "max_force_N",
-    "control_energy_N2s",
-    "mechanical_work_J",
-)
 from gantrylab.params import FIELDS  # noqa: E402
+from gantrylab.sim.metrics import PATH_METRIC_NAMES as METRIC_NAMES  # noqa: E402
 
 #: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
 PARAM_NAMES = tuple(FIELDS)

@@ -48,7 +48,7 @@ from scipy.integrate._ivp import dop853_coefficients as _dop
 from gantrylab.fast.metrics import fill_nan, path_metrics
 from gantrylab.fast.tables import next_breakpoint, table_index, table_value
 
-__all__ = ["queue", "QUEUE_ARGS", "FUNCTION_TYPES", "STATUS_TEXT", "LANES", "MAX_SWITCHES"]
+__all__ = ["queue", "QUEUE_SIGNATURE", "FUNCTION_TYPES", "STATUS_TEXT", "LANES", "MAX_SWITCHES"]
 
 #: Runs integrated side by side (LLVM vectorises a loop of at least 16 iterations: four AVX2 vectors).
 LANES = 16
@@ -67,11 +67,6 @@ MAX_SWITCHES = 100_000
 CHATTER_SWITCHES = 20
 #: See :data:`CHATTER_SWITCHES`.
 CHATTER_STEP = 1e-4
-#: Arguments of the queue function, in order.
-QUEUE_ARGS = (
-    "TG", "rtol", "atol", "max_steps", "P", "G", "Y0", "r0", "r1", "TAB", "delay", "band", "MC", "want", "dec",
-    "Mout", "TR", "ST",
-)  # fmt: skip
 
 # scipy's DOP853 tableau as constants (numba folds them into the code); the stage sums below
 # skip the entries that are zero (tests check which)
@@ -288,6 +283,21 @@ def _emit_dense(TG, gi, t0, h, yold, ynew, K, YG, j, ny):
             v = (v + F0) * x
             YG[k, i] = v + yold[q]
     return k1
+
+
+@njit(nogil=True, error_model="numpy")
+def _extra_stages(rhs, K, y0, H, t0, C, s, TV, V, yt, tt):
+    """The dense output's extra stages K[13..15] of every lane's step from (t0, y0); H: its length per element."""
+    for st in range(_NST + 1, 16):
+        row = _AX[st]
+        for q in range(y0.shape[0]):
+            a = 0.0
+            for k in range(st):
+                a += row[k] * K[k, q]
+            yt[q] = y0[q] + H[q] * a
+        for j in range(W):
+            tt[j] = t0[j] + _CX[st] * H[j]
+        rhs(tt, yt, C, s, TV, V, K[st])
 
 
 @njit(**_OPTS)
@@ -801,16 +811,7 @@ def queue(
                     yP[i * W + j] = yp[j, i] if dprev[j] else yold[i * W + j]
                     HP[i * W + j] = hp[j] if dprev[j] else 0.0
                 tP[j] = tp[j] if dprev[j] else told[j]
-            for st in range(_NST + 1, 16):
-                row = _AX[st]
-                for q in range(NYW):
-                    a = 0.0
-                    for k in range(st):
-                        a += row[k] * KP[k, q]
-                    yt[q] = yP[q] + HP[q] * a
-                for jj in range(W):
-                    tt[jj] = tP[jj] + _CX[st] * HP[jj]
-                rhs(tt, yt, C, sold, TVold, Vx, KP[st])
+            _extra_stages(rhs, KP, yP, HP, tP, C, sold, TVold, Vx, yt, tt)
             for j in range(W):
                 if dprev[j]:
                     nfev[j] += 3
@@ -822,16 +823,7 @@ def queue(
         if anyd:
             for q in range(NYW):
                 H[q] = hatt[q % W]
-            for st in range(_NST + 1, 16):
-                row = _AX[st]
-                for q in range(NYW):
-                    a = 0.0
-                    for k in range(st):
-                        a += row[k] * K[k, q]
-                    yt[q] = yold[q] + H[q] * a
-                for jj in range(W):
-                    tt[jj] = told[jj] + _CX[st] * hatt[jj]
-                rhs(tt, yt, C, sold, TVold, Vx, K[st])
+            _extra_stages(rhs, K, yold, H, told, C, sold, TVold, Vx, yt, tt)
             for j in range(W):
                 if dense[j]:
                     nfev[j] += 3

@@ -69,7 +69,6 @@ class CompiledLoop:
     """
 
     def __init__(self, module, key: str):
-        self._m = module
         self.key = key
         self.state_names = module.STATE_NAMES
         self.param_names = module.PARAM_NAMES

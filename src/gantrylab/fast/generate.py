@@ -391,6 +391,4 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         _function("switches", "j, t, y, C, s, TV, g", sw, "Lane j's switching functions."),
         _function("signals", "j, TG, YG, k0, k1, C, TAB", sig, "Lane j's signals at the grid points k0 .. k1-1."),
     ]
-    L.n_const = len(cnames)
-    L.const_names = tuple(cnames)
     return "\n".join(parts), L

@@ -40,24 +40,9 @@ from numba import njit
 
 __all__ = ["METRIC_NAMES", "N_METRICS", "path_metrics", "fill_nan"]
 
-#: The metrics :func:`path_metrics` writes, in the order of its ``out`` array (``run_metrics``' keys).
-METRIC_NAMES = (
-    "rms_tracking_error_m",
-    "max_tracking_error_m",
-    "overshoot_m",
-    "overshoot_percent",
-    "goes_back_m",
-    "settling_time_s",
-    "settling_after_T_s",
-    "max_sway_rad",
-    "max_sway_deg",
-    "residual_sway_rad",
-    "residual_sway_deg",
-    "final_position_error_m",
-    "max_force_N",
-    "control_energy_N2s",
-    "mechanical_work_J",
-)
+#: The metrics :func:`path_metrics` writes, in the order of its ``out`` array (``run_metrics``' numeric keys).
+from gantrylab.sim.metrics import PATH_METRIC_NAMES as METRIC_NAMES  # noqa: E402
+
 #: The length of :data:`METRIC_NAMES`.
 N_METRICS = len(METRIC_NAMES)
 

@@ -42,6 +42,7 @@ from gantrylab.errors import OptionError
 
 __all__ = [
     "run_metrics",
+    "PATH_METRIC_NAMES",
     "move_quantities",
     "step_metrics",
     "decay_rate",
@@ -50,6 +51,25 @@ __all__ = [
     "arrival_time",
     "move_metrics",
 ]
+
+#: The numeric metrics of :func:`run_metrics`, in the order the compiled cores return them.
+PATH_METRIC_NAMES = (
+    "rms_tracking_error_m",
+    "max_tracking_error_m",
+    "overshoot_m",
+    "overshoot_percent",
+    "goes_back_m",
+    "settling_time_s",
+    "settling_after_T_s",
+    "max_sway_rad",
+    "max_sway_deg",
+    "residual_sway_rad",
+    "residual_sway_deg",
+    "final_position_error_m",
+    "max_force_N",
+    "control_energy_N2s",
+    "mechanical_work_J",
+)
 
 
 def move_quantities(t, x, theta, F, x_dot, d: float) -> dict:
