@@ -105,8 +105,10 @@ PATH_NAMES = ("path.d", "path.T", "path.alpha")
 #: Signals of a trajectory (states, then the force and the cart reference).
 SIGNAL_NAMES = STATE_NAMES + ("F", "x_ref")
 from gantrylab.params import FIELDS  # noqa: E402
-from gantrylab.sim.metrics import PATH_METRIC_NAMES as METRIC_NAMES  # noqa: E402
+from gantrylab.sim.metrics import PATH_METRIC_NAMES  # noqa: E402
 
+#: Per-run metrics computed by the kernel, in the order of its output array.
+METRIC_NAMES = PATH_METRIC_NAMES
 #: Crane parameters, in the order of :data:`gantrylab.params.FIELDS`.
 PARAM_NAMES = tuple(FIELDS)
 

@@ -198,6 +198,7 @@ FUNCTION_TYPES = {
     "switches": types.void(_i8, _f8, _v1, _v1, _v1, _v1, _v1),
     "signals": types.void(_i8, _v1, _m2, _i8, _i8, _v1, _m2),
 }
+#: The signature :func:`queue` is compiled for (once, for every loop).
 QUEUE_SIGNATURE = _i8(
     _v1, _f8, _f8, _i8, _m2, _m2, _m2, _i8, _i8, _m2, _f8, _f8, types.int64[::1], types.boolean, _i8,
     _m2, types.float64[:, :, ::1], types.int64[:, ::1],

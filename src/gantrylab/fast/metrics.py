@@ -38,10 +38,12 @@ import math
 import numpy as np
 from numba import njit
 
+from gantrylab.sim.metrics import PATH_METRIC_NAMES
+
 __all__ = ["METRIC_NAMES", "N_METRICS", "path_metrics", "fill_nan"]
 
-#: The metrics :func:`path_metrics` writes, in the order of its ``out`` array (``run_metrics``' numeric keys).
-from gantrylab.sim.metrics import PATH_METRIC_NAMES as METRIC_NAMES  # noqa: E402
+#: The metrics :func:`path_metrics` writes, in the order of its ``out`` array.
+METRIC_NAMES = PATH_METRIC_NAMES
 
 #: The length of :data:`METRIC_NAMES`.
 N_METRICS = len(METRIC_NAMES)
