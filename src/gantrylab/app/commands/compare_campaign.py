@@ -127,8 +127,7 @@ def run_campaign_command(args: argparse.Namespace, params: CraneParams | None = 
     from gantrylab.control.task import task_for
     from gantrylab.sim.progress import say
     from gantrylab.studies.campaign.draws import MAX_DRAWS, MAX_SEED
-    from gantrylab.studies.campaign.run import CAMPAIGN_CONTROLLERS
-    from gantrylab.studies.compare.controllers import resolve_controllers
+    from gantrylab.studies.campaign.run import campaign_controllers
 
     draws = parse_count("--draws", args.draws, 1, MAX_DRAWS)
     seed = 0 if args.seed is None else parse_count("--seed", args.seed, 0, MAX_SEED)
@@ -137,7 +136,7 @@ def run_campaign_command(args: argparse.Namespace, params: CraneParams | None = 
         raise OptionError(
             f"--distances {args.distances} gives {len(distances)} distances; allowed: one distance with --draws"
         )
-    controllers = CAMPAIGN_CONTROLLERS if args.controllers is None else resolve_controllers(args.controllers)
+    controllers = campaign_controllers(args.controllers, bool(args.realistic))
     force = None if args.force_limit is None else _checks.positive("--force-limit", args.force_limit, unit="N")
     workers = _checks.integer("--workers", args.workers, 1, none=True, allowed="an integer >= 1")
     if params is None:

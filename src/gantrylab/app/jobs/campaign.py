@@ -33,7 +33,7 @@ from gantrylab.io import make_folder, write_json, write_table, write_text
 from gantrylab.params import CraneParams
 from gantrylab.studies.campaign.metrics import METRICS, METRICS_VERSION
 
-__all__ = ["run_campaign_job", "write_campaign", "summary_table", "conclusions"]
+__all__ = ["run_campaign_job", "write_campaign", "summary_table", "conclusions", "against_the_fastest"]
 
 _LABEL_METRICS = ("move_time", "settling_time", "residual_sway_max", "residual_sway_rms", "peak_force", "peak_sway")
 
@@ -89,6 +89,32 @@ def conclusions(summary) -> list[str]:
         same = [c for c in summary.controllers if c != top and not _mcnemar_better(summary, top, c)]
         tail = (" (not told apart from " + ", ".join(same) + ")") if same else " (better than every other)"
         lines.append(f"pass rate: highest {top}, {summary.pass_rates[top].text('.3f')}{tail}")
+    return lines
+
+
+def against_the_fastest(campaign, summary, fastest: str = "time-optimal") -> list[str]:
+    """Each controller's median move time as a multiple of the fastest move's planned end, with the residual sway.
+
+    One line per controller that ran, when ``fastest`` ran: the median move time and its
+    interval divided by the planned end of ``fastest`` (with the realistic loop, the
+    time-optimal move through the drive), the median residual sway with its interval and the
+    largest residual sway of any draw.  Empty when ``fastest`` did not run.
+    """
+    if fastest not in summary.controllers:
+        return []
+    T = campaign.runs[fastest].planned_end
+    if not (math.isfinite(T) and T > 0):
+        return []
+    lines = []
+    for c in summary.controllers:
+        mt = summary.intervals[c]["move_time"]["median"]
+        sway = summary.intervals[c]["residual_sway_max"]["median"]
+        worst = float(np.nanmax(campaign.runs[c].metrics["residual_sway_max"]))
+        ratio, low, high = (f"{v / T:.3g}" if math.isfinite(v) else "inf" for v in (mt.estimate, mt.low, mt.high))
+        lines.append(
+            f"{c}: median move time {ratio} [{low}, {high}] x the {fastest} move's {T:.4g} s; residual sway "
+            f"median {sway.text('.3g')} deg, at most {worst:.3g} deg over the draws"
+        )
     return lines
 
 
@@ -163,7 +189,7 @@ def write_campaign(campaign, summary, out) -> JobResult:
              t.better or ""] for t in summary.mcnemar]  # fmt: skip
     files.append(write_table(out / "campaign_mcnemar.csv", header, rows))
     # the record
-    lines = conclusions(summary)
+    lines = conclusions(summary) + against_the_fastest(campaign, summary)
     record = {
         "metrics_version": v,
         "settings": campaign.settings,

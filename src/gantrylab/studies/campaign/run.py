@@ -19,7 +19,13 @@ Where each run goes:
   :func:`gantrylab.simulate`, their force clipped as the comparison clips it;
 - the realistic loop on (:mod:`~gantrylab.studies.campaign.realistic`): every run through
   :func:`gantrylab.sim.loop.run_loop` at the control period, behind the drive,
-  with the sensors and the wind of its draw.
+  with the sensors and the wind of its draw.  The designs of
+  :data:`~gantrylab.studies.loop_designs.LOOP_DESIGNS` then know the loop
+  (:func:`~gantrylab.studies.loop_designs.loop_design`): ``time-optimal`` is the
+  fastest move through the drive and ``plan+lqg`` (in the defaults,
+  :data:`REALISTIC_CONTROLLERS`) follows a move planned through it with a Kalman
+  filter and an LQR; the other designs are those for the ideal actuator, run
+  behind the drive unchanged.  Without the loop ``plan+lqg`` does not apply.
 
 The runs outside the engine are independent: they are spread over ``workers``
 forked processes (:func:`gantrylab.studies.compare.workers.fork_pool`).  A run
@@ -49,6 +55,8 @@ __all__ = [
     "ControllerRuns",
     "run_campaign",
     "CAMPAIGN_CONTROLLERS",
+    "REALISTIC_CONTROLLERS",
+    "campaign_controllers",
     "RTOL",
     "ATOL",
     "BATCH",
@@ -67,6 +75,8 @@ CAMPAIGN_CONTROLLERS = (
     "flatness",
     "time-optimal",
 )
+#: The controllers a campaign with the realistic loop runs by default: those above and the design that knows the loop.
+REALISTIC_CONTROLLERS = (*CAMPAIGN_CONTROLLERS, "plan+lqg")
 #: The engine's tolerances in a campaign: errors in theta below 1e-8 rad on the comparison's designs (far below the
 #: metrics' resolution), a third of the cost of 1e-12.
 RTOL, ATOL = 1e-10, 1e-9
@@ -197,6 +207,42 @@ class Campaign:
                 row["failed"] = bool(r.failed[i])
                 out.append(row)
         return out
+
+
+def campaign_controllers(names=None, realistic: bool = False) -> tuple[str, ...]:
+    """Validate a campaign's controller names: the comparison's registry and the loop's designs.
+
+    Parameters
+    ----------
+    names : str or sequence of str, optional
+        Comma-separated or listed names, or ``"all"`` (default: :data:`CAMPAIGN_CONTROLLERS`, with
+        the realistic loop :data:`REALISTIC_CONTROLLERS`).
+    realistic : bool
+        Whether the realistic loop is on (its defaults).
+
+    Raises
+    ------
+    OptionError
+        On an unknown name (lists the allowed ones), a name given twice or an empty list.
+    """
+    from gantrylab.studies.compare.controllers import REGISTRY
+    from gantrylab.studies.loop_designs import LOOP_DESIGNS
+
+    known = tuple(dict.fromkeys((*REGISTRY, *LOOP_DESIGNS)))
+    if names is None:
+        return REALISTIC_CONTROLLERS if realistic else CAMPAIGN_CONTROLLERS
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    names = list(names)
+    if names == ["all"]:
+        return known
+    if not names:
+        raise OptionError("controllers: none given; allowed: one or more of " + ", ".join(known) + " (or all)")
+    for n in names:
+        _checks.choice("controller", n, known, allowed=f"{', '.join(known)} (or all)")
+    if len(set(names)) != len(names):
+        raise OptionError(f"controllers {', '.join(names)}: a name is given twice; allowed: each once")
+    return tuple(names)
 
 
 # ------------------------------------------------------------------------------------------------ runs
@@ -413,7 +459,8 @@ def run_campaign(
     task : Task
         The move, with a force limit.
     controllers : sequence of str, optional
-        Registry names (default :data:`CAMPAIGN_CONTROLLERS`).
+        Registry names and those of :data:`~gantrylab.studies.loop_designs.LOOP_DESIGNS` (default
+        :data:`CAMPAIGN_CONTROLLERS`, with the realistic loop :data:`REALISTIC_CONTROLLERS`).
     draws : int or Draws
         The number of draws (drawn from ``seed`` with the default uncertainties), or the draws.
     seed : int
@@ -453,16 +500,11 @@ def run_campaign(
     from gantrylab.control import scaling
     from gantrylab.model.numeric import crane_model
     from gantrylab.studies.compare.controllers import REGISTRY, NotApplicable
+    from gantrylab.studies.loop_designs import LOOP_DESIGNS, loop_design
     from gantrylab.studies.scaled import ScaledCache, scaled_design
 
     t_start = time.perf_counter()
-    names = CAMPAIGN_CONTROLLERS if controllers is None else tuple(controllers)
-    if not names:
-        raise OptionError("controllers: none given; allowed: one or more of " + ", ".join(REGISTRY))
-    for n in names:
-        _checks.choice("controller", n, REGISTRY)
-    if len(set(names)) != len(names):
-        raise OptionError(f"controllers {', '.join(names)}: a name is given twice; allowed: each once")
+    names = campaign_controllers(controllers, realistic is not False)
     if not isinstance(task, Task):
         raise OptionError(f"task must be a gantrylab.control.task.Task, got {type(task).__name__}")
     if task.force_limit is None:
@@ -497,7 +539,12 @@ def run_campaign(
             say(f"designing {n}")
         t0 = time.perf_counter()
         try:
-            design = scaled_design(n, model, task, cache)
+            if loop_r is not None and n in LOOP_DESIGNS:
+                design = loop_design(n, model, task, loop_r)
+            elif n not in REGISTRY:
+                raise NotApplicable(f"{n}: needs the realistic loop (a drive to plan through); run with it on")
+            else:
+                design = scaled_design(n, model, task, cache)
         except NotApplicable as exc:
             runs[n] = ControllerRuns(n, "n/a", str(exc), design_seconds=time.perf_counter() - t0)
             continue
