@@ -15,6 +15,12 @@ Along the move, on every interval boundary:
   :func:`gantrylab.control.scaling.rail_for`), a travel speed within the task's
   speed limit if it gives one;
 - a hoisted rope's length stays within ``[rope.min, rope.max]``;
+- with a ``sway_limit`` :math:`\varphi_{max}`, every sway angle of the member
+  (:attr:`CraneDescription.sway_names`: ``theta``, ``theta1, theta2``, or
+  ``alpha, beta`` and their rigging's) within :math:`\pm\varphi_{max}` at
+  every collocation point (each element's start and its three Radau stages),
+  not between them: a simulation of the move can exceed the bound there by
+  the little the angle bulges between points a fraction of a sway period apart;
 - every rope and rigging (not a rod) pulls at least :data:`TENSION_FLOOR` of
   the weight it carries, on both sides of each switch of the inputs: a slack
   rope is outside the model.
@@ -382,6 +388,8 @@ class MemberMove:
         Collocation elements per interval.
     solver : dict
         IPOPT's status and iteration count.
+    sway_limit : float or None
+        The bound on every sway angle at the collocation points [rad], if one was given.
     """
 
     T: float
@@ -394,6 +402,7 @@ class MemberMove:
     limits: dict = field(default_factory=dict)
     elements: int = 1
     solver: dict = field(default_factory=dict)
+    sway_limit: float | None = None
 
     @property
     def N(self) -> int:
@@ -451,8 +460,9 @@ def member_time_optimal(
     limits: Mapping[str, float | tuple[float, float]] | None = None,
     N: int = 40,
     elements: int = 1,
+    sway_limit: float | None = None,
 ) -> MemberMove:
-    """Solve the time-optimal rest-to-rest move of ``model`` (see the module notes).
+    r"""Solve the time-optimal rest-to-rest move of ``model`` (see the module notes).
 
     Parameters
     ----------
@@ -476,6 +486,12 @@ def member_time_optimal(
         The fewest control intervals, in [4, 1000] (raised as the module notes say).
     elements : int
         The fewest collocation elements per interval, in [1, 100] (raised as the module notes say).
+    sway_limit : float, optional
+        :math:`\varphi_{max}` [rad] in (0, pi/2): every sway angle of the member
+        (each of ``alpha`` and ``beta`` on an overhead crane, both lines of a double
+        pendulum) within :math:`\pm\varphi_{max}`, enforced at the collocation
+        points (every element's start and its Radau stages), not between them.
+        Default: no bound.
 
     Returns
     -------
@@ -494,6 +510,9 @@ def member_time_optimal(
         raise OptionError(f"task = {_checks.show(task)} is invalid; allowed: a gantrylab.control.task.Task or None")
     N = _checks.integer("N", N, 4, 1000)
     elements = _checks.integer("elements", elements, 1, 100)
+    sway_limit = _checks.number(
+        "sway_limit", sway_limit, 0.0, math.pi / 2, unit="rad", none=True, words=_checks.RANGE
+    )  # fmt: skip
     goal = _target(model, target, task)
     end = dict(goal)
     if desc.hoisted:
@@ -508,7 +527,8 @@ def member_time_optimal(
             "from the start or a new rope length"
         )
     rng = _checked_limits(model, limits, task)
-    problem = _Problem.build(model, end, rng, N, elements, task.speed_limit if task is not None else None)
+    speed = task.speed_limit if task is not None else None
+    problem = _Problem.build(model, end, rng, N, elements, speed, sway_limit)
     return problem.solve()
 
 
@@ -531,6 +551,7 @@ class _Problem:
     end: dict  #: the end position of every travel coordinate and the rope
     rng: dict  #: each input's range
     speed: float | None  #: the travel speeds' limit
+    sway: float | None  #: every sway angle's limit [rad]
     N: int
     elements: int
     L: float  #: the move's size: the longest distance a travel coordinate or the rope goes [m]
@@ -543,7 +564,7 @@ class _Problem:
     hold: np.ndarray
 
     @classmethod
-    def build(cls, model, end, rng, N, elements, speed) -> _Problem:
+    def build(cls, model, end, rng, N, elements, speed, sway_limit=None) -> _Problem:
         desc, n = model.desc, model.n
         fns = _member_casadi(model)
         hold = equilibrium(model)[1]
@@ -575,7 +596,7 @@ class _Problem:
                 scale[i], scale[n + i], acc_scale[i] = L, L / T_r, max(acc[c], L / T_r**2)
             else:
                 scale[i], scale[n + i], acc_scale[i] = sway, sway * fastest, sway * fastest**2
-        return cls(model, fns, end, rng, speed, N, elements, L, T_r, T0, z0, z1, scale, acc_scale, hold)
+        return cls(model, fns, end, rng, speed, sway_limit, N, elements, L, T_r, T0, z0, z1, scale, acc_scale, hold)
 
     # ------------------------------------------------------------------ pieces
     @property
@@ -629,8 +650,24 @@ class _Problem:
             i = names.index("l")
             lo[i] = (desc.rope_range[0] - self.z0[i]) / self.scale[i]
             hi[i] = (desc.rope_range[1] - self.z0[i]) / self.scale[i]
+        for i in self._sway_rows():
+            lo[i], hi[i] = -self.sway / self.scale[i], self.sway / self.scale[i]
         lo[:, 0] = hi[:, 0] = 0.0
         lo[:, E] = hi[:, E] = (self.z1 - self.z0) / self.scale
+        return lo, hi
+
+    def _sway_rows(self) -> list[int]:
+        """The state rows of the sway angles a ``sway_limit`` bounds (none without one)."""
+        if self.sway is None:
+            return []
+        return [self.model.state_names.index(a) for a in self.model.desc.sway_names]
+
+    def _stage_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The scaled states' bounds at the inner Radau stages: the sway limit's, else none."""
+        n = self.model.n
+        lo, hi = np.full((2 * n, (_DEGREE - 1) * self.E), -np.inf), np.full((2 * n, (_DEGREE - 1) * self.E), np.inf)
+        for i in self._sway_rows():
+            lo[i], hi[i] = -self.sway / self.scale[i], self.sway / self.scale[i]
         return lo, hi
 
     def _initial_inputs(self) -> np.ndarray:
@@ -667,8 +704,9 @@ class _Problem:
         Ue = ca.kron(U, ca.DM.ones(1, k)) if k > 1 else U  # each input held over its elements
         w = ca.vertcat(tv, ca.vec(X), ca.vec(C), ca.vec(U))
         lo_X, hi_X = self._bounds()
-        lbw = np.concatenate([[0.05], lo_X.ravel("F"), np.full(C.numel(), -np.inf), np.full(U.numel(), -1.0)])
-        ubw = np.concatenate([[20.0], hi_X.ravel("F"), np.full(C.numel(), np.inf), np.full(U.numel(), 1.0)])
+        lo_C, hi_C = self._stage_bounds()
+        lbw = np.concatenate([[0.05], lo_X.ravel("F"), lo_C.ravel("F"), np.full(U.numel(), -1.0)])
+        ubw = np.concatenate([[20.0], hi_X.ravel("F"), hi_C.ravel("F"), np.full(U.numel(), 1.0)])
         g = [ca.vec(element(X[:, :E], C, X[:, 1:], Ue, ca.repmat(tv, 1, E)))]
         lbg, ubg = [np.zeros(g[0].numel())], [np.zeros(g[0].numel())]
         if self.fns.tension_names:
@@ -728,6 +766,7 @@ class _Problem:
             limits=dict(self.rng),
             elements=k,
             solver={"status": stats.get("return_status"), "iterations": int(stats.get("iter_count", -1))},
+            sway_limit=self.sway,
         )
 
     def _guess(self, s: np.ndarray) -> np.ndarray:
