@@ -1,4 +1,4 @@
-"""The time-optimal move of family members with a sway bound, verified on the nonlinear model between the nodes."""
+"""The time-optimal move of family members with a sway or an acceleration bound, verified on the nonlinear model."""
 
 from __future__ import annotations
 
@@ -81,6 +81,31 @@ def test_the_sway_bound_holds_in_the_nonlinear_simulation(case, request):
     assert bounded.T > free.T
 
 
+def test_the_acceleration_bound_holds_on_both_sides_of_every_switch(two_load):
+    """The double pendulum's cart within 0.3 m/s^2, in the simulation at every sample (a switch's both sides too)."""
+    model, free, _, _, tail, distance = two_load
+    limit = 0.3
+    move = member_time_optimal(model, {"x": distance}, N=20, accel_limit=limit)
+    assert move.solver["status"] == "Solve_Succeeded" and move.accel_limit == limit
+
+    def accelerations(mv, t_end):
+        run = _simulate(model, mv, t_end)
+        Z = np.array([run[k] for k in model.state_names])
+        U = np.array([run[k] for k in model.input_names])
+        i = model.n + model.state_names.index("x")
+        return run, np.array([model.rhs(0.0, Z[:, k], U[:, k])[i] for k in range(run.t.size)])
+
+    _, free_acc = accelerations(free, 0.0)
+    assert np.max(np.abs(free_acc)) > 2 * limit  # the free move's cart accelerates well past it
+    run, acc = accelerations(move, tail)
+    assert np.max(np.abs(acc)) <= limit * (1 + 1e-6)
+    assert np.max(np.abs(acc)) >= limit * (1 - 1e-3)  # the bound binds
+    after = run.t >= move.T
+    assert np.max(np.abs(run["x"][after] - distance)) <= X_BAND_FRACTION * distance
+    assert max(float(np.max(np.abs(run[a][after]))) for a in model.desc.sway_names) < RESIDUAL
+    assert move.T > free.T
+
+
 @pytest.mark.parametrize(
     ("value", "message"),
     [
@@ -93,3 +118,11 @@ def test_a_bad_sway_limit_names_the_field_the_value_and_the_range(value, message
     model = member_model(member_preset("two-load"))
     with pytest.raises(OptionError, match=message):
         member_time_optimal(model, {"x": 10.0}, sway_limit=value)
+
+
+def test_a_bad_accel_limit_names_the_field_the_value_and_the_range():
+    model = member_model(member_preset("two-load"))
+    with pytest.raises(
+        OptionError, match=r"accel_limit = -1.0 is out of range; allowed: a finite number > 0 \[m/s\^2\]"
+    ):
+        member_time_optimal(model, {"x": 10.0}, accel_limit=-1.0)

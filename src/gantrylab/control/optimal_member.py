@@ -21,6 +21,14 @@ Along the move, on every interval boundary:
   every collocation point (each element's start and its three Radau stages),
   not between them: a simulation of the move can exceed the bound there by
   the little the angle bulges between points a fraction of a sway period apart;
+- with an ``accel_limit`` :math:`a_{max}`, every travel coordinate's
+  acceleration (the model's, :math:`M^{-1}f`) within :math:`\pm a_{max}` at
+  every element's start under the element's input and at its Radau stages:
+  on both sides of each switch of the inputs, where the acceleration jumps.
+  There is no jerk limit: an input held over each interval steps at the
+  switches, which gives an infinite jerk (the paper crane's
+  :func:`~gantrylab.control.optimal.time_optimal_move` makes its force a state
+  for one);
 - every rope and rigging (not a rod) pulls at least :data:`TENSION_FLOOR` of
   the weight it carries, on both sides of each switch of the inputs: a slack
   rope is outside the model.
@@ -390,6 +398,8 @@ class MemberMove:
         IPOPT's status and iteration count.
     sway_limit : float or None
         The bound on every sway angle at the collocation points [rad], if one was given.
+    accel_limit : float or None
+        The bound on every travel acceleration [m/s²], if one was given.
     """
 
     T: float
@@ -403,6 +413,7 @@ class MemberMove:
     elements: int = 1
     solver: dict = field(default_factory=dict)
     sway_limit: float | None = None
+    accel_limit: float | None = None
 
     @property
     def N(self) -> int:
@@ -461,6 +472,7 @@ def member_time_optimal(
     N: int = 40,
     elements: int = 1,
     sway_limit: float | None = None,
+    accel_limit: float | None = None,
 ) -> MemberMove:
     r"""Solve the time-optimal rest-to-rest move of ``model`` (see the module notes).
 
@@ -492,6 +504,10 @@ def member_time_optimal(
         pendulum) within :math:`\pm\varphi_{max}`, enforced at the collocation
         points (every element's start and its Radau stages), not between them.
         Default: no bound.
+    accel_limit : float, optional
+        :math:`a_{max}` [m/s²], > 0: every travel coordinate's acceleration within
+        :math:`\pm a_{max}` at every element's start (under its input) and at its
+        Radau stages, so on both sides of each switch.  Default: no bound.
 
     Returns
     -------
@@ -513,6 +529,7 @@ def member_time_optimal(
     sway_limit = _checks.number(
         "sway_limit", sway_limit, 0.0, math.pi / 2, unit="rad", none=True, words=_checks.RANGE
     )  # fmt: skip
+    accel_limit = _checks.positive("accel_limit", accel_limit, unit="m/s^2", none=True, words=_checks.RANGE)
     goal = _target(model, target, task)
     end = dict(goal)
     if desc.hoisted:
@@ -528,7 +545,7 @@ def member_time_optimal(
         )
     rng = _checked_limits(model, limits, task)
     speed = task.speed_limit if task is not None else None
-    problem = _Problem.build(model, end, rng, N, elements, speed, sway_limit)
+    problem = _Problem.build(model, end, rng, N, elements, speed, sway_limit, accel_limit)
     return problem.solve()
 
 
@@ -552,6 +569,7 @@ class _Problem:
     rng: dict  #: each input's range
     speed: float | None  #: the travel speeds' limit
     sway: float | None  #: every sway angle's limit [rad]
+    accel: float | None  #: every travel acceleration's limit [m/s^2]
     N: int
     elements: int
     L: float  #: the move's size: the longest distance a travel coordinate or the rope goes [m]
@@ -564,7 +582,7 @@ class _Problem:
     hold: np.ndarray
 
     @classmethod
-    def build(cls, model, end, rng, N, elements, speed, sway_limit=None) -> _Problem:
+    def build(cls, model, end, rng, N, elements, speed, sway_limit=None, accel_limit=None) -> _Problem:
         desc, n = model.desc, model.n
         fns = _member_casadi(model)
         hold = equilibrium(model)[1]
@@ -596,7 +614,10 @@ class _Problem:
                 scale[i], scale[n + i], acc_scale[i] = L, L / T_r, max(acc[c], L / T_r**2)
             else:
                 scale[i], scale[n + i], acc_scale[i] = sway, sway * fastest, sway * fastest**2
-        return cls(model, fns, end, rng, speed, sway_limit, N, elements, L, T_r, T0, z0, z1, scale, acc_scale, hold)
+        return cls(
+            model, fns, end, rng, speed, sway_limit, accel_limit, N, elements, L, T_r, T0, z0, z1, scale, acc_scale,
+            hold,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ pieces
     @property
@@ -720,6 +741,18 @@ class _Problem:
                 g.append(ca.vec(taut.map(N)(ends, U)))
                 lbg.append(np.full(g[-1].numel(), TENSION_FLOOR))
                 ubg.append(np.full(g[-1].numel(), np.inf))
+        if self.accel is not None:
+            zh, uh = ca.SX.sym("zh", 2 * n), ca.SX.sym("uh", m)
+            rows = [n + model.state_names.index(c) for c in self.end if c != "l"]
+            qdd = self.fns.rhs(self.z0 + self.scale * zh, mid + half * uh)[rows]
+            acc = ca.Function("travel_acceleration", [zh, uh], [qdd / self.accel])
+            # each element's start under its own input (the right side of a switch), then its stages (the
+            # last one the element's end: the left side of the next switch)
+            stages = ca.horzcat(*[C[:, j :: _DEGREE - 1] for j in range(_DEGREE - 1)], X[:, 1:])
+            starts = ca.vec(acc.map(E)(X[:, :E], Ue))
+            g.append(ca.vertcat(starts, ca.vec(acc.map(E * _DEGREE)(stages, ca.repmat(Ue, 1, _DEGREE)))))
+            lbg.append(np.full(g[-1].numel(), -1.0))
+            ubg.append(np.full(g[-1].numel(), 1.0))
         u_hold = ca.repmat(ca.DM((self.hold - mid) / half), 1, N)
         objective = tv + GENTLENESS * ca.sumsqr(U - u_hold) / U.numel()
         # the initial guess: a smooth move of every coordinate (a cubic in time), the inputs half on, then half back
@@ -767,6 +800,7 @@ class _Problem:
             elements=k,
             solver={"status": stats.get("return_status"), "iterations": int(stats.get("iter_count", -1))},
             sway_limit=self.sway,
+            accel_limit=self.accel,
         )
 
     def _guess(self, s: np.ndarray) -> np.ndarray:
