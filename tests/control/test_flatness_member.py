@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from gantrylab.control.flatness_member import flat_inverse, flat_refusal, member_flatness
+from gantrylab.control.flatness_member import flat_refusal, member_flatness
 from gantrylab.control.optimal_member import member_limits
 from gantrylab.control.task import X_BAND_FRACTION, Task
 from gantrylab.errors import OptionError
@@ -181,7 +181,11 @@ def test_the_refusals_spare_the_point_loads():
 
 def test_the_point_loads_sway_rows_say_only_where_the_load_accelerates(moves):
     for name in ("inteco", "drum"):
-        assert flat_inverse(moves[name][0]).structure_error() < 1e-12
+        inverse = moves[name][3].inverse
+        assert inverse.structure_error() < 1e-12
+        # the flat output is the load's position: below the rope's top by the rope's length at the rest
+        z = moves[name][0].state()
+        assert inverse.position(z[: inverse.model.n])[-1] == pytest.approx(-moves[name][0].desc.values["l"], rel=1e-14)
 
 
 @pytest.mark.parametrize(

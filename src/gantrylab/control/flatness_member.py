@@ -388,6 +388,8 @@ class MemberFlatness(Controller):
     ----------
     model : MemberModel
         The member the feed-forward is exact for.
+    inverse : FlatInverse
+        Its flat inverse.
     move_time : float
         The duration :math:`T` [s].
     target : dict
@@ -414,6 +416,7 @@ class MemberFlatness(Controller):
 
     def __init__(self, inverse: FlatInverse, target, Y0, Y1, T, smoothness, limits, speed_limit, Ts) -> None:
         model = inverse.model
+        self.inverse = inverse
         self.model, self.target, self.limits, self.speed_limit = model, dict(target), dict(limits), speed_limit
         self.move_time, self.smoothness, self.Ts = float(T), int(smoothness), Ts
         self._Y0, self._Y1 = np.asarray(Y0, dtype=float), np.asarray(Y1, dtype=float)
@@ -658,7 +661,7 @@ def member_flatness(
         return _peak(model, z, u, rng, speed)
 
     if T_given is None:
-        # the rigid move of the load's largest displacement at the weakest drive's acceleration: a first guess
+        # from 1 s, doubled until within the limits, halved until not: a bracket for Brent's method
         hi = 1.0
         while peak(hi) > 1.0:
             hi *= 2.0
@@ -670,6 +673,11 @@ def member_flatness(
         lo = hi / 2.0
         while peak(lo) <= 1.0:
             lo, hi = lo / 2.0, lo
+            if lo < 1e-9:
+                raise OptionError(
+                    f"no shortest duration within limits = {_checks.show(rng)}: the move fits them in under 1 ns; "
+                    "allowed: a move with limits that bind (or a duration)"
+                )
         if math.isfinite(peak(lo)):
             T = brentq(lambda T: peak(T) - 1.0, lo, hi, xtol=tol / 4, rtol=1e-12)
         else:
