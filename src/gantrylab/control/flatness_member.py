@@ -630,7 +630,9 @@ def member_flatness(
     from scipy.optimize import brentq
 
     model = _member(model)
-    inverse = flat_inverse(model)
+    why = flat_refusal(model)
+    if why is not None:
+        raise OptionError(why)
     desc = model.desc
     if task is not None and not isinstance(task, Task):
         raise OptionError(f"task = {_checks.show(task)} is invalid; allowed: a gantrylab.control.task.Task or None")
@@ -648,6 +650,7 @@ def member_flatness(
             "from the start or a new rope length"
         )
     rng = _checked_limits(model, limits, task)
+    inverse = flat_inverse(model)  # the options checked, the equations translated
     speed = task.speed_limit if task is not None else None
     n = model.n
     Y0, Y1 = inverse.position(z_start[:n]), inverse.position(z_end[:n])
