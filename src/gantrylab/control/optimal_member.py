@@ -15,6 +15,20 @@ Along the move, on every interval boundary:
   :func:`gantrylab.control.scaling.rail_for`), a travel speed within the task's
   speed limit if it gives one;
 - a hoisted rope's length stays within ``[rope.min, rope.max]``;
+- with a ``sway_limit`` :math:`\varphi_{max}`, every sway angle of the member
+  (:attr:`CraneDescription.sway_names`: ``theta``, ``theta1, theta2``, or
+  ``alpha, beta`` and their rigging's) within :math:`\pm\varphi_{max}` at
+  every collocation point (each element's start and its three Radau stages),
+  not between them: a simulation of the move can exceed the bound there by
+  the little the angle bulges between points a fraction of a sway period apart;
+- with an ``accel_limit`` :math:`a_{max}`, every travel coordinate's
+  acceleration (the model's, :math:`M^{-1}f`) within :math:`\pm a_{max}` at
+  every element's start under the element's input and at its Radau stages:
+  on both sides of each switch of the inputs, where the acceleration jumps.
+  There is no jerk limit: an input held over each interval steps at the
+  switches, which gives an infinite jerk (the paper crane's
+  :func:`~gantrylab.control.optimal.time_optimal_move` makes its force a state
+  for one);
 - every rope and rigging (not a rod) pulls at least :data:`TENSION_FLOOR` of
   the weight it carries, on both sides of each switch of the inputs: a slack
   rope is outside the model.
@@ -382,6 +396,10 @@ class MemberMove:
         Collocation elements per interval.
     solver : dict
         IPOPT's status and iteration count.
+    sway_limit : float or None
+        The bound on every sway angle at the collocation points [rad], if one was given.
+    accel_limit : float or None
+        The bound on every travel acceleration [m/s²], if one was given.
     """
 
     T: float
@@ -394,6 +412,8 @@ class MemberMove:
     limits: dict = field(default_factory=dict)
     elements: int = 1
     solver: dict = field(default_factory=dict)
+    sway_limit: float | None = None
+    accel_limit: float | None = None
 
     @property
     def N(self) -> int:
@@ -451,8 +471,10 @@ def member_time_optimal(
     limits: Mapping[str, float | tuple[float, float]] | None = None,
     N: int = 40,
     elements: int = 1,
+    sway_limit: float | None = None,
+    accel_limit: float | None = None,
 ) -> MemberMove:
-    """Solve the time-optimal rest-to-rest move of ``model`` (see the module notes).
+    r"""Solve the time-optimal rest-to-rest move of ``model`` (see the module notes).
 
     Parameters
     ----------
@@ -476,6 +498,16 @@ def member_time_optimal(
         The fewest control intervals, in [4, 1000] (raised as the module notes say).
     elements : int
         The fewest collocation elements per interval, in [1, 100] (raised as the module notes say).
+    sway_limit : float, optional
+        :math:`\varphi_{max}` [rad] in (0, pi/2): every sway angle of the member
+        (each of ``alpha`` and ``beta`` on an overhead crane, both lines of a double
+        pendulum) within :math:`\pm\varphi_{max}`, enforced at the collocation
+        points (every element's start and its Radau stages), not between them.
+        Default: no bound.
+    accel_limit : float, optional
+        :math:`a_{max}` [m/s²], > 0: every travel coordinate's acceleration within
+        :math:`\pm a_{max}` at every element's start (under its input) and at its
+        Radau stages, so on both sides of each switch.  Default: no bound.
 
     Returns
     -------
@@ -494,6 +526,10 @@ def member_time_optimal(
         raise OptionError(f"task = {_checks.show(task)} is invalid; allowed: a gantrylab.control.task.Task or None")
     N = _checks.integer("N", N, 4, 1000)
     elements = _checks.integer("elements", elements, 1, 100)
+    sway_limit = _checks.number(
+        "sway_limit", sway_limit, 0.0, math.pi / 2, unit="rad", none=True, words=_checks.RANGE
+    )  # fmt: skip
+    accel_limit = _checks.positive("accel_limit", accel_limit, unit="m/s^2", none=True, words=_checks.RANGE)
     goal = _target(model, target, task)
     end = dict(goal)
     if desc.hoisted:
@@ -508,7 +544,8 @@ def member_time_optimal(
             "from the start or a new rope length"
         )
     rng = _checked_limits(model, limits, task)
-    problem = _Problem.build(model, end, rng, N, elements, task.speed_limit if task is not None else None)
+    speed = task.speed_limit if task is not None else None
+    problem = _Problem.build(model, end, rng, N, elements, speed, sway_limit, accel_limit)
     return problem.solve()
 
 
@@ -531,6 +568,8 @@ class _Problem:
     end: dict  #: the end position of every travel coordinate and the rope
     rng: dict  #: each input's range
     speed: float | None  #: the travel speeds' limit
+    sway: float | None  #: every sway angle's limit [rad]
+    accel: float | None  #: every travel acceleration's limit [m/s^2]
     N: int
     elements: int
     L: float  #: the move's size: the longest distance a travel coordinate or the rope goes [m]
@@ -543,7 +582,7 @@ class _Problem:
     hold: np.ndarray
 
     @classmethod
-    def build(cls, model, end, rng, N, elements, speed) -> _Problem:
+    def build(cls, model, end, rng, N, elements, speed, sway_limit=None, accel_limit=None) -> _Problem:
         desc, n = model.desc, model.n
         fns = _member_casadi(model)
         hold = equilibrium(model)[1]
@@ -575,7 +614,10 @@ class _Problem:
                 scale[i], scale[n + i], acc_scale[i] = L, L / T_r, max(acc[c], L / T_r**2)
             else:
                 scale[i], scale[n + i], acc_scale[i] = sway, sway * fastest, sway * fastest**2
-        return cls(model, fns, end, rng, speed, N, elements, L, T_r, T0, z0, z1, scale, acc_scale, hold)
+        return cls(
+            model, fns, end, rng, speed, sway_limit, accel_limit, N, elements, L, T_r, T0, z0, z1, scale, acc_scale,
+            hold,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ pieces
     @property
@@ -629,8 +671,24 @@ class _Problem:
             i = names.index("l")
             lo[i] = (desc.rope_range[0] - self.z0[i]) / self.scale[i]
             hi[i] = (desc.rope_range[1] - self.z0[i]) / self.scale[i]
+        for i in self._sway_rows():
+            lo[i], hi[i] = -self.sway / self.scale[i], self.sway / self.scale[i]
         lo[:, 0] = hi[:, 0] = 0.0
         lo[:, E] = hi[:, E] = (self.z1 - self.z0) / self.scale
+        return lo, hi
+
+    def _sway_rows(self) -> list[int]:
+        """The state rows of the sway angles a ``sway_limit`` bounds (none without one)."""
+        if self.sway is None:
+            return []
+        return [self.model.state_names.index(a) for a in self.model.desc.sway_names]
+
+    def _stage_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The scaled states' bounds at the inner Radau stages: the sway limit's, else none."""
+        n = self.model.n
+        lo, hi = np.full((2 * n, (_DEGREE - 1) * self.E), -np.inf), np.full((2 * n, (_DEGREE - 1) * self.E), np.inf)
+        for i in self._sway_rows():
+            lo[i], hi[i] = -self.sway / self.scale[i], self.sway / self.scale[i]
         return lo, hi
 
     def _initial_inputs(self) -> np.ndarray:
@@ -667,8 +725,9 @@ class _Problem:
         Ue = ca.kron(U, ca.DM.ones(1, k)) if k > 1 else U  # each input held over its elements
         w = ca.vertcat(tv, ca.vec(X), ca.vec(C), ca.vec(U))
         lo_X, hi_X = self._bounds()
-        lbw = np.concatenate([[0.05], lo_X.ravel("F"), np.full(C.numel(), -np.inf), np.full(U.numel(), -1.0)])
-        ubw = np.concatenate([[20.0], hi_X.ravel("F"), np.full(C.numel(), np.inf), np.full(U.numel(), 1.0)])
+        lo_C, hi_C = self._stage_bounds()
+        lbw = np.concatenate([[0.05], lo_X.ravel("F"), lo_C.ravel("F"), np.full(U.numel(), -1.0)])
+        ubw = np.concatenate([[20.0], hi_X.ravel("F"), hi_C.ravel("F"), np.full(U.numel(), 1.0)])
         g = [ca.vec(element(X[:, :E], C, X[:, 1:], Ue, ca.repmat(tv, 1, E)))]
         lbg, ubg = [np.zeros(g[0].numel())], [np.zeros(g[0].numel())]
         if self.fns.tension_names:
@@ -682,6 +741,18 @@ class _Problem:
                 g.append(ca.vec(taut.map(N)(ends, U)))
                 lbg.append(np.full(g[-1].numel(), TENSION_FLOOR))
                 ubg.append(np.full(g[-1].numel(), np.inf))
+        if self.accel is not None:
+            zh, uh = ca.SX.sym("zh", 2 * n), ca.SX.sym("uh", m)
+            rows = [n + model.state_names.index(c) for c in self.end if c != "l"]
+            qdd = self.fns.rhs(self.z0 + self.scale * zh, mid + half * uh)[rows]
+            acc = ca.Function("travel_acceleration", [zh, uh], [qdd / self.accel])
+            # each element's start under its own input (the right side of a switch), then its stages (the
+            # last one the element's end: the left side of the next switch)
+            stages = ca.horzcat(*[C[:, j :: _DEGREE - 1] for j in range(_DEGREE - 1)], X[:, 1:])
+            starts = ca.vec(acc.map(E)(X[:, :E], Ue))
+            g.append(ca.vertcat(starts, ca.vec(acc.map(E * _DEGREE)(stages, ca.repmat(Ue, 1, _DEGREE)))))
+            lbg.append(np.full(g[-1].numel(), -1.0))
+            ubg.append(np.full(g[-1].numel(), 1.0))
         u_hold = ca.repmat(ca.DM((self.hold - mid) / half), 1, N)
         objective = tv + GENTLENESS * ca.sumsqr(U - u_hold) / U.numel()
         # the initial guess: a smooth move of every coordinate (a cubic in time), the inputs half on, then half back
@@ -728,6 +799,8 @@ class _Problem:
             limits=dict(self.rng),
             elements=k,
             solver={"status": stats.get("return_status"), "iterations": int(stats.get("iter_count", -1))},
+            sway_limit=self.sway,
+            accel_limit=self.accel,
         )
 
     def _guess(self, s: np.ndarray) -> np.ndarray:
