@@ -51,12 +51,12 @@ def test_the_sway_bound_holds_between_the_nodes_on_the_nonlinear_crane(light):
     assert np.max(np.abs(bounded.states[0])) <= THETA_MAX * (1 + 1e-6)  # IPOPT's tolerance on a bound
     assert bounded.T > free.T  # what the bound costs
     t, res, qdd = _run(light, bounded)
-    # between two nodes |theta| exceeds the larger node value by at most max|theta''| h^2 / 8 (the
-    # interpolation error of a C1 function); 1e-5 rad is for the optimiser's RK4 against the
-    # simulation's adaptive steps at the nodes (measured 1e-7 rad)
-    tol = np.max(np.abs(qdd[:, 0])) * bounded.h**2 / 8 + 1e-5
-    assert tol < math.radians(0.5)  # a small tolerance, on this move 0.23 deg
-    assert np.max(np.abs(res["theta"])) <= THETA_MAX + tol
+    # the bound holds between the nodes too (the node bound is lowered where the RK4 check finds an
+    # excess); 1e-5 rad is for the optimiser's RK4 against the simulation's adaptive steps (measured
+    # 1e-7 rad), far below the excess of the node bound alone, max|theta''| h^2 / 8
+    assert bounded.solver["sway_node_bound_rad"] < THETA_MAX
+    assert np.max(np.abs(qdd[:, 0])) * bounded.h**2 / 8 > 1e-4
+    assert np.max(np.abs(res["theta"])) <= THETA_MAX + 1e-5
     v = verify_move(light, bounded)
     assert abs(v["position_error_at_T_m"]) < 1e-3 and v["residual_sway_deg"] < 0.05
 

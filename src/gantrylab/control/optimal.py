@@ -22,8 +22,13 @@ and the default problem is the one above):
   and the force's rate :math:`|\dot F| \le r`.  A quantity that jumps at a node
   (the acceleration when the force steps) is bounded on both sides of it.  Between
   the nodes the limits are not imposed: a sway that peaks between two nodes
-  exceeds their values by at most :math:`\max|\ddot\theta|\,h^2/8` (a simulation
-  of the result measures by how much);
+  exceeds their values by at most :math:`\max|\ddot\theta|\,h^2/8`.  The sway
+  bound is kept between the nodes too: the solution is integrated with
+  :data:`SWAY_CHECK_STEPS` RK4 steps per interval and, where it exceeds the bound,
+  the bound at the nodes is lowered by 1.25 times the excess and the problem solved
+  again from it (at most :data:`SWAY_TIGHTENING` times; ``solver["sway_peak_rad"]``
+  is the peak found between the nodes, ``solver["sway_node_bound_rad"]`` the bound
+  imposed at them);
 - **the force as a state**: a force that steps gives the cart an infinite jerk, so
   with a jerk or a force-rate limit and no drive the force becomes a state whose
   rate :math:`\dot F` is the piecewise-constant control (the force ramps between
@@ -62,7 +67,7 @@ import math
 import sys
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import sympy as sp
@@ -81,6 +86,10 @@ TIME_RANGE = (0.05, 60.0)
 MAX_PERIODS = 5000
 #: Most solves of the search for the fewest periods (beyond the first).
 PERIOD_SEARCH = 6
+#: RK4 steps per interval at which a sway-bounded move is checked between its nodes.
+SWAY_CHECK_STEPS = 16
+#: Most solves that lower the sway bound at the nodes so that it holds between them.
+SWAY_TIGHTENING = 3
 
 
 @dataclass(frozen=True)
@@ -414,6 +423,12 @@ class _Problem:
             k4 = self.f(zk + dt * k3, c)
             zk = zk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         self.interval = ca.Function("interval", [xi, c, hs], [zk])
+        k1 = self.f(xi, c)
+        k2 = self.f(xi + hs / 2 * k1, c)
+        k3 = self.f(xi + hs / 2 * k2, c)
+        k4 = self.f(xi + hs * k3, c)
+        #: One RK4 step of length h, the command held (the check between the nodes).
+        self.rk4_step = ca.Function("rk4_step", [xi, c, hs], [xi + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
         #: (output, cart acceleration, output rate, cart jerk) at a state and a command.
         self.out = ca.Function("outputs", [xi, c], [F, zdot[3], Fdot, jerk])
 
@@ -514,6 +529,59 @@ def _values(sol, opti, T, Z, U) -> dict:
         "U": np.atleast_1d(np.asarray(sol.value(U), dtype=float)).ravel(),
         "solver": {"status": stats.get("return_status"), "iterations": int(stats.get("iter_count", -1))},
     }
+
+
+def _peak_sway(problem: _Problem, sol: dict) -> float:
+    """The largest ``|theta|`` of a solution at its nodes and at :data:`SWAY_CHECK_STEPS` RK4 steps per interval."""
+    Z, U = sol["Z"], sol["U"]
+    N = U.size
+    step = problem.rk4_step.map(N)
+    z = Z[:, :N]
+    peak = float(np.max(np.abs(Z[0])))
+    dt = sol["T"] / N / SWAY_CHECK_STEPS
+    for _ in range(SWAY_CHECK_STEPS):
+        z = step(z, U[None, :], dt)
+        peak = max(peak, float(np.max(np.abs(np.asarray(z[0, :])))))
+    return peak
+
+
+def _within_the_sway(problem: _Problem, sol: dict, bound: float, solve) -> dict:
+    """Lower the node bound by what the sway exceeds ``bound`` between the nodes, and solve again, until it holds.
+
+    ``solve(problem)`` solves the problem (with its ``lim``) from ``sol`` and returns the
+    solution or None.  At most :data:`SWAY_TIGHTENING` solves; the solution's ``solver``
+    record gets ``sway_peak_rad`` (between the nodes) and ``sway_node_bound_rad``.
+    """
+    node_bound = bound
+    for _ in range(SWAY_TIGHTENING):
+        peak = _peak_sway(problem, sol)
+        if peak <= bound * (1 + 1e-9):
+            break
+        node_bound -= 1.25 * (peak - bound)
+        if node_bound <= 0:
+            break
+        problem.lim = replace(problem.lim, sway=node_bound)
+        again = solve(problem, sol)
+        if again is None:
+            break
+        sol = again
+    sol["solver"].update(sway_peak_rad=_peak_sway(problem, sol), sway_node_bound_rad=node_bound)
+    return sol
+
+
+def _again(N: int, h_fixed: float | None):
+    """Solve a problem again on ``N`` intervals (of ``h_fixed``, or free) from a solution: the solution or None."""
+
+    def solve(problem: _Problem, prev: dict):
+        opti, T, Z, U = problem.build(N, h_fixed, prev)
+        sol, _ = _solve(opti)
+        if sol is None:
+            return None
+        out = _values(sol, opti, T, Z, U)
+        out["solver"] = {**prev["solver"], **out["solver"]}
+        return out
+
+    return solve
 
 
 def _resampled(sol: dict, N: int, T: float | None = None) -> dict:
@@ -636,7 +704,8 @@ def time_optimal_move(
         Deprecated and ignored (a ``DeprecationWarning``): the control layer does
         not simulate; verify a move with :func:`gantrylab.sim.verify.verify_move`.
     sway_limit : float, optional
-        :math:`\theta_{max}` [rad] in (0, pi/2): :math:`|\theta| \le \theta_{max}` at every node.
+        :math:`\theta_{max}` [rad] in (0, pi/2): :math:`|\theta| \le \theta_{max}` at every node
+        and, checked by RK4 between them, along the move (module notes).
     speed_limit : float, optional
         :math:`|\dot x|` limit [m/s], > 0, at every node.
     accel_limit : float, optional
@@ -737,6 +806,8 @@ def time_optimal_move(
     if sol is None:
         raise _failed(d, lim, status)
     best = _values(sol, opti, T, Z, U)
+    if lim.sway is not None:
+        best = _within_the_sway(problem, best, lim.sway, _again(N, None))
     if Ts is not None:
         n = max(4, round(best["T"] / Ts))
         if n > MAX_PERIODS:
@@ -751,6 +822,8 @@ def time_optimal_move(
                 raise _failed(d, lim, status)
             best = _values(sol, opti, T, Z, U)
         best = _on_the_grid(problem, best, Ts, lim)
+        if lim.sway is not None:
+            best = _within_the_sway(problem, best, lim.sway, _again(best["U"].size, Ts))
     Tv, Zv, Uv = best["T"], best["Z"], best["U"]
     n = Uv.size
     h = Tv / n if Ts is None else Ts

@@ -62,7 +62,7 @@ __all__ = [
 #: The designs of this module (``time-optimal`` is also a registry name: designed here with a loop).
 LOOP_DESIGNS = ("time-optimal", "plan+lqg")
 #: The feedback's plan keeps its command and the drive's output within this share of the rating.
-PLAN_FORCE_SHARE = 0.9
+PLAN_FORCE_SHARE = 0.8
 #: The feedback's plan keeps the rate of the drive's output within this share of its slew limit.
 PLAN_SLEW_SHARE = 0.7
 #: The feedback's plan keeps the sway within this many sway bands of the task.
