@@ -207,7 +207,9 @@ def overlay_plot(
     return fig
 
 
-def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane_label: str):
+def robustness_plot(
+    comp, crane: str, d: float, *, labels: dict[str, str], crane_label: str, sway_thresholds=(0.1, 0.5)
+):
     """Residual sway and move time / T* against the l and m1 factors, one line per controller.
 
     Each controller has its own marker, so that points lying on each other stay apart; lines that
@@ -225,6 +227,8 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
         Legend label of every controller, by registry name.
     crane_label : str
         The crane's name in the title.
+    sway_thresholds : (float, float)
+        The residual sways [°] drawn as thresholds (default 0.1° and 0.5°).
     """
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
@@ -295,8 +299,8 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
     axes[0, 0].set_ylabel("residual sway [°] (log)")
     for j, ax in enumerate(axes[0]):
         last = j == len(params) - 1
-        _threshold(ax, 0.1, "0.1°" if last else None)
-        _threshold(ax, 0.5, "0.5°" if last else None)
+        for v in sway_thresholds:
+            _threshold(ax, v, f"{v:.3g}°" if last else None)
     own = comp.options.get("own_optimum", True)
     axes[1, 0].set_ylabel("move time / T* of " + ("that plant" if own else "the nominal plant"))
     for j, ax in enumerate(axes[1]):
@@ -308,7 +312,7 @@ def robustness_plot(comp, crane: str, d: float, *, labels: dict[str, str], crane
     texts = [
         labels[n] + "".join(f"; {' and '.join(r)} on {labels[o]}" for o, r in same.get(n, {}).items()) for n in names
     ]
-    texts.append("thresholds: residual sway 0.1° and 0.5°, move time 1.3 T*")
+    texts.append(f"thresholds: residual sway {' and '.join(f'{v:.3g}°' for v in sway_thresholds)}, move time 1.3 T*")
     fig.legend(
         handles,
         texts,

@@ -11,13 +11,14 @@ from gantrylab.app.commands.compare_campaign import add_campaign_arguments, run_
 from gantrylab.app.jobs.compare import run_compare
 from gantrylab.app.options import ModeOptions, add_common, forced_crane_params, parse_numbers
 from gantrylab.app.result import JobResult
+from gantrylab.errors import OptionError, ParameterError
 from gantrylab.params import CraneParams
 from gantrylab.sim.progress import Progress
 from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
 from gantrylab.studies.compare.run import CRANE_CHOICES
 from gantrylab.studies.compare.scenarios import DISTANCES, FORCE_LIMIT, LIGHT_B1, check_distances, check_force_limit
 
-__all__ = ["HELP", "COMMAND", "MODES", "add_arguments", "run_command", "parse_distances"]
+__all__ = ["HELP", "COMMAND", "MODES", "add_arguments", "run_command", "parse_distances", "scenario_crane"]
 
 HELP = "compare anti-sway controllers on the standard moves, nominal and perturbed, against the time-optimal limit"
 
@@ -27,7 +28,7 @@ MODES = ModeOptions(
     "compare",
     {
         _SCENARIOS: ("--distances", "--controllers", "--force-limit", "--crane", "--light-b1", "--t-end", "--dt",
-                     "--no-own-optimum", "--no-figures", "--workers"),
+                     "--no-own-optimum", "--no-figures", "--workers", "--designs", "--realistic"),
         _CAMPAIGN: ("--draws", "--seed", "--realistic", "--distances", "--controllers", "--force-limit", "--workers"),
     },
     defaults={},
@@ -35,6 +36,12 @@ MODES = ModeOptions(
 _SCENARIO_DEFAULTS = {"distances": ",".join(f"{d:g}" for d in DISTANCES), "controllers": ",".join(DEFAULT_CONTROLLERS),
                       "force_limit": FORCE_LIMIT, "crane": "both", "light_b1": LIGHT_B1, "t_end": 10.0, "dt": 1e-3,
                       "no_own_optimum": False, "no_figures": False}  # fmt: skip
+#: The scenario options whose defaults come from the crane with scaled designs (None: the crane's).
+_SCALED_FROM_CRANE = ("distances", "force_limit", "t_end", "dt")
+#: The cranes of the paper (the presets ``paper`` and ``light``): the paper's designs by default.
+PAPER_PRESETS = ("paper", "light")
+#: The laboratory members of the family the scenarios run, as their paper-equivalent cranes.
+MEMBER_PRESETS = ("ip02-pendulum", "inteco-3dcrane")
 
 
 def parse_distances(text: str) -> tuple[float, ...]:
@@ -66,9 +73,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common(parser, "out/compare")
     g = parser.add_argument_group("comparison")
     g.add_argument(
+        "--designs",
+        default=None,
+        choices=("paper", "scaled"),
+        help="paper: the constants sized for the paper's 0.66 kg crane (2 N, 2 mm / 0.1 deg bands, the tuned "
+        "gains, one set of LQR weights), the default for the paper and light presets and a parameter file; "
+        "scaled: every design, limit and band from the crane's own scales (task_for, scaled_design), the "
+        "default for --preset industrial, ip02-pendulum and inteco-3dcrane",
+    )
+    g.add_argument(
         "--distances",
         default=None,
-        help="comma-separated move distances [m] (default 0.2,0.5,1)",
+        help="comma-separated move distances [m] (default 0.2,0.5,1; with --designs scaled the same on a crane "
+        "whose equivalent pendulum length is within 10x the paper's 0.193 m, else those times that ratio, to 2 "
+        "digits: 12,31,62 on the industrial preset's 12 m rope)",
     )
     g.add_argument(
         "--controllers",
@@ -77,12 +95,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         + ", ".join(REGISTRY)
         + " (default: all but the open-loop shapers)",
     )
-    g.add_argument("--force-limit", default=None, type=float, help="|F| limit [N] (default 2)")
+    g.add_argument(
+        "--force-limit",
+        default=None,
+        type=float,
+        help="|F| limit [N] (default 2; with --designs scaled the crane's (M+m1+m2) g / 20)",
+    )
     g.add_argument(
         "--crane",
         default=None,
         choices=tuple(CRANE_CHOICES),
-        help="paper: Table 1 with b1 = 0.1 (overdamped sway); light: frictionless pivot (sway rings); both (default)",
+        help="paper: Table 1 with b1 = 0.1 (overdamped sway); light: frictionless pivot (sway rings); both "
+        "(default); for the paper's crane only (the paper and light presets, a parameter file)",
     )
     g.add_argument(
         "--light-b1",
@@ -90,8 +114,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         help=f"pivot friction of the light crane [N m s/rad] (default {LIGHT_B1:g}, the 'light' preset's)",
     )
-    g.add_argument("--t-end", default=None, type=float, help="length of each run [s] (default 10)")
-    g.add_argument("--dt", default=None, type=float, help="sampling of the metrics [s] (default 0.001)")
+    g.add_argument(
+        "--t-end",
+        default=None,
+        type=float,
+        help="length of each run [s] (default 10; with --designs scaled twice the latest planned end plus four "
+        "sway periods)",
+    )
+    g.add_argument(
+        "--dt",
+        default=None,
+        type=float,
+        help="sampling of the metrics [s] (default 0.001; with --designs scaled a 500th of the sway period; "
+        "not with --realistic, sampled at its control period)",
+    )
     g.add_argument(
         "--no-own-optimum",
         action="store_true",
@@ -107,6 +143,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: the CPUs available; 1: all in this process)",
     )
     add_campaign_arguments(parser)
+    for action in parser._actions:  # --realistic serves both modes: its help says what each does
+        if action.dest == "realistic":
+            action.help = (
+                "run every closed loop through the realistic loop: sampled at 10 ms behind a lagging, slew-limited "
+                "drive, with quantised and noisy sensors; in a campaign also the drawn gusty wind, in the "
+                "standard scenarios no wind (slower: not on the compiled engine)"
+            )
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = MODES.help()
 
@@ -135,15 +178,33 @@ def run_command(args: argparse.Namespace, params: CraneParams | None = None) -> 
         MODES.check(args, _CAMPAIGN)
         return run_campaign_command(args, params)
     MODES.check(args, _SCENARIOS)
+    if args.realistic and args.dt is not None:
+        raise OptionError(
+            f"--dt {args.dt:g} does not apply with --realistic: its runs are sampled at the loop's control "
+            "period; allowed: --dt without --realistic"
+        )
+    if params is None:
+        params, name = scenario_crane(args)
+    else:
+        name = None
+    designs = args.designs or ("paper" if name is None else "scaled")
+    if name is not None:  # a crane of its own: --crane and --light-b1 are the paper's crane's
+        for opt in ("--crane", "--light-b1"):
+            if getattr(args, opt[2:].replace("-", "_")) is not None:
+                raise OptionError(
+                    f"{opt} does not apply to compare --preset {name}: it chooses a variant of the paper's crane "
+                    "(--preset paper or light, or a parameter file of it)"
+                )
     for k, v in _SCENARIO_DEFAULTS.items():
-        if getattr(args, k) is None:
-            setattr(args, k, v)
-    distances = parse_distances(args.distances)
+        if getattr(args, k) is None and not (designs == "scaled" and k in _SCALED_FROM_CRANE):
+            if not (k == "dt" and args.realistic):
+                setattr(args, k, v)
+    distances = None if args.distances is None else parse_distances(args.distances)
     controllers = resolve_controllers(args.controllers)
-    force_limit = check_force_limit(args.force_limit)
-    _checks.nonnegative("--light-b1", args.light_b1, unit="N m s/rad")
+    force_limit = None if args.force_limit is None else check_force_limit(args.force_limit)
+    if args.light_b1 is not None:
+        _checks.nonnegative("--light-b1", args.light_b1, unit="N m s/rad")
     workers = _checks.integer("--workers", args.workers, 1, none=True, allowed="an integer >= 1")
-    params = forced_crane_params(args, "compare") if params is None else params
     out = Path(args.out or "out/compare")
     return run_compare(
         params,
@@ -151,15 +212,62 @@ def run_command(args: argparse.Namespace, params: CraneParams | None = None) -> 
         distances=distances,
         controllers=controllers,
         force_limit=force_limit,
-        cranes=args.crane,
-        light_b1=args.light_b1,
+        cranes=args.crane if name is None else {name: params},
+        light_b1=LIGHT_B1 if args.light_b1 is None else args.light_b1,
         dt=args.dt,
         t_end=args.t_end,
         own_optimum=not args.no_own_optimum,
         figures=not args.no_figures,
         progress=Progress("compare"),
         workers=workers,
+        designs=designs,
+        realistic=bool(args.realistic),
     )
+
+
+def scenario_crane(args: argparse.Namespace) -> tuple[CraneParams, str | None]:
+    """The crane of the standard scenarios and its name (None: the paper's crane, compared as ``--crane`` says).
+
+    The paper's crane is the ``paper`` and ``light`` presets (the default) and a
+    parameter file of it; another preset of its type (``industrial``) is run as
+    itself, and a laboratory member of the family (``ip02-pendulum``,
+    ``inteco-3dcrane``, or a description file of a single pendulum on a fixed
+    rope) as its paper-equivalent crane
+    (:func:`~gantrylab.studies.scaled.paper_equivalent`).
+
+    Raises
+    ------
+    GantrylabError
+        One line: the crane options' own errors, a spring given, a member with no
+        paper-equivalent crane (which says what to use instead).
+    """
+    from gantrylab.app.options import crane_from, crane_label
+    from gantrylab.studies.scaled import paper_equivalent
+
+    crane = crane_from(args)
+    if isinstance(crane, CraneParams):
+        params = forced_crane_params(args, "compare")
+        if args.params is not None or (args.preset or "paper") in PAPER_PRESETS:
+            return params, None
+        return params, args.preset
+    label = crane_label(args, crane)
+    try:
+        params = paper_equivalent(crane)
+    except ParameterError as exc:
+        reason = str(exc).removeprefix(f"{crane.name or 'the crane'}: ")
+        raise OptionError(
+            f"compare: {label!r} cannot be compared in the standard scenarios ({reason}: the comparison's "
+            f"designs are built on the paper's cart, rod and sphere); allowed: the presets {', '.join(_scenario_presets())} or a file of one of "
+            f"those kinds; for {label} use gantrylab modes, stability or simulate open-loop, and from Python "
+            "gantrylab.control.shaping.multi_mode_shaper and gantrylab.control.member_lqr.member_lqr"
+        ) from None
+    return params, label
+
+
+def _scenario_presets() -> tuple[str, ...]:
+    from gantrylab.params import PRESETS
+
+    return (*PRESETS, *MEMBER_PRESETS)
 
 
 COMMAND = Command("compare", HELP, add_arguments, run_command)

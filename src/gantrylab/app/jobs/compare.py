@@ -24,7 +24,8 @@ from gantrylab.params import CraneParams
 from gantrylab.sim.progress import Progress
 from gantrylab.studies.compare.controllers import REGISTRY
 from gantrylab.studies.compare.run import CRANE_CHOICES, compare
-from gantrylab.studies.compare.scenarios import CRANES, DISTANCES, FORCE_LIMIT, LIGHT_B1, PERTURBATIONS
+from gantrylab.studies.compare.scaled_run import SWAY_ROBUST_FACTOR
+from gantrylab.studies.compare.scenarios import CRANES, LIGHT_B1, PERTURBATIONS
 
 __all__ = [
     "run_compare",
@@ -153,8 +154,65 @@ def markdown_table(headers, rows) -> str:
     return "\n".join(lines)
 
 
-def _csv_text(rows: list[dict]) -> str:
-    return table_text([h for _, h in CSV_COLUMNS], [[r.get(k) for k, _ in CSV_COLUMNS] for r in rows])
+#: The columns a comparison of designs scaled to each crane adds: the task of the row (before the note).
+#:
+#: :meta hide-value:
+TASK_COLUMNS = [
+    ("force_limit_N", "force limit [N]"),
+    ("x_band_m", "position band [m]"),
+    ("theta_band_deg", "sway band [deg]"),
+]
+
+
+def _columns(comp) -> list[tuple[str, str]]:
+    if not _by_task(comp):
+        return CSV_COLUMNS
+    at = [k for k, _ in CSV_COLUMNS].index("note")
+    return CSV_COLUMNS[:at] + TASK_COLUMNS + CSV_COLUMNS[at:]
+
+
+def _csv_text(rows: list[dict], columns=CSV_COLUMNS) -> str:
+    return table_text([h for _, h in columns], [[r.get(k) for k, _ in columns] for r in rows])
+
+
+def _by_task(comp) -> bool:
+    """Whether the comparison has a task per crane and distance (:func:`~gantrylab.studies.compare.scaled_run.compare_cranes`)."""
+    return "tasks" in comp.options
+
+
+def _crane_name(comp, crane: str) -> str:
+    return comp.options["crane_labels"][crane] if _by_task(comp) else CRANES[crane]
+
+
+def _pairs(comp) -> list[tuple[str, float]]:
+    """Every (crane, distance) of the comparison, in order."""
+    if _by_task(comp):
+        out = []
+        for key in comp.options["tasks"]:
+            crane, _, d = key.partition("/d=")
+            out.append((crane, next(x for x in comp.options["distances_m"] if f"{x:g}" == d)))
+        return out
+    return [(c, d) for c in comp.options["cranes"] for d in comp.options["distances_m"]]
+
+
+class _CraneView:
+    """A comparison seen for one crane and distance: its task's limit, bands and run length as the options."""
+
+    def __init__(self, comp, crane: str, d: float) -> None:
+        entry = comp.options["tasks"][f"{crane}/d={d:g}"]
+        self._comp = comp
+        self.runs, self.optima = comp.runs, comp.optima
+        self.options = {
+            **comp.options,
+            "force_limit_N": entry["task"]["force_limit"],
+            "t_end_s": entry["t_end_s"],
+            "dt_s": entry["dt_s"],
+            "x_band_m": entry["task"]["x_band"],
+            "theta_band_deg": math.degrees(entry["task"]["theta_band"]),
+        }
+
+    def get(self, crane: str, d: float, variant: str, controller: str):
+        return self._comp.get(crane, d, variant, controller)
 
 
 # ------------------------------------------------------------------------------------------ figures
@@ -295,9 +353,18 @@ def draw_figure(comp, kind: str, crane: str, d: float, stem: Path) -> list[Path]
     """One figure of the comparison (``kind`` ``"overlay"`` or ``"robustness"``) and its data: PNG, SVG and CSV."""
     from gantrylab.plotting.compare import overlay_plot, robustness_plot
 
-    names = {"labels": {k: v.label for k, v in REGISTRY.items()}, "crane_label": CRANES[crane]}
+    names = {"labels": {k: v.label for k, v in REGISTRY.items()}, "crane_label": _crane_name(comp, crane)}
     plot, data = (overlay_plot, write_traces_csv) if kind == "overlay" else (robustness_plot, write_robustness_csv)
-    files = save_once(plot(comp, crane, d, **names), stem)
+    shown = comp
+    if _by_task(comp):  # the crane's and distance's own task
+        shown = _CraneView(comp, crane, d)
+        if kind == "overlay":
+            band = float(f"{shown.options['theta_band_deg']:.3g}")  # as the title shows it
+            names.update(x_band=shown.options["x_band_m"], theta_band_deg=band)
+        else:
+            band = shown.options["theta_band_deg"]
+            names.update(sway_thresholds=(band, SWAY_ROBUST_FACTOR * band))
+    files = save_once(plot(shown, crane, d, **names), stem)
     files.append(data(Path(f"{stem}.csv"), comp, crane, d))
     return files
 
@@ -361,17 +428,14 @@ def write_outputs(comp, out: Path, figures: bool = True, workers: int | None = N
     figs: dict[str, list[str]] = {"overlay": [], "robustness": []}
     tasks = []
     if figures:
-        for crane in comp.options["cranes"]:
-            for d in comp.options["distances_m"]:
-                if any(
-                    r.trace is not None and r.scenario.crane == crane and r.scenario.distance == d for r in comp.runs
-                ):
-                    tasks.append(("overlay", crane, d, out / f"overlay_{crane}_d{d:g}"))
-                tasks.append(("robustness", crane, d, out / f"robustness_{crane}_d{d:g}"))
+        for crane, d in _pairs(comp):
+            if any(r.trace is not None and r.scenario.crane == crane and r.scenario.distance == d for r in comp.runs):
+                tasks.append(("overlay", crane, d, out / f"overlay_{crane}_d{d:g}"))
+            tasks.append(("robustness", crane, d, out / f"robustness_{crane}_d{d:g}"))
     for (kind, _, _, stem), written in zip(tasks, _draw_figures(comp, tasks, workers)):
         files += written
         figs[kind].append(f"{stem}")
-    md = [
+    md = _intro_by_task(comp) if _by_task(comp) else [
         "# Controller comparison (gantrylab compare)\n",
         f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
         f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
@@ -386,9 +450,10 @@ def write_outputs(comp, out: Path, figures: bool = True, workers: int | None = N
         "## Conclusions (computed in this run)\n",
     ] + [f"- {line}" for line in _conclusion_text(comp)]
     text = []
-    for crane in comp.options["cranes"]:
-        md.append(f"\n## The {CRANES[crane]}\n")
-        for d in comp.options["distances_m"]:
+    pairs = _pairs(comp)
+    for crane in dict.fromkeys(c for c, _ in pairs):
+        md.append(f"\n## The {_crane_name(comp, crane)}\n")
+        for d in [x for c, x in pairs if c == crane]:
             t_opt = comp.optima[f"{crane}/d={d:g}/nominal"]["nominal_s"]
             h, r = nominal_table(comp, crane, d)
             md.append(f"### {d:g} m, nominal plant (T* = {t_opt:.3f} s)\n\n{markdown_table(h, r)}\n")
@@ -413,7 +478,7 @@ def write_outputs(comp, out: Path, figures: bool = True, workers: int | None = N
         }
     )
     files.append(write_text(out / "compare.md", "\n".join(md) + "\n"))
-    files.append(write_text(out / "compare.csv", _csv_text(rows)))
+    files.append(write_text(out / "compare.csv", _csv_text(rows, _columns(comp))))
     files.append(write_json(out / "compare.json", summary))
     summary["files"] = [str(f) for f in files]
     printed = {k: summary[k] for k in ("options", "rows", "conclusions", "optima", "seconds")}
@@ -421,6 +486,54 @@ def write_outputs(comp, out: Path, figures: bool = True, workers: int | None = N
     lines += ["", "Conclusions:"] + [f"  - {x}" for x in _conclusion_text(comp)]
     lines += ["", "Wrote: " + ", ".join(summary["files"])]
     return JobResult(summary, "\n".join(lines), json=printed)
+
+
+def _intro_by_task(comp) -> list[str]:
+    """The head of ``compare.md`` of a comparison with a task per crane and distance: what ran, each task."""
+    o = comp.options
+    scaled = o["designs"] == "scaled"
+    how = (
+        "Designs scaled to each crane: every controller designed on the nominal crane for the task of each "
+        "distance (gantrylab.control.task.task_for: the force limit (M + m1 + m2) g / 20 unless given, the "
+        "position band d / 250, the sway band from the equivalent pendulum length; "
+        "gantrylab.studies.scaled.scaled_design: Bryson's weights, the tanh path within the task's limits, the "
+        "shapers on the crane's own sway mode)"
+        if scaled
+        else "The paper's designs (the registry's constants sized for the paper's crane)"
+    )
+    rope = "rope length l (and the load's radius with it)" if scaled else "rope length l"
+    loop = (
+        " Every closed loop ran through the realistic loop: sampled at the control period behind a lagging, "
+        "slew-limited force drive, the position and sway read by quantised sensors (the sway with noise, seed 0), "
+        "the speeds differenced, no wind; the metrics are on its samples and the designs do not know the drive."
+        if o["realistic"]
+        else ""
+    )
+    md = [
+        "# Controller comparison (gantrylab compare)\n",
+        f"{how}, run unchanged on the nominal and the perturbed plants ("
+        + ", ".join(_variants(comp))
+        + f"; the {rope} and the sphere mass m1 scaled). Move time: inside x = d ± the task's position band "
+        "with |θ| below its sway band to the end of the run. Residual sway: max |θ| after the controller's "
+        "planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the task on the ideal actuator; "
+        "'/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own optimum."
+        + loop
+        + f" Computed in {comp.seconds:.0f} s.\n",
+        "## Tasks\n",
+        markdown_table(
+            ["crane", "distance [m]", "force limit [N]", "position band [mm]", "sway band [°]", "run [s]",
+             "sampled every [ms]", "sway period [s]"],
+            [
+                [crane, f"{d:g}", f"{e['task']['force_limit']:.4g}", f"{e['task']['x_band'] * 1e3:.4g}",
+                 f"{math.degrees(e['task']['theta_band']):.3g}", f"{e['t_end_s']:.4g}", f"{e['dt_s'] * 1e3:.3g}",
+                 f"{e['sway_period_s']:.4g}"]
+                for (crane, d), e in zip(_pairs(comp), o["tasks"].values())
+            ],
+        )  # fmt: skip
+        + "\n",
+        "## Conclusions (computed in this run)\n",
+    ] + [f"- {line}" for line in _conclusion_text(comp)]
+    return md
 
 
 def _json_ready(obj):
@@ -454,18 +567,20 @@ def run_compare(
     params: CraneParams,
     out,
     *,
-    distances=DISTANCES,
+    distances=None,
     controllers=None,
-    force_limit: float = FORCE_LIMIT,
+    force_limit: float | None = None,
     cranes=("paper", "light"),
     light_b1: float = LIGHT_B1,
     perturbations=PERTURBATIONS,
-    dt: float = 1e-3,
-    t_end: float = 10.0,
+    dt: float | None = None,
+    t_end: float | None = None,
     own_optimum: bool = True,
     figures: bool = True,
     progress: Callable[[str], None] | None = None,
     workers: int | None = None,
+    designs: str = "paper",
+    realistic: bool = False,
 ) -> JobResult:
     """Run the comparison and write ``compare.md``, ``compare.csv``, ``compare.json`` and the figures.
 
@@ -475,8 +590,9 @@ def run_compare(
         The paper's crane (or another).
     out : str or Path
         Output folder.
-    distances, controllers, force_limit, cranes, light_b1, perturbations, dt, t_end, own_optimum
-        As :func:`compare`; ``cranes`` may also be ``"paper"``, ``"light"`` or ``"both"``.
+    distances, controllers, force_limit, cranes, light_b1, perturbations, dt, t_end, own_optimum, designs, realistic
+        As :func:`compare` (None: the designs' defaults); ``cranes`` may also be ``"paper"``,
+        ``"light"`` or ``"both"``, or a mapping of names to cranes.
     figures : bool
         Draw the overlaid x, θ, F figures (nominal plants) and the robustness charts.
     progress : callable or Progress, optional
@@ -519,6 +635,8 @@ def run_compare(
             own_optimum=own_optimum,
             progress=progress,
             workers=workers,
+            designs=designs,
+            realistic=realistic,
         )
     if isinstance(progress, Progress) and progress.visible:
         progress.write(f"{progress.label}: writing the tables" + (" and figures" if figures else ""))

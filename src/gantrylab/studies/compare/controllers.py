@@ -362,8 +362,8 @@ def _finite(*values) -> None:
             raise ValueError("a stored design holds a number that is not finite")
 
 
-def _decode_move(v: dict):
-    n = TIME_OPTIMAL_OPTIONS["N"]
+def _decode_move(v: dict, n: int | None = None):
+    n = TIME_OPTIMAL_OPTIONS["N"] if n is None else n
     force = np.array(v["force"], dtype=float)
     states = np.array(v["states"], dtype=float)
     T, h, d = float(v["T"]), float(v["h"]), float(v["d"])

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,6 +48,7 @@ from gantrylab.studies.compare.scenarios import (
     PERTURBATIONS,
     Scenario,
     check_force_limit,
+    crane_params,
     standard_scenarios,
 )
 
@@ -77,6 +78,10 @@ class Run:
         followers, the tracking metrics of :func:`~gantrylab.sim.metrics.run_metrics`.
     trace : dict or None
         ``t, x, theta, F`` arrays (kept for the figures' scenarios only).
+    seconds : float
+        Wall time of the run and its measuring [s].
+    extra : dict
+        More columns of its row (the scaled designs' task: bands and force limit).
     """
 
     scenario: Scenario
@@ -86,6 +91,7 @@ class Run:
     metrics: dict = field(default_factory=dict)
     trace: dict | None = None
     seconds: float = 0.0
+    extra: dict = field(default_factory=dict)
 
     def row(self) -> dict:
         """A flat, JSON-ready row of the table (inf and NaN as None)."""
@@ -111,6 +117,7 @@ class Run:
                 out[k] = float(v) if math.isfinite(v) else None
             else:
                 out[k] = v
+        out.update(self.extra)
         return out
 
 
@@ -167,41 +174,55 @@ class Comparison:
 def compare(
     params: CraneParams,
     *,
-    distances=DISTANCES,
+    distances=None,
     controllers=None,
-    force_limit: float = FORCE_LIMIT,
+    force_limit: float | None = None,
     cranes=("paper", "light"),
     light_b1: float = LIGHT_B1,
     perturbations=PERTURBATIONS,
-    dt: float = 1e-3,
-    t_end: float = 10.0,
+    dt: float | None = None,
+    t_end: float | None = None,
     own_optimum: bool = True,
     traces: Callable[[Scenario], bool] | None = None,
     progress: Callable[[str], None] | None = None,
     workers: int | None = None,
+    designs: str = "paper",
+    realistic: bool = False,
 ) -> Comparison:
     """Run the comparison (computation only).
+
+    With ``designs="paper"`` and the realistic loop off (the defaults), the
+    registry's designs with the constants sized for the paper's crane run on the
+    compiled engine (module notes).  ``designs="scaled"`` or ``realistic=True``
+    run :func:`gantrylab.studies.compare.scaled_run.compare_cranes` on the same
+    cranes instead (designs from each crane's own scales; the realistic loop).
 
     Parameters
     ----------
     params : CraneParams
         The paper's crane (or another); the ``light`` crane is it with b1 = ``light_b1``.
-    distances : sequence of float
-        Move distances [m], > 0.
+    distances : sequence of float, optional
+        Move distances [m], > 0 (default 0.2, 0.5, 1 m; scaled designs: from the crane's size,
+        :func:`~gantrylab.studies.compare.scaled_run.default_distances`).
     controllers : sequence of str or str, optional
         Registry names (default :data:`~gantrylab.studies.compare.controllers.DEFAULT_CONTROLLERS`).
-    force_limit : float
-        ``|F|`` limit [N], > 0.
-    cranes : sequence of str
-        ``"paper"`` and/or ``"light"``.
+    force_limit : float, optional
+        ``|F|`` limit [N], > 0 (default 2 N; scaled designs: the task's,
+        :func:`~gantrylab.control.task.task_for`).
+    cranes : sequence of str, or mapping of str to CraneParams
+        ``"paper"`` and/or ``"light"``; or a mapping of names to cranes (then ``params`` is not
+        used, and the comparison is that of
+        :func:`~gantrylab.studies.compare.scaled_run.compare_cranes`).
     light_b1 : float
         Pivot friction of the light crane [N m s/rad].
     perturbations : sequence of (str, float)
         Plant perturbations (default l x0.8, x1.2, m1 x0.5, x1.5).
-    dt : float
-        Sampling period of the metrics [s] (default 1 ms).
-    t_end : float
-        Length of each run [s] (default 10).
+    dt : float, optional
+        Sampling period of the metrics [s] (default 1 ms; scaled designs: a 500th of the sway
+        period; not with the realistic loop, which samples at its control period).
+    t_end : float, optional
+        Length of each run [s] (default 10; scaled designs:
+        :func:`~gantrylab.studies.scaled.run_length`).
     own_optimum : bool
         Also solve the time-optimal move of each perturbed plant.
     traces : callable, optional
@@ -215,6 +236,10 @@ def compare(
     workers : int, optional
         Processes that solve the time-optimal moves not kept on disk yet, side by
         side (default: the CPUs this process may use; 1: each in this process).
+    designs : {"paper", "scaled"}
+        The paper's constants, or designs scaled to each crane (see above).
+    realistic : bool
+        Run every closed loop through the realistic loop (drive, sampling, sensors).
 
     Returns
     -------
@@ -233,6 +258,21 @@ def compare(
     (:mod:`gantrylab.studies.compare.store`): a run with the same inputs and the
     same code reads them, to the last bit.
     """
+    _checks.choice("designs", designs, ("paper", "scaled"))
+    if designs != "paper" or realistic is not False or isinstance(cranes, Mapping):
+        from gantrylab.studies.compare.scaled_run import compare_cranes
+
+        if not isinstance(cranes, Mapping):
+            cranes = {c: crane_params(params, c, light_b1) for c in _crane_keys(cranes)}
+        return compare_cranes(
+            cranes, designs=designs, distances=distances, controllers=controllers, force_limit=force_limit,
+            perturbations=perturbations, dt=dt, t_end=t_end, own_optimum=own_optimum, realistic=realistic,
+            traces=traces, progress=progress, workers=workers, light_b1=light_b1,
+        )  # fmt: skip
+    distances = DISTANCES if distances is None else distances
+    force_limit = FORCE_LIMIT if force_limit is None else force_limit
+    dt = 1e-3 if dt is None else dt
+    t_end = 10.0 if t_end is None else t_end
     t_all = time.perf_counter()
     names = resolve_controllers(controllers)
     fl = check_force_limit(force_limit)
@@ -493,6 +533,17 @@ def _one_run(job: _Pending, fl: float, dt: float, t_end: float, nominal_move: di
     if job.keep:
         kept = {"t": res.t, "x": res["x"], "theta": res["theta"], "F": res["F"]}
     return Run(sc, name, "ok", note, m, kept, seconds=share + time.perf_counter() - t0)
+
+
+def _crane_keys(cranes) -> tuple[str, ...]:
+    """``cranes`` as a tuple of crane names (a name of :data:`CRANE_CHOICES`, or a sequence of ``paper``/``light``)."""
+    if isinstance(cranes, str):
+        _checks.choice("crane", cranes, CRANE_CHOICES)
+        return CRANE_CHOICES[cranes]
+    keys = tuple(cranes)
+    if not keys:
+        raise OptionError("cranes is empty; allowed: paper, light")
+    return keys
 
 
 # ----------------------------------------------------------------------------------------- conclusions
