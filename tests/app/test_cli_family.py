@@ -177,7 +177,6 @@ def test_set_on_a_member_takes_field_paths_and_symbols(capsys, tmp_path):
     [
         (["tune"], "tune"),
         (["audit"], "audit"),
-        (["compare"], "compare"),
         (["sweep", "spec.toml"], "sweep"),
         (["simulate", "closed-loop"], "simulate closed-loop"),
     ],

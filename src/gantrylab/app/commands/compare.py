@@ -1,4 +1,19 @@
-"""``gantrylab compare``: anti-sway controllers on the standard moves, against the time-optimal limit."""
+"""``gantrylab compare``: anti-sway controllers on the standard moves, against the time-optimal limit.
+
+Which designs a crane gets in the standard scenarios (``--designs``):
+
+- the paper's crane (``--preset paper`` or ``light``, the default, or a
+  parameter file of it): the paper's constants (2 N, 2 mm and 0.1°, the
+  ``tuned`` gains, one set of LQR weights), as ``gantrylab reproduce`` runs
+  them; ``--designs scaled`` gives it designs from its own scales;
+- ``--preset industrial`` and the laboratory members ``ip02-pendulum`` and
+  ``inteco-3dcrane`` (as their paper-equivalent cranes,
+  :func:`~gantrylab.studies.scaled.paper_equivalent`): designs from the crane's
+  own scales (:func:`~gantrylab.studies.compare.scaled_run.compare_cranes`);
+  ``--designs paper`` forces the paper's constants on them;
+- a member with no paper equivalent (``two-load``) is refused, in one line
+  that says what to use instead.
+"""
 
 from __future__ import annotations
 
@@ -59,11 +74,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``gantrylab compare`` to a (sub)parser.
 
     The crane and output options (``--params``, ``--preset``, ``--set``, ``--out``, ``--json``),
-    then ``--distances`` (m, comma-separated), ``--controllers`` (comma-separated registry names or
-    ``all``), ``--force-limit`` (N), ``--crane paper|light|both``, ``--light-b1``, ``--t-end``,
-    ``--dt``, ``--no-own-optimum``, ``--no-figures``, ``--workers``; the campaign's ``--draws``,
-    ``--seed``, ``--realistic`` (:mod:`~gantrylab.app.commands.compare_campaign`).  :data:`MODES` says
-    which options each mode takes.
+    then ``--designs paper|scaled``, ``--distances`` (m, comma-separated), ``--controllers``
+    (comma-separated registry names or ``all``), ``--force-limit`` (N), ``--crane paper|light|both``,
+    ``--light-b1``, ``--t-end``, ``--dt``, ``--no-own-optimum``, ``--no-figures``, ``--workers``;
+    the campaign's ``--draws``, ``--seed``, and ``--realistic`` (both modes;
+    :mod:`~gantrylab.app.commands.compare_campaign`).  :data:`MODES` says which options each mode
+    takes; ``--crane`` and ``--light-b1`` apply to the paper's crane only, ``--dt`` not with
+    ``--realistic``.
 
     Parameters
     ----------

@@ -104,12 +104,12 @@ def nominal_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]:
         if r is None:
             continue
         if r.status != "ok":
-            rows.append([REGISTRY[name].label, r.status, "-", "-", "-", "-", "-", r.note])
+            rows.append([_label(comp, name), r.status, "-", "-", "-", "-", "-", r.note])
             continue
         m = r.metrics
         rows.append(
             [
-                REGISTRY[name].label,
+                _label(comp, name),
                 _move(m["move_time_s"]),
                 _f(m["ratio_nominal"], ".2f"),
                 _f(m["residual_sway_deg"], ".3g"),
@@ -120,6 +120,11 @@ def nominal_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]:
             ]
         )
     return headers, rows
+
+
+def _label(comp, name: str) -> str:
+    """The controller's label: the comparison's own (scaled designs), else the registry's."""
+    return comp.options.get("labels", {}).get(name) or REGISTRY[name].label
 
 
 def _variants(comp):
@@ -143,7 +148,7 @@ def robustness_table(comp, crane: str, d: float) -> tuple[list[str], list[list]]
             else:
                 v = r.metrics["ratio_own"] if r.metrics["ratio_own"] is not None else r.metrics["ratio_nominal"]
                 rat.append("not arrived" if not math.isfinite(v) else f"{v:.2f}")
-        rows.append([REGISTRY[name].label] + res + rat)
+        rows.append([_label(comp, name)] + res + rat)
     return headers, rows
 
 
@@ -353,7 +358,7 @@ def draw_figure(comp, kind: str, crane: str, d: float, stem: Path) -> list[Path]
     """One figure of the comparison (``kind`` ``"overlay"`` or ``"robustness"``) and its data: PNG, SVG and CSV."""
     from gantrylab.plotting.compare import overlay_plot, robustness_plot
 
-    names = {"labels": {k: v.label for k, v in REGISTRY.items()}, "crane_label": _crane_name(comp, crane)}
+    names = {"labels": {k: _label(comp, k) for k in REGISTRY}, "crane_label": _crane_name(comp, crane)}
     plot, data = (overlay_plot, write_traces_csv) if kind == "overlay" else (robustness_plot, write_robustness_csv)
     shown = comp
     if _by_task(comp):  # the crane's and distance's own task

@@ -10,6 +10,8 @@
 - :mod:`~gantrylab.studies.compare.workers`: forked worker processes for the time-optimal moves and the
   figures.
 - :mod:`.run`: :func:`compare`, the computation, and its conclusions.
+- :mod:`.scaled_run`: the same scenarios on any crane, the designs scaled to it
+  (:func:`~gantrylab.studies.compare.scaled_run.compare_cranes`), the realistic loop on or off.
 
 The move metrics are :func:`gantrylab.sim.metrics.move_metrics`; the job that
 writes the tables and figures is :func:`gantrylab.app.jobs.compare.run_compare`.

@@ -92,6 +92,7 @@ __all__ = [
     "PAPER_LENGTH",
     "SWAY_ROBUST_FACTOR",
     "SCALED_TIME_OPTIMAL_FILES",
+    "SCALED_LABELS",
 ]
 
 #: The kinds of design: ``"paper"`` (the registry's constants sized for the paper's crane) or ``"scaled"``.
@@ -105,6 +106,8 @@ LAB_SCALE = 10.0
 SWAY_ROBUST_FACTOR = 5.0
 #: Move time / T* within which a controller counts as fast (the paper's comparison's 1.3).
 FAST_RATIO = 1.3
+#: The labels of the scaled designs that differ from the registry's (its ``pid`` has the ``tuned`` gains).
+SCALED_LABELS = {"pid": "two-PID (Bryson LQI gains), tanh path"}
 #: The options of the scaled time-optimal moves (those of :func:`gantrylab.control.scaling.time_optimal`).
 SCALED_TIME_OPTIMAL_OPTIONS = {"N": 80, "substeps": 4}
 #: Source files the scaled time-optimal moves depend on (the model, the task, the solver and its scaling).
@@ -382,6 +385,11 @@ def compare_cranes(
                 cache = paper_cache
             st = _Setup(crane, d, params, task, cache, model)
             st.period = 2 * math.pi / _sway_frequency(model)
+            if dt is not None and dt > st.period / 50:
+                raise OptionError(
+                    f"dt = {dt:g} s is too coarse for the {crane} crane (sway period {st.period:.4g} s); "
+                    f"allowed: 0 < dt <= {st.period / 50:.4g} s (a 50th of the sway period)"
+                )
             setups.append(st)
             scenarios.append((Scenario(crane, d, params, params, None, 1.0, task.force_limit), st))
             for par, fac in perturbations:
@@ -444,6 +452,7 @@ def compare_cranes(
             "force_limit_N": {st.crane: st.task.force_limit for st in setups},
             "cranes": list(cranes),
             "crane_labels": {c: crane_label(c, p) for c, p in cranes.items()},
+            "labels": {n: (SCALED_LABELS.get(n) if designs == "scaled" else None) or REGISTRY[n].label for n in names},
             "light_b1": light_b1,
             "perturbations": [list(p) for p in perturbations],
             "dt_s": dt,
@@ -472,6 +481,12 @@ def compare_cranes(
     comp.conclusions = scaled_conclusions(comp)
     comp.seconds = time.perf_counter() - t_all
     return comp
+
+
+def _scaled_base():
+    from gantrylab.studies.scaled import ScaledCache
+
+    return ScaledCache
 
 
 def _unique_caches(setups):
@@ -556,11 +571,6 @@ def _design_all(scenarios, setups, names, designs, own_optimum, t_end, dt, keep,
                 auto_end, auto_dt = 10.0, 1e-3
             st.t_end = auto_end if t_end is None else t_end
             st.dt = (st.loop.Ts if st.loop is not None else auto_dt) if dt is None else dt
-            if st.loop is None and st.dt > st.period / 50:
-                raise OptionError(
-                    f"dt = {st.dt:g} s is too coarse for the {st.crane} crane (sway period {st.period:.4g} s); "
-                    f"allowed: 0 < dt <= {st.period / 50:.4g} s (a 50th of the sway period)"
-                )
             for name in names:
                 d = designed[(st.crane, st.distance, name)]
                 if not isinstance(d, tuple):
@@ -571,7 +581,7 @@ def _design_all(scenarios, setups, names, designs, own_optimum, t_end, dt, keep,
                 meter.update(done, f"{sc.key}: {name}")
             design = designed[(st.crane, st.distance, name)]
             if isinstance(design, tuple):
-                runs.append(Run(sc, name, design[0], design[1]))
+                runs.append(Run(sc, name, design[0], design[1], extra=_extra(st, name)))
                 done += 1
                 continue
             runs.append(_Job(sc, name, design, st, t_opt_nom, t_opt_own, keep(sc)))
@@ -733,7 +743,7 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
     if realistic:
         got, share = trace
         if isinstance(got, str):
-            return Run(sc, name, "failed", got, seconds=share, extra=_extra(st))
+            return Run(sc, name, "failed", got, seconds=share, extra=_extra(st, name))
         t, x, th, Fv, v = got
         raw_force = None
         note = f"realistic loop: sampled every {st.loop.Ts * 1e3:g} ms behind the drive; metrics on its samples"
@@ -745,7 +755,7 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
                 res, raw_force, Ts = _simulated(job)
             except GantrylabError as exc:
                 return Run(sc, name, "failed", f"simulation failed: {exc}", seconds=time.perf_counter() - t0,
-                           extra=_extra(st))  # fmt: skip
+                           extra=_extra(st, name))  # fmt: skip
         t, x, th, Fv, v = res.t, res["x"], res["theta"], res["F"], res["x_dot"]
         if Ts is not None:
             note = f"sampled every {Ts * 1e3:g} ms: metrics on its samples"
@@ -758,7 +768,7 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
         m = move_metrics(t, x, th, Fv, v, st.distance, planned, force_limit=F, x_band=task.x_band,
                          theta_band=task.theta_band)  # fmt: skip
     except OptionError as exc:
-        return Run(sc, name, "failed", f"not measured: {exc}", seconds=share, extra=_extra(st))
+        return Run(sc, name, "failed", f"not measured: {exc}", seconds=share, extra=_extra(st, name))
     if sc.is_nominal:
         nominal_move[dkey] = m.get("move_time_s")
     m["optimum_nominal_s"] = job.t_opt_nom
@@ -785,12 +795,14 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
                     "driven by the path, with this crane's damping)"
                 )
     kept = {"t": t, "x": x, "theta": th, "F": Fv} if job.keep else None
-    return Run(sc, name, "ok", note, m, kept, seconds=share + time.perf_counter() - t0, extra=_extra(st))
+    return Run(sc, name, "ok", note, m, kept, seconds=share + time.perf_counter() - t0, extra=_extra(st, name))
 
 
-def _extra(st: _Setup) -> dict:
-    """The row's task columns."""
+def _extra(st: _Setup, name: str) -> dict:
+    """The row's label and task columns."""
+    label = SCALED_LABELS.get(name) if isinstance(st.cache, _scaled_base()) else None
     return {
+        "label": label or REGISTRY[name].label,
         "x_band_m": st.task.x_band,
         "theta_band_deg": math.degrees(st.task.theta_band),
         "force_limit_N": st.task.force_limit,
