@@ -108,6 +108,9 @@ SWAY_ROBUST_FACTOR = 5.0
 FAST_RATIO = 1.3
 #: The labels of the scaled designs that differ from the registry's (its ``pid`` has the ``tuned`` gains).
 SCALED_LABELS = {"pid": "two-PID (Bryson LQI gains), tanh path"}
+#: Samples of one run of the paper's comparison (10 s every 1 ms): a batch of engine runs holds at most
+#: :data:`~gantrylab.studies.compare.run.ENGINE_BATCH` times as many.
+PAPER_SAMPLES = 10_001
 #: The options of the scaled time-optimal moves (those of :func:`gantrylab.control.scaling.time_optimal`).
 SCALED_TIME_OPTIMAL_OPTIONS = {"N": 80, "substeps": 4}
 #: Source files the scaled time-optimal moves depend on (the model, the task, the solver and its scaling).
@@ -453,7 +456,7 @@ def compare_cranes(
             "cranes": list(cranes),
             "crane_labels": {c: crane_label(c, p) for c, p in cranes.items()},
             "labels": {n: (SCALED_LABELS.get(n) if designs == "scaled" else None) or REGISTRY[n].label for n in names},
-            "light_b1": light_b1,
+            "light_b1": light_b1 if "light" in cranes else None,
             "perturbations": [list(p) for p in perturbations],
             "dt_s": dt,
             "t_end_s": t_end,
@@ -634,8 +637,10 @@ def _engine_traces(jobs: list, meter) -> dict:
 
             loop = design_loop()
         rows = [design_rows(loop, jobs[i].design.controller, jobs[i].scenario.plant, st.task.force_limit) for i in idx]
-        for a in range(0, len(idx), ENGINE_BATCH):
-            part, part_rows = idx[a : a + ENGINE_BATCH], rows[a : a + ENGINE_BATCH]
+        samples = st.t_end / st.dt + 1  # a batch holds at most as many samples as one of the paper's comparison
+        batch = max(1, min(ENGINE_BATCH, int(ENGINE_BATCH * PAPER_SAMPLES / samples)))
+        for a in range(0, len(idx), batch):
+            part, part_rows = idx[a : a + batch], rows[a : a + batch]
             if all(r is None for r in part_rows):
                 continue
             t0 = time.perf_counter()
@@ -746,7 +751,8 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
             return Run(sc, name, "failed", got, seconds=share, extra=_extra(st, name))
         t, x, th, Fv, v = got
         raw_force = None
-        note = f"realistic loop: sampled every {st.loop.Ts * 1e3:g} ms behind the drive; metrics on its samples"
+        Ts = st.loop.Ts if design.controller.Ts is None else float(design.controller.Ts)
+        note = f"realistic loop: sampled every {Ts * 1e3:g} ms behind the drive; metrics on its samples"
     else:
         if trace is not None:
             res, raw_force, share = trace
@@ -816,6 +822,10 @@ def _val(r, key: str):
     return r.metrics.get(key)
 
 
+def _move(v: float) -> str:
+    return f"{v:.4g} s" if math.isfinite(v) else "not arrived"
+
+
 def _band_deg(comp, crane: str, d: float) -> float:
     return math.degrees(comp.options["tasks"][f"{crane}/d={d:g}"]["task"]["theta_band"])
 
@@ -858,7 +868,8 @@ def scaled_conclusions(comp) -> dict:
                 "optimum_s": best.metrics["optimum_nominal_s"],
                 "runner_up": second[0].controller if second else None,
                 "runner_up_move_time_s": second[0].metrics["move_time_s"] if second else None,
-                "holds": all(to.metrics["move_time_s"] <= r.metrics["move_time_s"] for r in cand),
+                "holds": math.isfinite(to.metrics["move_time_s"])
+                and all(to.metrics["move_time_s"] <= r.metrics["move_time_s"] for r in cand),
             }
         )
     out["fastest_nominal"] = fast
@@ -867,8 +878,8 @@ def scaled_conclusions(comp) -> dict:
         lines.append(
             f"The time-optimal move is the fastest on {len(held)} of {len(fast)} nominal scenarios ("
             + "; ".join(
-                f"{f['crane']} {f['distance_m']:g} m: {f['time_optimal_move_time_s']:.4g} s, next "
-                f"{f['runner_up']} {f['runner_up_move_time_s']:.4g} s"
+                f"{f['crane']} {f['distance_m']:g} m: {_move(f['time_optimal_move_time_s'])}, next "
+                f"{f['runner_up']} {_move(f['runner_up_move_time_s'])}"
                 for f in fast
                 if f["runner_up"]
             )
