@@ -41,6 +41,11 @@ the wind).  The loop is sized from the nominal crane and the task
 measured on its samples.  The designs do not know the drive.  The reference
 :math:`T^*` stays the ideal actuator's time-optimal move.
 
+A move *arrives* as in the paper's comparison (inside the bands from some
+sample to the end of the run) and, here, at least one sway period before the
+run ends: a run that enters the bands in its last sway period has not shown
+that it stays there, and its move time is infinite (its note says so).
+
 The default distances (:func:`default_distances`) are the paper's 0.2, 0.5 and
 1 m for a crane of the laboratory's size, else those scaled by the ratio of the
 crane's equivalent pendulum length to the paper crane's.
@@ -775,6 +780,13 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
                          theta_band=task.theta_band)  # fmt: skip
     except OptionError as exc:
         return Run(sc, name, "failed", f"not measured: {exc}", seconds=share, extra=_extra(st, name))
+    last = float(t[-1])
+    if math.isfinite(m["move_time_s"]) and m["move_time_s"] > last - st.period:  # in the bands at the end only
+        note += ("; " if note else "") + (
+            f"inside the bands only from {m['move_time_s']:.4g} s, less than a sway period before the run's end: "
+            "not counted as arrived"
+        )
+        m["move_time_s"], m["arrived"] = math.inf, False
     if sc.is_nominal:
         nominal_move[dkey] = m.get("move_time_s")
     m["optimum_nominal_s"] = job.t_opt_nom
