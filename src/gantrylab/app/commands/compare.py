@@ -156,7 +156,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers",
         default=None,
         type=int,
-        help="processes for the time-optimal moves not kept on disk yet and for the figures "
+        help="processes for the time-optimal moves not kept on disk yet, the runs of --realistic and the figures "
         "(default: the CPUs available; 1: all in this process)",
     )
     add_campaign_arguments(parser)

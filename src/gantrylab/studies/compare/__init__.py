@@ -20,10 +20,12 @@ Importing this package does not import matplotlib.
 
 from gantrylab.studies.compare.controllers import DEFAULT_CONTROLLERS, REGISTRY, resolve_controllers
 from gantrylab.studies.compare.run import Comparison, Run, compare
+from gantrylab.studies.compare.scaled_run import compare_cranes
 from gantrylab.studies.compare.scenarios import PERTURBATIONS, Scenario, standard_scenarios
 
 __all__ = [
     "compare",
+    "compare_cranes",
     "Comparison",
     "Run",
     "standard_scenarios",
