@@ -44,7 +44,10 @@ def asked(monkeypatch):
 
 def test_the_papers_crane_keeps_the_papers_constants_and_scaled_designs_are_one_option_away(capsys, asked, tmp_path):
     assert run(capsys, "compare", "--out", tmp_path)[0] == 0
-    assert run(capsys, "compare", "--preset", "light", "--crane", "light", "--designs", "scaled", "--out", tmp_path)[0] == 0
+    assert (
+        run(capsys, "compare", "--preset", "light", "--crane", "light", "--designs", "scaled", "--out", tmp_path)[0]
+        == 0
+    )
     (p0, paper), (p1, scaled) = asked
     assert p0 == preset("paper") and p1 == preset("light")
     assert paper["designs"] == "paper" and paper["realistic"] is False and paper["cranes"] == "both"
@@ -91,8 +94,14 @@ def test_a_lab_member_runs_as_its_paper_equivalent_crane(capsys, tmp_path):
                        "zvd+lqr", "--no-own-optimum", "--workers", "1", "--out", tmp_path)  # fmt: skip
     assert code == 0, err
     data = json.loads((tmp_path / "compare.json").read_text())
-    assert data["options"]["tasks"]["ip02-pendulum/d=0.4"]["task"] == task_for(paper_equivalent("ip02-pendulum"), 0.4).as_dict()
-    assert data["figures"] == {"overlay": ["overlay_ip02-pendulum_d0.4"], "robustness": ["robustness_ip02-pendulum_d0.4"]}
+    assert (
+        data["options"]["tasks"]["ip02-pendulum/d=0.4"]["task"]
+        == task_for(paper_equivalent("ip02-pendulum"), 0.4).as_dict()
+    )
+    assert data["figures"] == {
+        "overlay": ["overlay_ip02-pendulum_d0.4"],
+        "robustness": ["robustness_ip02-pendulum_d0.4"],
+    }
     for stem in ("overlay_ip02-pendulum_d0.4", "robustness_ip02-pendulum_d0.4"):
         assert (tmp_path / f"{stem}.png").stat().st_size > 0 and (tmp_path / f"{stem}.csv").exists()
 

@@ -109,6 +109,10 @@ def test_bad_options_are_refused_in_one_line_naming_them():
             compare_cranes({"ip02-pendulum": IP02}, **kw)
     with pytest.raises(OptionError, match=r"^cranes\['x'\] must be a CraneParams, got str$"):
         compare_cranes({"x": "industrial"})
-    with pytest.raises(OptionError, match=r"^dt = 0.05 s is too coarse for the ip02-pendulum crane \(sway period 1.168 s\); allowed: 0 < dt <= 0.02336 s"):
+    with pytest.raises(
+        OptionError,
+        match=r"^dt = 0.05 s is too coarse for the ip02-pendulum crane \(sway period 1.168 s\); "
+        r"allowed: 0 < dt <= 0.02336 s",
+    ):
         compare_cranes({"ip02-pendulum": IP02}, distances=(D,), controllers=("zvd+lqr",), dt=0.05, own_optimum=False,
                        perturbations=())  # fmt: skip

@@ -274,7 +274,8 @@ def scenario_crane(args: argparse.Namespace) -> tuple[CraneParams, str | None]:
         reason = str(exc).removeprefix(f"{crane.name or 'the crane'}: ")
         raise OptionError(
             f"compare: {label!r} cannot be compared in the standard scenarios ({reason}: the comparison's "
-            f"designs are built on the paper's cart, rod and sphere); allowed: the presets {', '.join(_scenario_presets())} or a file of one of "
+            f"designs are built on the paper's cart, rod and sphere); allowed: the presets "
+            f"{', '.join(_scenario_presets())} or a file of one of "
             f"those kinds; for {label} use gantrylab modes, stability or simulate open-loop, and from Python "
             "gantrylab.control.shaping.multi_mode_shaper and gantrylab.control.member_lqr.member_lqr"
         ) from None

@@ -181,7 +181,10 @@ def _csv_text(rows: list[dict], columns=CSV_COLUMNS) -> str:
 
 
 def _by_task(comp) -> bool:
-    """Whether the comparison has a task per crane and distance (:func:`~gantrylab.studies.compare.scaled_run.compare_cranes`)."""
+    """Whether the comparison has a task per crane and distance.
+
+    That of :func:`~gantrylab.studies.compare.scaled_run.compare_cranes`.
+    """
     return "tasks" in comp.options
 
 

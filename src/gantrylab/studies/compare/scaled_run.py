@@ -73,7 +73,6 @@ from gantrylab.params import CraneParams, preset
 from gantrylab.sim.metrics import THETA_BAND, X_BAND, arrival_time, move_metrics
 from gantrylab.sim.progress import Progress
 from gantrylab.studies.compare.controllers import (
-    HEADROOM,
     REGISTRY,
     DesignCache,
     NotApplicable,
@@ -773,7 +772,11 @@ def _measure(job: _Job, trace, nominal_move: dict, realistic: bool):
     dkey = (st.crane, st.distance, name)
     planned = design.planned_end
     if planned is None:
-        own = arrival_time(t, x, th, st.distance, task.x_band, task.theta_band) if sc.is_nominal else nominal_move.get(dkey)
+        own = (
+            arrival_time(t, x, th, st.distance, task.x_band, task.theta_band)
+            if sc.is_nominal
+            else nominal_move.get(dkey)
+        )
         planned = own if (own is not None and math.isfinite(own)) else job.t_opt_nom
     try:
         m = move_metrics(t, x, th, Fv, v, st.distance, planned, force_limit=F, x_band=task.x_band,
@@ -931,7 +934,8 @@ def scaled_conclusions(comp) -> dict:
             v = _val(comp.get(crane, d, "nominal", c), "residual_sway_deg")
             if v is not None:
                 su.append({"crane": crane, "distance_m": d, "controller": c, "residual_deg": v,
-                           "unshaped_residual_deg": un, "fraction": v / un, "below_1_percent": v / un < 0.01})  # fmt: skip
+                           "unshaped_residual_deg": un, "fraction": v / un,
+                           "below_1_percent": v / un < 0.01})  # fmt: skip
     out["shaped_vs_unshaped"] = su
     if su:
         per = []
