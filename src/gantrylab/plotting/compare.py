@@ -285,15 +285,16 @@ def robustness_plot(
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
             for row in (0, 1):
-                close = True
+                close, seen = True, False  # lines with no point at all do not lie on each other
                 for j in range(len(params)):
                     u, v = series[a][j][row], series[b][j][row]
                     both = np.isfinite(u) & np.isfinite(v)
+                    seen = seen or bool(both.any())
                     if np.any(np.isfinite(u) != np.isfinite(v)) or (
                         both.any() and np.max(np.abs(u[both] - v[both])) > COINCIDE * spans[j][row]
                     ):
                         close = False
-                if close:
+                if close and seen:
                     same.setdefault(b, {}).setdefault(a, []).append(rows[row])
     axes[0, 0].set_yscale("log")
     axes[0, 0].set_ylabel("residual sway [°] (log)")
