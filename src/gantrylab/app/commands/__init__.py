@@ -12,7 +12,7 @@ import argparse
 import dataclasses
 import textwrap
 
-from gantrylab.app.commands import animate, compare, crosscheck, paper, presets, reproduce, sweep
+from gantrylab.app.commands import animate, app, compare, crosscheck, paper, presets, reproduce, sweep
 from gantrylab.app.commands.base import Command
 
 __all__ = ["Command", "COMMANDS", "CRANES"]
@@ -43,6 +43,7 @@ CRANES: dict[str, str] = {
     "animate": "runs of the paper's crane and of every member of the family (the crane is the run's own, "
     "from its sidecar)",
     "presets": "lists every preset: the paper's crane and the members of the family",
+    "app": "the paper's crane (presets paper, light, industrial) and its two-PID closed loop",
 }
 
 
@@ -69,5 +70,6 @@ COMMANDS: tuple[Command, ...] = tuple(
         sweep.COMMAND,
         animate.COMMAND,
         presets.COMMAND,
+        app.COMMAND,
     )
 )

@@ -1,0 +1,376 @@
+// gantrylab app: the page. Every change of a field posts the whole set-up to /api/run and draws the answer.
+// window.gantrylab holds what the page shows: the set-up, the last good result, the plotted data, latencies.
+"use strict";
+
+const G = (window.gantrylab = {
+  setup: {}, result: null, plotted: {}, latencies: [], runs: 0, busy: false, errors: {}, ready: false,
+});
+const DEG = 180 / Math.PI;
+let META = null;
+let pending = null; // time of the oldest change not yet drawn
+let inFlight = false;
+let again = false;
+
+const $ = (id) => document.getElementById(id);
+const el = (tag, attrs = {}, ...kids) => {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === "class") e.className = v; else if (k === "text") e.textContent = v; else e.setAttribute(k, v);
+  }
+  for (const k of kids) e.append(k);
+  return e;
+};
+
+// ---------- the form ----------
+function sliderRange(name, value) {
+  const v = Number(value);
+  if (!isFinite(v)) return null;
+  if (["x0", "theta0"].includes(name)) return [-0.5, 0.5];
+  if (v === 0) return name.startsWith("k") ? [-1, 1] : [0, 1];
+  const a = Math.abs(v);
+  if (name.startsWith("k")) return v > 0 ? [0, 2 * v] : [2 * v, 0];
+  return [a / 4, 4 * a].map((x) => (v > 0 ? x : -x)).sort((p, q) => p - q);
+}
+
+function setSlider(f) {
+  const s = $("s-" + f.name);
+  if (!s) return;
+  const r = sliderRange(f.name, $("f-" + f.name).value);
+  if (!r) return;
+  s.min = r[0]; s.max = r[1]; s.step = (r[1] - r[0]) / 400;
+  s.value = $("f-" + f.name).value;
+}
+
+function buildForm() {
+  for (const f of META.fields) {
+    const box = document.querySelector(`fieldset[data-group="${f.group}"]`);
+    const row = el("div", { class: "field", id: "row-" + f.name });
+    const label = el("label", { for: "f-" + f.name });
+    label.append(f.label, f.unit ? el("span", { class: "unit", text: ` [${f.unit}]` }) : "");
+    row.append(label);
+    let input;
+    if (f.choices.length) {
+      input = el("select", { id: "f-" + f.name, name: f.name });
+      for (const c of f.choices) input.append(el("option", { value: c, text: c || "none" }));
+      input.addEventListener("change", () => onPreset(f.name));
+    } else {
+      input = el("input", { type: "text", id: "f-" + f.name, name: f.name, inputmode: "decimal", spellcheck: "false" });
+      input.addEventListener("change", () => { setSlider(f); changed(); });
+      input.addEventListener("keydown", (ev) => { if (ev.key === "Enter") { input.blur(); } });
+    }
+    row.append(input);
+    if (!f.choices.length && !["limit", "Ts"].includes(f.name)) {
+      const s = el("input", { type: "range", id: "s-" + f.name, "aria-label": f.label + " slider" });
+      s.addEventListener("input", () => { input.value = s.value; changed(); });
+      row.append(s);
+    }
+    row.append(el("div", { class: "err", id: "err-" + f.name, role: "alert" }));
+    box.append(row);
+  }
+}
+
+function fill(setup) {
+  for (const f of META.fields) {
+    const v = setup[f.name];
+    if (v !== undefined) $("f-" + f.name).value = v;
+    setSlider(f);
+  }
+}
+
+function readSetup() {
+  const s = {};
+  for (const f of META.fields) s[f.name] = $("f-" + f.name).value.trim();
+  return s;
+}
+
+function onPreset(name) {
+  const v = $("f-" + name).value;
+  if (name === "crane" && META.crane_presets[v]) fill(META.crane_presets[v]);
+  if (name === "gains" && META.gain_presets[v]) fill(META.gain_presets[v]);
+  changed();
+}
+
+function changed() {
+  if (pending === null) pending = performance.now();
+  schedule();
+}
+
+// ---------- running ----------
+async function schedule() {
+  if (inFlight) { again = true; return; }
+  inFlight = true; G.busy = true;
+  const t0 = pending;
+  pending = null;
+  const setup = readSetup();
+  status("running…");
+  let answer;
+  try {
+    const r = await fetch("/api/run", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(setup) });
+    answer = await r.json();
+  } catch (e) {
+    answer = { ok: false, errors: { "": "the app's server does not answer: " + e } };
+  }
+  if (answer.ok) {
+    G.setup = answer.setup; G.result = answer; G.errors = {};
+    showErrors({});
+    draw(answer);
+    permalink(answer.setup);
+    status(`ran ${answer.runs[0].describe}`);
+  } else {
+    G.errors = answer.errors || {};
+    showErrors(G.errors);
+    status("refused: the result shown is of the last accepted set-up", true);
+  }
+  G.runs += 1;
+  requestAnimationFrame(() => {
+    if (t0 !== null) G.latencies.push(performance.now() - t0);
+    inFlight = false;
+    if (again || pending !== null) { again = false; if (pending === null) pending = performance.now(); schedule(); }
+    else G.busy = false;
+  });
+}
+
+function status(text, bad = false) {
+  const s = $("status");
+  s.textContent = text; s.classList.toggle("bad", bad);
+}
+
+function showErrors(errors) {
+  for (const f of META.fields) {
+    $("err-" + f.name).textContent = errors[f.name] || "";
+    $("row-" + f.name).classList.toggle("invalid", f.name in errors);
+  }
+  $("general-error").textContent = errors[""] || "";
+}
+
+function query(setup) {
+  const d = META.defaults;
+  const p = new URLSearchParams();
+  for (const f of META.fields) p.set(f.name, setup[f.name] ?? d[f.name]);
+  return p.toString();
+}
+
+function permalink(setup) {
+  const q = query(setup);
+  const url = `${location.pathname}?${q}${location.hash}`;
+  history.replaceState(null, "", url);
+  $("permalink").href = url;
+  $("dl-csv").href = "/api/run.csv?" + q;
+  $("dl-png").href = "/api/figure.png?" + q;
+  $("dl-svg").href = "/api/figure.svg?" + q;
+}
+
+// ---------- plots ----------
+const COLORS = ["#1f5fa8", "#c2571a"];
+const REF = "#6b6b6b";
+function fmt(v) {
+  if (v === null || v === undefined) return "–";
+  if (typeof v !== "number") return String(v);
+  if (v === 0) return "0";
+  const a = Math.abs(v);
+  return a >= 1e4 || a < 1e-3 ? v.toExponential(3) : v.toPrecision(4).replace(/\.?0+$/, "");
+}
+
+function ticks(lo, hi, n = 5) {
+  const span = hi - lo || 1;
+  const step0 = span / n;
+  const mag = Math.pow(10, Math.floor(Math.log10(step0)));
+  const step = [1, 2, 5, 10].map((m) => m * mag).find((s) => s >= step0);
+  const out = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + step * 1e-9; v += step) out.push(Math.abs(v) < step * 1e-9 ? 0 : v);
+  return out;
+}
+
+// Draw series against t in an SVG; record exactly the arrays drawn in G.plotted[id].
+function linePlot(id, title, unit, t, series) {
+  const W = 520, H = 210, L = 58, R = 10, T = 24, B = 30;
+  let lo = Infinity, hi = -Infinity;
+  for (const s of series) for (const v of s.y) { if (v < lo) lo = v; if (v > hi) hi = v; }
+  if (!(hi > lo)) { lo -= 1; hi += 1; }
+  const pad = (hi - lo) * 0.05; lo -= pad; hi += pad;
+  const t0 = t[0], t1 = t[t.length - 1];
+  const X = (v) => L + ((v - t0) / (t1 - t0)) * (W - L - R);
+  const Y = (v) => T + (1 - (v - lo) / (hi - lo)) * (H - T - B);
+  const parts = [`<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 ${W} ${H}" width="100%" role="img" aria-label="${title}">`];
+  for (const v of ticks(lo, hi)) {
+    parts.push(`<line class="grid" x1="${L}" x2="${W - R}" y1="${Y(v)}" y2="${Y(v)}"/><text x="${L - 4}" y="${Y(v) + 4}" text-anchor="end">${fmt(v)}</text>`);
+  }
+  for (const v of ticks(t0, t1, 8)) {
+    parts.push(`<line class="grid" y1="${T}" y2="${H - B}" x1="${X(v)}" x2="${X(v)}"/><text x="${X(v)}" y="${H - B + 14}" text-anchor="middle">${fmt(v)}</text>`);
+  }
+  parts.push(`<rect class="axis" x="${L}" y="${T}" width="${W - L - R}" height="${H - T - B}" fill="none"/>`);
+  parts.push(`<text x="${(L + W - R) / 2}" y="${H - 3}" text-anchor="middle">t [s]</text>`);
+  parts.push(`<text x="${L}" y="14" font-weight="600">${title} [${unit}]</text>`);
+  let lx = W - R - 4;
+  for (const s of [...series].reverse()) {
+    const d = s.y.map((v, i) => `${i ? "L" : "M"}${X(t[i]).toFixed(1)},${Y(v).toFixed(1)}`).join("");
+    parts.push(`<path d="${d}" fill="none" stroke="${s.color}" stroke-width="1.4" ${s.dash ? `stroke-dasharray="${s.dash}"` : ""}/>`);
+    const w = 7 * s.name.length + 22;
+    lx -= w;
+    parts.push(`<line x1="${lx}" x2="${lx + 14}" y1="10" y2="10" stroke="${s.color}" stroke-width="2" ${s.dash ? `stroke-dasharray="${s.dash}"` : ""}/><text x="${lx + 17}" y="14">${s.name}</text>`);
+  }
+  parts.push("</svg>");
+  $(id).innerHTML = parts.join("");
+  G.plotted[id] = { t, unit, series: Object.fromEntries(series.map((s) => [s.name, s.y])) };
+}
+
+function draw(answer) {
+  const runs = answer.runs;
+  const t = runs[0].t;
+  const label = (i) => (runs.length > 1 ? (i ? " (B)" : " (A)") : "");
+  const deg = (a) => a.map((v) => v * DEG);
+  const sx = [], sth = [], sF = [], sv = [];
+  runs.forEach((r, i) => {
+    const c = COLORS[i], s = r.signals;
+    sx.push({ name: "x" + label(i), y: s.x, color: c });
+    sth.push({ name: "θ" + label(i), y: deg(s.theta), color: c });
+    sF.push({ name: "F" + label(i), y: s.F, color: c });
+    sv.push({ name: "ẋ" + label(i), y: s.x_dot, color: c }, { name: "θ̇ [rad/s]" + label(i), y: s.theta_dot, color: c, dash: "2 2" });
+  });
+  sx.push({ name: "x*", y: runs[0].signals.x_ref, color: REF, dash: "5 3" });
+  sth.push({ name: "θ*", y: deg(runs[0].signals.theta_ref), color: REF, dash: "5 3" });
+  linePlot("plot-x", "cart position x", "m", t, sx);
+  linePlot("plot-theta", "sway θ", "deg", t, sth);
+  linePlot("plot-F", "force F", "N", t, sF);
+  linePlot("plot-v", "speeds ẋ [m/s], θ̇ [rad/s]", "SI", t, sv);
+  metricsTable(runs);
+  eigenPlot(runs);
+  anim.load(answer);
+}
+
+const METRICS = [
+  ["max_sway_deg", "max sway", "deg"], ["residual_sway_deg", "residual sway", "deg"],
+  ["rms_tracking_error_m", "RMS tracking error", "m"], ["max_tracking_error_m", "max tracking error", "m"],
+  ["overshoot_percent", "overshoot", "% of d"], ["settling_time_s", "2 % settling time", "s"],
+  ["final_position_error_m", "final position error", "m"], ["max_force_N", "max |F|", "N"],
+  ["control_energy_N2s", "∫F² dt", "N² s"], ["mechanical_work_J", "mechanical work", "J"],
+];
+
+function metricsTable(runs) {
+  const tab = $("metrics");
+  tab.innerHTML = "";
+  const head = el("tr", {}, el("th", { text: "metric" }));
+  runs.forEach((r, i) => head.append(el("th", { class: i ? "b" : "a", text: runs.length > 1 ? (i ? "B: " : "A: ") + r.gains.name : r.gains.name })));
+  tab.append(head);
+  const row = (key, name, unit, values) => {
+    const tr = el("tr", { "data-metric": key }, el("td", { text: `${name} [${unit}]` }));
+    values.forEach((v) => {
+      const td = el("td", { text: fmt(v) });
+      td.dataset.value = v === null ? "null" : JSON.stringify(v);
+      tr.append(td);
+    });
+    tab.append(tr);
+  };
+  for (const [key, name, unit] of METRICS) row(key, name, unit, runs.map((r) => r.metrics[key]));
+  row("max_real_part", "max Re λ", "1/s", runs.map((r) => r.max_real_part));
+  const tr = el("tr", {}, el("td", { text: "linearised loop" }));
+  runs.forEach((r) => tr.append(el("td", { text: r.stable ? "stable" : "UNSTABLE" })));
+  tab.append(tr);
+}
+
+function eigenPlot(runs) {
+  const W = 300, H = 200, M = 30;
+  let re = [], im = [];
+  runs.forEach((r) => { re = re.concat(r.eigenvalues.re); im = im.concat(r.eigenvalues.im); });
+  const rlo = Math.min(-0.1, ...re) * 1.1, rhi = Math.max(0.1, ...re) * 1.1;
+  const ih = Math.max(0.1, ...im.map(Math.abs)) * 1.15;
+  const X = (v) => M + ((v - rlo) / (rhi - rlo)) * (W - M - 8);
+  const Y = (v) => 10 + (1 - (v + ih) / (2 * ih)) * (H - M - 10);
+  const p = [`<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 ${W} ${H}" width="300" role="img" aria-label="eigenvalues">`];
+  p.push(`<rect x="${X(0)}" y="10" width="${W - 8 - X(0)}" height="${H - M - 10}" fill="#fdecec"/>`);
+  p.push(`<line class="axis" x1="${M}" x2="${W - 8}" y1="${Y(0)}" y2="${Y(0)}"/><line class="axis" x1="${X(0)}" x2="${X(0)}" y1="10" y2="${H - M}"/>`);
+  p.push(`<text x="${W / 2}" y="${H - 8}" text-anchor="middle">Re λ [1/s]  (${fmt(rlo)} … ${fmt(rhi)})</text>`);
+  p.push(`<text x="4" y="14">Im ±${fmt(ih)}</text>`);
+  runs.forEach((r, i) => r.eigenvalues.re.forEach((x, k) => {
+    const y = r.eigenvalues.im[k];
+    p.push(i ? `<rect x="${X(x) - 4}" y="${Y(y) - 4}" width="8" height="8" fill="none" stroke="${COLORS[i]}" stroke-width="1.5"/>`
+      : `<path d="M${X(x) - 4},${Y(y) - 4}L${X(x) + 4},${Y(y) + 4}M${X(x) - 4},${Y(y) + 4}L${X(x) + 4},${Y(y) - 4}" stroke="${COLORS[i]}" stroke-width="1.8"/>`);
+  }));
+  p.push("</svg>");
+  $("eig").innerHTML = p.join("");
+  const r0 = runs[0];
+  $("eig-note").textContent = `${r0.stable ? "stable" : "unstable"}: max Re λ = ${fmt(r0.max_real_part)} 1/s` +
+    (runs.length > 1 ? `; B: ${runs[1].stable ? "stable" : "unstable"}, ${fmt(runs[1].max_real_part)} 1/s` : "");
+}
+
+// ---------- the animated crane ----------
+const anim = {
+  answer: null, i: 0, playing: false, last: 0,
+  load(answer) { this.answer = answer; this.i = Math.min(this.i, answer.runs[0].t.length - 1); this.paint(); },
+  paint() {
+    const a = this.answer; if (!a) return;
+    const cv = $("crane"), c = cv.getContext("2d");
+    const W = cv.width, H = cv.height;
+    c.clearRect(0, 0, W, H);
+    const l = a.params.l, r = a.params.r;
+    let xmin = Infinity, xmax = -Infinity;
+    for (const run of a.runs) for (const v of run.signals.x) { xmin = Math.min(xmin, v); xmax = Math.max(xmax, v); }
+    xmin = Math.min(xmin, 0) - 0.6 * l; xmax = Math.max(xmax, a.path.d) + 0.6 * l;
+    const s = Math.min((W - 20) / (xmax - xmin), (H - 60) / (1.15 * l + r));
+    const X = (v) => 10 + (v - xmin) * s, rail = 34;
+    c.strokeStyle = "#555"; c.lineWidth = 3; c.beginPath(); c.moveTo(0, rail); c.lineTo(W, rail); c.stroke();
+    c.setLineDash([4, 4]); c.lineWidth = 1; c.strokeStyle = "#999";
+    c.beginPath(); c.moveTo(X(a.path.d), rail); c.lineTo(X(a.path.d), H); c.stroke(); c.setLineDash([]);
+    c.fillStyle = "#666"; c.font = "11px sans-serif"; c.fillText("target d", X(a.path.d) + 3, H - 6);
+    const t = a.runs[0].t[this.i];
+    a.runs.forEach((run, k) => {
+      const x = run.signals.x[this.i], th = run.signals.theta[this.i];
+      const col = k ? "#c2571a" : "#1f5fa8";
+      c.globalAlpha = k ? 0.75 : 1;
+      c.fillStyle = col; c.fillRect(X(x) - 22, rail - 12, 44, 18);
+      const px = X(x), py = rail + 6, bx = px + l * s * Math.sin(th), by = py + l * s * Math.cos(th);
+      c.strokeStyle = col; c.lineWidth = 2; c.beginPath(); c.moveTo(px, py); c.lineTo(bx, by); c.stroke();
+      c.beginPath(); c.arc(bx, by, Math.max(4, r * s), 0, 2 * Math.PI); c.fill();
+      c.globalAlpha = 1;
+    });
+    $("clock").textContent = `t = ${t.toFixed(2)} s`;
+    $("scrub").value = Math.round((1000 * this.i) / (a.runs[0].t.length - 1));
+  },
+  toggle() {
+    this.playing = !this.playing; $("play").textContent = this.playing ? "pause" : "play";
+    if (this.playing) { if (this.i >= this.answer.runs[0].t.length - 1) this.i = 0; this.last = performance.now(); requestAnimationFrame((n) => this.tick(n)); }
+  },
+  tick(now) {
+    if (!this.playing || !this.answer) return;
+    const t = this.answer.runs[0].t, dt = t[1] - t[0];
+    const steps = Math.floor((now - this.last) / 1000 / dt);
+    if (steps > 0) { this.i = Math.min(t.length - 1, this.i + steps); this.last += steps * dt * 1000; this.paint(); }
+    if (this.i >= t.length - 1) { this.toggle(); return; }
+    requestAnimationFrame((n) => this.tick(n));
+  },
+};
+
+// ---------- pages ----------
+function showPage() {
+  const page = (location.hash || "#loop").slice(1);
+  for (const a of document.querySelectorAll("#pages a")) a.classList.toggle("active", a.dataset.page === page);
+  for (const s of document.querySelectorAll(".page")) s.hidden = s.id !== "page-" + page;
+}
+
+async function start() {
+  META = await (await fetch("/api/fields")).json();
+  buildForm();
+  const given = Object.fromEntries(new URLSearchParams(location.search));
+  const base = { ...META.defaults };
+  if (given.crane && META.crane_presets[given.crane]) Object.assign(base, META.crane_presets[given.crane]);
+  if (given.gains && META.gain_presets[given.gains]) Object.assign(base, META.gain_presets[given.gains]);
+  const known = Object.fromEntries(Object.entries(given).filter(([k]) => META.fields.some((f) => f.name === k)));
+  fill({ ...base, ...known });
+  $("form").addEventListener("submit", (ev) => ev.preventDefault());
+  $("play").addEventListener("click", () => anim.toggle());
+  $("scrub").addEventListener("input", () => {
+    if (!anim.answer) return;
+    anim.i = Math.round((Number($("scrub").value) / 1000) * (anim.answer.runs[0].t.length - 1)); anim.paint();
+  });
+  $("permalink").addEventListener("click", (ev) => {
+    ev.preventDefault();
+    if (navigator.clipboard) navigator.clipboard.writeText(location.href).catch(() => {});
+    status("permalink: " + location.href);
+  });
+  window.addEventListener("hashchange", showPage);
+  showPage();
+  G.ready = true;
+  changed();
+}
+
+start();

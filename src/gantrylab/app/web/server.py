@@ -1,0 +1,274 @@
+"""The app's HTTP server: the page, its assets and the runs, on 127.0.0.1 by default.
+
+The server keeps no state of a user: every request carries the whole set-up
+(the page's fields, as the permalink's query does), so that any number of
+pages get their own results and the memory does not grow with the moves.
+It serves only the files of :data:`ASSETS` (by exact name, never a path
+from the request) and these routes:
+
+``GET /``
+    The page.
+``GET /assets/NAME``
+    One of :data:`ASSETS` (its JavaScript and CSS; the page loads nothing else).
+``GET /api/fields``
+    The fields, their units and the defaults of every preset (JSON).
+``POST /api/run``
+    A set-up (a JSON object of texts) -> its run (:func:`gantrylab.app.web.setup.run`), or
+    status 422 with ``errors``: each refused field with the CLI's one-line message.
+``GET /api/run.csv?QUERY``
+    The run of the set-up in the query as the CSV ``gantrylab simulate closed-loop`` writes.
+``GET /api/figure.png?QUERY``, ``GET /api/figure.svg?QUERY``
+    Its figure of x and the force (the CLI's ``closed_loop_x`` figure).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import socket
+import tempfile
+import threading
+import urllib.parse
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+from gantrylab.errors import GantrylabError, OptionError, SimulationError
+from gantrylab.io import finite_json
+
+__all__ = ["ASSETS", "AppServer", "is_loopback", "make_server"]
+
+_HERE = Path(__file__).with_name("assets")
+#: The files the server serves: name -> content type.  Nothing else on disk is reachable.
+ASSETS: dict[str, str] = {
+    "index.html": "text/html; charset=utf-8",
+    "app.js": "text/javascript; charset=utf-8",
+    "app.css": "text/css; charset=utf-8",
+}
+#: The page's Content-Security-Policy: every script, style, image and request from this server only.
+CSP = (
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:; "
+    "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+)
+#: The largest request body the server reads [bytes] (a set-up is a few hundred).
+MAX_BODY = 64 * 1024
+_FIGURE_LOCK = threading.Lock()
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` names this machine only (127.0.0.0/8, ::1 or ``localhost``)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def _read_assets() -> dict[str, bytes]:
+    return {name: (_HERE / name).read_bytes() for name in ASSETS}
+
+
+def _fields_json() -> dict:
+    from gantrylab.app.web import setup as S
+
+    return {
+        "fields": [
+            {
+                "name": f.name,
+                "label": f.label,
+                "unit": f.unit,
+                "group": f.group,
+                "option": f.option,
+                "choices": list(f.choices),
+            }
+            for f in S.FIELDS.values()
+        ],
+        "defaults": S.defaults(),
+        "crane_presets": {c: S.crane_texts(c) for c in S.CRANE_PRESETS},
+        "gain_presets": {g: S.gain_texts(g) for g in S.GAIN_PRESETS},
+    }
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server: AppServer
+    protocol_version = "HTTP/1.1"
+    server_version = "gantrylab-app"
+    sys_version = ""
+
+    def log_message(self, format, *args):  # noqa: A002 - http.server API
+        if self.server.verbose:
+            super().log_message(format, *args)
+
+    def _send(self, status: int, body: bytes, ctype: str, extra: dict[str, str] | None = None) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        self.send_header("Content-Security-Policy", CSP)
+        for k, v in (extra or {}).items():
+            self.send_header(k, v)
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
+
+    def _json(self, status: int, data) -> None:
+        body = json.dumps(finite_json(data), allow_nan=False, separators=(",", ":")).encode()
+        self._send(status, body, "application/json")
+
+    def _not_found(self) -> None:
+        self._json(HTTPStatus.NOT_FOUND, {"ok": False, "error": f"no such page {self.path!r}"})
+
+    def _query_setup(self, query: str) -> dict[str, str]:
+        pairs = urllib.parse.parse_qsl(query, keep_blank_values=True, max_num_fields=100)
+        return dict(pairs)
+
+    def do_HEAD(self):  # noqa: N802 - http.server API
+        self.do_GET()
+
+    def do_GET(self):  # noqa: N802 - http.server API
+        url = urllib.parse.urlsplit(self.path)
+        route = url.path
+        if route in ("/", "/index.html"):
+            return self._send(HTTPStatus.OK, self.server.assets["index.html"], ASSETS["index.html"])
+        if route.startswith("/assets/"):
+            name = route[len("/assets/") :]
+            if name in ASSETS:
+                return self._send(HTTPStatus.OK, self.server.assets[name], ASSETS[name])
+            return self._not_found()
+        if route == "/api/fields":
+            return self._json(HTTPStatus.OK, self.server.fields)
+        if route in ("/api/run.csv", "/api/figure.png", "/api/figure.svg"):
+            return self._download(route, self._query_setup(url.query))
+        if route == "/favicon.ico":
+            return self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
+        return self._not_found()
+
+    def do_POST(self):  # noqa: N802 - http.server API
+        if urllib.parse.urlsplit(self.path).path != "/api/run":
+            return self._not_found()
+        try:
+            length = int(self.headers.get("Content-Length", "0"))
+        except ValueError:
+            length = -1
+        if not 0 <= length <= MAX_BODY:
+            self.close_connection = True
+            return self._json(
+                HTTPStatus.REQUEST_ENTITY_TOO_LARGE,
+                {"ok": False, "error": f"request body of {length} bytes; allowed: 0 to {MAX_BODY}"},
+            )
+        try:
+            setup = json.loads(self.rfile.read(length) or b"{}")
+        except ValueError:
+            return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the request body is not JSON"})
+        if not isinstance(setup, dict):
+            return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"})
+        self._json(*self._run(setup))
+
+    def _run(self, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web.setup import SetupError, run
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": exc.errors}
+        except SimulationError as exc:
+            return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": {"": f"failed: {exc}"}}
+        except GantrylabError as exc:
+            return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": {"": str(exc)}}
+
+    def _download(self, route: str, setup: dict) -> None:
+        from gantrylab.app.jobs.paper import SWAY_UNITS, write_closed_loop_csv
+        from gantrylab.app.web.setup import SetupError, run
+
+        try:
+            out = run(setup, keep_result=True)
+        except (SetupError, GantrylabError) as exc:
+            errors = getattr(exc, "errors", {"": str(exc)})
+            return self._json(HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": errors})
+        res = out["runs"][0]["_res"]
+        if route.endswith(".csv"):
+            from gantrylab.params import CraneParams
+
+            with tempfile.TemporaryDirectory(prefix="gantrylab-app-") as tmp:
+                path = write_closed_loop_csv(res, Path(tmp) / "closed_loop.csv", CraneParams(**out["params"]))
+                body = path.read_bytes()
+            disposition = {"Content-Disposition": 'attachment; filename="closed_loop.csv"'}
+            return self._send(HTTPStatus.OK, body, "text/csv; charset=utf-8", disposition)
+        import io
+
+        from gantrylab.plotting.control import tracking_plot
+
+        fmt = route.rsplit(".", 1)[1]
+        m = out["runs"][0]["metrics"]
+        with _FIGURE_LOCK:  # matplotlib's text and font caches are not thread-safe
+            fig = tracking_plot(
+                res,
+                [("x", "x_ref"), ("theta", "theta_ref")],
+                "Closed loop: x and theta",
+                f"{out['runs'][0]['describe']}\nmax sway {m['max_sway_deg']:.3g}°, max |F| {m['max_force_N']:.3g} N",
+                errors=[("x", "x_ref")],
+                signals=["F"],
+                units=SWAY_UNITS,
+                error_units={"x": "mm"},
+            )
+            buf = io.BytesIO()
+            fig.savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
+        ctype = "image/png" if fmt == "png" else "image/svg+xml"
+        disposition = {"Content-Disposition": f'attachment; filename="closed_loop.{fmt}"'}
+        self._send(HTTPStatus.OK, buf.getvalue(), ctype, disposition)
+
+
+class AppServer(ThreadingHTTPServer):
+    """The app's server: one thread per connection, the assets read once, no state of a user.
+
+    Parameters
+    ----------
+    host : str
+        The address to bind (``127.0.0.1`` unless the user asks for another).
+    port : int
+        The port, 0 to 65535 (0: any free port; :attr:`port` says which).
+    verbose : bool
+        Log each request on stderr.
+
+    Raises
+    ------
+    OptionError
+        If the port is in use or the address cannot be bound (one line naming them).
+    """
+
+    daemon_threads = True
+    allow_reuse_address = False
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, verbose: bool = False):
+        self.verbose = verbose
+        self.assets = _read_assets()
+        self.fields = _fields_json()
+        if ":" in host:
+            self.address_family = socket.AF_INET6
+        try:
+            super().__init__((host, port), _Handler)
+        except OSError as exc:
+            if exc.errno in (98, 48, 10048):  # EADDRINUSE (Linux, macOS, Windows)
+                raise OptionError(
+                    f"--port {port}: {host}:{port} is already in use; allowed: a free port (--port 0 takes any)"
+                ) from None
+            raise OptionError(f"--host {host} --port {port} cannot be bound: {exc.strerror or exc}") from None
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on."""
+        return self.server_address[1]
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        host = self.server_address[0]
+        shown = f"[{host}]" if ":" in host else host
+        return f"http://{shown}:{self.port}/"
+
+
+def make_server(host: str = "127.0.0.1", port: int = 0, verbose: bool = False) -> AppServer:
+    """A bound :class:`AppServer` (call ``serve_forever()``; ``shutdown()`` from another thread stops it)."""
+    return AppServer(host, port, verbose)
