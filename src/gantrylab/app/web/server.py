@@ -114,7 +114,11 @@ class _Handler(BaseHTTPRequestHandler):
             self.wfile.write(body)
 
     def _json(self, status: int, data) -> None:
-        body = json.dumps(finite_json(data), allow_nan=False, separators=(",", ":")).encode()
+        try:  # a run's answer is finite already (its metrics made so by the run)
+            text = json.dumps(data, allow_nan=False, separators=(",", ":"))
+        except ValueError:
+            text = json.dumps(finite_json(data), allow_nan=False, separators=(",", ":"))
+        body = text.encode()
         self._send(status, body, "application/json")
 
     def _not_found(self) -> None:
@@ -239,7 +243,7 @@ class AppServer(ThreadingHTTPServer):
     """
 
     daemon_threads = True
-    allow_reuse_address = False
+    allow_reuse_address = True  # a port left in TIME_WAIT by the last run is free; one listened on is not
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, verbose: bool = False):
         self.verbose = verbose
@@ -255,6 +259,14 @@ class AppServer(ThreadingHTTPServer):
                     f"--port {port}: {host}:{port} is already in use; allowed: a free port (--port 0 takes any)"
                 ) from None
             raise OptionError(f"--host {host} --port {port} cannot be bound: {exc.strerror or exc}") from None
+
+    def handle_error(self, request, client_address) -> None:
+        """Drop a connection the browser closed mid-answer silently; report any other error."""
+        import sys
+
+        if isinstance(sys.exc_info()[1], ConnectionError):
+            return
+        super().handle_error(request, client_address)
 
     @property
     def port(self) -> int:

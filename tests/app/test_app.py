@@ -1,0 +1,361 @@
+"""gantrylab app: the page in a real Chromium against the CLI's numbers, the server's routes, the command.
+
+One server (in this process, on 127.0.0.1) and one browser serve the module.  The browser is Debian's
+chromium driven by Playwright (``executable_path``: no browser download).
+"""
+
+from __future__ import annotations
+
+import csv
+import http.client
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from gantrylab.app.cli import main
+from gantrylab.app.web import setup as S
+from gantrylab.app.web.server import is_loopback, make_server
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+playwright = pytest.importorskip("playwright.sync_api", reason="pip install playwright (the test extra has it)")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed: apt-get install -y chromium")
+SHOTS = Path(os.environ.get("GANTRYLAB_APP_SHOTS", "")) if os.environ.get("GANTRYLAB_APP_SHOTS") else None
+DEG = 180.0 / math.pi
+
+
+@pytest.fixture(scope="module")
+def server():
+    srv = make_server("127.0.0.1", 0)
+    thread = threading.Thread(target=srv.serve_forever, daemon=True)
+    thread.start()
+    S.run({})  # the compiled kernel loaded, the model built: the browser sees a warm server
+    yield srv
+    srv.shutdown()
+    srv.server_close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed")
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
+        yield b
+        b.close()
+
+
+class Page:
+    """A page of the app in a fresh context, with every request and console message it makes recorded."""
+
+    def __init__(self, browser, url: str):
+        self.ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+        self.page = self.ctx.new_page()
+        self.requests: list[str] = []
+        self.console: list[str] = []
+        self.page.on("request", lambda r: self.requests.append(r.url))
+        self.page.on("console", lambda m: self.console.append(f"{m.type}: {m.text}"))
+        self.page.on("pageerror", lambda e: self.console.append(f"pageerror: {e}"))
+        self.page.goto(url)
+        self.settle()
+
+    def settle(self) -> None:
+        self.page.wait_for_function("() => window.gantrylab.ready && window.gantrylab.runs > 0 && !window.gantrylab.busy")
+
+    def state(self, what: str):
+        return self.page.evaluate(f"() => window.gantrylab.{what}")
+
+    def set_field(self, name: str, text: str) -> None:
+        runs = self.state("runs")
+        if self.page.evaluate(f"() => document.getElementById('f-{name}').tagName") == "SELECT":
+            self.page.select_option(f"#f-{name}", text)  # fires its change event
+        else:
+            self.page.fill(f"#f-{name}", text)
+            self.page.dispatch_event(f"#f-{name}", "change")
+        self.page.wait_for_function(f"() => window.gantrylab.runs > {runs} && !window.gantrylab.busy")
+
+    def slide(self, name: str, value: float) -> None:
+        runs = self.state("runs")
+        self.page.fill(f"#s-{name}", repr(value))  # sets the range input and fires its input event
+        self.page.wait_for_function(f"() => window.gantrylab.runs > {runs} && !window.gantrylab.busy")
+
+    def metrics(self) -> dict[str, float]:
+        cells = self.page.eval_on_selector_all(
+            "#metrics tr[data-metric]", "rows => rows.map(r => [r.dataset.metric, r.cells[1].dataset.value])"
+        )
+        return {k: json.loads(v) for k, v in cells}
+
+    def shot(self, path: Path) -> Path:
+        self.page.screenshot(path=str(path), full_page=True)
+        if SHOTS is not None:
+            SHOTS.mkdir(parents=True, exist_ok=True)
+            shutil.copy(path, SHOTS / path.name)
+        return path
+
+    def close(self) -> None:
+        self.ctx.close()
+
+
+def _cli_run(tmp_path: Path, gains: dict[str, float], capsys) -> tuple[dict, dict[str, list[float]]]:
+    """``gantrylab simulate closed-loop --engine fast`` with these gains (a gains file): its JSON and CSV."""
+    toml = tmp_path / "gains.toml"
+    toml.write_text(
+        "[x]\n" + "".join(f"{g} = {gains[f'{g}_x']!r}\n" for g in ("kp", "ki", "kd"))
+        + "[theta]\n" + "".join(f"{g} = {gains[f'{g}_theta']!r}\n" for g in ("kp", "ki", "kd"))
+    )
+    out = tmp_path / "cli"
+    capsys.readouterr()
+    code = main(["simulate", "closed-loop", "--engine", "fast", "--gains", str(toml), "--t-end", "20",
+                 "--out", str(out), "--json"])
+    assert code == 0
+    summary = json.loads(capsys.readouterr().out)
+    with open(out / "closed_loop.csv") as f:
+        rows = list(csv.reader(f))
+    names = [h.split(" [")[0] for h in rows[0]]
+    cols = {n: [float(r[i]) for r in rows[1:]] for i, n in enumerate(names)}
+    return summary, cols
+
+
+def _close(a, b, tol=1e-9) -> bool:
+    return len(a) == len(b) and all(abs(x - y) <= tol * max(1.0, abs(y)) for x, y in zip(a, b))
+
+
+@needs_chromium
+def test_gain_change_matches_the_cli_and_redraws_fast(server, browser, tmp_path, capsys):
+    page = Page(browser, server.url)
+    try:
+        first = page.state("plotted['plot-x'].series.x")
+        page.state("latencies.splice(0)")
+        start = float(page.page.input_value("#f-kp_x"))
+        for k in range(1, 10):  # slider moves of kp_x, each redrawn before the next
+            page.slide("kp_x", start + 0.02 * k)
+        latencies = page.state("latencies")
+        assert len(latencies) == 9
+        median = statistics.median(latencies)
+        print(f"\nslider move to redrawn result, 20 s closed loop: median {median:.0f} ms, max {max(latencies):.0f} ms")
+        (tmp_path / "latency.json").write_text(json.dumps({"median_ms": median, "all_ms": latencies}))
+        assert median < 1000, latencies  # the issue's figure (150 ms) is reported, not asserted on a loaded CI
+        gains = {n: float(page.page.input_value(f"#f-{n}")) for n in S.GAIN_FIELDS}
+        assert gains["kp_x"] != start
+        plotted = page.state("plotted")
+        assert plotted["plot-x"]["series"]["x"] != first  # the plot changed
+        summary, cols = _cli_run(tmp_path, gains, capsys)
+        t = plotted["plot-x"]["t"]
+        assert _close(t, cols["t"])
+        assert _close(plotted["plot-x"]["series"]["x"], cols["x"])
+        assert _close(plotted["plot-x"]["series"]["x*"], cols["x_ref"])
+        assert _close(plotted["plot-theta"]["series"]["θ"], [v * DEG for v in cols["theta"]])
+        assert _close(plotted["plot-F"]["series"]["F"], cols["F"])
+        shown = page.metrics()
+        cli = {**summary["metrics"], "max_real_part": summary["max_real_part"]}
+        for key, value in shown.items():
+            if value is None:
+                assert cli[key] is None, key
+            else:
+                assert abs(value - cli[key]) <= 1e-9 * max(1.0, abs(cli[key])), (key, value, cli[key])
+        assert len(shown) >= 10
+        page.shot(tmp_path / "app-closed-loop.png")
+        assert page.console == []
+    finally:
+        page.close()
+
+
+@needs_chromium
+def test_bad_value_shows_the_cli_message_and_keeps_the_result(server, browser, tmp_path, capsys):
+    page = Page(browser, server.url)
+    try:
+        before = page.state("plotted")
+        metrics = page.metrics()
+        page.set_field("l", "-1")
+        capsys.readouterr()
+        assert main(["simulate", "closed-loop", "--engine", "fast", "--set", "l=-1", "--out", str(tmp_path)]) == 2
+        cli_line = capsys.readouterr().err.strip()
+        assert cli_line.startswith("gantrylab: error: ")
+        shown = page.page.text_content("#err-l")
+        assert shown == cli_line.removeprefix("gantrylab: error: ")
+        assert "l (pendulum length" in shown and "-1" in shown and "[0.001, 1000]" in shown
+        assert page.page.get_attribute("#row-l", "class") == "field invalid"
+        assert page.state("plotted") == before and page.metrics() == metrics  # the last good result stays
+        assert "refused" in page.page.text_content("#status")
+        page.shot(tmp_path / "app-refused.png")
+        page.set_field("limit", "abc")  # a parser-level refusal, named at its field too
+        assert "argument --limit: 'abc'" in page.page.text_content("#err-limit")
+        page.set_field("l", "0.3")
+        page.set_field("limit", "")
+        assert page.page.text_content("#err-l") == "" and page.state("plotted") != before
+    finally:
+        page.close()
+
+
+@needs_chromium
+def test_permalink_restores_the_setup(server, browser, tmp_path):
+    page = Page(browser, server.url)
+    try:
+        page.set_field("compare", "tuned")
+        page.set_field("kd_theta", "0.75")
+        page.set_field("distance", "0.3")
+        link = page.page.get_attribute("#permalink", "href")
+        setup = page.state("setup")
+        plotted = page.state("plotted")
+        page.shot(tmp_path / "app-compare.png")
+    finally:
+        page.close()
+    again = Page(browser, server.url.rstrip("/") + link)
+    try:
+        assert again.state("setup") == setup
+        assert again.page.input_value("#f-kd_theta") == "0.75" and again.page.input_value("#f-compare") == "tuned"
+        assert again.state("plotted") == plotted
+        assert again.page.locator("#metrics th").count() == 3  # metric, A, B
+        again.page.goto(server.url.rstrip("/") + link + "#about")
+        again.settle()
+        again.shot(tmp_path / "app-about.png")
+        assert [u for u in again.requests if not u.startswith(server.url)] == []
+    finally:
+        again.close()
+
+
+@needs_chromium
+def test_page_makes_no_request_outside_the_machine(server, browser):
+    page = Page(browser, server.url)
+    try:
+        page.page.click("#play")
+        page.page.wait_for_timeout(300)
+        assert page.requests, "the recorder saw no request"
+        assert any(u.endswith("/assets/app.js") for u in page.requests)
+        outside = [u for u in page.requests if not u.startswith(server.url)]
+        assert outside == []
+        assert page.console == []
+    finally:
+        page.close()
+
+
+def _post(url: str, setup: dict) -> tuple[int, dict]:
+    req = urllib.request.Request(url + "api/run", json.dumps(setup).encode(), {"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=60) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as e:
+        return e.code, json.loads(e.read())
+
+
+def _rss_kib() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
+
+
+def test_ten_users_get_their_own_results_and_memory_stays_bounded(server):
+    setups = [{"kp_x": repr(0.01 + 0.05 * k), "duration": "2.0", "t_end": "5.0"} for k in range(10)]
+    expected = [S.run(s)["runs"][0]["metrics"] for s in setups]
+    with ThreadPoolExecutor(10) as pool:
+        answers = list(pool.map(lambda s: _post(server.url, s), setups * 2))
+    for k, (status, answer) in enumerate(answers):
+        assert status == 200
+        assert answer["setup"]["kp_x"] == setups[k % 10]["kp_x"]
+        assert answer["runs"][0]["metrics"] == json.loads(json.dumps(expected[k % 10]))
+    base = _rss_kib()
+    for k in range(40):
+        assert _post(server.url, {**setups[k % 10], "ki_x": repr(1.0 + k / 100)})[0] == 200
+    grown = _rss_kib() - base
+    assert grown < 20_000, f"the server grew by {grown} KiB over 40 runs"
+
+
+def _raw_get(server, path: str) -> tuple[int, bytes]:
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+    conn.putrequest("GET", path, skip_host=False, skip_accept_encoding=True)
+    conn.endheaders()
+    r = conn.getresponse()
+    body = r.read()
+    conn.close()
+    return r.status, body
+
+
+def test_server_serves_only_its_assets(server):
+    for path in ("/../pyproject.toml", "/assets/../server.py", "/assets/%2e%2e/server.py", "/assets/..%2fsetup.py",
+                 "//etc/passwd", "/assets//etc/passwd", "/assets/", "/assets/__init__.py", "/../../../../etc/passwd"):
+        status, body = _raw_get(server, path)
+        assert status == 404, path
+        assert b"import" not in body and b"root:" not in body
+    assert _raw_get(server, "/assets/app.js")[0] == 200
+    status, body = _raw_get(server, "/api/run.csv?kp_x=0.02&duration=2.0&t_end=5.0")
+    assert status == 200 and body.startswith(b"t [s],theta [rad]")
+    status, body = _raw_get(server, "/api/figure.svg?duration=2.0&t_end=5.0")
+    assert status == 200 and b"<svg" in body[:400]
+    status, body = _post(server.url, {"nonsense": "1"})
+    assert status == 422 and "unknown field 'nonsense'" in body["errors"][""]
+    assert server.server_address[0] == "127.0.0.1"
+
+
+def test_loopback_and_a_warning_for_any_other_host(monkeypatch, capsys):
+    assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")
+    from gantrylab.app.web import server as srv_module
+
+    class Fake:
+        url = "http://0.0.0.0:1/"
+
+        def serve_forever(self):
+            raise KeyboardInterrupt
+
+        def server_close(self):
+            self.closed = True
+
+    fake = Fake()
+    monkeypatch.setattr(srv_module, "make_server", lambda host, port, verbose: fake)
+    assert main(["app", "--host", "0.0.0.0", "--port", "0", "--no-browser"]) == 130
+    err = capsys.readouterr().err
+    assert "warning: serving on 0.0.0.0, not 127.0.0.1" in err and fake.closed
+    assert err.strip().splitlines()[-1] == "gantrylab app: stopped"
+    with pytest.raises(SystemExit) as stop:
+        main(["app", "--port", "70000"])
+    assert stop.value.code == 2
+    assert "argument --port: '70000' is invalid; allowed: an integer in [0, 65535]" in capsys.readouterr().err
+
+
+def _gantrylab(*args: str) -> subprocess.Popen:
+    src = Path(__file__).resolve().parents[2] / "src"
+    env = {**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.Popen([sys.executable, "-m", "gantrylab", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port():
+    proc = _gantrylab("app", "--port", "0", "--no-browser")
+    try:
+        line = proc.stdout.readline()
+        url = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
+        assert url, line
+        with urllib.request.urlopen(url.group(0), timeout=30) as r:
+            assert r.status == 200 and b"gantrylab" in r.read()
+        port = int(url.group(1))
+        busy = _gantrylab("app", "--port", str(port), "--no-browser")
+        out, err = busy.communicate(timeout=60)
+        assert busy.returncode == 2
+        assert err.strip() == (
+            f"gantrylab: error: --port {port}: 127.0.0.1:{port} is already in use; allowed: a free port "
+            "(--port 0 takes any)"
+        )
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130
+    assert err.strip() == "gantrylab app: stopped"
+    with pytest.raises(ProcessLookupError):
+        os.kill(proc.pid, 0)
+    with socket.socket() as s:  # the port is free again for a new server
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind(("127.0.0.1", port))
