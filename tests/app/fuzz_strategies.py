@@ -495,6 +495,7 @@ _ROLE = {"out": "out", "params": "params", "gains": "gains", "config": "spec", "
 _ROLE |= {"preset": "preset", "scheduler": "scheduler", "levels": "list", "distances": "list"}
 _ROLE |= {"controllers": "controllers", "security": "params"}
 _ROLE |= {"z0": "set", "inputs": "set"}  # NAME=VALUE items, as --set
+_ROLE |= {"host": "host"}  # gantrylab app's address (fuzzed as text; its cases never run, see _add_poison)
 
 
 def _kind(action: argparse.Action) -> str:
@@ -763,6 +764,11 @@ def _add_poison(draw, case: Case, name: str, opts: list[Option], fuzzed: set[str
     cluster) or wait on the network (a real-looking scheduler address)."""
     flags = {o.flag for o in opts}
     risky = False
+    if name == "app":  # it serves until Ctrl-C and opens a browser: refused before it starts, always
+        case.poisoned = True
+        case.argv.append("--poison-unknown-option")
+        case.fields.add("--poison-unknown-option")
+        return
     if name == "reproduce":
         try:
             workers = int(_option_value(case.argv, "--workers") or "2")

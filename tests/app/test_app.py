@@ -19,7 +19,6 @@ import statistics
 import subprocess
 import sys
 import threading
-import time
 import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -73,7 +72,9 @@ class Page:
         self.settle()
 
     def settle(self) -> None:
-        self.page.wait_for_function("() => window.gantrylab.ready && window.gantrylab.runs > 0 && !window.gantrylab.busy")
+        self.page.wait_for_function(
+            "() => window.gantrylab.ready && window.gantrylab.runs > 0 && !window.gantrylab.busy"
+        )
 
     def state(self, what: str):
         return self.page.evaluate(f"() => window.gantrylab.{what}")
@@ -145,7 +146,8 @@ def test_gain_change_matches_the_cli_and_redraws_fast(server, browser, tmp_path,
         latencies = page.state("latencies")
         assert len(latencies) == 9
         median = statistics.median(latencies)
-        print(f"\nslider move to redrawn result, 20 s closed loop: median {median:.0f} ms, max {max(latencies):.0f} ms")
+        with capsys.disabled():
+            print(f"\nslider move to redrawn result, 20 s loop: median {median:.0f} ms, max {max(latencies):.0f} ms")
         (tmp_path / "latency.json").write_text(json.dumps({"median_ms": median, "all_ms": latencies}))
         assert median < 1000, latencies  # the figure (150 ms) is reported, not asserted on a loaded CI
         gains = {n: float(page.page.input_value(f"#f-{n}")) for n in S.GAIN_FIELDS}
@@ -242,8 +244,8 @@ def test_page_makes_no_request_outside_the_machine(server, browser):
         page.close()
 
 
-def _post(url: str, setup: dict) -> tuple[int, dict]:
-    req = urllib.request.Request(url + "api/run", json.dumps(setup).encode(), {"Content-Type": "application/json"})
+def _post(url: str, setup: dict, route: str = "api/run") -> tuple[int, dict]:
+    req = urllib.request.Request(url + route, json.dumps(setup).encode(), {"Content-Type": "application/json"})
     try:
         with urllib.request.urlopen(req, timeout=60) as r:
             return r.status, json.loads(r.read())
@@ -313,11 +315,11 @@ def test_loopback_and_a_warning_for_any_other_host(monkeypatch, capsys):
             self.closed = True
 
     fake = Fake()
-    monkeypatch.setattr(srv_module, "make_server", lambda host, port, verbose: fake)
+    monkeypatch.setattr(srv_module, "make_server", lambda host, port, verbose, out: fake)
     assert main(["app", "--host", "0.0.0.0", "--port", "0", "--no-browser"]) == 130
     err = capsys.readouterr().err
     assert "warning: serving on 0.0.0.0, not 127.0.0.1" in err and fake.closed
-    assert err.strip().splitlines()[-1] == "gantrylab app: stopped"
+    assert err.strip().splitlines()[-1] == "gantrylab app: interrupted; the server is stopped"
     with pytest.raises(SystemExit) as stop:
         main(["app", "--port", "70000"])
     assert stop.value.code == 2
@@ -331,8 +333,8 @@ def _gantrylab(*args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, env=env)
 
 
-def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port():
-    proc = _gantrylab("app", "--port", "0", "--no-browser")
+def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port(tmp_path):
+    proc = _gantrylab("app", "--port", "0", "--no-browser", "--out", str(tmp_path / "saved"))
     try:
         line = proc.stdout.readline()
         url = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
@@ -340,6 +342,9 @@ def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port():
         with urllib.request.urlopen(url.group(0), timeout=30) as r:
             assert r.status == 200 and b"gantrylab" in r.read()
         port = int(url.group(1))
+        status, saved = _post(url.group(0), {"duration": "2.0", "t_end": "5.0"}, route="api/save")
+        assert status == 200 and (tmp_path / "saved" / "closed_loop.csv").exists()
+        assert json.loads((tmp_path / "saved" / "setup.json").read_text())["t_end"] == "5.0"
         busy = _gantrylab("app", "--port", str(port), "--no-browser")
         out, err = busy.communicate(timeout=60)
         assert busy.returncode == 2
@@ -353,7 +358,7 @@ def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port():
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130
-    assert err.strip() == "gantrylab app: stopped"
+    assert err.strip() == "gantrylab app: interrupted; the server is stopped"
     with pytest.raises(ProcessLookupError):
         os.kill(proc.pid, 0)
     with socket.socket() as s:  # the port is free again for a new server

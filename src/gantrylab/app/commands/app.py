@@ -4,7 +4,8 @@ The server (:mod:`gantrylab.app.web.server`) binds 127.0.0.1 unless ``--host``
 names another address, which is served only with a warning on stderr.  It
 prints one line with the page's address, opens the browser unless
 ``--no-browser``, and runs until Ctrl-C, which closes it (exit code 130, as
-every command stopped by Ctrl-C).
+every command stopped by Ctrl-C).  The page's *save* writes into ``--out``
+what ``gantrylab simulate closed-loop`` writes for the page's set-up.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import argparse
 import sys
 
 from gantrylab.app.commands.base import Command
+from gantrylab.app.options import folder
 from gantrylab.app.result import JobResult
 
 __all__ = ["COMMAND"]
@@ -36,6 +38,14 @@ def _options(p: argparse.ArgumentParser) -> None:
         default="127.0.0.1",
         help="the address to serve on (default 127.0.0.1: this machine only); any other is served with a warning",
     )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        type=folder,
+        default="out/app",
+        help="where the page's 'save' writes what gantrylab simulate closed-loop writes for its set-up "
+        "(default out/app; nothing is written until then)",
+    )
     p.add_argument("--no-browser", action="store_true", help="do not open the page in the browser")
     p.add_argument("--verbose", action="store_true", help="log every request on stderr")
 
@@ -43,7 +53,7 @@ def _options(p: argparse.ArgumentParser) -> None:
 def _run(args) -> JobResult:
     from gantrylab.app.web.server import is_loopback, make_server
 
-    server = make_server(args.host, args.port, verbose=args.verbose)
+    server = make_server(args.host, args.port, verbose=args.verbose, out=args.out)
     try:
         if not is_loopback(args.host):
             print(
@@ -68,5 +78,5 @@ COMMAND = Command(
     "the crane in the browser: a local web app, live simulation (127.0.0.1)",
     _options,
     _run,
-    interrupted=lambda args: "gantrylab app: stopped",
+    interrupted=lambda args: "gantrylab app: interrupted; the server is stopped",
 )

@@ -18,7 +18,10 @@ from the request) and these routes:
 ``GET /api/run.csv?QUERY``
     The run of the set-up in the query as the CSV ``gantrylab simulate closed-loop`` writes.
 ``GET /api/figure.png?QUERY``, ``GET /api/figure.svg?QUERY``
-    Its figure of x and the force (the CLI's ``closed_loop_x`` figure).
+    Its figure of x, theta and the force.
+``POST /api/save``
+    A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
+    (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
 """
 
 from __future__ import annotations
@@ -150,7 +153,8 @@ class _Handler(BaseHTTPRequestHandler):
         return self._not_found()
 
     def do_POST(self):  # noqa: N802 - http.server API
-        if urllib.parse.urlsplit(self.path).path != "/api/run":
+        route = urllib.parse.urlsplit(self.path).path
+        if route not in ("/api/run", "/api/save"):
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -168,12 +172,15 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the request body is not JSON"})
         if not isinstance(setup, dict):
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"})
-        self._json(*self._run(setup))
+        self._json(*self._run(setup, save=route == "/api/save"))
 
-    def _run(self, setup: dict) -> tuple[int, dict]:
-        from gantrylab.app.web.setup import SetupError, run
+    def _run(self, setup: dict, save: bool = False) -> tuple[int, dict]:
+        from gantrylab.app.web.setup import SetupError, run, save_run
 
         try:
+            if save:
+                with self.server.save_lock:
+                    return HTTPStatus.OK, {"ok": True, **save_run(setup, Path(self.server.out))}
             return HTTPStatus.OK, {"ok": True, **run(setup)}
         except SetupError as exc:
             return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": exc.errors}
@@ -235,6 +242,8 @@ class AppServer(ThreadingHTTPServer):
         The port, 0 to 65535 (0: any free port; :attr:`port` says which).
     verbose : bool
         Log each request on stderr.
+    out : str or Path
+        The folder that ``POST /api/save`` writes into.
 
     Raises
     ------
@@ -245,8 +254,10 @@ class AppServer(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True  # a port left in TIME_WAIT by the last run is free; one listened on is not
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, verbose: bool = False):
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app"):
         self.verbose = verbose
+        self.out = out
+        self.save_lock = threading.Lock()
         self.assets = _read_assets()
         self.fields = _fields_json()
         if ":" in host:
@@ -281,6 +292,8 @@ class AppServer(ThreadingHTTPServer):
         return f"http://{shown}:{self.port}/"
 
 
-def make_server(host: str = "127.0.0.1", port: int = 0, verbose: bool = False) -> AppServer:
+def make_server(
+    host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app"
+) -> AppServer:
     """A bound :class:`AppServer` (call ``serve_forever()``; ``shutdown()`` from another thread stops it)."""
-    return AppServer(host, port, verbose)
+    return AppServer(host, port, verbose, out)

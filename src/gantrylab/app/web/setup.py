@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import re
 import threading
 from collections.abc import Mapping
@@ -40,6 +39,7 @@ __all__ = [
     "normalise",
     "prepare",
     "run",
+    "save_run",
     "to_argv",
 ]
 
@@ -442,3 +442,41 @@ def run(setup: Mapping[str, Any], *, keep_result: bool = False) -> dict:
         "path": {"d": prep.path.d, "T": prep.path.T, "alpha": prep.path.alpha},
         "runs": runs,
     }
+
+
+def save_run(setup: Mapping[str, Any], out) -> dict:
+    """Write what ``gantrylab simulate closed-loop --engine fast --out OUT`` writes for the set-up.
+
+    The run's CSV (and its crane sidecar), its two figures and its JSON summary, by
+    :func:`gantrylab.app.jobs.paper.run_closed_loop`, into ``out`` (files of an earlier save
+    are replaced); the set-up beside them as ``setup.json``.
+
+    Returns
+    -------
+    dict
+        ``files``: the paths written; ``setup``: the normalised set-up.
+
+    Raises
+    ------
+    SetupError
+        As :func:`prepare`.
+    """
+    from pathlib import Path
+
+    from gantrylab.app.jobs.paper import run_closed_loop
+    from gantrylab.io import write_json
+
+    prep = prepare(setup)
+    out = Path(out)
+    try:
+        result = run_closed_loop(
+            prep.params, out, prep.gains, prep.path, prep.t_end, DT, engine="fast", x0=prep.x0, theta0=prep.theta0
+        )
+    except GantrylabError as exc:
+        from gantrylab.errors import SimulationError
+
+        if isinstance(exc, SimulationError):
+            raise
+        raise SetupError({_field_of(str(exc)): str(exc)}) from None
+    files = [*result.summary["files"], str(write_json(out / "setup.json", prep.setup))]
+    return {"files": files, "setup": prep.setup}

@@ -32,13 +32,19 @@ function sliderRange(name, value) {
   return [a / 4, 4 * a].map((x) => (v > 0 ? x : -x)).sort((p, q) => p - q);
 }
 
-function setSlider(f) {
+// Centre the slider on the field's value (a preset, a permalink), or only move it when the value fits
+// its range (a typed value); a value that is no number leaves the slider where it is.
+function setSlider(f, recentre = true) {
   const s = $("s-" + f.name);
   if (!s) return;
-  const r = sliderRange(f.name, $("f-" + f.name).value);
-  if (!r) return;
-  s.min = r[0]; s.max = r[1]; s.step = (r[1] - r[0]) / 400;
-  s.value = $("f-" + f.name).value;
+  const v = Number($("f-" + f.name).value);
+  if ($("f-" + f.name).value.trim() === "" || !isFinite(v)) return;
+  const inside = v >= Number(s.min) && v <= Number(s.max) && s.dataset.ranged;
+  if (recentre || !inside) {
+    const r = sliderRange(f.name, v);
+    s.min = r[0]; s.max = r[1]; s.step = (r[1] - r[0]) / 400; s.dataset.ranged = "1";
+  }
+  s.value = v;
 }
 
 function buildForm() {
@@ -55,7 +61,7 @@ function buildForm() {
       input.addEventListener("change", () => onPreset(f.name));
     } else {
       input = el("input", { type: "text", id: "f-" + f.name, name: f.name, inputmode: "decimal", spellcheck: "false" });
-      input.addEventListener("change", () => { setSlider(f); changed(); });
+      input.addEventListener("change", () => { setSlider(f, false); changed(); });
       input.addEventListener("keydown", (ev) => { if (ev.key === "Enter") { input.blur(); } });
     }
     row.append(input);
@@ -183,7 +189,7 @@ function ticks(lo, hi, n = 5) {
 
 // Draw series against t in an SVG; record exactly the arrays drawn in G.plotted[id].
 function linePlot(id, title, unit, t, series) {
-  const W = 520, H = 210, L = 58, R = 10, T = 24, B = 30;
+  const W = 520, H = 226, L = 58, R = 10, T = 40, B = 30;
   let lo = Infinity, hi = -Infinity;
   for (const s of series) for (const v of s.y) { if (v < lo) lo = v; if (v > hi) hi = v; }
   if (!(hi > lo)) { lo -= 1; hi += 1; }
@@ -205,9 +211,9 @@ function linePlot(id, title, unit, t, series) {
   for (const s of [...series].reverse()) {
     const d = s.y.map((v, i) => `${i ? "L" : "M"}${X(t[i]).toFixed(1)},${Y(v).toFixed(1)}`).join("");
     parts.push(`<path d="${d}" fill="none" stroke="${s.color}" stroke-width="1.4" ${s.dash ? `stroke-dasharray="${s.dash}"` : ""}/>`);
-    const w = 7 * s.name.length + 22;
+    const w = 6.5 * s.name.length + 26;
     lx -= w;
-    parts.push(`<line x1="${lx}" x2="${lx + 14}" y1="10" y2="10" stroke="${s.color}" stroke-width="2" ${s.dash ? `stroke-dasharray="${s.dash}"` : ""}/><text x="${lx + 17}" y="14">${s.name}</text>`);
+    parts.push(`<line x1="${lx}" x2="${lx + 14}" y1="27" y2="27" stroke="${s.color}" stroke-width="2" ${s.dash ? `stroke-dasharray="${s.dash}"` : ""}/><text x="${lx + 17}" y="31">${s.name}</text>`);
   }
   parts.push("</svg>");
   $(id).innerHTML = parts.join("");
@@ -225,14 +231,14 @@ function draw(answer) {
     sx.push({ name: "x" + label(i), y: s.x, color: c });
     sth.push({ name: "θ" + label(i), y: deg(s.theta), color: c });
     sF.push({ name: "F" + label(i), y: s.F, color: c });
-    sv.push({ name: "ẋ" + label(i), y: s.x_dot, color: c }, { name: "θ̇ [rad/s]" + label(i), y: s.theta_dot, color: c, dash: "2 2" });
+    sv.push({ name: "ẋ" + label(i), y: s.x_dot, color: c }, { name: "θ̇" + label(i), y: s.theta_dot, color: c, dash: "2 2" });
   });
   sx.push({ name: "x*", y: runs[0].signals.x_ref, color: REF, dash: "5 3" });
   sth.push({ name: "θ*", y: deg(runs[0].signals.theta_ref), color: REF, dash: "5 3" });
   linePlot("plot-x", "cart position x", "m", t, sx);
   linePlot("plot-theta", "sway θ", "deg", t, sth);
   linePlot("plot-F", "force F", "N", t, sF);
-  linePlot("plot-v", "speeds ẋ [m/s], θ̇ [rad/s]", "SI", t, sv);
+  linePlot("plot-v", "speeds ẋ, θ̇", "m/s, rad/s", t, sv);
   metricsTable(runs);
   eigenPlot(runs);
   anim.load(answer);
@@ -252,16 +258,23 @@ function metricsTable(runs) {
   const head = el("tr", {}, el("th", { text: "metric" }));
   runs.forEach((r, i) => head.append(el("th", { class: i ? "b" : "a", text: runs.length > 1 ? (i ? "B: " : "A: ") + r.gains.name : r.gains.name })));
   tab.append(head);
+  let notes = [];
   const row = (key, name, unit, values) => {
     const tr = el("tr", { "data-metric": key }, el("td", { text: `${name} [${unit}]` }));
-    values.forEach((v) => {
-      const td = el("td", { text: fmt(v) });
+    values.forEach((v, i) => {
+      const note = notes[i];
+      const td = el("td", { text: v === null ? "never" : fmt(v) });
+      if (v === null && note) td.title = note;
       td.dataset.value = v === null ? "null" : JSON.stringify(v);
       tr.append(td);
     });
     tab.append(tr);
   };
-  for (const [key, name, unit] of METRICS) row(key, name, unit, runs.map((r) => r.metrics[key]));
+  for (const [key, name, unit] of METRICS) {
+    notes = runs.map((r) => r.metrics[key.replace(/_s$/, "_note")] || r.metrics[key + "_note"] || "");
+    row(key, name, unit, runs.map((r) => r.metrics[key]));
+  }
+  notes = [];
   row("max_real_part", "max Re λ", "1/s", runs.map((r) => r.max_real_part));
   const tr = el("tr", {}, el("td", { text: "linearised loop" }));
   runs.forEach((r) => tr.append(el("td", { text: r.stable ? "stable" : "UNSTABLE" })));
@@ -340,6 +353,14 @@ const anim = {
   },
 };
 
+async function save() {
+  $("saved").textContent = "saving…";
+  const r = await fetch("/api/save", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(readSetup()) });
+  const answer = await r.json();
+  if (answer.ok) $("saved").textContent = "wrote " + answer.files.join(", ");
+  else { showErrors(answer.errors || {}); $("saved").textContent = "not saved: the set-up is refused"; }
+}
+
 // ---------- pages ----------
 function showPage() {
   const page = (location.hash || "#loop").slice(1);
@@ -367,6 +388,7 @@ async function start() {
     if (navigator.clipboard) navigator.clipboard.writeText(location.href).catch(() => {});
     status("permalink: " + location.href);
   });
+  $("save").addEventListener("click", save);
   window.addEventListener("hashchange", showPage);
   showPage();
   G.ready = true;
