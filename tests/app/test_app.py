@@ -296,7 +296,7 @@ def test_server_serves_only_its_assets(server):
     status, body = _raw_get(server, "/api/figure.svg?duration=2.0&t_end=5.0")
     assert status == 200 and b"<svg" in body[:400]
     status, body = _post(server.url, {"nonsense": "1"})
-    assert status == 422 and "unknown field 'nonsense'" in body["errors"][""]
+    assert status == 200 and body["ok"] is False and "unknown field 'nonsense'" in body["errors"][""]
     assert server.server_address[0] == "127.0.0.1"
 
 
@@ -364,3 +364,32 @@ def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port(tmp_path):
     with socket.socket() as s:  # the port is free again for a new server
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind(("127.0.0.1", port))
+
+
+@needs_chromium
+def test_controllers_page_runs_two_designs_of_the_registry(server, browser, tmp_path):
+    from gantrylab.app.web import designs
+
+    page = Page(browser, server.url + "#designs")
+    try:
+        page.page.wait_for_function("() => window.gantrylab.designs.runs > 0 && !window.gantrylab.designs.busy")
+        expected = designs.run({})
+        assert [r["status"] for r in expected["runs"]] == ["ok", "ok"]
+        cells = page.page.eval_on_selector_all(
+            "#d-metrics tr[data-metric]", "rows => rows.map(r => [r.dataset.metric, r.cells[1].dataset.value, "
+            "r.cells[2].dataset.value])"
+        )
+        assert len(cells) >= 8
+        for key, a, b in cells:
+            assert json.loads(a) == expected["runs"][0]["metrics"][key], key
+            assert json.loads(b) == expected["runs"][1]["metrics"][key], key
+        page.page.fill("#d-f-force_limit", "-2")
+        page.page.dispatch_event("#d-f-force_limit", "change")
+        page.page.wait_for_function("() => window.gantrylab.designs.runs > 1 && !window.gantrylab.designs.busy")
+        assert page.page.text_content("#d-err-force_limit") == (
+            "argument --force-limit: '-2' is invalid; allowed: a finite number in (0, 1e12]"
+        )
+        page.shot(tmp_path / "app-controllers.png")
+        assert page.console == []
+    finally:
+        page.close()

@@ -13,12 +13,16 @@ from the request) and these routes:
 ``GET /api/fields``
     The fields, their units and the defaults of every preset (JSON).
 ``POST /api/run``
-    A set-up (a JSON object of texts) -> its run (:func:`gantrylab.app.web.setup.run`), or
-    status 422 with ``errors``: each refused field with the CLI's one-line message.
+    A set-up (a JSON object of texts) -> its run (:func:`gantrylab.app.web.setup.run`) with
+    ``ok`` true, or ``ok`` false and ``errors``: each refused field with the CLI's one-line message
+    (a refusal is an answer of the app, status 200; a request that is no set-up at all is 400).
 ``GET /api/run.csv?QUERY``
     The run of the set-up in the query as the CSV ``gantrylab simulate closed-loop`` writes.
 ``GET /api/figure.png?QUERY``, ``GET /api/figure.svg?QUERY``
     Its figure of x, theta and the force.
+``GET /api/designs/fields``, ``POST /api/designs``
+    The page *Controllers*: its fields, and two designs of the comparison's registry run on
+    one move (:func:`gantrylab.app.web.designs.run`).
 ``POST /api/save``
     A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
     (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
@@ -146,6 +150,10 @@ class _Handler(BaseHTTPRequestHandler):
             return self._not_found()
         if route == "/api/fields":
             return self._json(HTTPStatus.OK, self.server.fields)
+        if route == "/api/designs/fields":
+            from gantrylab.app.web import designs
+
+            return self._json(HTTPStatus.OK, {"fields": designs.fields_json(), "defaults": designs.defaults()})
         if route in ("/api/run.csv", "/api/figure.png", "/api/figure.svg"):
             return self._download(route, self._query_setup(url.query))
         if route == "/favicon.ico":
@@ -154,7 +162,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def do_POST(self):  # noqa: N802 - http.server API
         route = urllib.parse.urlsplit(self.path).path
-        if route not in ("/api/run", "/api/save"):
+        if route not in ("/api/run", "/api/save", "/api/designs"):
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -172,7 +180,20 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the request body is not JSON"})
         if not isinstance(setup, dict):
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"})
+        if route == "/api/designs":
+            return self._json(*self._designs(setup))
         self._json(*self._run(setup, save=route == "/api/save"))
+
+    def _designs(self, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web import designs
+        from gantrylab.app.web.setup import SetupError
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **designs.run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
 
     def _run(self, setup: dict, save: bool = False) -> tuple[int, dict]:
         from gantrylab.app.web.setup import SetupError, run, save_run
@@ -182,12 +203,12 @@ class _Handler(BaseHTTPRequestHandler):
                 with self.server.save_lock:
                     return HTTPStatus.OK, {"ok": True, **save_run(setup, Path(self.server.out))}
             return HTTPStatus.OK, {"ok": True, **run(setup)}
-        except SetupError as exc:
-            return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": exc.errors}
+        except SetupError as exc:  # a refusal is the app's answer, not a failed request (no console error)
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
         except SimulationError as exc:
-            return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": {"": f"failed: {exc}"}}
+            return HTTPStatus.OK, {"ok": False, "errors": {"": f"failed: {exc}"}}
         except GantrylabError as exc:
-            return HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": {"": str(exc)}}
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
 
     def _download(self, route: str, setup: dict) -> None:
         from gantrylab.app.jobs.paper import SWAY_UNITS, write_closed_loop_csv
@@ -243,7 +264,10 @@ class AppServer(ThreadingHTTPServer):
     verbose : bool
         Log each request on stderr.
     out : str or Path
-        The folder that ``POST /api/save`` writes into.
+        The folder that ``GET /api/designs/fields``, ``POST /api/designs``
+    The page *Controllers*: its fields, and two designs of the comparison's registry run on
+    one move (:func:`gantrylab.app.web.designs.run`).
+``POST /api/save`` writes into.
 
     Raises
     ------

@@ -61,7 +61,7 @@ GAIN_FIELDS = {
 #: Output sampling period of every run [s] (the CLI's default).
 DT = 0.01
 #: The signals a run sends to the page, in SI units.
-SIGNALS = ("x", "x_ref", "x_dot", "x_ref_dot", "theta", "theta_ref", "theta_dot", "theta_ref_dot", "F")
+SIGNALS = ("x", "x_ref", "x_dot", "theta", "theta_ref", "theta_dot", "F")
 
 
 @dataclass(frozen=True)

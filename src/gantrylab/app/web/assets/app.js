@@ -307,58 +307,158 @@ function eigenPlot(runs) {
 }
 
 // ---------- the animated crane ----------
-const anim = {
-  answer: null, i: 0, playing: false, last: 0,
-  load(answer) { this.answer = answer; this.i = Math.min(this.i, answer.runs[0].t.length - 1); this.paint(); },
-  paint() {
-    const a = this.answer; if (!a) return;
-    const cv = $("crane"), c = cv.getContext("2d");
-    const W = cv.width, H = cv.height;
-    c.clearRect(0, 0, W, H);
-    const l = a.params.l, r = a.params.r;
-    let xmin = Infinity, xmax = -Infinity;
-    for (const run of a.runs) for (const v of run.signals.x) { xmin = Math.min(xmin, v); xmax = Math.max(xmax, v); }
-    xmin = Math.min(xmin, 0) - 0.6 * l; xmax = Math.max(xmax, a.path.d) + 0.6 * l;
-    const s = Math.min((W - 20) / (xmax - xmin), (H - 60) / (1.15 * l + r));
-    const X = (v) => 10 + (v - xmin) * s, rail = 34;
-    c.strokeStyle = "#555"; c.lineWidth = 3; c.beginPath(); c.moveTo(0, rail); c.lineTo(W, rail); c.stroke();
-    c.setLineDash([4, 4]); c.lineWidth = 1; c.strokeStyle = "#999";
-    c.beginPath(); c.moveTo(X(a.path.d), rail); c.lineTo(X(a.path.d), H); c.stroke(); c.setLineDash([]);
-    c.fillStyle = "#666"; c.font = "11px sans-serif"; c.fillText("target d", X(a.path.d) + 3, H - 6);
-    const t = a.runs[0].t[this.i];
-    a.runs.forEach((run, k) => {
-      const x = run.signals.x[this.i], th = run.signals.theta[this.i];
-      const col = k ? "#c2571a" : "#1f5fa8";
-      c.globalAlpha = k ? 0.75 : 1;
-      c.fillStyle = col; c.fillRect(X(x) - 22, rail - 12, 44, 18);
-      const px = X(x), py = rail + 6, bx = px + l * s * Math.sin(th), by = py + l * s * Math.cos(th);
-      c.strokeStyle = col; c.lineWidth = 2; c.beginPath(); c.moveTo(px, py); c.lineTo(bx, by); c.stroke();
-      c.beginPath(); c.arc(bx, by, Math.max(4, r * s), 0, 2 * Math.PI); c.fill();
-      c.globalAlpha = 1;
-    });
-    $("clock").textContent = `t = ${t.toFixed(2)} s`;
-    $("scrub").value = Math.round((1000 * this.i) / (a.runs[0].t.length - 1));
-  },
-  toggle() {
-    this.playing = !this.playing; $("play").textContent = this.playing ? "pause" : "play";
-    if (this.playing) { if (this.i >= this.answer.runs[0].t.length - 1) this.i = 0; this.last = performance.now(); requestAnimationFrame((n) => this.tick(n)); }
-  },
-  tick(now) {
-    if (!this.playing || !this.answer) return;
-    const t = this.answer.runs[0].t, dt = t[1] - t[0];
-    const steps = Math.floor((now - this.last) / 1000 / dt);
-    if (steps > 0) { this.i = Math.min(t.length - 1, this.i + steps); this.last += steps * dt * 1000; this.paint(); }
-    if (this.i >= t.length - 1) { this.toggle(); return; }
-    requestAnimationFrame((n) => this.tick(n));
-  },
-};
+// An animation of answer.runs[k].signals.{x, theta} on the canvas `ids.canvas`, with a play button and a time slider.
+function makeAnim(ids) {
+  const a = {
+    answer: null, i: 0, playing: false, last: 0,
+    load(answer) { this.answer = answer; this.i = Math.min(this.i, answer.runs[0].t.length - 1); this.paint(); },
+    paint() {
+      const ans = this.answer; if (!ans) return;
+      const runs = ans.runs.filter((r) => r.signals);
+      if (!runs.length) return;
+      const cv = $(ids.canvas), c = cv.getContext("2d");
+      const W = cv.width, H = cv.height;
+      c.clearRect(0, 0, W, H);
+      const l = ans.params.l, r = ans.params.r;
+      let xmin = Infinity, xmax = -Infinity;
+      for (const run of runs) for (const v of run.signals.x) { xmin = Math.min(xmin, v); xmax = Math.max(xmax, v); }
+      xmin = Math.min(xmin, 0) - 0.6 * l; xmax = Math.max(xmax, ans.path.d) + 0.6 * l;
+      const s = Math.min((W - 20) / (xmax - xmin), (H - 60) / (1.15 * l + r));
+      const X = (v) => 10 + (v - xmin) * s, rail = 34;
+      c.strokeStyle = "#555"; c.lineWidth = 3; c.beginPath(); c.moveTo(0, rail); c.lineTo(W, rail); c.stroke();
+      c.setLineDash([4, 4]); c.lineWidth = 1; c.strokeStyle = "#999";
+      c.beginPath(); c.moveTo(X(ans.path.d), rail); c.lineTo(X(ans.path.d), H); c.stroke(); c.setLineDash([]);
+      c.fillStyle = "#666"; c.font = "11px sans-serif"; c.fillText("target d", X(ans.path.d) + 3, H - 6);
+      const i = Math.min(this.i, runs[0].t.length - 1);
+      runs.forEach((run, k) => {
+        const j = Math.min(i, run.t.length - 1);
+        const x = run.signals.x[j], th = run.signals.theta[j];
+        const col = run.color || COLORS[k];
+        c.globalAlpha = k ? 0.75 : 1;
+        c.fillStyle = col; c.fillRect(X(x) - 22, rail - 12, 44, 18);
+        const px = X(x), py = rail + 6, bx = px + l * s * Math.sin(th), by = py + l * s * Math.cos(th);
+        c.strokeStyle = col; c.lineWidth = 2; c.beginPath(); c.moveTo(px, py); c.lineTo(bx, by); c.stroke();
+        c.beginPath(); c.arc(bx, by, Math.max(4, r * s), 0, 2 * Math.PI); c.fill();
+        c.globalAlpha = 1;
+      });
+      $(ids.clock).textContent = `t = ${runs[0].t[i].toFixed(2)} s`;
+      $(ids.scrub).value = Math.round((1000 * i) / (runs[0].t.length - 1));
+    },
+    toggle() {
+      if (!this.answer) return;
+      this.playing = !this.playing; $(ids.play).textContent = this.playing ? "pause" : "play";
+      if (this.playing) { if (this.i >= this.answer.runs[0].t.length - 1) this.i = 0; this.last = performance.now(); requestAnimationFrame((n) => this.tick(n)); }
+    },
+    tick(now) {
+      if (!this.playing || !this.answer) return;
+      const t = this.answer.runs[0].t, dt = t[1] - t[0];
+      const steps = Math.floor((now - this.last) / 1000 / dt);
+      if (steps > 0) { this.i = Math.min(t.length - 1, this.i + steps); this.last += steps * dt * 1000; this.paint(); }
+      if (this.i >= t.length - 1) { this.toggle(); return; }
+      requestAnimationFrame((n) => this.tick(n));
+    },
+  };
+  $(ids.play).addEventListener("click", () => a.toggle());
+  $(ids.scrub).addEventListener("input", () => {
+    if (!a.answer) return;
+    a.i = Math.round((Number($(ids.scrub).value) / 1000) * (a.answer.runs[0].t.length - 1)); a.paint();
+  });
+  return a;
+}
+let anim = null;
 
-async function save() {
-  $("saved").textContent = "saving…";
-  const r = await fetch("/api/save", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(readSetup()) });
-  const answer = await r.json();
-  if (answer.ok) $("saved").textContent = "wrote " + answer.files.join(", ");
-  else { showErrors(answer.errors || {}); $("saved").textContent = "not saved: the set-up is refused"; }
+// ---------- the page Controllers ----------
+const D = { meta: null, answer: null, busy: false, runs: 0, errors: {} };
+G.designs = D;
+let dAnim = null;
+const MOVE_METRICS = [
+  ["move_time_s", "move time", "s"], ["ratio_nominal", "move time / time-optimal", ""],
+  ["max_sway_deg", "max sway", "deg"], ["residual_sway_deg", "residual sway", "deg"],
+  ["peak_force_N", "peak |F|", "N"], ["time_at_limit_s", "time at the limit", "s"],
+  ["overshoot_m", "overshoot", "m"], ["final_position_error_m", "final position error", "m"],
+  ["control_energy_N2s", "∫F² dt", "N² s"], ["mechanical_work_J", "mechanical work", "J"],
+];
+
+async function startDesigns() {
+  D.meta = await (await fetch("/api/designs/fields")).json();
+  const box = document.querySelector('fieldset[data-group="designs"]');
+  const labels = D.meta.fields.find((f) => f.name === "_labels").labels;
+  for (const f of D.meta.fields.filter((f) => f.name !== "_labels")) {
+    const row = el("div", { class: "field", id: "d-row-" + f.name });
+    const label = el("label", { for: "d-f-" + f.name });
+    label.append(f.label, f.unit ? el("span", { class: "unit", text: ` [${f.unit}]` }) : "");
+    let input;
+    if (f.choices.length) {
+      input = el("select", { id: "d-f-" + f.name, name: f.name });
+      for (const c of f.choices) input.append(el("option", { value: c, text: c ? (labels[c] || c) : "none" }));
+    } else {
+      input = el("input", { type: "text", id: "d-f-" + f.name, name: f.name, inputmode: "decimal", spellcheck: "false" });
+    }
+    input.value = D.meta.defaults[f.name];
+    input.addEventListener("change", runDesigns);
+    row.append(label, input, el("div", { class: "err", id: "d-err-" + f.name, role: "alert" }));
+    box.append(row);
+  }
+  $("dform").addEventListener("submit", (ev) => ev.preventDefault());
+  dAnim = makeAnim({ canvas: "d-crane", play: "d-play", scrub: "d-scrub", clock: "d-clock" });
+}
+
+async function runDesigns() {
+  if (!D.meta) return;
+  if (D.busy) { D.again = true; return; }
+  D.busy = true;
+  const setup = {};
+  for (const f of D.meta.fields.filter((f) => f.name !== "_labels")) setup[f.name] = $("d-f-" + f.name).value.trim();
+  status("designing and running…");
+  let answer;
+  try {
+    answer = await (await fetch("/api/designs", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(setup) })).json();
+  } catch (e) { answer = { ok: false, errors: { "": "the app's server does not answer: " + e } }; }
+  const errors = answer.ok ? {} : answer.errors || {};
+  for (const f of D.meta.fields.filter((f) => f.name !== "_labels")) {
+    $("d-err-" + f.name).textContent = errors[f.name] || "";
+    $("d-row-" + f.name).classList.toggle("invalid", f.name in errors);
+  }
+  $("d-general-error").textContent = errors[""] || "";
+  if (answer.ok) { D.answer = answer; drawDesigns(answer); status("ran " + answer.runs.map((r) => r.label).join(" and ")); }
+  else status("refused: the result shown is of the last accepted set-up", true);
+  D.runs += 1;
+  D.busy = false;
+  if (D.again) { D.again = false; runDesigns(); }
+}
+
+function drawDesigns(answer) {
+  const runs = answer.runs.map((r, i) => ({ ...r, color: COLORS[i] })).filter((r) => r.signals);
+  const sx = [], sth = [], sF = [];
+  runs.forEach((r) => {
+    const c = r.color;
+    sx.push({ name: r.label, y: r.signals.x, color: c });
+    sth.push({ name: r.label, y: r.signals.theta.map((v) => v * DEG), color: c });
+    sF.push({ name: r.label, y: r.signals.F, color: c });
+  });
+  if (runs.length) {
+    const t = runs[0].t;
+    linePlot("d-plot-x", "cart position x", "m", t, sx);
+    linePlot("d-plot-theta", "sway θ", "deg", t, sth);
+    linePlot("d-plot-F", "force F", "N", t, sF);
+    dAnim.load({ ...answer, runs });
+  }
+  const tab = $("d-metrics");
+  tab.innerHTML = "";
+  const head = el("tr", {}, el("th", { text: "metric" }));
+  answer.runs.forEach((r, i) => head.append(el("th", { class: i ? "b" : "a", text: r.label })));
+  tab.append(head);
+  for (const [key, name, unit] of MOVE_METRICS) {
+    const tr = el("tr", { "data-metric": key }, el("td", { text: unit ? `${name} [${unit}]` : name }));
+    answer.runs.forEach((r) => {
+      const v = r.status === "ok" ? r.metrics[key] : undefined;
+      const td = el("td", { text: r.status !== "ok" ? r.status : v === null ? "never" : fmt(v) });
+      td.dataset.value = v === undefined || v === null ? "null" : JSON.stringify(v);
+      tr.append(td);
+    });
+    tab.append(tr);
+  }
+  $("d-notes").textContent = answer.runs.filter((r) => r.note).map((r) => `${r.label}: ${r.note}`).join(" · ");
 }
 
 // ---------- pages ----------
@@ -366,6 +466,7 @@ function showPage() {
   const page = (location.hash || "#loop").slice(1);
   for (const a of document.querySelectorAll("#pages a")) a.classList.toggle("active", a.dataset.page === page);
   for (const s of document.querySelectorAll(".page")) s.hidden = s.id !== "page-" + page;
+  if (page === "designs" && D.meta && !D.answer && !D.busy) runDesigns();
 }
 
 async function start() {
@@ -378,11 +479,8 @@ async function start() {
   const known = Object.fromEntries(Object.entries(given).filter(([k]) => META.fields.some((f) => f.name === k)));
   fill({ ...base, ...known });
   $("form").addEventListener("submit", (ev) => ev.preventDefault());
-  $("play").addEventListener("click", () => anim.toggle());
-  $("scrub").addEventListener("input", () => {
-    if (!anim.answer) return;
-    anim.i = Math.round((Number($("scrub").value) / 1000) * (anim.answer.runs[0].t.length - 1)); anim.paint();
-  });
+  anim = makeAnim({ canvas: "crane", play: "play", scrub: "scrub", clock: "clock" });
+  await startDesigns();
   $("permalink").addEventListener("click", (ev) => {
     ev.preventDefault();
     if (navigator.clipboard) navigator.clipboard.writeText(location.href).catch(() => {});
