@@ -141,8 +141,8 @@ def test_gain_change_matches_the_cli_and_redraws_fast(server, browser, tmp_path,
         first = page.state("plotted['plot-x'].series.x")
         page.state("latencies.splice(0)")
         start = float(page.page.input_value("#f-kp_x"))
-        for k in range(1, 10):  # slider moves of kp_x, each redrawn before the next
-            page.slide("kp_x", start + 0.02 * k)
+        for k in range(1, 10):  # slider moves of kp_x within its range [0, 2 kp_x], each redrawn before the next
+            page.slide("kp_x", start * (1 + 0.1 * k))
         latencies = page.state("latencies")
         assert len(latencies) == 9
         median = statistics.median(latencies)
@@ -151,7 +151,8 @@ def test_gain_change_matches_the_cli_and_redraws_fast(server, browser, tmp_path,
         (tmp_path / "latency.json").write_text(json.dumps({"median_ms": median, "all_ms": latencies}))
         assert median < 1000, latencies  # the figure (150 ms) is reported, not asserted on a loaded CI
         gains = {n: float(page.page.input_value(f"#f-{n}")) for n in S.GAIN_FIELDS}
-        assert gains["kp_x"] != start
+        assert gains["kp_x"] == float(page.page.input_value("#s-kp_x"))
+        assert abs(gains["kp_x"] - 1.9 * start) < 0.01 * start  # the last move, not clipped by the slider
         plotted = page.state("plotted")
         assert plotted["plot-x"]["series"]["x"] != first  # the plot changed
         summary, cols = _cli_run(tmp_path, gains, capsys)
