@@ -394,3 +394,35 @@ def test_controllers_page_runs_two_designs_of_the_registry(server, browser, tmp_
         assert page.console == []
     finally:
         page.close()
+
+
+@needs_chromium
+def test_free_response_page_releases_on_the_clicked_contour(server, browser, tmp_path, capsys):
+    page = Page(browser, server.url + "#free")
+    try:
+        page.page.wait_for_function("() => window.gantrylab.free.runs > 0 && !window.gantrylab.free.busy")
+        page.page.fill("#f-f-t_end", "2.0")
+        page.page.dispatch_event("#f-f-t_end", "change")
+        page.page.wait_for_function("() => window.gantrylab.free.runs > 1 && !window.gantrylab.free.busy")
+        box = page.page.locator("#f-svg").bounding_box()
+        runs = page.state("free.runs")
+        page.page.mouse.click(box["x"] + 0.62 * box["width"], box["y"] + 0.3 * box["height"])
+        page.page.wait_for_function(f"() => window.gantrylab.free.runs > {runs} && !window.gantrylab.free.busy")
+        theta0, level = page.page.input_value("#f-f-theta0"), page.page.input_value("#f-f-level")
+        assert float(theta0) > 0.5 and page.page.text_content("#f-general-error") == ""  # right of theta = 0
+        answer = page.state("free.answer")
+        assert answer["setup"]["t_end"] == "2.0" and answer["trusted"]
+        capsys.readouterr()
+        argv = ["simulate", "free", "--on-level", level, "--theta0", theta0, "--t-end", "2.0"]
+        assert main([*argv, "--out", str(tmp_path / "cli"), "--json"]) == 0
+        cli = json.loads(capsys.readouterr().out)
+        assert answer["x0"] == cli["initial_state"]["x"]
+        assert answer["signals"]["theta"][-1] == cli["final_state"]["theta"]
+        assert answer["signals"]["x"][-1] == cli["final_state"]["x"]
+        assert answer["drift"] == cli["relative_energy_drift"]
+        lines = page.page.locator("#f-svg path[data-level]").count()
+        assert lines >= 7
+        page.shot(tmp_path / "app-free-response.png")
+        assert page.console == []
+    finally:
+        page.close()

@@ -23,6 +23,9 @@ from the request) and these routes:
 ``GET /api/designs/fields``, ``POST /api/designs``
     The page *Controllers*: its fields, and two designs of the comparison's registry run on
     one move (:func:`gantrylab.app.web.designs.run`).
+``GET /api/free/contours?crane=NAME``, ``POST /api/free``
+    The page *Free response*: the energy contours, and a release on a level
+    (:func:`gantrylab.app.web.free.run`).
 ``POST /api/save``
     A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
     (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
@@ -150,6 +153,15 @@ class _Handler(BaseHTTPRequestHandler):
             return self._not_found()
         if route == "/api/fields":
             return self._json(HTTPStatus.OK, self.server.fields)
+        if route == "/api/free/contours":
+            from gantrylab.app.web import free
+            from gantrylab.app.web.setup import SetupError
+
+            crane = dict(urllib.parse.parse_qsl(url.query)).get("crane", "paper")
+            try:
+                return self._json(HTTPStatus.OK, {"ok": True, "defaults": free.defaults(), **free.contours(crane)})
+            except SetupError as exc:
+                return self._json(HTTPStatus.OK, {"ok": False, "errors": exc.errors})
         if route == "/api/designs/fields":
             from gantrylab.app.web import designs
 
@@ -162,7 +174,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def do_POST(self):  # noqa: N802 - http.server API
         route = urllib.parse.urlsplit(self.path).path
-        if route not in ("/api/run", "/api/save", "/api/designs"):
+        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free"):
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -182,7 +194,20 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"})
         if route == "/api/designs":
             return self._json(*self._designs(setup))
+        if route == "/api/free":
+            return self._json(*self._free(setup))
         self._json(*self._run(setup, save=route == "/api/save"))
+
+    def _free(self, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web import free
+        from gantrylab.app.web.setup import SetupError
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **free.run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
 
     def _designs(self, setup: dict) -> tuple[int, dict]:
         from gantrylab.app.web import designs
@@ -264,10 +289,7 @@ class AppServer(ThreadingHTTPServer):
     verbose : bool
         Log each request on stderr.
     out : str or Path
-        The folder that ``GET /api/designs/fields``, ``POST /api/designs``
-    The page *Controllers*: its fields, and two designs of the comparison's registry run on
-    one move (:func:`gantrylab.app.web.designs.run`).
-``POST /api/save`` writes into.
+        The folder that ``POST /api/save`` writes into.
 
     Raises
     ------

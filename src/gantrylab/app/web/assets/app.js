@@ -174,7 +174,7 @@ function fmt(v) {
   if (typeof v !== "number") return String(v);
   if (v === 0) return "0";
   const a = Math.abs(v);
-  return a >= 1e4 || a < 1e-3 ? v.toExponential(3) : v.toPrecision(4).replace(/\.?0+$/, "");
+  return a >= 1e4 || a < 1e-3 ? v.toExponential(3).replace(/\.?0+e/, "e") : v.toPrecision(4).replace(/\.?0+$/, "");
 }
 
 function ticks(lo, hi, n = 5) {
@@ -189,7 +189,7 @@ function ticks(lo, hi, n = 5) {
 
 // Draw series against t in an SVG; record exactly the arrays drawn in G.plotted[id].
 function linePlot(id, title, unit, t, series) {
-  const W = 520, H = 226, L = 58, R = 10, T = 40, B = 30;
+  const W = 520, H = 226, L = 64, R = 10, T = 40, B = 30;
   let lo = Infinity, hi = -Infinity;
   for (const s of series) for (const v of s.y) { if (v < lo) lo = v; if (v > hi) hi = v; }
   if (!(hi > lo)) { lo -= 1; hi += 1; }
@@ -461,12 +461,127 @@ function drawDesigns(answer) {
   $("d-notes").textContent = answer.runs.filter((r) => r.note).map((r) => `${r.label}: ${r.note}`).join(" · ");
 }
 
+// ---------- the page Free response ----------
+const F = { contours: null, answer: null, busy: false, runs: 0, again: false };
+G.free = F;
+const LEVEL_COLORS = ["#3b4cc0", "#5977e3", "#7b9ff9", "#222222", "#e7745b", "#c0282d", "#7a0403"];
+const FREE_FIELDS = [["crane", "crane preset", "", ["paper", "light", "industrial"]], ["level", "energy level E", "J"],
+  ["theta0", "release angle", "rad"], ["t_end", "end time", "s"]];
+
+async function startFree() {
+  const box = document.querySelector('fieldset[data-group="free"]');
+  const d = { crane: "paper", level: "0.0", theta0: "0.0", t_end: "10.0" };
+  for (const [name, label, unit, choices] of FREE_FIELDS) {
+    const row = el("div", { class: "field", id: "f-row-" + name });
+    const lab = el("label", { for: "f-f-" + name });
+    lab.append(label, unit ? el("span", { class: "unit", text: ` [${unit}]` }) : "");
+    let input;
+    if (choices) {
+      input = el("select", { id: "f-f-" + name, name });
+      for (const c of choices) input.append(el("option", { value: c, text: c }));
+    } else input = el("input", { type: "text", id: "f-f-" + name, name, inputmode: "decimal", spellcheck: "false" });
+    input.value = d[name];
+    input.addEventListener("change", () => (name === "crane" ? loadContours().then(runFree) : runFree()));
+    row.append(lab, input, el("div", { class: "err", id: "f-err-" + name, role: "alert" }));
+    box.append(row);
+  }
+  $("fform").addEventListener("submit", (ev) => ev.preventDefault());
+}
+
+async function loadContours() {
+  const c = await (await fetch("/api/free/contours?crane=" + encodeURIComponent($("f-f-crane").value))).json();
+  if (c.ok) { F.contours = c; drawContours(); }
+}
+
+const CW = 560, CH = 300, CL = 52, CR = 70, CT = 10, CB = 34;
+function contourXY(th, x) {
+  const c = F.contours;
+  return [CL + ((th - c.theta[0]) / (c.theta[1] - c.theta[0])) * (CW - CL - CR), CT + (1 - (x - c.x[0]) / (c.x[1] - c.x[0])) * (CH - CT - CB)];
+}
+
+function drawContours() {
+  const c = F.contours; if (!c) return;
+  const p = [`<svg xmlns="http://www.w3.org/2000/svg" id="f-svg" viewBox="0 0 ${CW} ${CH}" width="${CW}" role="img" aria-label="energy contours">`];
+  p.push(`<defs><clipPath id="f-clip"><rect x="${CL}" y="${CT}" width="${CW - CL - CR}" height="${CH - CT - CB}"/></clipPath></defs>`);
+  p.push(`<rect class="axis" x="${CL}" y="${CT}" width="${CW - CL - CR}" height="${CH - CT - CB}" fill="#fbfbfd"/>`);
+  for (const v of ticks(c.x[0], c.x[1], 4)) { const [, y] = contourXY(0, v); p.push(`<text x="${CL - 4}" y="${y + 4}" text-anchor="end">${fmt(v)}</text>`); }
+  for (const v of ticks(c.theta[0], c.theta[1], 6)) { const [x] = contourXY(v, 0); p.push(`<text x="${x}" y="${CH - CB + 14}" text-anchor="middle">${fmt(v)}</text>`); }
+  p.push(`<text x="${(CL + CW - CR) / 2}" y="${CH - 4}" text-anchor="middle">θ [rad]</text><text x="${CL - 4}" y="${CH - 4}" text-anchor="end">x [m]</text>`);
+  c.lines.forEach((polys, k) => {
+    for (const poly of polys) {
+      const d = poly.map(([th, x], i) => { const [a, b] = contourXY(th, x); return `${i ? "L" : "M"}${a.toFixed(1)},${b.toFixed(1)}`; }).join("");
+      p.push(`<path d="${d}" fill="none" stroke="${LEVEL_COLORS[k % LEVEL_COLORS.length]}" stroke-width="1.3" clip-path="url(#f-clip)" data-level="${c.levels[k]}"/>`);
+    }
+    p.push(`<line x1="${CW - CR + 8}" x2="${CW - CR + 22}" y1="${CT + 12 + 14 * k}" y2="${CT + 12 + 14 * k}" stroke="${LEVEL_COLORS[k % LEVEL_COLORS.length]}" stroke-width="2"/><text x="${CW - CR + 26}" y="${CT + 16 + 14 * k}">${fmt(c.levels[k])}</text>`);
+  });
+  const a = F.answer;
+  if (a) {
+    const d = a.signals.theta.map((th, i) => { const [u, v] = contourXY(th, a.signals.x[i]); return `${i ? "L" : "M"}${u.toFixed(1)},${v.toFixed(1)}`; }).join("");
+    p.push(`<path d="${d}" fill="none" stroke="#1b9e3e" stroke-width="1.6" stroke-dasharray="3 2" clip-path="url(#f-clip)"/>`);
+    const [u, v] = contourXY(a.signals.theta[0], a.x0);
+    p.push(`<circle cx="${u}" cy="${v}" r="5" fill="#1b9e3e"/>`);
+  }
+  p.push("</svg>");
+  $("f-contours").innerHTML = p.join("");
+  $("f-svg").addEventListener("click", pickOnContour);
+}
+
+// A click: the nearest point of a contour line gives the level and the release angle (the crane is then
+// released at that angle on that level: x from the level, as --on-level does).
+function pickOnContour(ev) {
+  const c = F.contours, svg = $("f-svg"), box = svg.getBoundingClientRect();
+  const u = ((ev.clientX - box.left) / box.width) * CW, v = ((ev.clientY - box.top) / box.height) * CH;
+  if (u < CL || u > CW - CR || v < CT || v > CH - CB) return;
+  let best = null, theta = 0, dist = Infinity;
+  c.lines.forEach((polys, k) => polys.forEach((poly) => poly.forEach(([th, x]) => {
+    const [a, b] = contourXY(th, x), d2 = (a - u) ** 2 + (b - v) ** 2;
+    if (d2 < dist) { dist = d2; best = k; theta = th; }
+  })));
+  if (best === null) return;
+  $("f-f-theta0").value = String(Number(theta.toFixed(4)));
+  $("f-f-level").value = String(c.levels[best]);
+  runFree();
+}
+
+async function runFree() {
+  if (F.busy) { F.again = true; return; }
+  F.busy = true;
+  const setup = {};
+  for (const [name] of FREE_FIELDS) setup[name] = $("f-f-" + name).value.trim();
+  status("releasing the crane…");
+  let answer;
+  try {
+    answer = await (await fetch("/api/free", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(setup) })).json();
+  } catch (e) { answer = { ok: false, errors: { "": "the app's server does not answer: " + e } }; }
+  const errors = answer.ok ? {} : answer.errors || {};
+  for (const [name] of FREE_FIELDS) {
+    $("f-err-" + name).textContent = errors[name] || "";
+    $("f-row-" + name).classList.toggle("invalid", name in errors);
+  }
+  $("f-general-error").textContent = errors[""] || "";
+  if (answer.ok) {
+    F.answer = answer;
+    const t = answer.t, s = answer.signals, E0 = s.energy[0];
+    linePlot("f-plot-theta", "sway θ", "rad", t, [{ name: "θ", y: s.theta, color: COLORS[0] }]);
+    linePlot("f-plot-x", "cart position x", "m", t, [{ name: "x", y: s.x, color: COLORS[0] }]);
+    linePlot("f-plot-E", "energy error E(t) − E(0)", "J", t, [{ name: "E − E(0)", y: s.energy.map((e) => e - E0), color: COLORS[1] }]);
+    drawContours();
+    $("f-summary").textContent = `released at θ0 = ${answer.setup.theta0} rad, x0 = ${fmt(answer.x0)} m on ${answer.setup.level} J; ` +
+      `energy drift ${answer.drift.toExponential(2)} of the energy scale (bound ${answer.bound.toExponential(1)}): ${answer.trusted ? "trusted" : "NOT TRUSTED"}`;
+    status("released the crane");
+  } else status("refused: the result shown is of the last accepted set-up", true);
+  F.runs += 1;
+  F.busy = false;
+  if (F.again) { F.again = false; runFree(); }
+}
+
 // ---------- pages ----------
 function showPage() {
   const page = (location.hash || "#loop").slice(1);
   for (const a of document.querySelectorAll("#pages a")) a.classList.toggle("active", a.dataset.page === page);
   for (const s of document.querySelectorAll(".page")) s.hidden = s.id !== "page-" + page;
   if (page === "designs" && D.meta && !D.answer && !D.busy) runDesigns();
+  if (page === "free" && !F.answer && !F.busy) loadContours().then(runFree);
 }
 
 async function start() {
@@ -481,6 +596,7 @@ async function start() {
   $("form").addEventListener("submit", (ev) => ev.preventDefault());
   anim = makeAnim({ canvas: "crane", play: "play", scrub: "scrub", clock: "clock" });
   await startDesigns();
+  await startFree();
   $("permalink").addEventListener("click", (ev) => {
     ev.preventDefault();
     if (navigator.clipboard) navigator.clipboard.writeText(location.href).catch(() => {});
