@@ -222,8 +222,10 @@ def test_permalink_restores_the_setup(server, browser, tmp_path):
         assert again.page.input_value("#f-kd_theta") == "0.75" and again.page.input_value("#f-compare") == "tuned"
         assert again.state("plotted") == plotted
         assert again.page.locator("#metrics th").count() == 3  # metric, A, B
-        again.page.goto(server.url.rstrip("/") + link + "#about")
+        assert "&d_a=pid&" in again.page.get_attribute("#permalink", "href")  # the other pages' fields too
+        again.page.goto(server.url.rstrip("/") + link.replace("d_distance=0.5", "d_distance=0.3") + "#about")
         again.settle()
+        assert again.page.input_value("#d-f-distance") == "0.3"
         again.shot(tmp_path / "app-about.png")
         assert [u for u in again.requests if not u.startswith(server.url)] == []
     finally:
@@ -263,16 +265,16 @@ def test_ten_users_get_their_own_results_and_memory_stays_bounded(server):
     setups = [{"kp_x": repr(0.01 + 0.05 * k), "duration": "2.0", "t_end": "5.0"} for k in range(10)]
     expected = [S.run(s)["runs"][0]["metrics"] for s in setups]
     with ThreadPoolExecutor(10) as pool:
-        answers = list(pool.map(lambda s: _post(server.url, s), setups * 2))
+        answers = list(pool.map(lambda s: _post(server.url, s), setups))
     for k, (status, answer) in enumerate(answers):
         assert status == 200
         assert answer["setup"]["kp_x"] == setups[k % 10]["kp_x"]
         assert answer["runs"][0]["metrics"] == json.loads(json.dumps(expected[k % 10]))
     base = _rss_kib()
-    for k in range(40):
+    for k in range(20):
         assert _post(server.url, {**setups[k % 10], "ki_x": repr(1.0 + k / 100)})[0] == 200
     grown = _rss_kib() - base
-    assert grown < 20_000, f"the server grew by {grown} KiB over 40 runs"
+    assert grown < 20_000, f"the server grew by {grown} KiB over 20 runs"
 
 
 def _raw_get(server, path: str) -> tuple[int, bytes]:

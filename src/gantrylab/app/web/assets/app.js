@@ -156,9 +156,16 @@ function query(setup) {
   return p.toString();
 }
 
+// The page's address: the closed loop's accepted set-up, then the other pages' fields (prefixed d_, f_).
 function permalink(setup) {
-  const q = query(setup);
-  const url = `${location.pathname}?${q}${location.hash}`;
+  if (setup) G.linked = setup;
+  if (!G.linked) return;
+  const q = query(G.linked);
+  const extra = new URLSearchParams();
+  for (const [prefix, ids] of [["d_", document.querySelectorAll("#dform [id^=d-f-]")], ["f_", document.querySelectorAll("#fform [id^=f-f-]")]]) {
+    for (const e of ids) extra.set(prefix + e.name, e.value.trim());
+  }
+  const url = `${location.pathname}?${q}${extra.toString() ? "&" + extra.toString() : ""}${location.hash}`;
   history.replaceState(null, "", url);
   $("permalink").href = url;
   $("dl-csv").href = "/api/run.csv?" + q;
@@ -420,7 +427,7 @@ async function runDesigns() {
     $("d-row-" + f.name).classList.toggle("invalid", f.name in errors);
   }
   $("d-general-error").textContent = errors[""] || "";
-  if (answer.ok) { D.answer = answer; drawDesigns(answer); status("ran " + answer.runs.map((r) => r.label).join(" and ")); }
+  if (answer.ok) { D.answer = answer; drawDesigns(answer); permalink(); status("ran " + answer.runs.map((r) => r.label).join(" and ")); }
   else status("refused: the result shown is of the last accepted set-up", true);
   D.runs += 1;
   D.busy = false;
@@ -566,6 +573,7 @@ async function runFree() {
     linePlot("f-plot-x", "cart position x", "m", t, [{ name: "x", y: s.x, color: COLORS[0] }]);
     linePlot("f-plot-E", "energy error E(t) − E(0)", "J", t, [{ name: "E − E(0)", y: s.energy.map((e) => e - E0), color: COLORS[1] }]);
     drawContours();
+    permalink();
     $("f-summary").textContent = `released at θ0 = ${answer.setup.theta0} rad, x0 = ${fmt(answer.x0)} m on ${answer.setup.level} J; ` +
       `energy drift ${answer.drift.toExponential(2)} of the energy scale (bound ${answer.bound.toExponential(1)}): ${answer.trusted ? "trusted" : "NOT TRUSTED"}`;
     status("released the crane");
@@ -597,13 +605,17 @@ async function start() {
   anim = makeAnim({ canvas: "crane", play: "play", scrub: "scrub", clock: "clock" });
   await startDesigns();
   await startFree();
+  for (const [k, v] of Object.entries(given)) {
+    const id = k.startsWith("d_") ? "d-f-" + k.slice(2) : k.startsWith("f_") ? "f-f-" + k.slice(2) : null;
+    if (id && $(id)) $(id).value = v;
+  }
   $("permalink").addEventListener("click", (ev) => {
     ev.preventDefault();
     if (navigator.clipboard) navigator.clipboard.writeText(location.href).catch(() => {});
     status("permalink: " + location.href);
   });
   $("save").addEventListener("click", save);
-  window.addEventListener("hashchange", showPage);
+  window.addEventListener("hashchange", () => { showPage(); permalink(); });
   showPage();
   G.ready = true;
   changed();
