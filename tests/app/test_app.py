@@ -30,15 +30,21 @@ from gantrylab.app.web import setup as S
 from gantrylab.app.web.server import is_loopback, make_server
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-playwright = pytest.importorskip("playwright.sync_api", reason="pip install playwright (the test extra has it)")
-needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed: apt-get install -y chromium")
+try:
+    from playwright import sync_api as playwright
+except ImportError:  # the server's and the command's tests still run
+    playwright = None
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None or playwright is None,
+    reason="needs chromium (apt-get install -y chromium) and playwright (the test extra: pip install -e '.[test]')",
+)
 SHOTS = Path(os.environ.get("GANTRYLAB_APP_SHOTS", "")) if os.environ.get("GANTRYLAB_APP_SHOTS") else None
 DEG = 180.0 / math.pi
 
 
 @pytest.fixture(scope="module")
-def server():
-    srv = make_server("127.0.0.1", 0)
+def server(tmp_path_factory):
+    srv = make_server("127.0.0.1", 0, out=tmp_path_factory.mktemp("app-out") / "saved")
     thread = threading.Thread(target=srv.serve_forever, daemon=True)
     thread.start()
     S.run({})  # the compiled kernel loaded, the model built: the browser sees a warm server
@@ -49,8 +55,6 @@ def server():
 
 @pytest.fixture(scope="module")
 def browser():
-    if CHROMIUM is None:
-        pytest.skip("chromium is not installed")
     with playwright.sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
         yield b
@@ -135,7 +139,7 @@ def _close(a, b, tol=1e-9) -> bool:
 
 
 @needs_chromium
-def test_gain_change_matches_the_cli_and_redraws_fast(server, browser, tmp_path, capsys):
+def test_gain_change_matches_the_cli_offline_and_redraws_fast(server, browser, tmp_path, capsys):
     page = Page(browser, server.url)
     try:
         first = page.state("plotted['plot-x'].series.x")
@@ -170,7 +174,11 @@ def test_gain_change_matches_the_cli_and_redraws_fast(server, browser, tmp_path,
             else:
                 assert abs(value - cli[key]) <= 1e-9 * max(1.0, abs(cli[key])), (key, value, cli[key])
         assert len(shown) >= 10
+        page.page.click("#play")  # the animation runs; nothing it does asks the network
+        page.page.wait_for_timeout(300)
         page.shot(tmp_path / "app-closed-loop.png")
+        assert any(u.endswith("/assets/app.js") for u in page.requests)  # the recorder sees the page's requests
+        assert [u for u in page.requests if not u.startswith(server.url)] == []  # none leaves 127.0.0.1
         assert page.console == []
     finally:
         page.close()
@@ -232,21 +240,6 @@ def test_permalink_restores_the_setup(server, browser, tmp_path):
         again.close()
 
 
-@needs_chromium
-def test_page_makes_no_request_outside_the_machine(server, browser):
-    page = Page(browser, server.url)
-    try:
-        page.page.click("#play")
-        page.page.wait_for_timeout(300)
-        assert page.requests, "the recorder saw no request"
-        assert any(u.endswith("/assets/app.js") for u in page.requests)
-        outside = [u for u in page.requests if not u.startswith(server.url)]
-        assert outside == []
-        assert page.console == []
-    finally:
-        page.close()
-
-
 def _post(url: str, setup: dict, route: str = "api/run") -> tuple[int, dict]:
     req = urllib.request.Request(url + route, json.dumps(setup).encode(), {"Content-Type": "application/json"})
     try:
@@ -301,6 +294,12 @@ def test_server_serves_only_its_assets(server):
     status, body = _post(server.url, {"nonsense": "1"})
     assert status == 200 and body["ok"] is False and "unknown field 'nonsense'" in body["errors"][""]
     assert server.server_address[0] == "127.0.0.1"
+    status, saved = _post(server.url, {"duration": "2.0", "t_end": "5.0"}, route="api/save")
+    out = Path(server.out)
+    assert status == 200 and saved["ok"] and (out / "closed_loop.csv").exists() and (out / "closed_loop_x.png").exists()
+    assert json.loads((out / "setup.json").read_text())["t_end"] == "5.0"
+    with open(out / "closed_loop.csv") as f:  # what gantrylab simulate closed-loop writes
+        assert next(csv.reader(f))[:3] == ["t [s]", "theta [rad]", "theta_dot [rad/s]"]
 
 
 def test_loopback_and_a_warning_for_any_other_host(monkeypatch, capsys):
@@ -336,8 +335,8 @@ def _gantrylab(*args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, env=env)
 
 
-def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port(tmp_path):
-    proc = _gantrylab("app", "--port", "0", "--no-browser", "--out", str(tmp_path / "saved"))
+def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port():
+    proc = _gantrylab("app", "--port", "0", "--no-browser")
     try:
         line = proc.stdout.readline()
         url = re.search(r"http://127\.0\.0\.1:(\d+)/", line)
@@ -345,9 +344,6 @@ def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port(tmp_path):
         with urllib.request.urlopen(url.group(0), timeout=30) as r:
             assert r.status == 200 and b"gantrylab" in r.read()
         port = int(url.group(1))
-        status, saved = _post(url.group(0), {"duration": "2.0", "t_end": "5.0"}, route="api/save")
-        assert status == 200 and (tmp_path / "saved" / "closed_loop.csv").exists()
-        assert json.loads((tmp_path / "saved" / "setup.json").read_text())["t_end"] == "5.0"
         busy = _gantrylab("app", "--port", str(port), "--no-browser")
         out, err = busy.communicate(timeout=60)
         assert busy.returncode == 2
