@@ -144,15 +144,19 @@ def test_gain_change_matches_the_cli_offline_and_redraws_fast(server, browser, t
     try:
         first = page.state("plotted['plot-x'].series.x")
         page.state("latencies.splice(0)")
+        page.state("answerMs.splice(0)")
         start = float(page.page.input_value("#f-kp_x"))
         for k in range(1, 10):  # slider moves of kp_x within its range [0, 2 kp_x], each redrawn before the next
             page.slide("kp_x", start * (1 + 0.1 * k))
-        latencies = page.state("latencies")
+        latencies, answers = page.state("latencies"), page.state("answerMs")
         assert len(latencies) == 9
         median = statistics.median(latencies)
         with capsys.disabled():
-            print(f"\nslider move to redrawn result, 20 s loop: median {median:.0f} ms, max {max(latencies):.0f} ms")
-        (tmp_path / "latency.json").write_text(json.dumps({"median_ms": median, "all_ms": latencies}))
+            print(
+                f"\nslider move to redrawn result, 20 s loop: median {median:.0f} ms, max {max(latencies):.0f} ms; "
+                f"of it the request: median {statistics.median(answers):.0f} ms"
+            )
+        (tmp_path / "latency.json").write_text(json.dumps({"median_ms": median, "all_ms": latencies, "request_ms": answers}))
         assert median < 1000, latencies  # the figure (150 ms) is reported, not asserted on a loaded CI
         gains = {n: float(page.page.input_value(f"#f-{n}")) for n in S.GAIN_FIELDS}
         assert gains["kp_x"] == float(page.page.input_value("#s-kp_x"))

@@ -2,8 +2,9 @@
 // window.gantrylab holds what the page shows: the set-up, the last good result, the plotted data, latencies.
 "use strict";
 
+// latencies: from a change to the next frame after its redraw [ms]; answerMs: the request's part of it.
 const G = (window.gantrylab = {
-  setup: {}, result: null, plotted: {}, latencies: [], runs: 0, busy: false, errors: {}, ready: false,
+  setup: {}, result: null, plotted: {}, latencies: [], answerMs: [], runs: 0, busy: false, errors: {}, ready: false,
 });
 const DEG = 180 / Math.PI;
 let META = null;
@@ -110,12 +111,14 @@ async function schedule() {
   const setup = readSetup();
   status("running…");
   let answer;
+  const asked = performance.now();
   try {
     const r = await fetch("/api/run", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(setup) });
     answer = await r.json();
   } catch (e) {
     answer = { ok: false, errors: { "": "the app's server does not answer: " + e } };
   }
+  G.answerMs.push(performance.now() - asked);
   if (answer.ok) {
     G.setup = answer.setup; G.result = answer; G.errors = {};
     showErrors({});
