@@ -156,7 +156,8 @@ def test_gain_change_matches_the_cli_offline_and_redraws_fast(server, browser, t
                 f"\nslider move to redrawn result, 20 s loop: median {median:.0f} ms, max {max(latencies):.0f} ms; "
                 f"of it the request: median {statistics.median(answers):.0f} ms"
             )
-        (tmp_path / "latency.json").write_text(json.dumps({"median_ms": median, "all_ms": latencies, "request_ms": answers}))
+        record = {"median_ms": median, "all_ms": latencies, "request_ms": answers}
+        (tmp_path / "latency.json").write_text(json.dumps(record))
         assert median < 1000, latencies  # the figure (150 ms) is reported, not asserted on a loaded CI
         gains = {n: float(page.page.input_value(f"#f-{n}")) for n in S.GAIN_FIELDS}
         assert gains["kp_x"] == float(page.page.input_value("#s-kp_x"))
