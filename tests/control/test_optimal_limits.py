@@ -61,6 +61,17 @@ def test_the_sway_bound_holds_between_the_nodes_on_the_nonlinear_crane(light):
     assert abs(v["position_error_at_T_m"]) < 1e-3 and v["residual_sway_deg"] < 0.05
 
 
+def test_the_sway_bound_holds_between_the_nodes_of_a_sampled_move(light):
+    """On a grid of sample periods the bound is kept too, and the record names the bound imposed."""
+    mv = time_optimal_move(light, D, LIMIT, N=40, sway_limit=THETA_MAX, Ts=0.025)
+    node_bound = mv.solver["sway_node_bound_rad"]
+    assert node_bound < THETA_MAX
+    assert np.max(np.abs(mv.states[0])) <= node_bound * (1 + 1e-6)
+    assert mv.solver["sway_peak_rad"] <= THETA_MAX
+    _, res, _ = _run(light, mv)
+    assert np.max(np.abs(res["theta"])) <= THETA_MAX + 1e-5
+
+
 def test_cart_speed_and_acceleration_limits_hold_with_a_stepping_force(light):
     v_max, a_max = 0.6, 2.0
     mv = time_optimal_move(light, D, LIMIT, N=N, speed_limit=v_max, accel_limit=a_max)

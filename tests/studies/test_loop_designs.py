@@ -46,14 +46,18 @@ def _run(setup, plant, *, drive=None, sensors_seed=1, wind=None):
 def test_the_command_keeps_the_drive_off_its_slew_limit(setup):
     """The same run with the slew limit removed is the same run: the limit never acted."""
     p, task, model, loop, _, design = setup
-    plant = p.replace(l=1.2 * p.l, m1=0.5 * p.m1)
+    plant = p.replace(l=1.2 * p.l, m1=1.5 * p.m1, b2=2.0 * p.b2)  # heavier, more friction: the feedback works
     free = ForceActuator(time_constant=loop.drive.time_constant, limit=loop.drive.limit)
     a = _run(setup, plant, wind=(0.25, 0.3))
     b = _run(setup, plant, drive=free, wind=(0.25, 0.3))
     for k in ("x", "theta", "F"):
         np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12)
-    rate = np.abs(np.diff(a["F"])) / TS
-    assert rate.max() < loop.drive.slew_rate
+    # at every sample the command is within tau r of the drive's output: the lag's rate, largest at
+    # the sample, stays within the slew limit over the whole period
+    band = loop.drive.time_constant * loop.drive.slew_rate
+    gap = np.abs(a["F_cmd"] - a["F"])
+    assert gap.max() <= band * (1 + 1e-9)
+    assert np.count_nonzero(gap > 0.999 * band) >= 5  # the band acts
     assert np.abs(a["F"]).max() <= task.force_limit * (1 + 1e-12)
 
 
@@ -67,8 +71,8 @@ def test_the_loop_design_arrives_near_the_fastest_move_and_bounds_the_residual(s
     after = res.t >= design.planned_end
     assert np.degrees(np.abs(res["theta"][after])).max() < 0.1
     assert np.degrees(np.abs(res["theta"])).max() <= math.degrees(PLAN_SWAY_BANDS * task.theta_band) * 1.1
-    for plant in (p.replace(l=0.8 * p.l), p.replace(l=1.2 * p.l, m1=1.5 * p.m1)):
-        res = _run(setup, plant, wind=(-0.25, 0.3))
+    for rope, payload, wind in ((0.8, 0.5, -0.25), (1.2, 0.5, 0.25), (0.8, 1.5, 0.25), (1.2, 1.5, -0.25)):
+        res = _run(setup, p.replace(l=rope * p.l, m1=payload * p.m1), wind=(wind, 0.3))
         assert np.degrees(np.abs(res["theta"][res.t >= design.planned_end])).max() < 0.5
 
 
@@ -97,3 +101,29 @@ def test_plan_lqg_is_a_controller_of_the_loop_only():
     loop = realistic_loop(p, task, drive=SpeedDrive(mass=1.0, bandwidth=20.0, force_limit=task.force_limit))
     with pytest.raises(OptionError, match="drive = .*allowed: a ForceActuator with a lag and a slew limit"):
         loop_design("plan+lqg", model, task, loop)
+
+
+def test_plan_lqg_refuses_bad_input_in_one_line(setup):
+    from gantrylab.control.plan_lqg import plan_lqg
+
+    p, task, model, loop, _, design = setup
+    ctl = design.controller
+    plan = type("Plan", (), {})()
+    good = dict(measurement_noise=(1e-4, 1e-4), force_noise=0.01)
+    from gantrylab.studies.loop_designs import drive_move
+
+    mv = drive_move(model, task, loop.drive, TS, force_share=0.8, slew_share=0.7)
+    Q = np.ones(5)
+    cases = [
+        (dict(plan=plan), r"plan = .*allowed: a DriveMove"),
+        (dict(Q="abc"), r"Q = .* is invalid; allowed: 5 finite weights >= 0"),
+        (dict(measurement_noise=0.1), r"measurement_noise = 0.1; allowed: \(angle, position\) std > 0"),
+        (dict(force_noise=0.0), r"force_noise = 0.0"),
+        (dict(drive=object()), r"drive = .*allowed: a drive's linear model"),
+    ]
+    for change, message in cases:
+        kw = {"plan": mv, "drive": loop.drive, "Q": Q, **good, **change}
+        with pytest.raises(OptionError, match=message) as info:
+            plan_lqg(model, kw.pop("plan"), kw.pop("drive"), kw.pop("Q"), 1.0, **kw)
+        assert "\n" not in str(info.value)
+    assert ctl.K.shape == (5,) and np.all(np.abs(np.linalg.eigvals(ctl.Ad - np.outer(ctl.Bd, ctl.K))) < 1)

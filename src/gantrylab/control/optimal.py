@@ -20,15 +20,17 @@ and the default problem is the one above):
   :math:`|\theta| \le \theta_{max}`, the cart's speed :math:`|\dot x| \le v_{max}`,
   acceleration :math:`|\ddot x| \le a_{max}` and jerk :math:`|\dddot x| \le j_{max}`,
   and the force's rate :math:`|\dot F| \le r`.  A quantity that jumps at a node
-  (the acceleration when the force steps) is bounded on both sides of it.  Between
-  the nodes the limits are not imposed: a sway that peaks between two nodes
-  exceeds their values by at most :math:`\max|\ddot\theta|\,h^2/8`.  The sway
-  bound is kept between the nodes too: the solution is integrated with
+  (the acceleration when the force steps) is bounded on both sides of it.  A sway
+  that peaks between two nodes exceeds their values by at most
+  :math:`\max|\ddot\theta|\,h^2/8`, so the sway bound is also kept between
+  the nodes: the solution is integrated with
   :data:`SWAY_CHECK_STEPS` RK4 steps per interval and, where it exceeds the bound,
-  the bound at the nodes is lowered by 1.25 times the excess and the problem solved
-  again from it (at most :data:`SWAY_TIGHTENING` times; ``solver["sway_peak_rad"]``
-  is the peak found between the nodes, ``solver["sway_node_bound_rad"]`` the bound
-  imposed at them);
+  the bound at the nodes is lowered by twice the excess (at least a ten-thousandth
+  of the bound) and the problem solved
+  again from it (with ``Ts``: the period search again), at most
+  :data:`SWAY_TIGHTENING` times, else a :class:`~gantrylab.errors.SimulationError`;
+  ``solver["sway_peak_rad"]`` is the move's peak, ``solver["sway_node_bound_rad"]``
+  the bound imposed at its nodes.  The other limits hold at the nodes only;
 - **the force as a state**: a force that steps gives the cart an infinite jerk, so
   with a jerk or a force-rate limit and no drive the force becomes a state whose
   rate :math:`\dot F` is the piecewise-constant control (the force ramps between
@@ -89,7 +91,7 @@ PERIOD_SEARCH = 6
 #: RK4 steps per interval at which a sway-bounded move is checked between its nodes.
 SWAY_CHECK_STEPS = 16
 #: Most solves that lower the sway bound at the nodes so that it holds between them.
-SWAY_TIGHTENING = 3
+SWAY_TIGHTENING = 4
 
 
 @dataclass(frozen=True)
@@ -548,24 +550,33 @@ def _peak_sway(problem: _Problem, sol: dict) -> float:
 def _within_the_sway(problem: _Problem, sol: dict, bound: float, solve) -> dict:
     """Lower the node bound by what the sway exceeds ``bound`` between the nodes, and solve again, until it holds.
 
-    ``solve(problem)`` solves the problem (with its ``lim``) from ``sol`` and returns the
-    solution or None.  At most :data:`SWAY_TIGHTENING` solves; the solution's ``solver``
-    record gets ``sway_peak_rad`` (between the nodes) and ``sway_node_bound_rad``.
+    ``solve(problem, sol)`` solves the problem (with its ``lim``) from ``sol`` and returns the
+    solution, or None if it finds none.  At most :data:`SWAY_TIGHTENING` solves; the returned
+    solution's ``solver`` record gets ``sway_peak_rad`` (its peak, nodes and between them) and
+    ``sway_node_bound_rad`` (the bound imposed at its nodes).
+
+    Raises
+    ------
+    SimulationError
+        If no solution keeps the bound between the nodes.
     """
-    node_bound = bound
-    for _ in range(SWAY_TIGHTENING):
-        peak = _peak_sway(problem, sol)
-        if peak <= bound * (1 + 1e-9):
-            break
-        node_bound -= 1.25 * (peak - bound)
-        if node_bound <= 0:
-            break
-        problem.lim = replace(problem.lim, sway=node_bound)
-        again = solve(problem, sol)
+    peak = _peak_sway(problem, sol)
+    tries = 0
+    while peak > bound * (1 + 1e-9):
+        node_bound = problem.lim.sway - max(2.0 * (peak - bound), 1e-4 * bound)
+        again = None
+        if tries < SWAY_TIGHTENING and node_bound > 0:
+            problem.lim = replace(problem.lim, sway=node_bound)
+            again = solve(problem, sol)
         if again is None:
-            break
-        sol = again
-    sol["solver"].update(sway_peak_rad=_peak_sway(problem, sol), sway_node_bound_rad=node_bound)
+            raise SimulationError(
+                f"time-optimal move: |theta| reaches {math.degrees(peak):.7g} deg between the nodes, over "
+                f"sway_limit = {math.degrees(bound):.7g} deg, and no move with a lower bound at the nodes was "
+                f"found (raise N or Ts, or the bound)"
+            )
+        sol, tries = again, tries + 1
+        peak = _peak_sway(problem, sol)
+    sol["solver"].update(sway_peak_rad=peak, sway_node_bound_rad=problem.lim.sway)
     return sol
 
 
@@ -806,7 +817,7 @@ def time_optimal_move(
     if sol is None:
         raise _failed(d, lim, status)
     best = _values(sol, opti, T, Z, U)
-    if lim.sway is not None:
+    if lim.sway is not None and Ts is None:
         best = _within_the_sway(problem, best, lim.sway, _again(N, None))
     if Ts is not None:
         n = max(4, round(best["T"] / Ts))
@@ -822,8 +833,8 @@ def time_optimal_move(
                 raise _failed(d, lim, status)
             best = _values(sol, opti, T, Z, U)
         best = _on_the_grid(problem, best, Ts, lim)
-        if lim.sway is not None:
-            best = _within_the_sway(problem, best, lim.sway, _again(best["U"].size, Ts))
+        if lim.sway is not None:  # the period search again with the lowered node bound
+            best = _within_the_sway(problem, best, lim.sway, lambda pb, prev: _on_the_grid(pb, prev, Ts, lim))
     Tv, Zv, Uv = best["T"], best["Z"], best["U"]
     n = Uv.size
     h = Tv / n if Ts is None else Ts

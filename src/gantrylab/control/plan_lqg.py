@@ -48,7 +48,7 @@ __all__ = ["PlanLQG", "plan_lqg"]
 MEASURED = (0, 2)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PlanLQG(Controller):
     """Follow a planned move with LQR on a Kalman estimate of the error (module notes).
 
@@ -72,6 +72,9 @@ class PlanLQG(Controller):
         Largest ``|u - F|`` [N] (module notes); None: no band.
     command_limit : float or None
         Largest ``|u|``; None: no limit.
+    offsets : (float, float)
+        Added to the measured angle and position before they are used: the readings'
+        known mean error (half a count for a sensor that rounds down).
     """
 
     plan: np.ndarray
@@ -84,10 +87,25 @@ class PlanLQG(Controller):
     Ts: float = None
     command_band: float | None = None
     command_limit: float | None = None
+    offsets: tuple[float, float] = (0.0, 0.0)
     state_names: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "Ts", _checks.positive("Ts", self.Ts, unit="s", words=_checks.RANGE))
+        if np.ndim(self.plan) != 2 or np.shape(self.plan)[0] < 4 or np.shape(self.plan)[1] < 2:
+            raise OptionError(f"plan has the shape {np.shape(self.plan)}; allowed: (n >= 4, N + 1 >= 2)")
         n = self.plan.shape[0]
+        shapes = {
+            "commands": (np.shape(self.commands) == (self.plan.shape[1] - 1,), f"({self.plan.shape[1] - 1},)"),
+            "Ad": (np.shape(self.Ad) == (n, n), f"({n}, {n})"),
+            "Bd": (np.shape(self.Bd) == (n,), f"({n},)"),
+            "K": (np.shape(self.K) == (n,), f"({n},)"),
+            "L": (np.shape(self.L) == (n, len(MEASURED)), f"({n}, {len(MEASURED)})"),
+            "output_row": (np.shape(self.output_row) == (n,), f"({n},)"),
+        }
+        for name, (ok, want) in shapes.items():
+            if not ok:
+                raise OptionError(f"{name} has the shape {np.shape(getattr(self, name))}; allowed: {want}")
         if not self.state_names:
             object.__setattr__(self, "state_names", tuple(f"error_{i}" for i in range(n)))
 
@@ -108,7 +126,7 @@ class PlanLQG(Controller):
     def _corrected(self, t, z, s):
         k = self._sample(t)
         ref, u_ref = self._reference(k)
-        y = np.array([z[i] - ref[i] for i in MEASURED])
+        y = np.array([z[i] + o - ref[i] for i, o in zip(MEASURED, self.offsets)])
         innovation = y - np.array([s[i] for i in MEASURED])
         return k, ref, u_ref, s + self.L @ innovation
 
@@ -154,6 +172,7 @@ def plan_lqg(
     force_noise: float,
     command_band: float | None = None,
     command_limit: float | None = None,
+    offsets=(0.0, 0.0),
 ) -> PlanLQG:
     r"""The :class:`PlanLQG` of a move planned through a drive.
 
@@ -163,7 +182,7 @@ def plan_lqg(
         The forced crane the move was planned on.
     plan : DriveMove
         The planned move (:func:`gantrylab.control.optimal.time_optimal_move` with a drive
-        and a sample period); its interval is the sample period.
+        and a sample period ``Ts``); its interval ``h`` is taken as the sample period.
     drive : LinearDrive or object with ``linear()``
         The drive's linear model (``A, B, E, C, D, G``), the one the move was planned through.
     Q : array_like, shape (4 + n,)
@@ -177,6 +196,8 @@ def plan_lqg(
         friction and mass errors seen as a force).
     command_band, command_limit : float, optional
         Module notes.
+    offsets : (float, float)
+        Added to the measured angle [rad] and position [m] (:class:`PlanLQG`).
 
     Returns
     -------
@@ -190,25 +211,43 @@ def plan_lqg(
     from scipy.linalg import solve_discrete_are
 
     lin = drive.linear() if hasattr(drive, "linear") else drive
-    Ad_, Bd_, Ed_ = (np.atleast_2d(np.asarray(lin.A, float)), np.asarray(lin.B, float), np.asarray(lin.E, float))
-    Cd_, Dd, Gd = np.asarray(lin.C, float), float(lin.D), float(lin.G)
+    try:
+        Ad_, Bd_, Ed_ = (np.atleast_2d(np.asarray(lin.A, float)), np.asarray(lin.B, float), np.asarray(lin.E, float))
+        Cd_, Dd, Gd = np.asarray(lin.C, float), float(lin.D), float(lin.G)
+    except (AttributeError, TypeError, ValueError):
+        raise OptionError(
+            f"drive = {_checks.show(drive)}; allowed: a drive's linear model (A, B, E, C, D, G) "
+            "or a drive with linear()"
+        ) from None
+    if Dd != 0.0:
+        raise OptionError(f"drive: its output steps with its command (D = {Dd:g}); allowed: a lag drive (D = 0)")
     nd = Ad_.shape[0] if Ad_.size else 0
     n = 4 + nd
+    states = np.asarray(getattr(plan, "states", None), dtype=object)
+    if states.ndim != 2 or not hasattr(plan, "command") or not hasattr(plan, "h"):
+        raise OptionError(f"plan = {_checks.show(plan)}; allowed: a DriveMove (time_optimal_move with a drive and Ts)")
     states = np.asarray(plan.states, dtype=float)
     if states.shape[0] != n:
         raise OptionError(f"plan has {states.shape[0]} states; allowed: 4 + the drive's {nd}")
-    Q = np.asarray(Q, dtype=float).reshape(-1)
+    try:
+        Q = np.asarray(Q, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        Q = np.full(0, np.nan)
     if Q.shape != (n,) or not np.all(np.isfinite(Q)) or np.any(Q < 0):
         raise OptionError(f"Q = {_checks.show(Q)} is invalid; allowed: {n} finite weights >= 0")
     R = _checks.positive("R", R)
-    sx = [_checks.positive(f"measurement_noise[{i}]", v) for i, v in enumerate(measurement_noise)]
-    if len(sx) != 2:
-        raise OptionError(f"measurement_noise = {_checks.show(measurement_noise)}; allowed: (angle, position) std")
+    noise = np.atleast_1d(np.asarray(measurement_noise, dtype=object))
+    if noise.shape != (2,):
+        raise OptionError(f"measurement_noise = {_checks.show(measurement_noise)}; allowed: (angle, position) std > 0")
+    sx = [_checks.positive(f"measurement_noise[{i}]", v) for i, v in enumerate(noise)]
     force_noise = _checks.positive("force_noise", force_noise, unit="N")
     if command_band is not None:
         command_band = _checks.positive("command_band", command_band)
     if command_limit is not None:
         command_limit = _checks.positive("command_limit", command_limit)
+    offsets = tuple(_checks.number(f"offsets[{i}]", v) for i, v in enumerate(offsets))
+    if len(offsets) != 2:
+        raise OptionError(f"offsets = {offsets}; allowed: (angle, position)")
     Ts = _checks.positive("plan.h", plan.h, unit="s")
 
     Ac, Bc = model.jacobian(np.zeros(4), 0.0)
@@ -232,7 +271,9 @@ def plan_lqg(
     for row, i in enumerate(MEASURED):
         Cm[row, i] = 1.0
     _, Bf = _discretise(A, np.concatenate([Bc, np.zeros(nd)]), Ts)
-    W = force_noise**2 * np.outer(Bf, Bf) + 1e-12 * np.diag(np.maximum(np.abs(np.diag(Ad)), 1.0))
+    # a tiny diagonal keeps the Riccati equation regular (its states' units differ; 1e-12 is below
+    # every variance that matters here)
+    W = force_noise**2 * np.outer(Bf, Bf) + 1e-12 * np.eye(n)
     V = np.diag([sx[0] ** 2, sx[1] ** 2])
     Pk = solve_discrete_are(Ad.T, Cm.T, W, V)
     L = Pk @ Cm.T @ np.linalg.inv(Cm @ Pk @ Cm.T + V)
@@ -241,8 +282,6 @@ def plan_lqg(
     out = np.zeros(n)
     out[4:] = Cd_
     out[3] = Gd
-    if Dd != 0.0:
-        raise OptionError("drive: its output steps with its command (D != 0); allowed: a lag drive (D = 0)")
     return PlanLQG(
         plan=states,
         commands=np.asarray(plan.command, dtype=float),
@@ -254,4 +293,5 @@ def plan_lqg(
         output_row=out,
         command_band=command_band,
         command_limit=command_limit,
+        offsets=offsets,
     )

@@ -27,7 +27,9 @@ name               design
 =================  ===========================================================================
 
 The Kalman filter's measurement noise is the sensors' (a reading quantised to a
-count :math:`q` has the variance :math:`q^2/12`, plus the sensor's own noise);
+count :math:`q` has the variance :math:`q^2/12`, plus the sensor's own noise;
+half a count is added to the readings of a sensor that rounds down, the cart's
+encoder);
 its process noise is an unknown force on the cart of :data:`FORCE_NOISE_SHARE` of
 the rating over a period, standing for the draws' mass and friction errors and
 the wind.  The planned moves are kept on disk
@@ -72,7 +74,7 @@ FORCE_NOISE_SHARE = 0.05
 #: Intervals of the free-time estimate of a planned move, and RK4 steps per period.
 PLAN_INTERVALS, PLAN_SUBSTEPS = 40, 2
 
-_FILES = code_files(("model",), ("control/optimal.py",))
+_FILES = code_files(("model",), ("control/optimal.py", "sim/drives.py", "studies/loop_designs.py"))
 
 
 def _casadi_version() -> tuple[str, ...]:
@@ -91,8 +93,21 @@ def _record(mv: DriveMove) -> dict:
         "states": [[float(v) for v in row] for row in mv.states],
         "state_names": list(mv.state_names),
         "command_unit": mv.command_unit,
-        "solver": {"status": str(mv.solver.get("status", "")), "iterations": int(mv.solver.get("iterations", 0))},
+        "solver": _plain(mv.solver),
     }
+
+
+def _plain(value):
+    """A solver record as JSON-ready values (numpy scalars as Python's)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def _decode(v: dict) -> DriveMove:
@@ -109,7 +124,9 @@ def _decode(v: dict) -> DriveMove:
     if len(names) != states.shape[0]:
         raise ValueError("a stored move through a drive has the wrong state names")
     unit = v["command_unit"]
-    solver = {"status": str(v["solver"]["status"]), "iterations": int(v["solver"]["iterations"])}
+    solver = dict(v["solver"])
+    if not isinstance(solver.get("status"), str):
+        raise ValueError("a stored move through a drive has no solver status")
     return DriveMove(d, T, h, command, force, states, names, None if unit is None else str(unit), solver)
 
 
@@ -139,16 +156,19 @@ def drive_move(
     force_share, slew_share : float
         Shares of the rating and of the slew limit the move may use, in (0, 1].
     sway_limit : float, optional
-        :math:`|\\theta|` bound at the nodes [rad].
+        :math:`|\\theta|` bound along the move [rad] (kept between the nodes as
+        :func:`~gantrylab.control.optimal.time_optimal_move` documents).
     store : DesignStore, optional
         Where moves are kept (default: the user's cache folder).
     """
     from gantrylab.control.optimal import time_optimal_move
 
-    F = task.force_limit
+    if model.config.spring:
+        raise OptionError("drive_move needs the forced crane (config 'forced')")
+    F = min(task.force_limit, float(getattr(drive, "limit", None) or math.inf))
     slew = getattr(drive, "slew_rate", None)
     limits = {"command_limit": force_share * F}
-    if slew is not None:
+    if slew is not None and math.isfinite(slew):
         limits["slew_limit"] = slew_share * float(slew)
     inputs = {
         "params": model.params.as_dict(),
@@ -172,6 +192,14 @@ def drive_move(
 
     store = DesignStore() if store is None else store
     return store.get("drive_move", inputs, _FILES, make, _decode, versions=_casadi_version())
+
+
+def _rounding_offset(loop, channel: str) -> float:
+    """Half a count for a channel of the loop's sensors that rounds down (its mean error), else 0."""
+    sensor = loop.sensors(0).channels.get(channel)
+    if getattr(sensor, "rounding", None) == "floor" and getattr(sensor, "counts", None):
+        return 0.5 / sensor.counts
+    return 0.0
 
 
 def loop_design(name: str, model: NumericModel, task: Task, loop, store: DesignStore | None = None) -> Design:
@@ -212,8 +240,12 @@ def loop_design(name: str, model: NumericModel, task: Task, loop, store: DesignS
     _checks.choice("controller", name, LOOP_DESIGNS)
     if task.force_limit is None:
         raise OptionError("task.force_limit = None; allowed: a force limit > 0 [N] (the drive's rating)")
-    drive = loop.drive
-    if not isinstance(drive, ForceActuator) or drive.slew_rate is None or drive.time_constant <= 0:
+    drive = getattr(loop, "drive", None)
+    if drive is None or not all(hasattr(loop, k) for k in ("Ts", "x_counts", "theta_counts", "theta_noise")):
+        raise OptionError(
+            f"loop = {_checks.show(loop)}; allowed: a RealisticLoop (gantrylab.studies.campaign.realistic)"
+        )
+    if not isinstance(drive, ForceActuator) or not math.isfinite(drive.slew_rate) or drive.time_constant <= 0:
         raise OptionError(
             f"drive = {_checks.show(drive)}; allowed: a ForceActuator with a lag and a slew limit (the loop's drive)"
         )
@@ -228,16 +260,18 @@ def loop_design(name: str, model: NumericModel, task: Task, loop, store: DesignS
         sway_limit=bound, store=store,
     )  # fmt: skip
     w = scaling.bryson_weights(model, task)
-    F = task.force_limit
+    F = min(task.force_limit, drive.limit if drive.limit is not None else math.inf)
     n_drive = mv.states.shape[0] - 4
     Q = np.concatenate([w.Q, np.full(n_drive, 1.0)])  # the drive's output allowed the rating, as the command
     noise = (
         math.sqrt((1.0 / loop.theta_counts) ** 2 / 12.0 + loop.theta_noise**2),
         (1.0 / loop.x_counts) / math.sqrt(12.0),
     )
+    # a reading rounded down (the cart's encoder) is low by half a count on average
+    offsets = tuple(_rounding_offset(loop, ch) for ch in ("theta", "x"))
     ctl = plan_lqg(
         model, mv, drive, Q, w.R, measurement_noise=noise, force_noise=FORCE_NOISE_SHARE * F,
-        command_band=drive.time_constant * drive.slew_rate, command_limit=F,
+        command_band=drive.time_constant * drive.slew_rate, command_limit=F, offsets=offsets,
     )  # fmt: skip
     info.update(
         move_time_s=mv.T,

@@ -93,27 +93,35 @@ def conclusions(summary) -> list[str]:
 
 
 def against_the_fastest(campaign, summary, fastest: str = "time-optimal") -> list[str]:
-    """Each controller's median move time as a multiple of the fastest move's planned end, with the residual sway.
+    """Each controller's move time as a multiple of the fastest move's planned end, with its residual sway.
 
-    One line per controller that ran, when ``fastest`` ran: the median move time and its
-    interval divided by the planned end of ``fastest`` (with the realistic loop, the
-    time-optimal move through the drive), the median residual sway with its interval and the
-    largest residual sway of any draw.  Empty when ``fastest`` did not run.
+    One line per controller that ran, when ``fastest`` ran: on the nominal crane its move time
+    over the planned end of ``fastest`` (with the realistic loop, the time-optimal move through
+    the drive) and its residual sway; over the draws the median of that ratio with its interval,
+    the median residual sway with its interval and the largest residual sway of any draw.  Empty
+    when ``fastest`` did not run or has no finite planned end.
     """
     if fastest not in summary.controllers:
         return []
     T = campaign.runs[fastest].planned_end
     if not (math.isfinite(T) and T > 0):
         return []
+
+    def times(v: float) -> str:
+        return f"{v / T:.4g}" if math.isfinite(v) else "inf"
+
     lines = []
     for c in summary.controllers:
+        r = campaign.runs[c]
         mt = summary.intervals[c]["move_time"]["median"]
         sway = summary.intervals[c]["residual_sway_max"]["median"]
-        worst = float(np.nanmax(campaign.runs[c].metrics["residual_sway_max"]))
-        ratio, low, high = (f"{v / T:.3g}" if math.isfinite(v) else "inf" for v in (mt.estimate, mt.low, mt.high))
+        values = r.metrics["residual_sway_max"]
+        worst = float(np.max(values[np.isfinite(values)])) if np.isfinite(values).any() else math.nan
         lines.append(
-            f"{c}: median move time {ratio} [{low}, {high}] x the {fastest} move's {T:.4g} s; residual sway "
-            f"median {sway.text('.3g')} deg, at most {worst:.3g} deg over the draws"
+            f"{c}: nominal move time {times(r.nominal['move_time'])} x the {fastest} move's {T:.4g} s, residual "
+            f"sway {r.nominal['residual_sway_max']:.4g} deg; over the draws median {times(mt.estimate)} "
+            f"[{times(mt.low)}, {times(mt.high)}] x, residual sway median {sway.text('.4g')} deg, at most "
+            f"{worst:.4g} deg"
         )
     return lines
 

@@ -215,7 +215,8 @@ def campaign_controllers(names=None, realistic: bool = False) -> tuple[str, ...]
     Parameters
     ----------
     names : str or sequence of str, optional
-        Comma-separated or listed names, or ``"all"`` (default: :data:`CAMPAIGN_CONTROLLERS`, with
+        Comma-separated or listed names, or ``"all"`` (every name of the registry, and with the
+        realistic loop those of the loop's designs) (default: :data:`CAMPAIGN_CONTROLLERS`, with
         the realistic loop :data:`REALISTIC_CONTROLLERS`).
     realistic : bool
         Whether the realistic loop is on (its defaults).
@@ -229,17 +230,21 @@ def campaign_controllers(names=None, realistic: bool = False) -> tuple[str, ...]
     from gantrylab.studies.loop_designs import LOOP_DESIGNS
 
     known = tuple(dict.fromkeys((*REGISTRY, *LOOP_DESIGNS)))
+    allowed = f"{', '.join(known)} (or all, alone)"
     if names is None:
         return REALISTIC_CONTROLLERS if realistic else CAMPAIGN_CONTROLLERS
     if isinstance(names, str):
         names = [n.strip() for n in names.split(",") if n.strip()]
-    names = list(names)
+    try:
+        names = list(names)
+    except TypeError:
+        raise OptionError(f"controllers = {_checks.show(names)} is invalid; allowed: names of {allowed}") from None
     if names == ["all"]:
-        return known
+        return known if realistic else tuple(REGISTRY)
     if not names:
-        raise OptionError("controllers: none given; allowed: one or more of " + ", ".join(known) + " (or all)")
+        raise OptionError(f"controllers: none given; allowed: one or more of {allowed}")
     for n in names:
-        _checks.choice("controller", n, known, allowed=f"{', '.join(known)} (or all)")
+        _checks.choice("controller", n, known, allowed=allowed)
     if len(set(names)) != len(names):
         raise OptionError(f"controllers {', '.join(names)}: a name is given twice; allowed: each once")
     return tuple(names)
