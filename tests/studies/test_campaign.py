@@ -136,7 +136,7 @@ def test_compare_draws_writes_versioned_tables(capsys, tmp_path):
         (["--draws", "0"], "--draws: '0' is invalid; allowed: an integer >= 1 and <= 1000000"),
         (["--draws", "5", "--seed", "x"], "--seed: 'x' is invalid; allowed: an integer >= 0 and <= 9223372036854775"),
         (["--draws", "5", "--crane", "light"], "--crane does not apply to compare --draws N (a campaign)"),
-        (["--realistic"], "--realistic does not apply to compare (the standard scenarios)"),
+        (["--draws", "5", "--designs", "scaled"], "--designs does not apply to compare --draws N (a campaign)"),
         (["--draws", "5", "--distances", "0.2,0.5"], "--distances 0.2,0.5 gives 2 distances; allowed: one distance"),
         (["--draws", "5", "--force-limit", "-2"], "--force-limit -2.0 is invalid; allowed: a finite number > 0 [N]"),
         (["--draws", "5", "--preset", "two-load"], "two-load"),
@@ -150,3 +150,19 @@ def test_bad_campaign_options_are_one_line(capsys, tmp_path, argv, message):
     _, err = capsys.readouterr()
     assert code == 2
     assert err.count("\n") == 1 and message in err, err
+
+
+def test_move_times_are_given_against_the_fastest_move():
+    from gantrylab.app.jobs.campaign import against_the_fastest
+
+    c = run_campaign(LIGHT, TASK, ["time-optimal", "lqr"], draws=4, seed=3, workers=1)
+    s = summarize(c, n_resamples=200)
+    T = c.runs["time-optimal"].planned_end
+    lines = against_the_fastest(c, s)
+    assert len(lines) == 2 and lines[1].startswith("lqr: ")
+    lqr = c.runs["lqr"]
+    nominal = lqr.nominal["move_time"] / T
+    assert f"nominal move time {nominal:.4g} x the time-optimal move's {T:.4g} s" in lines[1]
+    assert f"at most {np.max(lqr.metrics['residual_sway_max']):.4g} deg" in lines[1]
+    assert nominal > 1.0  # the tracking loop is slower than the fastest move
+    assert against_the_fastest(c, s, fastest="zvd+lqr") == []
