@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import keyword
 from collections.abc import Callable, Sequence
+from functools import lru_cache
 
 import numpy as np
 import sympy as sp
@@ -34,6 +35,12 @@ def _pack(shape, *entries):
         arrays = np.broadcast_arrays(*[np.asarray(e) for e in entries])
         out = np.array(arrays).reshape(tuple(shape) + arrays[0].shape)
     return out if out.dtype.kind in "fc" else out.astype(float)
+
+
+@lru_cache(maxsize=32)
+def _cse(entries: tuple) -> tuple:
+    """:func:`sympy.cse` of ``entries``; remembered, since a function and its scalar variant share it."""
+    return sp.cse(list(entries), symbols=sp.numbered_symbols("_c"), optimizations="basic")
 
 
 def _identifier(sym: sp.Symbol) -> str:
@@ -84,7 +91,7 @@ def generate_function(
     """
     is_matrix = isinstance(expr, sp.MatrixBase)
     entries = list(expr) if is_matrix else [expr]
-    replacements, reduced = sp.cse(entries, symbols=sp.numbered_symbols("_c"), optimizations="basic")
+    replacements, reduced = _cse(tuple(entries))
     if scalar:
         from sympy.printing.pycode import PythonCodePrinter
 

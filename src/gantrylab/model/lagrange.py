@@ -243,17 +243,14 @@ class LagrangianSystem:
         }
 
     def to_plain(self, expr):
-        """Replace q(t), q'(t), q''(t) by plain symbols (highest order first)."""
+        """Replace q(t), q'(t), q''(t) by plain symbols (a derivative as a whole, not the function in it)."""
         ps = self.plain_symbols
         sub = {}
         sub.update(dict(zip(self.accelerations, ps["qdd"])))
         sub.update(dict(zip(self.speeds, ps["qd"])))
         sub.update(dict(zip(self.coordinates, ps["q"])))
-        # derivatives must be replaced before the functions they contain
-        out = expr
-        for group in (self.accelerations, self.speeds, self.coordinates):
-            out = out.subs({k: sub[k] for k in group})
-        return out
+        # one exact replacement, from the top of the tree down: a derivative is replaced before the function in it
+        return expr.xreplace(sub)
 
     def coordinate_names(self) -> list[str]:
         """Plain names of the coordinates, in order."""

@@ -52,6 +52,42 @@ class GeneratedFunctions:
 _CACHE: dict[str, GeneratedFunctions] = {}
 
 
+class _OnFirstCall:
+    # A generated function that is generated when it is first called (or inspected).  Calls,
+    # argument_order, __source__, __name__ and the docstring are those of the function make()
+    # returns; make runs once, under a lock (sympy is not thread-safe).  The Jacobians are deferred
+    # so: generating them is most of the cost of generate_numeric, and many models are only simulated.
+
+    __slots__ = ("_make", "_fn", "_lock")
+
+    @property
+    def __doc__(self):
+        return self._function().__doc__
+
+    def __init__(self, make: Callable[[], Callable]) -> None:
+        import threading
+
+        self._make = make
+        self._fn = None
+        self._lock = threading.Lock()
+
+    def _function(self) -> Callable:
+        if self._fn is None:
+            with self._lock:
+                if self._fn is None:
+                    self._fn = self._make()
+                    self._make = None
+        return self._fn
+
+    def __call__(self, *args):
+        return self._function()(*args)
+
+    def __getattr__(self, name):
+        if name.startswith("__") and name not in ("__source__", "__name__"):
+            raise AttributeError(name)
+        return getattr(self._function(), name)
+
+
 def _system_key(system: LagrangianSystem) -> str:
     """A key that identifies a system by its content (not just its name)."""
     parts = [
@@ -84,9 +120,11 @@ def generate_numeric(system: LagrangianSystem) -> GeneratedFunctions:
     a_u = ("u", u, "inputs [N]")
     a_p = ("p", p, "parameters, SI")
     nm = system.name
-    dfdu = f.jacobian(sp.Matrix(u)) if u else sp.zeros(system.n, 0)
-    if not u:
-        dfdu = sp.zeros(system.n, 1)  # shape placeholder, unused (no inputs)
+
+    def dfdu():
+        # without inputs, a shape placeholder (unused)
+        return f.jacobian(sp.Matrix(u)) if u else sp.zeros(system.n, 1)
+
     fns = GeneratedFunctions(
         mass_matrix=generate_function(
             "mass_matrix", [a_q, a_p], Mm, f"Mass matrix M(q) of {nm}.", "M, shape (n, n, ...)"
@@ -101,21 +139,29 @@ def generate_numeric(system: LagrangianSystem) -> GeneratedFunctions:
         ),
         kinetic_energy=generate_function("kinetic_energy", [a_q, a_qd, a_p], T, f"Kinetic energy of {nm}.", "T [J]"),
         potential_energy=generate_function("potential_energy", [a_q, a_p], U, f"Potential energy of {nm}.", "U [J]"),
-        dforcing_dq=generate_function(
-            "dforcing_dq", [a_q, a_qd, a_u, a_p], f.jacobian(qv), f"Jacobian df/dq of {nm}.", "shape (n, n, ...)"
+        dforcing_dq=_OnFirstCall(
+            lambda: generate_function(
+                "dforcing_dq", [a_q, a_qd, a_u, a_p], f.jacobian(qv), f"Jacobian df/dq of {nm}.", "shape (n, n, ...)"
+            )
         ),
-        dforcing_dqd=generate_function(
-            "dforcing_dqd", [a_q, a_qd, a_u, a_p], f.jacobian(qdv), f"Jacobian df/dqd of {nm}.", "shape (n, n, ...)"
+        dforcing_dqd=_OnFirstCall(
+            lambda: generate_function(
+                "dforcing_dqd", [a_q, a_qd, a_u, a_p], f.jacobian(qdv), f"Jacobian df/dqd of {nm}.", "shape (n, n, ...)"
+            )
         ),
-        dforcing_du=generate_function(
-            "dforcing_du", [a_q, a_qd, a_u, a_p], dfdu, f"Jacobian df/du of {nm}.", "shape (n, m, ...)"
+        dforcing_du=_OnFirstCall(
+            lambda: generate_function(
+                "dforcing_du", [a_q, a_qd, a_u, a_p], dfdu(), f"Jacobian df/du of {nm}.", "shape (n, m, ...)"
+            )
         ),
-        dmass_dq=generate_function(
-            "dmass_dq",
-            [a_q, a_p],
-            Mm.reshape(system.n**2, 1).jacobian(qv),
-            f"Jacobian of vec(M) (row-major) with respect to q, {nm}.",
-            "shape (n*n, n, ...)",
+        dmass_dq=_OnFirstCall(
+            lambda: generate_function(
+                "dmass_dq",
+                [a_q, a_p],
+                Mm.reshape(system.n**2, 1).jacobian(qv),
+                f"Jacobian of vec(M) (row-major) with respect to q, {nm}.",
+                "shape (n*n, n, ...)",
+            )
         ),
         mass_matrix_scalar=generate_function(
             "mass_matrix_scalar",

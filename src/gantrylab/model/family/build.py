@@ -47,10 +47,31 @@ def _rot_z(a):
     return sp.Matrix([[sp.cos(a), -sp.sin(a), 0], [sp.sin(a), sp.cos(a), 0], [0, 0, 1]])
 
 
-def _omega(R: sp.Matrix) -> sp.Matrix:
-    """Angular velocity in the inertial frame of a rotation matrix ``R(t)``: :math:`[\\omega]_\\times = \\dot R R^T`."""
-    W = (R.diff(t) * R.T).applyfunc(lambda e: sp.trigsimp(sp.expand(e)))
-    return sp.Matrix([W[2, 1], W[0, 2], W[1, 0]])
+_ROTATIONS = {0: _rot_x, 1: _rot_y, 2: _rot_z}
+
+
+def _rotation(factors) -> sp.Matrix:
+    """The rotation :math:`R_{a_1}(\\varphi_1) R_{a_2}(\\varphi_2) \\cdots` of ``factors``, pairs (axis, angle)."""
+    R = sp.eye(3)
+    for axis, angle in factors:
+        R = R * _ROTATIONS[axis](angle)
+    return R
+
+
+def _omega(factors) -> sp.Matrix:
+    r"""Angular velocity in the inertial frame of the rotation :func:`_rotation` of ``factors``.
+
+    For :math:`R = R_1 R_2 \cdots R_k`, each :math:`R_j` a turn by :math:`\varphi_j(t)`
+    about the unit axis :math:`e_j`, :math:`\omega = \sum_j R_1 \cdots R_{j-1} e_j \dot\varphi_j`,
+    the vector of :math:`[\omega]_\times = \dot R R^T`: the same expression as simplifying
+    :math:`\dot R R^T` with trigonometric identities (a test compares them), without the simplification.
+    """
+    w = sp.zeros(3, 1)
+    R = sp.eye(3)
+    for axis, angle in factors:
+        w += R[:, axis] * angle.diff(t)
+        R = R * _ROTATIONS[axis](angle)
+    return w
 
 
 @dataclass(frozen=True)
@@ -86,6 +107,16 @@ def _coords(desc: CraneDescription) -> dict[str, object]:
     return {name: dynamicsymbols(name) for name in desc.coordinates}
 
 
+def _frame_factors(desc: CraneDescription, q: dict) -> tuple:
+    """The elementary turns of the rope's frame and (double pendulum) the rigging's: :attr:`Geometry.frames`
+    is :func:`_rotation` of each.  Planar: a turn by the sway about z; overhead: by ``-alpha`` about y, then
+    by ``beta`` about x."""
+    names = desc.sway_names
+    if desc.type == "planar":
+        return tuple(((2, q[n]),) for n in names)
+    return tuple(((1, -q[names[i]]), (0, q[names[i + 1]])) for i in range(0, len(names), 2))
+
+
 def geometry(desc: CraneDescription, rope=None, rigging=None) -> Geometry:
     """The positions and frames of ``desc``'s bodies; ``rope``/``rigging`` replace the lengths if given."""
     q = _coords(desc)
@@ -96,14 +127,11 @@ def geometry(desc: CraneDescription, rope=None, rigging=None) -> Geometry:
         up = 1
         top = sp.Matrix([q.get("x", 0), 0, 0])
         hang = sp.Matrix([0, -1, 0])
-        angles = [q[n] for n in desc.sway_names]
-        frames = tuple(_rot_z(a) for a in angles)
     else:
         up = 2
         top = sp.Matrix([q.get("x", 0), q.get("y", 0), 0])
         hang = sp.Matrix([0, 0, -1])
-        names = desc.sway_names
-        frames = tuple(_rot_y(-q[names[i]]) * _rot_x(q[names[i + 1]]) for i in range(0, len(names), 2))
+    frames = tuple(_rotation(f) for f in _frame_factors(desc, q))
     down = tuple(R * hang for R in frames)
     hook = top + L * down[0]
     if desc.double:
@@ -124,7 +152,8 @@ def _payload_body(desc: CraneDescription, geo: Geometry) -> Body:
         I_body = sp.diag(s["Ixx_p"], s["Iyy_p"], s["Izz_p"])
     simp = sp.trigsimp if _simplify(desc) else (lambda e: e)
     inertia = (R * I_body * R.T).applyfunc(lambda e: simp(sp.expand(e)))
-    return Body("payload", s["m_p"], geo.payload, omega=_omega(R), inertia=inertia, simplify=_simplify(desc))
+    omega = _omega(_frame_factors(desc, _coords(desc))[-1])
+    return Body("payload", s["m_p"], geo.payload, omega=omega, inertia=inertia, simplify=_simplify(desc))
 
 
 def _simplify(desc: CraneDescription) -> bool:
@@ -244,11 +273,12 @@ def _dissipation(desc: CraneDescription, q: dict, geo: Geometry) -> dict[str, sp
         D["b_t"] = half * s["b_t"] * q["x"].diff(t) ** 2
     if desc.hoisted:
         D["b_l"] = half * s["b_l"] * q["l"].diff(t) ** 2
-    w1 = _omega(geo.frames[0])
+    factors = _frame_factors(desc, q)
+    w1 = _omega(factors[0])
     simp = sp.trigsimp if _simplify(desc) else (lambda e: e)
     D["b_1"] = half * s["b_1"] * simp(sp.expand((w1.T * w1)[0, 0]))
     if desc.double:
-        rel = _omega(geo.frames[1]) - w1
+        rel = _omega(factors[1]) - w1
         D["b_2"] = half * s["b_2"] * simp(sp.expand((rel.T * rel)[0, 0]))
     return D
 
@@ -287,8 +317,9 @@ def _energy_pair(body: Body, g, up):
 
 def _constraint_force(L: sp.Expr, lam, length, moving: bool) -> sp.Expr:
     el = sp.diff(sp.diff(L, lam.diff(t)), t) - sp.diff(L, lam)
+    # one exact replacement from the top of the tree down: each derivative of lambda as a whole
     if moving:
-        el = el.subs({lam.diff(t, 2): length.diff(t, 2)}).subs({lam.diff(t): length.diff(t)}).subs({lam: length})
+        el = el.xreplace({lam.diff(t, 2): length.diff(t, 2), lam.diff(t): length.diff(t), lam: length})
     else:
-        el = el.subs({lam.diff(t, 2): 0}).subs({lam.diff(t): 0}).subs({lam: length})
+        el = el.xreplace({lam.diff(t, 2): 0, lam.diff(t): 0, lam: length})
     return sp.expand(-el)
