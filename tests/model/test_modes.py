@@ -48,7 +48,10 @@ def test_matrices_from_the_model():
 def test_secular_roots_solve_the_determinant():
     sm = symbolic_modes()
     for w2 in sm.omega_squared:
-        assert sp.simplify((sm.U - w2 * sm.T).det()) == 0
+        A = sm.U - w2 * sm.T
+        assert A.shape == (2, 2)
+        # the 2 x 2 determinant written out: Matrix.det's fraction-free elimination costs seconds a root here
+        assert sp.simplify(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]) == 0
 
 
 def test_orthonormality_and_closed_forms(paper):
