@@ -192,6 +192,62 @@ def _resolve_alias(app, env, node, contnode):
     return None
 
 
+# ---------------------------------------------------------------------------
+# Sphinx's "fuzzy" search for a Python name that is not found in the current
+# module (every type in a numpydoc Parameters section takes it: float, str,
+# ndarray, ...) tests every documented object's name for the suffix ".name",
+# ~10,000 times a build.  The objects are indexed here by the last part of
+# their name, in the domain's order, so that only those that can end with
+# ".name" are tested; the matches, and their order, are Sphinx's.
+
+from sphinx.domains.python import PythonDomain
+
+_find_obj = PythonDomain.find_obj
+_SUFFIX_INDEX = {}  # id(domain) -> (number of objects, {last part of a name: [names, in order]})
+
+
+def _by_last_part(domain):
+    held = _SUFFIX_INDEX.get(id(domain))
+    if held is None or held[0] != len(domain.objects):
+        index = {}
+        for oname in domain.objects:
+            index.setdefault(oname.rpartition(".")[2], []).append(oname)
+        held = _SUFFIX_INDEX[id(domain)] = (len(domain.objects), index)
+    return held[1]
+
+
+def _find_obj_indexed(self, env, modname, classname, name, type, searchmode=0):
+    if searchmode != 1:
+        return _find_obj(self, env, modname, classname, name, type, searchmode)
+    name = name.removesuffix("()")
+    if not name:
+        return []
+    objtypes = list(self.object_types) if type is None else self.objtypes_for_role(type)
+    if objtypes is None:
+        return []
+    candidates = []
+    if modname and classname:
+        candidates.append(f"{modname}.{classname}.{name}")
+    if modname:
+        candidates.append(f"{modname}.{name}")
+    candidates.append(name)
+    for full in candidates:  # the exact names first, as Sphinx tries them
+        if full in self.objects and self.objects[full].objtype in objtypes:
+            return [(full, self.objects[full])]
+    searchname = f".{name}"
+    return [
+        (oname, self.objects[oname])
+        for oname in _by_last_part(self).get(name.rpartition(".")[2], ())
+        if oname.endswith(searchname) and self.objects[oname].objtype in objtypes
+    ]
+
+
+def _forget_index(app, env):
+    _SUFFIX_INDEX.clear()
+
+
 def setup(app):
     app.connect("missing-reference", _resolve_alias)
+    app.connect("env-updated", _forget_index)
     _npd.get_doc_object = _get_doc_object  # after numpydoc's own setup, which sets it
+    PythonDomain.find_obj = _find_obj_indexed
