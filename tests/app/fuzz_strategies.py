@@ -207,6 +207,10 @@ _ALPHABET = st.characters(blacklist_categories=("Cs",), blacklist_characters="\x
 texts = st.text(_ALPHABET, max_size=24)
 
 
+# Each strategy below is built once (functools.cache) and drawn from again: a strategy built anew for
+# every draw is validated anew, which cost the fuzz tests more CPU than the cases themselves.  The
+# draws are the same: a strategy's values depend on its definition and the data, not on its identity.
+@functools.cache
 def numbers() -> st.SearchStrategy[str]:
     """A number as text: extreme, odd or not a number."""
     return st.one_of(
@@ -217,6 +221,7 @@ def numbers() -> st.SearchStrategy[str]:
     )
 
 
+@functools.cache
 def integers() -> st.SearchStrategy[str]:
     """An integer as text: extreme, odd or not an integer."""
     return st.one_of(st.sampled_from(INTEGER_TEXTS), st.integers(-(10**6), 10**6).map(str), texts)
@@ -252,6 +257,7 @@ TOML_EXTREMES = (
 )
 
 
+@functools.cache
 def toml_values(depth: int = 1) -> st.SearchStrategy[Any]:
     """A TOML value of any type: numbers, extremes, strings, booleans, arrays, tables."""
     scalars = st.one_of(
@@ -352,6 +358,7 @@ _PAPER = {"M": 0.548069759, "m1": 0.088338025, "m2": 0.022245336, "l": 0.2, "r":
 _PAPER |= {"b1": 0.1, "b2": 0.5}
 
 
+@functools.cache
 def param_docs() -> st.SearchStrategy[dict]:
     """A parameter file: a preset and overrides, all nine fields, or a ``[crane]`` table; mutated."""
     keys = (*PARAM_NAMES, "preset", "crane")
@@ -366,6 +373,7 @@ def param_docs() -> st.SearchStrategy[dict]:
 _PID = ("kp", "ki", "kd", "Tf", "K", "Ti", "Td", "form", "anti_windup", "Tt")
 
 
+@functools.cache
 def gains_docs() -> st.SearchStrategy[dict]:
     """A gains file: ``[x]``, ``[theta]`` (parallel or ideal form) and ``[loop]``; mutated."""
     parallel = {
@@ -399,7 +407,7 @@ def _distribution(draw) -> Any:
 
 
 @st.composite
-def sweep_docs(draw) -> dict:
+def _sweep_docs(draw) -> dict:
     """A sweep file: the cheapest valid sweep (one run, a 0.1 s move), mutated, with fuzzed [vary]."""
     base = {"sway_bound_deg": 1.0, "t_end": 3.2, "chunk_size": 4, "path": {"T": 0.1}, "vary": {"l": [0.2]}}
     doc = draw(
@@ -423,6 +431,12 @@ def sweep_docs(draw) -> dict:
     return doc
 
 
+@functools.cache
+def sweep_docs() -> st.SearchStrategy[dict]:
+    """A sweep file: the cheapest valid sweep (one run, a 0.1 s move), mutated, with fuzzed [vary]."""
+    return _sweep_docs()
+
+
 def _raw(text: str, how: str) -> bytes:
     data = text.encode("utf-8", "surrogatepass")
     if how == "truncate":
@@ -436,6 +450,7 @@ def _raw(text: str, how: str) -> bytes:
     return data
 
 
+@functools.cache
 def toml_file(docs: st.SearchStrategy[dict]) -> st.SearchStrategy[tuple[bytes, set[str]]]:
     """A TOML file from ``docs``, mostly as written, sometimes truncated, with a BOM, with bytes that
     are not UTF-8 or with every key twice: ``(content, keys)``."""
@@ -444,7 +459,7 @@ def toml_file(docs: st.SearchStrategy[dict]) -> st.SearchStrategy[tuple[bytes, s
 
 
 @st.composite
-def csv_files(draw) -> tuple[bytes, set[str]]:
+def _csv_files(draw) -> tuple[bytes, set[str]]:
     """A run CSV for ``animate``: headers right and wrong, a few rows of odd numbers."""
     header = draw(
         st.sampled_from(
@@ -464,6 +479,12 @@ def csv_files(draw) -> tuple[bytes, set[str]]:
     rows = draw(st.lists(st.lists(cell, min_size=ncol, max_size=ncol), max_size=5))
     text = "\n".join([header, *(",".join(r) for r in rows)]) + "\n"
     return text.encode("utf-8", "surrogatepass"), {"t", "theta", "x", "x_ref"}
+
+
+@functools.cache
+def csv_files() -> st.SearchStrategy[tuple[bytes, set[str]]]:
+    """A run CSV for ``animate``: headers right and wrong, a few rows of odd numbers."""
+    return _csv_files()
 
 
 # ------------------------------------------------------------------ options of a command
@@ -624,19 +645,48 @@ def _file_value(draw, case: Case, kind: str, option: Option) -> str:
         path = draw(st.sampled_from(SPECIAL_INPUTS))
         case.fields.add(path)
         return path
-    docs = {"params": param_docs(), "gains": gains_docs(), "spec": sweep_docs()}
-    content, keys = draw(csv_files()) if kind == "csv" else draw(toml_file(docs[kind]))
+    docs = {"params": param_docs, "gains": gains_docs, "spec": sweep_docs}
+    content, keys = draw(csv_files()) if kind == "csv" else draw(toml_file(docs[kind]()))
     name = f"in/{option.dest}{len(case.files)}.{'csv' if kind == 'csv' else 'toml'}"
     case.files[name] = content
     case.fields |= keys | {name, name.split("/")[-1]}
     return name
 
 
+_SET_NAMES = st.sampled_from((*PARAM_NAMES, "L", "mass", "", " l", "preset", "M\u0301")) | texts
+_SET_FORMS = st.sampled_from(("{n}={v}",) * 6 + ("{n}", "={v}", "{n}=={v}", "{n} = {v}"))
+
+
 def _set_item(draw) -> str:
-    name = draw(st.sampled_from((*PARAM_NAMES, "L", "mass", "", " l", "preset", "M\u0301")) | texts)
+    name = draw(_SET_NAMES)
     value = draw(numbers())
-    form = draw(st.sampled_from(("{n}={v}",) * 6 + ("{n}", "={v}", "{n}=={v}", "{n} = {v}")))
+    form = draw(_SET_FORMS)
     return form.format(n=name, v=value)
+
+
+@functools.cache
+def _choices(choices: tuple) -> st.SearchStrategy[str]:
+    return st.sampled_from(tuple(map(str, choices))) | texts
+
+
+_OUT_VALUES = st.sampled_from(OUT_PATHS) | texts.filter(lambda s: s and "/" not in s and s not in (".", ".."))
+_GAINS_NAMES = st.sampled_from(("paper", "tuned", "PAPER", "", "none", "missing.toml")) | texts
+_PRESET_NAMES = st.sampled_from(("paper", "light", "Paper", "", "nope", "../paper")) | texts
+_LIST_NUMBER = st.sampled_from(NUMBER_TEXTS[:24]) | st.floats(allow_nan=True, allow_infinity=True).map(repr)
+_LISTS = st.lists(_LIST_NUMBER, max_size=4).map(",".join) | st.sampled_from((",", ",,", "0," * 300, "1" * 4301))
+
+
+@functools.cache
+def _schedulers() -> st.SearchStrategy[str]:
+    return st.sampled_from(SCHEDULERS_QUICK + SCHEDULERS_SLOW) | texts.filter(lambda s: ":" not in s and s != "local")
+
+
+@functools.cache
+def _controllers() -> st.SearchStrategy[str]:
+    from gantrylab.studies.compare.controllers import REGISTRY
+
+    names = st.sampled_from((*REGISTRY, "all", "PID", "", "bogus", "+", "pid+pid"))
+    return st.lists(names, min_size=1, max_size=3).map(",".join)
 
 
 def _value(draw, case: Case, option: Option) -> str | None:
@@ -649,35 +699,29 @@ def _value(draw, case: Case, option: Option) -> str | None:
     if k == "integer":
         return draw(integers())
     if k == "choice":
-        return draw(st.sampled_from(tuple(map(str, option.choices))) | texts)
+        return draw(_choices(tuple(option.choices)))
     if k == "out":
-        value = draw(st.sampled_from(OUT_PATHS) | texts.filter(lambda s: s and "/" not in s and s not in (".", "..")))
+        value = draw(_OUT_VALUES)
         case.fields.add(value)  # a message names a folder by its path
         return value
     if k in ("params", "spec", "csv"):
         return _file_value(draw, case, k, option)
     if k == "gains":
         if draw(st.booleans()):
-            return draw(st.sampled_from(("paper", "tuned", "PAPER", "", "none", "missing.toml")) | texts)
+            return draw(_GAINS_NAMES)
         return _file_value(draw, case, k, option)
     if k == "set":
         item = _set_item(draw)
         case.fields |= {item, item.partition("=")[0].strip()}
         return item
     if k == "preset":
-        return draw(st.sampled_from(("paper", "light", "Paper", "", "nope", "../paper")) | texts)
+        return draw(_PRESET_NAMES)
     if k == "scheduler":
-        return draw(
-            st.sampled_from(SCHEDULERS_QUICK + SCHEDULERS_SLOW) | texts.filter(lambda s: ":" not in s and s != "local")
-        )
+        return draw(_schedulers())
     if k == "list":
-        num = st.sampled_from(NUMBER_TEXTS[:24]) | st.floats(allow_nan=True, allow_infinity=True).map(repr)
-        return draw(st.lists(num, max_size=4).map(",".join) | st.sampled_from((",", ",,", "0," * 300, "1" * 4301)))
+        return draw(_LISTS)
     if k == "controllers":
-        from gantrylab.studies.compare.controllers import REGISTRY
-
-        names = st.sampled_from((*REGISTRY, "all", "PID", "", "bogus", "+", "pid+pid"))
-        return draw(st.lists(names, min_size=1, max_size=3).map(",".join))
+        return draw(_controllers())
     return draw(texts)
 
 
