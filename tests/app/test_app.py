@@ -118,13 +118,28 @@ def _cli_run(tmp_path: Path, gains: dict[str, float], capsys) -> tuple[dict, dic
     """``gantrylab simulate closed-loop --engine fast`` with these gains (a gains file): its JSON and CSV."""
     toml = tmp_path / "gains.toml"
     toml.write_text(
-        "[x]\n" + "".join(f"{g} = {gains[f'{g}_x']!r}\n" for g in ("kp", "ki", "kd"))
-        + "[theta]\n" + "".join(f"{g} = {gains[f'{g}_theta']!r}\n" for g in ("kp", "ki", "kd"))
+        "[x]\n"
+        + "".join(f"{g} = {gains[f'{g}_x']!r}\n" for g in ("kp", "ki", "kd"))
+        + "[theta]\n"
+        + "".join(f"{g} = {gains[f'{g}_theta']!r}\n" for g in ("kp", "ki", "kd"))
     )
     out = tmp_path / "cli"
     capsys.readouterr()
-    code = main(["simulate", "closed-loop", "--engine", "fast", "--gains", str(toml), "--t-end", "20",
-                 "--out", str(out), "--json"])
+    code = main(
+        [
+            "simulate",
+            "closed-loop",
+            "--engine",
+            "fast",
+            "--gains",
+            str(toml),
+            "--t-end",
+            "20",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     with open(out / "closed_loop.csv") as f:
@@ -286,8 +301,17 @@ def _raw_get(server, path: str) -> tuple[int, bytes]:
 
 
 def test_server_serves_only_its_assets(server):
-    for path in ("/../pyproject.toml", "/assets/../server.py", "/assets/%2e%2e/server.py", "/assets/..%2fsetup.py",
-                 "//etc/passwd", "/assets//etc/passwd", "/assets/", "/assets/__init__.py", "/../../../../etc/passwd"):
+    for path in (
+        "/../pyproject.toml",
+        "/assets/../server.py",
+        "/assets/%2e%2e/server.py",
+        "/assets/..%2fsetup.py",
+        "//etc/passwd",
+        "/assets//etc/passwd",
+        "/assets/",
+        "/assets/__init__.py",
+        "/../../../../etc/passwd",
+    ):
         status, body = _raw_get(server, path)
         assert status == 404, path
         assert b"import" not in body and b"root:" not in body
@@ -336,8 +360,9 @@ def test_loopback_and_a_warning_for_any_other_host(monkeypatch, capsys):
 def _gantrylab(*args: str) -> subprocess.Popen:
     src = Path(__file__).resolve().parents[2] / "src"
     env = {**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    return subprocess.Popen([sys.executable, "-m", "gantrylab", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [sys.executable, "-m", "gantrylab", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
 
 
 def test_app_command_serves_until_ctrl_c_and_refuses_a_busy_port():
@@ -380,8 +405,8 @@ def test_controllers_page_runs_two_designs_of_the_registry(server, browser, tmp_
         expected = designs.run({})
         assert [r["status"] for r in expected["runs"]] == ["ok", "ok"]
         cells = page.page.eval_on_selector_all(
-            "#d-metrics tr[data-metric]", "rows => rows.map(r => [r.dataset.metric, r.cells[1].dataset.value, "
-            "r.cells[2].dataset.value])"
+            "#d-metrics tr[data-metric]",
+            "rows => rows.map(r => [r.dataset.metric, r.cells[1].dataset.value, r.cells[2].dataset.value])",
         )
         assert len(cells) >= 8
         for key, a, b in cells:

@@ -443,20 +443,25 @@ def write_outputs(comp, out: Path, figures: bool = True, workers: int | None = N
     for (kind, _, _, stem), written in zip(tasks, _draw_figures(comp, tasks, workers)):
         files += written
         figs[kind].append(f"{stem}")
-    md = _intro_by_task(comp) if _by_task(comp) else [
-        "# Controller comparison (gantrylab compare)\n",
-        f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
-        f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
-        "the nominal and the perturbed plants ("
-        + ", ".join(_variants(comp))
-        + "). Move time: inside x = d ± 2 mm with |θ| < 0.1° to the end of the "
-        f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). "
-        "Residual sway: max |θ| "
-        "after the controller's planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the same "
-        "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
-        f"optimum. Computed in {comp.seconds:.0f} s.\n",
-        "## Conclusions (computed in this run)\n",
-    ] + [f"- {line}" for line in _conclusion_text(comp)]
+    md = (
+        _intro_by_task(comp)
+        if _by_task(comp)
+        else [
+            "# Controller comparison (gantrylab compare)\n",
+            f"Moves of {', '.join(f'{d:g}' for d in comp.options['distances_m'])} m from rest to rest, |F| ≤ "
+            f"{comp.options['force_limit_N']:g} N; every controller designed on the nominal crane and run unchanged on "
+            "the nominal and the perturbed plants ("
+            + ", ".join(_variants(comp))
+            + "). Move time: inside x = d ± 2 mm with |θ| < 0.1° to the end of the "
+            f"{comp.options['t_end_s']:g} s run (sampled every {comp.options['dt_s'] * 1e3:g} ms). "
+            "Residual sway: max |θ| "
+            "after the controller's planned end of the move. T*: the time-optimal move (CasADi/IPOPT) of the same "
+            "distance and force limit; '/ T*' on the nominal plant, '/ T*own' relative to the perturbed plant's own "
+            f"optimum. Computed in {comp.seconds:.0f} s.\n",
+            "## Conclusions (computed in this run)\n",
+        ]
+        + [f"- {line}" for line in _conclusion_text(comp)]
+    )
     text = []
     pairs = _pairs(comp)
     for crane in dict.fromkeys(c for c, _ in pairs):
@@ -529,12 +534,27 @@ def _intro_by_task(comp) -> list[str]:
         + f" Computed in {comp.seconds:.0f} s.\n",
         "## Tasks\n",
         markdown_table(
-            ["crane", "distance [m]", "force limit [N]", "position band [mm]", "sway band [°]", "run [s]",
-             "sampled every [ms]", "sway period [s]"],
             [
-                [crane, f"{d:g}", f"{e['task']['force_limit']:.4g}", f"{e['task']['x_band'] * 1e3:.4g}",
-                 f"{math.degrees(e['task']['theta_band']):.3g}", f"{e['t_end_s']:.4g}", f"{e['dt_s'] * 1e3:.3g}",
-                 f"{e['sway_period_s']:.4g}"]
+                "crane",
+                "distance [m]",
+                "force limit [N]",
+                "position band [mm]",
+                "sway band [°]",
+                "run [s]",
+                "sampled every [ms]",
+                "sway period [s]",
+            ],
+            [
+                [
+                    crane,
+                    f"{d:g}",
+                    f"{e['task']['force_limit']:.4g}",
+                    f"{e['task']['x_band'] * 1e3:.4g}",
+                    f"{math.degrees(e['task']['theta_band']):.3g}",
+                    f"{e['t_end_s']:.4g}",
+                    f"{e['dt_s'] * 1e3:.3g}",
+                    f"{e['sway_period_s']:.4g}",
+                ]
                 for (crane, d), e in zip(_pairs(comp), o["tasks"].values())
             ],
         )  # fmt: skip

@@ -134,14 +134,21 @@ def run(setup: Mapping[str, Any]) -> dict:
             )
     except GantrylabError as exc:
         text = str(exc)
-        field = next((k for k, key in (("t_end", "t_end"), ("force_limit", "force"), ("distance", "distance"))
-                      if key in text), "")
+        field = next(
+            (k for k, key in (("t_end", "t_end"), ("force_limit", "force"), ("distance", "distance")) if key in text),
+            "",
+        )
         raise SetupError({field: text}) from None
     labels = _labels()
     runs = []
     for r in comp.runs:
-        entry = {"name": r.controller, "label": labels[r.controller], "status": r.status, "note": r.note,
-                 "metrics": finite_json(r.metrics)}
+        entry = {
+            "name": r.controller,
+            "label": labels[r.controller],
+            "status": r.status,
+            "note": r.note,
+            "metrics": finite_json(r.metrics),
+        }
         if r.trace is not None:
             tr = r.trace
             entry["t"] = np.asarray(tr["t"])[::STRIDE].tolist()

@@ -98,8 +98,10 @@ def _fields() -> dict[str, Field]:
     out = [Field("crane", "crane preset", "", "crane", "--preset", CRANE_PRESETS)]
     out += [Field(n, PARAMS[n].description, PARAMS[n].unit, "crane", "--set") for n in CRANE_FIELDS]
     out.append(Field("gains", "gain preset", "", "controller", "--gains", GAIN_PRESETS))
-    units = {"x": {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"}, "theta": {"kp": "N/rad", "ki": "N/(rad s)",
-                                                                          "kd": "N s/rad"}}
+    units = {
+        "x": {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"},
+        "theta": {"kp": "N/rad", "ki": "N/(rad s)", "kd": "N s/rad"},
+    }
     for name, (loop, gain) in GAIN_FIELDS.items():
         out.append(Field(name, f"{gain} of PID_{loop}", units[loop][gain], "controller", ""))
     out += [
