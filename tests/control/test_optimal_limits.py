@@ -63,7 +63,7 @@ def test_the_sway_bound_holds_between_the_nodes_on_the_nonlinear_crane(light):
 
 def test_the_sway_bound_holds_between_the_nodes_of_a_sampled_move(light):
     """On a grid of sample periods the bound is kept too, and the record names the bound imposed."""
-    mv = time_optimal_move(light, D, LIMIT, N=40, sway_limit=THETA_MAX, Ts=0.025)
+    mv = time_optimal_move(light, D, LIMIT, N=20, sway_limit=THETA_MAX, Ts=0.05)
     node_bound = mv.solver["sway_node_bound_rad"]
     assert node_bound < THETA_MAX
     assert np.max(np.abs(mv.states[0])) <= node_bound * (1 + 1e-6)

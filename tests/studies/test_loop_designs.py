@@ -22,12 +22,16 @@ TS = 0.02
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
+def store(tmp_path_factory):
+    return DesignStore(tmp_path_factory.mktemp("designs"))
+
+
+@pytest.fixture(scope="module")
+def setup(store):
     p = CraneParams.preset("light")
     task = task_for(p, 0.5)
     model = crane_model(p, "forced")
     loop = realistic_loop(p, task, Ts=TS)
-    store = DesignStore(tmp_path_factory.mktemp("designs"))
     fastest = loop_design("time-optimal", model, task, loop, store)
     design = loop_design("plan+lqg", model, task, loop, store)
     return p, task, model, loop, fastest, design
@@ -103,16 +107,19 @@ def test_plan_lqg_is_a_controller_of_the_loop_only():
         loop_design("plan+lqg", model, task, loop)
 
 
-def test_plan_lqg_refuses_bad_input_in_one_line(setup):
+def test_plan_lqg_refuses_bad_input_in_one_line(setup, store):
     from gantrylab.control.plan_lqg import plan_lqg
 
     p, task, model, loop, _, design = setup
     ctl = design.controller
     plan = type("Plan", (), {})()
     good = dict(measurement_noise=(1e-4, 1e-4), force_noise=0.01)
+    from gantrylab.studies import loop_designs as L
     from gantrylab.studies.loop_designs import drive_move
 
-    mv = drive_move(model, task, loop.drive, TS, force_share=0.8, slew_share=0.7)
+    mv = drive_move(model, task, loop.drive, TS, force_share=L.PLAN_FORCE_SHARE, slew_share=L.PLAN_SLEW_SHARE,
+                    sway_limit=L.PLAN_SWAY_BANDS * task.theta_band, store=store)  # fmt: skip
+    assert mv.T == design.planned_end  # the design's own plan, read from the store
     Q = np.ones(5)
     cases = [
         (dict(plan=plan), r"plan = .*allowed: a DriveMove"),
