@@ -59,13 +59,25 @@ def test_the_papers_crane_keeps_the_papers_constants_and_scaled_designs_are_one_
 def test_industrial_and_the_lab_members_get_designs_scaled_to_them(capsys, asked, tmp_path):
     for name in ("industrial", "ip02-pendulum", "inteco-3dcrane"):
         assert run(capsys, "compare", "--preset", name, "--realistic", "--out", tmp_path)[0] == 0
-    assert run(capsys, "compare", "--preset", "industrial", "--designs", "paper", "--out", tmp_path)[0] == 0
-    (pi, ind), (pp, ip02), (pc, inteco), (_, forced) = asked
+    (pi, ind), (pp, ip02), (pc, inteco) = asked
     assert pi == preset("industrial") and pp == paper_equivalent("ip02-pendulum")
     assert pc == paper_equivalent("inteco-3dcrane")
     for kw, name in ((ind, "industrial"), (ip02, "ip02-pendulum"), (inteco, "inteco-3dcrane")):
         assert kw["designs"] == "scaled" and kw["realistic"] is True and list(kw["cranes"]) == [name]
-    assert forced["designs"] == "paper" and forced["force_limit"] == 2.0
+    message = one_line(capsys, "compare", "--preset", "industrial", "--designs", "paper", "--out", tmp_path)
+    assert message.startswith("--designs paper does not apply to compare --preset industrial")
+    assert message.endswith("allowed: --designs scaled")
+
+
+def test_a_parameter_file_is_the_papers_crane_only_when_it_holds_it(capsys, asked, tmp_path):
+    for name, values in (("mine", preset("light")), ("big crane", preset("industrial"))):
+        f = tmp_path / f"{name}.toml"
+        f.write_text("".join(f"{k} = {v!r}\n" for k, v in values.replace(K=0.0).as_dict().items()))
+        assert run(capsys, "compare", "--params", f, "--out", tmp_path)[0] == 0, capsys.readouterr()
+    (p0, light), (p1, big) = asked
+    assert p0 == preset("light").replace(K=0.0) and light["designs"] == "paper"
+    assert p1 == preset("industrial").replace(K=0.0) and big["designs"] == "scaled"
+    assert list(big["cranes"]) == ["big-crane"]
 
 
 def test_the_industrial_crane_is_compared_against_its_own_task(capsys, tmp_path):

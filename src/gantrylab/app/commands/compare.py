@@ -3,14 +3,16 @@
 Which designs a crane gets in the standard scenarios (``--designs``):
 
 - the paper's crane (``--preset paper`` or ``light``, the default, or a
-  parameter file of it): the paper's constants (2 N, 2 mm and 0.1°, the
+  parameter file holding one of them): the paper's constants (2 N, 2 mm and 0.1°, the
   ``tuned`` gains, one set of LQR weights), as ``gantrylab reproduce`` runs
   them; ``--designs scaled`` gives it designs from its own scales;
 - ``--preset industrial`` and the laboratory members ``ip02-pendulum`` and
   ``inteco-3dcrane`` (as their paper-equivalent cranes,
   :func:`~gantrylab.studies.scaled.paper_equivalent`): designs from the crane's
   own scales (:func:`~gantrylab.studies.compare.scaled_run.compare_cranes`);
-  ``--designs paper`` forces the paper's constants on them;
+  a parameter file of another crane of the paper's type, by the file's name;
+  ``--designs paper`` is refused on them (the paper's constants are sized for
+  the paper's crane);
 - a member with no paper equivalent (``two-load``) is refused, in one line
   that says what to use instead.
 """
@@ -205,6 +207,11 @@ def run_command(args: argparse.Namespace, params: CraneParams | None = None) -> 
     else:
         name = None
     designs = args.designs or ("paper" if name is None else "scaled")
+    if designs == "paper" and name is not None:
+        raise OptionError(
+            f"--designs paper does not apply to compare --preset {name}: the paper's constants (2 N, 2 mm and "
+            "0.1 deg, the tuned gains) are sized for the paper's crane; allowed: --designs scaled"
+        )
     if name is not None:  # a crane of its own: --crane and --light-b1 are the paper's crane's
         for opt in ("--crane", "--light-b1"):
             if getattr(args, opt[2:].replace("-", "_")) is not None:
@@ -264,10 +271,15 @@ def scenario_crane(args: argparse.Namespace) -> tuple[CraneParams, str | None]:
     crane = crane_from(args)
     if isinstance(crane, CraneParams):
         params = forced_crane_params(args, "compare")
-        if args.params is not None or (args.preset or "paper") in PAPER_PRESETS:
+        if args.params is not None:
+            paper = {CraneParams.preset(n).replace(K=0.0) for n in PAPER_PRESETS}
+            return (params, None) if params.replace(K=0.0) in paper else (params, _file_name(args.params))
+        if (args.preset or "paper") in PAPER_PRESETS:
             return params, None
         return params, args.preset
     label = crane_label(args, crane)
+    if args.params is not None:
+        label = _file_name(crane.name or args.params)
     try:
         params = paper_equivalent(crane)
     except ParameterError as exc:
@@ -280,6 +292,14 @@ def scenario_crane(args: argparse.Namespace) -> tuple[CraneParams, str | None]:
             "gantrylab.control.shaping.multi_mode_shaper and gantrylab.control.member_lqr.member_lqr"
         ) from None
     return params, label
+
+
+def _file_name(text) -> str:
+    """A crane's name from its file or description: the stem, with only letters, digits, '.', '_' and '-'."""
+    import re
+
+    stem = Path(str(text)).stem if ("/" in str(text) or str(text).endswith(".toml")) else str(text)
+    return re.sub(r"[^\w.-]+", "-", stem).strip("-") or "crane"
 
 
 def _scenario_presets() -> tuple[str, ...]:

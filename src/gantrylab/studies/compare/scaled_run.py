@@ -50,7 +50,7 @@ The default distances (:func:`default_distances`) are the paper's 0.2, 0.5 and
 1 m for a crane of the laboratory's size, else those scaled by the ratio of the
 crane's equivalent pendulum length to the paper crane's.
 
-The scaled time-optimal moves (IPOPT solves of seconds) are kept on disk as
+The scaled time-optimal moves (IPOPT solves) are kept on disk as
 the paper's are (:mod:`~gantrylab.studies.compare.store`, kind
 ``scaled_time_optimal``) and those not kept yet are solved side by side in
 worker processes; the realistic runs are spread over worker processes too.
@@ -156,6 +156,10 @@ def perturbed_plant(params: CraneParams, name: str, factor: float, designs: str 
     OptionError
         If the perturbed crane is invalid (names the perturbation).
     """
+    from gantrylab import _checks
+    from gantrylab.params import FIELDS
+
+    _checks.choice("perturbation", name, tuple(FIELDS))
     changes = {name: getattr(params, name) * factor}
     if name == "l" and designs == "scaled":
         changes["r"] = params.r * factor
@@ -869,7 +873,9 @@ def scaled_conclusions(comp) -> dict:
     for crane, d in pairs:
         cand = [r for r in ok if r.scenario.crane == crane and r.scenario.distance == d and r.scenario.is_nominal]
         to = next((r for r in cand if r.controller == "time-optimal"), None)
-        if to is None:
+        if to is None or not any(math.isfinite(r.metrics["move_time_s"]) for r in cand):
+            if to is not None:
+                lines.append(f"No controller arrived on {crane} {d:g} m (nominal).")
             continue
         best = min(cand, key=lambda r: r.metrics["move_time_s"])
         second = sorted((r for r in cand if r.controller != "time-optimal"), key=lambda r: r.metrics["move_time_s"])
