@@ -156,22 +156,24 @@ def test_ctrl_c_stops_without_waiting_for_the_running_chunks(fast_kernels, tmp_p
     monkeypatch.setattr(sweep_execute, "compute_chunk", _slow_after_the_first)
     armed = threading.Event()
     armed.set()
+    sent = []
 
     def ctrl_c_after_the_first_chunk():
         while armed.is_set() and not chunk_path(out, 0).exists():
             time.sleep(0.01)
         time.sleep(0.1)
         if armed.is_set():
+            sent.append(time.monotonic())
             os.kill(os.getpid(), signal.SIGINT)
 
     killer = threading.Thread(target=ctrl_c_after_the_first_chunk, daemon=True)
-    t0 = time.monotonic()
     try:
         killer.start()
         with pytest.raises(KeyboardInterrupt):
             quiet(spec, out, **options)
         armed.clear()
-        took = time.monotonic() - t0
+        # from the Ctrl-C: the first chunk may wait for its kernel's compilation in another process
+        took = time.monotonic() - sent[0]
     finally:
         armed.clear()
         release.set()
