@@ -165,9 +165,8 @@ print("stopped")
 def test_ctrl_c_stops_without_waiting_for_the_running_chunks(fast_kernels, tmp_path, options):
     """The local cluster's workers are threads: after Ctrl-C the sweep returns while their chunks still run.
 
-    It runs in a fresh interpreter, and the Ctrl-C follows the first chunk written, whichever it is:
-    in full cold runs of the suite the first chunk was not the first to finish (cause not found;
-    alone the file passes).
+    It runs in a fresh interpreter: in a full cold run the first chunk of this test was never
+    written after the tests before it in the same worker (cause not found; alone it passes).
     """
     import subprocess
     import sys
@@ -188,7 +187,7 @@ def _ctrl_c_case(tmp_path, monkeypatch, options):
     sent = []
 
     def ctrl_c_after_the_first_chunk():
-        while armed.is_set() and not any((out / "chunks").glob("chunk-*.parquet")):
+        while armed.is_set() and not chunk_path(out, 0).exists():
             time.sleep(0.01)
         time.sleep(0.1)
         if armed.is_set():
@@ -209,12 +208,10 @@ def _ctrl_c_case(tmp_path, monkeypatch, options):
         if "scheduler" not in options:
             _close_left_clusters()
     assert took < 30, took  # the running chunks would have taken 60 s
-    # the finished chunks (the first, unless the others were let go first) are written and listed:
-    # --resume continues from them
+    # the finished chunk is written and listed: --resume continues from it
     man = read_manifest(out)
-    done = sorted(c["index"] for c in man["chunks"] if c["status"] == "done")
-    assert done and not man["complete"] and len(done) < spec.n_chunks
-    assert sorted(p.name for p in (out / "chunks").glob("*.parquet")) == [chunk_path(out, k).name for k in done]
+    assert man["chunks"][0]["status"] == "done" and not man["complete"]
+    assert sorted(p.name for p in (out / "chunks").glob("*.parquet")) == ["chunk-00000.parquet"]
 
 
 def test_the_manifest_is_written_now_and_then_and_lists_every_chunk_at_the_end(fast_kernels, tmp_path, monkeypatch):
