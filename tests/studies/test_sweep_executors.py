@@ -146,37 +146,9 @@ def _close_left_clusters():
             cluster.close()
 
 
-#: Runs one case of the Ctrl-C test in this interpreter (the test runs it in a fresh one).
-_FRESH = """
-import pathlib, sys, tempfile
-import pytest
-sys.path.insert(0, {folder!r})
-import test_sweep_executors as t
-mp = pytest.MonkeyPatch()
-try:
-    t._ctrl_c_case(pathlib.Path(tempfile.mkdtemp(dir={tmp!r})), mp, {options!r})
-finally:
-    mp.undo()
-print("stopped")
-"""
-
-
 @pytest.mark.parametrize("options", [{"scheduler": "sync", "workers": 2}, {"workers": 2}], ids=["sync", "local"])
-def test_ctrl_c_stops_without_waiting_for_the_running_chunks(fast_kernels, tmp_path, options):
-    """The local cluster's workers are threads: after Ctrl-C the sweep returns while their chunks still run.
-
-    It runs in a fresh interpreter: in a full cold run the first chunk of this test was never
-    written after the tests before it in the same worker (cause not found; alone it passes).
-    """
-    import subprocess
-    import sys
-
-    script = _FRESH.format(folder=str(os.path.dirname(__file__)), tmp=str(tmp_path), options=options)
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0 and proc.stdout.strip().endswith("stopped"), proc.stderr[-3000:]
-
-
-def _ctrl_c_case(tmp_path, monkeypatch, options):
+def test_ctrl_c_stops_without_waiting_for_the_running_chunks(fast_kernels, tmp_path, monkeypatch, options):
+    """The local cluster's workers are threads: after Ctrl-C the sweep returns while their chunks still run."""
     spec = spec_of()
     out = tmp_path / "o"
     release = _RELEASE
@@ -200,7 +172,7 @@ def _ctrl_c_case(tmp_path, monkeypatch, options):
         with pytest.raises(KeyboardInterrupt):
             quiet(spec, out, **options)
         armed.clear()
-        # from the Ctrl-C (what the first chunk took before it is not the point)
+        # from the Ctrl-C: the first chunk may wait for its kernel's compilation in another process
         took = time.monotonic() - sent[0]
     finally:
         armed.clear()
