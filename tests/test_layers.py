@@ -38,6 +38,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("fast", ("gantrylab.fast",)),
     ("studies", ("gantrylab.studies",)),
     ("plotting", ("gantrylab.plotting",)),
+    # adapters to users' own tools (Gymnasium, python-control, FMI): they may use every layer below the app
+    ("interop", ("gantrylab.interop", "gantrylab.gym")),
     ("app", ("gantrylab.app", "gantrylab.__main__", "gantrylab.sweep.__main__")),
 ]
 #: Layers a layer may import beyond the rule "itself and those before it" allows, as a narrower set.
