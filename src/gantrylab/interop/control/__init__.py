@@ -9,7 +9,7 @@ and their references as a system of their own, so that ``control.interconnect``
 builds the closed loop gantrylab simulates.
 """
 
-# from gantrylab.interop.control.laws import closed_loop, controller_to_control, reference_to_control
+from gantrylab.interop.control.laws import closed_loop, controller_to_control, reference_to_control
 from gantrylab.interop.control.plant import crane_of, linear_to_control, operating_point, signal_units, to_control
 
 __all__ = [
