@@ -272,6 +272,4 @@ def linear_to_control(
     else:
         A, B = model.jacobian(z, u if inputs else None)
     ns = len(states)
-    return ct.ss(
-        A, B, np.eye(ns), np.zeros((ns, len(inputs))), states=states, inputs=inputs, outputs=states, name=name
-    )
+    return ct.ss(A, B, np.eye(ns), np.zeros((ns, len(inputs))), states=states, inputs=inputs, outputs=states, name=name)
