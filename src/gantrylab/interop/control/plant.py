@@ -160,7 +160,9 @@ def to_control(crane, config: str | None = None, *, friction: bool | None = None
     control.NonlinearIOSystem
         Continuous-time; states and outputs named as the model's state
         (:func:`signal_units` gives their units), inputs as the model's inputs.
-        Its update function calls the model's generated right-hand side.
+        Its update function calls the model's generated right-hand side.  It is
+        the equations alone: a slack rope or a hoisted rope out of its range,
+        which stop :func:`~gantrylab.sim.member.simulate_member`, are not watched.
 
     Raises
     ------
