@@ -1,0 +1,1 @@
+"""Adapters from gantrylab's models to users' own tools."""

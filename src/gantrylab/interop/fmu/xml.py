@@ -1,0 +1,125 @@
+"""``modelDescription.xml`` (FMI 2.0) of a crane's FMU, written with :mod:`xml.etree.ElementTree`.
+
+The variables are those of :meth:`FmuModel.variables
+<gantrylab.interop.fmu.spec.FmuModel.variables>`, by value reference:
+
+- states: ``causality="output"``, continuous, ``initial="exact"`` (their start
+  values are the initial state);
+- derivatives ``der(NAME)``: local, continuous, calculated, each naming its state;
+- inputs: continuous, start 0;
+- parameters: ``variability="fixed"``, their start values the crane's;
+- outputs (the energy): continuous, calculated.
+
+The model structure lists every output, every derivative (in the order of the
+continuous-state vector) and, as initial unknowns, the derivatives and the
+calculated outputs.  Every unit is defined in ``UnitDefinitions`` by its SI
+base units (:func:`~gantrylab.interop.fmu.units.base_exponents`).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from gantrylab import _version
+from gantrylab.interop.fmu.spec import FmuModel
+from gantrylab.interop.fmu.units import base_exponents
+
+__all__ = ["model_description"]
+
+_ATTRIBUTES = {
+    "states": {"causality": "output", "variability": "continuous", "initial": "exact"},
+    "derivatives": {"causality": "local", "variability": "continuous", "initial": "calculated"},
+    "inputs": {"causality": "input", "variability": "continuous"},
+    "parameters": {"causality": "parameter", "variability": "fixed", "initial": "exact"},
+    "outputs": {"causality": "output", "variability": "continuous", "initial": "calculated"},
+}
+
+
+def _number(value: float) -> str:
+    return repr(float(value))
+
+
+def model_description(
+    fm: FmuModel,
+    guid: str,
+    sources: list[str],
+    *,
+    stop_time: float = 10.0,
+    tolerance: float = 1e-10,
+) -> bytes:
+    """The model description of ``fm`` as UTF-8 XML.
+
+    Parameters
+    ----------
+    fm : FmuModel
+        The crane.
+    guid : str
+        The GUID the binary checks.
+    sources : list of str
+        The C files of ``sources/`` (listed under ``SourceFiles``).
+    stop_time, tolerance : float
+        The default experiment's end [s] and relative tolerance.
+    """
+    root = ET.Element(
+        "fmiModelDescription",
+        {
+            "fmiVersion": "2.0",
+            "modelName": fm.identifier,
+            "guid": guid,
+            "description": fm.title,
+            "generationTool": f"gantrylab {_version.__version__}",
+            "variableNamingConvention": "structured",
+            "numberOfEventIndicators": "0",
+        },
+    )
+    common = {"modelIdentifier": fm.identifier, "canNotUseMemoryManagementFunctions": "true"}
+    for kind, extra in (
+        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
+        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
+    ):
+        element = ET.SubElement(root, kind, {**common, **extra})
+        files = ET.SubElement(element, "SourceFiles")
+        for name in sources:
+            ET.SubElement(files, "File", {"name": name})
+
+    variables = fm.variables()
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({v.unit for _, _, v in variables}):
+        unit = ET.SubElement(units, "Unit", {"name": name})
+        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in base_exponents(name).items()})
+
+    ET.SubElement(
+        root,
+        "DefaultExperiment",
+        {"startTime": "0.0", "stopTime": _number(stop_time), "tolerance": _number(tolerance)},
+    )
+
+    mv = ET.SubElement(root, "ModelVariables")
+    state_index = {v.name: vr + 1 for vr, kind, v in variables if kind == "states"}
+    for vr, kind, v in variables:
+        sv = ET.SubElement(
+            mv, "ScalarVariable", {"name": v.name, "valueReference": str(vr), "description": v.description}
+        )
+        for k, value in _ATTRIBUTES[kind].items():
+            sv.set(k, value)
+        real = ET.SubElement(sv, "Real", {"unit": v.unit})
+        if kind == "derivatives":
+            real.set("derivative", str(state_index[v.name[len("der(") : -1]]))
+        if v.start is not None and kind != "derivatives":
+            real.set("start", _number(v.start))
+
+    ms = ET.SubElement(root, "ModelStructure")
+    outputs = ET.SubElement(ms, "Outputs")
+    derivatives = ET.SubElement(ms, "Derivatives")
+    initial = ET.SubElement(ms, "InitialUnknowns")
+    for vr, kind, _ in variables:
+        index = {"index": str(vr + 1)}
+        if kind in ("states", "outputs"):
+            ET.SubElement(outputs, "Unknown", index)
+        if kind == "derivatives":
+            ET.SubElement(derivatives, "Unknown", index)
+        if kind in ("derivatives", "outputs"):
+            ET.SubElement(initial, "Unknown", index)
+
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
