@@ -49,7 +49,7 @@ mass = 0.5
 
 MEMBERS_LINE = (
     "(members are supported by: derive, simulate free|open-loop, modes, stability, energy, crosscheck, animate, "
-    "reproduce)"
+    "reproduce, fmu)"
 )
 
 

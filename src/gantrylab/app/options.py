@@ -332,6 +332,7 @@ MEMBER_COMMANDS = (
     "crosscheck",
     "animate",
     "reproduce",
+    "fmu",
 )
 
 

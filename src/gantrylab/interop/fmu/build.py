@@ -47,13 +47,13 @@ COMPILE_TIMEOUT = 600
 
 @dataclass(frozen=True)
 class FmuBuild:
-    """What :func:`export_fmu` wrote: the file, the model identifier, the GUID, the compiler, the archive's files."""
+    """What :func:`export_fmu` wrote: the file, the model identifier, the GUID, the compiler, the archive's members."""
 
     path: Path
     identifier: str
     guid: str
     compiler: str
-    files: tuple[str, ...]
+    contents: tuple[str, ...]
 
     def as_dict(self) -> dict:
         return {
@@ -61,7 +61,7 @@ class FmuBuild:
             "model_identifier": self.identifier,
             "guid": self.guid,
             "compiler": self.compiler,
-            "files": list(self.files),
+            "contents": list(self.contents),
         }
 
 

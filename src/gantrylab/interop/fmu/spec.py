@@ -23,8 +23,8 @@ import sympy as sp
 
 from gantrylab.errors import OptionError
 from gantrylab.model.crane import CONFIGS
+from gantrylab.model.family.build import member_system
 from gantrylab.model.family.description import PARAMETER_INFO, CraneDescription
-from gantrylab.model.family.numeric import member_model
 from gantrylab.model.numeric import crane_model
 from gantrylab.params import FIELDS, CraneParams
 
@@ -186,8 +186,7 @@ _INPUT_TEXT = {
 
 
 def _member(desc: CraneDescription, name: str) -> FmuModel:
-    model = member_model(desc)
-    s = model.system
+    s = member_system(desc, friction=True, inputs=True)
     ps = s.plain_symbols
     M = s.to_plain(s.mass_matrix)
     f = s.to_plain(s.forcing)
@@ -198,20 +197,22 @@ def _member(desc: CraneDescription, name: str) -> FmuModel:
         for p in p_syms
     )
     units = desc.units()
-    z0 = model.state()
+    names = desc.state_names()
+    # at rest, hanging; a hoisted rope at the description's length (its initial state)
+    start = {"l": float(desc.values["l"])} if desc.hoisted else {}
     states = tuple(
-        Variable(n, units[n], f"{'speed' if n.endswith('_dot') else 'coordinate'} {n}", float(z0[i]))
-        for i, n in enumerate(model.state_names)
+        Variable(n, units[n], f"{'speed' if n.endswith('_dot') else 'coordinate'} {n}", start.get(n, 0.0))
+        for n in names
     )
-    inputs = tuple(Variable(n, units[n], _INPUT_TEXT[n], 0.0) for n in model.input_names)
+    inputs = tuple(Variable(str(u), units[str(u)], _INPUT_TEXT[str(u)], 0.0) for u in s.inputs)
     return FmuModel(
         identifier=_identifier(name),
         title=desc.description or s.description,
         states=states,
         inputs=inputs,
         parameters=params_,
-        q_index=_where(model.state_names, s.coordinate_names()),
-        qd_index=_where(model.state_names, [f"{c}_dot" for c in s.coordinate_names()]),
+        q_index=_where(names, s.coordinate_names()),
+        qd_index=_where(names, [f"{c}_dot" for c in s.coordinate_names()]),
         q_symbols=ps["q"],
         qd_symbols=ps["qd"],
         u_symbols=tuple(s.inputs),

@@ -1,0 +1,195 @@
+"""FMU export: FMPy validates the FMUs and simulates them (model exchange and co-simulation) as gantrylab does.
+
+The paper's crane (forced: friction and the force on the cart) and the 3-D
+crane ``inteco-3dcrane`` are exported once per module; each run gets the same
+piecewise-constant inputs and initial state as the reference
+(:func:`gantrylab.sim.simulate` and :func:`gantrylab.sim.member.simulate_member`
+at their default tolerances) and must agree with it to 1e-8 in every state.
+The paper's crane runs at parameters other than its preset's, given as start
+values, so the FMU reads its parameters at run time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import struct
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy", reason="the fmu extra is not installed (pip install -e '.[fmu]')")
+
+from fmpy import simulate_fmu  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from gantrylab.app.cli import main  # noqa: E402
+from gantrylab.errors import OutputError  # noqa: E402
+from gantrylab.interop.fmu import build, export_fmu, fmu_model  # noqa: E402
+from gantrylab.model.family.numeric import member_model  # noqa: E402
+from gantrylab.model.family.presets import member_preset  # noqa: E402
+from gantrylab.model.numeric import crane_model  # noqa: E402
+from gantrylab.params import CraneParams  # noqa: E402
+from gantrylab.sim.member import Profile, simulate_member  # noqa: E402
+from gantrylab.sim.simulate import simulate  # noqa: E402
+
+TOLERANCE = 1e-8
+DT = 0.01
+KINDS = ("ModelExchange", "CoSimulation")
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("fmu")
+    paper = export_fmu(fmu_model(CraneParams.preset("paper")), folder / "paper.fmu")
+    crane3d = export_fmu(fmu_model(member_preset("inteco-3dcrane")), folder / "inteco.fmu")
+    return {"paper": paper, "inteco-3dcrane": crane3d}
+
+
+def _signal(profiles: dict[str, Profile], names, t_end: float) -> np.ndarray:
+    """The profiles as FMPy's input table: a repeated time for each jump (the value before, then after)."""
+    rows = []
+    for t in sorted({0.0, t_end, *(t for p in profiles.values() for t in p.times)}):
+        before = [profiles[n].at(np.nextafter(t, -np.inf)) if t > 0 else profiles[n].at(t) for n in names]
+        after = [profiles[n].at(t) for n in names]
+        if before != after:
+            rows.append((t, *before))
+        rows.append((t, *after))
+    return np.array(rows, dtype=[("time", float)] + [(n, float) for n in names])
+
+
+def _fmu_run(path: Path, kind: str, t_end: float, start: dict, signal, names) -> np.ndarray:
+    res = simulate_fmu(
+        str(path),
+        fmi_type=kind,
+        stop_time=t_end,
+        output_interval=DT,
+        relative_tolerance=1e-12,
+        input=signal,
+        start_values=start,
+        output=list(names),
+    )
+    return res
+
+
+def _at(res, times: np.ndarray):
+    """The rows of an FMPy result at ``times`` (after an event, where a time is recorded twice)."""
+    idx = np.searchsorted(res["time"], times + 1e-9, side="right") - 1
+    assert np.allclose(res["time"][idx], times, rtol=0, atol=1e-9)
+    return res[idx]
+
+
+@pytest.mark.parametrize("crane", ["paper", "inteco-3dcrane"])
+def test_fmpy_validates_the_fmu(fmus, crane):
+    assert validate_fmu(str(fmus[crane].path)) == []
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_paper_crane_fmu_matches_simulate(fmus, kind):
+    params = dataclasses.replace(CraneParams.preset("paper"), l=0.3, b2=0.8)
+    model = crane_model(params, "forced")
+    z0 = model.state(theta=0.3, x=0.1, x_dot=-0.2)
+    t_end = 3.0
+    force = Profile((0.0, 1.0), (0.5, -0.3))
+    ref = simulate(model, (0.0, t_end), z0, controller=lambda t, z: force.at(t), breakpoints=[1.0], dt=DT)
+    start = {**dict(zip(model.state_names, z0)), "l": params.l, "b2": params.b2}
+    res = _fmu_run(fmus["paper"].path, kind, t_end, start, _signal({"F": force}, ["F"], t_end), model.state_names)
+    res = _at(res, ref.t)
+    err = max(np.max(np.abs(res[n] - ref[n])) for n in model.state_names)
+    assert err < TOLERANCE
+    assert np.ptp(ref["theta"]) > 0.3  # a run that moves: the agreement is not that of two rests
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_3d_crane_fmu_matches_simulate_member(fmus, kind):
+    desc = member_preset("inteco-3dcrane")
+    model = member_model(desc)
+    z0 = model.state(alpha=0.1, beta=-0.05, y_dot=0.05)
+    t_end = 2.0
+    weight = desc.values["m_p"] * desc.values["g"]
+    profiles = {
+        "F_x": Profile((0.0, 1.0), (2.0, 0.0)),
+        "F_y": Profile.constant(-1.0),
+        "F_h": Profile((0.0, 0.5), (1.07 * weight, 0.92 * weight)),
+    }
+    ref = simulate_member(model, t_end, z0, profiles, dt=DT)
+    names = [*model.state_names, "energy"]
+    start = dict(zip(model.state_names, z0))
+    signal = _signal(profiles, model.input_names, t_end)
+    res = _at(_fmu_run(fmus["inteco-3dcrane"].path, kind, t_end, start, signal, names), ref.t)
+    err = max(np.max(np.abs(res[n] - ref[n])) for n in model.state_names)
+    assert err < TOLERANCE
+    scale = desc.energy_scale()
+    assert np.max(np.abs(res["energy"] - ref["energy"])) < TOLERANCE * scale
+    assert np.ptp(ref["l"]) > 0.01 and np.ptp(ref["beta"]) > 0.05  # the hoist and both sways move
+
+
+def _needed(library: bytes) -> list[str]:
+    """The DT_NEEDED entries of a 64-bit little-endian ELF shared library (its dynamic dependencies)."""
+    assert library[:4] == b"\x7fELF" and library[4] == 2 and library[5] == 1
+    (shoff,) = struct.unpack_from("<Q", library, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", library, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", library, shoff + i * shentsize) for i in range(shnum)]
+    names = []
+    for _, sh_type, _, _, offset, size, link, _, _, entsize in sections:
+        if sh_type != 6:  # SHT_DYNAMIC
+            continue
+        strtab = sections[link][4]
+        for k in range(0, size, entsize):
+            tag, value = struct.unpack_from("<qQ", library, offset + k)
+            if tag == 1:  # DT_NEEDED
+                end = library.index(b"\0", strtab + value)
+                names.append(library[strtab + value : end].decode())
+    return names
+
+
+@pytest.mark.parametrize("crane", ["paper", "inteco-3dcrane"])
+def test_fmu_contains_no_python(fmus, crane):
+    b = fmus[crane]
+    with zipfile.ZipFile(b.path) as zf:
+        members = zf.namelist()
+        library = zf.read(f"binaries/linux64/{b.identifier}.so")
+        sources = [zf.read(m) for m in members if m.startswith("sources/")]
+    assert not [m for m in members if m.endswith((".py", ".pyc", ".pyd")) or "python" in m.lower()]
+    assert set(members) == {
+        "modelDescription.xml",
+        f"binaries/linux64/{b.identifier}.so",
+        "sources/gantrylab_model.h",
+        "sources/gantrylab_model.c",
+        "sources/gantrylab_fmi2.c",
+    }
+    needed = _needed(library)
+    assert "libc.so.6" in needed  # the parse finds the dependencies there are
+    assert not [n for n in needed if "python" in n.lower()], needed
+    assert b"Py_" not in library and not any(b"Python.h" in s for s in sources)
+
+
+def test_generated_code_reads_the_parameters(fmus):
+    """The parameters enter the C code as variables, not as the preset's numbers."""
+    with zipfile.ZipFile(fmus["paper"].path) as zf:
+        code = zf.read("sources/gantrylab_model.c").decode()
+    body = code[code.index("void gl_mass_forcing") :]
+    fm = fmu_model(CraneParams.preset("paper"))
+    assert [f"const double p_{v.name} = p[{i}];" in body for i, v in enumerate(fm.parameters)] == [True] * 8
+    assert [v.name for v in fm.parameters if repr(v.start) in body] == []
+
+
+def test_no_compiler_is_one_line(monkeypatch, tmp_path):
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(OutputError, match=r"^cannot build the FMU: no C compiler found \(looked for \$CC, cc, gcc"):
+        build.find_compiler()
+
+
+def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
+    assert main(["fmu", "--preset", "nope", "--out", str(tmp_path)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and err.count("\n") == 1
+    assert err.startswith("gantrylab: error: unknown preset 'nope'; known: paper, light")
+    assert main(["fmu", "--preset", "light", "--config", "free", "--out", str(tmp_path)]) == 0
+    out, _ = capsys.readouterr()
+    path = tmp_path / "gantrylab_light_free.fmu"
+    assert f"Wrote: {path}" in out and validate_fmu(str(path)) == []
+    assert main(["fmu", "--preset", "ip02-pendulum", "--config", "full", "--out", str(tmp_path)]) == 2
+    assert "--config applies to the paper's crane" in capsys.readouterr().err
