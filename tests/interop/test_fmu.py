@@ -125,6 +125,29 @@ def test_3d_crane_fmu_matches_simulate_member(fmus, kind):
     assert np.ptp(ref["l"]) > 0.01 and np.ptp(ref["beta"]) > 0.05  # the hoist and both sways move
 
 
+def test_co_simulation_step_is_fourth_order(tmp_path):
+    """Halving the internal step of fmi2DoStep divides the error by 2^4 (its RK4), within +-0.2 in the order."""
+    params = CraneParams.preset("paper")
+    model = crane_model(params, "forced")
+    z0 = model.state(theta=0.3)
+    ref = simulate(model, (0.0, 2.0), z0, controller=lambda t, z: 0.5, dt=0.1, rtol=1e-13, atol=1e-15)
+    signal = _signal({"F": Profile.constant(0.5)}, ["F"], 2.0)
+    errors = []
+    for h in (0.005, 0.0025):
+        path = export_fmu(fmu_model(params), tmp_path / f"h{h}.fmu", cs_step=h).path
+        res = simulate_fmu(
+            str(path),
+            fmi_type="CoSimulation",
+            stop_time=2.0,
+            output_interval=0.1,
+            input=signal,
+            start_values=dict(zip(model.state_names, z0)),
+            output=list(model.state_names),
+        )
+        errors.append(max(np.max(np.abs(res[n] - ref[n])) for n in model.state_names))
+    assert abs(np.log2(errors[0] / errors[1]) - 4.0) < 0.2, errors
+
+
 def _needed(library: bytes) -> list[str]:
     """The DT_NEEDED entries of a 64-bit little-endian ELF shared library (its dynamic dependencies)."""
     assert library[:4] == b"\x7fELF" and library[4] == 2 and library[5] == 1

@@ -125,11 +125,13 @@ static fmi2Status update(Instance *c) {
 
 static int known(fmi2ValueReference vr) { return vr < GL_NR; }
 
-static int is_state(fmi2ValueReference vr) { return vr >= GL_VR_STATES && vr < GL_VR_STATES + GL_NZ; }
+static int within(fmi2ValueReference vr, unsigned first, unsigned count) { return vr >= first && vr < first + count; }
 
-static int is_input(fmi2ValueReference vr) { return vr >= GL_VR_INPUTS && vr < GL_VR_INPUTS + GL_NU; }
+static int is_state(fmi2ValueReference vr) { return within(vr, GL_VR_STATES, GL_NZ); }
 
-static int is_parameter(fmi2ValueReference vr) { return vr >= GL_VR_PARAMETERS && vr < GL_VR_PARAMETERS + GL_NP; }
+static int is_input(fmi2ValueReference vr) { return within(vr, GL_VR_INPUTS, GL_NU); }
+
+static int is_parameter(fmi2ValueReference vr) { return within(vr, GL_VR_PARAMETERS, GL_NP); }
 
 /* ------------------------------------------------------------------ common functions */
 
