@@ -216,3 +216,7 @@ def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
     assert f"Wrote: {path}" in out and validate_fmu(str(path)) == []
     assert main(["fmu", "--preset", "ip02-pendulum", "--config", "full", "--out", str(tmp_path)]) == 2
     assert "--config applies to the paper's crane" in capsys.readouterr().err
+    assert main(["fmu", "--set", "K=5", "--out", str(tmp_path / "k")]) == 2  # forced: no spring
+    err = capsys.readouterr().err
+    assert err.startswith("gantrylab: error: --set K=5 does not apply: K does not enter the 'forced' configuration")
+    assert not (tmp_path / "k").exists()

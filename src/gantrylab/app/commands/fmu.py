@@ -50,6 +50,21 @@ def _name(args, crane) -> str:
     return args.preset or "paper"
 
 
+def _refuse_unused(args, fm) -> None:
+    """Refuse a ``--set`` on a parameter of the paper's crane that does not enter the exported configuration."""
+    from gantrylab.params import parse_override
+
+    used = [v.name for v in fm.parameters]
+    for item in args.overrides:
+        name = parse_override(item)[0]
+        if name not in used:
+            config = args.config or "forced"
+            raise OptionError(
+                f"--set {item} does not apply: {name} does not enter the {config!r} configuration's equations "
+                f"(its parameters: {', '.join(used)}; drop it, or choose another --config)"
+            )
+
+
 def _run(args) -> JobResult:
     from gantrylab.interop.fmu.build import CS_STEP, export_fmu
     from gantrylab.interop.fmu.spec import fmu_model
@@ -64,6 +79,8 @@ def _run(args) -> JobResult:
             "exported with its friction and every input (drop --config)"
         )
     fm = fmu_model(crane, args.config or "forced", name=_name(args, crane))
+    if not member:
+        _refuse_unused(args, fm)
     out = make_folder(args.out)
     build = export_fmu(fm, out / f"{fm.identifier}.fmu", cs_step=CS_STEP if args.cs_step is None else args.cs_step)
     summary = {
