@@ -173,8 +173,9 @@ class DiscreteController:
     substeps : int, optional
         RK4 steps per period for ``"rk4"``, >= 1 (default 8).
     measurements, commands : tuple of Channel, optional
-        The channels (default: the state and the inputs of the controller's
-        ``model`` when it has one, else the paper crane's).
+        The channels (default: the controller's ``measurement_channels`` and
+        ``command_channels`` when it declares them, else the state and the
+        inputs of its ``model`` when it has one, else the paper crane's).
     jitter : float
         Largest allowed difference of a call's time from :math:`t_0 + k T_s`, as a
         fraction of :math:`T_s`, in [0, 0.5] (default 1e-6; 0: an exact clock,
@@ -232,6 +233,8 @@ class DiscreteController:
             elif substeps is not None:
                 raise OptionError(f"substeps = {_checks.show(substeps)} with method = 'euler'; allowed: None")
         meas, cmds = _channels(getattr(controller, "model", None))
+        meas = getattr(controller, "measurement_channels", meas)  # a controller that reads other channels
+        cmds = getattr(controller, "command_channels", cmds)
         self.measurements = tuple(measurements) if measurements is not None else meas
         self.commands = tuple(commands) if commands is not None else cmds
         self.jitter = _checks.number("jitter", jitter, 0.0, 0.5, low_open=False, high_open=False, words=_checks.RANGE)
