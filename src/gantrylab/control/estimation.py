@@ -71,10 +71,9 @@ reports it (:func:`gantrylab.sim.observers.readings` refuses a delayed sensor).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-
-import math
 
 import numpy as np
 
@@ -305,9 +304,7 @@ class _KalmanFilter:
             if not isinstance(r, Reading):
                 raise OptionError(f"reading {_checks.show(r)} is a {type(r).__name__}; allowed: a Reading")
             if r.name not in dyn.state_names:
-                raise OptionError(
-                    f"reading {r.name!r}: no such state; allowed: one of {', '.join(dyn.state_names)}"
-                )
+                raise OptionError(f"reading {r.name!r}: no such state; allowed: one of {', '.join(dyn.state_names)}")
         names = [r.name for r in readings]
         if len(set(names)) != len(names):
             raise OptionError(f"readings {', '.join(names)}: a channel twice; allowed: each state at most once")
@@ -516,9 +513,7 @@ class UnscentedKalmanFilter(_KalmanFilter):
         beta: float = 2.0,
         kappa: float = 0.0,
     ) -> None:
-        super().__init__(
-            model, readings, Ts, input_noise=input_noise, process_noise=process_noise, substeps=substeps
-        )
+        super().__init__(model, readings, Ts, input_noise=input_noise, process_noise=process_noise, substeps=substeps)
         self.alpha = _checks.number("alpha", alpha, 0.0, 1.0, high_open=False, words=_checks.RANGE)
         self.beta = _checks.nonnegative("beta", beta, words=_checks.RANGE)
         self.kappa = _checks.nonnegative("kappa", kappa, words=_checks.RANGE)

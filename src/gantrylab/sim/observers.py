@@ -101,8 +101,7 @@ def readings(sensors: Sensors, channels: Sequence[str], Ts: float) -> tuple[Read
             every = round(s.period / Ts)
             if every < 1 or abs(every * Ts - s.period) > 1e-9 * s.period:
                 raise OptionError(
-                    f"sensor {name!r} period = {s.period:g} s; allowed: a whole number of control periods "
-                    f"({Ts:g} s)"
+                    f"sensor {name!r} period = {s.period:g} s; allowed: a whole number of control periods ({Ts:g} s)"
                 )
         offset = -q / 2 if s.rounding == "floor" else 0.0
         out.append(Reading(name, variance, offset, every))
