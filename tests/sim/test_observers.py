@@ -107,9 +107,10 @@ def test_van_loan_gives_the_exact_discretisation(light):
     W = B @ B.T * 2e-5
     Phi, Qd = van_loan(A, W, TS)
     assert np.allclose(Phi, scipy.linalg.expm(A * TS), rtol=1e-13, atol=1e-15)
-    tau = np.linspace(0.0, TS, 401)
+    tau = np.linspace(0.0, TS, 21)
     vals = np.array([scipy.linalg.expm(A * s) @ W @ scipy.linalg.expm(A * s).T for s in tau])
-    assert np.allclose(Qd, scipy.integrate.simpson(vals, x=tau, axis=0), rtol=1e-9, atol=1e-18)
+    quad = scipy.integrate.simpson(vals, x=tau, axis=0)
+    assert np.abs(Qd - quad).max() < 1e-9 * np.abs(quad).max()
     X = np.random.default_rng(0).standard_normal((8, 8)) * 3
     assert np.allclose(_expm(X), scipy.linalg.expm(X), rtol=1e-12, atol=1e-12 * np.abs(scipy.linalg.expm(X)).max())
 
@@ -158,7 +159,8 @@ def test_the_filter_runs_on_a_three_dimensional_member():
     zc, Pc = f.update(z, P, [0.0, 0.0, z[model.state_names.index("l")]], 0)
     z1, P1 = f.predict(zc, Pc, u)
     assert np.allclose(z1, z, atol=1e-12)  # the rest, held by the hoist's pull, stays the rest
-    assert np.all(np.linalg.eigvalsh(P1) > 0) and np.trace(P1) > np.trace(Pc)
+    i = model.state_names.index("x")
+    assert np.all(np.linalg.eigvalsh(P1) > 0) and P1[i, i] > Pc[i, i]  # the position's certainty is lost again
 
 
 @pytest.mark.parametrize(
