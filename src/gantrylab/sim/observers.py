@@ -116,6 +116,8 @@ def _with(sensors: Sensors) -> str:
 class ForceNoise:
     """A crane with a seeded random force on each input: a plant for :func:`~gantrylab.sim.loop.run_loop`.
 
+    The loop does not know this plant's rest: give it ``z0``.
+
     Parameters
     ----------
     model : NumericModel or MemberModel
