@@ -145,8 +145,8 @@ def test_closed_loop_is_gantrylabs_augmented_system(kind):
         s = 0.02 * rng.standard_normal(controller.n_states)
         want, u = _augmented_rhs(controller, model, t, z, s)
         x = np.concatenate([z, s])
-        np.testing.assert_allclose(loop._rhs(t, x, np.zeros(0)), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
-        np.testing.assert_allclose(loop._out(t, x, np.zeros(0))[n:], u, rtol=1e-12)
+        np.testing.assert_allclose(loop.dynamics(t, x, np.zeros(0)), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        np.testing.assert_allclose(loop.output(t, x, np.zeros(0))[n:], u, rtol=1e-12)
 
 
 def test_interconnect_of_crane_and_filtered_pid_reproduces_gantrylabs_closed_loop():
@@ -178,6 +178,7 @@ def test_interconnect_of_crane_and_filtered_pid_reproduces_gantrylabs_closed_loo
     [
         (lambda: to_control("no-such-crane"), ParameterError, "'no-such-crane' is unknown; allowed: paper, light"),
         (lambda: to_control("paper", "sideways"), OptionError, "unknown configuration 'sideways'; known: free"),
+        (lambda: to_control("paper", 3), OptionError, "config = 3 is invalid; allowed: free, forced, full"),
         (lambda: to_control("two-load", "forced"), OptionError, "config = 'forced' applies to the paper's crane"),
         (lambda: to_control("paper", friction=False), OptionError, "friction = False does not apply"),
         (lambda: to_control("ip02-pendulum", friction="yes"), OptionError, "friction = 'yes' is unknown"),
@@ -190,7 +191,11 @@ def test_interconnect_of_crane_and_filtered_pid_reproduces_gantrylabs_closed_loo
             "is sampled (Ts = 0.01 s)",
         ),
         (lambda: controller_to_control("lqr"), OptionError, "controller = 'lqr' is invalid; allowed: a TwoLoopPID"),
-        (lambda: reference_to_control(gains_preset("paper")), OptionError, "allowed: a TwoLoopPID, LQRTracker"),
+        (
+            lambda: reference_to_control(gains_preset("paper")),
+            OptionError,
+            "controller = a TwoLoopGains is invalid; allowed: a TwoLoopPID, LQRTracker",
+        ),
     ],
 )
 def test_bad_input_gets_one_clear_line(call, error, words):
@@ -203,5 +208,5 @@ def test_bad_input_gets_one_clear_line(call, error, words):
 def test_a_built_model_is_used_as_it_is():
     model = crane_of("paper", "full")
     assert isinstance(model, NumericModel) and crane_of(model) is model
-    with pytest.raises(OptionError, match="invalid with a built model"):
-        crane_of(model, "forced")
+    with pytest.raises(OptionError, match="^friction = True is invalid with a built model; allowed: None"):
+        crane_of(model, friction=True)

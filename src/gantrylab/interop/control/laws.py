@@ -61,6 +61,12 @@ TWO_LOOP_INPUTS = ("x_ref", "x_ref_dot", "theta_ref", "theta_ref_dot", *STATE_NA
 _KINDS = "TwoLoopPID, TwoLoopGains, LQRTracker, LQRDesign, MemberRegulator or MemberLQRDesign"
 
 
+def _shown(controller) -> str:
+    """The rejected object as a message names it: its value if short, else its type."""
+    text = _checks.show(controller)
+    return text if len(text) <= 40 else f"a {type(controller).__name__}"
+
+
 def _pid_matrices(pid: PID) -> tuple[np.ndarray, ...]:
     """``(A, B, C, D)`` of one PID from its own law: states ``s``, inputs ``(e, e_dot)``, output ``u``.
 
@@ -200,7 +206,7 @@ def controller_to_control(controller, *, ignore_limit: bool = False, name: str =
     if isinstance(controller, MemberLQRDesign):
         _check_linear(f"the LQR of {controller.member!r}", None, None, ignore_limit)
         return _member_lqr(controller, name)
-    raise OptionError(f"controller = {_checks.show(controller)} is invalid; allowed: a {_KINDS}")
+    raise OptionError(f"controller = {_shown(controller)} is invalid; allowed: a {_KINDS}")
 
 
 def reference_to_control(controller, *, name: str = "reference"):
@@ -261,7 +267,8 @@ def reference_to_control(controller, *, name: str = "reference"):
         outputs = [f"{k}_ref" for k in (*design.state_names, *design.input_names)]
         return ct.nlsys(None, lambda t, s, u, params: values, inputs=[], outputs=outputs, name=name)
     raise OptionError(
-        f"controller = {_checks.show(controller)} is invalid; allowed: a TwoLoopPID, LQRTracker or MemberRegulator"
+        f"controller = {_shown(controller)} is invalid; allowed: a TwoLoopPID, LQRTracker or MemberRegulator "
+        "(a law's gains alone track no reference)"
     )
 
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
-from gantrylab.model.crane import CONFIGS
+from gantrylab.model.crane import CONFIGS, CraneConfig
 from gantrylab.model.family import linear as family_linear
 from gantrylab.model.family.description import CraneDescription
 from gantrylab.model.family.numeric import MemberModel
@@ -60,6 +60,8 @@ def _paper(params: CraneParams, config, friction) -> NumericModel:
             f"friction = {friction!r} does not apply to the paper's crane; allowed: config = "
             f"{', '.join(CONFIGS)} (friction comes with 'forced' and 'full')"
         )
+    if config is not None and not isinstance(config, str | CraneConfig):
+        raise OptionError(f"config = {_checks.show(config)} is invalid; allowed: {', '.join(CONFIGS)}")
     return crane_model(params, DEFAULT_CONFIG if config is None else config)
 
 
@@ -102,10 +104,10 @@ def crane_of(crane, config: str | None = None, *, friction: bool | None = None) 
         an object that names no crane.
     """
     if isinstance(crane, NumericModel | MemberModel):
-        if config is not None or friction is not None:
+        given = [f"{k} = {_checks.show(v)}" for k, v in (("config", config), ("friction", friction)) if v is not None]
+        if given:
             raise OptionError(
-                f"config = {config!r}, friction = {friction!r} are invalid with a built model; "
-                "allowed: None (the model has its configuration)"
+                f"{', '.join(given)} is invalid with a built model; allowed: None (the model has its configuration)"
             )
         return crane
     if isinstance(crane, str):
