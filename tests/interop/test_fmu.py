@@ -21,7 +21,8 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy", reason="the fmu extra is not installed (pip install -e '.[fmu]')")
 
-from fmpy import simulate_fmu  # noqa: E402
+from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi2 import FMU2Model  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from gantrylab.app.cli import main  # noqa: E402
@@ -123,6 +124,52 @@ def test_3d_crane_fmu_matches_simulate_member(fmus, kind):
     scale = desc.energy_scale()
     assert np.max(np.abs(res["energy"] - ref["energy"])) < TOLERANCE * scale
     assert np.ptp(ref["l"]) > 0.01 and np.ptp(ref["beta"]) > 0.05  # the hoist and both sways move
+
+
+def _instance(path: Path, cls):
+    """An instance of the FMU at ``path`` (``FMU2Model`` or ``FMU2Slave``) and its value references by name."""
+    md = read_model_description(str(path))
+    fmu = cls(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def _initialized(fmu, start: dict | None = None, vr=None) -> None:
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    for name, value in (start or {}).items():
+        fmu.setReal([vr[name]], [value])
+    fmu.exitInitializationMode()
+
+
+def test_model_structure_names_what_each_unknown_depends_on(fmus):
+    """States as outputs depend on themselves only (no feedthrough); der(q) on q_dot; der(q_dot) on the inputs."""
+    md = read_model_description(str(fmus["inteco-3dcrane"].path))
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+    assert {n: d for n, d in deps.items() if n != "energy"} == {n: {n} for n in deps if n != "energy"}
+    assert deps["energy"] & inputs == set() and "x" not in deps["energy"] and "x_dot" in deps["energy"]
+    der = {u.variable.name: {d.name for d in u.dependencies} for u in md.derivatives}
+    assert der["der(l)"] == {"l_dot"} and der["der(beta)"] == {"beta_dot"}
+    assert all(inputs <= der[f"der({n}_dot)"] for n in ("x", "y", "l", "alpha", "beta"))
+    init = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
+    assert {"m_p", "F_h", "l"} <= init["der(l_dot)"]
+
+
+def test_derivatives_do_not_depend_on_what_the_structure_leaves_out(fmus):
+    """The paper crane's der(x_dot) leaves out x: moving the cart changes no derivative; a swing does."""
+    fmu, vr = _instance(fmus["paper"].path, FMU2Model)
+    md = read_model_description(str(fmus["paper"].path))
+    der = {u.variable.name: {d.name for d in u.dependencies} for u in md.derivatives}
+    assert "x" not in der["der(x_dot)"] | der["der(theta_dot)"] and "theta" in der["der(x_dot)"]
+    values = []
+    for start in ({"theta": 0.2, "F": 1.0}, {"theta": 0.2, "F": 1.0, "x": 0.7}, {"theta": 0.3, "F": 1.0}):
+        _initialized(fmu, start, vr)
+        values.append(fmu.getReal([vr["der(x_dot)"], vr["der(theta_dot)"]]))
+    fmu.terminate()
+    fmu.freeInstance()
+    assert values[0] == values[1] and values[0] != values[2]
 
 
 def test_co_simulation_step_is_fourth_order(tmp_path):

@@ -117,6 +117,53 @@ class FmuModel:
         """Every variable as ``(value reference, kind, variable)``, by value reference."""
         return [(first + i, kind, v) for kind, (first, group) in self.sections().items() for i, v in enumerate(group)]
 
+    def dependencies(self) -> dict[int, tuple[int, ...]]:
+        r"""What each derivative and each output is computed from, by value reference.
+
+        For every derivative and output, the value references of the states,
+        inputs and parameters whose symbols enter its expression: a state's own
+        value reference for the state as output, :math:`\dot q_i` for
+        :math:`\mathrm{der}(q_i)`, the symbols of :math:`M` and :math:`f` in
+        the rows coupled to :math:`i` through :math:`M` (its inverse mixes
+        those rows) for :math:`\mathrm{der}(\dot q_i)`, those of :math:`T + U`
+        for the energy.  A symbol that cancels in the expression may be listed;
+        none that enters is left out.
+        """
+        sec = self.sections()
+        z0, d0, u0, p0, y0 = (sec[k][0] for k in ("states", "derivatives", "inputs", "parameters", "outputs"))
+        vr_of = {s: z0 + k for s, k in zip(self.q_symbols, self.q_index)}
+        vr_of.update({s: z0 + k for s, k in zip(self.qd_symbols, self.qd_index)})
+        vr_of.update({s: u0 + i for i, s in enumerate(self.u_symbols)})
+        vr_of.update({s: p0 + i for i, s in enumerate(self.p_symbols)})
+
+        def known(*exprs) -> tuple[int, ...]:
+            free = set().union(*(sp.sympify(e).free_symbols for e in exprs))
+            return tuple(sorted(vr_of[s] for s in free if s in vr_of))
+
+        n = len(self.q_symbols)
+        root = list(range(n))
+
+        def find(i: int) -> int:
+            while root[i] != i:
+                i = root[i]
+            return i
+
+        for i in range(n):
+            for j in range(i + 1, n):
+                if self.mass_matrix[i, j] != 0 or self.mass_matrix[j, i] != 0:
+                    root[find(i)] = find(j)
+        out = {z0 + k: (z0 + k,) for k in range(len(self.states))}
+        for i in range(n):
+            out[d0 + self.q_index[i]] = (z0 + self.qd_index[i],)
+            rows = [r for r in range(n) if find(r) == find(i)]
+            out[d0 + self.qd_index[i]] = known(
+                *(self.mass_matrix[r, c] for r in rows for c in range(n)), *(self.forcing[r] for r in rows)
+            )
+        for k, v in enumerate(self.outputs):
+            if v.name == "energy":
+                out[y0 + k] = known(self.energy)
+        return dict(sorted(out.items()))
+
 
 def _check_names(variables) -> None:
     seen: set[str] = set()

@@ -12,8 +12,13 @@ The variables are those of :meth:`FmuModel.variables
 
 The model structure lists every output, every derivative (in the order of the
 continuous-state vector) and, as initial unknowns, the derivatives and the
-calculated outputs.  Every unit is defined in ``UnitDefinitions`` by its SI
-base units (:func:`~gantrylab.interop.fmu.units.base_exponents`).
+calculated outputs, each with the states and inputs it depends on (and, as an
+initial unknown, the parameters too), read from the expressions
+(:meth:`FmuModel.dependencies <gantrylab.interop.fmu.spec.FmuModel.dependencies>`):
+a state output depends on itself only, so no output feeds an input straight
+through and an importer sees no algebraic loop in a closed loop around the crane.
+Every unit is defined in ``UnitDefinitions`` by its SI base units
+(:func:`~gantrylab.interop.fmu.units.base_exponents`).
 """
 
 from __future__ import annotations
@@ -112,14 +117,22 @@ def model_description(
     outputs = ET.SubElement(ms, "Outputs")
     derivatives = ET.SubElement(ms, "Derivatives")
     initial = ET.SubElement(ms, "InitialUnknowns")
-    for vr, kind, _ in variables:
+    depends = fm.dependencies()
+    kinds = {vr: kind for vr, kind, _ in variables}
+
+    def unknown(parent, vr: int, knowns: tuple[str, ...]) -> None:
         index = {"index": str(vr + 1)}
+        if vr in depends:
+            index["dependencies"] = " ".join(str(k + 1) for k in depends[vr] if kinds[k] in knowns)
+        ET.SubElement(parent, "Unknown", index)
+
+    for vr, kind, _ in variables:
         if kind in ("states", "outputs"):
-            ET.SubElement(outputs, "Unknown", index)
+            unknown(outputs, vr, ("states", "inputs"))
         if kind == "derivatives":
-            ET.SubElement(derivatives, "Unknown", index)
+            unknown(derivatives, vr, ("states", "inputs"))
         if kind in ("derivatives", "outputs"):
-            ET.SubElement(initial, "Unknown", index)
+            unknown(initial, vr, ("states", "inputs", "parameters"))
 
     ET.indent(root)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
