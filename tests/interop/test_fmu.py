@@ -22,7 +22,8 @@ import pytest
 fmpy = pytest.importorskip("fmpy", reason="the fmu extra is not installed (pip install -e '.[fmu]')")
 
 from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import FMU2Model  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Model, FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from gantrylab.app.cli import main  # noqa: E402
@@ -170,6 +171,31 @@ def test_derivatives_do_not_depend_on_what_the_structure_leaves_out(fmus):
     fmu.terminate()
     fmu.freeInstance()
     assert values[0] == values[1] and values[0] != values[2]
+
+
+def test_fmu_refuses_misuse_with_an_error_and_a_message(fmus, capsys):
+    """An unknown value reference, a parameter set after the initialization, an infinite step, NULL arrays and a
+    singular mass matrix (a rope of length 0) each give fmi2Error and a logged reason; after a reset it runs."""
+    fmu, vr = _instance(fmus["inteco-3dcrane"].path, FMU2Slave)
+    cases = [
+        (lambda: fmu.getReal([10_000]), "unknown value reference"),
+        (lambda: fmu.setReal([vr["m_p"]], [2.0]), "m_p cannot be set now"),
+        (lambda: fmu.doStep(0.0, float("inf")), "the step size must be >= 0 and finite"),
+        (lambda: fmu.fmi2GetReal(fmu.component, None, 1, None), "fmi2GetReal: a NULL array"),
+    ]
+    for call, reason in cases:
+        _initialized(fmu)
+        with pytest.raises(FMICallException, match="status 3"):
+            call()
+        assert reason in capsys.readouterr().out
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status 3"):
+        _initialized(fmu, {"l": 0.0}, vr)
+    assert "the mass matrix is singular" in capsys.readouterr().out
+    _initialized(fmu, {"F_h": 10.0}, vr)
+    fmu.doStep(0.0, 0.01)
+    assert fmu.getReal([vr["l"]])[0] < 0.5  # the pull lifts the load: the instance runs after the errors
+    fmu.terminate()
+    fmu.freeInstance()
 
 
 def test_co_simulation_step_is_fourth_order(tmp_path):

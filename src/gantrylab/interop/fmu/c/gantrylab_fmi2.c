@@ -23,6 +23,7 @@
 #include "gantrylab_model.h"
 
 #define GL_NZ (2 * GL_NQ)
+#define GL_MAX_SUBSTEPS 1e12 /* internal steps of one fmi2DoStep, at most (the count fits a long) */
 
 typedef enum { PHASE_INSTANTIATED, PHASE_INITIALIZATION, PHASE_RUNNING, PHASE_TERMINATED, PHASE_ERROR } Phase;
 
@@ -241,6 +242,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     Instance *c = (Instance *)comp;
     size_t i;
     if (c == NULL) return fmi2Error;
+    if (nvr > 0 && (vr == NULL || value == NULL)) return fail(c, "%s: a NULL array", "fmi2GetReal");
     for (i = 0; i < nvr; i++) {
         if (!known(vr[i])) return fail(c, "fmi2GetReal: %s", "unknown value reference");
         if (vr[i] >= GL_VR_DERIVATIVES && !is_input(vr[i]) && !is_parameter(vr[i]) && update(c) != fmi2OK)
@@ -254,6 +256,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     Instance *c = (Instance *)comp;
     size_t i;
     if (c == NULL) return fmi2Error;
+    if (nvr > 0 && (vr == NULL || value == NULL)) return fail(c, "%s: a NULL array", "fmi2SetReal");
     for (i = 0; i < nvr; i++) {
         fmi2ValueReference k = vr[i];
         int early = c->phase == PHASE_INSTANTIATED || c->phase == PHASE_INITIALIZATION;
@@ -396,6 +399,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
     Instance *c = (Instance *)comp;
     if (c == NULL) return fmi2Error;
     if (nx != GL_NZ) return fail(c, "%s: wrong number of states", "fmi2SetContinuousStates");
+    if (x == NULL) return fail(c, "%s: a NULL array", "fmi2SetContinuousStates");
     memcpy(c->r + GL_VR_STATES, x, GL_NZ * sizeof(double));
     c->stale = 1;
     return fmi2OK;
@@ -405,6 +409,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
     Instance *c = (Instance *)comp;
     if (c == NULL) return fmi2Error;
     if (nx != GL_NZ) return fail(c, "%s: wrong number of states", "fmi2GetDerivatives");
+    if (derivatives == NULL) return fail(c, "%s: a NULL array", "fmi2GetDerivatives");
     if (update(c) != fmi2OK) return fmi2Error;
     memcpy(derivatives, c->r + GL_VR_DERIVATIVES, GL_NZ * sizeof(double));
     return fmi2OK;
@@ -421,6 +426,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx) 
     Instance *c = (Instance *)comp;
     if (c == NULL) return fmi2Error;
     if (nx != GL_NZ) return fail(c, "%s: wrong number of states", "fmi2GetContinuousStates");
+    if (x == NULL) return fail(c, "%s: a NULL array", "fmi2GetContinuousStates");
     memcpy(x, c->r + GL_VR_STATES, GL_NZ * sizeof(double));
     return fmi2OK;
 }
@@ -430,6 +436,7 @@ fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nomi
     size_t i;
     if (c == NULL) return fmi2Error;
     if (nx != GL_NZ) return fail(c, "%s: wrong number of states", "fmi2GetNominalsOfContinuousStates");
+    if (x_nominal == NULL) return fail(c, "%s: a NULL array", "fmi2GetNominalsOfContinuousStates");
     for (i = 0; i < nx; i++) x_nominal[i] = 1.0;
     return fmi2OK;
 }
@@ -463,7 +470,8 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint, fm
     (void)noSetFMUStatePriorToCurrentCommunicationPoint;
     if (c == NULL) return fmi2Error;
     if (c->phase != PHASE_RUNNING) return fail(c, "%s: not after the initialization", "fmi2DoStep");
-    if (!(communicationStepSize >= 0.0)) return fail(c, "%s: the step size must be >= 0", "fmi2DoStep");
+    if (!(communicationStepSize >= 0.0 && communicationStepSize / GL_CS_STEP < GL_MAX_SUBSTEPS))
+        return fail(c, "%s: the step size must be >= 0 and finite, at most 1e12 internal steps", "fmi2DoStep");
     z = c->r + GL_VR_STATES;
     p = c->r + GL_VR_PARAMETERS;
     u = c->r + GL_VR_INPUTS;
@@ -499,6 +507,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Rea
     Instance *c = (Instance *)comp;
     if (c == NULL) return fmi2Error;
     if (s != fmi2LastSuccessfulTime) return fmi2Discard;
+    if (value == NULL) return fail(c, "%s: a NULL pointer", "fmi2GetRealStatus");
     *value = c->time;
     return fmi2OK;
 }
