@@ -278,6 +278,17 @@ def test_no_compiler_is_one_line(monkeypatch, tmp_path):
         build.find_compiler()
 
 
+def test_compiler_that_hangs_is_one_line(monkeypatch, tmp_path):
+    import subprocess
+
+    def hang(cmd, **kw):
+        raise subprocess.TimeoutExpired(cmd, kw["timeout"])
+
+    monkeypatch.setattr(subprocess, "run", hang)
+    with pytest.raises(OutputError, match=r"^cannot build the FMU: cc did not finish within 600 s$"):
+        build._compile(["cc"], tmp_path, tmp_path, tmp_path / "x.so")
+
+
 def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
     assert main(["fmu", "--preset", "nope", "--out", str(tmp_path)]) == 2
     out, err = capsys.readouterr()

@@ -146,6 +146,10 @@ def _compile(compiler: list[str], folder: Path, headers: Path, library: Path) ->
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=COMPILE_TIMEOUT, check=False)
     except OSError as exc:
         raise OutputError(f"cannot build the FMU: {compiler[0]!r} does not run ({exc.strerror or exc})") from None
+    except subprocess.TimeoutExpired:
+        raise OutputError(
+            f"cannot build the FMU: {' '.join(compiler)} did not finish within {COMPILE_TIMEOUT} s"
+        ) from None
     if proc.returncode != 0:
         first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:300])
         raise OutputError(f"cannot build the FMU: {' '.join(compiler)} failed (exit {proc.returncode}): {first}")
