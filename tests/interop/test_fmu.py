@@ -304,3 +304,15 @@ def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.startswith("gantrylab: error: --set K=5 does not apply: K does not enter the 'forced' configuration")
     assert not (tmp_path / "k").exists()
+
+
+def test_model_description_is_xml_whatever_the_description_says():
+    """A control character in a crane's description (from its TOML file) is replaced, not written into the XML."""
+    from xml.etree import ElementTree
+
+    from gantrylab.interop.fmu.xml import model_description
+
+    fm = dataclasses.replace(fmu_model(CraneParams.preset("paper")), title='a\x07b <&> "c"\nd')
+    root = ElementTree.fromstring(model_description(fm, "{0}", []))
+    assert root.get("description") == 'a b <&> "c"\nd'
+    assert [c.get("name") for c in root.find("LogCategories")] == ["logStatusError"]

@@ -18,11 +18,14 @@ initial unknown, the parameters too), read from the expressions
 a state output depends on itself only, so no output feeds an input straight
 through and an importer sees no algebraic loop in a closed loop around the crane.
 Every unit is defined in ``UnitDefinitions`` by its SI base units
-(:func:`~gantrylab.interop.fmu.units.base_exponents`).
+(:func:`~gantrylab.interop.fmu.units.base_exponents`).  The one log category,
+``logStatusError``, carries the reason of each ``fmi2Error``; a character XML
+cannot hold (a control character in a crane's description) becomes a space.
 """
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 
 from gantrylab import _version
@@ -40,8 +43,17 @@ _ATTRIBUTES = {
 }
 
 
+#: Characters XML 1.0 does not allow (the C0 controls but tab, line feed and carriage return).
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
+
+
 def _number(value: float) -> str:
     return repr(float(value))
+
+
+def _text(text: str) -> str:
+    """``text`` with each character XML 1.0 cannot hold replaced by a space."""
+    return _NOT_XML.sub(" ", text)
 
 
 def model_description(
@@ -71,7 +83,7 @@ def model_description(
             "fmiVersion": "2.0",
             "modelName": fm.identifier,
             "guid": guid,
-            "description": fm.title,
+            "description": _text(fm.title),
             "generationTool": f"gantrylab {_version.__version__}",
             "variableNamingConvention": "structured",
             "numberOfEventIndicators": "0",
@@ -93,6 +105,9 @@ def model_description(
         unit = ET.SubElement(units, "Unit", {"name": name})
         ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in base_exponents(name).items()})
 
+    categories = ET.SubElement(root, "LogCategories")
+    ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "the reason of an fmi2Error"})
+
     ET.SubElement(
         root,
         "DefaultExperiment",
@@ -103,7 +118,7 @@ def model_description(
     state_index = {v.name: vr + 1 for vr, kind, v in variables if kind == "states"}
     for vr, kind, v in variables:
         sv = ET.SubElement(
-            mv, "ScalarVariable", {"name": v.name, "valueReference": str(vr), "description": v.description}
+            mv, "ScalarVariable", {"name": v.name, "valueReference": str(vr), "description": _text(v.description)}
         )
         for k, value in _ATTRIBUTES[kind].items():
             sv.set(k, value)
