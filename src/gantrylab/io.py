@@ -125,6 +125,8 @@ def check_folder(path: str | Path, *, option: str | None = "--out") -> Path:
     try:
         _obstacle(path, label)
         nearest = next((p for p in (path, *path.parents) if p.exists()), None)
+    except OutputError:  # an OSError too, already naming the folder
+        raise
     except OSError as exc:  # a name too long, a loop of links, ...
         raise OutputError(f"{label}: {exc.strerror or exc}") from None
     if nearest is not None and not os.access(nearest, os.W_OK | os.X_OK):

@@ -221,6 +221,14 @@ def test_make_folder_names_what_is_in_the_way(tmp_path):
     assert make_folder(tmp_path / "a" / "b").is_dir()
 
 
+def test_check_folder_names_the_folder_once(tmp_path):
+    from gantrylab.io import check_folder
+
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputError, match=r"^cannot write in --out '[^']*/file': it is a file, not a folder$"):
+        check_folder(tmp_path / "file")
+
+
 # ------------------------------------------------------------------ stale build folders
 def dead_pid() -> int:
     """The pid of a process that has exited (and was reaped)."""
