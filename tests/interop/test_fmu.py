@@ -289,6 +289,11 @@ def test_compiler_that_hangs_is_one_line(monkeypatch, tmp_path):
         build._compile(["cc"], tmp_path, tmp_path, tmp_path / "x.so")
 
 
+def test_compiler_that_fails_silently_is_one_line(tmp_path):
+    with pytest.raises(OutputError, match=r"^cannot build the FMU: false failed \(exit 1\): it printed nothing on"):
+        build._compile(["false"], tmp_path, tmp_path, tmp_path / "x.so")
+
+
 def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
     assert main(["fmu", "--preset", "nope", "--out", str(tmp_path)]) == 2
     out, err = capsys.readouterr()

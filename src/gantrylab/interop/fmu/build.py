@@ -152,6 +152,7 @@ def _compile(compiler: list[str], folder: Path, headers: Path, library: Path) ->
         ) from None
     if proc.returncode != 0:
         first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip()[:300])
+        first = first or "it printed nothing on stderr"
         raise OutputError(f"cannot build the FMU: {' '.join(compiler)} failed (exit {proc.returncode}): {first}")
 
 
