@@ -21,7 +21,9 @@ import pytest
 
 fmpy = pytest.importorskip("fmpy", reason="the fmu extra is not installed (pip install -e '.[fmu]')")
 
-from fmpy import simulate_fmu  # noqa: E402
+from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
+from fmpy.fmi1 import FMICallException  # noqa: E402
+from fmpy.fmi2 import FMU2Model, FMU2Slave  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from gantrylab.app.cli import main  # noqa: E402
@@ -125,6 +127,77 @@ def test_3d_crane_fmu_matches_simulate_member(fmus, kind):
     assert np.ptp(ref["l"]) > 0.01 and np.ptp(ref["beta"]) > 0.05  # the hoist and both sways move
 
 
+def _instance(path: Path, cls):
+    """An instance of the FMU at ``path`` (``FMU2Model`` or ``FMU2Slave``) and its value references by name."""
+    md = read_model_description(str(path))
+    fmu = cls(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def _initialized(fmu, start: dict | None = None, vr=None) -> None:
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    for name, value in (start or {}).items():
+        fmu.setReal([vr[name]], [value])
+    fmu.exitInitializationMode()
+
+
+def test_model_structure_names_what_each_unknown_depends_on(fmus):
+    """States as outputs depend on themselves only (no feedthrough); der(q) on q_dot; der(q_dot) on the inputs."""
+    md = read_model_description(str(fmus["inteco-3dcrane"].path))
+    inputs = {v.name for v in md.modelVariables if v.causality == "input"}
+    deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+    assert {n: d for n, d in deps.items() if n != "energy"} == {n: {n} for n in deps if n != "energy"}
+    assert deps["energy"] & inputs == set() and "x" not in deps["energy"] and "x_dot" in deps["energy"]
+    der = {u.variable.name: {d.name for d in u.dependencies} for u in md.derivatives}
+    assert der["der(l)"] == {"l_dot"} and der["der(beta)"] == {"beta_dot"}
+    assert all(inputs <= der[f"der({n}_dot)"] for n in ("x", "y", "l", "alpha", "beta"))
+    init = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
+    assert {"m_p", "F_h", "l"} <= init["der(l_dot)"]
+
+
+def test_derivatives_do_not_depend_on_what_the_structure_leaves_out(fmus):
+    """The paper crane's der(x_dot) leaves out x: moving the cart changes no derivative; a swing does."""
+    fmu, vr = _instance(fmus["paper"].path, FMU2Model)
+    md = read_model_description(str(fmus["paper"].path))
+    der = {u.variable.name: {d.name for d in u.dependencies} for u in md.derivatives}
+    assert "x" not in der["der(x_dot)"] | der["der(theta_dot)"] and "theta" in der["der(x_dot)"]
+    values = []
+    for start in ({"theta": 0.2, "F": 1.0}, {"theta": 0.2, "F": 1.0, "x": 0.7}, {"theta": 0.3, "F": 1.0}):
+        _initialized(fmu, start, vr)
+        values.append(fmu.getReal([vr["der(x_dot)"], vr["der(theta_dot)"]]))
+    fmu.terminate()
+    fmu.freeInstance()
+    assert values[0] == values[1] and values[0] != values[2]
+
+
+def test_fmu_refuses_misuse_with_an_error_and_a_message(fmus, capsys):
+    """An unknown value reference, a parameter set after the initialization, an infinite step, NULL arrays and a
+    singular mass matrix (a rope of length 0) each give fmi2Error and a logged reason; after a reset it runs."""
+    fmu, vr = _instance(fmus["inteco-3dcrane"].path, FMU2Slave)
+    cases = [
+        (lambda: fmu.getReal([10_000]), "unknown value reference"),
+        (lambda: fmu.setReal([vr["m_p"]], [2.0]), "m_p cannot be set now"),
+        (lambda: fmu.doStep(0.0, float("inf")), "the step size must be >= 0 and finite"),
+        (lambda: fmu.fmi2GetReal(fmu.component, None, 1, None), "fmi2GetReal: a NULL array"),
+    ]
+    for call, reason in cases:
+        _initialized(fmu)
+        with pytest.raises(FMICallException, match="status 3"):
+            call()
+        assert reason in capsys.readouterr().out
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed with status 3"):
+        _initialized(fmu, {"l": 0.0}, vr)
+    assert "the mass matrix is singular" in capsys.readouterr().out
+    _initialized(fmu, {"F_h": 10.0}, vr)
+    fmu.doStep(0.0, 0.01)
+    assert fmu.getReal([vr["l"]])[0] < 0.5  # the pull lifts the load: the instance runs after the errors
+    fmu.terminate()
+    fmu.freeInstance()
+
+
 def test_co_simulation_step_is_fourth_order(tmp_path):
     """Halving the internal step of fmi2DoStep divides the error by 2^4 (its RK4), within +-0.2 in the order."""
     params = CraneParams.preset("paper")
@@ -205,6 +278,22 @@ def test_no_compiler_is_one_line(monkeypatch, tmp_path):
         build.find_compiler()
 
 
+def test_compiler_that_hangs_is_one_line(monkeypatch, tmp_path):
+    import subprocess
+
+    def hang(cmd, **kw):
+        raise subprocess.TimeoutExpired(cmd, kw["timeout"])
+
+    monkeypatch.setattr(subprocess, "run", hang)
+    with pytest.raises(OutputError, match=r"^cannot build the FMU: cc did not finish within 600 s$"):
+        build._compile(["cc"], tmp_path, tmp_path, tmp_path / "x.so")
+
+
+def test_compiler_that_fails_silently_is_one_line(tmp_path):
+    with pytest.raises(OutputError, match=r"^cannot build the FMU: false failed \(exit 1\): it printed nothing on"):
+        build._compile(["false"], tmp_path, tmp_path, tmp_path / "x.so")
+
+
 def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
     assert main(["fmu", "--preset", "nope", "--out", str(tmp_path)]) == 2
     out, err = capsys.readouterr()
@@ -220,3 +309,15 @@ def test_cli_writes_the_fmu_and_refuses_a_bad_preset(capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.startswith("gantrylab: error: --set K=5 does not apply: K does not enter the 'forced' configuration")
     assert not (tmp_path / "k").exists()
+
+
+def test_model_description_is_xml_whatever_the_description_says():
+    """A control character in a crane's description (from its TOML file) is replaced, not written into the XML."""
+    from xml.etree import ElementTree
+
+    from gantrylab.interop.fmu.xml import model_description
+
+    fm = dataclasses.replace(fmu_model(CraneParams.preset("paper")), title='a\x07b <&> "c"\nd')
+    root = ElementTree.fromstring(model_description(fm, "{0}", []))
+    assert root.get("description") == 'a b <&> "c"\nd'
+    assert [c.get("name") for c in root.find("LogCategories")] == ["logStatusError"]
