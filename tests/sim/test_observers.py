@@ -55,6 +55,10 @@ def test_ekf_nees_is_inside_the_chi_square_band_on_most_samples(move):
     assert e["inside"] >= 0.9
     # the error is not hidden by a covariance grown large: the sway's 2-sigma stays a small fraction of the sway
     assert np.max(e["std"][0, e["t"] > 2.0]) < 0.25 * np.max(np.abs(move["truth"]["theta"]))
+    # the sway estimate itself, against its own block of the covariance
+    sway = nees(move["observed"], move["ctrl"], channels=("theta", "theta_dot"))
+    assert sway["dof"] == 2 and sway["band"] == pytest.approx(nees_band(2))
+    assert sway["inside"] >= 0.9
 
 
 def test_lqr_on_the_estimate_keeps_the_residual_sway_within_twice_the_true_states(move):
@@ -202,3 +206,5 @@ def test_bad_observer_setup_is_one_clear_line(light, move):
         readings(Sensors({"x": Sensor(counts=1e4)}), ["theta"], TS)
     with pytest.raises(OptionError, match="sensor 'theta' period = 0.015 s; allowed: a whole number of control"):
         readings(Sensors({"theta": Sensor(period=0.015, noise=1e-3)}, seed=0), ["theta"], TS)
+    with pytest.raises(OptionError, match=r"channels = \['phi'\] is invalid; allowed: distinct state channels"):
+        nees(move["observed"], move["ctrl"], channels=["phi"])

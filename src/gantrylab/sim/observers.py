@@ -187,26 +187,23 @@ class ForceNoise:
 
     def rhs(self, t, z, u):
         """dz/dt with the random force added to the inputs ``u``."""
-        return self.model.rhs(t, z, np.asarray(u, dtype=float) + self.force(t))
+        return self._plant.rhs(t, z, np.asarray(u, dtype=float) + self.force(t))
 
     def input_velocity(self, z):
         """The velocities conjugate to the inputs, :math:`B(q)^T\\dot q`."""
-        z = np.asarray(z, dtype=float)
-        if isinstance(self.model, NumericModel):
-            return self._Bt @ z[self._qd]
-        m = self.model
-        B = np.array(m._f.input_matrix_scalar(z[: m.n], m.p)).reshape(m.n, m.m)
-        return B.T @ z[m.n :]
+        return self._plant.velocity(np.asarray(z, dtype=float))
 
 
-def nees(result, controller: ObservedController, probability: float = 0.95) -> dict:
+def nees(result, controller: ObservedController, probability: float = 0.95, channels=None) -> dict:
     r"""The normalised estimation error squared of a run, sample by sample, with its chi-square band.
 
     :math:`\epsilon_k = (z_k - \hat z_k^-)^T (P_k^-)^{-1} (z_k - \hat z_k^-)` with
     :math:`z_k` the true state, :math:`\hat z_k^-` and :math:`P_k^-` the filter's
     prediction for sample :math:`k` and its covariance (the controller's recorded
-    state), over the full state of :math:`N` entries: each is :math:`\chi^2_N` for a
-    consistent filter, so about ``probability`` of them fall in the two-sided band
+    state), over the full state of :math:`N` entries or over the ``channels`` given
+    (the error of those entries against their block of :math:`P_k^-`): each is
+    :math:`\chi^2_N` for a consistent filter (:math:`N` the entries used), so about
+    ``probability`` of them fall in the two-sided band
     (:func:`~gantrylab.control.estimation.nees_band` with one run).
 
     Parameters
@@ -217,13 +214,16 @@ def nees(result, controller: ObservedController, probability: float = 0.95) -> d
         The controller of the run.
     probability : float
         The band's probability (default 0.95).
+    channels : sequence of str, optional
+        The state channels judged (default: all), e.g. ``("theta", "theta_dot")``
+        for the sway alone.
 
     Returns
     -------
     dict
         ``t`` (the samples after the first), ``nees``, ``band`` (lo, hi), ``inside`` (the
         fraction of samples in the band), ``dof``, and ``error`` and ``std`` (shape
-        (N, K): the prediction's error and its standard deviations).
+        (N, K): the prediction's error and its standard deviations, all N states).
     """
     if not isinstance(controller, ObservedController):
         raise OptionError(f"controller is a {type(controller).__name__}; allowed: an ObservedController")
@@ -233,22 +233,33 @@ def nees(result, controller: ObservedController, probability: float = 0.95) -> d
         raise OptionError(f"result has no {', '.join(missing)}; allowed: a run of this controller")
     Z = np.array([result[n] for n in names])
     S = np.array([result[n] for n in controller.state_names[: 1 + len(names) + controller._nP]])
+    if channels is None:
+        use = np.arange(len(names))
+    else:
+        chosen = [channels] if isinstance(channels, str) else list(channels)
+        bad = [c for c in chosen if c not in names]
+        if bad or not chosen or len(set(chosen)) != len(chosen):
+            raise OptionError(
+                f"channels = {_checks.show(channels)} is invalid; allowed: distinct state channels ({', '.join(names)})"
+            )
+        use = np.array([names.index(c) for c in chosen])
     E = Z - S[1 : 1 + len(names)]
     K = Z.shape[1]
     eps = np.empty(K)
     std = np.empty_like(E)
     for k in range(K):
         P = controller.covariance(S[:, k])
-        eps[k] = float(E[:, k] @ np.linalg.solve(P, E[:, k]))
+        e = E[use, k]
+        eps[k] = float(e @ np.linalg.solve(P[np.ix_(use, use)], e))
         std[:, k] = np.sqrt(np.diag(P))
     eps, E, std = eps[1:], E[:, 1:], std[:, 1:]  # the first prediction is the user's guess
-    lo, hi = nees_band(len(names), 1, probability)
+    lo, hi = nees_band(use.size, 1, probability)
     return {
         "t": np.asarray(result.t)[1:],
         "nees": eps,
         "band": (lo, hi),
         "inside": float(np.mean((eps >= lo) & (eps <= hi))),
-        "dof": len(names),
+        "dof": int(use.size),
         "error": E,
         "std": std,
     }
