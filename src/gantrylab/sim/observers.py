@@ -42,6 +42,7 @@ from gantrylab.control.observed import ObservedController
 from gantrylab.errors import OptionError
 from gantrylab.model.family.numeric import MemberModel
 from gantrylab.model.numeric import NumericModel
+from gantrylab.sim.loop import _Plant
 from gantrylab.sim.sensors import Difference, Sensor, Sensors
 
 __all__ = ["readings", "ForceNoise", "nees"]
@@ -160,17 +161,10 @@ class ForceNoise:
         count = math.ceil(duration / self.step) + 2
         self._w = np.random.default_rng(self.seed).standard_normal((count, m)) * sd
         self.density = sd**2 * self.step
-        if isinstance(model, NumericModel):
-            units = dict(zip(model.state_names, model.state_units))
-            self.state_units = tuple(units[n] for n in self.state_names)
-            self.input_units = ("N",) * m
-            B = np.asarray(model.functions.dforcing_du(np.zeros(model.n), np.zeros(model.n), np.zeros(m), model.p))
-            self._Bt = B.reshape(model.n, m).T  # the force on the cart: a constant generalised force
-            self._qd = np.arange(1, 2 * model.n, 2)
-        else:
-            units = model.desc.units()
-            self.state_units = tuple(units.get(n, "") for n in self.state_names)
-            self.input_units = tuple(units.get(u, "N") for u in self.input_names)
+        self._plant = _Plant(model)  # the loop's own view of the crane: its units, rhs and drive velocities
+        self.state_units = tuple(self._plant.state_units[n] for n in self.state_names)
+        self.input_units = tuple(self._plant.input_units)
+        self._end = (count - 1) * self.step
 
     def force(self, t: float) -> np.ndarray:
         """The random force on each input at ``t`` [N] (linear between the values).
@@ -179,7 +173,17 @@ class ForceNoise:
         ----------
         t : float
             Time [s], inside the record.
+
+        Raises
+        ------
+        OptionError
+            For a time outside the record.
         """
+        if not 0.0 <= t - self.t0 <= self._end:
+            raise OptionError(
+                f"t = {t:g} s is outside the random force's record; allowed: {self.t0:g} to "
+                f"{self.t0 + self._end:g} s (give ForceNoise the run's duration)"
+            )
         s = (t - self.t0) / self.step
         j = min(max(int(math.floor(s)), 0), len(self._w) - 2)
         a = s - j
