@@ -115,8 +115,10 @@ def test_van_loan_gives_the_exact_discretisation(light):
     vals = np.array([scipy.linalg.expm(A * s) @ W @ scipy.linalg.expm(A * s).T for s in tau])
     quad = scipy.integrate.simpson(vals, x=tau, axis=0)
     assert np.abs(Qd - quad).max() < 1e-9 * np.abs(quad).max()
-    X = np.random.default_rng(0).standard_normal((8, 8)) * 3
-    assert np.allclose(_expm(X), scipy.linalg.expm(X), rtol=1e-12, atol=1e-12 * np.abs(scipy.linalg.expm(X)).max())
+    for scale in (3.0, 100.0):  # a norm of tens, and of hundreds (a dozen squarings)
+        X = np.random.default_rng(0).standard_normal((8, 8)) * scale
+        E = scipy.linalg.expm(X)
+        assert np.allclose(_expm(X), E, rtol=1e-12, atol=1e-12 * np.abs(E).max())
 
 
 def test_readings_take_the_sensors_quantisation_noise_and_rate():
@@ -208,3 +210,5 @@ def test_bad_observer_setup_is_one_clear_line(light, move):
         readings(Sensors({"theta": Sensor(period=0.015, noise=1e-3)}, seed=0), ["theta"], TS)
     with pytest.raises(OptionError, match=r"channels = \['phi'\] is invalid; allowed: distinct state channels"):
         nees(move["observed"], move["ctrl"], channels=["phi"])
+    with pytest.raises(OptionError, match="t = 5 s is outside the random force's record; allowed: 0 to 1.01 s"):
+        ForceNoise(light, 0.01, TS, 1.0, seed=0).force(5.0)
