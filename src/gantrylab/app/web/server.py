@@ -26,6 +26,8 @@ from the request) and these routes:
 ``GET /api/free/contours?crane=NAME``, ``POST /api/free``
     The page *Free response*: the energy contours, and a release on a level
     (:func:`gantrylab.app.web.free.run`).
+``GET /api/member/fields?crane=NAME``, ``POST /api/member``
+    The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
 ``POST /api/save``
     A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
     (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
@@ -81,6 +83,7 @@ def _read_assets() -> dict[str, bytes]:
 
 def _fields_json() -> dict:
     from gantrylab.app.web import setup as S
+    from gantrylab.app.web.member import MEMBERS
 
     return {
         "fields": [
@@ -97,6 +100,7 @@ def _fields_json() -> dict:
         "defaults": S.defaults(),
         "crane_presets": {c: S.crane_texts(c) for c in S.CRANE_PRESETS},
         "gain_presets": {g: S.gain_texts(g) for g in S.GAIN_PRESETS},
+        "members": list(MEMBERS),
     }
 
 
@@ -162,6 +166,15 @@ class _Handler(BaseHTTPRequestHandler):
                 return self._json(HTTPStatus.OK, {"ok": True, "defaults": free.defaults(), **free.contours(crane)})
             except SetupError as exc:
                 return self._json(HTTPStatus.OK, {"ok": False, "errors": exc.errors})
+        if route == "/api/member/fields":
+            from gantrylab.app.web import member
+            from gantrylab.app.web.setup import SetupError
+
+            crane = dict(urllib.parse.parse_qsl(url.query)).get("crane", member.MEMBERS[0])
+            try:
+                return self._json(HTTPStatus.OK, {"ok": True, "members": list(member.MEMBERS), **member.fields(crane)})
+            except SetupError as exc:
+                return self._json(HTTPStatus.OK, {"ok": False, "errors": exc.errors})
         if route == "/api/designs/fields":
             from gantrylab.app.web import designs
 
@@ -174,7 +187,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def do_POST(self):  # noqa: N802 - http.server API
         route = urllib.parse.urlsplit(self.path).path
-        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free"):
+        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free", "/api/member"):
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -196,6 +209,8 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(*self._designs(setup))
         if route == "/api/free":
             return self._json(*self._free(setup))
+        if route == "/api/member":
+            return self._json(*self._member(setup))
         self._json(*self._run(setup, save=route == "/api/save"))
 
     def _free(self, setup: dict) -> tuple[int, dict]:
@@ -204,6 +219,17 @@ class _Handler(BaseHTTPRequestHandler):
 
         try:
             return HTTPStatus.OK, {"ok": True, **free.run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _member(self, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web import member
+        from gantrylab.app.web.setup import SetupError
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **member.run(setup)}
         except SetupError as exc:
             return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
         except GantrylabError as exc:
@@ -280,21 +306,23 @@ class _Handler(BaseHTTPRequestHandler):
 class AppServer(ThreadingHTTPServer):
     """The app's server: one thread per connection, the assets read once, no state of a user.
 
-    Parameters
-    ----------
-    host : str
-        The address to bind (``127.0.0.1`` unless the user asks for another).
-    port : int
-        The port, 0 to 65535 (0: any free port; :attr:`port` says which).
-    verbose : bool
-        Log each request on stderr.
-    out : str or Path
-        The folder that ``POST /api/save`` writes into.
+        Parameters
+        ----------
+        host : str
+            The address to bind (``127.0.0.1`` unless the user asks for another).
+        port : int
+            The port, 0 to 65535 (0: any free port; :attr:`port` says which).
+        verbose : bool
+            Log each request on stderr.
+        out : str or Path
+            The folder that ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
+        The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+    ``POST /api/save`` writes into.
 
-    Raises
-    ------
-    OptionError
-        If the port is in use or the address cannot be bound (one line naming them).
+        Raises
+        ------
+        OptionError
+            If the port is in use or the address cannot be bound (one line naming them).
     """
 
     daemon_threads = True

@@ -59,6 +59,11 @@ function buildForm() {
     if (f.choices.length) {
       input = el("select", { id: "f-" + f.name, name: f.name });
       for (const c of f.choices) input.append(el("option", { value: c, text: c || "none" }));
+      if (f.name === "crane") {  // the family's members run on their own page
+        const grp = el("optgroup", { label: "the family (page Family)" });
+        for (const c of META.members) grp.append(el("option", { value: c, text: c }));
+        input.append(grp);
+      }
       input.addEventListener("change", () => onPreset(f.name));
     } else {
       input = el("input", { type: "text", id: "f-" + f.name, name: f.name, inputmode: "decimal", spellcheck: "false" });
@@ -92,6 +97,11 @@ function readSetup() {
 
 function onPreset(name) {
   const v = $("f-" + name).value;
+  if (name === "crane" && META.members.includes(v)) {
+    $("f-crane").value = G.setup.crane || "paper";
+    loadMember(v).then(() => { location.hash = "#member"; memberChanged(); });
+    return;
+  }
   if (name === "crane" && META.crane_presets[v]) fill(META.crane_presets[v]);
   if (name === "gains" && META.gain_presets[v]) fill(META.gain_presets[v]);
   changed();
@@ -165,12 +175,13 @@ function permalink(setup) {
   if (!G.linked) return;
   const q = query(G.linked);
   const extra = new URLSearchParams();
-  for (const [prefix, ids] of [["d_", document.querySelectorAll("#dform [id^=d-f-]")], ["f_", document.querySelectorAll("#fform [id^=f-f-]")]]) {
+  for (const [prefix, ids] of [["d_", document.querySelectorAll("#dform [id^=d-f-]")], ["f_", document.querySelectorAll("#fform [id^=f-f-]")], ["m_", document.querySelectorAll("#mform [id^=m-f-]")]]) {
     for (const e of ids) extra.set(prefix + e.name, e.value.trim());
   }
   const url = `${location.pathname}?${q}${extra.toString() ? "&" + extra.toString() : ""}${location.hash}`;
   history.replaceState(null, "", url);
   $("permalink").href = url;
+  $("m-permalink").href = url;
   $("dl-csv").href = "/api/run.csv?" + q;
   $("dl-png").href = "/api/figure.png?" + q;
   $("dl-svg").href = "/api/figure.svg?" + q;
@@ -291,7 +302,7 @@ function metricsTable(runs) {
   tab.append(tr);
 }
 
-function eigenPlot(runs) {
+function eigenPlot(runs, prefix = "") {
   const W = 300, H = 200, M = 30;
   let re = [], im = [];
   runs.forEach((r) => { re = re.concat(r.eigenvalues.re); im = im.concat(r.eigenvalues.im); });
@@ -310,9 +321,9 @@ function eigenPlot(runs) {
       : `<path d="M${X(x) - 4},${Y(y) - 4}L${X(x) + 4},${Y(y) + 4}M${X(x) - 4},${Y(y) + 4}L${X(x) + 4},${Y(y) - 4}" stroke="${COLORS[i]}" stroke-width="1.8"/>`);
   }));
   p.push("</svg>");
-  $("eig").innerHTML = p.join("");
+  $(prefix + "eig").innerHTML = p.join("");
   const r0 = runs[0];
-  $("eig-note").textContent = `${r0.stable ? "stable" : "unstable"}: max Re λ = ${fmt(r0.max_real_part)} 1/s` +
+  $(prefix + "eig-note").textContent = `${r0.stable ? "stable" : "unstable"}: max Re λ = ${fmt(r0.max_real_part)} 1/s` +
     (runs.length > 1 ? `; B: ${runs[1].stable ? "stable" : "unstable"}, ${fmt(runs[1].max_real_part)} 1/s` : "");
 }
 
@@ -586,6 +597,222 @@ async function runFree() {
   if (F.again) { F.again = false; runFree(); }
 }
 
+
+// ---------- the page Family ----------
+// A member of the crane family with its LQR on the compiled engine; the fields depend on the member.
+const MB = { meta: null, answer: null, busy: false, runs: 0, again: false, pending: null, latencies: [], answerMs: [], errors: {}, plotted: {} };
+G.member = MB;
+const TRAVEL_COLORS = { x: "#1f5fa8", y: "#2e8b57", l: "#8e44ad" };
+const SWAY_COLORS = ["#c0392b", "#8e44ad", "#d35400", "#16a085"];
+
+async function loadMember(crane, values = {}) {
+  const meta = await (await fetch("/api/member/fields?crane=" + encodeURIComponent(crane))).json();
+  if (!meta.ok) { $("m-general-error").textContent = Object.values(meta.errors).join(" "); return false; }
+  MB.meta = meta;
+  for (const g of ["m-crane", "m-task"]) {
+    const box = document.querySelector(`fieldset[data-group="${g}"]`);
+    box.querySelectorAll(".field").forEach((e) => e.remove());
+  }
+  const fields = [{ name: "crane", label: "member preset", unit: "", group: "crane", choices: meta.members }, ...meta.fields];
+  for (const f of fields) {
+    const box = document.querySelector(`fieldset[data-group="m-${f.group}"]`);
+    const row = el("div", { class: "field", id: "m-row-" + f.name });
+    const label = el("label", { for: "m-f-" + f.name });
+    label.append(f.label, f.unit ? el("span", { class: "unit", text: ` [${f.unit}]` }) : "");
+    let input;
+    if (f.choices) {
+      input = el("select", { id: "m-f-" + f.name, name: f.name });
+      for (const c of f.choices) input.append(el("option", { value: c, text: c }));
+      input.addEventListener("change", () => loadMember(input.value).then(memberChanged));
+    } else {
+      input = el("input", { type: "text", id: "m-f-" + f.name, name: f.name, inputmode: "decimal", spellcheck: "false" });
+      input.addEventListener("change", () => { memberSlider(f.name, false); memberChanged(); });
+      input.addEventListener("keydown", (ev) => { if (ev.key === "Enter") input.blur(); });
+    }
+    row.append(label, input);
+    if (!f.choices) {
+      const sl = el("input", { type: "range", id: "m-s-" + f.name, "aria-label": f.label + " slider" });
+      sl.addEventListener("input", () => { input.value = sl.value; memberChanged(); });
+      row.append(sl);
+    }
+    row.append(el("div", { class: "err", id: "m-err-" + f.name, role: "alert" }));
+    box.append(row);
+  }
+  const given = { ...meta.defaults, ...values, crane };
+  for (const f of fields) { $("m-f-" + f.name).value = given[f.name] ?? ""; memberSlider(f.name, true); }
+  const overhead = meta.type === "overhead";
+  $("m-persp").hidden = !overhead; $("m-top").hidden = !overhead;
+  $("m-view-title").textContent = overhead ? "The crane: side view (x–z), perspective, top view (x–y)" : "The crane, side view";
+  return true;
+}
+
+function memberSlider(name, recentre) {
+  const s = $("m-s-" + name), f = $("m-f-" + name);
+  if (!s) return;
+  s.hidden = f.value.trim() === "";  // an empty band: the design's default, no slider
+  if (s.hidden || !isFinite(Number(f.value))) return;
+  const v = Number(f.value);
+  const inside = v >= Number(s.min) && v <= Number(s.max) && s.dataset.ranged;
+  if (recentre || !inside) {
+    const r = v === 0 ? [0, 1] : [Math.abs(v) / 4, 4 * Math.abs(v)].map((x) => (v > 0 ? x : -x)).sort((p, q) => p - q);
+    s.min = r[0]; s.max = r[1]; s.step = (r[1] - r[0]) / 400; s.dataset.ranged = "1";
+  }
+  s.value = v;
+}
+
+function memberSetup() {
+  const out = {};
+  for (const e of document.querySelectorAll("#mform [id^=m-f-]")) out[e.name] = e.value.trim();
+  return out;
+}
+
+function memberChanged() {
+  if (MB.pending === null) MB.pending = performance.now();
+  runMember();
+}
+
+async function runMember() {
+  if (!MB.meta) return;
+  if (MB.busy) { MB.again = true; return; }
+  MB.busy = true;
+  const t0 = MB.pending;
+  MB.pending = null;
+  const setup = memberSetup();
+  status("running the member's LQR…");
+  let answer;
+  const asked = performance.now();
+  try {
+    answer = await (await fetch("/api/member", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(setup) })).json();
+  } catch (e) { answer = { ok: false, errors: { "": "the app's server does not answer: " + e } }; }
+  MB.answerMs.push(performance.now() - asked);
+  const errors = answer.ok ? {} : answer.errors || {};
+  MB.errors = errors;
+  for (const e of document.querySelectorAll("#mform .field")) {
+    const name = e.id.slice("m-row-".length);
+    $("m-err-" + name).textContent = errors[name] || "";
+    e.classList.toggle("invalid", name in errors);
+  }
+  $("m-general-error").textContent = errors[""] || "";
+  if (answer.ok) { MB.answer = answer; drawMember(answer); permalink(); status(`ran ${answer.setup.crane}: LQR on the compiled engine`); }
+  else status("refused: the result shown is of the last accepted set-up", true);
+  MB.runs += 1;
+  requestAnimationFrame(() => {
+    if (t0 !== null) MB.latencies.push(performance.now() - t0);
+    MB.busy = false;
+    if (MB.again || MB.pending !== null) { MB.again = false; if (MB.pending === null) MB.pending = performance.now(); runMember(); }
+  });
+}
+
+const UNIT = { x: "m", y: "m", l: "m" };
+function drawMember(a) {
+  const t = a.t, s = a.signals;
+  const travel = a.coordinates.filter((c) => !a.sway.includes(c));
+  const tr = travel.map((c) => ({ name: c, y: s[c], color: TRAVEL_COLORS[c] || COLORS[0] }));
+  tr.push({ name: "x*", y: s.x_ref, color: REF, dash: "5 3" });
+  linePlot("m-plot-travel", travel.join(", "), travel.map((c) => UNIT[c]).join(", "), t, tr);
+  const sw = a.sway.map((c, k) => ({ name: c, y: s[c].map((v) => v * DEG), color: SWAY_COLORS[k] }));
+  sw.push({ name: "rope from vertical", y: s.sway.map((v) => v * DEG), color: REF, dash: "2 2" });
+  linePlot("m-plot-sway", "sway " + a.sway.join(", "), "deg", t, sw);
+  linePlot("m-plot-u", "inputs " + a.inputs.join(", "), "N", t, a.inputs.map((u, k) => ({ name: u, y: s[u], color: [COLORS[0], "#2e8b57", "#8e44ad"][k % 3] })));
+  MB.plotted = { travel: G.plotted["m-plot-travel"], sway: G.plotted["m-plot-sway"], u: G.plotted["m-plot-u"] };
+  const tab = $("m-metrics");
+  tab.innerHTML = "";
+  tab.append(el("tr", {}, el("th", { text: "metric" }), el("th", { class: "a", text: a.setup.crane })));
+  const rows = METRICS.filter(([k]) => k !== "max_force_N").map(([k, n, u]) => [k, k.includes("sway") ? n + " (rope)" : n, k === "control_energy_N2s" ? "N² s, of F_x" : k === "mechanical_work_J" ? "J, of F_x" : u])
+    .concat(a.inputs.map((u) => [`max_abs_${u}`, `max |${u} − ${u}(rest)|`, "N"]));
+  for (const [key, name, unit] of rows) {
+    const v = a.metrics[key];
+    const td = el("td", { text: v === null ? "never" : fmt(v) });
+    td.dataset.value = v === null || v === undefined ? "null" : JSON.stringify(v);
+    tab.append(el("tr", { "data-metric": key }, el("td", { text: `${name} [${unit}]` }), td));
+  }
+  const rr = el("td", { text: fmt(a.max_real_part) }); rr.dataset.value = JSON.stringify(a.max_real_part);
+  tab.append(el("tr", { "data-metric": "max_real_part" }, el("td", { text: "max Re λ [1/s]" }), rr));
+  eigenPlot([a], "m-");
+  mAnim.load(a);
+}
+
+// The member drawn at sample i of its points: side view (x against the vertical), and for an overhead
+// crane a perspective view and the top view (x–y).
+const mAnim = {
+  a: null, i: 0, playing: false, last: 0,
+  load(a) { this.a = a; this.i = Math.min(this.i, a.points.t.length - 1); this.paint(); },
+  paint() {
+    const a = this.a; if (!a) return;
+    const P = a.points, n = P.t.length, i = Math.min(this.i, n - 1), up = a.type === "overhead" ? 2 : 1;
+    const all = (k) => [...P.top, ...P.hook, ...P.payload].map((p) => p[k]);
+    const xs = all(0).concat([0, a.path.d]), zs = all(up).concat([0]);
+    const span = (v) => [Math.min(...v), Math.max(...v)];
+    const [x0, x1] = span(xs), [z0, z1] = span(zs), reach = Math.max(z1 - z0, 1e-3);
+    // side view
+    { const cv = $("m-side"), c = cv.getContext("2d"), W = cv.width, H = cv.height;
+      c.clearRect(0, 0, W, H);
+      const lo = x0 - 0.3 * reach, hi = x1 + 0.3 * reach;
+      const k = Math.min((W - 20) / (hi - lo), (H - 50) / reach);
+      const X = (v) => 10 + (v - lo) * k, Z = (v) => 30 + (z1 - v) * k;
+      c.strokeStyle = "#555"; c.lineWidth = 3; c.beginPath(); c.moveTo(0, Z(0)); c.lineTo(W, Z(0)); c.stroke();
+      c.setLineDash([4, 4]); c.lineWidth = 1; c.strokeStyle = "#999"; c.beginPath(); c.moveTo(X(a.path.d), Z(0)); c.lineTo(X(a.path.d), H); c.stroke(); c.setLineDash([]);
+      c.fillStyle = "#666"; c.font = "11px sans-serif"; c.fillText("target d", X(a.path.d) + 3, H - 6);
+      c.fillText(a.type === "overhead" ? "side view: x (right), z (up)" : "side view", 6, 14);
+      const tp = P.top[i], hk = P.hook[i], pl = P.payload[i];
+      c.fillStyle = COLORS[0]; c.fillRect(X(tp[0]) - 18, Z(0) - 10, 36, 14);
+      c.strokeStyle = COLORS[0]; c.lineWidth = 2; c.beginPath(); c.moveTo(X(tp[0]), Z(tp[up])); c.lineTo(X(hk[0]), Z(hk[up])); c.lineTo(X(pl[0]), Z(pl[up])); c.stroke();
+      c.beginPath(); c.arc(X(hk[0]), Z(hk[up]), 3, 0, 2 * Math.PI); c.fill();
+      c.fillStyle = COLORS[1]; c.beginPath(); c.arc(X(pl[0]), Z(pl[up]), 6, 0, 2 * Math.PI); c.fill(); }
+    if (a.type === "overhead") {
+      const ys = all(1).concat([0]), [y0, y1] = span(ys), wide = Math.max(y1 - y0, x1 - x0, reach) * 0.6;
+      // top view
+      { const cv = $("m-top"), c = cv.getContext("2d"), W = cv.width, H = cv.height;
+        c.clearRect(0, 0, W, H);
+        const cx = (x0 + x1) / 2, cy = (y0 + y1) / 2, k = (Math.min(W, H) - 40) / (2 * wide);
+        const X = (v) => W / 2 + (v - cx) * k, Y = (v) => H / 2 - (v - cy) * k;
+        c.fillStyle = "#666"; c.font = "11px sans-serif"; c.fillText("top view: x (right), y (up)", 6, 14);
+        c.strokeStyle = "#aaa"; c.lineWidth = 1; c.beginPath();
+        for (let j = 0; j <= i; j++) { const p = P.payload[j]; j ? c.lineTo(X(p[0]), Y(p[1])) : c.moveTo(X(p[0]), Y(p[1])); } c.stroke();
+        const tp = P.top[i], pl = P.payload[i];
+        c.strokeStyle = "#555"; c.lineWidth = 3; c.beginPath(); c.moveTo(X(tp[0]), 24); c.lineTo(X(tp[0]), H - 10); c.stroke();
+        c.fillStyle = COLORS[0]; c.fillRect(X(tp[0]) - 8, Y(tp[1]) - 8, 16, 16);
+        c.fillStyle = COLORS[1]; c.beginPath(); c.arc(X(pl[0]), Y(pl[1]), 5, 0, 2 * Math.PI); c.fill(); }
+      // perspective: azimuth 35°, elevation 25°
+      { const cv = $("m-persp"), c = cv.getContext("2d"), W = cv.width, H = cv.height;
+        c.clearRect(0, 0, W, H);
+        const az = 35 * Math.PI / 180, el = 25 * Math.PI / 180;
+        const proj = ([x, y, z]) => { const u = x * Math.cos(az) - y * Math.sin(az); const w = x * Math.sin(az) + y * Math.cos(az); return [u, z * Math.cos(el) + w * Math.sin(el)]; };
+        const yl = [Math.min(y0, -0.2 * reach), Math.max(y1, 0.2 * reach)], xl = [x0 - 0.2 * reach, x1 + 0.2 * reach], zf = z0 - 0.1 * reach;
+        const corners = [[xl[0], yl[0], 0], [xl[1], yl[0], 0], [xl[0], yl[1], 0], [xl[1], yl[1], 0], [xl[0], yl[0], zf], [xl[1], yl[1], zf]].map(proj);
+        const us = corners.map((p) => p[0]), vs = corners.map((p) => p[1]);
+        const ul = Math.min(...us), uh = Math.max(...us), vl = Math.min(...vs), vh = Math.max(...vs);
+        const k = Math.min((W - 30) / (uh - ul), (H - 40) / (vh - vl));
+        const S = (p) => { const [u, v] = proj(p); return [15 + (u - ul) * k, 28 + (vh - v) * k]; };
+        const line = (pts, col, w) => { c.strokeStyle = col; c.lineWidth = w; c.beginPath(); pts.map(S).forEach(([u, v], j) => (j ? c.lineTo(u, v) : c.moveTo(u, v))); c.stroke(); };
+        c.fillStyle = "#666"; c.font = "11px sans-serif"; c.fillText("perspective", 6, 14);
+        line([[xl[0], yl[0], zf], [xl[1], yl[0], zf], [xl[1], yl[1], zf], [xl[0], yl[1], zf], [xl[0], yl[0], zf]], "#ddd", 1);
+        line([[xl[0], yl[0], 0], [xl[1], yl[0], 0]], "#555", 3); line([[xl[0], yl[1], 0], [xl[1], yl[1], 0]], "#555", 3);
+        const tp = P.top[i], hk = P.hook[i], pl = P.payload[i];
+        line([[tp[0], yl[0], 0], [tp[0], yl[1], 0]], "#17324d", 4);
+        line([tp, [tp[0], tp[1], zf]], "#bbb", 1);
+        line([tp, hk, pl], COLORS[0], 2);
+        const [su, sv] = S([pl[0], pl[1], zf]); c.fillStyle = "#ccc"; c.beginPath(); c.ellipse(su, sv, 6, 3, 0, 0, 2 * Math.PI); c.fill();
+        const [tu, tv] = S(tp); c.fillStyle = COLORS[0]; c.fillRect(tu - 7, tv - 5, 14, 10);
+        const [pu, pv] = S(pl); c.fillStyle = COLORS[1]; c.beginPath(); c.arc(pu, pv, 6, 0, 2 * Math.PI); c.fill(); }
+    }
+    $("m-clock").textContent = `t = ${P.t[i].toFixed(2)} s`;
+    $("m-scrub").value = Math.round((1000 * i) / (n - 1));
+  },
+  toggle() {
+    if (!this.a) return;
+    this.playing = !this.playing; $("m-play").textContent = this.playing ? "pause" : "play";
+    if (this.playing) { if (this.i >= this.a.points.t.length - 1) this.i = 0; this.last = performance.now(); requestAnimationFrame((n) => this.tick(n)); }
+  },
+  tick(now) {
+    if (!this.playing || !this.a) return;
+    const t = this.a.points.t, dt = t[1] - t[0], steps = Math.floor((now - this.last) / 1000 / dt);
+    if (steps > 0) { this.i = Math.min(t.length - 1, this.i + steps); this.last += steps * dt * 1000; this.paint(); }
+    if (this.i >= t.length - 1) { this.toggle(); return; }
+    requestAnimationFrame((n) => this.tick(n));
+  },
+};
+
 // ---------- pages ----------
 function showPage() {
   const page = (location.hash || "#loop").slice(1);
@@ -593,6 +820,7 @@ function showPage() {
   for (const s of document.querySelectorAll(".page")) s.hidden = s.id !== "page-" + page;
   if (page === "designs" && D.meta && !D.answer && !D.busy) runDesigns();
   if (page === "free" && !F.answer && !F.busy) loadContours().then(runFree);
+  if (page === "member" && MB.meta && !MB.answer && !MB.busy) memberChanged();
 }
 
 async function start() {
@@ -608,6 +836,11 @@ async function start() {
   anim = makeAnim({ canvas: "crane", play: "play", scrub: "scrub", clock: "clock" });
   await startDesigns();
   await startFree();
+  const mvals = Object.fromEntries(Object.entries(given).filter(([k]) => k.startsWith("m_")).map(([k, v]) => [k.slice(2), v]));
+  await loadMember(mvals.crane || "inteco-3dcrane", mvals);
+  $("mform").addEventListener("submit", (ev) => ev.preventDefault());
+  $("m-play").addEventListener("click", () => mAnim.toggle());
+  $("m-scrub").addEventListener("input", () => { if (mAnim.a) { mAnim.i = Math.round((Number($("m-scrub").value) / 1000) * (mAnim.a.points.t.length - 1)); mAnim.paint(); } });
   for (const [k, v] of Object.entries(given)) {
     const id = k.startsWith("d_") ? "d-f-" + k.slice(2) : k.startsWith("f_") ? "f-f-" + k.slice(2) : null;
     if (id && $(id)) $(id).value = v;
