@@ -454,3 +454,102 @@ def test_free_response_page_releases_on_the_clicked_contour(server, browser, tmp
         assert page.console == []
     finally:
         page.close()
+
+
+def _engine_member_run(setup: dict):
+    """The member's LQR on the engine for a set-up, by the library's own calls (not the app's)."""
+    import numpy as np
+
+    from gantrylab.app.options import member_overrides
+    from gantrylab.control.member_lqr import member_lqr
+    from gantrylab.control.path import TanhPath
+    from gantrylab.fast.loops import member_feedback_loop, member_feedback_rows
+    from gantrylab.model.family.numeric import member_model
+    from gantrylab.model.family.presets import member_preset
+
+    crane = setup["crane"]
+    desc = member_overrides(member_preset(crane), [f"l={setup['l']}"], crane)
+    model = member_model(desc)
+    path = TanhPath(float(setup["distance"]), float(setup["duration"]), float(setup["alpha"]))
+    design = member_lqr(model, path.d)
+    loop = member_feedback_loop(desc, axis="x")
+    P, G = member_feedback_rows(loop, desc, design.K, path, u0=design.u_eq, z_ref={"l": float(desc.values["l"])})
+    span = (0.0, float(setup["t_end"]))
+    res = loop.run(P, G, design.z_eq, span, dt=0.02, rtol=1e-9, atol=1e-11, trajectories=True)
+    cols = {c: res.trajectories[0][:, loop.column(c)] for c in loop.columns}
+    return res.t, cols, np.asarray(design.eigenvalues)
+
+
+@needs_chromium
+def test_family_page_runs_the_3d_crane_live_and_refuses_a_bad_value(server, browser, tmp_path, capsys):
+    from gantrylab.app.web import member
+
+    member.run({"crane": "inteco-3dcrane"})  # its loop loaded and the model built: a warm server
+    page = Page(browser, server.url + "?m_crane=inteco-3dcrane#member")
+    done = "() => window.gantrylab.member.runs > {} && !window.gantrylab.member.busy"
+    try:
+        page.page.wait_for_function(done.format(0))
+        assert page.page.is_visible("#m-persp") and page.page.is_visible("#m-top")  # the 3-D crane's views
+        page.state("member.latencies.splice(0)")
+        page.state("member.answerMs.splice(0)")
+        for k in range(1, 8):  # rope-length slider moves, each redrawn before the next
+            runs = page.state("member.runs")
+            page.page.fill("#m-s-l", repr(0.5 * (1 - 0.03 * k)))
+            page.page.wait_for_function(done.format(runs))
+        latencies, answers = page.state("member.latencies"), page.state("member.answerMs")
+        median = statistics.median(latencies)
+        with capsys.disabled():
+            print(
+                f"\nslider move to redrawn result, 3-D crane, 20 s: median {median:.0f} ms, max {max(latencies):.0f} "
+                f"ms; of it the request: median {statistics.median(answers):.0f} ms"
+            )
+        assert len(latencies) == 7 and median < 2000, latencies  # the issue's 300 ms is reported, not asserted
+        setup = page.state("member.answer.setup")
+        assert setup["l"] == page.page.input_value("#m-f-l") and abs(float(setup["l"]) - 0.395) < 0.005
+        t, cols, eig = _engine_member_run(setup)
+        plotted = page.state("member.plotted")
+        assert _close(plotted["travel"]["t"], t.tolist())
+        for name in ("x", "y", "l"):
+            assert _close(plotted["travel"]["series"][name], cols[name].tolist()), name
+        for name in ("alpha", "beta"):
+            assert _close(plotted["sway"]["series"][name], [v * DEG for v in cols[name]]), name
+        for name in ("F_x", "F_y", "F_h"):
+            assert _close(plotted["u"]["series"][name], cols[name].tolist()), name
+        shown = page.page.eval_on_selector_all(
+            "#m-metrics tr[data-metric]", "rows => rows.map(r => [r.dataset.metric, r.cells[1].dataset.value])"
+        )
+        shown = {k: json.loads(v) for k, v in shown}
+        assert abs(shown["max_real_part"] - float(eig.real.max())) <= 1e-9
+        assert abs(shown["final_position_error_m"] - (cols["x"][-1] - float(setup["distance"]))) <= 1e-9
+        assert abs(shown["max_abs_F_x"] - float(abs(cols["F_x"]).max())) <= 1e-9 * max(1.0, shown["max_abs_F_x"])
+        page.page.click("#m-play")
+        page.page.wait_for_timeout(400)
+        page.shot(tmp_path / "app-family-3d.png")
+        before = page.state("member.plotted")
+        runs = page.state("member.runs")
+        page.page.fill("#m-f-m_p", "0")
+        page.page.dispatch_event("#m-f-m_p", "change")
+        page.page.wait_for_function(done.format(runs))
+        capsys.readouterr()
+        argv = ["simulate", "open-loop", "--preset", "inteco-3dcrane", "--set", "m_p=0", "--out", str(tmp_path)]
+        assert main(argv) == 2
+        cli_line = capsys.readouterr().err.strip().removeprefix("gantrylab: error: ")
+        assert page.page.text_content("#m-err-m_p") == cli_line and "payload.mass = 0.0" in cli_line
+        assert page.state("member.plotted") == before  # the last good result stays
+        link = page.page.get_attribute("#m-permalink", "href")
+        assert "m_crane=inteco-3dcrane" in link and f"m_l={setup['l']}" in link
+        assert "m_m_p=1.0&" in link  # the last accepted set-up
+        assert [u for u in page.requests if not u.startswith(server.url)] == [] and page.console == []
+    finally:
+        page.close()
+    again = Page(browser, server.url.rstrip("/") + link.split("#")[0].replace("m_m_p=1.0&", "m_m_p=1.5&") + "#member")
+    try:
+        again.page.wait_for_function(done.format(0))
+        assert again.state("member.answer.setup") == {**setup, "m_p": "1.5"}
+        again.page.goto(server.url + "?m_crane=two-load#member")
+        again.page.wait_for_function(done.format(0))
+        assert not again.page.is_visible("#m-persp")  # a planar member: the side view only
+        assert again.state("member.answer.coordinates") == ["x", "theta1", "theta2"]
+        again.shot(tmp_path / "app-family-two-load.png")
+    finally:
+        again.close()

@@ -35,12 +35,12 @@ from gantrylab.errors import GantrylabError
 
 __all__ = ["MEMBERS", "defaults", "fields", "run"]
 
-#: Output period of a run [s] (the CLI's default).
-DT = 0.01
+#: Output period of a run [s] (within the CLI's ``--dt`` range, at most 0.05 s, as the metrics need).
+DT = 0.02
 #: The animation's points are every ``STRIDE``-th sample.
-STRIDE = 4
-#: The engine's tolerances (:func:`gantrylab.simulate`'s defaults).
-RTOL, ATOL = 1e-10, 1e-12
+STRIDE = 2
+#: The engine's tolerances (the project's loosest default, ``rtol <= 1e-9``).
+RTOL, ATOL = 1e-9, 1e-11
 #: The fields of the controller and the task: name -> (label, unit, CLI option or '' for an LQR band).
 TASK_FIELDS: dict[str, tuple[str, str, str]] = {
     "x_band": ("LQR position band Δx (empty: d/250)", "m", ""),
@@ -294,7 +294,9 @@ def run(setup: Mapping[str, Any]) -> dict:
     z_ref = {"l": float(design.z_eq[names.index("l")])} if "l" in names else None
     P, G = member_feedback_rows(loop, desc, design.K, path, u0=design.u_eq, z_ref=z_ref)
     with _LOCK:  # the engine's run of one row is short; one at a time keeps the threads of numba to one run
-        res = loop.run(P, G, design.z_eq, (0.0, task["t_end"]), dt=DT, rtol=RTOL, atol=ATOL, trajectories=True)
+        res = loop.run(
+            P, G, design.z_eq, (0.0, task["t_end"]), dt=DT, rtol=RTOL, atol=ATOL, trajectories=True, threads=1
+        )
     if int(res.status[0, 0]) != 1:
         raise SetupError({"": f"the compiled engine could not finish the run (status {int(res.status[0, 0])})"})
     tr = res.trajectories[0]
