@@ -33,7 +33,7 @@ from gantrylab import _checks
 from gantrylab.app.web.setup import SetupError
 from gantrylab.errors import GantrylabError
 
-__all__ = ["MEMBERS", "defaults", "fields", "run"]
+__all__ = ["MEMBERS", "crane_of", "defaults", "fields", "run"]
 
 #: Output period of a run [s] (within the CLI's ``--dt`` range, at most 0.05 s, as the metrics need).
 DT = 0.02
@@ -155,6 +155,22 @@ def _crane(crane: str, s: Mapping[str, str]):
         raise SetupError(errors or {"": str(whole)}) from None
 
 
+def _completed(setup: Mapping[str, Any]) -> tuple[str, dict[str, str]]:
+    """The set-up's crane and its fields completed with the preset's defaults (an unknown field refused)."""
+    crane = str(setup.get("crane", "") or MEMBERS[0]).strip()
+    base = defaults(crane if crane in MEMBERS else MEMBERS[0])
+    unknown = sorted(set(setup) - set(base))
+    if unknown:
+        raise SetupError({"": f"unknown field {unknown[0]!r}; known: {', '.join(base)}"})
+    return crane, {**base, **{k: str(v).strip() for k, v in setup.items()}}
+
+
+def crane_of(setup: Mapping[str, Any]):
+    """The member a set-up names, with its values (checked as :func:`run` checks them), and its preset's name."""
+    crane, s = _completed(setup)
+    return _crane(crane, s), crane
+
+
 def _number(name: str, text: str, check) -> float:
     """A task field by the CLI's argparse type, refused with the line argparse prints after 'error:'."""
     try:
@@ -248,13 +264,7 @@ def run(setup: Mapping[str, Any]) -> dict:
     from gantrylab.model.family.numeric import member_model
     from gantrylab.sim.metrics import run_metrics
 
-    crane = str(setup.get("crane", "") or MEMBERS[0]).strip()
-    base = defaults(crane if crane in MEMBERS else MEMBERS[0])
-    known = set(base)
-    unknown = sorted(set(setup) - known)
-    if unknown:
-        raise SetupError({"": f"unknown field {unknown[0]!r}; known: {', '.join(base)}"})
-    s = {**base, **{k: str(v).strip() for k, v in setup.items()}}
+    crane, s = _completed(setup)
     errors: dict[str, str] = {}
     desc = None
     try:

@@ -28,6 +28,9 @@ from the request) and these routes:
     (:func:`gantrylab.app.web.free.run`).
 ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
     The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+``POST /api/report``, ``GET /api/report``
+    *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
+    for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
 ``POST /api/save``
     A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
     (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
@@ -181,13 +184,15 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.OK, {"fields": designs.fields_json(), "defaults": designs.defaults()})
         if route in ("/api/run.csv", "/api/figure.png", "/api/figure.svg"):
             return self._download(route, self._query_setup(url.query))
+        if route == "/api/report":
+            return self._json(HTTPStatus.OK, {"ok": True, **self.server.report.status()})
         if route == "/favicon.ico":
             return self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
         return self._not_found()
 
     def do_POST(self):  # noqa: N802 - http.server API
         route = urllib.parse.urlsplit(self.path).path
-        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free", "/api/member"):
+        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free", "/api/member", "/api/report"):
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -211,6 +216,8 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(*self._free(setup))
         if route == "/api/member":
             return self._json(*self._member(setup))
+        if route == "/api/report":
+            return self._json(*self._report(setup))
         self._json(*self._run(setup, save=route == "/api/save"))
 
     def _free(self, setup: dict) -> tuple[int, dict]:
@@ -219,6 +226,19 @@ class _Handler(BaseHTTPRequestHandler):
 
         try:
             return HTTPStatus.OK, {"ok": True, **free.run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _report(self, body: dict) -> tuple[int, dict]:
+        from gantrylab.app.web.setup import SetupError
+
+        setup = body.get("setup", {})
+        if not isinstance(setup, dict):
+            return HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"}
+        try:
+            return HTTPStatus.OK, {"ok": True, **self.server.report.start(str(body.get("page", "")), setup)}
         except SetupError as exc:
             return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
         except GantrylabError as exc:
@@ -306,31 +326,44 @@ class _Handler(BaseHTTPRequestHandler):
 class AppServer(ThreadingHTTPServer):
     """The app's server: one thread per connection, the assets read once, no state of a user.
 
-        Parameters
-        ----------
-        host : str
-            The address to bind (``127.0.0.1`` unless the user asks for another).
-        port : int
-            The port, 0 to 65535 (0: any free port; :attr:`port` says which).
-        verbose : bool
-            Log each request on stderr.
-        out : str or Path
-            The folder that ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
-        The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+            Parameters
+            ----------
+            host : str
+                The address to bind (``127.0.0.1`` unless the user asks for another).
+            port : int
+                The port, 0 to 65535 (0: any free port; :attr:`port` says which).
+            verbose : bool
+                Log each request on stderr.
+            out : str or Path
+                The folder that ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
+            The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+        ``POST /api/report``, ``GET /api/report``
+        *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
+        for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
     ``POST /api/save`` writes into.
 
-        Raises
-        ------
-        OptionError
-            If the port is in use or the address cannot be bound (one line naming them).
+            Raises
+            ------
+            OptionError
+                If the port is in use or the address cannot be bound (one line naming them).
     """
 
     daemon_threads = True
     allow_reuse_address = True  # a port left in TIME_WAIT by the last run is free; one listened on is not
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app"):
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        verbose: bool = False,
+        out: str | Path = "out/app",
+        report_stages=None,
+    ):
+        from gantrylab.app.web.report import ReportJob
+
         self.verbose = verbose
         self.out = out
+        self.report = ReportJob(out, stages=report_stages)
         self.save_lock = threading.Lock()
         self.assets = _read_assets()
         self.fields = _fields_json()
@@ -367,7 +400,7 @@ class AppServer(ThreadingHTTPServer):
 
 
 def make_server(
-    host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app"
+    host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app", report_stages=None
 ) -> AppServer:
     """A bound :class:`AppServer` (call ``serve_forever()``; ``shutdown()`` from another thread stops it)."""
-    return AppServer(host, port, verbose, out)
+    return AppServer(host, port, verbose, out, report_stages)

@@ -813,6 +813,29 @@ const mAnim = {
   },
 };
 
+// ---------- open in report ----------
+// Starts gantrylab reproduce for the page's set-up on the server, then shows its progress and where it is.
+const REPORT = { status: null };
+G.report = REPORT;
+async function openReport(page) {
+  const note = $(page === "member" ? "m-report-note" : "report-note");
+  const setup = page === "member" ? memberSetup() : readSetup();
+  let answer;
+  try {
+    answer = await (await fetch("/api/report", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ page, setup }) })).json();
+  } catch (e) { answer = { ok: false, errors: { "": "the app's server does not answer: " + e } }; }
+  if (!answer.ok) { note.textContent = "not started: " + Object.values(answer.errors).join(" "); return; }
+  const poll = async () => {
+    const st = await (await fetch("/api/report")).json();
+    REPORT.status = st;
+    const last = st.lines.length ? st.lines[st.lines.length - 1] : "starting";
+    if (st.state === "running") { note.textContent = `writing the report of ${st.what} into ${st.folder}: ${last}`; setTimeout(poll, 1000); }
+    else if (st.state === "done") note.textContent = `written: ${st.report}` + (st.exit_code ? " (a check failed: see the report)" : "");
+    else note.textContent = `the report failed: ${st.error}`;
+  };
+  poll();
+}
+
 // ---------- pages ----------
 function showPage() {
   const page = (location.hash || "#loop").slice(1);
@@ -851,6 +874,8 @@ async function start() {
     status("permalink: " + location.href);
   });
   $("save").addEventListener("click", save);
+  $("report").addEventListener("click", () => openReport("loop"));
+  $("m-report").addEventListener("click", () => openReport("member"));
   window.addEventListener("hashchange", () => { showPage(); permalink(); });
   showPage();
   G.ready = true;
