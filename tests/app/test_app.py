@@ -553,3 +553,63 @@ def test_family_page_runs_the_3d_crane_live_and_refuses_a_bad_value(server, brow
         again.shot(tmp_path / "app-family-two-load.png")
     finally:
         again.close()
+
+
+def test_open_in_report_writes_the_report_of_the_pages_setup(server, monkeypatch):
+    from gantrylab.app.report import pipeline
+    from gantrylab.app.result import JobResult
+
+    calls, release = [], threading.Event()
+
+    def fake_reproduce(params, out, *, progress, workers, stages, **kwargs):
+        calls.append((params, Path(out), kwargs))
+        progress("[ 1/1] a stage: done in 0.0 s")
+        release.wait(30)
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "report.html").write_text("<html></html>")
+        return JobResult({"exit_code": 0}, "")
+
+    monkeypatch.setattr(pipeline, "run_reproduce", fake_reproduce)
+    status, answer = _post(
+        server.url, {"page": "loop", "setup": {"crane": "light", "l": "0.3", "kd_x": "0.5"}}, "api/report"
+    )
+    assert status == 200 and answer["ok"] and answer["state"] == "running"
+    status, busy = _post(server.url, {"page": "loop", "setup": {}}, "api/report")
+    assert busy["ok"] is False and "a report is being written into" in busy["errors"][""]
+    release.set()
+    for _ in range(300):
+        with urllib.request.urlopen(server.url + "api/report", timeout=10) as r:
+            st = json.loads(r.read())
+        if st["state"] != "running":
+            break
+        threading.Event().wait(0.05)
+    folder = Path(server.out) / "report"
+    assert st["state"] == "done" and st["report"] == str(folder / "report.html") and (folder / "report.html").exists()
+    assert st["lines"] == ["[ 1/1] a stage: done in 0.0 s"]
+    params, out, kwargs = calls[0]
+    prep = S.prepare({"crane": "light", "l": "0.3", "kd_x": "0.5"})
+    assert out == folder and params == prep.params and params.l == 0.3
+    assert kwargs["tuned_gains"] == prep.gains and kwargs["tuned_gains"].x.kd == 0.5  # the user's gains
+    status, member_answer = _post(
+        server.url, {"page": "member", "setup": {"crane": "two-load", "m_p": "50"}}, "api/report"
+    )
+    assert member_answer["ok"]
+    for _ in range(300):
+        if len(calls) == 2 and server.report.status()["state"] == "done":
+            break
+        threading.Event().wait(0.05)
+    assert calls[1][2]["member"].values["m_p"] == 50.0 and calls[1][2]["member_label"] == "two-load"
+    status, bad = _post(server.url, {"page": "member", "setup": {"crane": "two-load", "m_p": "-5"}}, "api/report")
+    assert bad["ok"] is False and "payload.mass = -5.0 is out of range" in bad["errors"]["m_p"]
+
+
+def test_family_members_users_get_their_own_answers(server):
+    from gantrylab.app.web import member
+
+    setups = [{"crane": "ip02-pendulum", "l": repr(0.25 + 0.02 * k), "t_end": "14.0"} for k in range(4)]
+    expected = [json.loads(json.dumps(member.run(s))) for s in setups]
+    with ThreadPoolExecutor(4) as pool:
+        answers = list(pool.map(lambda s: _post(server.url, s, "api/member"), setups))
+    for (status, got), want in zip(answers, expected):
+        assert status == 200 and got.pop("ok") and got == want
+    assert len({json.dumps(a[1]["metrics"]) for a in answers}) == 4  # four set-ups, four results
