@@ -43,8 +43,9 @@ CRANES: dict[str, str] = {
     "animate": "runs of the paper's crane and of every member of the family (the crane is the run's own, "
     "from its sidecar)",
     "presets": "lists every preset: the paper's crane and the members of the family",
-    "app": "the paper's crane only (presets paper, light, industrial): its two-PID closed loop and free "
-    "response; the comparison's controllers on the paper and light cranes",
+    "app": "the paper's crane (presets paper, light, industrial: its two-PID closed loop, free response and "
+    "modes; the comparison's controllers on the paper and light cranes) and every member of the family (its "
+    "LQR on a move, page Family)",
 }
 
 

@@ -28,6 +28,8 @@ from the request) and these routes:
     (:func:`gantrylab.app.web.free.run`).
 ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
     The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+``POST /api/modes``
+    The page *Modes*: the normal modes of a preset and a release on one (:func:`gantrylab.app.web.modes.run`).
 ``POST /api/report``, ``GET /api/report``
     *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
     for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
@@ -68,6 +70,8 @@ CSP = (
 #: The largest request body the server reads [bytes] (a set-up is a few hundred).
 MAX_BODY = 64 * 1024
 _FIGURE_LOCK = threading.Lock()
+#: The routes that take a POST.
+_POSTS = ("/api/run", "/api/save", "/api/designs", "/api/free", "/api/member", "/api/report", "/api/modes")
 
 
 def is_loopback(host: str) -> bool:
@@ -192,7 +196,7 @@ class _Handler(BaseHTTPRequestHandler):
 
     def do_POST(self):  # noqa: N802 - http.server API
         route = urllib.parse.urlsplit(self.path).path
-        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free", "/api/member", "/api/report"):
+        if route not in _POSTS:
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -218,6 +222,8 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(*self._member(setup))
         if route == "/api/report":
             return self._json(*self._report(setup))
+        if route == "/api/modes":
+            return self._json(*self._page("modes", setup))
         self._json(*self._run(setup, save=route == "/api/save"))
 
     def _free(self, setup: dict) -> tuple[int, dict]:
@@ -226,6 +232,17 @@ class _Handler(BaseHTTPRequestHandler):
 
         try:
             return HTTPStatus.OK, {"ok": True, **free.run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _page(self, name: str, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web import modes
+        from gantrylab.app.web.setup import SetupError
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **{"modes": modes}[name].run(setup)}
         except SetupError as exc:
             return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
         except GantrylabError as exc:
@@ -326,26 +343,28 @@ class _Handler(BaseHTTPRequestHandler):
 class AppServer(ThreadingHTTPServer):
     """The app's server: one thread per connection, the assets read once, no state of a user.
 
-            Parameters
-            ----------
-            host : str
-                The address to bind (``127.0.0.1`` unless the user asks for another).
-            port : int
-                The port, 0 to 65535 (0: any free port; :attr:`port` says which).
-            verbose : bool
-                Log each request on stderr.
-            out : str or Path
-                The folder that ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
-            The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
-        ``POST /api/report``, ``GET /api/report``
-        *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
-        for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
-    ``POST /api/save`` writes into.
+                Parameters
+                ----------
+                host : str
+                    The address to bind (``127.0.0.1`` unless the user asks for another).
+                port : int
+                    The port, 0 to 65535 (0: any free port; :attr:`port` says which).
+                verbose : bool
+                    Log each request on stderr.
+                out : str or Path
+                    The folder that ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
+                The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+            ``POST /api/modes``
+        The page *Modes*: the normal modes of a preset and a release on one (:func:`gantrylab.app.web.modes.run`).
+    ``POST /api/report``, ``GET /api/report``
+            *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
+            for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
+        ``POST /api/save`` writes into.
 
-            Raises
-            ------
-            OptionError
-                If the port is in use or the address cannot be bound (one line naming them).
+                Raises
+                ------
+                OptionError
+                    If the port is in use or the address cannot be bound (one line naming them).
     """
 
     daemon_threads = True

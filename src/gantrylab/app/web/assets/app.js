@@ -175,7 +175,7 @@ function permalink(setup) {
   if (!G.linked) return;
   const q = query(G.linked);
   const extra = new URLSearchParams();
-  for (const [prefix, ids] of [["d_", document.querySelectorAll("#dform [id^=d-f-]")], ["f_", document.querySelectorAll("#fform [id^=f-f-]")], ["m_", document.querySelectorAll("#mform [id^=m-f-]")]]) {
+  for (const [prefix, ids] of [["d_", document.querySelectorAll("#dform [id^=d-f-]")], ["f_", document.querySelectorAll("#fform [id^=f-f-]")], ["m_", document.querySelectorAll("#mform [id^=m-f-]")], ["o_", document.querySelectorAll("#oform [id^=o-f-]")]]) {
     for (const e of ids) extra.set(prefix + e.name, e.value.trim());
   }
   const url = `${location.pathname}?${q}${extra.toString() ? "&" + extra.toString() : ""}${location.hash}`;
@@ -813,6 +813,69 @@ const mAnim = {
   },
 };
 
+// ---------- the page Modes ----------
+const O = { answer: null, busy: false, runs: 0, again: false };
+G.modes = O;
+const MODE_FIELDS = [["crane", "crane preset", "", ["paper", "light", "industrial"]], ["mode", "released on mode", "", ["1", "2"]],
+  ["amplitude", "its angle amplitude", "rad"], ["t_end", "end time", "s"]];
+
+function startModes() {
+  const box = document.querySelector('fieldset[data-group="modes"]');
+  const d = { crane: "paper", mode: "1", amplitude: "0.05", t_end: "10.0" };
+  for (const [name, label, unit, choices] of MODE_FIELDS) {
+    const row = el("div", { class: "field", id: "o-row-" + name });
+    const lab = el("label", { for: "o-f-" + name });
+    lab.append(label, unit ? el("span", { class: "unit", text: ` [${unit}]` }) : "");
+    let input;
+    if (choices) { input = el("select", { id: "o-f-" + name, name }); for (const c of choices) input.append(el("option", { value: c, text: c })); }
+    else input = el("input", { type: "text", id: "o-f-" + name, name, inputmode: "decimal", spellcheck: "false" });
+    input.value = d[name];
+    input.addEventListener("change", runModes);
+    row.append(lab, input, el("div", { class: "err", id: "o-err-" + name, role: "alert" }));
+    box.append(row);
+  }
+  $("oform").addEventListener("submit", (ev) => ev.preventDefault());
+}
+
+async function runModes() {
+  if (O.busy) { O.again = true; return; }
+  O.busy = true;
+  const setup = {};
+  for (const [name] of MODE_FIELDS) setup[name] = $("o-f-" + name).value.trim();
+  let answer;
+  try {
+    answer = await (await fetch("/api/modes", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(setup) })).json();
+  } catch (e) { answer = { ok: false, errors: { "": "the app's server does not answer: " + e } }; }
+  const errors = answer.ok ? {} : answer.errors || {};
+  for (const [name] of MODE_FIELDS) { $("o-err-" + name).textContent = errors[name] || ""; $("o-row-" + name).classList.toggle("invalid", name in errors); }
+  $("o-general-error").textContent = errors[""] || "";
+  if (answer.ok) {
+    O.answer = answer;
+    const m = answer.modes, tab = $("o-table");
+    tab.innerHTML = "";
+    tab.append(el("tr", {}, el("th", { text: "" }), el("th", { text: "mode 1" }), el("th", { text: "mode 2" })));
+    const rows = [["omega_rad_s", "ω [rad/s]", (v) => v], ["frequency_hz", "f [Hz]", (v) => v], ["period_s", "period [s]", (v) => v]];
+    for (const [key, name, f] of rows) {
+      const tr = el("tr", { "data-metric": key }, el("td", { text: name }));
+      m[key].forEach((v) => { const td = el("td", { text: fmt(f(v)) }); td.dataset.value = JSON.stringify(v); tr.append(td); });
+      tab.append(tr);
+    }
+    ["θ", "x"].forEach((c, j) => {
+      const tr = el("tr", { "data-metric": "shape_" + j }, el("td", { text: `shape: ${c} [${j ? "m" : "rad"}, largest 1]` }));
+      m.mode_shapes.forEach((sh) => tr.append(el("td", { text: fmt(sh[j]) })));
+      tab.append(tr);
+    });
+    const t = answer.t, s = answer.signals;
+    linePlot("o-plot-eta", "θ [rad] and x", "rad, m", t, [{ name: "θ", y: s.theta, color: COLORS[0] }, { name: "x", y: s.x, color: COLORS[1] }]);
+    linePlot("o-plot-xi", "modal coordinates ξ1, ξ2", "kg^½ m", t, [{ name: "ξ1", y: s.xi1, color: "#2e8b57" }, { name: "ξ2", y: s.xi2, color: "#8e44ad" }]);
+    status(`released on mode ${answer.setup.mode}`);
+    permalink();
+  } else status("refused: the result shown is of the last accepted set-up", true);
+  O.runs += 1;
+  O.busy = false;
+  if (O.again) { O.again = false; runModes(); }
+}
+
 // ---------- open in report ----------
 // Starts gantrylab reproduce for the page's set-up on the server, then shows its progress and where it is.
 const REPORT = { status: null };
@@ -844,6 +907,7 @@ function showPage() {
   if (page === "designs" && D.meta && !D.answer && !D.busy) runDesigns();
   if (page === "free" && !F.answer && !F.busy) loadContours().then(runFree);
   if (page === "member" && MB.meta && !MB.answer && !MB.busy) memberChanged();
+  if (page === "modes" && !O.answer && !O.busy) runModes();
 }
 
 async function start() {
@@ -859,13 +923,14 @@ async function start() {
   anim = makeAnim({ canvas: "crane", play: "play", scrub: "scrub", clock: "clock" });
   await startDesigns();
   await startFree();
+  startModes();
   const mvals = Object.fromEntries(Object.entries(given).filter(([k]) => k.startsWith("m_")).map(([k, v]) => [k.slice(2), v]));
   await loadMember(mvals.crane || "inteco-3dcrane", mvals);
   $("mform").addEventListener("submit", (ev) => ev.preventDefault());
   $("m-play").addEventListener("click", () => mAnim.toggle());
   $("m-scrub").addEventListener("input", () => { if (mAnim.a) { mAnim.i = Math.round((Number($("m-scrub").value) / 1000) * (mAnim.a.points.t.length - 1)); mAnim.paint(); } });
   for (const [k, v] of Object.entries(given)) {
-    const id = k.startsWith("d_") ? "d-f-" + k.slice(2) : k.startsWith("f_") ? "f-f-" + k.slice(2) : null;
+    const id = k.startsWith("d_") ? "d-f-" + k.slice(2) : k.startsWith("f_") ? "f-f-" + k.slice(2) : k.startsWith("o_") ? "o-f-" + k.slice(2) : null;
     if (id && $(id)) $(id).value = v;
   }
   $("permalink").addEventListener("click", (ev) => {
