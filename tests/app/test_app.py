@@ -613,3 +613,32 @@ def test_family_members_users_get_their_own_answers(server):
     for (status, got), want in zip(answers, expected):
         assert status == 200 and got.pop("ok") and got == want
     assert len({json.dumps(a[1]["metrics"]) for a in answers}) == 4  # four set-ups, four results
+
+
+@needs_chromium
+def test_modes_page_shows_the_modes_and_a_release_that_stays_on_its_mode(server, browser, tmp_path):
+    from gantrylab.model.modes import normal_modes
+    from gantrylab.params import preset
+
+    page = Page(browser, server.url + "#modes")
+    done = "() => window.gantrylab.modes.runs > {} && !window.gantrylab.modes.busy"
+    try:
+        page.page.wait_for_function(done.format(0))
+        shown = page.page.eval_on_selector_all(
+            "#o-table tr[data-metric=omega_rad_s] td[data-value]", "cells => cells.map(c => c.dataset.value)"
+        )
+        assert [json.loads(v) for v in shown] == normal_modes(preset("paper")).omega.tolist()
+        xi = page.state("modes.answer.signals")
+        assert max(map(abs, xi["xi2"])) < 1e-3 * max(map(abs, xi["xi1"]))  # released on mode 1, it stays there
+        before = page.state("plotted['o-plot-xi']")
+        page.page.fill("#o-f-amplitude", "2")
+        page.page.dispatch_event("#o-f-amplitude", "change")
+        page.page.wait_for_function(done.format(1))
+        assert page.page.text_content("#o-err-amplitude") == (
+            "amplitude = '2' is invalid; allowed: a finite number in (-1.5, 1.5) [rad]"
+        )
+        assert page.state("plotted['o-plot-xi']") == before
+        page.shot(tmp_path / "app-modes.png")
+        assert page.console == []
+    finally:
+        page.close()

@@ -99,7 +99,8 @@ function onPreset(name) {
   const v = $("f-" + name).value;
   if (name === "crane" && META.members.includes(v)) {
     $("f-crane").value = G.setup.crane || "paper";
-    loadMember(v).then(() => { location.hash = "#member"; memberChanged(); });
+    MB.loading = true;
+    loadMember(v).then(() => { MB.loading = false; location.hash = "#member"; memberChanged(); });
     return;
   }
   if (name === "crane" && META.crane_presets[v]) fill(META.crane_presets[v]);
@@ -178,6 +179,7 @@ function permalink(setup) {
   for (const [prefix, ids] of [["d_", document.querySelectorAll("#dform [id^=d-f-]")], ["f_", document.querySelectorAll("#fform [id^=f-f-]")], ["m_", document.querySelectorAll("#mform [id^=m-f-]")], ["o_", document.querySelectorAll("#oform [id^=o-f-]")]]) {
     for (const e of ids) extra.set(prefix + e.name, e.value.trim());
   }
+  if (!MB.meta) for (const [k, v] of Object.entries(MB.given || {})) extra.set("m_" + k, v);  // Family not built yet
   const url = `${location.pathname}?${q}${extra.toString() ? "&" + extra.toString() : ""}${location.hash}`;
   history.replaceState(null, "", url);
   $("permalink").href = url;
@@ -906,7 +908,10 @@ function showPage() {
   for (const s of document.querySelectorAll(".page")) s.hidden = s.id !== "page-" + page;
   if (page === "designs" && D.meta && !D.answer && !D.busy) runDesigns();
   if (page === "free" && !F.answer && !F.busy) loadContours().then(runFree);
-  if (page === "member" && MB.meta && !MB.answer && !MB.busy) memberChanged();
+  if (page === "member" && !MB.meta && !MB.loading) {
+    MB.loading = true;
+    loadMember(MB.given.crane || "inteco-3dcrane", MB.given).then(() => { MB.loading = false; memberChanged(); });
+  } else if (page === "member" && MB.meta && !MB.answer && !MB.busy) memberChanged();
   if (page === "modes" && !O.answer && !O.busy) runModes();
 }
 
@@ -924,8 +929,8 @@ async function start() {
   await startDesigns();
   await startFree();
   startModes();
-  const mvals = Object.fromEntries(Object.entries(given).filter(([k]) => k.startsWith("m_")).map(([k, v]) => [k.slice(2), v]));
-  await loadMember(mvals.crane || "inteco-3dcrane", mvals);
+  // the page Family is built when first shown (a member's fields need its model)
+  MB.given = Object.fromEntries(Object.entries(given).filter(([k]) => k.startsWith("m_")).map(([k, v]) => [k.slice(2), v]));
   $("mform").addEventListener("submit", (ev) => ev.preventDefault());
   $("m-play").addEventListener("click", () => mAnim.toggle());
   $("m-scrub").addEventListener("input", () => { if (mAnim.a) { mAnim.i = Math.round((Number($("m-scrub").value) / 1000) * (mAnim.a.points.t.length - 1)); mAnim.paint(); } });
