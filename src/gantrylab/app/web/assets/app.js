@@ -868,8 +868,8 @@ async function runModes() {
       tab.append(tr);
     });
     const t = answer.t, s = answer.signals;
-    linePlot("o-plot-eta", "θ [rad] and x", "rad, m", t, [{ name: "θ", y: s.theta, color: COLORS[0] }, { name: "x", y: s.x, color: COLORS[1] }]);
-    linePlot("o-plot-xi", "modal coordinates ξ1, ξ2", "kg^½ m", t, [{ name: "ξ1", y: s.xi1, color: "#2e8b57" }, { name: "ξ2", y: s.xi2, color: "#8e44ad" }]);
+    linePlot("o-plot-eta", "θ and x", "rad, m", t, [{ name: "θ", y: s.theta, color: COLORS[0] }, { name: "x", y: s.x, color: COLORS[1] }]);
+    linePlot("o-plot-xi", "modal coordinates ξ1, ξ2", "√kg m", t, [{ name: "ξ1", y: s.xi1, color: "#2e8b57" }, { name: "ξ2", y: s.xi2, color: "#8e44ad" }]);
     status(`released on mode ${answer.setup.mode}`);
     permalink();
   } else status("refused: the result shown is of the last accepted set-up", true);
