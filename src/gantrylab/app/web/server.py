@@ -343,28 +343,23 @@ class _Handler(BaseHTTPRequestHandler):
 class AppServer(ThreadingHTTPServer):
     """The app's server: one thread per connection, the assets read once, no state of a user.
 
-                Parameters
-                ----------
-                host : str
-                    The address to bind (``127.0.0.1`` unless the user asks for another).
-                port : int
-                    The port, 0 to 65535 (0: any free port; :attr:`port` says which).
-                verbose : bool
-                    Log each request on stderr.
-                out : str or Path
-                    The folder that ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
-                The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
-            ``POST /api/modes``
-        The page *Modes*: the normal modes of a preset and a release on one (:func:`gantrylab.app.web.modes.run`).
-    ``POST /api/report``, ``GET /api/report``
-            *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
-            for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
-        ``POST /api/save`` writes into.
+    Parameters
+    ----------
+    host : str
+        The address to bind (``127.0.0.1`` unless the user asks for another).
+    port : int
+        The port, 0 to 65535 (0: any free port; :attr:`port` says which).
+    verbose : bool
+        Log each request on stderr.
+    out : str or Path
+        The folder that ``POST /api/save`` writes into (and ``POST /api/report`` into its ``report``).
+    report_stages : tuple of Stage, optional
+        The paper's stages a report runs (default: all, as ``gantrylab reproduce``).
 
-                Raises
-                ------
-                OptionError
-                    If the port is in use or the address cannot be bound (one line naming them).
+    Raises
+    ------
+    OptionError
+        If the port is in use or the address cannot be bound (one line naming them).
     """
 
     daemon_threads = True
