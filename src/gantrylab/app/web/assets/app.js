@@ -152,7 +152,7 @@ async function schedule() {
 
 function status(text, bad = false) {
   const s = $("status");
-  s.textContent = text; s.classList.toggle("bad", bad);
+  s.textContent = text; s.title = text; s.classList.toggle("bad", bad);
 }
 
 function showErrors(errors) {
