@@ -454,3 +454,191 @@ def test_free_response_page_releases_on_the_clicked_contour(server, browser, tmp
         assert page.console == []
     finally:
         page.close()
+
+
+def _engine_member_run(setup: dict):
+    """The member's LQR on the engine for a set-up, by the library's own calls (not the app's)."""
+    import numpy as np
+
+    from gantrylab.app.options import member_overrides
+    from gantrylab.control.member_lqr import member_lqr
+    from gantrylab.control.path import TanhPath
+    from gantrylab.fast.loops import member_feedback_loop, member_feedback_rows
+    from gantrylab.model.family.numeric import member_model
+    from gantrylab.model.family.presets import member_preset
+
+    crane = setup["crane"]
+    desc = member_overrides(member_preset(crane), [f"l={setup['l']}"], crane)
+    model = member_model(desc)
+    path = TanhPath(float(setup["distance"]), float(setup["duration"]), float(setup["alpha"]))
+    design = member_lqr(model, path.d)
+    loop = member_feedback_loop(desc, axis="x")
+    P, G = member_feedback_rows(loop, desc, design.K, path, u0=design.u_eq, z_ref={"l": float(desc.values["l"])})
+    span = (0.0, float(setup["t_end"]))
+    res = loop.run(P, G, design.z_eq, span, dt=0.02, rtol=1e-9, atol=1e-11, trajectories=True)
+    cols = {c: res.trajectories[0][:, loop.column(c)] for c in loop.columns}
+    return res.t, cols, np.asarray(design.eigenvalues)
+
+
+@needs_chromium
+def test_family_page_runs_the_3d_crane_live_and_refuses_a_bad_value(server, browser, tmp_path, capsys):
+    from gantrylab.app.web import member
+
+    member.run({"crane": "inteco-3dcrane"})  # its loop loaded and the model built: a warm server
+    page = Page(browser, server.url + "?m_crane=inteco-3dcrane#member")
+    done = "() => window.gantrylab.member.runs > {} && !window.gantrylab.member.busy"
+    try:
+        page.page.wait_for_function(done.format(0))
+        assert page.page.is_visible("#m-persp") and page.page.is_visible("#m-top")  # the 3-D crane's views
+        page.state("member.latencies.splice(0)")
+        page.state("member.answerMs.splice(0)")
+        for k in range(1, 8):  # rope-length slider moves, each redrawn before the next
+            runs = page.state("member.runs")
+            page.page.fill("#m-s-l", repr(0.5 * (1 - 0.03 * k)))
+            page.page.wait_for_function(done.format(runs))
+        latencies, answers = page.state("member.latencies"), page.state("member.answerMs")
+        median = statistics.median(latencies)
+        with capsys.disabled():
+            print(
+                f"\nslider move to redrawn result, 3-D crane, 20 s: median {median:.0f} ms, max {max(latencies):.0f} "
+                f"ms; of it the request: median {statistics.median(answers):.0f} ms"
+            )
+        assert len(latencies) == 7 and median < 2000, latencies  # the issue's 300 ms is reported, not asserted
+        setup = page.state("member.answer.setup")
+        assert setup["l"] == page.page.input_value("#m-f-l") and abs(float(setup["l"]) - 0.395) < 0.005
+        t, cols, eig = _engine_member_run(setup)
+        plotted = page.state("member.plotted")
+        assert _close(plotted["travel"]["t"], t.tolist())
+        for name in ("x", "y", "l"):
+            assert _close(plotted["travel"]["series"][name], cols[name].tolist()), name
+        for name in ("alpha", "beta"):
+            assert _close(plotted["sway"]["series"][name], [v * DEG for v in cols[name]]), name
+        for name in ("F_x", "F_y", "F_h"):
+            assert _close(plotted["u"]["series"][name], cols[name].tolist()), name
+        shown = page.page.eval_on_selector_all(
+            "#m-metrics tr[data-metric]", "rows => rows.map(r => [r.dataset.metric, r.cells[1].dataset.value])"
+        )
+        shown = {k: json.loads(v) for k, v in shown}
+        assert abs(shown["max_real_part"] - float(eig.real.max())) <= 1e-9
+        assert abs(shown["final_position_error_m"] - (cols["x"][-1] - float(setup["distance"]))) <= 1e-9
+        assert abs(shown["max_abs_F_x"] - float(abs(cols["F_x"]).max())) <= 1e-9 * max(1.0, shown["max_abs_F_x"])
+        page.page.click("#m-play")
+        page.page.wait_for_timeout(400)
+        page.shot(tmp_path / "app-family-3d.png")
+        before = page.state("member.plotted")
+        runs = page.state("member.runs")
+        page.page.fill("#m-f-m_p", "0")
+        page.page.dispatch_event("#m-f-m_p", "change")
+        page.page.wait_for_function(done.format(runs))
+        capsys.readouterr()
+        argv = ["simulate", "open-loop", "--preset", "inteco-3dcrane", "--set", "m_p=0", "--out", str(tmp_path)]
+        assert main(argv) == 2
+        cli_line = capsys.readouterr().err.strip().removeprefix("gantrylab: error: ")
+        assert page.page.text_content("#m-err-m_p") == cli_line and "payload.mass = 0.0" in cli_line
+        assert page.state("member.plotted") == before  # the last good result stays
+        link = page.page.get_attribute("#m-permalink", "href")
+        assert "m_crane=inteco-3dcrane" in link and f"m_l={setup['l']}" in link
+        assert "m_m_p=1.0&" in link  # the last accepted set-up
+        assert [u for u in page.requests if not u.startswith(server.url)] == [] and page.console == []
+    finally:
+        page.close()
+    again = Page(browser, server.url.rstrip("/") + link.split("#")[0].replace("m_m_p=1.0&", "m_m_p=1.5&") + "#member")
+    try:
+        again.page.wait_for_function(done.format(0))
+        assert again.state("member.answer.setup") == {**setup, "m_p": "1.5"}
+        again.page.goto(server.url + "?m_crane=two-load#member")
+        again.page.wait_for_function(done.format(0))
+        assert not again.page.is_visible("#m-persp")  # a planar member: the side view only
+        assert again.state("member.answer.coordinates") == ["x", "theta1", "theta2"]
+        again.shot(tmp_path / "app-family-two-load.png")
+    finally:
+        again.close()
+
+
+def test_open_in_report_writes_the_report_of_the_pages_setup(server, monkeypatch):
+    from gantrylab.app.report import pipeline
+    from gantrylab.app.result import JobResult
+
+    calls, release = [], threading.Event()
+
+    def fake_reproduce(params, out, *, progress, workers, stages, **kwargs):
+        calls.append((params, Path(out), kwargs))
+        progress("[ 1/1] a stage: done in 0.0 s")
+        release.wait(30)
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "report.html").write_text("<html></html>")
+        return JobResult({"exit_code": 0}, "")
+
+    monkeypatch.setattr(pipeline, "run_reproduce", fake_reproduce)
+    status, answer = _post(
+        server.url, {"page": "loop", "setup": {"crane": "light", "l": "0.3", "kd_x": "0.5"}}, "api/report"
+    )
+    assert status == 200 and answer["ok"] and answer["state"] == "running"
+    status, busy = _post(server.url, {"page": "loop", "setup": {}}, "api/report")
+    assert busy["ok"] is False and "a report is being written into" in busy["errors"][""]
+    release.set()
+    for _ in range(300):
+        with urllib.request.urlopen(server.url + "api/report", timeout=10) as r:
+            st = json.loads(r.read())
+        if st["state"] != "running":
+            break
+        threading.Event().wait(0.05)
+    folder = Path(server.out) / "report"
+    assert st["state"] == "done" and st["report"] == str(folder / "report.html") and (folder / "report.html").exists()
+    assert st["lines"] == ["[ 1/1] a stage: done in 0.0 s"]
+    params, out, kwargs = calls[0]
+    prep = S.prepare({"crane": "light", "l": "0.3", "kd_x": "0.5"})
+    assert out == folder and params == prep.params and params.l == 0.3
+    assert kwargs["tuned_gains"] == prep.gains and kwargs["tuned_gains"].x.kd == 0.5  # the user's gains
+    status, member_answer = _post(
+        server.url, {"page": "member", "setup": {"crane": "two-load", "m_p": "50"}}, "api/report"
+    )
+    assert member_answer["ok"]
+    for _ in range(300):
+        if len(calls) == 2 and server.report.status()["state"] == "done":
+            break
+        threading.Event().wait(0.05)
+    assert calls[1][2]["member"].values["m_p"] == 50.0 and calls[1][2]["member_label"] == "two-load"
+    status, bad = _post(server.url, {"page": "member", "setup": {"crane": "two-load", "m_p": "-5"}}, "api/report")
+    assert bad["ok"] is False and "payload.mass = -5.0 is out of range" in bad["errors"]["m_p"]
+
+
+def test_family_members_users_get_their_own_answers(server):
+    from gantrylab.app.web import member
+
+    setups = [{"crane": "ip02-pendulum", "l": repr(0.25 + 0.02 * k), "t_end": "14.0"} for k in range(4)]
+    expected = [json.loads(json.dumps(member.run(s))) for s in setups]
+    with ThreadPoolExecutor(4) as pool:
+        answers = list(pool.map(lambda s: _post(server.url, s, "api/member"), setups))
+    for (status, got), want in zip(answers, expected):
+        assert status == 200 and got.pop("ok") and got == want
+    assert len({json.dumps(a[1]["metrics"]) for a in answers}) == 4  # four set-ups, four results
+
+
+@needs_chromium
+def test_modes_page_shows_the_modes_and_a_release_that_stays_on_its_mode(server, browser, tmp_path):
+    from gantrylab.model.modes import normal_modes
+    from gantrylab.params import preset
+
+    page = Page(browser, server.url + "#modes")
+    done = "() => window.gantrylab.modes.runs > {} && !window.gantrylab.modes.busy"
+    try:
+        page.page.wait_for_function(done.format(0))
+        shown = page.page.eval_on_selector_all(
+            "#o-table tr[data-metric=omega_rad_s] td[data-value]", "cells => cells.map(c => c.dataset.value)"
+        )
+        assert [json.loads(v) for v in shown] == normal_modes(preset("paper")).omega.tolist()
+        xi = page.state("modes.answer.signals")
+        assert max(map(abs, xi["xi2"])) < 1e-3 * max(map(abs, xi["xi1"]))  # released on mode 1, it stays there
+        before = page.state("plotted['o-plot-xi']")
+        page.page.fill("#o-f-amplitude", "2")
+        page.page.dispatch_event("#o-f-amplitude", "change")
+        page.page.wait_for_function(done.format(1))
+        assert page.page.text_content("#o-err-amplitude") == (
+            "amplitude = '2' is invalid; allowed: a finite number in (-1.5, 1.5) [rad]"
+        )
+        assert page.state("plotted['o-plot-xi']") == before
+        page.shot(tmp_path / "app-modes.png")
+        assert page.console == []
+    finally:
+        page.close()

@@ -44,8 +44,9 @@ CRANES: dict[str, str] = {
     "from its sidecar)",
     "fmu": "the paper's crane (configurations forced, full, free) and every member of the family",
     "presets": "lists every preset: the paper's crane and the members of the family",
-    "app": "the paper's crane only (presets paper, light, industrial): its two-PID closed loop and free "
-    "response; the comparison's controllers on the paper and light cranes",
+    "app": "the paper's crane (presets paper, light, industrial: its two-PID closed loop, free response and "
+    "modes; the comparison's controllers on the paper and light cranes) and every member of the family (its "
+    "LQR on a move, page Family)",
 }
 
 

@@ -26,6 +26,13 @@ from the request) and these routes:
 ``GET /api/free/contours?crane=NAME``, ``POST /api/free``
     The page *Free response*: the energy contours, and a release on a level
     (:func:`gantrylab.app.web.free.run`).
+``GET /api/member/fields?crane=NAME``, ``POST /api/member``
+    The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+``POST /api/modes``
+    The page *Modes*: the normal modes of a preset and a release on one (:func:`gantrylab.app.web.modes.run`).
+``POST /api/report``, ``GET /api/report``
+    *Open in report*: ``{"page": "loop" or "member", "setup": {...}}`` starts ``gantrylab reproduce``
+    for that set-up into ``OUT/report`` (:class:`gantrylab.app.web.report.ReportJob`); its status.
 ``POST /api/save``
     A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
     (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
@@ -63,6 +70,8 @@ CSP = (
 #: The largest request body the server reads [bytes] (a set-up is a few hundred).
 MAX_BODY = 64 * 1024
 _FIGURE_LOCK = threading.Lock()
+#: The routes that take a POST.
+_POSTS = ("/api/run", "/api/save", "/api/designs", "/api/free", "/api/member", "/api/report", "/api/modes")
 
 
 def is_loopback(host: str) -> bool:
@@ -81,6 +90,7 @@ def _read_assets() -> dict[str, bytes]:
 
 def _fields_json() -> dict:
     from gantrylab.app.web import setup as S
+    from gantrylab.app.web.member import MEMBERS
 
     return {
         "fields": [
@@ -97,6 +107,7 @@ def _fields_json() -> dict:
         "defaults": S.defaults(),
         "crane_presets": {c: S.crane_texts(c) for c in S.CRANE_PRESETS},
         "gain_presets": {g: S.gain_texts(g) for g in S.GAIN_PRESETS},
+        "members": list(MEMBERS),
     }
 
 
@@ -162,19 +173,30 @@ class _Handler(BaseHTTPRequestHandler):
                 return self._json(HTTPStatus.OK, {"ok": True, "defaults": free.defaults(), **free.contours(crane)})
             except SetupError as exc:
                 return self._json(HTTPStatus.OK, {"ok": False, "errors": exc.errors})
+        if route == "/api/member/fields":
+            from gantrylab.app.web import member
+            from gantrylab.app.web.setup import SetupError
+
+            crane = dict(urllib.parse.parse_qsl(url.query)).get("crane", member.MEMBERS[0])
+            try:
+                return self._json(HTTPStatus.OK, {"ok": True, "members": list(member.MEMBERS), **member.fields(crane)})
+            except SetupError as exc:
+                return self._json(HTTPStatus.OK, {"ok": False, "errors": exc.errors})
         if route == "/api/designs/fields":
             from gantrylab.app.web import designs
 
             return self._json(HTTPStatus.OK, {"fields": designs.fields_json(), "defaults": designs.defaults()})
         if route in ("/api/run.csv", "/api/figure.png", "/api/figure.svg"):
             return self._download(route, self._query_setup(url.query))
+        if route == "/api/report":
+            return self._json(HTTPStatus.OK, {"ok": True, **self.server.report.status()})
         if route == "/favicon.ico":
             return self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
         return self._not_found()
 
     def do_POST(self):  # noqa: N802 - http.server API
         route = urllib.parse.urlsplit(self.path).path
-        if route not in ("/api/run", "/api/save", "/api/designs", "/api/free"):
+        if route not in _POSTS:
             return self._not_found()
         try:
             length = int(self.headers.get("Content-Length", "0"))
@@ -196,6 +218,12 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(*self._designs(setup))
         if route == "/api/free":
             return self._json(*self._free(setup))
+        if route == "/api/member":
+            return self._json(*self._member(setup))
+        if route == "/api/report":
+            return self._json(*self._report(setup))
+        if route == "/api/modes":
+            return self._json(*self._page("modes", setup))
         self._json(*self._run(setup, save=route == "/api/save"))
 
     def _free(self, setup: dict) -> tuple[int, dict]:
@@ -204,6 +232,41 @@ class _Handler(BaseHTTPRequestHandler):
 
         try:
             return HTTPStatus.OK, {"ok": True, **free.run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _page(self, name: str, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web import modes
+        from gantrylab.app.web.setup import SetupError
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **{"modes": modes}[name].run(setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _report(self, body: dict) -> tuple[int, dict]:
+        from gantrylab.app.web.setup import SetupError
+
+        setup = body.get("setup", {})
+        if not isinstance(setup, dict):
+            return HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"}
+        try:
+            return HTTPStatus.OK, {"ok": True, **self.server.report.start(str(body.get("page", "")), setup)}
+        except SetupError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
+        except GantrylabError as exc:
+            return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _member(self, setup: dict) -> tuple[int, dict]:
+        from gantrylab.app.web import member
+        from gantrylab.app.web.setup import SetupError
+
+        try:
+            return HTTPStatus.OK, {"ok": True, **member.run(setup)}
         except SetupError as exc:
             return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
         except GantrylabError as exc:
@@ -289,7 +352,9 @@ class AppServer(ThreadingHTTPServer):
     verbose : bool
         Log each request on stderr.
     out : str or Path
-        The folder that ``POST /api/save`` writes into.
+        The folder that ``POST /api/save`` writes into (and ``POST /api/report`` into its ``report``).
+    report_stages : tuple of Stage, optional
+        The paper's stages a report runs (default: all, as ``gantrylab reproduce``).
 
     Raises
     ------
@@ -300,9 +365,19 @@ class AppServer(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True  # a port left in TIME_WAIT by the last run is free; one listened on is not
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app"):
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        verbose: bool = False,
+        out: str | Path = "out/app",
+        report_stages=None,
+    ):
+        from gantrylab.app.web.report import ReportJob
+
         self.verbose = verbose
         self.out = out
+        self.report = ReportJob(out, stages=report_stages)
         self.save_lock = threading.Lock()
         self.assets = _read_assets()
         self.fields = _fields_json()
@@ -339,7 +414,7 @@ class AppServer(ThreadingHTTPServer):
 
 
 def make_server(
-    host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app"
+    host: str = "127.0.0.1", port: int = 0, verbose: bool = False, out: str | Path = "out/app", report_stages=None
 ) -> AppServer:
     """A bound :class:`AppServer` (call ``serve_forever()``; ``shutdown()`` from another thread stops it)."""
-    return AppServer(host, port, verbose, out)
+    return AppServer(host, port, verbose, out, report_stages)
