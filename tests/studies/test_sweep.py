@@ -708,15 +708,18 @@ def test_public_api_is_documented(name, fn, doc):
 
 
 def test_gantrylab_sweep_command(warm, tmp_path, capsys):
-    """`gantrylab sweep` (the main CLI) runs a sweep, refuses to overwrite it, and resumes it."""
+    """`gantrylab sweep` (the main CLI) runs a sweep, refuses to overwrite it, and resumes it.
+
+    A sweep of two chunks: the command's dispatch and its refusal and resume do not depend on the size
+    (the resume of the BASE sweep's chunks is tested on ``run_sweep`` above)."""
     from gantrylab.app.cli import main
 
     cfg = tmp_path / "s.toml"
-    cfg.write_text(toml_text(BASE))
+    cfg.write_text(toml_text({**BASE, "runs": 8, "chunk_size": 8, "vary": {"l": V["l"], "limit": V["limit"]}}))
     out = tmp_path / "out"
     assert main(["sweep", str(cfg), "--out", str(out), "--scheduler", "sync", "--quiet", "--json"]) == 0
     first = json.loads(capsys.readouterr().out)
-    assert (out / "manifest.json").exists()
+    assert first["chunks"] == {"total": 2, "computed": 2, "reused": 0} and (out / "manifest.json").exists()
     assert main(["sweep", str(cfg), "--out", str(out), "--scheduler", "sync", "--quiet"]) == 2
     assert "--resume" in capsys.readouterr().err
     assert main(["sweep", str(cfg), "--out", str(out), "--scheduler", "sync", "--quiet", "--resume", "--json"]) == 0
