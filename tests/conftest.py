@@ -7,12 +7,35 @@ and the modules that wait for one run after the others, so that the runs compute
 other tests do.
 """
 
+import atexit
 import contextlib
 import os
+import shutil
+import sys
+import tempfile
 
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def _session_bytecode() -> None:
+    """Where bytecode is not written (``PYTHONDONTWRITEBYTECODE``) and no pycache prefix is set, every
+    Python process the session starts (test workers, shared runs, commands, examples, Sphinx) would
+    compile each module it imports from source again: several seconds of CPU per process.  The session
+    then writes the bytecode to a temporary folder of its own (``PYTHONPYCACHEPREFIX``, inherited by its
+    processes, removed at the end), so each module compiles once per session and nothing is written
+    beside the sources; the modules and what they compute are the same."""
+    if not sys.flags.dont_write_bytecode or os.environ.get("PYTHONPYCACHEPREFIX"):
+        return
+    folder = tempfile.mkdtemp(prefix="gantrylab-tests-pycache-")
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    os.environ["PYTHONPYCACHEPREFIX"] = folder
+    sys.pycache_prefix, sys.dont_write_bytecode = folder, False
+
+
+_session_bytecode()
 
 from hypothesis import settings  # noqa: E402
 
