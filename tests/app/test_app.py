@@ -642,3 +642,68 @@ def test_modes_page_shows_the_modes_and_a_release_that_stays_on_its_mode(server,
         assert page.console == []
     finally:
         page.close()
+
+
+def _library_realistic_run(setup: dict):
+    """The paper's loop through the library's run_loop, assembled here from the set-up's texts."""
+    from gantrylab.control.law import TwoLoopPID, gains_preset
+    from gantrylab.control.path import TanhPath
+    from gantrylab.control.task import task_for
+    from gantrylab.model.numeric import crane_model
+    from gantrylab.params import preset
+    from gantrylab.sim.drives import ForceActuator
+    from gantrylab.sim.loop import run_loop
+    from gantrylab.sim.sensors import Difference, Sensor, Sensors
+    from gantrylab.studies.campaign.realistic import realistic_loop
+
+    params = preset("paper")
+    model = crane_model(params, "forced")
+    drive = ForceActuator(time_constant=float(setup["lag"]), slew_rate=float(setup["slew"]))
+    loop = realistic_loop(params, task_for(params, 0.5), Ts=0.01, drive=drive)
+    delay = int(setup["latency"])
+    sensors = Sensors(
+        {
+            "x": Sensor(counts=float(setup["x_counts"]), delay=delay),
+            "x_dot": Difference("x"),
+            "theta": Sensor(
+                counts=float(setup["theta_counts"]), noise=float(setup["theta_noise"]), rounding="round", delay=delay
+            ),
+            "theta_dot": Difference("theta"),
+        },
+        seed=int(setup["sensor_seed"]),
+    )
+    wind = loop.wind(float(setup["wind_sway"]) / loop.theta_band, float(setup["gusts"]), int(setup["wind_seed"]), 20.0)
+    ctl = TwoLoopPID(model, gains_preset("paper").replace(Ts=0.01), TanhPath(d=0.5, T=10.0, alpha=1.5))
+    return run_loop(model, ctl, (0.0, 20.0), drive=drive, sensors=sensors, disturbances=[wind], substeps=loop.substeps)
+
+
+@needs_chromium
+def test_realistic_loop_switches_equal_run_loop_and_off_restores_the_ideal_loop(server, browser, tmp_path):
+    page = Page(browser, server.url)
+    try:
+        ideal = page.state("plotted")
+        ideal_metrics = page.metrics()
+        page.set_field("lag", "-1")  # refused at its field with the library's line, the result kept
+        assert page.page.text_content("#err-lag") == "lag = '-1' is invalid; allowed: a finite number >= 0 [s]"
+        assert page.state("plotted") == ideal
+        page.set_field("lag", "0.03")
+        for name, value in (("drive", "actuator"), ("sensors", "encoders"), ("latency", "1"), ("wind", "on")):
+            page.set_field(name, value)
+        page.set_field("gusts", "0.3")
+        setup = page.state("setup")
+        link = page.page.get_attribute("#permalink", "href")
+        assert "drive=actuator&" in link and "wind=on&" in link and "latency=1&" in link
+        plotted = page.state("plotted")
+        page.shot(tmp_path / "app-realistic.png")
+        res = _library_realistic_run(setup)
+        assert _close(plotted["plot-x"]["t"], list(res.t))
+        assert _close(plotted["plot-x"]["series"]["x"], list(res["x"]))
+        assert _close(plotted["plot-theta"]["series"]["θ"], [v * DEG for v in res["theta"]])
+        assert _close(plotted["plot-F"]["series"]["F"], list(res["F"]))
+        assert not _close(plotted["plot-F"]["series"]["F"], ideal["plot-F"]["series"]["F"], 1e-3)
+        for name, value in (("drive", "ideal"), ("sensors", "perfect"), ("wind", "off")):
+            page.set_field(name, value)
+        assert page.state("plotted") == ideal and page.metrics() == ideal_metrics
+        assert page.console == []
+    finally:
+        page.close()

@@ -91,6 +91,7 @@ def _read_assets() -> dict[str, bytes]:
 def _fields_json() -> dict:
     from gantrylab.app.web import setup as S
     from gantrylab.app.web.member import MEMBERS
+    from gantrylab.app.web.realistic import NO_SLIDER
 
     return {
         "fields": [
@@ -108,6 +109,7 @@ def _fields_json() -> dict:
         "crane_presets": {c: S.crane_texts(c) for c in S.CRANE_PRESETS},
         "gain_presets": {g: S.gain_texts(g) for g in S.GAIN_PRESETS},
         "members": list(MEMBERS),
+        "no_slider": list(NO_SLIDER),
     }
 
 

@@ -115,6 +115,9 @@ def _fields() -> dict[str, Field]:
         Field("x0", "initial cart position", "m", "task", "--x0"),
         Field("theta0", "initial angle", "rad", "task", "--theta0"),
     ]
+    from gantrylab.app.web.realistic import field_rows
+
+    out += [Field(n, label, unit, "realistic", "", choices) for n, label, unit, choices in field_rows()]
     return {f.name: f for f in out}
 
 
@@ -146,6 +149,7 @@ def crane_texts(crane: str) -> dict[str, str]:
 def defaults(crane: str = "paper", gains: str = "paper") -> dict[str, str]:
     """The set-up of a new page: the preset's crane, the gain preset, the CLI's default task, 20 s."""
     from gantrylab.app.options import OPTION_DEFAULTS
+    from gantrylab.app.web import realistic
 
     return {
         "crane": crane,
@@ -161,6 +165,7 @@ def defaults(crane: str = "paper", gains: str = "paper") -> dict[str, str]:
         "t_end": _text(OPTION_DEFAULTS["--duration"] + 10.0),
         "x0": "0.0",
         "theta0": _text(OPTION_DEFAULTS["--theta0"]),
+        **realistic.defaults(crane),
     }
 
 
@@ -253,6 +258,7 @@ class Prepared:
     x0: float
     theta0: float
     compare: Any = None
+    realistic: Any = None
 
 
 _FIELD_OF_OPTION = {f.option: f.name for f in FIELDS.values() if f.option not in ("", "--set")}
@@ -351,13 +357,16 @@ def prepare(setup: Mapping[str, Any]) -> Prepared:
         errors = {}
         base = defaults(s["crane"], s["gains"])
         for name in FIELDS:
-            if s[name] == base[name] or name in GAIN_FIELDS:
+            if s[name] == base[name] or name in GAIN_FIELDS or FIELDS[name].group == "realistic":
                 continue
             try:
                 _prepare_cli({**base, name: s[name]})
             except SetupError as one:
                 errors.update({k or name: v for k, v in one.errors.items()})
         raise SetupError(errors or whole.errors) from None
+    from gantrylab.app.web.realistic import parse
+
+    real = parse(s)
     gains = _user_gains(gains, s)
     compare = None
     if s["compare"]:
@@ -370,7 +379,7 @@ def prepare(setup: Mapping[str, Any]) -> Prepared:
             compare = compare.replace(limit=args.limit)
     x0 = args.x0 if args.x0 is not None else 0.0
     theta0 = args.theta0 if args.theta0 is not None else 0.0
-    return Prepared(s, params, gains, path, args.t_end, x0, theta0, compare)
+    return Prepared(s, params, gains, path, args.t_end, x0, theta0, compare, real if real.on else None)
 
 
 def _one_run(prep: Prepared, gains) -> dict:
@@ -380,12 +389,22 @@ def _one_run(prep: Prepared, gains) -> dict:
     from gantrylab.sim.metrics import run_metrics
     from gantrylab.studies.stability import stability
 
-    model, res = closed_loop_run(
-        prep.params, gains, prep.path, prep.t_end, DT, engine="fast", x0=prep.x0, theta0=prep.theta0
-    )
+    if prep.realistic is None:
+        model, res = closed_loop_run(
+            prep.params, gains, prep.path, prep.t_end, DT, engine="fast", x0=prep.x0, theta0=prep.theta0
+        )
+    else:
+        from gantrylab.app.web import realistic
+        from gantrylab.model.numeric import crane_model
+
+        t_end = prep.path.T + 10.0 if prep.t_end is None else prep.t_end
+        model, res = crane_model(prep.params, "forced"), realistic.run(prep, gains, prep.realistic, t_end)
     metrics = run_metrics(res, prep.path)
     st = stability(model, gains)
     eig = np.asarray(st.physical, dtype=complex)
+    notes = list(st.notes)
+    if prep.realistic is not None:
+        notes.append("the eigenvalues are the ideal loop's: the drive, the sensors and the wind are not in them")
     return {
         "gains": finite_json(gains.as_dict()),
         "describe": gains.describe(),
@@ -395,7 +414,7 @@ def _one_run(prep: Prepared, gains) -> dict:
         "stable": bool(st.stable),
         "max_real_part": float(st.max_real_part),
         "eigenvalues": {"re": eig.real.tolist(), "im": eig.imag.tolist()},
-        "notes": list(st.notes),
+        "notes": notes,
         "_res": res,
     }
 
@@ -469,6 +488,11 @@ def save_run(setup: Mapping[str, Any], out) -> dict:
     from gantrylab.io import write_json
 
     prep = prepare(setup)
+    if prep.realistic is not None:
+        raise SetupError(
+            {"": "save writes what gantrylab simulate closed-loop writes, the ideal loop; allowed: drive ideal, "
+             "sensors perfect, wind off (the CSV link downloads the realistic run)"}
+        )  # fmt: skip
     out = Path(out)
     try:
         result = run_closed_loop(

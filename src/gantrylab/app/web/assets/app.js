@@ -71,7 +71,7 @@ function buildForm() {
       input.addEventListener("keydown", (ev) => { if (ev.key === "Enter") { input.blur(); } });
     }
     row.append(input);
-    if (!f.choices.length && !["limit", "Ts"].includes(f.name)) {
+    if (!f.choices.length && !["limit", "Ts", ...META.no_slider].includes(f.name)) {
       const s = el("input", { type: "range", id: "s-" + f.name, "aria-label": f.label + " slider" });
       s.addEventListener("input", () => { input.value = s.value; changed(); });
       row.append(s);
