@@ -418,6 +418,32 @@ def test_controllers_page_runs_two_designs_of_the_registry(server, browser, tmp_
         assert page.page.text_content("#d-err-force_limit") == (
             "argument --force-limit: '-2' is invalid; allowed: a finite number in (0, 1e12]"
         )
+        page.page.fill("#d-f-force_limit", "2.0")
+        page.page.fill("#d-f-R", "0")
+        page.page.dispatch_event("#d-f-R", "change")
+        page.page.wait_for_function("() => window.gantrylab.designs.runs > 2 && !window.gantrylab.designs.busy")
+        assert page.page.text_content("#d-err-R") == "R = '0' is out of range; allowed: a finite number > 0"
+        page.page.fill("#d-f-R", "1.0")
+        page.page.fill("#d-f-q_x", "1e6")
+        page.page.dispatch_event("#d-f-q_x", "change")
+        page.page.wait_for_function("() => window.gantrylab.designs.runs > 3 && !window.gantrylab.designs.busy")
+        shown = dict(
+            page.page.eval_on_selector_all(
+                "#d-metrics tr[data-metric]", "rows => rows.map(r => [r.dataset.metric, r.cells[2].dataset.value])"
+            )
+        )
+        from gantrylab.params import preset
+        from gantrylab.studies.compare.controllers import LQR_Q, LQR_R
+        from gantrylab.studies.compare.run import compare
+
+        weights = ((LQR_Q[0], LQR_Q[1], 1e6, LQR_Q[3]), LQR_R)
+        lib = compare(
+            preset("paper"), distances=(0.5,), controllers=["lqr"], force_limit=2.0, cranes=("paper",),
+            perturbations=(), dt=1e-3, t_end=10.0, own_optimum=False, workers=1, lqr_weights=weights,
+        ).runs[0].metrics  # fmt: skip
+        for key, value in shown.items():
+            assert json.loads(value) == lib[key], key
+        assert lib["max_sway_deg"] != expected["runs"][1]["metrics"]["max_sway_deg"]  # the weight changed the design
         page.shot(tmp_path / "app-controllers.png")
         assert page.console == []
     finally:

@@ -52,12 +52,39 @@ FIELDS: dict[str, tuple[str, str, str, tuple[str, ...] | None]] = {
     "distance": ("distance d", "m", "--distances", None),
     "force_limit": ("force limit |F|", "N", "--force-limit", None),
     "t_end": ("length of each run", "s", "--t-end", None),
+    "q_theta": ("LQR weight Q on theta", "1/rad²", "", None),
+    "q_theta_dot": ("LQR weight Q on theta'", "s²/rad²", "", None),
+    "q_x": ("LQR weight Q on x", "1/m²", "", None),
+    "q_x_dot": ("LQR weight Q on x'", "s²/m²", "", None),
+    "R": ("LQR weight R on F", "1/N²", "", None),
 }
+#: The LQR weight fields, in the order of Q's diagonal, then R.
+WEIGHTS = ("q_theta", "q_theta_dot", "q_x", "q_x_dot", "R")
 
 
 def defaults() -> dict[str, str]:
-    """The set-up of a new page: the two-PID law against LQR, 0.5 m, 2 N, 10 s."""
-    return {"crane": "paper", "a": "pid", "b": "lqr", "distance": "0.5", "force_limit": "2.0", "t_end": "10.0"}
+    """The set-up of a new page: the two-PID law against LQR, 0.5 m, 2 N, 10 s, the comparison's LQR weights."""
+    from gantrylab.studies.compare.controllers import LQR_Q, LQR_R
+
+    weights = dict(zip(WEIGHTS, (*LQR_Q, LQR_R), strict=True))
+    base = {"crane": "paper", "a": "pid", "b": "lqr", "distance": "0.5", "force_limit": "2.0", "t_end": "10.0"}
+    return {**base, **{k: repr(float(v)) for k, v in weights.items()}}
+
+
+def _weights(s: Mapping[str, str]) -> tuple[tuple[float, ...], float]:
+    """The LQR weights of a set-up: Q's diagonal >= 0, R > 0; each refused field with its line."""
+    from gantrylab import _checks
+
+    errors, values = {}, []
+    for k in WEIGHTS:
+        try:
+            low_open = k == "R"
+            values.append(_checks.number_text(k, s[k], 0.0, low_open=low_open, words=_checks.RANGE))
+        except GantrylabError as exc:
+            errors[k] = str(exc)
+    if errors:
+        raise SetupError(errors)
+    return tuple(values[:4]), values[4]
 
 
 def fields_json() -> list[dict]:
@@ -115,6 +142,7 @@ def run(setup: Mapping[str, Any]) -> dict:
     d = _number("distance", s["distance"], distance)
     fl = _number("force_limit", s["force_limit"], positive)
     t_end = _number("t_end", s["t_end"], duration)
+    weights = _weights(s)
     chosen = [s["a"]] + ([s["b"]] if s["b"] and s["b"] != s["a"] else [])
     params = preset(s["crane"])
     try:
@@ -131,6 +159,7 @@ def run(setup: Mapping[str, Any]) -> dict:
                 own_optimum=False,
                 traces=lambda sc: True,
                 workers=1,
+                lqr_weights=weights,
             )
     except GantrylabError as exc:
         text = str(exc)

@@ -123,9 +123,17 @@ class DesignCache:
     store : DesignStore, optional
         Where the designs are kept between runs (default: the user's cache
         folder, :func:`~gantrylab.studies.compare.store.design_folder`).
+    lqr_weights : (Q, R), optional
+        The weights of every LQR-based design: ``Q`` the diagonal (theta, theta_dot,
+        x, x_dot), ``R`` the input weight (default :data:`LQR_Q`, :data:`LQR_R`).
     """
 
-    def __init__(self, store: DesignStore | None = None) -> None:
+    def __init__(self, store: DesignStore | None = None, lqr_weights: tuple | None = None) -> None:
+        Q, R = (LQR_Q, LQR_R) if lqr_weights is None else lqr_weights
+        self.lqr_Q = tuple(_checks.nonnegative(f"Q[{i}]", q) for i, q in enumerate(Q))
+        self.lqr_R = _checks.positive("R", R)
+        if len(self.lqr_Q) != 4:
+            raise OptionError(f"Q has {len(self.lqr_Q)} entries; allowed: 4 (theta, theta_dot, x, x_dot)")
         self._store: dict = {}
         self.hits = 0
         self.misses = 0
@@ -230,10 +238,11 @@ class DesignCache:
         stop_pool(pool, now=stop)
 
     def lqr(self, model: NumericModel):
-        """:func:`~gantrylab.control.lqr.lqr_gain` with :data:`LQR_Q`, :data:`LQR_R` (cached)."""
+        """:func:`~gantrylab.control.lqr.lqr_gain` with the cache's weights (cached)."""
         from gantrylab.control.lqr import lqr_gain
 
-        return self.get(("lqr", model.params), lambda: lqr_gain(model, Q=list(LQR_Q), R=LQR_R))
+        key = ("lqr", model.params, self.lqr_Q, self.lqr_R)
+        return self.get(key, lambda: lqr_gain(model, Q=list(self.lqr_Q), R=self.lqr_R))
 
     def path(self, model: NumericModel, d: float, force_limit: float):
         """The tanh path needing at most ``HEADROOM * force_limit`` on the nominal model (cached)."""

@@ -188,6 +188,7 @@ def compare(
     workers: int | None = None,
     designs: str = "paper",
     realistic: bool = False,
+    lqr_weights: tuple | None = None,
 ) -> Comparison:
     """Run the comparison (computation only).
 
@@ -240,6 +241,9 @@ def compare(
         The paper's constants, or designs scaled to each crane (see above).
     realistic : bool
         Run every closed loop through the realistic loop (drive, sampling, sensors).
+    lqr_weights : (Q, R), optional
+        The weights of every LQR-based design with the paper's designs: ``Q`` the diagonal
+        (theta, theta_dot, x, x_dot), each >= 0, ``R`` > 0 (default :data:`LQR_Q`, :data:`LQR_R`).
 
     Returns
     -------
@@ -298,7 +302,7 @@ def compare(
         )
         meter.reveal()
     keep = traces or (lambda s: s.is_nominal)
-    cache = DesignCache()
+    cache = DesignCache(lqr_weights=lqr_weights)
     models: dict = {}
 
     def model(p):
