@@ -77,6 +77,8 @@ class CompiledLoop:
         self.plant_states = module.PLANT_STATES
         self.columns = self.state_names + self.signal_names
         self._dims = (module.NY, module.NC, module.NSW, module.NSIG)
+        #: The number of constants per lane (the length of one lane's part of ``prep``'s output).
+        self.n_constants = module.NC
         self._rows_c = np.array(module.TABLE_ROWS or (-1,), dtype=np.int64)
         from gantrylab.fast.dop853 import FUNCTION_TYPES
 
@@ -87,6 +89,17 @@ class CompiledLoop:
 
     def __repr__(self) -> str:
         return f"CompiledLoop({self.key}, states {self.state_names})"
+
+    def function(self, name: str):
+        """The loop's generated function ``name`` (``prep``, ``init``, ``rhs``, ``switches`` or ``signals``).
+
+        It is the object the integrators take as a first-class function (of the type
+        :data:`gantrylab.fast.dop853.FUNCTION_TYPES` names); its ``fn`` is the compiled function itself
+        (under ``NUMBA_DISABLE_JIT=1``: the plain function, returned as it is).
+        """
+        names = ("prep", "init", "rhs", "switches", "signals")
+        _checks.choice("function", name, names)
+        return self._fns[names.index(name)]
 
     def column(self, name: str) -> int:
         """The index of a state or signal in the trajectories."""
