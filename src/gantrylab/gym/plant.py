@@ -38,7 +38,7 @@ __all__ = ["Plant", "plant_for"]
 
 @dataclass(frozen=True)
 class Plant:
-    """A crane compiled for stepping (see :func:`plant_for`).
+    r"""A crane compiled for stepping (see :func:`plant_for`).
 
     Attributes
     ----------

@@ -58,15 +58,15 @@ __all__ = ["MoveTask", "RewardFunction"]
 RewardFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def _range(name: str, value, low: float, high: float, unit: str) -> tuple[float, float]:
+def _range(name: str, value, low: float, high: float, unit: str, low_open: bool = True) -> tuple[float, float]:
     if isinstance(value, int | float):
         value = (value, value)
     try:
         lo, hi = (float(v) for v in value)
     except (TypeError, ValueError):
         raise OptionError(f"{name} = {value!r} is invalid; allowed: a number or (low, high) [{unit}]") from None
-    lo = _checks.number(f"{name} low", lo, low, high, unit=unit, high_open=False)
-    hi = _checks.number(f"{name} high", hi, low, high, unit=unit, high_open=False)
+    lo = _checks.number(f"{name} low", lo, low, high, unit=unit, low_open=low_open, high_open=False)
+    hi = _checks.number(f"{name} high", hi, low, high, unit=unit, low_open=low_open, high_open=False)
     if hi < lo:
         raise OptionError(f"{name} = ({lo:g}, {hi:g}) is invalid; allowed: low <= high [{unit}]")
     return lo, hi
@@ -99,13 +99,11 @@ class MoveTask:
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         set_("distance", _range("distance", self.distance, 0.0, 1000.0, "m"))
-        if self.distance[0] <= 0.0:
-            raise OptionError(f"distance low = {self.distance[0]:g} m is invalid; allowed: > 0 m")
         p = self.plant
         if p.rope:
             lo, hi = p.rope_range
             length = float(p.z0[p.observed.index("l")])
-            set_("rope", _range("rope", self.rope if self.rope is not None else length, lo, hi, "m"))
+            set_("rope", _range("rope", self.rope if self.rope is not None else length, lo, hi, "m", low_open=False))
         elif self.rope is not None:
             raise OptionError("rope: this crane does not hoist; allowed: None")
         for k in ("sway_weight", "effort_weight", "failure_penalty"):
