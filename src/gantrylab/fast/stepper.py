@@ -156,16 +156,20 @@ def step(B, L, rhs):
         for _ in range(nsub):
             for st in range(_NST):
                 for q in range(nyw):
-                    acc = 0.0
-                    for i in range(st):
-                        acc += _A[st, i] * B[ow + i * nyw + q]
-                    ys[q] = y[q] + h * acc
+                    ys[q] = y[q]
+                for i in range(st):
+                    a = h * _A[st, i]
+                    if a != 0.0:
+                        k = B[ow + i * nyw : ow + (i + 1) * nyw]
+                        for q in range(nyw):
+                            ys[q] += a * k[q]
                 rhs(tt, ys, c, sg, tv, vv, B[ow + st * nyw : ow + (st + 1) * nyw])
-            for q in range(nyw):
-                acc = 0.0
-                for i in range(_NST):
-                    acc += _B[i] * B[ow + i * nyw + q]
-                y[q] += h * acc
+            for i in range(_NST):
+                a = h * _B[i]
+                if a != 0.0:
+                    k = B[ow + i * nyw : ow + (i + 1) * nyw]
+                    for q in range(nyw):
+                        y[q] += a * k[q]
     for e in range(nenv):
         b, j = e // W, e % W
         cost = 0.0
