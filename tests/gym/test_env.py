@@ -129,7 +129,7 @@ def test_reaching_the_target_at_rest_terminates_with_no_loss():
 def test_leaving_the_rail_terminates_with_the_failure_penalty():
     env = CraneEnv("paper", distance=0.01, time_limit=30.0)
     env.reset(seed=0, options={"target": {"x": 0.01}})
-    for k in range(3000):
+    for _ in range(3000):
         _, reward, terminated, truncated, info = env.step(np.ones(1))
         if terminated:
             break

@@ -40,7 +40,12 @@ __all__ = ["held_command_form", "conjugate_velocities"]
 
 
 def conjugate_velocities(system) -> list:
-    r"""The velocity conjugate to each input, :math:`v_k = \sum_i \partial Q_i/\partial u_k\,\dot q_i`, in plain symbols."""
+    r"""The velocity conjugate to each input, in plain symbols.
+
+    .. math:: v_k = \sum_i \frac{\partial Q_i}{\partial u_k}\,\dot q_i
+
+    with :math:`Q` the plant's generalised forces.
+    """
     Q = system.to_plain(system.generalized_forces)
     qd = sp.Matrix(system.plain_symbols["qd"])
     return [sp.expand((Q.diff(u).T * qd)[0, 0]) for u in system.inputs]
@@ -66,9 +71,7 @@ def held_command_form(system, drive_states: Sequence[int] | None = None) -> LawF
         raise OptionError(f"the plant {system.name} has no input; allowed: a plant with inputs")
     counts = tuple(drive_states) if drive_states is not None else (0,) * len(inputs)
     if len(counts) != len(inputs):
-        raise OptionError(
-            f"drive_states has {len(counts)} entries; allowed: one per input ({', '.join(inputs)})"
-        )
+        raise OptionError(f"drive_states has {len(counts)} entries; allowed: one per input ({', '.join(inputs)})")
     counts = tuple(_checks.integer(f"drive_states[{k}]", c, 0, 4) for k, c in enumerate(counts))
     v = conjugate_velocities(system)
     gains, gnames, states, snames, rates, commands = [], [], [], [], [], []
@@ -78,7 +81,7 @@ def held_command_form(system, drive_states: Sequence[int] | None = None) -> LawF
         snames.append(f"cmd.{name}")
         rates.append(sp.Integer(0))
     for k, (name, n) in enumerate(zip(inputs, counts)):
-        sym = lambda tag: sp.Symbol(f"_d{k}_{tag}", real=True)  # noqa: E731
+        sym = lambda tag, k=k: sp.Symbol(f"_d{k}_{tag}", real=True)  # noqa: E731
         D, G = sym("D"), sym("G")
         gains += [D, G]
         gnames += [f"{name}.D", f"{name}.G"]

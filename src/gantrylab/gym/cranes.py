@@ -1,14 +1,14 @@
 """The cranes of the registered environments, and how an environment's ``crane`` argument is read.
 
-=============================  ===============================================================  ==========================
-id                             crane                                                            task
-=============================  ===============================================================  ==========================
-``gantrylab/PaperCrane-v0``    the paper's crane (preset ``paper``), forced: the cart's force   x to 0.25-0.5 m
-``gantrylab/HoistingCrane-v0`` :func:`hoisting_crane`: the INTECO 3DCrane's x axis as a planar  x to 0.2-0.5 m, rope
-                               crane with its hoist                                             0.3-0.7 m
-``gantrylab/Crane3D-v0``       the INTECO 3DCrane (preset ``inteco-3dcrane``): bridge, trolley  x, y to 0.2-0.5 m, rope
-                               and hoist                                                        0.3-0.7 m
-=============================  ===============================================================  ==========================
+==============================  ==============================================  ============================
+id                              crane                                           task
+==============================  ==============================================  ============================
+``gantrylab/PaperCrane-v0``     the paper's crane (preset ``paper``), forced    x to 0.25-0.5 m
+``gantrylab/HoistingCrane-v0``  :func:`hoisting_crane`: the INTECO 3DCrane's    x to 0.2-0.5 m,
+                                x axis as a planar crane with its hoist         rope to 0.3-0.7 m
+``gantrylab/Crane3D-v0``        the INTECO 3DCrane (preset ``inteco-3dcrane``)  x, y to 0.2-0.5 m,
+                                with bridge, trolley and hoist                  rope to 0.3-0.7 m
+==============================  ==============================================  ============================
 
 Every registered environment samples at 50 Hz (``period`` 0.02 s) and truncates
 its episodes at 10 s.

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -159,20 +160,27 @@ def plant_for(crane, drives: Mapping[str, Drive] | None = None) -> Plant:
     OptionError
         An unknown input, a drive that the compiled step cannot run exactly, or a crane of another kind.
     """
-    from gantrylab.control.held_form import held_command_form
-
     if isinstance(crane, CraneDescription) and crane.type == "paper":
         raise OptionError("the paper's crane is given as CraneParams (gantrylab.CraneParams.preset('paper'))")
     if not isinstance(crane, CraneParams | CraneDescription):
         raise OptionError(f"crane is a {type(crane).__name__}; allowed: CraneParams or a CraneDescription")
-    paper = isinstance(crane, CraneParams)
-    model = crane_model(crane, "forced") if paper else member_model(crane, friction=True)
-    inputs = ("F",) if paper else tuple(crane.inputs)
+    inputs = ("F",) if isinstance(crane, CraneParams) else tuple(crane.inputs)
     drives = dict(drives or {})
     for name in drives:
         if name not in inputs:
             raise OptionError(f"drives: {name!r} is not an input; allowed: {', '.join(inputs)}")
     dlist = tuple(_check_drive(n, drives.get(n)) for n in inputs)
+    return _plant(crane, dlist)
+
+
+@lru_cache(maxsize=32)
+def _plant(crane, dlist: tuple) -> Plant:
+    """The plant of a checked crane and its drives (one per input), made once per process."""
+    from gantrylab.control.held_form import held_command_form
+
+    paper = isinstance(crane, CraneParams)
+    model = crane_model(crane, "forced") if paper else member_model(crane, friction=True)
+    inputs = ("F",) if paper else tuple(crane.inputs)
     counts = tuple(d.n_states for d in dlist)
     plant_key, skeleton = _plant_key(crane)
 
@@ -199,7 +207,10 @@ def plant_for(crane, drives: Mapping[str, Drive] | None = None) -> Plant:
     Mq = np.asarray(model.mass_matrix(q0), dtype=float)
     f0 = np.asarray(model.forcing(q0, np.zeros(n), np.zeros(len(inputs))), dtype=float)
     Bm = np.column_stack(
-        [np.asarray(model.forcing(q0, np.zeros(n), np.eye(len(inputs))[k]), dtype=float) - f0 for k in range(len(inputs))]
+        [
+            np.asarray(model.forcing(q0, np.zeros(n), np.eye(len(inputs))[k]), dtype=float) - f0
+            for k in range(len(inputs))
+        ]
     )
     D = -np.column_stack(
         [np.asarray(model.forcing(q0, np.eye(n)[i], np.zeros(len(inputs))), dtype=float) - f0 for i in range(n)]
@@ -222,7 +233,7 @@ def plant_for(crane, drives: Mapping[str, Drive] | None = None) -> Plant:
         le = float(crane.values["l"]) + float(crane.values.get("l_2", 0.0))
         rng = tuple(crane.rope_range) if crane.hoisted else None
     G = []
-    for k, (name, d) in enumerate(zip(inputs, dlist)):
+    for name, d in zip(inputs, dlist):
         lin = d.linear()
         vals = {f"{name}.D": lin.D, f"{name}.G": lin.G}
         for i in range(d.n_states):
