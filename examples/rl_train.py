@@ -14,7 +14,7 @@ bands): the move time (entering the bands for good), the residual sway (after th
 the policy's arrival), the peak sway, the effort (the integral of F^2) and the final position error.
 The trained policy runs deterministically, its force held over each 20 ms step.
 
-Run: ``python examples/rl_train.py OUT [--timesteps N] [--seed S]`` (needs the ``rl`` extra:
+Run: ``python examples/rl_train.py OUT [--timesteps N] [--seed S] [--baselines lqr,zv+lqr]`` (needs the ``rl`` extra:
 stable-baselines3 and torch).  It writes ``OUT/rl_results.json`` and prints the table.
 """
 
@@ -89,8 +89,9 @@ def evaluate(model, t_end: float, task) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
-    ap.add_argument("--timesteps", type=int, default=60_000, help="SAC's training steps (default 60000)")
+    ap.add_argument("--timesteps", type=int, default=25_000, help="SAC's training steps (default 25000)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--baselines", default=",".join(BASELINES), help="comma-separated designs (default: %(default)s)")
     args = ap.parse_args()
     try:
         import stable_baselines3  # noqa: F401
@@ -104,9 +105,10 @@ def main() -> None:
     cpu = time.process_time() - t0
     print(f"SAC: {args.timesteps} steps in {cpu:.0f} s of CPU")
     rows = {}
-    for run in run_nominal(params, task, BASELINES, engine=False):
+    names = [n for n in args.baselines.split(",") if n]
+    for run in run_nominal(params, task, names, engine=False) if names else []:
         rows[run.controller] = run.metrics if run.status == "ok" else {"status": run.status, "note": run.note}
-    t_end = max(m["t_end_s"] for m in rows.values() if "t_end_s" in m)  # the baselines' run length
+    t_end = max([m["t_end_s"] for m in rows.values() if "t_end_s" in m] or [EPISODE])  # the baselines' length
     rows = {"sac": evaluate(model, t_end, task), **rows}
     print(f"\n{'controller':10s}" + "".join(f"{k:>24s}" for k in SHOWN))
     for name, m in rows.items():

@@ -22,11 +22,11 @@ from gantrylab.gym.env import CraneEnv
 from gantrylab.gym.task import MoveTask
 from gantrylab.gym.vector import CraneVectorEnv
 
-__all__ = ["CraneEnv", "CraneVectorEnv", "MoveTask", "hoisting_crane", "REGISTERED", "register_all"]
+__all__ = ["CraneEnv", "CraneVectorEnv", "MoveTask", "hoisting_crane", "REGISTERED"]
 
 
-def register_all() -> None:
-    """Register every id of :data:`~gantrylab.gym.cranes.REGISTERED` (done on import; again is harmless)."""
+def _register() -> None:
+    """Register every id of :data:`~gantrylab.gym.cranes.REGISTERED` that Gymnasium does not know yet."""
     for env_id, kwargs in REGISTERED.items():
         if env_id in gymnasium.registry:
             continue
@@ -38,4 +38,4 @@ def register_all() -> None:
         )
 
 
-register_all()
+_register()
