@@ -9,7 +9,7 @@ import pytest
 
 EXAMPLES = sorted((Path(__file__).parent.parent / "examples").glob("*.py"))
 #: Examples that train a policy: run as a smoke (a few training steps), only with the rl extra installed.
-TRAINING = {"rl_train.py": ["--timesteps", "64", "--baselines", "zv+lqr"]}
+TRAINING = {"rl_train.py": ["--timesteps", "64", "--baselines", ""]}
 
 
 def test_there_are_examples():

@@ -86,20 +86,23 @@ class CompiledLoop:
             _Address(getattr(module, k), FUNCTION_TYPES[k]) for k in ("prep", "init", "rhs", "switches", "signals")
         )
         self.table_gains = tuple(self.gain_names[i - len(self.param_names)] for i in module.TABLE_ROWS)
+        from gantrylab.fast.stepper import RHS1_TYPE
+
+        self._rhs1 = _Address(module.rhs1, RHS1_TYPE)
 
     def __repr__(self) -> str:
         return f"CompiledLoop({self.key}, states {self.state_names})"
 
     def function(self, name: str):
-        """The loop's generated function ``name`` (``prep``, ``init``, ``rhs``, ``switches`` or ``signals``).
+        """The loop's generated function ``name`` (``prep``, ``init``, ``rhs``, ``rhs1``, ``switches`` or ``signals``).
 
         It is the object the integrators take as a first-class function (of the type
         :data:`gantrylab.fast.dop853.FUNCTION_TYPES` names); its ``fn`` is the compiled function itself
         (under ``NUMBA_DISABLE_JIT=1``: the plain function, returned as it is).
         """
         names = ("prep", "init", "rhs", "switches", "signals")
-        _checks.choice("function", name, names)
-        return self._fns[names.index(name)]
+        _checks.choice("function", name, (*names, "rhs1"))
+        return self._rhs1 if name == "rhs1" else self._fns[names.index(name)]
 
     def column(self, name: str) -> int:
         """The index of a state or signal in the trajectories."""

@@ -4,7 +4,7 @@ A loop is a plant (a :class:`~gantrylab.model.lagrange.LagrangianSystem`: its
 mass matrix :math:`M(q)` and forcing :math:`f(q, \dot q, u)`) with a law (a
 :class:`~gantrylab.control.form.LawForm`).  Its state is the plant's
 :math:`(q, \dot q)` followed by the law's states.  :func:`loop_source` prints
-five straight-line functions of it, the only generated code of the engine:
+six straight-line functions of it, the only generated code of the engine:
 
 ``prep(P, G, TAB, C)``
     The run's constants: the plant parameters ``P``, the law's gains ``G``, and
@@ -21,6 +21,8 @@ five straight-line functions of it, the only generated code of the engine:
     :math:`f`, the accelerations by Gaussian elimination of the symmetric
     positive-definite :math:`M` (unrolled, no pivoting: never inverted
     symbolically), and the law's rates.
+``rhs1(j, tv, y, C, s, TV, V, dy)``
+    The same derivative for lane ``j`` alone (a step of one run, :mod:`gantrylab.fast.stepper`).
 ``switches(t, y, C, s, g)``
     The switching functions: for each limited input :math:`u_\max - u_\text{raw}`
     and :math:`u_\text{raw} + u_\max` (both positive inside the limits), then the
@@ -205,6 +207,13 @@ def _function(name, args, body, doc):
     return "\n".join([_DECO.format(name=name), f"def {name}({args}):", f'    """{doc}"""', *body, ""])
 
 
+def _lane_function(body):
+    """``rhs1``: one lane's derivative, typed as :data:`gantrylab.fast.stepper.RHS1_TYPE`."""
+    deco = _DECO.format(name="rhs1").replace("FUNCTION_TYPES['rhs1']", "RHS1_TYPE")
+    doc = '    """Lane j\'s derivative alone, switching signs held."""'
+    return "\n".join([deco, "def rhs1(j, tv, y, C, s, TV, V, dy):", doc, *body, ""])
+
+
 def _named_odd(exprs, fn, table):
     """Replace every ``fn(a)`` (an odd function) by ``±_<fn><k>``, one symbol per argument up to its sign."""
 
@@ -364,6 +373,8 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
             body += [head] + _rhs_loop(mode, ind)
     else:
         body = _rhs_loop(True, "    ")
+    # rhs1: one lane, the same expressions and functions as a lane of rhs (the same bits)
+    lane_body = _rhs_loop(True, "")[1:]
     # switches: one lane
     sw = load("y", state_syms, "    ") + load("C", cnames, "    ") + commands("    ")
     j = 0
@@ -403,6 +414,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         "",
         "from gantrylab.fast.dop853 import FUNCTION_TYPES",
         "from gantrylab.fast.dop853 import LANES as W",
+        "from gantrylab.fast.stepper import RHS1_TYPE",
         "from gantrylab.fast.tables import table_index, table_value",
         "from gantrylab.fast.vmath import SMALL_ANGLE",
         "from gantrylab.fast.vmath import cos as vcos",
@@ -423,6 +435,7 @@ def loop_source(system, law: LawForm, title: str) -> tuple[str, LoopLayout]:
         _function("prep", "P, G, TAB, r, C, j", prep, "Lane j's constants for run r."),
         _function("init", "Y0, r, C, y, j", ini, "Lane j's initial state for run r."),
         _function("rhs", "tv, y, C, s, TV, V, dy", body, "Every lane's derivative, switching signs held."),
+        _lane_function(lane_body),
         _function("switches", "j, t, y, C, s, TV, g", sw, "Lane j's switching functions."),
         _function("signals", "j, TG, YG, k0, k1, C, TAB", sig, "Lane j's signals at the grid points k0 .. k1-1."),
     ]

@@ -34,7 +34,7 @@ from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from gantrylab.fast.dop853 import FUNCTION_TYPES, LANES
 
-__all__ = ["step", "STEP_SIGNATURE", "WORK_ROWS", "StepBuffers", "stepper"]
+__all__ = ["step", "STEP_SIGNATURE", "RHS1_TYPE", "LANE_BY_LANE", "WORK_ROWS", "StepBuffers", "stepper"]
 
 W = LANES
 _NST = _dop.N_STAGES
@@ -45,8 +45,14 @@ _B = np.ascontiguousarray(np.asarray(_dop.B, dtype=np.float64))
 WORK_ROWS = _NST + 5
 
 _v1 = types.float64[::1]
-#: The signature :func:`step` is compiled for (once, for every loop): the buffer, its layout, the rhs.
-STEP_SIGNATURE = types.void(_v1, types.int64[::1], types.FunctionType(FUNCTION_TYPES["rhs"]))
+#: The type of a loop's one-lane right-hand side ``rhs1(j, tv, y, C, s, TV, V, dy)`` (:mod:`gantrylab.fast.generate`).
+RHS1_TYPE = types.void(types.int64, _v1, _v1, _v1, _v1, _v1, _v1, _v1)
+#: The signature :func:`step` is compiled for (once, for every loop): the buffer, its layout, the right-hand sides.
+STEP_SIGNATURE = types.void(
+    _v1, types.int64[::1], types.FunctionType(FUNCTION_TYPES["rhs"]), types.FunctionType(RHS1_TYPE)
+)
+#: A block with at most this many runs is stepped lane by lane (``rhs1``), a fuller one as a whole (``rhs``).
+LANE_BY_LANE = 4
 
 #: The layout's header: sizes, then the offsets of the arrays in the buffer (see :class:`StepBuffers`).
 _HEAD = ("ny", "nc", "ns", "m", "nenv", "nsub", "icmd", "period", "Y", "C", "WK", "A", "CMD", "ZT", "WQ", "CU",
@@ -125,10 +131,12 @@ class StepBuffers:
 
 
 @njit(nogil=True, error_model="numpy", fastmath={"contract"}, cache=True)
-def step(B, L, rhs):
+def step(B, L, rhs, rhs1):
     """Advance the runs of the buffer ``B`` (laid out as ``L`` says) by one period, their actions held.
 
-    See the module notes and :class:`StepBuffers`; ``rhs`` is the loop's generated right-hand side.
+    See the module notes and :class:`StepBuffers`; ``rhs`` and ``rhs1`` are the loop's generated
+    right-hand sides of a block and of one lane (a block of at most :data:`LANE_BY_LANE` runs is
+    stepped lane by lane; both give the same bits).
     """
     ny, ns, m, nenv, nsub, icmd = L[_NY], L[_NS], L[_M], L[_NENV], L[_NSUB], L[_ICMD]
     period = B[L[_PERIOD]]
@@ -153,6 +161,25 @@ def step(B, L, rhs):
     for b in range(nblocks):
         y = B[oy + b * nyw : oy + (b + 1) * nyw]
         c = B[oc + b * nc * W : oc + (b + 1) * nc * W]
+        active = min(W, nenv - b * W)
+        if active <= LANE_BY_LANE:
+            for j in range(active):
+                for _ in range(nsub):
+                    for st in range(_NST):
+                        for r in range(ny):
+                            ys[r * W + j] = y[r * W + j]
+                        for i in range(st):
+                            a = h * _A[st, i]
+                            if a != 0.0:
+                                for r in range(ny):
+                                    ys[r * W + j] += a * B[ow + i * nyw + r * W + j]
+                        rhs1(j, tt, ys, c, sg, tv, vv, B[ow + st * nyw : ow + (st + 1) * nyw])
+                    for i in range(_NST):
+                        a = h * _B[i]
+                        if a != 0.0:
+                            for r in range(ny):
+                                y[r * W + j] += a * B[ow + i * nyw + r * W + j]
+            continue
         for _ in range(nsub):
             for st in range(_NST):
                 for q in range(nyw):

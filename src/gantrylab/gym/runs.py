@@ -94,7 +94,7 @@ class Runs:
         buf.BOUND[:] = task.bounds()
         self.buf = buf
         self.Y, self.A, self.ZT, self.BAND, self.obs, self.OUT = buf.Y, buf.A, buf.ZT, buf.BAND, buf.OBS, buf.OUT
-        self._args = (buf.buffer, buf.layout, p.loop.function("rhs"))
+        self._args = (buf.buffer, buf.layout, p.loop.function("rhs"), p.loop.function("rhs1"))
         self._step = stepper()
 
     def _offsets(self) -> np.ndarray:
