@@ -19,9 +19,9 @@ block: state ``i`` of lane ``j`` of block ``b`` is ``Y[b, i * LANES + j]``).
    whether every :math:`|o_s| \le \beta_{e,s}` (the bands: arrived), and
    whether a state left its bounds :math:`[\ell_s, h_s]` or is not finite (failed).
 
-The kernel is compiled once for every loop, with the loop's right-hand side as
-a first-class function (:data:`STEP_SIGNATURE`), and cached by numba in the
-checked kernel cache (:func:`stepper`).
+Each loop gets its own compiled step, a copy of this module with the loop's
+right-hand sides bound (:func:`stepper_for`: a call passes one buffer and its
+layout, nothing else to check), cached by numba in the checked kernel cache.
 """
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ import numpy as np
 from numba import njit, types
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
-from gantrylab.fast.dop853 import FUNCTION_TYPES, LANES
+from gantrylab.fast.dop853 import LANES
 
-__all__ = ["step", "STEP_SIGNATURE", "RHS1_TYPE", "LANE_BY_LANE", "WORK_ROWS", "StepBuffers", "stepper"]
+__all__ = ["step", "STEP_SIGNATURE", "RHS1_TYPE", "LANE_BY_LANE", "WORK_ROWS", "StepBuffers", "stepper_for"]
 
 W = LANES
 _NST = _dop.N_STAGES
@@ -47,10 +47,6 @@ WORK_ROWS = _NST + 5
 _v1 = types.float64[::1]
 #: The type of a loop's one-lane right-hand side ``rhs1(j, tv, y, C, s, TV, V, dy)`` (:mod:`gantrylab.fast.generate`).
 RHS1_TYPE = types.void(types.int64, _v1, _v1, _v1, _v1, _v1, _v1, _v1)
-#: The signature :func:`step` is compiled for (once, for every loop): the buffer, its layout, the right-hand sides.
-STEP_SIGNATURE = types.void(
-    _v1, types.int64[::1], types.FunctionType(FUNCTION_TYPES["rhs"]), types.FunctionType(RHS1_TYPE)
-)
 #: A block with at most this many runs is stepped lane by lane (``rhs1``), a fuller one as a whole (``rhs``).
 LANE_BY_LANE = 4
 
@@ -131,12 +127,13 @@ class StepBuffers:
 
 
 @njit(nogil=True, error_model="numpy", fastmath={"contract"}, cache=True)
-def step(B, L, rhs, rhs1):
+def step(B, L):
     """Advance the runs of the buffer ``B`` (laid out as ``L`` says) by one period, their actions held.
 
-    See the module notes and :class:`StepBuffers`; ``rhs`` and ``rhs1`` are the loop's generated
-    right-hand sides of a block and of one lane (a block of at most :data:`LANE_BY_LANE` runs is
-    stepped lane by lane; both give the same bits).
+    See the module notes and :class:`StepBuffers`.  It calls the loop's generated right-hand sides
+    of a block and of one lane, ``rhs`` and ``rhs1``, which a loop's copy of this module binds
+    (:func:`stepper_for`); a block of at most :data:`LANE_BY_LANE` runs is stepped lane by lane
+    (both give the same bits).
     """
     ny, ns, m, nenv, nsub, icmd = L[_NY], L[_NS], L[_M], L[_NENV], L[_NSUB], L[_ICMD]
     period = B[L[_PERIOD]]
@@ -219,33 +216,34 @@ def step(B, L, rhs, rhs1):
         B[oout + e * 3 + 2] = failed
 
 
-_STEP = None
+#: The loop's right-hand sides: None here, bound by each loop's copy of this module (:func:`stepper_for`).
+rhs = rhs1 = None
+#: The signature of :func:`step`.
+STEP_SIGNATURE = types.void(types.float64[::1], types.int64[::1])
+_STEPPERS: dict = {}
 
 
-def stepper():
-    """:func:`step`, compiled once for every loop (under ``NUMBA_DISABLE_JIT=1``: the plain function).
+def stepper_for(loop):
+    """``step(B, L)`` of ``loop``: a copy of this module with the loop's ``rhs`` and ``rhs1`` bound, compiled once.
 
-    Its module is loaded from the checked kernel cache (a copy of this file's
-    source, keyed by the files it depends on), so that numba caches its machine
-    code there.
+    The copy is this file's source with one import appended (the loop's generated module's ``rhs``
+    and ``rhs1``), loaded from the checked kernel cache (keyed by the loop and this file), so that
+    numba caches its machine code there; a call passes the buffer and its layout only.
     """
-    global _STEP
-    if _STEP is None:
+    rhs = loop.function("rhs")
+    module = getattr(rhs, "fn", rhs).__module__
+    if module not in _STEPPERS:
         from pathlib import Path
 
         import numba
 
-        if numba.config.DISABLE_JIT:
-            _STEP = step
-            return _STEP
         from gantrylab.fast.cache import load_module, source_key
 
-        source = Path(__file__).read_bytes()
-        own = [f"fast/{n}.py" for n in ("stepper", "dop853", "tables", "vmath", "cache")]
-        module = load_module(f"stepper_{source_key('stepper', files=own)}", lambda: source)
-        fn = module.step
-        if not fn.signatures:
-            fn.compile(module.STEP_SIGNATURE)
-        fn.disable_compile()
-        _STEP = fn
-    return _STEP
+        own = [f"fast/{n}.py" for n in ("stepper", "dop853", "vmath", "cache")]
+        source = Path(__file__).read_bytes() + f"\nfrom {module} import rhs, rhs1  # noqa: E402, F811\n".encode()
+        copy = load_module(f"stepper_{source_key('stepper', module, files=own)}", lambda: source)
+        fn = copy.step
+        if not numba.config.DISABLE_JIT and not fn.signatures:
+            fn.compile(STEP_SIGNATURE)
+        _STEPPERS[module] = fn
+    return _STEPPERS[module]

@@ -16,7 +16,7 @@ import numpy as np
 from gantrylab import _checks
 from gantrylab.errors import OptionError
 from gantrylab.fast.dop853 import LANES
-from gantrylab.fast.stepper import StepBuffers, stepper
+from gantrylab.fast.stepper import StepBuffers, stepper_for
 from gantrylab.gym.task import MoveTask
 from gantrylab.sim.drives import IdealDrive
 
@@ -94,8 +94,8 @@ class Runs:
         buf.BOUND[:] = task.bounds()
         self.buf = buf
         self.Y, self.A, self.ZT, self.BAND, self.obs, self.OUT = buf.Y, buf.A, buf.ZT, buf.BAND, buf.OBS, buf.OUT
-        self._args = (buf.buffer, buf.layout, p.loop.function("rhs"), p.loop.function("rhs1"))
-        self._step = stepper()
+        self._args = (buf.buffer, buf.layout)
+        self._step = stepper_for(p.loop)
 
     def _offsets(self) -> np.ndarray:
         """The commands of a zero action: the holding force through an ideal drive, speed 0 through a speed drive."""
