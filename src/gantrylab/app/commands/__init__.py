@@ -12,7 +12,7 @@ import argparse
 import dataclasses
 import textwrap
 
-from gantrylab.app.commands import animate, app, compare, crosscheck, paper, presets, reproduce, sweep
+from gantrylab.app.commands import animate, app, compare, crosscheck, fit, paper, presets, reproduce, sweep
 from gantrylab.app.commands.base import Command
 
 __all__ = ["Command", "COMMANDS", "CRANES"]
@@ -42,6 +42,7 @@ CRANES: dict[str, str] = {
     "sweep": _PAPER_ONLY,
     "animate": "runs of the paper's crane and of every member of the family (the crane is the run's own, "
     "from its sidecar)",
+    "fit": _EVERY,
     "presets": "lists every preset: the paper's crane and the members of the family",
     "app": "the paper's crane only (presets paper, light, industrial): its two-PID closed loop and free "
     "response; the comparison's controllers on the paper and light cranes",
@@ -69,6 +70,7 @@ COMMANDS: tuple[Command, ...] = tuple(
         reproduce.COMMAND,
         compare.COMMAND,
         sweep.COMMAND,
+        fit.COMMAND,
         animate.COMMAND,
         presets.COMMAND,
         app.COMMAND,

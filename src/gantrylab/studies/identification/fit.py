@@ -427,7 +427,8 @@ def fit(
     for reestimate in rounds:
         r, c, w, S = evaluate(theta, s, True)
         f = merit(r, c, theta)
-        for it in range(it + 1, it + max_iter + 1):
+        for _ in range(max_iter):
+            it += 1
             J, b, A, a = condensed(theta, r, c, S)
             Pj, pr = prior_rows(theta)
             Jall = np.vstack([J, Pj])

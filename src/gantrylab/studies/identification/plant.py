@@ -142,6 +142,11 @@ class IdPlant:
         return len(self.q_idx)
 
     @property
+    def coordinates(self) -> tuple[str, ...]:
+        """The generalised coordinates' names (the states a position sensor reads)."""
+        return tuple(self.state_names[i] for i in self.q_idx)
+
+    @property
     def m(self) -> int:
         """Number of inputs."""
         return len(self.input_names)
@@ -188,7 +193,7 @@ class IdPlant:
     @property
     def crane_state_defaults(self) -> dict[str, float]:
         """A state entry's value when nothing measures it: the rope length of a hoist (else 0)."""
-        if isinstance(self.crane, CraneDescription) and "l" in self.state_names[: self.n]:
+        if isinstance(self.crane, CraneDescription) and "l" in self.coordinates:
             return {"l": self.crane.values["l"]}
         return {}
 
