@@ -44,9 +44,7 @@ def _run(args) -> JobResult:
         names = {mapping.get(h.split("[")[0].strip(), h.split("[")[0].strip()) for h in head}
         channels = tuple(c for c in plant.coordinates if c in names)
         if not channels:
-            raise OptionError(
-                f"log {args.logs[0]!r} has no column of a coordinate ({', '.join(plant.coordinates)})"
-            )
+            raise OptionError(f"log {args.logs[0]!r} has no column of a coordinate ({', '.join(plant.coordinates)})")
     free = tuple(s.strip() for s in args.free.split(",") if s.strip())
     read = [read_log(f, plant.input_names, channels, plant.units, mapping) for f in args.logs]
     held = [read_log(f, plant.input_names, channels, plant.units, mapping) for f in args.validate]
