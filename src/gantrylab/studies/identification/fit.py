@@ -189,13 +189,17 @@ def _layout(experiments: list[Experiment], L: int, delay: int, m: int) -> _Layou
 
 
 def _slope(y: np.ndarray, h: float, half: int = 4) -> np.ndarray:
-    """The local slope of ``y`` (a least-squares line over ``2 half + 1`` samples), shape of ``y``."""
-    from scipy.signal import savgol_filter
-
-    win = min(2 * half + 1, y.size - (1 - y.size % 2))
-    if win < 3:
-        return np.gradient(y, h)
-    return savgol_filter(y, win, 1, deriv=1, delta=h, mode="interp")
+    """The local slope of ``y``: a least-squares line over ``2 half + 1`` samples (fewer at the ends)."""
+    n = y.size
+    out = np.empty(n)
+    k = np.arange(-half, half + 1)
+    if n > 2 * half:
+        out[half : n - half] = np.convolve(y, k[::-1] / (h * np.sum(k * k)), mode="valid")
+    for j in (*range(min(half, n)), *range(max(half, n - half), n)):
+        a, b = max(0, j - half), min(n, j + half + 1)
+        tt = np.arange(a, b) * h
+        out[j] = np.polyfit(tt, y[a:b], 1)[0] if b - a > 1 else 0.0
+    return out
 
 
 def _initial_states(plant, dyn, experiments, lay, offsets, bias, tau) -> np.ndarray:
@@ -371,7 +375,7 @@ def fit(
         out = integrate_segments(dyn, s, lay.U, lay.h, sensitivities=sens)
         w, S = out if sens else (out, None)
         if not np.all(np.isfinite(w)):
-            raise SimulationError("the model's integration left finite numbers; the parameters are far off")
+            raise SimulationError("the model's integration gave non-finite numbers; the parameters are far off")
         pred = w[:, ch_idx, :] + (off + bias)[None, :, None]
         r = (lay.Y - pred) / sigma[None, :, None] * lay.mask[:, None, :]
         c = w[L][:, lay.follows] - s[:, np.flatnonzero(lay.follows) + 1]
@@ -434,6 +438,13 @@ def fit(
             Jall = np.vstack([J, Pj])
             ball = np.concatenate([b, pr])
             D = np.sqrt(np.sum(Jall**2, axis=0)) + 1e-300
+            joined = np.max(np.abs(c) / scale[:, None], initial=0.0) < 1e-6
+            # the Gauss-Newton step's predicted decrease of the merit: nothing left to gain is convergence
+            gn = np.linalg.lstsq(Jall, -ball, rcond=None)[0]
+            gain = float(ball @ ball - np.sum((ball + Jall @ gn) ** 2))
+            if joined and gain <= 1e-10 * f:
+                converged, message = True, "converged"
+                break
             step_ok = False
             while lam < 1e12:
                 M = np.vstack([Jall, math.sqrt(lam) * np.diag(D)])
@@ -441,8 +452,8 @@ def fit(
                 th_new = np.clip(theta + v[:n_th], lo, hi)
                 ds = np.einsum("Kwv,v->wK", A, v) + a.T
                 s_new = s + ds
-                try:
-                    r2, c2, w2, S2 = evaluate(th_new, s_new, True)
+                try:  # the trial point without sensitivities; they are integrated once it is taken
+                    r2, c2, _, _ = evaluate(th_new, s_new, False)
                     f2 = merit(r2, c2, th_new)
                 except SimulationError:
                     f2 = math.inf
@@ -451,11 +462,12 @@ def fit(
                     break
                 lam *= 10.0
             if not step_ok:
-                message = "no step reduces the output error further"
-                converged = True
+                converged = joined
+                message = "converged" if joined else "no step reduces the output error; the segments do not join"
                 break
             small = np.all(np.abs(th_new - theta) <= 1e-9 * (np.abs(theta) + 1e-12)) or f - f2 <= 1e-12 * f
-            theta, s, r, c, S, f = th_new, s_new, r2, c2, S2, f2
+            theta, s, f = th_new, s_new, f2
+            r, c, w, S = evaluate(theta, s, True)
             lam = max(lam / 10.0, 1e-9)
             if small and np.max(np.abs(c) / scale[:, None], initial=0.0) < 1e-6:
                 converged, message = True, "converged"

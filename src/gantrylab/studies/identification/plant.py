@@ -239,12 +239,16 @@ class IdPlant:
             return zdot
         Mm = np.moveaxis(_trail(fn.mass_matrix(q, p), K, 2), -1, 0)  # (K, n, n)
         f = _trail(fn.forcing(q, qd, uu, p), K, 1).T  # (K, n)
-        qdd = np.linalg.solve(Mm, f[..., None])[..., 0]  # (K, n)
+        if not jacobians:
+            zdot = np.empty((2 * n, K))
+            zdot[self.q_idx] = qd
+            zdot[self.qd_idx] = np.linalg.solve(Mm, f[..., None])[..., 0].T
+            return zdot
+        Minv = np.linalg.inv(Mm)  # one factorisation for the accelerations and every Jacobian
+        qdd = np.einsum("Kij,Kj->Ki", Minv, f)  # (K, n)
         zdot = np.empty((2 * n, K))
         zdot[self.q_idx] = qd
         zdot[self.qd_idx] = qdd.T
-        if not jacobians:
-            return zdot
         dfdp_fn, dmdp_fn = self._pjac
         dM = np.moveaxis(_trail(fn.dmass_dq(q, p), K, 2), -1, 0).reshape(K, n, n, n)  # [K, i, j, k]
         dfq = np.moveaxis(_trail(fn.dforcing_dq(q, qd, uu, p), K, 2), -1, 0) - np.einsum("Kijk,Kj->Kik", dM, qdd)
@@ -255,7 +259,7 @@ class IdPlant:
         blocks = [dfq, dfqd, dfp]
         if self.m:
             blocks.append(np.moveaxis(_trail(fn.dforcing_du(q, qd, uu, p), K, 2), -1, 0))
-        sol = np.linalg.solve(Mm, np.concatenate(blocks, axis=2))  # (K, n, n + n + nf + m)
+        sol = Minv @ np.concatenate(blocks, axis=2)  # (K, n, n + n + nf + m)
         dz = np.zeros((2 * n, 2 * n, K))
         dz[self.q_idx[:, None], self.qd_idx[None, :]] = np.eye(n)[..., None]
         dz[self.qd_idx[:, None], self.q_idx[None, :]] = np.moveaxis(sol[..., :n], 0, -1)

@@ -49,8 +49,14 @@ def true_response(plant: IdPlant, values: dict, inputs: list, z0s: list, h: floa
     return [w[::substeps, :, e] for e in range(U.shape[2])]
 
 
-def read_sensors(states: np.ndarray, names, channels, sensors: dict[str, Sensor], rng) -> np.ndarray:
-    """The readings of ``channels`` of the states (N, nz), each through its sensor, shape (N, c)."""
+def read_sensors(states: np.ndarray, names, channels, sensors: dict[str, Sensor], rng, *, grid=False) -> np.ndarray:
+    r"""The readings of ``channels`` of the states (N, nz), each through its sensor, shape (N, c).
+
+    With ``grid``, each quantiser's grid of counts lies at a sub-count offset :math:`\delta` from the
+    channel's zero, drawn uniformly in :math:`[0, 1/c)` from ``rng`` (an encoder's zero is wherever
+    the crane stood when it was reset): the reading is :math:`Q(z + \delta) - \delta`, whose error
+    has the quantiser's mean and variance while it differs from one draw to the next.
+    """
     out = np.empty((states.shape[0], len(channels)))
     for i, c in enumerate(channels):
         v = states[:, list(names).index(c)].copy()
@@ -59,21 +65,25 @@ def read_sensors(states: np.ndarray, names, channels, sensors: dict[str, Sensor]
             if s.noise > 0:
                 v = v + s.noise * rng.standard_normal(v.size)
             if s.counts is not None:
-                w = v * s.counts
-                v = (np.floor(w) if s.rounding == "floor" else np.floor(w + 0.5)) / s.counts
+                shift = rng.uniform(0.0, 1.0) / s.counts if grid else 0.0
+                w = (v + shift) * s.counts
+                v = (np.floor(w) if s.rounding == "floor" else np.floor(w + 0.5)) / s.counts - shift
         out[:, i] = v
     return out
 
 
-def synthesise(plant: IdPlant, truth: list, inputs: list, t: np.ndarray, channels, sensors, seed: int):
-    """Experiments read from true responses (:func:`true_response`) with the noise of ``seed``."""
+def synthesise(plant: IdPlant, truth: list, inputs: list, t: np.ndarray, channels, sensors, seed: int, *, grid=False):
+    """Experiments read from true responses (:func:`true_response`) with the noise of ``seed``.
+
+    ``grid``: each experiment's quantisers at a grid offset of its own (:func:`read_sensors`).
+    """
     rng = np.random.default_rng(seed)
     names = plant.state_names
     return [
         Experiment(
             t,
             u,
-            read_sensors(z[:, : len(names)], names, channels, sensors, rng),
+            read_sensors(z[:, : len(names)], names, channels, sensors, rng, grid=grid),
             tuple(channels),
             f"synthetic {e + 1}",
             dict(sensors),
