@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 from gantrylab.app.commands.base import Command
 from gantrylab.app.options import add_common, crane_from, crane_label, integer_at_least
@@ -23,12 +24,18 @@ def _options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--delay", type=integer_at_least(0), default=0, help="the input's delay in samples (default 0)")
     p.add_argument("--segment", type=integer_at_least(1), default=10, help="samples per shooting segment (default 10)")
     p.add_argument("--validate", action="append", default=[], metavar="LOG", help="a held-out log (repeatable)")
+    s = p.add_argument_group("sensors (their error weighs each channel; unnamed channels: from the residuals)")
+    s.add_argument("--counts", default=None, metavar="CH=COUNTS,...", help="quantisation: counts per unit, x=1e4")
+    s.add_argument("--noise", default=None, metavar="CH=STD,...", help="noise standard deviation, theta=1e-3")
+    s.add_argument(
+        "--rounding", default=None, metavar="CH=floor|round,...", help="quantiser (default floor: an encoder)"
+    )
     add_common(p, "out/fit")
 
 
 def _run(args) -> JobResult:
     from gantrylab.app.jobs.fit import run_fit
-    from gantrylab.studies.identification.logs import parse_mapping, read_log
+    from gantrylab.studies.identification.logs import parse_mapping, parse_sensors, read_log
     from gantrylab.studies.identification.plant import plant_for
 
     crane = crane_from(args)
@@ -46,11 +53,16 @@ def _run(args) -> JobResult:
         if not channels:
             raise OptionError(f"log {args.logs[0]!r} has no column of a coordinate ({', '.join(plant.coordinates)})")
     free = tuple(s.strip() for s in args.free.split(",") if s.strip())
-    read = [read_log(f, plant.input_names, channels, plant.units, mapping) for f in args.logs]
-    held = [read_log(f, plant.input_names, channels, plant.units, mapping) for f in args.validate]
+    sensors = parse_sensors(args.counts, args.noise, args.rounding, channels)
+
+    def read(f):
+        return dataclasses.replace(read_log(f, plant.input_names, channels, plant.units, mapping), sensors=sensors)
+
+    logs = [read(f) for f in args.logs]
+    held = [read(f) for f in args.validate]
     return run_fit(
         plant,
-        read,
+        logs,
         free,
         args.out,
         tau=args.lag,

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from gantrylab.errors import ConfigFileError
+from gantrylab.errors import ConfigFileError, OptionError
+from gantrylab.sim.sensors import ROUNDINGS, Sensor
 from gantrylab.studies.identification.experiment import Experiment
 
-__all__ = ["read_log", "parse_mapping"]
+__all__ = ["read_log", "parse_mapping", "parse_sensors"]
 
 _HEADER = re.compile(r"^\s*([^\[\]]+?)\s*(?:\[([^\]]*)\])?\s*$")
 
@@ -33,6 +34,56 @@ def parse_mapping(text: str | None) -> dict[str, str]:
         if not sep or not col.strip() or not name.strip():
             raise ConfigFileError(f"--map item {item!r} is not of the form COLUMN=NAME (e.g. cart_pos=x)")
         out[col.strip()] = name.strip()
+    return out
+
+
+def _pairs(option: str, text: str | None, channels) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not value.strip():
+            raise OptionError(f"{option} item {item!r} is not of the form CHANNEL=VALUE")
+        if name not in channels:
+            raise OptionError(f"{option} channel {name!r} is not measured; allowed: {', '.join(channels)}")
+        out[name] = value.strip()
+    return out
+
+
+def _number(option: str, name: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise OptionError(f"{option} {name}={text!r} is not a number") from None
+
+
+def parse_sensors(counts: str | None, noise: str | None, rounding: str | None, channels) -> dict[str, Sensor]:
+    """The sensors of the measured ``channels`` from ``CHANNEL=VALUE,...`` texts of the three options.
+
+    ``counts`` are counts per unit (the quantisation step is their inverse), ``noise`` the standard
+    deviation of the Gaussian noise (unit of the channel), ``rounding`` ``floor`` (an encoder's
+    count, the default) or ``round``.  A channel named in none of them gets no sensor (its error is
+    then estimated from the residuals).
+
+    Raises
+    ------
+    OptionError
+        One line naming the option, the channel and the allowed values.
+    """
+    c = {k: _number("--counts", k, v) for k, v in _pairs("--counts", counts, channels).items()}
+    n = {k: _number("--noise", k, v) for k, v in _pairs("--noise", noise, channels).items()}
+    r = _pairs("--rounding", rounding, channels)
+    out = {}
+    for name in channels:
+        if name not in c and name not in n and name not in r:
+            continue
+        if c.get(name, 1.0) <= 0 or not math.isfinite(c.get(name, 1.0)):
+            raise OptionError(f"--counts {name}={c[name]!r} is invalid; allowed: counts per unit > 0")
+        if n.get(name, 0.0) < 0 or not math.isfinite(n.get(name, 0.0)):
+            raise OptionError(f"--noise {name}={n[name]!r} is invalid; allowed: a standard deviation >= 0")
+        if r.get(name, "floor") not in ROUNDINGS:
+            raise OptionError(f"--rounding {name}={r[name]!r} is invalid; allowed: {', '.join(ROUNDINGS)}")
+        out[name] = Sensor(counts=c.get(name), noise=n.get(name, 0.0), rounding=r.get(name, "floor"))
     return out
 
 

@@ -36,7 +36,7 @@ from gantrylab.model.family.numeric import member_model
 from gantrylab.model.family.presets import member_preset
 from gantrylab.model.lagrange import LagrangianSystem
 from gantrylab.model.numeric import GeneratedFunctions, crane_model, generate_numeric
-from gantrylab.params import FIELDS, CraneParams
+from gantrylab.params import FIELDS, PRESETS, CraneParams
 from gantrylab.sim.drives import ForceActuator
 
 __all__ = ["IdPlant", "parameter_jacobians", "plant_for", "DRIVE_LAG"]
@@ -181,12 +181,19 @@ class IdPlant:
     def parameter_file(self, changes: dict[str, float], header: str = "") -> str:
         """The TOML text of the crane with ``changes``: a file every command reads with ``--params``.
 
-        The paper's crane is written as its nine parameters, a member as its description.
+        The paper's crane is written as its parameters, a member as its description.  The fit sees
+        the paper's forced crane, which has no spring: when the crane's ``K`` is its preset's, the
+        file names the preset and leaves ``K`` to it (so that a command of the forced crane reads it,
+        and the free crane keeps the preset's spring); otherwise all nine are written.
         """
         crane = self.with_values(changes)
         lines = [f"# {line}" for line in header.splitlines()] if header else []
         if isinstance(crane, CraneParams):
-            lines += [f"{k} = {v!r}" for k, v in crane.as_dict().items()]
+            values = crane.as_dict()
+            if self.name in PRESETS and PRESETS[self.name]["K"] == values["K"]:
+                lines.append(f"preset = {self.name!r}".replace("'", '"'))
+                del values["K"]
+            lines += [f"{k} = {v!r}" for k, v in values.items()]
             return "\n".join(lines) + "\n"
         return "\n".join(lines) + ("\n" if lines else "") + _toml(crane.as_table())
 
