@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from gantrylab.errors import ConfigFileError
 from gantrylab.io import write_csv
-from gantrylab.sim.sensors import Sensor
-from gantrylab.studies.identification.design import multisine
-from gantrylab.studies.identification.fit import fit
+from gantrylab.studies.identification.coverage import coverage_case, run_trial, summarise
 from gantrylab.studies.identification.logs import read_log
 from gantrylab.studies.identification.metrics import channel_metrics, sway_mode
 from gantrylab.studies.identification.plant import plant_for
-from gantrylab.studies.identification.synth import synthesise, true_response
 
 
 @pytest.fixture(scope="module")
@@ -38,19 +36,22 @@ def test_parameter_jacobian_matches_central_differences(paper):
         assert np.max(np.abs(fd - dp[:, j])) < 1e-6 * (1 + np.max(np.abs(dp[:, j])))
 
 
-def test_fit_recovers_a_known_crane_within_its_standard_errors(paper):
-    rate, T = 50.0, 6.0
-    inputs = [np.reshape(multisine(T, rate, band, 1.0, lines=8)[1], (-1, 1)) for band in ((0.3, 3.0), (0.2, 2.0))]
-    t = np.arange(inputs[0].shape[0]) / rate
-    truth = true_response(paper, {}, inputs, [np.zeros(4)] * 2, 1 / rate, substeps=2)
-    sensors = {"x": Sensor(noise=2e-4, counts=1e4, rounding="round"), "theta": Sensor(noise=2e-3, counts=2e3)}
-    exps = synthesise(paper, truth, inputs, t, ("theta", "x"), sensors, seed=7)
-    res = fit(paper, exps, ("l", "b2"), start={"l": 0.22, "b2": 0.6})
-    assert res.converged
-    z = (res.estimates - np.array([0.2, 0.5])) / res.standard_errors
-    assert np.all(np.abs(z) < 4), z
+def test_standard_errors_cover_the_truth_over_seeded_trials(paper):
+    # 12 trials of three short logs of the sway's parameters (the angle sensor's noise dithers its
+    # quantiser): the estimates within 3 standard errors of the truth (a correct SE misses with
+    # probability 0.27 % a parameter: 11 of 12 joint hits fail with probability 0.2 %), and the
+    # standard errors match the trials' scatter (the ratio within its chi-square 99.9 % range)
+    n = 12
+    case = coverage_case(paper, ("l", "b1"), periods=2.0)
+    trials = [run_trial(case, seed) for seed in range(n)]
+    assert all(t["converged"] for t in trials)
+    out = summarise(case.free, case.truth, trials)
+    assert out["joint"]["estimate"] >= (n - 1) / n, out["joint"]
+    lo, hi = np.sqrt((n - 1) / chi2.ppf([0.9995, 0.0005], n - 1))
+    for name, row in out["parameters"].items():
+        assert lo < row["se_over_scatter"] < hi, (name, row, lo, hi)
     # the weights are the sensors' error variance (noise and quantisation): the residual variance near 1
-    assert 0.8 < res.residual_variance < 1.25
+    assert all(0.8 < t["residual_variance"] < 1.25 for t in trials)
 
 
 def _log(path, header, columns):

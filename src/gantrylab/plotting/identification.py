@@ -44,7 +44,7 @@ def fit_figure(runs, channels, units, spectra):
     for j, c in enumerate(channels):
         ax = axes[-1, j]
         for name, f, pxx in spectra:
-            ax.semilogy(f[1:], np.maximum(pxx[1:, j], 1e-300), lw=0.8, label=name)
+            ax.loglog(f[1:], np.maximum(pxx[1:, j], 1e-300), lw=0.8, label=name)
         ax.set_title(f"residual spectrum: {c}", fontsize=9)
         ax.set_xlabel("f [Hz]")
         ax.set_ylabel(f"PSD [{units.get(c, '')}^2/Hz]")

@@ -56,7 +56,7 @@ def sway_mode(y: np.ndarray, h: float, order: int = 8) -> tuple[float, float]:
     return w, float(-best.real / w)
 
 
-def residual_spectrum(e: np.ndarray, h: float, segments: int = 8) -> tuple[np.ndarray, np.ndarray]:
+def residual_spectrum(e: np.ndarray, h: float, segments: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """The residual's power spectral density (Welch, Hann window): frequencies [Hz] and PSD."""
     from scipy.signal import welch
 
