@@ -10,6 +10,7 @@ mean standard error to the estimates' scatter (their standard deviation over the
 The trials run on ``COVERAGE_WORKERS`` worker processes (default 2; the machine is shared).
 ``COVERAGE_PRESETS`` (comma-separated) picks presets; ``COVERAGE_BUDGET`` (seconds of wall per
 preset) stops submitting trials of a preset after that long, and the trials that ran are reported.
+``COVERAGE_ENCODER_NOISE`` gives the encoders a noise of that many counts (default 0: none).
 The figures are written to ``COVERAGE_OUT`` (default ``out/identification-coverage.json``) after
 each preset.
 """
@@ -31,13 +32,14 @@ WORKERS = int(os.environ.get("COVERAGE_WORKERS", "2"))
 PRESETS = [p for p in os.environ.get("COVERAGE_PRESETS", ",".join(FREE)).split(",") if p]
 BUDGET = float(os.environ.get("COVERAGE_BUDGET", "inf"))
 OUT = Path(os.environ.get("COVERAGE_OUT", "out/identification-coverage.json"))
+ENCODER_NOISE = float(os.environ.get("COVERAGE_ENCODER_NOISE", "0"))
 
 _CASES: dict = {}
 
 
 def _trial(preset: str, seed: int) -> dict:
     if preset not in _CASES:
-        _CASES[preset] = coverage_case(preset)
+        _CASES[preset] = coverage_case(preset, encoder_noise=ENCODER_NOISE)
     t0 = time.process_time()
     out = run_trial(_CASES[preset], seed)
     out["cpu"] = time.process_time() - t0
@@ -57,7 +59,7 @@ def _run_preset(pool, preset: str) -> dict:
         trials += [f.result() for f in done]
         if time.time() - start >= BUDGET:
             seed = N
-    case = coverage_case(preset) if preset not in _CASES else _CASES[preset]
+    case = coverage_case(preset, encoder_noise=ENCODER_NOISE) if preset not in _CASES else _CASES[preset]
     _CASES[preset] = case
     out = summarise(case.free, case.truth, trials)
     out["wall"] = time.time() - start

@@ -116,8 +116,14 @@ def mode_frequencies(plant: IdPlant) -> np.ndarray:
     return np.sort(np.sqrt(ev) / (2 * math.pi))
 
 
-def coverage_case(crane: str | IdPlant, free=None, *, periods: float = PERIODS) -> CoverageCase:
-    """The synthetic experiments of a crane (module notes); ``free`` defaults to :data:`FREE`."""
+def coverage_case(
+    crane: str | IdPlant, free=None, *, periods: float = PERIODS, encoder_noise: float = 0.0
+) -> CoverageCase:
+    """The synthetic experiments of a crane (module notes); ``free`` defaults to :data:`FREE`.
+
+    ``encoder_noise`` gives the translations' encoders a Gaussian noise of that many counts (0: none,
+    the default; a diagnosis of how far a noise-free encoder's error is from white).
+    """
     plant = crane if isinstance(crane, IdPlant) else plant_for(crane)
     if free is None:
         if plant.name not in FREE:
@@ -167,7 +173,7 @@ def coverage_case(crane: str | IdPlant, free=None, *, periods: float = PERIODS) 
         if _is_angle(plant, c):
             sensors[c] = Sensor(counts=counts, noise=RESOLUTION * span, rounding="round")
         else:
-            sensors[c] = Sensor(counts=counts)
+            sensors[c] = Sensor(counts=counts, noise=encoder_noise / counts)
     truth = np.array([plant.values[plant.param_names.index(n)] for n in free])
     return CoverageCase(plant, tuple(free), truth, t, inputs, states, tuple(channels), sensors, f)
 
