@@ -39,7 +39,17 @@ from gantrylab.studies.identification.fit import fit
 from gantrylab.studies.identification.plant import IdPlant, plant_for
 from gantrylab.studies.identification.synth import synthesise, true_response
 
-__all__ = ["CoverageCase", "coverage_case", "run_trial", "summarise", "FREE", "PERIODS", "SWAY", "RESOLUTION"]
+__all__ = [
+    "CoverageCase",
+    "coverage_case",
+    "mode_frequencies",
+    "run_trial",
+    "summarise",
+    "FREE",
+    "PERIODS",
+    "SWAY",
+    "RESOLUTION",
+]
 
 #: The parameters each preset's trials estimate.
 FREE: dict[str, tuple[str, ...]] = {
