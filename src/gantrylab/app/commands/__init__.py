@@ -12,7 +12,7 @@ import argparse
 import dataclasses
 import textwrap
 
-from gantrylab.app.commands import animate, app, compare, crosscheck, fmu, paper, presets, reproduce, sweep
+from gantrylab.app.commands import animate, app, compare, crosscheck, fit, fmu, paper, presets, reproduce, sweep
 from gantrylab.app.commands.base import Command
 
 __all__ = ["Command", "COMMANDS", "CRANES"]
@@ -43,6 +43,7 @@ CRANES: dict[str, str] = {
     "animate": "runs of the paper's crane and of every member of the family (the crane is the run's own, "
     "from its sidecar)",
     "fmu": "the paper's crane (configurations forced, full, free) and every member of the family",
+    "fit": _EVERY,
     "presets": "lists every preset: the paper's crane and the members of the family",
     "app": "the paper's crane (presets paper, light, industrial: its two-PID closed loop, free response and "
     "modes; the comparison's controllers on the paper and light cranes) and every member of the family (its "
@@ -71,6 +72,7 @@ COMMANDS: tuple[Command, ...] = tuple(
         reproduce.COMMAND,
         compare.COMMAND,
         sweep.COMMAND,
+        fit.COMMAND,
         animate.COMMAND,
         fmu.COMMAND,
         presets.COMMAND,
