@@ -733,3 +733,39 @@ def test_realistic_loop_switches_equal_run_loop_and_off_restores_the_ideal_loop(
         assert page.console == []
     finally:
         page.close()
+
+
+def _raw(server, method: str, path: str, body: bytes = b"", headers: dict | None = None) -> tuple[int, dict]:
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
+    conn.request(method, path, body=body or None, headers=headers or {})
+    r = conn.getresponse()
+    answer = json.loads(r.read())
+    conn.close()
+    return r.status, answer
+
+
+def test_server_answers_only_its_own_page_and_refuses_bad_requests_in_one_line(server):
+    json_ct = {"Content-Type": "application/json"}
+    own = {**json_ct, "Origin": f"http://127.0.0.1:{server.port}", "Sec-Fetch-Site": "same-origin"}
+    status, answer = _raw(server, "POST", "/api/run", b'{"nonsense": "1"}', own)  # the page's own request
+    assert status == 200 and "unknown field 'nonsense'" in answer["errors"][""], answer
+    refused = {  # another web page in the user's browser, or a DNS-rebound name: no run, no save, no report
+        ("POST", "/api/save", (("Origin", "http://evil.example"),)): (403, "Origin 'http://evil.example'"),
+        ("POST", "/api/report", (("Content-Type", "text/plain"),)): (415, "Content-Type 'text/plain'"),
+        ("GET", "/api/run.csv", (("Sec-Fetch-Site", "cross-site"),)): (403, "from another site (cross-site)"),
+        ("GET", "/api/fields", (("Host", "evil.example:80"),)): (403, "Host 'evil.example:80' is not this machine"),
+    }
+    for (method, route, extra), (code, text) in refused.items():
+        status, answer = _raw(server, method, route, b"{}" if method == "POST" else b"", {**own, **dict(extra)})
+        assert status == code and text in answer["error"] and not answer["ok"], (route, answer)
+    assert not (Path(server.out) / "report").exists() and server.report.status()["state"] == "idle"
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
+    conn.request("GET", "/?kp_x=0.5", headers={"Sec-Fetch-Site": "cross-site"})  # a permalink opened from a mail
+    r = conn.getresponse()
+    assert r.status == 200 and b"gantrylab" in r.read()
+    conn.close()
+    for body, text in ((b"[" * 50_000, "not JSON"), (b"{", "not JSON"), (b"[1]", "a JSON object")):
+        status, answer = _raw(server, "POST", "/api/run", body, json_ct)
+        assert status == 400 and text in answer["error"], answer
+    status, answer = _raw(server, "GET", "/api/run.csv?" + "&".join(f"f{k}=1" for k in range(101)))
+    assert status == 400 and "more than 100 fields" in answer["error"]

@@ -36,6 +36,11 @@ from the request) and these routes:
 ``POST /api/save``
     A set-up -> what ``gantrylab simulate closed-loop --out OUT`` writes for it
     (:func:`gantrylab.app.jobs.paper.run_closed_loop`), in the server's ``out`` folder; the files.
+
+Only the page itself may use the routes (:meth:`_Handler._refusal`): on a loopback address the
+``Host`` must name this machine (a DNS-rebound name is refused), an ``/api/`` request a browser
+marks as coming from another site is refused, and a POST must be ``application/json`` from the
+page's own origin, so that no other web page the user opens can start runs, reports or saves.
 """
 
 from __future__ import annotations
@@ -147,9 +152,30 @@ class _Handler(BaseHTTPRequestHandler):
     def _not_found(self) -> None:
         self._json(HTTPStatus.NOT_FOUND, {"ok": False, "error": f"no such page {self.path!r}"})
 
-    def _query_setup(self, query: str) -> dict[str, str]:
-        pairs = urllib.parse.parse_qsl(query, keep_blank_values=True, max_num_fields=100)
-        return dict(pairs)
+    def _query_setup(self, query: str) -> dict[str, str] | None:
+        """The query's fields; None (a 400 sent) for more than 100 of them."""
+        try:
+            return dict(urllib.parse.parse_qsl(query, keep_blank_values=True, max_num_fields=100))
+        except ValueError:
+            self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the query has more than 100 fields"})
+            return None
+
+    def _refusal(self, route: str) -> tuple[int, str] | None:
+        """Why a request does not come from the app's own page (status, message), or None."""
+        host = self.headers.get("Host", "")  # a browser always sends it; a rebound name is the attacker's
+        if host and self.server.loopback and not is_loopback(urllib.parse.urlsplit(f"//{host}").hostname or ""):
+            return HTTPStatus.FORBIDDEN, f"Host {host[:80]!r} is not this machine; allowed: 127.0.0.1, localhost, [::1]"
+        site = self.headers.get("Sec-Fetch-Site", "same-origin")
+        if route.startswith("/api/") and site not in ("same-origin", "none"):
+            return HTTPStatus.FORBIDDEN, f"a request from another site ({site}); allowed: the app's own page"
+        if self.command == "POST":
+            origin = self.headers.get("Origin")
+            if origin is not None and urllib.parse.urlsplit(origin).netloc != host:
+                return HTTPStatus.FORBIDDEN, f"Origin {origin[:80]!r} is not the app's page; allowed: {host!r}"
+            ctype = self.headers.get("Content-Type", "").partition(";")[0].strip().lower()
+            if ctype != "application/json":
+                return HTTPStatus.UNSUPPORTED_MEDIA_TYPE, f"Content-Type {ctype!r}; allowed: application/json"
+        return None
 
     def do_HEAD(self):  # noqa: N802 - http.server API
         self.do_GET()
@@ -157,6 +183,9 @@ class _Handler(BaseHTTPRequestHandler):
     def do_GET(self):  # noqa: N802 - http.server API
         url = urllib.parse.urlsplit(self.path)
         route = url.path
+        refused = self._refusal(route)
+        if refused is not None:
+            return self._json(refused[0], {"ok": False, "error": refused[1]})
         if route in ("/", "/index.html"):
             return self._send(HTTPStatus.OK, self.server.assets["index.html"], ASSETS["index.html"])
         if route.startswith("/assets/"):
@@ -189,7 +218,8 @@ class _Handler(BaseHTTPRequestHandler):
 
             return self._json(HTTPStatus.OK, {"fields": designs.fields_json(), "defaults": designs.defaults()})
         if route in ("/api/run.csv", "/api/figure.png", "/api/figure.svg"):
-            return self._download(route, self._query_setup(url.query))
+            setup = self._query_setup(url.query)
+            return None if setup is None else self._download(route, setup)
         if route == "/api/report":
             return self._json(HTTPStatus.OK, {"ok": True, **self.server.report.status()})
         if route == "/favicon.ico":
@@ -200,6 +230,10 @@ class _Handler(BaseHTTPRequestHandler):
         route = urllib.parse.urlsplit(self.path).path
         if route not in _POSTS:
             return self._not_found()
+        refused = self._refusal(route)
+        if refused is not None:
+            self.close_connection = True  # its body is not read
+            return self._json(refused[0], {"ok": False, "error": refused[1]})
         try:
             length = int(self.headers.get("Content-Length", "0"))
         except ValueError:
@@ -212,7 +246,7 @@ class _Handler(BaseHTTPRequestHandler):
             )
         try:
             setup = json.loads(self.rfile.read(length) or b"{}")
-        except ValueError:
+        except (ValueError, RecursionError):  # RecursionError: arrays or objects nested too deep
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the request body is not JSON"})
         if not isinstance(setup, dict):
             return self._json(HTTPStatus.BAD_REQUEST, {"ok": False, "error": "the set-up must be a JSON object"})
@@ -378,6 +412,7 @@ class AppServer(ThreadingHTTPServer):
         from gantrylab.app.web.report import ReportJob
 
         self.verbose = verbose
+        self.loopback = is_loopback(host)
         self.out = out
         self.report = ReportJob(out, stages=report_stages)
         self.save_lock = threading.Lock()
