@@ -769,3 +769,23 @@ def test_server_answers_only_its_own_page_and_refuses_bad_requests_in_one_line(s
         assert status == 400 and text in answer["error"], answer
     status, answer = _raw(server, "GET", "/api/run.csv?" + "&".join(f"f{k}=1" for k in range(101)))
     assert status == 400 and "more than 100 fields" in answer["error"]
+
+
+def test_every_page_refuses_a_run_longer_than_the_app_sends_in_one_line():
+    from gantrylab.app.web import designs, free, member, modes
+
+    pages = (
+        (S.prepare, {"t_end": "1e6"}, "t_end", 0.01),
+        (S.prepare, {"duration": "1e5", "t_end": ""}, "duration", 0.01),  # no t_end: it ends at T + 10 s
+        (member.run, {"t_end": "1e5"}, "t_end", member.DT),
+        (designs.run, {"t_end": "1e4"}, "t_end", designs.DT),
+        (free.run, {"t_end": "1e5"}, "t_end", 0.01),
+        (modes.run, {"t_end": "1e5"}, "t_end", 0.01),
+    )
+    for run, setup, field, dt in pages:
+        with pytest.raises(S.SetupError) as refused:
+            run(setup)
+        assert list(refused.value.errors) == [field], (run, refused.value.errors)
+        text = refused.value.errors[field]
+        assert f"allowed: at most {S.MAX_SAMPLES} in the app ({S.MAX_SAMPLES * dt:g} s" in text, text
+    assert S.prepare({"t_end": repr(S.MAX_SAMPLES * 0.01)}).t_end == S.MAX_SAMPLES * 0.01  # the bound itself runs

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from gantrylab.app.web.setup import SetupError
+from gantrylab.app.web.setup import SetupError, check_samples
 from gantrylab.errors import GantrylabError
 
 __all__ = ["FIELDS", "defaults", "run"]
@@ -142,6 +142,7 @@ def run(setup: Mapping[str, Any]) -> dict:
     d = _number("distance", s["distance"], distance)
     fl = _number("force_limit", s["force_limit"], positive)
     t_end = _number("t_end", s["t_end"], duration)
+    check_samples("t_end", t_end, DT)
     weights = _weights(s)
     chosen = [s["a"]] + ([s["b"]] if s["b"] and s["b"] != s["a"] else [])
     params = preset(s["crane"])

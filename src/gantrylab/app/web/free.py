@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from gantrylab.app.web.setup import CRANE_PRESETS, SetupError, _field_of, _parser, _Refused
+from gantrylab.app.web.setup import CRANE_PRESETS, SetupError, _field_of, _parser, _Refused, check_samples
 from gantrylab.errors import GantrylabError
 
 __all__ = ["FIELDS", "LEVELS", "contours", "defaults", "run"]
@@ -107,7 +107,10 @@ def run(setup: Mapping[str, Any]) -> dict:
         model = crane_model(params, "free")
         x0 = level_x(model, args.on_level, args.theta0)
         z0 = model.state(theta=args.theta0, x=x0)
+        check_samples("t_end", args.t_end, 0.01)
         res = simulate(model, (0.0, args.t_end), z0, dt=0.01, rtol=1e-10, atol=1e-12)
+    except SetupError:
+        raise
     except (_Refused, GantrylabError) as exc:
         text = str(exc)
         name = next((n for opt, n in field_of.items() if opt in text), "") or _field_of(text)

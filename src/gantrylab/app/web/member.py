@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from gantrylab import _checks
-from gantrylab.app.web.setup import SetupError
+from gantrylab.app.web.setup import SetupError, check_samples
 from gantrylab.errors import GantrylabError
 
 __all__ = ["MEMBERS", "crane_of", "defaults", "fields", "run"]
@@ -285,6 +285,7 @@ def run(setup: Mapping[str, Any]) -> dict:
             bands[name] = s[name]
     if errors:
         raise SetupError(errors)
+    check_samples("t_end", task["t_end"], DT)
     path = TanhPath(task["distance"], task["duration"], task["alpha"])
     if task["t_end"] < path.T + 3.0:
         raise SetupError(

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from gantrylab import _checks
-from gantrylab.app.web.setup import CRANE_PRESETS, SetupError
+from gantrylab.app.web.setup import CRANE_PRESETS, SetupError, check_samples
 
 __all__ = ["FIELDS", "defaults", "run"]
 
@@ -78,6 +78,7 @@ def run(setup: Mapping[str, Any]) -> dict:
         errors["amplitude"] = "amplitude = 0.0 is invalid; allowed: a finite number in [-1.5, 1.5] [rad], not 0"
     if errors:
         raise SetupError(errors)
+    check_samples("t_end", t_end, 0.01)
     params = preset(s["crane"])
     modes = normal_modes(params)
     model = crane_model(params, "free")

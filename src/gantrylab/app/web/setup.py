@@ -35,6 +35,7 @@ __all__ = [
     "Field",
     "Prepared",
     "SetupError",
+    "check_samples",
     "defaults",
     "normalise",
     "prepare",
@@ -60,6 +61,9 @@ GAIN_FIELDS = {
 }
 #: Output sampling period of every run [s] (the CLI's default).
 DT = 0.01
+#: The most samples a run of a page may have (its end time over its output period): what a page
+#: draws and sends as JSON at once; a longer run is the CLI's (``gantrylab simulate``).
+MAX_SAMPLES = 200_000
 #: The signals a run sends to the page, in SI units.
 SIGNALS = ("x", "x_ref", "x_dot", "theta", "theta_ref", "theta_dot", "F")
 
@@ -123,6 +127,18 @@ def _fields() -> dict[str, Field]:
 
 #: Every field of a set-up, by name, in the order the page shows them.
 FIELDS: dict[str, Field] = _fields()
+
+
+def check_samples(field: str, t_end: float, dt: float) -> None:
+    """Refuse (:class:`SetupError` on ``field``) a run of ``t_end`` [s] sampled every ``dt`` [s]
+    with more than :data:`MAX_SAMPLES` samples."""
+    if t_end / dt > MAX_SAMPLES:
+        raise SetupError(
+            {
+                field: f"t_end = {t_end:g} s at {dt:g} s is {t_end / dt:.3g} samples; allowed: at most "
+                f"{MAX_SAMPLES} in the app ({MAX_SAMPLES * dt:g} s; longer runs: gantrylab simulate)"
+            }
+        )
 
 
 def _text(v: float) -> str:
@@ -377,6 +393,10 @@ def prepare(setup: Mapping[str, Any]) -> Prepared:
             compare = compare.replace(Ts=args.Ts)
         if args.limit is not None:
             compare = compare.replace(limit=args.limit)
+    if args.t_end is None:
+        check_samples("duration", path.T + 10.0, DT)
+    else:
+        check_samples("t_end", args.t_end, DT)
     x0 = args.x0 if args.x0 is not None else 0.0
     theta0 = args.theta0 if args.theta0 is not None else 0.0
     return Prepared(s, params, gains, path, args.t_end, x0, theta0, compare, real if real.on else None)
