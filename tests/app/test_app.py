@@ -755,10 +755,12 @@ def test_server_answers_only_its_own_page_and_refuses_bad_requests_in_one_line(s
         ("GET", "/api/run.csv", (("Sec-Fetch-Site", "cross-site"),)): (403, "from another site (cross-site)"),
         ("GET", "/api/fields", (("Host", "evil.example:80"),)): (403, "Host 'evil.example:80' is not this machine"),
     }
+    out = Path(server.out)
+    before = (server.report.status(), sorted(out.rglob("*")) if out.exists() else [])
     for (method, route, extra), (code, text) in refused.items():
         status, answer = _raw(server, method, route, b"{}" if method == "POST" else b"", {**own, **dict(extra)})
         assert status == code and text in answer["error"] and not answer["ok"], (route, answer)
-    assert not (Path(server.out) / "report").exists() and server.report.status()["state"] == "idle"
+    assert (server.report.status(), sorted(out.rglob("*")) if out.exists() else []) == before  # nothing started
     conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
     conn.request("GET", "/?kp_x=0.5", headers={"Sec-Fetch-Site": "cross-site"})  # a permalink opened from a mail
     r = conn.getresponse()
