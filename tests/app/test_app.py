@@ -791,3 +791,22 @@ def test_every_page_refuses_a_run_longer_than_the_app_sends_in_one_line():
         text = refused.value.errors[field]
         assert f"allowed: at most {S.MAX_SAMPLES} in the app ({S.MAX_SAMPLES * dt:g} s" in text, text
     assert S.prepare({"t_end": repr(S.MAX_SAMPLES * 0.01)}).t_end == S.MAX_SAMPLES * 0.01  # the bound itself runs
+
+
+def test_a_report_that_breaks_is_failed_and_the_next_one_starts(tmp_path, monkeypatch):
+    from gantrylab.app.report import pipeline
+    from gantrylab.app.web.report import ReportJob
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug in a stage")
+
+    monkeypatch.setattr(pipeline, "run_reproduce", broken)
+    monkeypatch.setattr(threading, "excepthook", lambda args: None)  # the thread's traceback is expected
+    job = ReportJob(tmp_path)
+    for _ in range(2):  # the second start is not refused as "a report is being written"
+        assert job.start("member", {"crane": "two-load"})["state"] in ("running", "failed")
+        for _ in range(500):
+            if job.status()["state"] != "running":
+                break
+            threading.Event().wait(0.01)
+        assert job.status()["state"] == "failed" and job.status()["error"] == "RuntimeError: a bug in a stage"

@@ -105,6 +105,10 @@ class ReportJob:
             with self._lock:
                 self._state.update(state="failed", error=str(exc))
             return
+        except Exception as exc:  # a fault of the run: failed, so that the next report may start
+            with self._lock:
+                self._state.update(state="failed", error=f"{type(exc).__name__}: {exc}")
+            raise
         with self._lock:
             self._state.update(
                 state="done", report=str(self.folder / "report.html"), exit_code=int(result.summary["exit_code"])
