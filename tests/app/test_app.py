@@ -733,3 +733,80 @@ def test_realistic_loop_switches_equal_run_loop_and_off_restores_the_ideal_loop(
         assert page.console == []
     finally:
         page.close()
+
+
+def _raw(server, method: str, path: str, body: bytes = b"", headers: dict | None = None) -> tuple[int, dict]:
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
+    conn.request(method, path, body=body or None, headers=headers or {})
+    r = conn.getresponse()
+    answer = json.loads(r.read())
+    conn.close()
+    return r.status, answer
+
+
+def test_server_answers_only_its_own_page_and_refuses_bad_requests_in_one_line(server):
+    json_ct = {"Content-Type": "application/json"}
+    own = {**json_ct, "Origin": f"http://127.0.0.1:{server.port}", "Sec-Fetch-Site": "same-origin"}
+    status, answer = _raw(server, "POST", "/api/run", b'{"nonsense": "1"}', own)  # the page's own request
+    assert status == 200 and "unknown field 'nonsense'" in answer["errors"][""], answer
+    refused = {  # another web page in the user's browser, or a DNS-rebound name: no run, no save, no report
+        ("POST", "/api/save", (("Origin", "http://evil.example"),)): (403, "Origin 'http://evil.example'"),
+        ("POST", "/api/report", (("Content-Type", "text/plain"),)): (415, "Content-Type 'text/plain'"),
+        ("GET", "/api/run.csv", (("Sec-Fetch-Site", "cross-site"),)): (403, "from another site (cross-site)"),
+        ("GET", "/api/fields", (("Host", "evil.example:80"),)): (403, "Host 'evil.example:80' is not this machine"),
+    }
+    out = Path(server.out)
+    before = (server.report.status(), sorted(out.rglob("*")) if out.exists() else [])
+    for (method, route, extra), (code, text) in refused.items():
+        status, answer = _raw(server, method, route, b"{}" if method == "POST" else b"", {**own, **dict(extra)})
+        assert status == code and text in answer["error"] and not answer["ok"], (route, answer)
+    assert (server.report.status(), sorted(out.rglob("*")) if out.exists() else []) == before  # nothing started
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
+    conn.request("GET", "/?kp_x=0.5", headers={"Sec-Fetch-Site": "cross-site"})  # a permalink opened from a mail
+    r = conn.getresponse()
+    assert r.status == 200 and b"gantrylab" in r.read()
+    conn.close()
+    for body, text in ((b"[" * 50_000, "not JSON"), (b"{", "not JSON"), (b"[1]", "a JSON object")):
+        status, answer = _raw(server, "POST", "/api/run", body, json_ct)
+        assert status == 400 and text in answer["error"], answer
+    status, answer = _raw(server, "GET", "/api/run.csv?" + "&".join(f"f{k}=1" for k in range(101)))
+    assert status == 400 and "more than 100 fields" in answer["error"]
+
+
+def test_every_page_refuses_a_run_longer_than_the_app_sends_in_one_line():
+    from gantrylab.app.web import designs, free, member, modes
+
+    pages = (
+        (S.prepare, {"t_end": "1e6"}, "t_end", 0.01),
+        (S.prepare, {"duration": "1e5", "t_end": ""}, "duration", 0.01),  # no t_end: it ends at T + 10 s
+        (member.run, {"t_end": "1e5"}, "t_end", member.DT),
+        (designs.run, {"t_end": "1e4"}, "t_end", designs.DT),
+        (free.run, {"t_end": "1e5"}, "t_end", 0.01),
+        (modes.run, {"t_end": "1e5"}, "t_end", 0.01),
+    )
+    for run, setup, field, dt in pages:
+        with pytest.raises(S.SetupError) as refused:
+            run(setup)
+        assert list(refused.value.errors) == [field], (run, refused.value.errors)
+        text = refused.value.errors[field]
+        assert f"allowed: at most {S.MAX_SAMPLES} in the app ({S.MAX_SAMPLES * dt:g} s" in text, text
+    assert S.prepare({"t_end": repr(S.MAX_SAMPLES * 0.01)}).t_end == S.MAX_SAMPLES * 0.01  # the bound itself runs
+
+
+def test_a_report_that_breaks_is_failed_and_the_next_one_starts(tmp_path, monkeypatch):
+    from gantrylab.app.report import pipeline
+    from gantrylab.app.web.report import ReportJob
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug in a stage")
+
+    monkeypatch.setattr(pipeline, "run_reproduce", broken)
+    monkeypatch.setattr(threading, "excepthook", lambda args: None)  # the thread's traceback is expected
+    job = ReportJob(tmp_path)
+    for _ in range(2):  # the second start is not refused as "a report is being written"
+        assert job.start("member", {"crane": "two-load"})["state"] in ("running", "failed")
+        for _ in range(500):
+            if job.status()["state"] != "running":
+                break
+            threading.Event().wait(0.01)
+        assert job.status()["state"] == "failed" and job.status()["error"] == "RuntimeError: a bug in a stage"
