@@ -269,6 +269,12 @@ def _post(url: str, setup: dict, route: str = "api/run") -> tuple[int, dict]:
         return e.code, json.loads(e.read())
 
 
+def _query(href: str) -> dict[str, str]:
+    import urllib.parse
+
+    return dict(urllib.parse.parse_qsl(urllib.parse.urlsplit(href).query, keep_blank_values=True))
+
+
 def _rss_kib() -> int:
     with open("/proc/self/statm") as f:
         return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") // 1024
@@ -532,6 +538,8 @@ def test_family_page_runs_the_3d_crane_live_and_refuses_a_bad_value(server, brow
         assert len(latencies) == 7 and median < 2000, latencies  # the 300 ms is reported, not asserted
         setup = page.state("member.answer.setup")
         assert setup["l"] == page.page.input_value("#m-f-l") and abs(float(setup["l"]) - 0.395) < 0.005
+        href = page.page.get_attribute("#m-dl-csv", "href")  # the download is of the run shown
+        assert href.startswith("/api/member/run.csv?") and _query(href) == setup
         t, cols, eig = _engine_member_run(setup)
         plotted = page.state("member.plotted")
         assert _close(plotted["travel"]["t"], t.tolist())
@@ -639,6 +647,40 @@ def test_family_members_users_get_their_own_answers(server):
     for (status, got), want in zip(answers, expected):
         assert status == 200 and got.pop("ok") and got == want
     assert len({json.dumps(a[1]["metrics"]) for a in answers}) == 4  # four set-ups, four results
+
+
+def test_family_downloads_are_the_runs_csv_and_its_figure(server):
+    import io
+    import urllib.parse
+
+    import numpy as np
+
+    from gantrylab.app.web import member
+    from gantrylab.model.family.presets import member_preset
+
+    setup = {"crane": "ip02-pendulum", "l": "0.3", "t_end": "14.0"}
+    want = member.run(setup)  # the member's run, as the page gets it
+    q = urllib.parse.urlencode(setup)
+    status, body = _raw_get(server, "/api/member/run.csv?" + q)
+    assert status == 200
+    units = member_preset("ip02-pendulum").units()
+    names = ["x", "theta", "F_x", "x_ref", "sway"]  # every signal the page plots
+    header, *rows = list(csv.reader(io.StringIO(body.decode())))
+    shown_units = [units["x"], units["theta"], units["F_x"], "m", "rad"]
+    assert header == ["t [s]"] + [f"{n} [{u}]" for n, u in zip(names, shown_units)]
+    data = np.array(rows, dtype=float)
+    assert np.allclose(data[:, 0], want["t"], rtol=0, atol=1e-12)
+    for k, n in enumerate(names, start=1):
+        assert np.allclose(data[:, k], want["signals"][n], rtol=0, atol=1e-12), n
+    status, png = _raw_get(server, "/api/member/figure.png?" + q)
+    assert status == 200 and png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 1000
+    status, svg = _raw_get(server, "/api/member/figure.svg?" + q)
+    assert status == 200 and len(svg) > 1000
+    from xml.etree import ElementTree
+
+    assert ElementTree.fromstring(svg).tag == "{http://www.w3.org/2000/svg}svg"
+    status, bad = _raw_get(server, "/api/member/run.csv?" + urllib.parse.urlencode({**setup, "l": "-1"}))
+    assert status == 422 and "l" in json.loads(bad)["errors"]
 
 
 @needs_chromium

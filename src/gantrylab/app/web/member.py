@@ -17,6 +17,10 @@ from the member's geometry (:func:`gantrylab.model.family.build.geometry`,
 compiled once per structure with the values as arguments), the metrics of
 :func:`gantrylab.sim.metrics.run_metrics` on x, the sway from the vertical and
 F_x, and the LQR's closed-loop eigenvalues.
+
+The page's downloads are the run's plotted signals as the CSV
+:meth:`gantrylab.sim.result.SimResult.to_csv` writes (:func:`csv_bytes`) and
+its figure (:func:`figure`, matplotlib, saved as PNG or SVG by the server).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ from gantrylab import _checks
 from gantrylab.app.web.setup import SetupError
 from gantrylab.errors import GantrylabError
 
-__all__ = ["MEMBERS", "crane_of", "defaults", "fields", "run"]
+__all__ = ["MEMBERS", "crane_of", "csv_bytes", "defaults", "fields", "figure", "run"]
 
 #: Output period of a run [s] (within the CLI's ``--dt`` range, at most 0.05 s, as the metrics need).
 DT = 0.02
@@ -237,8 +241,17 @@ class _Run:
         return self._s[name]
 
 
-def run(setup: Mapping[str, Any]) -> dict:
+def run(setup: Mapping[str, Any], *, keep_result: bool = False) -> dict:
     """Design the member's LQR for the set-up's move and run it on the compiled engine; JSON-ready.
+
+    Parameters
+    ----------
+    setup : mapping
+        The page's fields (texts); a missing one takes the preset's default.
+    keep_result : bool
+        Also return the run as a :class:`gantrylab.sim.result.SimResult` under ``_res`` (not JSON;
+        its signals are the coordinates, their speeds, the inputs, ``x_ref`` and ``sway``, SI units)
+        and the plotted signals' names under ``_plotted``.
 
     Returns
     -------
@@ -318,10 +331,11 @@ def run(setup: Mapping[str, Any]) -> dict:
     for u in model.input_names:
         metrics[f"max_abs_{u}"] = float(np.max(np.abs(signals[u] - (design.u_eq[model.input_names.index(u)]))))
     sent = (*desc.coordinates, *model.input_names, "x_ref", "sway")
+    kept = _result(desc, t, signals, sent) if keep_result else None
     q = np.vstack([signals[c][::STRIDE] for c in desc.coordinates])
     pts = np.asarray(_points(desc.skeleton())(q, np.array([desc.values[k] for k in _point_values(desc)])), dtype=float)
     eig = np.asarray(design.eigenvalues, dtype=complex)
-    return {
+    out = {
         "setup": s,
         "type": desc.type,
         "coordinates": list(desc.coordinates),
@@ -343,3 +357,61 @@ def run(setup: Mapping[str, Any]) -> dict:
             {"riccati_residual": design.riccati_residual, "scales": design.scales.as_dict(), "K": design.K.tolist()}
         ),
     }
+    if kept is not None:
+        out["_res"], out["_plotted"] = kept, sent
+    return out
+
+
+def _result(desc, t: np.ndarray, signals: Mapping[str, np.ndarray], plotted) -> Any:
+    """The run as a :class:`~gantrylab.sim.result.SimResult`: the states, inputs and plotted signals."""
+    from gantrylab.sim.result import SimResult
+
+    units = {**desc.units(), "x_ref": "m", "sway": "rad"}
+    names = (*desc.state_names(), *(n for n in plotted if n not in desc.state_names()))
+    return SimResult(
+        t=t,
+        signals={n: np.asarray(signals[n], dtype=float) for n in names},
+        units={n: units[n] for n in names},
+        state_names=desc.state_names(),
+        success=True,
+        message="the compiled engine finished the run",
+    )
+
+
+def csv_bytes(out: Mapping[str, Any]) -> bytes:
+    """The plotted signals of ``run(setup, keep_result=True)`` as the CSV ``SimResult.to_csv`` writes."""
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="gantrylab-app-") as tmp:
+        return out["_res"].to_csv(Path(tmp) / "member.csv", out["_plotted"]).read_bytes()
+
+
+def figure(out: Mapping[str, Any]):
+    """The figure of ``run(setup, keep_result=True)``: the travel against its path, the sway, the inputs.
+
+    The travel axis x is drawn with its reference ``x_ref`` and its tracking error, every other travel
+    coordinate and sway angle alone, then the rope's angle from the vertical and each input; the
+    angles in degrees.  Not thread-safe (matplotlib): the caller holds the server's figure lock.
+    """
+    from gantrylab.app.jobs.family import _SYMBOLS
+    from gantrylab.plotting.control import tracking_plot
+
+    res, m = out["_res"], out["metrics"]
+    travel = [c for c in out["coordinates"] if c not in out["sway"]]
+    pairs = [(c, "x_ref" if c == "x" else None) for c in travel] + [(c, None) for c in out["sway"]]
+    sway = m.get("max_sway_deg")
+    note = f"{out['setup']['crane']}: d = {out['path']['d']:g} m, T = {out['path']['T']:g} s" + (
+        f", max rope sway {sway:.3g}°" if isinstance(sway, float) else ""
+    )
+    return tracking_plot(
+        res,
+        pairs,
+        "Family: the member's LQR on the tanh move",
+        note,
+        errors=[("x", "x_ref")],
+        signals=["sway", *out["inputs"]],
+        labels={**_SYMBOLS, "sway": "rope from vertical", "x_ref": r"$x^*$"},
+        units={c: "deg" for c in (*out["sway"], "sway")},
+        error_units={"x": "mm"},
+    )

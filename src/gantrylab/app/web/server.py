@@ -28,6 +28,8 @@ from the request) and these routes:
     (:func:`gantrylab.app.web.free.run`).
 ``GET /api/member/fields?crane=NAME``, ``POST /api/member``
     The page *Family*: a member's fields, and its LQR on a move (:func:`gantrylab.app.web.member.run`).
+``GET /api/member/run.csv?QUERY``, ``GET /api/member/figure.png?QUERY``, ``GET /api/member/figure.svg?QUERY``
+    That run's plotted signals as ``SimResult.to_csv`` writes them, and its figure.
 ``POST /api/modes``
     The page *Modes*: the normal modes of a preset and a release on one (:func:`gantrylab.app.web.modes.run`).
 ``POST /api/report``, ``GET /api/report``
@@ -190,6 +192,8 @@ class _Handler(BaseHTTPRequestHandler):
             return self._json(HTTPStatus.OK, {"fields": designs.fields_json(), "defaults": designs.defaults()})
         if route in ("/api/run.csv", "/api/figure.png", "/api/figure.svg"):
             return self._download(route, self._query_setup(url.query))
+        if route in ("/api/member/run.csv", "/api/member/figure.png", "/api/member/figure.svg"):
+            return self._member_download(route, self._query_setup(url.query))
         if route == "/api/report":
             return self._json(HTTPStatus.OK, {"ok": True, **self.server.report.status()})
         if route == "/favicon.ico":
@@ -273,6 +277,26 @@ class _Handler(BaseHTTPRequestHandler):
             return HTTPStatus.OK, {"ok": False, "errors": exc.errors}
         except GantrylabError as exc:
             return HTTPStatus.OK, {"ok": False, "errors": {"": str(exc)}}
+
+    def _member_download(self, route: str, setup: dict) -> None:
+        import io
+
+        from gantrylab.app.web import member
+
+        try:
+            out = member.run(setup, keep_result=True)
+        except GantrylabError as exc:  # SetupError is one
+            errors = getattr(exc, "errors", {"": str(exc)})
+            return self._json(HTTPStatus.UNPROCESSABLE_ENTITY, {"ok": False, "errors": errors})
+        fmt = route.rsplit(".", 1)[1]
+        name = f"member_{out['setup']['crane']}.{fmt}"
+        disposition = {"Content-Disposition": f'attachment; filename="{name}"'}
+        if fmt == "csv":
+            return self._send(HTTPStatus.OK, member.csv_bytes(out), "text/csv; charset=utf-8", disposition)
+        buf = io.BytesIO()
+        with _FIGURE_LOCK:  # matplotlib's text and font caches are not thread-safe
+            member.figure(out).savefig(buf, format=fmt, dpi=120, bbox_inches="tight")
+        self._send(HTTPStatus.OK, buf.getvalue(), "image/png" if fmt == "png" else "image/svg+xml", disposition)
 
     def _designs(self, setup: dict) -> tuple[int, dict]:
         from gantrylab.app.web import designs

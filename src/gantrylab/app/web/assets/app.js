@@ -732,6 +732,8 @@ function drawMember(a) {
   tab.append(el("tr", { "data-metric": "max_real_part" }, el("td", { text: "max Re λ [1/s]" }), rr));
   eigenPlot([a], "m-");
   mAnim.load(a);
+  const q = new URLSearchParams(a.setup).toString();  // the shown run's set-up, not a refused edit
+  for (const [id, route] of [["m-dl-csv", "run.csv"], ["m-dl-png", "figure.png"], ["m-dl-svg", "figure.svg"]]) $(id).href = `/api/member/${route}?${q}`;
 }
 
 // The member drawn at sample i of its points: side view (x against the vertical), and for an overhead
