@@ -143,6 +143,12 @@ class CraneEnv(gym.Env):
         return obs, {"target": zt.copy()}
 
     def step(self, action):
+        """Advance the crane by one sample period with ``action`` held: ``(obs, reward, terminated,
+        truncated, info)`` as Gymnasium defines them; ``info`` holds ``arrived`` and ``failed``.
+
+        An action outside [-1, 1] is clipped; one of the wrong shape or not finite is refused with
+        an :class:`~gantrylab.errors.OptionError`.
+        """
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self._act.shape[1:] or not np.isfinite(a).all():
             raise OptionError(f"action = {a.tolist()} is invalid; allowed: {self._act.shape[1]} finite numbers in "
