@@ -516,6 +516,8 @@ _ROLE = {"out": "out", "params": "params", "gains": "gains", "config": "spec", "
 _ROLE |= {"preset": "preset", "scheduler": "scheduler", "levels": "list", "distances": "list"}
 _ROLE |= {"controllers": "controllers", "security": "params"}
 _ROLE |= {"z0": "set", "inputs": "set"}  # NAME=VALUE items, as --set
+_ROLE |= {"logs": "csv", "validate": "csv", "map": "set", "counts": "set", "noise": "set", "rounding": "set"}
+_ROLE |= {"free": "names", "measure": "names"}  # gantrylab fit: lists of parameter or channel names
 _ROLE |= {"host": "host"}  # gantrylab app's address (fuzzed as text; its cases never run, see _add_poison)
 
 
@@ -674,6 +676,10 @@ _OUT_VALUES = st.sampled_from(OUT_PATHS) | texts.filter(lambda s: s and "/" not 
 _GAINS_NAMES = st.sampled_from(("paper", "tuned", "PAPER", "", "none", "missing.toml")) | texts
 _PRESET_NAMES = st.sampled_from(("paper", "light", "Paper", "", "nope", "../paper")) | texts
 _LIST_NUMBER = st.sampled_from(NUMBER_TEXTS[:24]) | st.floats(allow_nan=True, allow_infinity=True).map(repr)
+#: Lists of names (parameters, channels): known ones, unknown ones, repeated and empty items.
+_NAMES = st.lists(
+    st.sampled_from(("M", "l", "b1", "b2", "m1", "tau", "offset.x", "x", "theta", "F", "bogus", "", " M")), max_size=4
+).map(",".join) | st.sampled_from(("", ",", "M," * 300))
 _LISTS = st.lists(_LIST_NUMBER, max_size=4).map(",".join) | st.sampled_from((",", ",,", "0," * 300, "1" * 4301))
 
 
@@ -721,6 +727,10 @@ def _value(draw, case: Case, option: Option) -> str | None:
         return draw(_schedulers())
     if k == "list":
         return draw(_LISTS)
+    if k == "names":
+        value = draw(_NAMES)
+        case.fields |= {n.strip() for n in value.split(",")} - {""}  # "parameter 'bogus' is unknown"
+        return value
     if k == "controllers":
         return draw(_controllers())
     return draw(texts)
@@ -754,6 +764,9 @@ def command_cases(draw, name: str, max_options: int = 4) -> Case:
     mode = ""
     for o in positionals:
         case.fields |= o.names  # "the following arguments are required: run" names a missing one
+    for o in optionals:
+        if o.required:  # "the following arguments are required: --free" names a required option
+            case.fields |= o.names
         if draw(st.integers(0, 9)) == 0:
             continue  # missing
         tokens = _tokens(draw, case, o)
