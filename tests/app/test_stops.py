@@ -226,7 +226,12 @@ def test_ctrl_c_while_the_command_starts_is_one_line(run, tmp_path):
 
 
 def _argv(name: str) -> list[str]:
-    positional = {"simulate": ["free"], "sweep": ["spec.toml"], "animate": ["run.csv"]}
+    positional = {
+        "simulate": ["free"],
+        "sweep": ["spec.toml"],
+        "animate": ["run.csv"],
+        "fit": ["log.csv", "--free", "M"],
+    }
     return [name, *positional.get(name, [])]
 
 
