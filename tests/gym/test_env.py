@@ -205,3 +205,28 @@ def test_a_speed_drive_takes_speed_commands_that_the_cart_follows():
     assert env.crane_state()[env.state_names.index("x_dot")] == pytest.approx(0.1, rel=1e-3)
     with pytest.raises(OptionError, match="action_scale of F is missing"):
         CraneEnv("paper", distance=0.5, drives={"F": drive})
+
+
+def test_the_3d_crane_follows_simulate_member_with_the_same_held_inputs_to_1e9():
+    from gantrylab.model.family.presets import member_preset
+
+    env = CraneEnv("inteco-3dcrane", distance=(0.2, 0.5), rope=(0.3, 0.7))
+    rng = np.random.default_rng(5)
+    acts = rng.uniform(-1, 1, (100, env.action_space.shape[0]))
+    env.reset(seed=1)
+    Z = [env.crane_state()]
+    for a in acts:
+        env.step(a)
+        Z.append(env.crane_state())
+    cfg = env.config
+    F = env.plant.holding + cfg.action_scale * acts
+    times = cfg.period * np.arange(len(acts) + 1)
+    profiles = {u: Profile(tuple(times[:-1]), tuple(F[:, k])) for k, u in enumerate(env.input_names)}
+    model = member_model(member_preset("inteco-3dcrane"))
+    start = dict(zip(env.state_names, Z[0], strict=True))
+    z0 = [start[s] for s in model.state_names]
+    res = simulate_member(model, times[-1], z0, profiles, t_eval=times)
+    ref = np.array([res[s] for s in env.state_names]).T
+    assert np.max(np.abs(np.array(Z) - ref)) < 1e-9
+    for moved in ("x", "y", "l"):  # every axis and the hoist moved (the hoist's friction keeps l within a mm)
+        assert np.ptp(ref[:, env.state_names.index(moved)]) > 1e-4, moved
