@@ -100,15 +100,19 @@ class Run:
         return self.err_path.read_text()
 
     def workers_computing(self, n: int = 2, cpu: float = 0.2, timeout: float = 120.0) -> list[int]:
-        """Wait until ``n`` processes besides the command exist and have computed ``cpu`` s each."""
+        """Wait until ``n`` workers (the command's own children; a stage may start processes of its own
+        under them) exist and have computed ``cpu`` s each; return the workers."""
+
+        def workers():
+            return [p for p in session(self.sid) if p != self.sid and (_stat(p) or ["", "0"])[1] == str(self.sid)]
 
         def ready():
-            others = [p for p in session(self.sid) if p != self.sid]
-            return len(others) >= n and all(cpu_seconds(p) >= cpu for p in others)
+            found = workers()
+            return len(found) >= n and all(cpu_seconds(p) >= cpu for p in found)
 
         assert wait_for(lambda: ready() or self.proc.poll() is not None, timeout), "no workers started"
         assert self.proc.poll() is None, self.err
-        return [p for p in session(self.sid) if p != self.sid]
+        return workers()
 
     def close(self) -> None:
         with_pg = session(self.sid)
