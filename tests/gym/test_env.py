@@ -81,21 +81,25 @@ def test_the_paper_crane_follows_simulate_with_the_same_held_force_to_1e9():
     assert np.max(np.abs(ref[:, env.state_names.index("theta")])) > 1e-3  # the load did swing
 
 
-def test_the_hoisting_crane_follows_simulate_member_with_the_same_held_inputs_to_1e9(hoist_env):
-    rng = np.random.default_rng(4)
-    acts = rng.uniform(-1, 1, (150, 2))
-    hoist_env.reset(seed=0)
-    Z = [hoist_env.crane_state()]
+def member_run_and_reference(env, model, seed, steps, actions_seed):
+    """The crane's states over ``steps`` seeded random actions, and simulate_member's with the same held inputs."""
+    acts = np.random.default_rng(actions_seed).uniform(-1, 1, (steps, env.action_space.shape[0]))
+    env.reset(seed=seed)
+    Z = [env.crane_state()]
     for a in acts:
-        hoist_env.step(a)
-        Z.append(hoist_env.crane_state())
-    cfg = hoist_env.config
-    F = hoist_env.plant.holding + cfg.action_scale * acts
-    times = cfg.period * np.arange(len(acts) + 1)
-    profiles = {u: Profile(tuple(times[:-1]), tuple(F[:, k])) for k, u in enumerate(hoist_env.input_names)}
-    res = simulate_member(member_model(hoisting_crane()), times[-1], None, profiles, t_eval=times)
-    ref = np.array([res[s] for s in hoist_env.state_names]).T
-    assert np.max(np.abs(np.array(Z) - ref)) < 1e-9
+        env.step(a)
+        Z.append(env.crane_state())
+    F = env.plant.holding + env.config.action_scale * acts
+    times = env.config.period * np.arange(steps + 1)
+    profiles = {u: Profile(tuple(times[:-1]), tuple(F[:, k])) for k, u in enumerate(env.input_names)}
+    start = dict(zip(env.state_names, Z[0], strict=True))
+    res = simulate_member(model, times[-1], [start[s] for s in model.state_names], profiles, t_eval=times)
+    return np.array(Z), np.array([res[s] for s in env.state_names]).T
+
+
+def test_the_hoisting_crane_follows_simulate_member_with_the_same_held_inputs_to_1e9(hoist_env):
+    Z, ref = member_run_and_reference(hoist_env, member_model(hoisting_crane()), seed=0, steps=150, actions_seed=4)
+    assert np.max(np.abs(Z - ref)) < 1e-9
     assert np.ptp(ref[:, hoist_env.state_names.index("l")]) > 1e-3  # the hoist moved
 
 
@@ -211,22 +215,9 @@ def test_the_3d_crane_follows_simulate_member_with_the_same_held_inputs_to_1e9()
     from gantrylab.model.family.presets import member_preset
 
     env = CraneEnv("inteco-3dcrane", distance=(0.2, 0.5), rope=(0.3, 0.7))
-    rng = np.random.default_rng(5)
-    acts = rng.uniform(-1, 1, (100, env.action_space.shape[0]))
-    env.reset(seed=1)
-    Z = [env.crane_state()]
-    for a in acts:
-        env.step(a)
-        Z.append(env.crane_state())
-    cfg = env.config
-    F = env.plant.holding + cfg.action_scale * acts
-    times = cfg.period * np.arange(len(acts) + 1)
-    profiles = {u: Profile(tuple(times[:-1]), tuple(F[:, k])) for k, u in enumerate(env.input_names)}
-    model = member_model(member_preset("inteco-3dcrane"))
-    start = dict(zip(env.state_names, Z[0], strict=True))
-    z0 = [start[s] for s in model.state_names]
-    res = simulate_member(model, times[-1], z0, profiles, t_eval=times)
-    ref = np.array([res[s] for s in env.state_names]).T
-    assert np.max(np.abs(np.array(Z) - ref)) < 1e-9
+    Z, ref = member_run_and_reference(
+        env, member_model(member_preset("inteco-3dcrane")), seed=1, steps=100, actions_seed=5
+    )
+    assert np.max(np.abs(Z - ref)) < 1e-9
     for moved in ("x", "y", "l"):  # every axis and the hoist moved (the hoist's friction keeps l within a mm)
         assert np.ptp(ref[:, env.state_names.index(moved)]) > 1e-4, moved
