@@ -7,6 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from gymnasium import spaces
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
@@ -17,7 +18,7 @@ from gantrylab.gym.task import MoveTask
 from gantrylab.sim.drives import IdealDrive
 from gantrylab.sim.sensors import Sensors
 
-__all__ = ["EnvConfig", "make_config"]
+__all__ = ["EnvConfig", "make_config", "checked_render_mode"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +34,18 @@ class EnvConfig:
     sensors: Sensors | None
     reward: object
     terminate_on_arrival: bool
+
+    def spaces(self) -> tuple[spaces.Box, spaces.Box]:
+        """One crane's observation space (the observed states, unbounded) and action space ([-1, 1] per input)."""
+        ns, m = len(self.plant.observed), len(self.plant.inputs)
+        return spaces.Box(-np.inf, np.inf, (ns,), dtype=np.float64), spaces.Box(-1.0, 1.0, (m,), dtype=np.float32)
+
+
+def checked_render_mode(mode: str | None) -> str | None:
+    """``mode`` if an environment renders in it (None or ``"rgb_array"``), else an OptionError."""
+    if mode not in (None, "rgb_array"):
+        raise OptionError(f"render_mode = {mode!r} is unknown; allowed: None, 'rgb_array'")
+    return mode
 
 
 def _scale(plant: Plant, action_scale) -> np.ndarray:

@@ -32,10 +32,9 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
 from gantrylab.errors import OptionError
-from gantrylab.gym.config import make_config
+from gantrylab.gym.config import checked_render_mode, make_config
 from gantrylab.gym.runs import Runs
 
 __all__ = ["CraneEnv"]
@@ -81,20 +80,17 @@ class CraneEnv(gym.Env):
 
     def __init__(self, crane="paper", *, distance, render_mode: str | None = None, **options):
         cfg = make_config(crane, distance=distance, **options)
-        if render_mode not in (None, "rgb_array"):
-            raise OptionError(f"render_mode = {render_mode!r} is unknown; allowed: None, 'rgb_array'")
-        self.render_mode = render_mode
+        self.render_mode = checked_render_mode(render_mode)
         self.config = cfg
         self.plant = cfg.plant
-        ns, m = len(cfg.plant.observed), len(cfg.plant.inputs)
-        self.observation_space = spaces.Box(-np.inf, np.inf, (ns,), dtype=np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (m,), dtype=np.float32)
+        self.observation_space, self.action_space = cfg.spaces()
+        m = self.action_space.shape[0]
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / cfg.period))}
         self._runs = Runs(cfg.task, 1, cfg.period, cfg.substeps, cfg.action_scale)
         self._act = np.zeros((1, m))
         self._steps = 0
         self._bank = None
-        self._target = np.zeros(ns)
+        self._target = np.zeros(self.observation_space.shape[0])
 
     @property
     def state_names(self) -> tuple[str, ...]:

@@ -12,14 +12,13 @@ resets it and returns its first observation with reward 0 and neither flag.
 from __future__ import annotations
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from gantrylab import _checks
 from gantrylab.errors import OptionError
-from gantrylab.gym.config import make_config
+from gantrylab.gym.config import checked_render_mode, make_config
 from gantrylab.gym.env import _bank
 from gantrylab.gym.runs import Runs
 
@@ -42,14 +41,11 @@ class CraneVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, crane="paper", *, distance, render_mode: str | None = None, **options):
         self.num_envs = _checks.integer("num_envs", num_envs, 1, 1 << 20)
         cfg = make_config(crane, distance=distance, **options)
-        if render_mode not in (None, "rgb_array"):
-            raise OptionError(f"render_mode = {render_mode!r} is unknown; allowed: None, 'rgb_array'")
-        self.render_mode = render_mode
+        self.render_mode = checked_render_mode(render_mode)
         self.config = cfg
         self.plant = cfg.plant
-        ns, m = len(cfg.plant.observed), len(cfg.plant.inputs)
-        self.single_observation_space = spaces.Box(-np.inf, np.inf, (ns,), dtype=np.float64)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (m,), dtype=np.float32)
+        self.single_observation_space, self.single_action_space = cfg.spaces()
+        m = self.single_action_space.shape[0]
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / cfg.period))}
